@@ -1,0 +1,94 @@
+"""`arte bench mapping`: grid map insertion throughput and layer latency, against numpy bincount."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass
+
+import numba
+import numpy as np
+
+from arte.bench.timing import time_runs
+from arte.core.types import F32, GridSpec
+from arte.mapping import GridMap, GridMapConfig
+from arte.mapping.synthetic import DemoTerrain, sample_surface
+
+
+@dataclass(frozen=True, slots=True)
+class MappingBenchResult:
+    """Figures of one mapping benchmark run (medians over `runs`)."""
+
+    points: int
+    runs: int
+    map_cells: int
+    points_per_s: float
+    reference_points_per_s: float
+    ratio: float
+    layers_ms: float
+    layers_threads: int
+    layers_ms_1thread: float
+    cpu_count: int
+
+    def to_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+
+def bincount_reference(points: F32, spec: GridSpec, z_ref: float = 0.0) -> np.ndarray:
+    """The plain numpy way: per-cell sums of the same 10 moments with `np.bincount`.
+
+    Returns (10, H * W) float64. It does the same filtering (finite, inside) and the same
+    cell-centred coordinates as the kernel, so the two compute the same numbers.
+    """
+    h, w = spec.shape
+    p = points.astype(np.float64)
+    fx = (p[:, 0] - spec.origin_xy[0]) / spec.resolution_m
+    fy = (p[:, 1] - spec.origin_xy[1]) / spec.resolution_m
+    ok = np.isfinite(p).all(axis=1) & (fx >= 0) & (fy >= 0) & (fx < w) & (fy < h)
+    fx, fy, z = fx[ok], fy[ok], p[ok, 2] - z_ref
+    j = fx.astype(np.int64)
+    i = fy.astype(np.int64)
+    dx = (fx - j - 0.5) * spec.resolution_m
+    dy = (fy - i - 0.5) * spec.resolution_m
+    idx = i * w + j
+    weights = (None, dx, dy, z, dx * dx, dx * dy, dx * z, dy * dy, dy * z, z * z)
+    return np.stack([np.bincount(idx, weights=wt, minlength=h * w) for wt in weights])
+
+
+def run(points: int = 1_000_000, runs: int = 5, seed: int = 0) -> MappingBenchResult:
+    """Insert `points` terrain points into the default map `runs` times; time layers too."""
+    config = GridMapConfig()
+    rng = np.random.default_rng(seed)
+    half = config.size_m / 2 - 1e-3
+    # Points of a rolling terrain in random order: the cache-unfriendly case.
+    pts = sample_surface(DemoTerrain(seed), points, (-half, half, -half, half), rng, 0.01)
+
+    gmap = GridMap(config)
+    insert_s = time_runs(lambda: gmap.insert(pts), runs)
+    ref_s = time_runs(lambda: bincount_reference(pts, gmap.spec), runs)
+
+    def layers() -> None:
+        lay = gmap.layers(refresh=True)  # what a refresh after a new scan costs
+        gmap.nature_cost(lay)
+        gmap.constraint_mask(lay)
+
+    threads = numba.get_num_threads()
+    layers_s = time_runs(layers, max(runs, 10))
+    numba.set_num_threads(1)
+    try:
+        layers_1 = time_runs(layers, max(runs, 10))
+    finally:
+        numba.set_num_threads(threads)
+    pps = points / float(np.median(insert_s))
+    ref = points / float(np.median(ref_s))
+    return MappingBenchResult(
+        points=points,
+        runs=runs,
+        map_cells=config.cells**2,
+        points_per_s=pps,
+        reference_points_per_s=ref,
+        ratio=pps / ref,
+        layers_ms=float(np.median(layers_s)) * 1e3,
+        layers_threads=threads,
+        layers_ms_1thread=float(np.median(layers_1)) * 1e3,
+        cpu_count=os.cpu_count() or 1,
+    )

@@ -1,0 +1,1 @@
+"""The `arte` command line (typer). Thin: parse, call one function, print."""

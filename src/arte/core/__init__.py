@@ -1,0 +1,31 @@
+"""Core types, errors and small shared helpers. Depends on numpy only."""
+
+from arte.core.errors import (
+    ArteError,
+    CheckpointError,
+    ConfigError,
+    DatasetError,
+    DependencyError,
+    InputError,
+    SimulationError,
+)
+from arte.core.io import atomic_write_bytes, atomic_write_text
+from arte.core.types import CellIndex, GridSpec, ImuBatch, PointCloud, Pose, quat_from_rpy
+
+__all__ = [
+    "ArteError",
+    "CellIndex",
+    "CheckpointError",
+    "ConfigError",
+    "DatasetError",
+    "DependencyError",
+    "GridSpec",
+    "ImuBatch",
+    "InputError",
+    "PointCloud",
+    "Pose",
+    "SimulationError",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "quat_from_rpy",
+]

@@ -1,0 +1,118 @@
+"""The costmap the planner reads: cost, uncertainty, lethal and unknown masks on a `GridSpec`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from arte.core.errors import InputError
+from arte.core.types import F32, GridSpec
+
+OCC_UNKNOWN = -1
+OCC_FREE_MAX = 99
+OCC_LETHAL = 100
+
+
+@dataclass(frozen=True, slots=True)
+class Costmap:
+    """A traversability costmap.
+
+    Attributes:
+        spec: grid geometry (row = y, col = x).
+        cost: (H, W) float32 expected traversability cost in [0, 1] (0 easiest).
+        uncertainty: (H, W) float32 in [0, 1] (normalised predictive entropy; 0 = certain).
+        lethal: (H, W) bool, cells the robot must not enter (the constraint map).
+        unknown: (H, W) bool, cells with no observation.
+    """
+
+    spec: GridSpec
+    cost: F32
+    uncertainty: F32
+    lethal: npt.NDArray[np.bool_]
+    unknown: npt.NDArray[np.bool_]
+
+    def __post_init__(self) -> None:
+        shape = self.spec.shape
+        for name, dtype in (
+            ("cost", np.float32),
+            ("uncertainty", np.float32),
+            ("lethal", np.bool_),
+            ("unknown", np.bool_),
+        ):
+            arr = getattr(self, name)
+            if not isinstance(arr, np.ndarray) or arr.shape != shape or arr.dtype != dtype:
+                got = (
+                    f"{arr.shape} {arr.dtype}"
+                    if isinstance(arr, np.ndarray)
+                    else type(arr).__name__
+                )
+                raise InputError(
+                    f"Costmap.{name} must be a {shape} {np.dtype(dtype).name} array, got {got}"
+                )
+        for name in ("cost", "uncertainty"):
+            arr = getattr(self, name)
+            finite = np.isfinite(arr)
+            if not finite.all() or arr.min(initial=0.0) < 0.0 or arr.max(initial=0.0) > 1.0:
+                raise InputError(
+                    f"Costmap.{name} must be finite and in [0, 1], got range "
+                    f"[{np.nanmin(arr):.3g}, {np.nanmax(arr):.3g}] with "
+                    f"{int((~finite).sum())} non-finite cells"
+                )
+
+    @classmethod
+    def empty(cls, spec: GridSpec) -> Costmap:
+        """A costmap where every cell is unknown."""
+        h, w = spec.shape
+        return cls(
+            spec,
+            np.zeros((h, w), np.float32),
+            np.ones((h, w), np.float32),
+            np.zeros((h, w), np.bool_),
+            np.ones((h, w), np.bool_),
+        )
+
+    def traversal_cost(self, unknown_cost: float = 1.0) -> F32:
+        """(H, W) float32 cost for a planner: `cost`, `unknown_cost` where unknown, inf where lethal."""
+        out = np.where(self.unknown, np.float32(unknown_cost), self.cost).astype(np.float32)
+        out[self.lethal] = np.inf
+        return out
+
+    def cost_at(self, xy: npt.ArrayLike, unknown_cost: float = 1.0) -> F32:
+        """(N,) planner cost at world points (x, y); inf outside the map or on lethal cells."""
+        pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        rc = self.spec.world_to_index(pts)
+        inside = self.spec.contains(rc)
+        out = np.full(pts.shape[0], np.inf, np.float32)
+        r, c = rc[inside, 0], rc[inside, 1]
+        out[inside] = self.traversal_cost(unknown_cost)[r, c]
+        return out
+
+    def to_occupancy(self) -> npt.NDArray[np.int8]:
+        """(H, W) int8 in nav_msgs/OccupancyGrid's convention.
+
+        0..99 scale the cost of free cells, 100 is lethal, -1 unknown (lethal wins over unknown).
+        Row-major from the cell at `spec.origin_xy`, rows along +y: the message's `data` is
+        `to_occupancy().ravel()` with `info.width = W`, `info.height = H`.
+        """
+        occ = np.rint(self.cost * OCC_FREE_MAX).astype(np.int8)
+        occ[self.unknown] = OCC_UNKNOWN
+        occ[self.lethal] = OCC_LETHAL
+        return occ
+
+    @classmethod
+    def from_occupancy(cls, spec: GridSpec, occupancy: npt.NDArray[np.integer]) -> Costmap:
+        """Read an (H, W) occupancy grid back (uncertainty is unknown there: set to 1 where unknown)."""
+        occ = np.asarray(occupancy)
+        if occ.shape != spec.shape:
+            raise InputError(f"occupancy must have shape {spec.shape}, got {occ.shape}")
+        if occ.size and (occ.min() < -1 or occ.max() > 100):
+            raise InputError(
+                f"occupancy values must lie in [-1, 100], got [{occ.min()}, {occ.max()}]"
+            )
+        unknown = occ == OCC_UNKNOWN
+        lethal = occ == OCC_LETHAL
+        cost = (np.where(unknown | lethal, 0, occ) / OCC_FREE_MAX).astype(np.float32)
+        cost[lethal] = 1.0
+        return cls(spec, cost, unknown.astype(np.float32), lethal, unknown)

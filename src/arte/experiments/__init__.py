@@ -1,0 +1,1 @@
+"""Studies and demos that assemble the components: the mapping demo now, the paper's studies later."""

@@ -1,0 +1,85 @@
+"""Configuration of the LiDAR grid map and of the nature cost C_n."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from arte.core.errors import ConfigError
+
+
+@dataclass(frozen=True, slots=True)
+class GridMapConfig:
+    """Geometry, input filtering and cost normalisers of the rolling grid map.
+
+    Attributes:
+        size_m: side of the square map, metres (default 20 m: 400 cells at 0.05 m).
+        resolution_m: cell side, metres.
+        z_below_robot_m: points lower than robot z minus this are dropped as implausible
+            (holes, multipath); metres.
+        z_above_robot_m: points higher than robot z plus this are dropped (canopy, birds, glitches);
+            metres.
+        min_points_slope: fewest points in a 3 x 3 neighbourhood for a PCA normal; fewer -> no slope.
+        ground_radius_m: half-side of the window whose lowest elevation is the local ground
+            estimate (a morphological erosion of the elevation layer); metres.
+        h_max_m: height above local ground at which the height cost saturates at 1; metres.
+            On a plane tilted by theta the erosion reads tan(theta) * ground_radius_m as height:
+            the default radius keeps that below h_max_m / 3 up to about 30 degrees.
+        slope_max_rad: slope at which the slope cost saturates at 1; radians.
+        r_max_m: roughness (std of z in a cell) at which the roughness cost saturates at 1; metres.
+        lethal_height_m: height above local ground beyond which a cell is lethal in the
+            constraint map (paper Sec. IV-D); metres. Husky's ground clearance is 0.13 m and its
+            wheels climb about 0.2 m, so 0.25 m stops it in front of what it cannot cross.
+    """
+
+    size_m: float = 20.0
+    resolution_m: float = 0.05
+    z_below_robot_m: float = 4.0
+    z_above_robot_m: float = 4.0
+    min_points_slope: int = 4
+    ground_radius_m: float = 0.5
+    h_max_m: float = 0.4
+    slope_max_rad: float = math.radians(35.0)
+    r_max_m: float = 0.05
+    lethal_height_m: float = 0.25
+
+    def __post_init__(self) -> None:
+        positive = {
+            "size_m": self.size_m,
+            "resolution_m": self.resolution_m,
+            "z_below_robot_m": self.z_below_robot_m,
+            "z_above_robot_m": self.z_above_robot_m,
+            "h_max_m": self.h_max_m,
+            "slope_max_rad": self.slope_max_rad,
+            "r_max_m": self.r_max_m,
+            "lethal_height_m": self.lethal_height_m,
+        }
+        for name, value in positive.items():
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigError(
+                    f"GridMapConfig.{name} must be a finite number > 0, got {value!r}"
+                )
+        if self.ground_radius_m < 0 or not math.isfinite(self.ground_radius_m):
+            raise ConfigError(
+                f"GridMapConfig.ground_radius_m must be >= 0, got {self.ground_radius_m!r}"
+            )
+        if self.min_points_slope < 3:
+            raise ConfigError(
+                f"GridMapConfig.min_points_slope must be >= 3 (a plane needs 3 points), "
+                f"got {self.min_points_slope!r}"
+            )
+        if self.size_m / self.resolution_m < 3:
+            raise ConfigError(
+                f"GridMapConfig: size_m / resolution_m must give at least 3 cells, got "
+                f"{self.size_m} / {self.resolution_m}"
+            )
+
+    @property
+    def cells(self) -> int:
+        """Cells per side."""
+        return int(round(self.size_m / self.resolution_m))
+
+    @property
+    def ground_radius_cells(self) -> int:
+        """Half-side of the ground window in cells."""
+        return int(round(self.ground_radius_m / self.resolution_m))

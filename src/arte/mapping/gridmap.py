@@ -1,0 +1,339 @@
+"""The rolling LiDAR grid map (paper Sec. IV-B) and the constraint map (Sec. IV-D).
+
+The map keeps per-cell moments of the points it has seen, not the points, so every layer can be
+computed at any time. It follows the robot as a circular buffer (as ANYbotics' grid_map does):
+moving by k cells clears k rows or columns and changes an offset; nothing else is copied.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+from arte.core.errors import InputError
+from arte.core.types import F32, GridSpec, PointCloud, Pose
+from arte.mapping import _kernels as k
+from arte.mapping.config import GridMapConfig
+
+LAYER_NAMES = ("elevation", "slope", "roughness", "count", "max_height", "height")
+"""Float32 layers that `layers()` returns (plus the boolean `known` mask)."""
+
+
+@dataclass(frozen=True, slots=True)
+class InsertStats:
+    """Counters of what `GridMap.insert` received and what it kept.
+
+    Attributes:
+        clouds: calls to insert (empty clouds included).
+        empty_clouds: calls with no points.
+        received: points received in total.
+        inserted: points accumulated into a cell.
+        nonfinite: points with a NaN or infinite coordinate.
+        outside: finite points outside the map's footprint.
+        out_of_band: points implausibly far above or below the robot.
+    """
+
+    clouds: int = 0
+    empty_clouds: int = 0
+    received: int = 0
+    inserted: int = 0
+    nonfinite: int = 0
+    outside: int = 0
+    out_of_band: int = 0
+
+    @property
+    def dropped(self) -> int:
+        """Points not inserted, whatever the reason."""
+        return self.nonfinite + self.outside + self.out_of_band
+
+
+@dataclass(frozen=True, slots=True)
+class MapLayers:
+    """All layers of the map at one instant, in logical order (row = y, col = x).
+
+    Every array is (H, W); float32 layers hold NaN where there is no data.
+
+    Attributes:
+        spec: the grid geometry these arrays cover.
+        elevation: mean z of the points in the cell, metres.
+        slope: angle between vertical and the PCA surface normal of the cell and its 8
+            neighbours, radians.
+        roughness: standard deviation of z in the cell, metres.
+        count: number of points accumulated in the cell.
+        max_height: highest z seen in the cell, metres.
+        height: elevation above the local ground estimate (lowest elevation within
+            `ground_radius_m`), metres, >= 0.
+        known: bool mask of cells with at least one point.
+    """
+
+    spec: GridSpec
+    elevation: F32
+    slope: F32
+    roughness: F32
+    count: F32
+    max_height: F32
+    height: F32
+    known: npt.NDArray[np.bool_]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in (*LAYER_NAMES, "known"):
+            raise InputError(f"unknown layer {name!r}; layers are {(*LAYER_NAMES, 'known')}")
+        return getattr(self, name)
+
+
+class GridMap:
+    """A rolling local grid map with named float32 layers.
+
+    Args:
+        config: geometry, filtering and cost normalisers.
+        center_xy: world (x, y) the map starts centred on, metres.
+        robot_z: the robot's height, metres, for the plausibility band of `insert`.
+        z_ref: height the moments are stored relative to (keeps them precise at any altitude).
+    """
+
+    def __init__(
+        self,
+        config: GridMapConfig | None = None,
+        center_xy: tuple[float, float] = (0.0, 0.0),
+        robot_z: float = 0.0,
+        z_ref: float | None = None,
+    ) -> None:
+        self.config = config or GridMapConfig()
+        n = self.config.cells
+        self._spec = GridSpec.centered(
+            center_xy, n * self.config.resolution_m, self.config.resolution_m
+        )
+        self._robot_z = float(robot_z)
+        self._z_ref = float(robot_z if z_ref is None else z_ref)
+        self._acc = np.zeros((n, n, k.N_MOMENTS), dtype=np.float64)
+        self._zmax = np.full((n, n), -np.inf, dtype=np.float32)
+        self._r0 = 0
+        self._c0 = 0
+        self._counts = np.zeros(4, dtype=np.int64)
+        self._clouds = 0
+        self._empty = 0
+        self._received = 0
+        self._layers: MapLayers | None = None
+
+    # -- geometry ---------------------------------------------------------------------------
+    @property
+    def spec(self) -> GridSpec:
+        """The grid geometry the map covers now."""
+        return self._spec
+
+    @property
+    def robot_z(self) -> float:
+        """The robot height used for the plausibility band, metres."""
+        return self._robot_z
+
+    def move_to(
+        self, pose: Pose | tuple[float, float] | tuple[float, float, float]
+    ) -> tuple[int, int]:
+        """Recentre the map on the robot; returns the shift in (rows, cols).
+
+        Cells that leave the footprint are forgotten; all others keep their data. The cost is
+        proportional to the rows and columns that change, not to the map.
+        """
+        if isinstance(pose, Pose):
+            x, y, z = pose.position
+        else:
+            if len(pose) not in (2, 3):
+                raise InputError(f"move_to needs a Pose or (x, y[, z]), got {pose!r}")
+            x, y = float(pose[0]), float(pose[1])
+            z = float(pose[2]) if len(pose) == 3 else self._robot_z
+        if not all(math.isfinite(v) for v in (x, y, z)):
+            raise InputError(f"move_to needs a finite position, got {(x, y, z)!r}")
+        self._robot_z = z
+        res = self._spec.resolution_m
+        target = GridSpec.centered((x, y), self._spec.shape[1] * res, res)
+        dc = int(round((target.origin_xy[0] - self._spec.origin_xy[0]) / res))
+        dr = int(round((target.origin_xy[1] - self._spec.origin_xy[1]) / res))
+        if dr == 0 and dc == 0:
+            return 0, 0
+        h, w = self._spec.shape
+        if abs(dr) >= h or abs(dc) >= w:
+            self._acc[:] = 0.0
+            self._zmax[:] = -np.inf
+            self._r0 = self._c0 = 0
+        else:
+            if dr:
+                rows = (self._r0 + (np.arange(dr) if dr > 0 else np.arange(h + dr, h))) % h
+                k.clear_rows(self._acc, self._zmax, rows.astype(np.int64))
+                self._r0 = (self._r0 + dr) % h
+            if dc:
+                cols = (self._c0 + (np.arange(dc) if dc > 0 else np.arange(w + dc, w))) % w
+                k.clear_cols(self._acc, self._zmax, cols.astype(np.int64))
+                self._c0 = (self._c0 + dc) % w
+        self._spec = GridSpec(
+            res,
+            self._spec.shape,
+            (self._spec.origin_xy[0] + dc * res, self._spec.origin_xy[1] + dr * res),
+        )
+        self._layers = None
+        return dr, dc
+
+    # -- input ------------------------------------------------------------------------------
+    def insert(self, points: PointCloud | F32, robot_z: float | None = None) -> int:
+        """Accumulate world-frame points; returns how many were inserted.
+
+        Args:
+            points: a `PointCloud` in frame "world", or an (N, 3) float32 array of world points.
+            robot_z: the robot's height now (defaults to the last `move_to`), metres; points
+                more than `z_below_robot_m` below or `z_above_robot_m` above it are dropped.
+
+        Non-finite points, points outside the map and implausible heights are dropped and counted
+        in `stats`; an empty cloud is counted. Wrong types, shapes or dtypes raise `InputError`.
+        """
+        if isinstance(points, PointCloud):
+            if points.frame != "world":
+                raise InputError(
+                    f"GridMap.insert needs points in the world frame, got frame {points.frame!r}; "
+                    "transform them first (PointCloud.to_world)"
+                )
+            pts = points.points
+        elif isinstance(points, np.ndarray):
+            if points.ndim != 2 or points.shape[1] != 3:
+                raise InputError(f"points must have shape (N, 3), got {points.shape}")
+            if points.dtype != np.float32:
+                raise InputError(f"points must have dtype float32, got {points.dtype}")
+            pts = points
+        else:
+            raise InputError(
+                f"points must be a PointCloud or an (N, 3) float32 array, got {type(points).__name__}"
+            )
+        if robot_z is not None and not math.isfinite(robot_z):
+            raise InputError(f"robot_z must be finite, got {robot_z!r}")
+        self._clouds += 1
+        n = pts.shape[0]
+        self._received += n
+        if n == 0:
+            self._empty += 1
+            return 0
+        if not pts.flags.c_contiguous:
+            pts = np.ascontiguousarray(pts)
+        rz = self._robot_z if robot_z is None else float(robot_z)
+        before = int(self._counts[k.STAT_INSERTED])
+        k.insert_points(
+            pts,
+            self._spec.origin_xy[0],
+            self._spec.origin_xy[1],
+            self._spec.resolution_m,
+            self._z_ref,
+            rz - self.config.z_below_robot_m,
+            rz + self.config.z_above_robot_m,
+            self._r0,
+            self._c0,
+            self._acc,
+            self._zmax,
+            self._counts,
+        )
+        self._layers = None
+        return int(self._counts[k.STAT_INSERTED]) - before
+
+    @property
+    def stats(self) -> InsertStats:
+        """What `insert` has received and dropped so far."""
+        c = self._counts
+        return InsertStats(
+            clouds=self._clouds,
+            empty_clouds=self._empty,
+            received=self._received,
+            inserted=int(c[k.STAT_INSERTED]),
+            nonfinite=int(c[k.STAT_NONFINITE]),
+            outside=int(c[k.STAT_OUTSIDE]),
+            out_of_band=int(c[k.STAT_OUT_OF_BAND]),
+        )
+
+    def clear(self) -> None:
+        """Forget every point (the statistics are kept)."""
+        self._acc[:] = 0.0
+        self._zmax[:] = -np.inf
+        self._layers = None
+
+    # -- output -----------------------------------------------------------------------------
+    def layers(self, refresh: bool = False) -> MapLayers:
+        """All layers now (cached until the next insert or move; `refresh` recomputes).
+
+        The arrays are read-only.
+        """
+        if self._layers is not None and not refresh:
+            return self._layers
+        h, w = self._spec.shape
+        elevation = np.empty((h, w), np.float32)
+        slope = np.empty((h, w), np.float32)
+        roughness = np.empty((h, w), np.float32)
+        count = np.empty((h, w), np.float32)
+        max_height = np.empty((h, w), np.float32)
+        k.compute_layers(
+            self._acc,
+            self._zmax,
+            self._r0,
+            self._c0,
+            self._spec.resolution_m,
+            self._z_ref,
+            self.config.min_points_slope,
+            elevation,
+            roughness,
+            slope,
+            count,
+            max_height,
+            max(1, numba.get_num_threads()),
+        )
+        known = count > 0
+        height = height_above_ground(elevation, self.config.ground_radius_cells)
+        out = MapLayers(self._spec, elevation, slope, roughness, count, max_height, height, known)
+        for arr in (elevation, slope, roughness, count, max_height, height, known):
+            arr.flags.writeable = False
+        self._layers = out
+        return out
+
+    def nature_cost(self, layers: MapLayers | None = None) -> F32:
+        """C_n: (3, H, W) float32 in [0, 1], channels (height, slope, roughness).
+
+        height / h_max_m, slope / slope_max_rad, roughness / r_max_m, each clipped to [0, 1].
+        Cells with no data (and slopes that cannot be fitted) are 0; read `layers().known`.
+        """
+        return nature_cost(layers or self.layers(), self.config)
+
+    def constraint_mask(self, layers: MapLayers | None = None) -> npt.NDArray[np.bool_]:
+        """(H, W) bool: cells whose height above local ground exceeds `lethal_height_m`."""
+        return constraint_mask(layers or self.layers(), self.config)
+
+
+def height_above_ground(elevation: F32, radius_cells: int) -> F32:
+    """(H, W) float32: elevation minus the lowest known elevation within `radius_cells` cells.
+
+    The local ground estimate is a morphological erosion of the elevation layer over a square
+    window of side 2 * radius_cells + 1; NaN (unknown) cells are ignored and stay NaN.
+    """
+    elevation = np.ascontiguousarray(elevation, dtype=np.float32)
+    out = np.empty_like(elevation)
+    k.height_above_ground(elevation, int(radius_cells), out)
+    return out
+
+
+def nature_cost(layers: MapLayers, config: GridMapConfig) -> F32:
+    """C_n of `layers` as (3, H, W) float32 in [0, 1] (see `GridMap.nature_cost`)."""
+    h, w = layers.spec.shape
+    out = np.empty((3, h, w), np.float32)
+    for c, (layer, norm) in enumerate(
+        (
+            (layers.height, config.h_max_m),
+            (layers.slope, config.slope_max_rad),
+            (layers.roughness, config.r_max_m),
+        )
+    ):
+        np.multiply(layer, np.float32(1.0 / norm), out=out[c])
+    np.nan_to_num(out, copy=False, nan=0.0)
+    np.clip(out, 0.0, 1.0, out=out)
+    return out
+
+
+def constraint_mask(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.bool_]:
+    """(H, W) bool lethal mask: known cells higher than `lethal_height_m` above local ground."""
+    with np.errstate(invalid="ignore"):
+        return layers.known & (layers.height > config.lethal_height_m)
