@@ -48,8 +48,7 @@ def plot_layer(
     Fig. 5); `path_xy`: an optional polyline of the robot's positions.
     """
     fig, ax = plt.subplots(figsize=(5.2, 4.6))
-    cm = plt.get_cmap(cmap).copy()
-    cm.set_bad("#d0d0d0")
+    cm = plt.get_cmap(cmap).with_extremes(bad="#d0d0d0")
     im = ax.imshow(
         np.ma.masked_invalid(layer),
         origin="lower",
@@ -88,8 +87,7 @@ def plot_panels(
         ax.axis("off")
     for ax, (title, arr, kw) in zip(axes.ravel(), panels, strict=False):
         kwargs = dict(kw)
-        cmap = plt.get_cmap(str(kwargs.pop("cmap", "viridis"))).copy()
-        cmap.set_bad("#d0d0d0")
+        cmap = plt.get_cmap(str(kwargs.pop("cmap", "viridis"))).with_extremes(bad="#d0d0d0")
         data = arr if arr.ndim == 3 else np.ma.masked_invalid(arr)
         im = ax.imshow(
             data, origin="lower", extent=_extent(spec), cmap=cmap, interpolation="nearest", **kwargs

@@ -202,6 +202,15 @@ class ImuBatch:
         )
 
 
+def lattice_origin(center_xy: tuple[float, float], cells: int, resolution_m: float) -> tuple[int, int]:
+    """Integer lattice index (ix, iy) of the lower corner of a `cells`-wide grid centred on
+    `center_xy`. Origins are multiples of the resolution, so grids built at the same place agree
+    exactly, however the place was reached."""
+    ix = math.floor(center_xy[0] / resolution_m - cells / 2)
+    iy = math.floor(center_xy[1] / resolution_m - cells / 2)
+    return ix, iy
+
+
 class CellIndex(NamedTuple):
     """A (row, col) grid index; row follows y, col follows x."""
 
@@ -241,9 +250,8 @@ class GridSpec:
     ) -> GridSpec:
         """A square grid of side `size_m` centred on `center_xy`, origin snapped to the cell lattice."""
         n = int(round(size_m / resolution_m))
-        ox = math.floor((center_xy[0] - n * resolution_m / 2) / resolution_m) * resolution_m
-        oy = math.floor((center_xy[1] - n * resolution_m / 2) / resolution_m) * resolution_m
-        return cls(resolution_m, (n, n), (ox, oy))
+        ix, iy = lattice_origin(center_xy, n, resolution_m)
+        return cls(resolution_m, (n, n), (ix * resolution_m, iy * resolution_m))
 
     @property
     def size_m(self) -> tuple[float, float]:

@@ -16,6 +16,10 @@ import numpy as np
 
 N_MOMENTS = 10
 
+COLLINEAR_RATIO = 1e-3
+"""Points whose second principal spread is below this fraction of the first (a single scan line
+crossing a neighbourhood) define no plane: their slope is NaN."""
+
 # Counter slots of the insertion statistics, in the order the kernel writes them.
 STAT_INSERTED, STAT_NONFINITE, STAT_OUTSIDE, STAT_OUT_OF_BAND = 0, 1, 2, 3
 
@@ -102,7 +106,8 @@ def normal_z(a00: float, a01: float, a02: float, a11: float, a12: float, a22: fl
     [0, l_min], so the iteration rises monotonically to l_min without overshoot. The eigenvector is
     the largest cross product of two rows of (A - l_min I). No transcendental functions, which
     makes it about twice as fast as the trigonometric closed form. Returns NaN when the points
-    are degenerate (one point, or collinear: the middle eigenvalue vanishes) and have no normal.
+    are degenerate (one point, or nearly collinear: l_mid < COLLINEAR_RATIO * l_max) and so
+    define no normal.
     """
     tr = a00 + a11 + a22
     if not tr > 0.0:
@@ -125,7 +130,10 @@ def normal_z(a00: float, a01: float, a02: float, a11: float, a12: float, a22: fl
             break
     s23 = tr - lam  # l_mid + l_max
     p23 = c2 - lam * s23  # l_mid * l_max
-    if p23 <= 1e-10 * s23 * s23:
+    disc = s23 * s23 - 4.0 * p23
+    l_mid = 0.5 * (s23 - math.sqrt(disc if disc > 0.0 else 0.0))
+    l_max = s23 - l_mid
+    if l_mid <= COLLINEAR_RATIO * l_max:
         return math.nan
     r0x = a00 - lam
     r1y = a11 - lam

@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from arte.core.errors import InputError
-from arte.core.types import F32, GridSpec, PointCloud, Pose
+from arte.core.types import F32, GridSpec, PointCloud, Pose, lattice_origin
 from arte.mapping import _kernels as k
 from arte.mapping.config import GridMapConfig
 
@@ -104,9 +104,9 @@ class GridMap:
     ) -> None:
         self.config = config or GridMapConfig()
         n = self.config.cells
-        self._spec = GridSpec.centered(
-            center_xy, n * self.config.resolution_m, self.config.resolution_m
-        )
+        res = self.config.resolution_m
+        self._origin_idx = lattice_origin(center_xy, n, res)
+        self._spec = GridSpec(res, (n, n), (self._origin_idx[0] * res, self._origin_idx[1] * res))
         self._robot_z = float(robot_z)
         self._z_ref = float(robot_z if z_ref is None else z_ref)
         self._acc = np.zeros((n, n, k.N_MOMENTS), dtype=np.float64)
@@ -149,9 +149,9 @@ class GridMap:
             raise InputError(f"move_to needs a finite position, got {(x, y, z)!r}")
         self._robot_z = z
         res = self._spec.resolution_m
-        target = GridSpec.centered((x, y), self._spec.shape[1] * res, res)
-        dc = int(round((target.origin_xy[0] - self._spec.origin_xy[0]) / res))
-        dr = int(round((target.origin_xy[1] - self._spec.origin_xy[1]) / res))
+        ix, iy = lattice_origin((x, y), self._spec.shape[1], res)
+        dc = ix - self._origin_idx[0]
+        dr = iy - self._origin_idx[1]
         if dr == 0 and dc == 0:
             return 0, 0
         h, w = self._spec.shape
@@ -168,11 +168,8 @@ class GridMap:
                 cols = (self._c0 + (np.arange(dc) if dc > 0 else np.arange(w + dc, w))) % w
                 k.clear_cols(self._acc, self._zmax, cols.astype(np.int64))
                 self._c0 = (self._c0 + dc) % w
-        self._spec = GridSpec(
-            res,
-            self._spec.shape,
-            (self._spec.origin_xy[0] + dc * res, self._spec.origin_xy[1] + dr * res),
-        )
+        self._origin_idx = (ix, iy)
+        self._spec = GridSpec(res, self._spec.shape, (ix * res, iy * res))
         self._layers = None
         return dr, dc
 

@@ -1,0 +1,53 @@
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from arte.cli.main import app
+
+runner = CliRunner()
+
+
+def test_every_command_has_help() -> None:
+    for args in (
+        ["--help"],
+        ["demo", "--help"],
+        ["bench", "--help"],
+        ["bench", "mapping", "--help"],
+    ):
+        res = runner.invoke(app, args)
+        assert res.exit_code == 0, (args, res.output)
+        assert "Usage" in res.output
+
+
+def test_version() -> None:
+    res = runner.invoke(app, ["--version"])
+    assert res.exit_code == 0 and res.output.startswith("arte ")
+
+
+def test_demo_writes_layer_images(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["demo", "--out", str(tmp_path), "--scans", "2"])
+    assert res.exit_code == 0, res.output
+    for name in ("elevation", "slope", "roughness", "height", "nature_cost", "costmap_mean"):
+        png = tmp_path / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["scans"] == 2 and summary["points_inserted"] > 5000
+    assert 0 < summary["known_fraction"] < 1
+
+
+def test_bench_mapping_json() -> None:
+    res = runner.invoke(app, ["bench", "mapping", "--points", "20000", "--runs", "2", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    for key in ("points_per_s", "reference_points_per_s", "ratio", "layers_ms"):
+        assert out[key] > 0, key
+    assert out["ratio"] == out["points_per_s"] / out["reference_points_per_s"]
+
+
+def test_bad_option_is_a_clear_error() -> None:
+    res = runner.invoke(app, ["demo", "--scans", "0"])
+    assert res.exit_code != 0
+    assert "--scans" in res.output and "greater than or equal to 1" in res.output

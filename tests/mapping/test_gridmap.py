@@ -1,0 +1,255 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from arte.core import InputError, PointCloud, Pose
+from arte.mapping import GridMap, GridMapConfig
+from arte.mapping.synthetic import LidarModel, plane, sample_surface, scan_heightfield, step
+
+SMALL = GridMapConfig(size_m=6.0, resolution_m=0.05)
+
+
+def _fill(cfg: GridMapConfig, height, rng, n_per_cell: int = 8) -> GridMap:  # type: ignore[no-untyped-def]
+    """A map with `n_per_cell` points at random places inside every cell (stratified)."""
+    gmap = GridMap(cfg)
+    cx, cy = gmap.spec.cell_centers()
+    res = cfg.resolution_m
+    for _ in range(n_per_cell):
+        x = cx + rng.uniform(-0.499, 0.499, cx.shape) * res
+        y = cy + rng.uniform(-0.499, 0.499, cy.shape) * res
+        pts = np.stack([x, y, height(x, y)], -1).reshape(-1, 3)
+        gmap.insert(pts.astype(np.float32))
+    return gmap
+
+
+def test_flat_plane_has_zero_slope_everywhere_observed(rng: np.random.Generator) -> None:
+    gmap = _fill(SMALL, plane(0.0, z0=0.3), rng)
+    lay = gmap.layers()
+    assert lay.known.all()
+    slope = np.degrees(lay.slope)
+    assert np.isfinite(slope).all()
+    assert np.nanmax(slope) < 0.01
+    assert np.allclose(lay.elevation, 0.3, atol=1e-5)
+    assert np.nanmax(lay.roughness) < 1e-4
+    assert not gmap.constraint_mask().any()
+
+
+@pytest.mark.parametrize("azimuth_deg", [0.0, 37.0, 90.0, 200.0])
+def test_tilted_plane_slope_is_20_degrees(rng: np.random.Generator, azimuth_deg: float) -> None:
+    gmap = _fill(SMALL, plane(math.radians(20.0), math.radians(azimuth_deg)), rng)
+    slope = np.degrees(gmap.layers().slope)
+    assert np.isfinite(slope).all()
+    assert np.abs(slope - 20.0).max() < 0.5
+
+
+def test_tilted_plane_seen_by_a_lidar(rng: np.random.Generator) -> None:
+    """Real scan geometry (rings, sparse far cells): every fitted slope is 20 +- 0.5 degrees."""
+    surf = plane(math.radians(20.0), math.radians(30.0))
+    gmap = GridMap(GridMapConfig(size_m=12.0))
+    lidar = LidarModel(range_noise_m=0.0, columns=512)
+    for x in (-1.0, 0.0, 1.0):
+        z = float(surf(np.array([x]), np.array([0.0]))[0])
+        gmap.insert(scan_heightfield(surf, Pose.from_xyz_rpy(x, 0.0, z + 0.7), lidar, rng))
+    slope = np.degrees(gmap.layers().slope)
+    fitted = np.isfinite(slope)
+    assert fitted.sum() > 2000
+    assert np.abs(slope[fitted] - 20.0).max() < 0.5
+
+
+def test_roughness_is_the_std_of_z_per_cell() -> None:
+    """Each cell gets z = c +- s_ij (equal counts): its std is exactly s_ij."""
+    cfg = GridMapConfig(size_m=1.0, resolution_m=0.1)
+    gmap = GridMap(cfg)
+    spec = gmap.spec
+    s = np.arange(100, dtype=np.float64).reshape(10, 10) * 0.001
+    cx, cy = spec.cell_centers()
+    pts = []
+    for sign in (-1.0, 1.0):
+        for off in (-0.02, 0.02):
+            pts.append(np.stack([cx + off, cy - off, 0.5 + sign * s], -1).reshape(-1, 3))
+    gmap.insert(np.concatenate(pts).astype(np.float32))
+    lay = gmap.layers()
+    assert np.allclose(lay.roughness, s, atol=2e-6)
+    assert np.all(lay.count == 4)
+    cn = gmap.nature_cost()
+    assert np.allclose(cn[2], np.clip(s / cfg.r_max_m, 0, 1), atol=1e-4)
+
+
+def test_step_is_marked_lethal_in_the_constraint_map(rng: np.random.Generator) -> None:
+    cfg = GridMapConfig(size_m=6.0)
+    gmap = _fill(cfg, step(0.4, x_step=0.0), rng)
+    lay = gmap.layers()
+    lethal = gmap.constraint_mask(lay)
+    gx, _ = lay.spec.cell_centers()
+    # Upper side within the ground window of the edge: lethal; far from the edge: not.
+    near_top = (gx > 0.0) & (gx < cfg.ground_radius_m - 0.05)
+    assert lethal[near_top].all()
+    far = np.abs(gx) > cfg.ground_radius_m + 0.1
+    assert not lethal[far].any()
+    assert not lethal[gx < 0].any()
+    cn = gmap.nature_cost(lay)
+    assert cn[0][near_top].min() == pytest.approx(1.0)
+    assert np.nanmax(np.degrees(lay.slope)[far]) < 0.01
+
+
+def test_nature_cost_range_and_known_mask(rng: np.random.Generator) -> None:
+    gmap = GridMap(SMALL)
+    gmap.insert(sample_surface(plane(0.5), 3000, (-1, 1, -1, 1), rng, 0.05))
+    cn = gmap.nature_cost()
+    lay = gmap.layers()
+    assert cn.shape == (3, SMALL.cells, SMALL.cells) and cn.dtype == np.float32
+    assert np.isfinite(cn).all() and cn.min() >= 0 and cn.max() <= 1
+    assert (cn[:, ~lay.known] == 0).all()
+    assert 0 < lay.known.mean() < 0.5
+
+
+@pytest.mark.parametrize(
+    "moves",
+    [
+        [(0.3, 0.0), (0.6, 0.0)],
+        [(-0.45, 0.0), (-0.45, -0.5)],
+        [(0.25, 0.35), (-0.3, 0.4), (0.0, -0.6)],
+        [(1.0, -1.0), (-1.02, 1.07)],
+    ],
+)
+def test_rolling_keeps_world_values(
+    rng: np.random.Generator, moves: list[tuple[float, float]]
+) -> None:
+    """After moves in any direction, a world point maps to the same layer values as in a map
+    built fresh at the final position from the same points."""
+    cfg = GridMapConfig(size_m=4.0)
+    surf = plane(math.radians(10.0), 0.3)
+    core = (-0.7, 0.7, -0.7, 0.7)  # stays inside every footprint below
+    first = sample_surface(surf, 20000, core, rng, 0.01)
+    later = sample_surface(surf, 20000, core, rng, 0.01)
+    rolling = GridMap(cfg)
+    rolling.insert(first)
+    for xy in moves:
+        rolling.move_to(xy)
+    rolling.insert(later)
+    fresh = GridMap(cfg, center_xy=moves[-1])
+    assert fresh.spec == rolling.spec
+    fresh.insert(first)
+    fresh.insert(later)
+    a, b = rolling.layers(), fresh.layers()
+    probe = rng.uniform(-0.6, 0.6, (500, 2))
+    rc = a.spec.world_to_index(probe)
+    for name in ("elevation", "roughness", "count", "max_height", "slope", "height"):
+        va = a[name][rc[:, 0], rc[:, 1]]
+        vb = b[name][rc[:, 0], rc[:, 1]]
+        assert np.allclose(va, vb, atol=1e-5, equal_nan=True), name
+    assert np.array_equal(a.known, b.known)
+
+
+def test_rolling_forgets_what_leaves_the_map(rng: np.random.Generator) -> None:
+    cfg = GridMapConfig(size_m=2.0)
+    gmap = GridMap(cfg)
+    gmap.insert(sample_surface(plane(0.0), 5000, (-0.9, -0.5, -0.9, 0.9), rng))
+    assert gmap.layers().known.sum() > 0
+    gmap.move_to((1.2, 0.0))  # the strip x < 0.2 leaves
+    assert gmap.layers().known.sum() == 0
+    gmap.move_to((-1.2, 0.0))  # coming back does not resurrect it
+    assert gmap.layers().known.sum() == 0
+    gmap.move_to((50.0, 50.0))  # a jump larger than the map clears it all
+    assert gmap.spec.center_xy == pytest.approx((50.0, 50.0), abs=0.05)
+
+
+# -- bad input ------------------------------------------------------------------------------
+
+
+def test_nonfinite_points_are_dropped_counted_and_do_not_poison(rng: np.random.Generator) -> None:
+    good = sample_surface(plane(0.2), 4000, (-1, 1, -1, 1), rng, 0.01)
+    bad = good[:300].copy()
+    bad[:100, 0] = np.nan
+    bad[100:200, 1] = np.inf
+    bad[200:, 2] = -np.inf
+    clean = GridMap(SMALL)
+    clean.insert(good)
+    dirty = GridMap(SMALL)
+    dirty.insert(np.concatenate([bad, good]))
+    assert dirty.stats.nonfinite == 300
+    assert dirty.stats.inserted == len(good)
+    a, b = clean.layers(), dirty.layers()
+    for name in ("elevation", "slope", "roughness", "count", "height"):
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+
+
+def test_outside_and_implausible_points_are_dropped_and_counted() -> None:
+    gmap = GridMap(SMALL, robot_z=1.0)
+    pts = np.array(
+        [
+            [0.0, 0.0, 1.0],  # kept
+            [100.0, 0.0, 1.0],  # outside
+            [0.0, -3.5, 1.0],  # outside (map is 6 m)
+            [0.0, 0.0, 1.0 + SMALL.z_above_robot_m + 0.1],  # too high
+            [0.0, 0.0, 1.0 - SMALL.z_below_robot_m - 0.1],  # too low
+            [0.0, 0.0, 1e30],  # absurd
+        ],
+        np.float32,
+    )
+    assert gmap.insert(pts) == 1
+    s = gmap.stats
+    assert (s.inserted, s.outside, s.out_of_band, s.nonfinite) == (1, 2, 3, 0)
+    assert s.dropped == 5 and s.received == 6
+    # The band follows the robot: at robot z = 10 the first point is now too low.
+    assert gmap.insert(pts[:1], robot_z=10.0) == 0
+    gmap.move_to((0.0, 0.0, 1.0))
+    assert gmap.insert(pts[:1]) == 1
+
+
+def test_empty_cloud_is_counted() -> None:
+    gmap = GridMap(SMALL)
+    assert gmap.insert(np.zeros((0, 3), np.float32)) == 0
+    assert gmap.insert(PointCloud(np.zeros((0, 3), np.float32))) == 0
+    assert gmap.stats.empty_clouds == 2 and gmap.stats.clouds == 2
+    assert not gmap.layers().known.any()
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        (np.zeros((5, 3), np.float64), "dtype float32, got float64"),
+        (np.zeros((5, 2), np.float32), r"shape \(N, 3\), got \(5, 2\)"),
+        (np.zeros(9, np.float32), r"shape \(N, 3\), got \(9,\)"),
+        ([[0.0, 0.0, 0.0]], "got list"),
+        (PointCloud(np.zeros((2, 3), np.float32), frame="lidar"), "frame 'lidar'"),
+    ],
+)
+def test_wrong_shape_or_dtype_raises_input_error(value: object, match: str) -> None:
+    gmap = GridMap(SMALL)
+    with pytest.raises(InputError, match=match):
+        gmap.insert(value)  # type: ignore[arg-type]
+    assert gmap.stats.received == 0
+
+
+def test_move_to_rejects_nonfinite() -> None:
+    gmap = GridMap(SMALL)
+    with pytest.raises(InputError, match="finite"):
+        gmap.move_to((math.nan, 0.0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    arrays(
+        np.float32,
+        st.tuples(st.integers(0, 200), st.just(3)),
+        elements=st.floats(width=32, allow_nan=True, allow_infinity=True),
+    )
+)
+def test_any_cloud_is_accounted_for_and_layers_stay_sane(pts: np.ndarray) -> None:
+    gmap = GridMap(GridMapConfig(size_m=2.0, resolution_m=0.1))
+    gmap.insert(pts)
+    s = gmap.stats
+    assert s.inserted + s.dropped == s.received == len(pts)
+    lay = gmap.layers()
+    assert int(lay.count.sum()) == s.inserted
+    cn = gmap.nature_cost(lay)
+    assert np.isfinite(cn).all() and cn.min() >= 0.0 and cn.max() <= 1.0
+    assert np.all(np.isfinite(lay.elevation[lay.known]))
+    assert np.all(lay.roughness[lay.known] >= 0)

@@ -1,0 +1,100 @@
+"""The layering of DESIGN.md: imports point down only."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "arte"
+
+# package -> arte packages it must not import
+FORBIDDEN = {
+    "core": {
+        "mapping",
+        "costmap",
+        "learning",
+        "supervision",
+        "planning",
+        "metrics",
+        "sim",
+        "io",
+        "pipeline",
+        "ros",
+        "experiments",
+        "cli",
+        "bench",
+        "viz",
+    },
+    "mapping": {
+        "costmap",
+        "learning",
+        "supervision",
+        "planning",
+        "sim",
+        "pipeline",
+        "ros",
+        "experiments",
+        "cli",
+        "bench",
+        "viz",
+    },
+    "learning": {
+        "mapping",
+        "costmap",
+        "supervision",
+        "sim",
+        "pipeline",
+        "ros",
+        "experiments",
+        "cli",
+    },
+    "sim": {
+        "mapping",
+        "costmap",
+        "learning",
+        "supervision",
+        "planning",
+        "pipeline",
+        "ros",
+        "experiments",
+        "cli",
+        "io",
+        "bench",
+    },
+    "costmap": {"pipeline", "ros", "experiments", "cli", "sim"},
+}
+
+
+def _arte_imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module]
+        else:
+            continue
+        for n in names:
+            parts = n.split(".")
+            if parts[0] == "arte" and len(parts) > 1:
+                out.add(parts[1])
+    return out
+
+
+@pytest.mark.parametrize("package", sorted(FORBIDDEN))
+def test_imports_point_down(package: str) -> None:
+    root = SRC / package
+    if not root.exists():
+        pytest.skip(f"arte.{package} does not exist yet")
+    for py in root.rglob("*.py"):
+        bad = _arte_imports(py) & FORBIDDEN[package]
+        assert not bad, f"{py.relative_to(SRC)} imports arte.{sorted(bad)}"
+
+
+def test_torch_stays_out_of_mapping_and_core() -> None:
+    for package in ("core", "mapping"):
+        for py in (SRC / package).rglob("*.py"):
+            assert "import torch" not in py.read_text(), py
