@@ -28,13 +28,13 @@ def mapping(
         typer.echo(json.dumps(res.to_dict()))
         return
     t = Table(title=f"grid map, {res.map_cells} cells, {res.points:,} points, median of {res.runs}")
-    t.add_column("measure")
+    t.add_column("measure", no_wrap=True, min_width=44)
     t.add_column("value", justify="right")
-    t.add_row("insert, ours [M points/s, 1 thread]", f"{res.points_per_s / 1e6:.1f}")
-    t.add_row("insert, numpy bincount [M points/s]", f"{res.reference_points_per_s / 1e6:.1f}")
+    t.add_row("insert, ours (M points/s, 1 thread)", f"{res.points_per_s / 1e6:.1f}")
+    t.add_row("insert, numpy bincount (M points/s)", f"{res.reference_points_per_s / 1e6:.1f}")
     t.add_row("ratio", f"{res.ratio:.1f}x")
     t.add_row(
-        f"all layers + C_n + constraint [ms, {res.layers_threads} threads]", f"{res.layers_ms:.2f}"
+        f"layers + C_n + constraint, {res.layers_threads} threads (ms)", f"{res.layers_ms:.2f}"
     )
-    t.add_row("all layers + C_n + constraint [ms, 1 thread]", f"{res.layers_ms_1thread:.2f}")
-    console.print(t)
+    t.add_row("layers + C_n + constraint, 1 thread (ms)", f"{res.layers_ms_1thread:.2f}")
+    console.print(t, width=100)

@@ -38,7 +38,7 @@ def main(
 @app.command()
 def demo(
     out: Path = typer.Option(Path("runs/demo"), help="Folder the images and summary go to."),
-    scans: int = typer.Option(8, min=1, max=200, help="LiDAR scans taken along the drive."),
+    scans: int = typer.Option(12, min=1, max=200, help="LiDAR scans taken along the drive."),
     seed: int = typer.Option(0, help="Seed of the terrain and the sensor noise."),
 ) -> None:
     """Build a grid map from LiDAR scans of a synthetic terrain and draw its layers as PNG."""

@@ -97,72 +97,114 @@ def insert_points(
     stats[STAT_OUT_OF_BAND] += n_band
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def normal_z(a00: float, a01: float, a02: float, a11: float, a12: float, a22: float) -> float:
-    """|z| of the unit eigenvector of the smallest eigenvalue of a symmetric 3 x 3 covariance.
+NEWTON_ITERATIONS = 10
+"""Fixed Newton steps for the smallest eigenvalue (no data-dependent exit, so the row loop
+vectorises). Six already reach 1e-4 degrees wherever l_min < l_mid / 2; the rest guard nearly
+isotropic neighbourhoods (bushes), whose normal is poorly defined anyway."""
 
-    The smallest eigenvalue is found by Newton's method on the characteristic polynomial
-    p(l) = det(A - l I) from l = 0: for a positive semi-definite A, p is convex and decreasing on
-    [0, l_min], so the iteration rises monotonically to l_min without overshoot. The eigenvector is
-    the largest cross product of two rows of (A - l_min I). No transcendental functions, which
-    makes it about twice as fast as the trigonometric closed form. Returns NaN when the points
-    are degenerate (one point, or nearly collinear: l_mid < COLLINEAR_RATIO * l_max) and so
-    define no normal.
+# atan(t) on [0, 1], minimax polynomial in t^2 (|error| < 1e-5 rad).
+_AT1, _AT3, _AT5, _AT7, _AT9, _AT11 = (
+    0.99997726,
+    -0.33262347,
+    0.19354346,
+    -0.11643287,
+    0.05265332,
+    -0.01172120,
+)
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract", "arcp"})
+def slope_from_covariance(
+    a00: np.ndarray,
+    a01: np.ndarray,
+    a02: np.ndarray,
+    a11: np.ndarray,
+    a12: np.ndarray,
+    a22: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """out[j] = angle (rad) between vertical and the PCA normal of covariance j; NaN if none.
+
+    The normal is the eigenvector of the smallest eigenvalue. That eigenvalue comes from Newton's
+    method on the characteristic polynomial p(l) = det(A - l I) of the trace-normalised matrix,
+    from l = 0: for a positive semi-definite A, p is convex and decreasing on [0, l_min], so the
+    iteration rises monotonically to l_min without overshoot. The eigenvector is the largest
+    cross product of two rows of (A - l_min I) and the angle atan(|horizontal| / |vertical|)
+    by a polynomial. The loop is branch-free (selects only) so LLVM vectorises it: about 4x
+    faster than the trigonometric closed form with acos. NaN where the points define no plane:
+    none, or nearly collinear (l_mid < COLLINEAR_RATIO * l_max: one scan line).
     """
-    tr = a00 + a11 + a22
-    if not tr > 0.0:
-        return math.nan
-    c2 = a00 * a11 - a01 * a01 + a00 * a22 - a02 * a02 + a11 * a22 - a12 * a12
-    det = (
-        a00 * (a11 * a22 - a12 * a12)
-        - a01 * (a01 * a22 - a12 * a02)
-        + a02 * (a01 * a12 - a11 * a02)
-    )
-    lam = 0.0
-    for _ in range(8):
-        p = ((tr - lam) * lam - c2) * lam + det
-        dp = (2.0 * tr - 3.0 * lam) * lam - c2
-        if dp >= 0.0:
-            break
-        step = p / dp
-        lam -= step
-        if abs(step) <= 1e-10 * tr:
-            break
-    s23 = tr - lam  # l_mid + l_max
-    p23 = c2 - lam * s23  # l_mid * l_max
-    disc = s23 * s23 - 4.0 * p23
-    l_mid = 0.5 * (s23 - math.sqrt(disc if disc > 0.0 else 0.0))
-    l_max = s23 - l_mid
-    if l_mid <= COLLINEAR_RATIO * l_max:
-        return math.nan
-    r0x = a00 - lam
-    r1y = a11 - lam
-    r2z = a22 - lam
-    # Cross products of the row pairs (0, 1), (0, 2), (1, 2) of A - lam I.
-    c1x = a01 * a12 - a02 * r1y
-    c1y = a02 * a01 - r0x * a12
-    c1z = r0x * r1y - a01 * a01
-    c2x = a01 * r2z - a02 * a12
-    c2y = a02 * a02 - r0x * r2z
-    c2z = r0x * a12 - a01 * a02
-    c3x = r1y * r2z - a12 * a12
-    c3y = a12 * a02 - a01 * r2z
-    c3z = a01 * a12 - r1y * a02
-    n1 = c1x * c1x + c1y * c1y + c1z * c1z
-    n2 = c2x * c2x + c2y * c2y + c2z * c2z
-    n3 = c3x * c3x + c3y * c3y + c3z * c3z
-    if n1 >= n2 and n1 >= n3:
-        vz = c1z
-        nn = n1
-    elif n2 >= n3:
-        vz = c2z
-        nn = n2
-    else:
-        vz = c3z
-        nn = n3
-    if nn <= 0.0:
-        return math.nan
-    return abs(vz) / math.sqrt(nn)
+    for j in range(out.shape[0]):
+        x00 = a00[j]
+        x01 = a01[j]
+        x02 = a02[j]
+        x11 = a11[j]
+        x12 = a12[j]
+        x22 = a22[j]
+        tr = x00 + x11 + x22
+        sc = 1.0 / tr if tr > 0.0 else 0.0
+        x00 *= sc
+        x01 *= sc
+        x02 *= sc
+        x11 *= sc
+        x12 *= sc
+        x22 *= sc
+        c2 = x00 * x11 - x01 * x01 + x00 * x22 - x02 * x02 + x11 * x22 - x12 * x12
+        det = (
+            x00 * (x11 * x22 - x12 * x12)
+            - x01 * (x01 * x22 - x12 * x02)
+            + x02 * (x01 * x12 - x11 * x02)
+        )
+        lam = 0.0
+        for _ in range(NEWTON_ITERATIONS):
+            pv = ((1.0 - lam) * lam - c2) * lam + det
+            dp = (2.0 - 3.0 * lam) * lam - c2
+            dp = dp if dp < -1e-30 else -1e-30
+            lam = lam - pv / dp
+        s23 = 1.0 - lam  # l_mid + l_max
+        p23 = c2 - lam * s23  # l_mid * l_max
+        disc = s23 * s23 - 4.0 * p23
+        disc = disc if disc > 0.0 else 0.0
+        l_mid = 0.5 * (s23 - math.sqrt(disc))
+        l_max = s23 - l_mid
+        r0x = x00 - lam
+        r1y = x11 - lam
+        r2z = x22 - lam
+        # Cross products of the row pairs (0, 1), (0, 2), (1, 2) of A - lam I.
+        c1x = x01 * x12 - x02 * r1y
+        c1y = x02 * x01 - r0x * x12
+        c1z = r0x * r1y - x01 * x01
+        c2x = x01 * r2z - x02 * x12
+        c2y = x02 * x02 - r0x * r2z
+        c2z = r0x * x12 - x01 * x02
+        c3x = r1y * r2z - x12 * x12
+        c3y = x12 * x02 - x01 * r2z
+        c3z = x01 * x12 - r1y * x02
+        h1 = c1x * c1x + c1y * c1y
+        h2 = c2x * c2x + c2y * c2y
+        h3 = c3x * c3x + c3y * c3y
+        n1 = h1 + c1z * c1z
+        n2 = h2 + c2z * c2z
+        n3 = h3 + c3z * c3z
+        first = n1 >= n2
+        vz = c1z if first else c2z
+        hz = h1 if first else h2
+        nn = n1 if first else n2
+        third = n3 > nn
+        vz = c3z if third else vz
+        hz = h3 if third else hz
+        nn = n3 if third else nn
+        hh = math.sqrt(hz)
+        az = abs(vz)
+        steep = hh > az
+        num = az if steep else hh
+        den = hh if steep else az
+        t = num / den if den > 0.0 else 0.0
+        t2 = t * t
+        at = t * (_AT1 + t2 * (_AT3 + t2 * (_AT5 + t2 * (_AT7 + t2 * (_AT9 + t2 * _AT11)))))
+        ang = (0.5 * math.pi - at) if steep else at
+        bad = (tr <= 0.0) | (l_mid <= COLLINEAR_RATIO * l_max) | (nn <= 0.0)
+        out[j] = math.nan if bad else ang
 
 
 @numba.njit(cache=True, nogil=True)
@@ -181,7 +223,7 @@ def _row_moments(
     g: np.ndarray,
     write_layers: bool,
 ) -> None:
-    """Moments of logical row i in one map-wide frame into g (W, 10), and, when `write_layers`,
+    """Moments of logical row i in one map-wide frame into g (10, W), and, when `write_layers`,
     its per-cell layers (a neighbour row of another band leaves them to that band)."""
     h, w = zmax.shape
     si = i + r0
@@ -194,7 +236,6 @@ def _row_moments(
             sj -= w
         a = acc[si, sj]
         n = a[0]
-        gg = g[j]
         if n <= 0.0:
             if write_layers:
                 elevation[i, j] = np.nan
@@ -202,7 +243,7 @@ def _row_moments(
                 max_height[i, j] = np.nan
                 count[i, j] = 0.0
             for m in range(N_MOMENTS):
-                gg[m] = 0.0
+                g[m, j] = 0.0
             continue
         if write_layers:
             mz = a[3] / n
@@ -212,30 +253,59 @@ def _row_moments(
             max_height[i, j] = zmax[si, sj]
             count[i, j] = np.float32(n)
         cx = (j + 0.5) * res
-        gg[0] = n
-        gg[1] = a[1] + n * cx
-        gg[2] = a[2] + n * cy
-        gg[3] = a[3]
-        gg[4] = a[4] + 2.0 * cx * a[1] + n * cx * cx
-        gg[5] = a[5] + cx * a[2] + cy * a[1] + n * cx * cy
-        gg[6] = a[6] + cx * a[3]
-        gg[7] = a[7] + 2.0 * cy * a[2] + n * cy * cy
-        gg[8] = a[8] + cy * a[3]
-        gg[9] = a[9]
+        g[0, j] = n
+        g[1, j] = a[1] + n * cx
+        g[2, j] = a[2] + n * cy
+        g[3, j] = a[3]
+        g[4, j] = a[4] + 2.0 * cx * a[1] + n * cx * cx
+        g[5, j] = a[5] + cx * a[2] + cy * a[1] + n * cx * cy
+        g[6, j] = a[6] + cx * a[3]
+        g[7, j] = a[7] + 2.0 * cy * a[2] + n * cy * cy
+        g[8, j] = a[8] + cy * a[3]
+        g[9, j] = a[9]
 
 
 @numba.njit(cache=True, nogil=True)
 def _box3(g: np.ndarray, out: np.ndarray) -> None:
-    """out[j] = g[j-1] + g[j] + g[j+1] along the row (missing neighbours at the edges count 0)."""
-    w = g.shape[0]
+    """out[:, j] = g[:, j-1] + g[:, j] + g[:, j+1] along the row (missing edge neighbours: 0)."""
+    w = g.shape[1]
+    for m in range(N_MOMENTS):
+        gm = g[m]
+        om = out[m]
+        om[0] = gm[0] + (gm[1] if w > 1 else 0.0)
+        for j in range(1, w - 1):
+            om[j] = gm[j - 1] + gm[j] + gm[j + 1]
+        if w > 1:
+            om[w - 1] = gm[w - 2] + gm[w - 1]
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def _row_covariance(
+    up: np.ndarray,
+    mid: np.ndarray,
+    dn: np.ndarray,
+    fu: float,
+    fd: float,
+    min_points: int,
+    cov: np.ndarray,
+    valid: np.ndarray,
+) -> None:
+    """Covariance (6, W) of the 3 x 3 neighbourhoods of a row from its box-summed moments."""
+    w = cov.shape[1]
     for j in range(w):
-        for m in range(N_MOMENTS):
-            s = g[j, m]
-            if j > 0:
-                s += g[j - 1, m]
-            if j < w - 1:
-                s += g[j + 1, m]
-            out[j, m] = s
+        n = fu * up[0, j] + mid[0, j] + fd * dn[0, j]
+        ok = n >= min_points
+        valid[j] = ok
+        inv = 1.0 / n if ok else 0.0
+        mx = (fu * up[1, j] + mid[1, j] + fd * dn[1, j]) * inv
+        my = (fu * up[2, j] + mid[2, j] + fd * dn[2, j]) * inv
+        mz = (fu * up[3, j] + mid[3, j] + fd * dn[3, j]) * inv
+        cov[0, j] = (fu * up[4, j] + mid[4, j] + fd * dn[4, j]) * inv - mx * mx
+        cov[1, j] = (fu * up[5, j] + mid[5, j] + fd * dn[5, j]) * inv - mx * my
+        cov[2, j] = (fu * up[6, j] + mid[6, j] + fd * dn[6, j]) * inv - mx * mz
+        cov[3, j] = (fu * up[7, j] + mid[7, j] + fd * dn[7, j]) * inv - my * my
+        cov[4, j] = (fu * up[8, j] + mid[8, j] + fd * dn[8, j]) * inv - my * mz
+        cov[5, j] = (fu * up[9, j] + mid[9, j] + fd * dn[9, j]) * inv - mz * mz
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
@@ -261,8 +331,8 @@ def compute_layers(
     neighbours (NaN where fewer than `min_points_slope` points or degenerate). NaN = no data.
 
     Rows are split into `blocks` bands computed in parallel; each band keeps the row-box-summed
-    moments of three consecutive rows in a small ring (cache resident), so nothing of the
-    map's size is allocated.
+    moments of three consecutive rows in a small ring (cache resident, structure of arrays so
+    the row loops vectorise); nothing of the map's size is allocated.
     """
     h, w = zmax.shape
     band = (h + blocks - 1) // blocks
@@ -271,8 +341,11 @@ def compute_layers(
         b1 = min(h, b0 + band)
         if b0 >= b1:
             continue
-        g = np.zeros((w, N_MOMENTS), dtype=np.float64)
-        ring = np.zeros((3, w, N_MOMENTS), dtype=np.float64)
+        g = np.zeros((N_MOMENTS, w), dtype=np.float64)
+        ring = np.zeros((3, N_MOMENTS, w), dtype=np.float64)
+        cov = np.zeros((6, w), dtype=np.float64)
+        valid = np.zeros(w, dtype=np.bool_)
+        srow = np.empty(w, dtype=np.float64)
         lo = max(0, b0 - 1)
         hi = min(h, b1 + 1)
         # Prime the ring with rows lo and lo + 1 (lo < b0 is a neighbour from the band above).
@@ -312,34 +385,24 @@ def compute_layers(
                     nxt < b1,
                 )
                 _box3(g, ring[nxt % 3])
-            up = ring[(i - 1) % 3]
-            mid = ring[i % 3]
-            dn = ring[(i + 1) % 3]
             fu = 1.0 if i > 0 else 0.0
             fd = 1.0 if i + 1 < h else 0.0
+            _row_covariance(
+                ring[(i - 1) % 3],
+                ring[i % 3],
+                ring[(i + 1) % 3],
+                fu,
+                fd,
+                min_points_slope,
+                cov,
+                valid,
+            )
+            slope_from_covariance(cov[0], cov[1], cov[2], cov[3], cov[4], cov[5], srow)
             for j in range(w):
-                if count[i, j] <= 0.0:
-                    slope[i, j] = np.nan
-                    continue
-                n = fu * up[j, 0] + mid[j, 0] + fd * dn[j, 0]
-                if n < min_points_slope:
-                    slope[i, j] = np.nan
-                    continue
-                inv = 1.0 / n
-                mx = (fu * up[j, 1] + mid[j, 1] + fd * dn[j, 1]) * inv
-                my = (fu * up[j, 2] + mid[j, 2] + fd * dn[j, 2]) * inv
-                mz = (fu * up[j, 3] + mid[j, 3] + fd * dn[j, 3]) * inv
-                cxx = (fu * up[j, 4] + mid[j, 4] + fd * dn[j, 4]) * inv - mx * mx
-                cxy = (fu * up[j, 5] + mid[j, 5] + fd * dn[j, 5]) * inv - mx * my
-                cxz = (fu * up[j, 6] + mid[j, 6] + fd * dn[j, 6]) * inv - mx * mz
-                cyy = (fu * up[j, 7] + mid[j, 7] + fd * dn[j, 7]) * inv - my * my
-                cyz = (fu * up[j, 8] + mid[j, 8] + fd * dn[j, 8]) * inv - my * mz
-                czz = (fu * up[j, 9] + mid[j, 9] + fd * dn[j, 9]) * inv - mz * mz
-                nz = normal_z(cxx, cxy, cxz, cyy, cyz, czz)
-                if math.isnan(nz):
-                    slope[i, j] = np.nan
+                if count[i, j] > 0.0 and valid[j]:
+                    slope[i, j] = np.float32(srow[j])
                 else:
-                    slope[i, j] = np.float32(math.acos(min(1.0, nz)))
+                    slope[i, j] = np.nan
 
 
 @numba.njit(cache=True, nogil=True)
@@ -385,34 +448,64 @@ def _min1d(src: np.ndarray, dst: np.ndarray, r: int, pad_g: np.ndarray, pad_h: n
         dst[x] = a if a < c else c
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, parallel=True)
 def height_above_ground(elevation: np.ndarray, r: int, out: np.ndarray) -> None:
     """out = elevation - (lowest elevation within a (2r+1)^2 window); NaN stays NaN.
 
-    NaN (unknown) cells are ignored by the window. A separable erosion, O(1) per cell.
+    NaN (unknown) cells are ignored by the window. A separable erosion, O(1) per cell: rows
+    first into a transposed buffer, then its rows (the original columns), both contiguous.
     """
     h, w = elevation.shape
     k = 2 * r + 1
     inf = np.float32(np.inf)
-    tmp = np.empty((h, w), dtype=np.float32)
     m = max(h, w) + 2 * r
     m = ((m + k - 1) // k) * k
-    pad_g = np.empty(m, dtype=np.float32)
-    pad_h = np.empty(m, dtype=np.float32)
-    row = np.empty(w, dtype=np.float32)
-    res_row = np.empty(w, dtype=np.float32)
-    for i in range(h):
+    tmp_t = np.empty((w, h), dtype=np.float32)
+    for i in numba.prange(h):
+        pad_g = np.empty(m, dtype=np.float32)
+        pad_h = np.empty(m, dtype=np.float32)
+        row = np.empty(w, dtype=np.float32)
+        res_row = np.empty(w, dtype=np.float32)
         for j in range(w):
             v = elevation[i, j]
             row[j] = inf if math.isnan(v) else v
         _min1d(row, res_row, r, pad_g, pad_h)
-        tmp[i, :] = res_row
-    colv = np.empty(h, dtype=np.float32)
-    res_col = np.empty(h, dtype=np.float32)
-    for j in range(w):
-        for i in range(h):
-            colv[i] = tmp[i, j]
-        _min1d(colv, res_col, r, pad_g, pad_h)
-        for i in range(h):
+        for j in range(w):
+            tmp_t[j, i] = res_row[j]
+    ground_t = np.empty((w, h), dtype=np.float32)
+    for j in numba.prange(w):
+        pad_g = np.empty(m, dtype=np.float32)
+        pad_h = np.empty(m, dtype=np.float32)
+        _min1d(tmp_t[j], ground_t[j], r, pad_g, pad_h)
+    for i in numba.prange(h):
+        for j in range(w):
             v = elevation[i, j]
-            out[i, j] = np.float32(np.nan) if math.isnan(v) else v - res_col[i]
+            out[i, j] = np.float32(np.nan) if math.isnan(v) else v - ground_t[j, i]
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def nature_cost(
+    height: np.ndarray,
+    slope: np.ndarray,
+    roughness: np.ndarray,
+    inv_h: float,
+    inv_s: float,
+    inv_r: float,
+    out: np.ndarray,
+) -> None:
+    """out (3, H, W) = clip(layer / normaliser, 0, 1) for height, slope, roughness; NaN -> 0."""
+    h, w = height.shape
+    for i in numba.prange(h):
+        for j in range(w):
+            for c in range(3):
+                if c == 0:
+                    v = height[i, j] * inv_h
+                elif c == 1:
+                    v = slope[i, j] * inv_s
+                else:
+                    v = roughness[i, j] * inv_r
+                if not (v > 0.0):  # NaN or negative
+                    v = 0.0
+                elif v > 1.0:
+                    v = 1.0
+                out[c, i, j] = v

@@ -317,16 +317,15 @@ def nature_cost(layers: MapLayers, config: GridMapConfig) -> F32:
     """C_n of `layers` as (3, H, W) float32 in [0, 1] (see `GridMap.nature_cost`)."""
     h, w = layers.spec.shape
     out = np.empty((3, h, w), np.float32)
-    for c, (layer, norm) in enumerate(
-        (
-            (layers.height, config.h_max_m),
-            (layers.slope, config.slope_max_rad),
-            (layers.roughness, config.r_max_m),
-        )
-    ):
-        np.multiply(layer, np.float32(1.0 / norm), out=out[c])
-    np.nan_to_num(out, copy=False, nan=0.0)
-    np.clip(out, 0.0, 1.0, out=out)
+    k.nature_cost(
+        layers.height,
+        layers.slope,
+        layers.roughness,
+        1.0 / config.h_max_m,
+        1.0 / config.slope_max_rad,
+        1.0 / config.r_max_m,
+        out,
+    )
     return out
 
 
