@@ -10,6 +10,7 @@ from arte.core.errors import (
     SimulationError,
 )
 from arte.core.io import atomic_write_bytes, atomic_write_text
+from arte.core.robot import RobotGeometry
 from arte.core.types import CellIndex, GridSpec, ImuBatch, PointCloud, Pose, quat_from_rpy
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "InputError",
     "PointCloud",
     "Pose",
+    "RobotGeometry",
     "SimulationError",
     "atomic_write_bytes",
     "atomic_write_text",
