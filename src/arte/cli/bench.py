@@ -1,11 +1,15 @@
-"""`arte bench ...`: speed benchmarks."""
+"""`arte bench ...`: speed benchmarks and the Table III image benchmark."""
 
 from __future__ import annotations
 
 import json
+import shlex
+import sys
+from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 app = typer.Typer(
@@ -38,3 +42,95 @@ def mapping(
     )
     t.add_row("all layers + C_n + constraint [ms, 1 thread]", f"{res.layers_ms_1thread:.2f}")
     console.print(t)
+
+
+def _csv(value: str) -> list[str]:
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def _run_with_bar(specs: list, out: Path, workers: int, ray_address: str | None, cmd: str) -> dict:
+    from arte.bench.ocl.runner import run_sweep
+
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} runs"),
+        TimeElapsedColumn(),
+        console=console,
+    ) as bar:
+        task = bar.add_task("sweep", total=len(specs))
+
+        def progress(done: int, total: int, last: dict | None) -> None:
+            desc = "sweep" if last is None else f"{last['key']}: {last['final_accuracy']:.3f}"
+            bar.update(task, completed=done, total=total, description=desc)
+
+        return run_sweep(specs, out, workers, ray_address, cmd, progress)
+
+
+@app.command("ocl")
+def ocl(
+    out: Path = typer.Option(..., help="Output folder: runs/<key>.json, the table, results.json."),
+    dataset: str = typer.Option("mnist5k", help="mnist5k or mini_imagenet."),
+    corruption: str = typer.Option("noise,blur,occlusion", help="Comma-separated corruptions."),
+    memory: str = typer.Option("100,1000", help="Comma-separated memory sizes (examples)."),
+    methods: str = typer.Option("er,mir,eru", help="Comma-separated: ft, er, mir, eru."),
+    seeds: int = typer.Option(5, min=1, help="Seeds 0..seeds-1."),
+    workers: int = typer.Option(1, min=1, help="Ray CPUs (local cluster); 1: in-process."),
+    ray_address: str | None = typer.Option(None, help="Join this Ray cluster instead."),
+    device: str = typer.Option("cpu", help="torch device of each run (cpu or cuda)."),
+    lr: float = typer.Option(0.1, help="SGD learning rate (docs/learning.md)."),
+    eru_lambda: float = typer.Option(1e-4, help="ERU λ."),
+    eru_tau: float = typer.Option(1.0, help="ERU τ."),
+    max_tasks: int | None = typer.Option(None, min=1, max=10, help="Only the first tasks."),
+    data_root: Path | None = typer.Option(None, help="Folder of the dataset files."),
+) -> None:
+    """Table III: domain-incremental OCL, final accuracy mean (std) over seeds. Resumable."""
+    from arte.bench.ocl.runner import sweep_specs
+
+    specs = sweep_specs(
+        dataset,
+        _csv(corruption),
+        [int(m) for m in _csv(memory)],
+        _csv(methods),
+        seeds,
+        lr=lr,
+        eru_lambda=eru_lambda,
+        eru_tau=eru_tau,
+        max_tasks=max_tasks,
+        device=device,
+        data_root=str(data_root) if data_root is not None else None,
+    )
+    cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    results = _run_with_bar(specs, out, workers, ray_address, cmd)
+    console.print(
+        f"{len(results)}/{len(specs)} runs finished; table: {out / f'table3_{dataset}.md'}"
+    )
+
+
+@app.command("ocl-tune")
+def ocl_tune(
+    out: Path = typer.Option(..., help="Output folder of the tuning runs."),
+    dataset: str = typer.Option("mnist5k", help="mnist5k or mini_imagenet."),
+    workers: int = typer.Option(1, min=1, help="Ray CPUs (local cluster); 1: in-process."),
+) -> None:
+    """Choose lr (ER, MIR) then ERU's λ, τ on the first two tasks only; prints the scores."""
+    from arte.bench.ocl import tuning
+
+    cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    stage1 = tuning.lr_specs(dataset)
+    res1 = _run_with_bar(stage1, out / "lr", workers, None, cmd)
+    s1 = tuning.scores(stage1, res1)
+    mir_lr = tuning.best(s1, "mir")[0]
+    stage2 = tuning.eru_specs(mir_lr, dataset)
+    res2 = _run_with_bar(stage2, out / "eru", workers, None, cmd)
+    s2 = tuning.scores(stage2, res2)
+    t = Table(title="first two tasks, memory 100, seed 0: accuracy averaged over corruptions")
+    for col in ("method", "lr", "λ", "τ", "accuracy"):
+        t.add_column(col)
+    for (m, lr_, lam, tau), v in sorted({**s1, **s2}.items()):
+        t.add_row(m, f"{lr_:g}", f"{lam:g}", f"{tau:g}", f"{v:.4f}")
+    console.print(t)
+    console.print(
+        f"best: ER lr {tuning.best(s1, 'er')[0]:g}, MIR lr {mir_lr:g}, "
+        f"ERU (lr, λ, τ) {tuning.best(s2, 'eru')}"
+    )

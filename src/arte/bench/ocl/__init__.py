@@ -1,0 +1,34 @@
+"""The domain-incremental image benchmark of the paper's Table III (after Mai et al. 2022).
+
+Datasets (`datasets`), corruptions (`corruption`), streams of 10 tasks of rising corruption
+(`stream`) and the sweep runner (`runner`) behind `arte bench ocl`.
+"""
+
+from arte.bench.ocl.corruption import CORRUPTIONS, corrupt, severity
+from arte.bench.ocl.datasets import (
+    Core50NI,
+    LabelledImages,
+    load_core50_ni,
+    load_mini_imagenet,
+    load_mnist5k,
+)
+from arte.bench.ocl.runner import RunSpec, run_one, run_sweep, sweep_specs
+from arte.bench.ocl.stream import DomainIncrementalStream, Task, build_stream
+
+__all__ = [
+    "CORRUPTIONS",
+    "Core50NI",
+    "DomainIncrementalStream",
+    "LabelledImages",
+    "RunSpec",
+    "Task",
+    "build_stream",
+    "corrupt",
+    "load_core50_ni",
+    "load_mini_imagenet",
+    "load_mnist5k",
+    "run_one",
+    "run_sweep",
+    "severity",
+    "sweep_specs",
+]

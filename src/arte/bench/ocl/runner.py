@@ -1,0 +1,410 @@
+"""The Table III runner: one run = one (dataset, corruption, memory, method, seed) stream.
+
+Each run trains a fresh Reduced ResNet18 online through a 10-task domain-incremental stream,
+evaluates every task's test set after every task (the accuracy matrix), and writes one JSON file
+`runs/<key>.json` into the output folder. A sweep skips runs whose file is already there, so an
+interrupted sweep resumes where it stopped. After every finished run the sweep rewrites
+`table3_<dataset>.md` and `results.json` from the finished runs of the requested sweep.
+
+Runs go out as Ray tasks (a local cluster of `workers` CPUs, or an existing cluster at
+`ray_address`); `workers = 1` runs them in-process, one after another. Sweep order is
+seed-major (every cell of the table gets seed 0 before any gets seed 1), so a partial sweep
+covers the whole table with its first seeds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arte.bench.ocl.datasets import LabelledImages, load_mini_imagenet, load_mnist5k
+from arte.bench.ocl.stream import DomainIncrementalStream, build_stream
+from arte.core.errors import ConfigError, DatasetError, DependencyError
+from arte.core.io import atomic_write_text
+
+RESULT_VERSION = 1
+DATASETS = ("mnist5k", "mini_imagenet")
+METHODS = ("ft", "er", "mir", "eru")
+
+
+@dataclass(frozen=True, slots=True)
+class RunSpec:
+    """One benchmark run. Hyperparameters default to docs/learning.md's tuned values.
+
+    Attributes:
+        dataset: 'mnist5k' or 'mini_imagenet' (then `data_root` names the pickles' folder).
+        corruption: 'noise', 'blur' or 'occlusion'.
+        memory: reservoir capacity in examples.
+        method: 'ft', 'er', 'mir' or 'eru'.
+        seed: seed of the task split, the stream order, the corruption and the model init.
+        lr: SGD learning rate.
+        eru_lambda, eru_tau: ERU's λ and τ (ignored by the other methods).
+        max_tasks: train/evaluate only the first tasks (None: all 10); the tuning protocol uses 2.
+        batch_size: incoming batch (10); memory batch and MIR subsample are OCLConfig's (10, 50).
+        device: torch device ('cpu' or 'cuda').
+        threads: torch intra-op threads of the run.
+        data_root: folder of dataset files (mini_imagenet only).
+    """
+
+    dataset: str
+    corruption: str
+    memory: int
+    method: str
+    seed: int
+    lr: float = 0.1
+    eru_lambda: float = 1e-4
+    eru_tau: float = 1.0
+    max_tasks: int | None = None
+    batch_size: int = 10
+    device: str = "cpu"
+    threads: int = 1
+    data_root: str | None = None
+
+    def identity(self) -> dict[str, Any]:
+        """The fields that decide the result (device, threads and data_root do not)."""
+        d = dataclasses.asdict(self)
+        for k in ("device", "threads", "data_root"):
+            d.pop(k)
+        if self.method != "eru":
+            d.pop("eru_lambda")
+            d.pop("eru_tau")
+        return d
+
+    def key(self) -> str:
+        """File name stem of this run's result."""
+        parts = [self.dataset, self.corruption, f"m{self.memory}", self.method, f"s{self.seed}"]
+        parts.append(f"lr{self.lr:g}")
+        if self.method == "eru":
+            parts += [f"lam{self.eru_lambda:g}", f"tau{self.eru_tau:g}"]
+        if self.max_tasks is not None:
+            parts.append(f"T{self.max_tasks}")
+        return "-".join(parts)
+
+
+@functools.lru_cache(maxsize=2)
+def _load(dataset: str, data_root: str | None) -> LabelledImages:
+    if dataset == "mnist5k":
+        return load_mnist5k()
+    if dataset == "mini_imagenet":
+        if data_root is None:
+            raise ConfigError("mini_imagenet needs --data-root (the folder of its pickles)")
+        return load_mini_imagenet(data_root)
+    raise ConfigError(f"unknown dataset {dataset!r}; choose one of {DATASETS}")
+
+
+def load_stream(spec: RunSpec) -> DomainIncrementalStream:
+    """The stream of a run (deterministic in its seed)."""
+    return build_stream(
+        _load(spec.dataset, spec.data_root), spec.corruption, spec.seed, max_tasks=spec.max_tasks
+    )
+
+
+def forgetting(acc: np.ndarray) -> float:
+    """Mean forgetting of a `(T, T)` accuracy matrix (row i: after task i, column j: task j):
+    for each j < T - 1, the best accuracy on j after having learned it, max over l in
+    [j, T - 1) of acc[l, j], minus the final acc[T - 1, j]. 0 for T = 1."""
+    t = acc.shape[0]
+    if t < 2:
+        return 0.0
+    return float(np.mean([acc[j : t - 1, j].max() - acc[t - 1, j] for j in range(t - 1)]))
+
+
+def run_one(spec: RunSpec, out_dir: str | os.PathLike[str] | None = None) -> dict[str, Any]:
+    """Run one stream; returns the result dict and writes `runs/<key>.json` if `out_dir`."""
+    import torch
+
+    from arte.learning import OCLConfig, ReducedResNet18, make_learner
+
+    torch.set_num_threads(spec.threads)
+    stream = load_stream(spec)
+    config = OCLConfig(
+        lr=spec.lr,
+        memory_capacity=spec.memory,
+        eru_lambda=spec.eru_lambda,
+        eru_tau=spec.eru_tau,
+    )
+    torch.manual_seed(spec.seed)
+    model = ReducedResNet18(stream.num_classes, in_channels=stream.example_shape[0])
+    learner = make_learner(
+        spec.method, model, stream.example_shape, stream.num_classes, config, spec.seed, spec.device
+    )
+    rng = np.random.default_rng([spec.seed, 7])
+    n_tasks = len(stream.tasks)
+    acc = np.zeros((n_tasks, n_tasks))
+    train_s = 0.0
+    steps = 0
+    losses, penalties, entropies = [], [], []
+    t_start = time.perf_counter()
+    for i, task in enumerate(stream.tasks):
+        t0 = time.perf_counter()
+        for xb, yb in task.batches(spec.batch_size, rng):
+            st = learner.observe(torch.from_numpy(xb), torch.from_numpy(yb))
+            steps += 1
+            losses.append(st.loss)
+            penalties.append(st.penalty)
+            entropies.append(st.entropy)
+        train_s += time.perf_counter() - t0
+        for j, test in enumerate(stream.tasks):
+            pred = learner.predict(torch.from_numpy(test.x_test)).numpy()
+            acc[i, j] = float((pred == test.y_test).mean())
+    result = {
+        "version": RESULT_VERSION,
+        "key": spec.key(),
+        "spec": spec.identity(),
+        "final_accuracy": float(acc[-1].mean()),
+        "accuracy_matrix": acc.tolist(),
+        "forgetting": forgetting(acc),
+        "samples_per_s": stream.n_train / train_s if train_s > 0 else math.nan,
+        "train_s": train_s,
+        "wall_s": time.perf_counter() - t_start,
+        "steps": steps,
+        "mean_loss_last_task": float(np.mean(losses[-len(losses) // n_tasks :])),
+        "mean_penalty": float(np.mean(penalties)),
+        "mean_entropy": float(np.mean(entropies)),
+        "device": spec.device,
+        "threads": spec.threads,
+        "host": platform.node(),
+        "torch": torch.__version__,
+    }
+    if out_dir is not None:
+        path = Path(out_dir) / "runs" / f"{spec.key()}.json"
+        atomic_write_text(path, json.dumps(result, indent=1))
+    return result
+
+
+def sweep_specs(
+    dataset: str,
+    corruptions: Sequence[str],
+    memories: Sequence[int],
+    methods: Sequence[str],
+    seeds: int | Sequence[int],
+    **fields: Any,
+) -> list[RunSpec]:
+    """All runs of a sweep in seed-major order (then corruption, memory, method)."""
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+    for m in methods:
+        if m not in METHODS:
+            raise ConfigError(f"unknown method {m!r}; choose from {METHODS}")
+    return [
+        RunSpec(dataset, c, mem, m, s, **fields)
+        for s in seed_list
+        for c in corruptions
+        for mem in memories
+        for m in methods
+    ]
+
+
+def read_result(path: Path, spec: RunSpec) -> dict[str, Any] | None:
+    """A finished run's result if `path` holds one for exactly `spec`; None if absent or not
+    readable (then the run is redone)."""
+    if not path.is_file():
+        return None
+    try:
+        res = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(res, dict) or res.get("version") != RESULT_VERSION:
+        return None
+    if res.get("spec") != spec.identity():
+        raise ConfigError(
+            f"{path} holds a run of {res.get('spec')}, not of {spec.identity()}: use another --out"
+        )
+    return res
+
+
+def finished(out_dir: Path, specs: Sequence[RunSpec]) -> dict[str, dict[str, Any]]:
+    """Results of the runs of `specs` already in `out_dir`, by key."""
+    out = {}
+    for spec in specs:
+        res = read_result(out_dir / "runs" / f"{spec.key()}.json", spec)
+        if res is not None:
+            out[spec.key()] = res
+    return out
+
+
+def _cell(values: list[float]) -> str:
+    if not values:
+        return "—"
+    pct = 100.0 * np.asarray(values)
+    if len(pct) == 1:
+        return f"{pct[0]:.2f} (n=1)"
+    return f"{pct.mean():.2f} ({pct.std(ddof=1):.2f}) n={len(pct)}"
+
+
+def render_table(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], command: str) -> str:
+    """Markdown table laid out like the paper's Table III: methods as rows, corruption ×
+    memory as columns, final accuracy (%) averaged over all tasks' test sets, mean (sample std)
+    over the finished seeds, n = number of finished seeds."""
+    corruptions = list(dict.fromkeys(s.corruption for s in specs))
+    memories = list(dict.fromkeys(s.memory for s in specs))
+    methods = list(dict.fromkeys(s.method for s in specs))
+    seeds = sorted({s.seed for s in specs})
+    dataset = specs[0].dataset if specs else "?"
+    lines = [
+        f"# Table III on {dataset}: final accuracy (%) over all tasks' test sets",
+        "",
+        f"Runs finished: {len(results)} of {len(specs)} "
+        f"(seeds requested: {len(seeds)}; each cell shows mean (sample std) over its n seeds).",
+        "",
+        "| Method | " + " | ".join(f"{c} {m}" for c in corruptions for m in memories) + " |",
+        "|---|" + "---|" * (len(corruptions) * len(memories)),
+    ]
+    for meth in methods:
+        cells = []
+        for c in corruptions:
+            for m in memories:
+                vals = [
+                    results[s.key()]["final_accuracy"]
+                    for s in specs
+                    if s.method == meth
+                    and s.corruption == c
+                    and s.memory == m
+                    and s.key() in results
+                ]
+                cells.append(_cell(vals))
+        lines.append(f"| {meth.upper()} | " + " | ".join(cells) + " |")
+    lines += ["", "Mean forgetting (%, lower is better):", ""]
+    lines += [
+        "| Method | " + " | ".join(f"{c} {m}" for c in corruptions for m in memories) + " |",
+        "|---|" + "---|" * (len(corruptions) * len(memories)),
+    ]
+    for meth in methods:
+        cells = []
+        for c in corruptions:
+            for m in memories:
+                vals = [
+                    results[s.key()]["forgetting"]
+                    for s in specs
+                    if s.method == meth
+                    and s.corruption == c
+                    and s.memory == m
+                    and s.key() in results
+                ]
+                cells.append(_cell(vals))
+        lines.append(f"| {meth.upper()} | " + " | ".join(cells) + " |")
+    sps: dict[str, list[float]] = {}
+    for s in specs:
+        if s.key() in results:
+            sps.setdefault(s.method, []).append(results[s.key()]["samples_per_s"])
+    if sps:
+        lines += ["", "Training speed, samples/s (mean over finished runs, 1 thread per run):", ""]
+        lines += [f"- {m.upper()}: {np.mean(v):.1f}" for m, v in sps.items()]
+    lines += [
+        "",
+        "Command (re-run it to complete or resume the sweep; finished runs are skipped):",
+        "",
+        "```sh",
+        command,
+        "```",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def write_summary(
+    out_dir: Path, specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], command: str
+) -> Path:
+    """Rewrite `table3_<dataset>.md` and `results.json` from the finished runs."""
+    dataset = specs[0].dataset if specs else "none"
+    table = out_dir / f"table3_{dataset}.md"
+    atomic_write_text(table, render_table(specs, results, command))
+    payload = {
+        "command": command,
+        "total_runs": len(specs),
+        "finished_runs": len(results),
+        "runs": [results[s.key()] for s in specs if s.key() in results],
+    }
+    atomic_write_text(out_dir / "results.json", json.dumps(payload, indent=1))
+    return table
+
+
+def _ray_runner() -> Any:
+    try:
+        import ray
+    except ImportError as exc:
+        raise DependencyError(
+            "--workers > 1 runs on Ray: pip install -c constraints.txt -e '.[ocl]'"
+        ) from exc
+    return ray
+
+
+def run_sweep(
+    specs: Sequence[RunSpec],
+    out_dir: str | os.PathLike[str],
+    workers: int = 1,
+    ray_address: str | None = None,
+    command: str = "",
+    progress: Callable[[int, int, dict[str, Any] | None], None] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Run the specs not yet finished in `out_dir`; returns all finished results by key.
+
+    `progress(done, total, last_result)` is called once at the start and after each run.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if workers < 1:
+        raise ConfigError(f"workers must be >= 1, got {workers}")
+    for s in specs:  # fail early on bad datasets, before hours of compute
+        if s.dataset not in DATASETS:
+            raise ConfigError(f"unknown dataset {s.dataset!r}; choose one of {DATASETS}")
+    results = finished(out, specs)
+    todo = [s for s in specs if s.key() not in results]
+    if progress is not None:
+        progress(len(results), len(specs), None)
+    write_summary(out, specs, results, command)
+    if not todo:
+        return results
+    _load(todo[0].dataset, todo[0].data_root)  # a missing dataset fails here, not in a worker
+
+    def done(res: dict[str, Any]) -> None:
+        results[res["key"]] = res
+        write_summary(out, specs, results, command)
+        if progress is not None:
+            progress(len(results), len(specs), res)
+
+    if workers == 1 and ray_address is None:
+        for s in todo:
+            done(run_one(s, out))
+        return results
+    ray = _ray_runner()
+    if ray_address is not None:
+        ray.init(address=ray_address, ignore_reinit_error=True)
+    else:
+        ray.init(num_cpus=workers, include_dashboard=False, ignore_reinit_error=True)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(run_one)
+        pending = [remote.remote(s, str(out)) for s in todo]
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            for ref in ready:
+                done(ray.get(ref))
+    finally:
+        ray.shutdown()
+    return results
+
+
+__all__ = [
+    "DATASETS",
+    "METHODS",
+    "DatasetError",
+    "RunSpec",
+    "finished",
+    "forgetting",
+    "load_stream",
+    "render_table",
+    "run_one",
+    "run_sweep",
+    "sweep_specs",
+    "write_summary",
+]

@@ -1,0 +1,514 @@
+"""Online continual learners behind one interface: FineTune, ER, MIR, ERU, and Offline.
+
+Every learner owns a model (any `nn.Module` from `(B, *example_shape)` float32 to `(B, K)`
+logits), a plain SGD optimizer, a `torch.Generator` seeded from `seed` (all of its random draws
+come from it: same seed, same model init outside, same stream -> same run), and, for the
+memory-based ones, a `ReservoirMemory`.
+
+One `observe(x, y)` step, as in Mai et al. (2022):
+
+1. forward the incoming batch, back-propagate its mean cross-entropy;
+2. retrieve a memory batch (ER: random; MIR/ERU: MIR scoring, which uses the gradient of 1);
+3. forward the memory batch, back-propagate its mean cross-entropy (gradients add up);
+4. ERU only: add the gradient of λ·exp(σ/τ)·‖θ‖², σ the detached mean predictive entropy over
+   new + memory examples;
+5. one SGD step;
+6. offer the incoming batch to the reservoir memory.
+
+`observe` checks shapes, dtypes and labels first and raises `InputError` before any update.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from arte.core.errors import CheckpointError, ConfigError, InputError
+from arte.learning.config import OCLConfig, OfflineConfig
+from arte.learning.memory import ReservoirMemory
+from arte.learning.records import StepStats
+from arte.learning.retrieval import mir_scores, mir_select
+
+STATE_VERSION = 1
+
+
+def mean_entropy(logits: torch.Tensor) -> torch.Tensor:
+    """Mean predictive entropy (nats) of `(B, K)` logits, a 0-d tensor."""
+    logp = F.log_softmax(logits, dim=1)
+    return -(logp.exp() * logp).sum(dim=1).mean()
+
+
+def eru_penalty(sq_norm: float, entropy: float, lam: float, tau: float) -> float:
+    """λ·exp(σ/τ)·‖θ‖² for a squared parameter norm and a (detached) entropy σ."""
+    return lam * math.exp(entropy / tau) * sq_norm
+
+
+def _as_tensor(name: str, value: object) -> torch.Tensor:
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(value)
+    if isinstance(value, torch.Tensor):
+        return value
+    raise InputError(f"{name} must be a torch.Tensor or numpy array, got {type(value).__name__}")
+
+
+class Learner:
+    """Base class: owns the model, optimizer, RNG and counters; checks input; checkpoints.
+
+    Subclasses set `name` and implement `observe`.
+    """
+
+    name: ClassVar[str] = "learner"
+
+    def __init__(
+        self,
+        model: nn.Module,
+        example_shape: Sequence[int],
+        num_classes: int,
+        lr: float,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+        max_batch: int = 4096,
+    ) -> None:
+        shape = tuple(int(s) for s in example_shape)
+        if not shape or any(s < 1 for s in shape):
+            raise ConfigError(f"example_shape must be positive sizes, got {tuple(example_shape)}")
+        if num_classes < 2:
+            raise ConfigError(f"num_classes must be >= 2, got {num_classes}")
+        self.device = torch.device(device)
+        self.model = model.to(self.device)
+        self.example_shape = shape
+        self.num_classes = num_classes
+        self.max_batch = max_batch
+        self.seed = seed
+        self.generator = torch.Generator().manual_seed(seed)
+        self.optimizer = torch.optim.SGD(
+            [p for p in self.model.parameters() if p.requires_grad], lr=lr
+        )
+        self.step_count = 0
+        self._probe_model()
+
+    # ---- input checks -------------------------------------------------------------------
+    def _probe_model(self) -> None:
+        """Check once that the model maps `example_shape` to `num_classes` logits (eval mode,
+        no gradient: batch-norm statistics are not touched)."""
+        was_training = self.model.training
+        self.model.eval()
+        try:
+            with torch.no_grad():
+                out = self.model(torch.zeros((1, *self.example_shape), device=self.device))
+        except (RuntimeError, InputError) as exc:
+            raise ConfigError(
+                f"model does not accept examples of shape {self.example_shape}: {exc}"
+            ) from exc
+        finally:
+            self.model.train(was_training)
+        if tuple(out.shape) != (1, self.num_classes):
+            raise ConfigError(
+                f"model maps {self.example_shape} to {tuple(out.shape[1:])}, expected "
+                f"({self.num_classes},) logits"
+            )
+
+    def check_x(self, x: object) -> torch.Tensor:
+        """Validate a batch of examples; returns it as float32 on the learner's device."""
+        t = _as_tensor("x", x)
+        if t.ndim != len(self.example_shape) + 1 or tuple(t.shape[1:]) != self.example_shape:
+            raise InputError(f"x must have shape (B, {self.example_shape}), got {tuple(t.shape)}")
+        if not t.is_floating_point():
+            raise InputError(f"x must be a floating tensor, got {t.dtype}")
+        if t.shape[0] < 1:
+            raise InputError("x is an empty batch")
+        if not bool(torch.isfinite(t).all()):
+            raise InputError("x contains NaN or infinite values")
+        return t.to(device=self.device, dtype=torch.float32)
+
+    def check_xy(self, x: object, y: object) -> tuple[torch.Tensor, torch.Tensor]:
+        """Validate an incoming labelled batch (shapes, dtypes, label range)."""
+        xt = self.check_x(x)
+        yt = _as_tensor("y", y)
+        if xt.shape[0] > self.max_batch:
+            raise InputError(f"batch of {xt.shape[0]} exceeds max_batch {self.max_batch}")
+        if yt.shape != (xt.shape[0],):
+            raise InputError(f"y must have shape ({xt.shape[0]},), got {tuple(yt.shape)}")
+        if yt.is_floating_point() or yt.is_complex() or yt.dtype == torch.bool:
+            raise InputError(f"y must hold integer labels, got {yt.dtype}")
+        lo, hi = int(yt.min()), int(yt.max())
+        if lo < 0 or hi >= self.num_classes:
+            raise InputError(f"labels must lie in [0, {self.num_classes}), got range [{lo}, {hi}]")
+        return xt, yt.to(device=self.device, dtype=torch.int64)
+
+    # ---- interface ----------------------------------------------------------------------
+    def observe(self, x: torch.Tensor, y: torch.Tensor) -> StepStats:
+        raise NotImplementedError
+
+    def predict_proba(self, x: torch.Tensor, chunk: int = 1024) -> torch.Tensor:
+        """Class probabilities `(B, K)` float32 on CPU, in eval mode, without gradients."""
+        xt = self.check_x(x)
+        was_training = self.model.training
+        self.model.eval()
+        try:
+            with torch.no_grad():
+                out = [
+                    F.softmax(self.model(xt[i : i + chunk]), dim=1).cpu()
+                    for i in range(0, xt.shape[0], chunk)
+                ]
+        finally:
+            self.model.train(was_training)
+        return torch.cat(out)
+
+    def predict(self, x: torch.Tensor) -> torch.Tensor:
+        """Most probable class `(B,)` int64."""
+        return self.predict_proba(x).argmax(dim=1)
+
+    # ---- state --------------------------------------------------------------------------
+    def _config_dict(self) -> dict[str, Any]:
+        return {}
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {}
+
+    def _load_extra_state(self, state: Mapping[str, Any]) -> None:
+        return None
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything a resume needs, as tensors and plain values (weights_only-safe)."""
+        return {
+            "version": STATE_VERSION,
+            "learner": self.name,
+            "config": self._config_dict(),
+            "example_shape": list(self.example_shape),
+            "num_classes": self.num_classes,
+            "model": {k: v.detach().cpu().clone() for k, v in self.model.state_dict().items()},
+            "optimizer": copy.deepcopy(self.optimizer.state_dict()),
+            "step_count": self.step_count,
+            "generator": self.generator.get_state(),
+            "torch_rng": torch.get_rng_state(),
+            "extra": self._extra_state(),
+        }
+
+    def _validate_state(self, state: Mapping[str, Any]) -> None:
+        if not isinstance(state, Mapping):
+            raise CheckpointError(f"learner state must be a mapping, got {type(state).__name__}")
+        version = state.get("version")
+        if version != STATE_VERSION:
+            raise CheckpointError(
+                f"learner state has version {version!r}, this ARTE reads {STATE_VERSION}"
+            )
+        if state.get("learner") != self.name:
+            raise CheckpointError(
+                f"state is of learner {state.get('learner')!r}, this learner is {self.name!r}"
+            )
+        if state.get("config") != self._config_dict():
+            raise CheckpointError(
+                f"state has config {state.get('config')!r}, this learner has {self._config_dict()!r}"
+            )
+        if list(state.get("example_shape", [])) != list(self.example_shape) or state.get(
+            "num_classes"
+        ) != (self.num_classes):
+            raise CheckpointError(
+                f"state is for examples {state.get('example_shape')} with "
+                f"{state.get('num_classes')} classes; this learner has {list(self.example_shape)}"
+                f" with {self.num_classes}"
+            )
+        model_state = state.get("model")
+        own = self.model.state_dict()
+        if not isinstance(model_state, Mapping) or set(model_state) != set(own):
+            raise CheckpointError("state's model tensors do not match this model's names")
+        for k, v in own.items():
+            w = model_state[k]
+            if not isinstance(w, torch.Tensor) or w.shape != v.shape or w.dtype != v.dtype:
+                raise CheckpointError(f"state's model tensor {k!r} does not match this model")
+        for key in ("generator", "torch_rng"):
+            if not isinstance(state.get(key), torch.Tensor):
+                raise CheckpointError(f"state's {key} is not a tensor")
+        if not isinstance(state.get("step_count"), int) or not isinstance(
+            state.get("optimizer"), Mapping
+        ):
+            raise CheckpointError("state's step_count or optimizer is of the wrong kind")
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore `state_dict()`'s output. Also restores torch's global CPU RNG (models with
+        dropout draw from it). Raises CheckpointError and leaves this learner as it was if the
+        state does not fit."""
+        self._validate_state(state)
+        backup = self.state_dict()
+        try:
+            self._apply_state(state)
+        except Exception as exc:
+            self._apply_state(backup)
+            if isinstance(exc, CheckpointError):
+                raise
+            raise CheckpointError(f"state could not be applied: {exc}") from exc
+
+    def _apply_state(self, state: Mapping[str, Any]) -> None:
+        probe = torch.Generator()
+        probe.set_state(state["generator"])  # fails before anything is changed
+        opt_probe = torch.optim.SGD(
+            [p.detach().clone().requires_grad_() for p in self.optimizer.param_groups[0]["params"]],
+            lr=1.0,
+        )
+        opt_probe.load_state_dict(copy.deepcopy(state["optimizer"]))
+        with torch.no_grad():
+            self.model.load_state_dict(state["model"], strict=True)
+        self.optimizer.load_state_dict(copy.deepcopy(state["optimizer"]))
+        self._load_extra_state(state["extra"])
+        self.step_count = int(state["step_count"])
+        self.generator.set_state(state["generator"])
+        torch.set_rng_state(state["torch_rng"])
+
+
+class OnlineLearner(Learner):
+    """Base of the streaming learners (FineTune, ER, MIR, ERU): one step per incoming batch."""
+
+    uses_memory: ClassVar[bool] = True
+
+    def __init__(
+        self,
+        model: nn.Module,
+        example_shape: Sequence[int],
+        num_classes: int,
+        config: OCLConfig | None = None,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        self.config = config if config is not None else OCLConfig()
+        super().__init__(
+            model,
+            example_shape,
+            num_classes,
+            lr=self.config.lr,
+            seed=seed,
+            device=device,
+            max_batch=self.config.max_batch,
+        )
+        capacity = self.config.memory_capacity if self.uses_memory else 0
+        self.memory = ReservoirMemory(capacity, self.example_shape, generator=self.generator)
+        self._params = [p for p in self.model.parameters() if p.requires_grad]
+
+    def _config_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self.config)
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {"memory": self.memory.state_dict()}
+
+    def _load_extra_state(self, state: Mapping[str, Any]) -> None:
+        self.memory.load_state_dict(state["memory"])
+
+    def _validate_state(self, state: Mapping[str, Any]) -> None:
+        super()._validate_state(state)
+        extra = state.get("extra")
+        if not isinstance(extra, Mapping) or not isinstance(extra.get("memory"), Mapping):
+            raise CheckpointError("state lacks the memory")
+        # A dry run on a scratch memory of the same geometry checks the memory state fully.
+        scratch = ReservoirMemory(self.memory.capacity, self.example_shape)
+        scratch.load_state_dict(extra["memory"])
+
+    def _retrieve(self, x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Memory batch `(x, y)` for this step; called after the new batch's backward pass."""
+        mx, my = self.memory.sample(self.config.memory_batch)
+        return mx, my
+
+    def _penalty(self, entropy: float) -> float:
+        """Add a regulariser's gradient to `param.grad` and return its value (0 by default)."""
+        return 0.0
+
+    def observe(self, x: torch.Tensor, y: torch.Tensor) -> StepStats:
+        """One online step on an incoming batch `x` `(B, *example_shape)`, `y` `(B,)`."""
+        xt, yt = self.check_xy(x, y)
+        self.model.train()
+        self.optimizer.zero_grad(set_to_none=True)
+        logits = self.model(xt)
+        ce_new = F.cross_entropy(logits, yt)
+        ce_new.backward()
+        ce = float(ce_new.detach())
+        ent_sum = float(mean_entropy(logits.detach())) * xt.shape[0]
+        n_mem = 0
+        if len(self.memory) > 0:
+            mx, my = self._retrieve(xt, yt)
+            n_mem = int(mx.shape[0])
+            if n_mem > 0:
+                mx, my = mx.to(self.device), my.to(self.device)
+                mem_logits = self.model(mx)
+                ce_mem = F.cross_entropy(mem_logits, my)
+                ce_mem.backward()
+                ce += float(ce_mem.detach())
+                ent_sum += float(mean_entropy(mem_logits.detach())) * n_mem
+        entropy = ent_sum / (xt.shape[0] + n_mem)
+        penalty = self._penalty(entropy)
+        self.optimizer.step()
+        n_stored = self.memory.update(xt, yt) if self.uses_memory else 0
+        self.step_count += 1
+        return StepStats(
+            step=self.step_count,
+            loss=ce + penalty,
+            ce=ce,
+            penalty=penalty,
+            entropy=entropy,
+            n_new=int(xt.shape[0]),
+            n_mem=n_mem,
+            n_stored=n_stored,
+            mem_size=len(self.memory),
+        )
+
+
+class FineTune(OnlineLearner):
+    """FT: SGD on the incoming batch only; no memory."""
+
+    name = "ft"
+    uses_memory = False
+
+
+class ER(OnlineLearner):
+    """ER (Chaudhry et al. 2019): incoming batch + a random memory batch; reservoir update."""
+
+    name = "er"
+
+
+class MIR(OnlineLearner):
+    """MIR (Aljundi et al. 2019): incoming batch + the `memory_batch` examples, out of a random
+    subsample of `mir_subsample`, whose loss rises most under a virtual SGD step along the
+    incoming batch's gradient (eq. 1). The real model is not touched by the virtual step."""
+
+    name = "mir"
+
+    def _retrieve(self, x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        sx, sy = self.memory.sample(self.config.mir_subsample)
+        if sx.shape[0] <= self.config.memory_batch:
+            return sx, sy
+        scores = mir_scores(self.model, self.config.lr, sx.to(self.device), sy.to(self.device))
+        keep = mir_select(scores, self.config.memory_batch).cpu()
+        return sx[keep], sy[keep]
+
+
+class ERU(MIR):
+    """ERU (the paper's Algorithm 1): MIR retrieval and the loss
+    L = CE + λ·exp(σ/τ)·‖θ‖², σ the mean predictive entropy of the combined batch (detached, so
+    its gradient is 2·λ·exp(σ/τ)·θ: an entropy-scaled weight decay over all trainable
+    parameters, batch-norm scales and shifts included)."""
+
+    name = "eru"
+
+    def _penalty(self, entropy: float) -> float:
+        lam = self.config.eru_lambda
+        if lam == 0.0:
+            return 0.0
+        coef = lam * math.exp(entropy / self.config.eru_tau)
+        with torch.no_grad():
+            params = [p.detach() for p in self._params]
+            sq = float(torch.stack(torch._foreach_norm(params)).square().sum())
+            for p in self._params:
+                if p.grad is None:
+                    p.grad = torch.zeros_like(p)
+            torch._foreach_add_([p.grad for p in self._params], params, alpha=2.0 * coef)  # type: ignore[misc]
+        return coef * sq
+
+
+ONLINE_LEARNERS: dict[str, type[OnlineLearner]] = {
+    cls.name: cls for cls in (FineTune, ER, MIR, ERU)
+}
+
+
+def make_learner(
+    method: str,
+    model: nn.Module,
+    example_shape: Sequence[int],
+    num_classes: int,
+    config: OCLConfig | None = None,
+    seed: int = 0,
+    device: str | torch.device = "cpu",
+) -> OnlineLearner:
+    """Build an online learner by name: 'ft', 'er', 'mir' or 'eru'."""
+    try:
+        cls = ONLINE_LEARNERS[method.lower()]
+    except KeyError:
+        raise ConfigError(
+            f"unknown method {method!r}; choose one of {sorted(ONLINE_LEARNERS)}"
+        ) from None
+    return cls(model, example_shape, num_classes, config=config, seed=seed, device=device)
+
+
+class Offline(Learner):
+    """Off: plain minibatch SGD for several epochs over a fixed dataset (the paper's Off model).
+
+    `fit(x, y)` runs the epochs; `observe(x, y)` is one SGD step on one minibatch (what `fit`
+    calls). The pipeline's off mode fits once on the offline data and never observes online.
+    """
+
+    name = "off"
+
+    def __init__(
+        self,
+        model: nn.Module,
+        example_shape: Sequence[int],
+        num_classes: int,
+        config: OfflineConfig | None = None,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        self.config = config if config is not None else OfflineConfig()
+        super().__init__(
+            model, example_shape, num_classes, lr=self.config.lr, seed=seed, device=device
+        )
+
+    def _config_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self.config)
+
+    def observe(self, x: torch.Tensor, y: torch.Tensor) -> StepStats:
+        xt, yt = self.check_xy(x, y)
+        self.model.train()
+        self.optimizer.zero_grad(set_to_none=True)
+        logits = self.model(xt)
+        loss = F.cross_entropy(logits, yt)
+        loss.backward()
+        self.optimizer.step()
+        self.step_count += 1
+        value = float(loss.detach())
+        return StepStats(
+            step=self.step_count,
+            loss=value,
+            ce=value,
+            penalty=0.0,
+            entropy=float(mean_entropy(logits.detach())),
+            n_new=int(xt.shape[0]),
+            n_mem=0,
+            n_stored=0,
+            mem_size=0,
+        )
+
+    def fit(
+        self,
+        x: torch.Tensor,
+        y: torch.Tensor,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> list[float]:
+        """`config.epochs` reshuffled passes over `x` `(N, *example_shape)`, `y` `(N,)`.
+
+        Returns the mean loss of each epoch; `progress(epoch, epochs)` after each."""
+        xt, yt = self.check_xy_dataset(x, y)
+        losses = []
+        bs = self.config.batch_size
+        for epoch in range(self.config.epochs):
+            order = torch.randperm(xt.shape[0], generator=self.generator)
+            total = 0.0
+            for i in range(0, xt.shape[0], bs):
+                idx = order[i : i + bs]
+                total += self.observe(xt[idx], yt[idx]).loss * idx.shape[0]
+            losses.append(total / xt.shape[0])
+            if progress is not None:
+                progress(epoch + 1, self.config.epochs)
+        return losses
+
+    def check_xy_dataset(self, x: object, y: object) -> tuple[torch.Tensor, torch.Tensor]:
+        """`check_xy` without the batch-size limit (a whole dataset)."""
+        saved, self.max_batch = self.max_batch, 2**62
+        try:
+            return self.check_xy(x, y)
+        finally:
+            self.max_batch = saved
