@@ -83,6 +83,9 @@ def ocl(
     eru_tau: float = typer.Option(1.0, help="ERU τ."),
     max_tasks: int | None = typer.Option(None, min=1, max=10, help="Only the first tasks."),
     data_root: Path | None = typer.Option(None, help="Folder of the dataset files."),
+    nf: int = typer.Option(20, min=1, help="Reduced ResNet18 width (20; less: quick checks)."),
+    train_per_task: int | None = typer.Option(None, min=1, help="Quick checks: images/task."),
+    test_per_task: int | None = typer.Option(None, min=1, help="Quick checks: test images/task."),
 ) -> None:
     """Table III: domain-incremental OCL, final accuracy mean (std) over seeds. Resumable."""
     from arte.bench.ocl.runner import sweep_specs
@@ -98,6 +101,9 @@ def ocl(
         eru_tau=eru_tau,
         max_tasks=max_tasks,
         device=device,
+        nf=nf,
+        train_per_task=train_per_task,
+        test_per_task=test_per_task,
         data_root=str(data_root) if data_root is not None else None,
     )
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])

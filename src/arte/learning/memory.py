@@ -110,7 +110,7 @@ class ReservoirMemory:
         does not fit this memory."""
         try:
             capacity = state["capacity"]
-            shape = tuple(state["example_shape"])  # type: ignore[call-overload]
+            shape = tuple(state["example_shape"])  # type: ignore[arg-type,var-annotated]
             x, y, gen = state["x"], state["y"], state["generator"]
             n_seen, size = state["n_seen"], state["size"]
         except (KeyError, TypeError) as exc:

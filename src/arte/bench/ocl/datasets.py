@@ -116,7 +116,9 @@ def load_mini_imagenet(
     you trust.
     """
     root = Path(root)
-    images, labels, names = [], [], []
+    images: list[np.ndarray] = []
+    labels: list[np.ndarray] = []
+    names: list[str] = []
     for fname in MINI_IMAGENET_FILES:
         path = root / fname
         what = "a dict with 'image_data' (n, H, W, 3) uint8 and 'class_dict' {name: [indices]}"

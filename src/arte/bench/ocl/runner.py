@@ -51,6 +51,9 @@ class RunSpec:
         lr: SGD learning rate.
         eru_lambda, eru_tau: ERU's λ and τ (ignored by the other methods).
         max_tasks: train/evaluate only the first tasks (None: all 10); the tuning protocol uses 2.
+        nf: width of Reduced ResNet18 (20 as in Mai et al.; smaller only for quick checks).
+        train_per_task, test_per_task: keep only the first n images of each task (None: all;
+            for quick checks).
         batch_size: incoming batch (10); memory batch and MIR subsample are OCLConfig's (10, 50).
         device: torch device ('cpu' or 'cuda').
         threads: torch intra-op threads of the run.
@@ -66,6 +69,9 @@ class RunSpec:
     eru_lambda: float = 1e-4
     eru_tau: float = 1.0
     max_tasks: int | None = None
+    nf: int = 20
+    train_per_task: int | None = None
+    test_per_task: int | None = None
     batch_size: int = 10
     device: str = "cpu"
     threads: int = 1
@@ -79,6 +85,9 @@ class RunSpec:
         if self.method != "eru":
             d.pop("eru_lambda")
             d.pop("eru_tau")
+        for k in ("nf", "train_per_task", "test_per_task"):  # only when changed from default
+            if d[k] == RunSpec.__dataclass_fields__[k].default:
+                d.pop(k)
         return d
 
     def key(self) -> str:
@@ -89,6 +98,10 @@ class RunSpec:
             parts += [f"lam{self.eru_lambda:g}", f"tau{self.eru_tau:g}"]
         if self.max_tasks is not None:
             parts.append(f"T{self.max_tasks}")
+        if self.nf != 20:
+            parts.append(f"nf{self.nf}")
+        if self.train_per_task is not None or self.test_per_task is not None:
+            parts.append(f"n{self.train_per_task}x{self.test_per_task}")
         return "-".join(parts)
 
 
@@ -105,9 +118,23 @@ def _load(dataset: str, data_root: str | None) -> LabelledImages:
 
 def load_stream(spec: RunSpec) -> DomainIncrementalStream:
     """The stream of a run (deterministic in its seed)."""
-    return build_stream(
+    stream = build_stream(
         _load(spec.dataset, spec.data_root), spec.corruption, spec.seed, max_tasks=spec.max_tasks
     )
+    if spec.train_per_task is None and spec.test_per_task is None:
+        return stream
+    a, b = spec.train_per_task, spec.test_per_task
+    tasks = tuple(
+        dataclasses.replace(
+            t,
+            x_train=t.x_train[:a],
+            y_train=t.y_train[:a],
+            x_test=t.x_test[:b],
+            y_test=t.y_test[:b],
+        )
+        for t in stream.tasks
+    )
+    return dataclasses.replace(stream, tasks=tasks)
 
 
 def forgetting(acc: np.ndarray) -> float:
@@ -135,7 +162,7 @@ def run_one(spec: RunSpec, out_dir: str | os.PathLike[str] | None = None) -> dic
         eru_tau=spec.eru_tau,
     )
     torch.manual_seed(spec.seed)
-    model = ReducedResNet18(stream.num_classes, in_channels=stream.example_shape[0])
+    model = ReducedResNet18(stream.num_classes, in_channels=stream.example_shape[0], nf=spec.nf)
     learner = make_learner(
         spec.method, model, stream.example_shape, stream.num_classes, config, spec.seed, spec.device
     )

@@ -1,0 +1,34 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from arte.bench.ocl.runner import run_sweep, sweep_specs
+
+ray = pytest.importorskip("ray")
+
+
+@pytest.mark.ray
+@pytest.mark.timeout(240)
+def test_two_tasks_two_seeds_through_a_local_two_cpu_ray_cluster(tmp_path):
+    specs = sweep_specs(
+        "mnist5k",
+        ["noise"],
+        [20],
+        ["er"],
+        2,
+        max_tasks=2,
+        nf=4,
+        train_per_task=20,
+        test_per_task=20,
+    )
+    seen = []
+    results = run_sweep(specs, tmp_path, workers=2, progress=lambda d, t, r: seen.append(d))
+    assert not ray.is_initialized()  # the runner shuts its cluster down
+    assert len(results) == 2 and seen[0] == 0 and seen[-1] == 2
+    for spec in specs:
+        res = json.loads((tmp_path / "runs" / f"{spec.key()}.json").read_text())
+        assert len(res["accuracy_matrix"]) == 2
+    a, b = (results[s.key()]["accuracy_matrix"] for s in specs)
+    assert a != b  # two seeds, two different runs
