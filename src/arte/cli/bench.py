@@ -44,6 +44,37 @@ def mapping(
     console.print(t)
 
 
+@app.command("learning")
+def learning(
+    steps: int = typer.Option(20, min=3, help="Timed steps per method (the median is reported)."),
+    threads: int = typer.Option(1, min=1, help="torch intra-op threads."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Online-learning steps/s per method (Reduced ResNet18, 3×32×32, batch 10 + memory 10)
+    against a bare hand-written torch ER loop."""
+    from arte.bench.ocl.speed import run
+
+    res = run(steps=steps, threads=threads)
+    if as_json:
+        typer.echo(json.dumps(res.to_dict()))
+        return
+    t = Table(title=f"Reduced ResNet18, 3×32×32, 10 + 10, {threads} thread(s), median of {steps}")
+    for col in ("method", "step, ms", "samples/s", "step ÷ ER step"):
+        t.add_column(col, justify="right")
+    for m, ms in res.step_ms.items():
+        t.add_row(
+            m.upper(), f"{ms:.1f}", f"{res.samples_per_s[m]:.1f}", f"{res.relative_to_er[m]:.2f}"
+        )
+    t.add_row(
+        "bare torch ER",
+        f"{res.reference_er_step_ms:.1f}",
+        f"{res.reference_er_samples_per_s:.1f}",
+        "",
+    )
+    console.print(t)
+    console.print(f"ER ours ÷ bare torch ER (samples/s): {res.er_ratio:.2f}")
+
+
 def _csv(value: str) -> list[str]:
     return [v.strip() for v in value.split(",") if v.strip()]
 

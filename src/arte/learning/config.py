@@ -27,6 +27,9 @@ class OCLConfig:
         eru_lambda: λ of the ERU loss L = CE + λ·exp(σ/τ)·‖θ‖². λ = 0 makes ERU equal MIR.
         eru_tau: τ of the ERU loss (temperature of the entropy, in nats).
         max_batch: largest incoming batch `observe` accepts (guards against passing a dataset).
+        channels_last: keep the model and image batches `(B, C, H, W)` in torch's channels-last
+            memory format (about 25 % faster convolutions on CPU; same results up to float
+            rounding). Applies only to examples of 3 dimensions.
     """
 
     lr: float = 0.1
@@ -36,6 +39,7 @@ class OCLConfig:
     eru_lambda: float = 1e-4
     eru_tau: float = 1.0
     max_batch: int = 4096
+    channels_last: bool = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lr) and self.lr > 0):
@@ -64,11 +68,13 @@ class OfflineConfig:
         lr: SGD learning rate.
         epochs: passes over the fixed dataset.
         batch_size: minibatch size of each pass (reshuffled every epoch).
+        channels_last: as in OCLConfig.
     """
 
     lr: float = 0.1
     epochs: int = 10
     batch_size: int = 10
+    channels_last: bool = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lr) and self.lr > 0):

@@ -76,6 +76,7 @@ class Learner:
         seed: int = 0,
         device: str | torch.device = "cpu",
         max_batch: int = 4096,
+        channels_last: bool = False,
     ) -> None:
         shape = tuple(int(s) for s in example_shape)
         if not shape or any(s < 1 for s in shape):
@@ -83,8 +84,11 @@ class Learner:
         if num_classes < 2:
             raise ConfigError(f"num_classes must be >= 2, got {num_classes}")
         self.device = torch.device(device)
-        self.model = model.to(self.device)
         self.example_shape = shape
+        self.memory_format = (
+            torch.channels_last if channels_last and len(shape) == 3 else torch.contiguous_format
+        )
+        self.model = model.to(self.device, memory_format=self.memory_format)
         self.num_classes = num_classes
         self.max_batch = max_batch
         self.seed = seed
@@ -103,7 +107,7 @@ class Learner:
         self.model.eval()
         try:
             with torch.no_grad():
-                out = self.model(torch.zeros((1, *self.example_shape), device=self.device))
+                out = self.model(self.to_model(torch.zeros((1, *self.example_shape))))
         except (RuntimeError, InputError) as exc:
             raise ConfigError(
                 f"model does not accept examples of shape {self.example_shape}: {exc}"
@@ -116,6 +120,12 @@ class Learner:
                 f"({self.num_classes},) logits"
             )
 
+    def to_model(self, x: torch.Tensor) -> torch.Tensor:
+        """A batch on the learner's device, float32, in the model's memory format."""
+        return x.to(device=self.device, dtype=torch.float32).contiguous(
+            memory_format=self.memory_format
+        )
+
     def check_x(self, x: object) -> torch.Tensor:
         """Validate a batch of examples; returns it as float32 on the learner's device."""
         t = _as_tensor("x", x)
@@ -127,7 +137,7 @@ class Learner:
             raise InputError("x is an empty batch")
         if not bool(torch.isfinite(t).all()):
             raise InputError("x contains NaN or infinite values")
-        return t.to(device=self.device, dtype=torch.float32)
+        return self.to_model(t)
 
     def check_xy(self, x: object, y: object) -> tuple[torch.Tensor, torch.Tensor]:
         """Validate an incoming labelled batch (shapes, dtypes, label range)."""
@@ -287,6 +297,7 @@ class OnlineLearner(Learner):
             seed=seed,
             device=device,
             max_batch=self.config.max_batch,
+            channels_last=self.config.channels_last,
         )
         capacity = self.config.memory_capacity if self.uses_memory else 0
         self.memory = ReservoirMemory(capacity, self.example_shape, generator=self.generator)
@@ -334,7 +345,7 @@ class OnlineLearner(Learner):
             mx, my = self._retrieve(xt, yt)
             n_mem = int(mx.shape[0])
             if n_mem > 0:
-                mx, my = mx.to(self.device), my.to(self.device)
+                mx, my = self.to_model(mx), my.to(self.device)
                 mem_logits = self.model(mx)
                 ce_mem = F.cross_entropy(mem_logits, my)
                 ce_mem.backward()
@@ -382,7 +393,7 @@ class MIR(OnlineLearner):
         sx, sy = self.memory.sample(self.config.mir_subsample)
         if sx.shape[0] <= self.config.memory_batch:
             return sx, sy
-        scores = mir_scores(self.model, self.config.lr, sx.to(self.device), sy.to(self.device))
+        scores = mir_scores(self.model, self.config.lr, self.to_model(sx), sy.to(self.device))
         keep = mir_select(scores, self.config.memory_batch).cpu()
         return sx[keep], sy[keep]
 
@@ -454,7 +465,13 @@ class Offline(Learner):
     ) -> None:
         self.config = config if config is not None else OfflineConfig()
         super().__init__(
-            model, example_shape, num_classes, lr=self.config.lr, seed=seed, device=device
+            model,
+            example_shape,
+            num_classes,
+            lr=self.config.lr,
+            seed=seed,
+            device=device,
+            channels_last=self.config.channels_last,
         )
 
     def _config_dict(self) -> dict[str, Any]:

@@ -40,7 +40,7 @@ def mir_scores(model: nn.Module, lr: float, x: torch.Tensor, y: torch.Tensor) ->
     """
     params = {name: p.detach() for name, p in model.named_parameters()}
     virtual = virtual_parameters(model, lr)
-    with torch.no_grad():
+    with torch.inference_mode():
         pre = functional_call(model, {**params, **_buffer_copies(model)}, (x,))
         post = functional_call(model, {**virtual, **_buffer_copies(model)}, (x,))
         loss_pre = F.cross_entropy(pre, y, reduction="none")
