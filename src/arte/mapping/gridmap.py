@@ -245,6 +245,46 @@ class GridMap:
             out_of_band=int(c[k.STAT_OUT_OF_BAND]),
         )
 
+    def state_dict(self) -> dict[str, object]:
+        """The map's contents as arrays and plain values (copies), for checkpoints."""
+        return {
+            "acc": self._acc.copy(),
+            "zmax": self._zmax.copy(),
+            "offset": (self._r0, self._c0),
+            "origin_idx": self._origin_idx,
+            "robot_z": self._robot_z,
+            "z_ref": self._z_ref,
+            "resolution_m": self._spec.resolution_m,
+        }
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Restore `state_dict()`'s output; InputError (and no change) if it does not fit."""
+        try:
+            acc = np.asarray(state["acc"], dtype=np.float64)
+            zmax = np.asarray(state["zmax"], dtype=np.float32)
+            r0, c0 = (int(v) for v in state["offset"])  # type: ignore[attr-defined]
+            ix, iy = (int(v) for v in state["origin_idx"])  # type: ignore[attr-defined]
+            robot_z = float(state["robot_z"])  # type: ignore[arg-type]
+            z_ref = float(state["z_ref"])  # type: ignore[arg-type]
+            res = float(state["resolution_m"])  # type: ignore[arg-type]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"malformed grid map state ({exc})") from exc
+        h, w = self._spec.shape
+        if acc.shape != self._acc.shape or zmax.shape != (h, w) or res != self._spec.resolution_m:
+            raise InputError(
+                f"grid map state is for a {acc.shape[:2]} map at {res} m, this map is "
+                f"{(h, w)} at {self._spec.resolution_m} m"
+            )
+        if not (0 <= r0 < h and 0 <= c0 < w):
+            raise InputError(f"grid map state offset {(r0, c0)} is outside {(h, w)}")
+        self._acc[:] = acc
+        self._zmax[:] = zmax
+        self._r0, self._c0 = r0, c0
+        self._origin_idx = (ix, iy)
+        self._spec = GridSpec(res, (h, w), (ix * res, iy * res))
+        self._robot_z, self._z_ref = robot_z, z_ref
+        self._layers = None
+
     def clear(self) -> None:
         """Forget every point (the statistics are kept)."""
         self._acc[:] = 0.0

@@ -1,0 +1,333 @@
+"""The ARTE loop (paper Algorithm 1): map, self-supervision, online learning, costmap.
+
+`Arte.process` is fed whatever arrived since the last call (poses, IMU batches, a LiDAR scan)
+from any source (the simulator, a bag, a ROS node) and runs one cycle:
+
+1. the map follows the robot and takes the scan (returns from the robot's own body removed);
+2. C_n is recomputed and, every `snapshot_spacing_m` of travel, snapshotted for supervision;
+3. the sample generator pairs the streams into new {C_n, C_r} samples (B_on);
+4. if enough arrived, one learning step: retrieve from memory (MIR for mir/eru), step (ERU loss
+   for eru), update the reservoir;
+5. the costmap is refreshed from the current C_n and model.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from arte.core.errors import ConfigError, InputError
+from arte.core.robot import RobotGeometry
+from arte.core.types import ImuBatch, PointCloud, Pose
+from arte.costmap.build import mean_costmap, model_costmap
+from arte.costmap.types import Costmap
+from arte.learning.learners import Offline, OnlineLearner, make_learner
+from arte.learning.records import StepStats
+from arte.learning.wheelnet import WheelPatchNet
+from arte.mapping.gridmap import GridMap
+from arte.pipeline.config import LEARNING_METHODS, ArteConfig
+from arte.supervision.cost import CostBins
+from arte.supervision.generator import Sample, SampleGenerator
+from arte.supervision.patches import MapSnapshot
+
+STAGES = ("map_insert", "supervision", "learning", "costmap")
+
+
+class CycleResult(NamedTuple):
+    """What one `Arte.process` call did.
+
+    Attributes:
+        new_samples: samples the generator produced in this cycle.
+        step: the learning step's statistics, or None if no step ran.
+        costmap_updated: whether the costmap was refreshed.
+        timings_ms: wall time of each stage that ran (keys from STAGES) and "cycle".
+    """
+
+    new_samples: int
+    step: StepStats | None
+    costmap_updated: bool
+    timings_ms: dict[str, float]
+
+
+@dataclass(frozen=True, slots=True)
+class OfflineModel:
+    """The Off model: bins fitted on the offline costs and the trained weights.
+
+    Attributes:
+        bins: C_r classes.
+        model_state: WheelPatchNet state dict.
+        losses: mean training loss per epoch.
+        samples: how many offline samples trained it.
+    """
+
+    bins: CostBins
+    model_state: dict[str, torch.Tensor]
+    losses: tuple[float, ...]
+    samples: int
+
+
+@contextlib.contextmanager
+def _seeded(seed: int) -> Iterator[None]:
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        yield
+
+
+def make_model(config: ArteConfig) -> WheelPatchNet:
+    """A freshly initialised Π_θ for `config` (same seed, same weights)."""
+    with _seeded(config.seed):
+        return WheelPatchNet(config.num_classes, 3, config.costmap.patch_cells, config.model_width)
+
+
+def samples_to_tensors(
+    samples: Sequence[Sample], bins: CostBins
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, 3, N, N) float32 patches and (B,) int64 classes of `samples`."""
+    if not samples:
+        raise InputError("no samples")
+    x = torch.from_numpy(np.stack([s.patch for s in samples]).astype(np.float32))
+    y = torch.from_numpy(bins.classify([s.cost for s in samples]))
+    return x, y
+
+
+def train_offline(
+    samples: Sequence[Sample],
+    config: ArteConfig | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> OfflineModel:
+    """Fit the C_r bins on the offline costs and train the Off model (epochs of SGD)."""
+    cfg = config or ArteConfig()
+    if len(samples) < cfg.num_classes:
+        raise InputError(f"need at least {cfg.num_classes} offline samples, got {len(samples)}")
+    torch.set_num_threads(cfg.torch_threads)
+    bins = CostBins.fit([s.cost for s in samples], cfg.num_classes)
+    x, y = samples_to_tensors(samples, bins)
+    model = make_model(cfg)
+    n = cfg.costmap.patch_cells
+    learner = Offline(model, (3, n, n), cfg.num_classes, cfg.offline, seed=cfg.seed)
+    losses = learner.fit(x, y, progress=progress)
+    state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+    return OfflineModel(bins, state, tuple(losses), len(samples))
+
+
+class Arte:
+    """The ARTE loop for one robot (see the module docstring).
+
+    Args:
+        config: method and components.
+        offline: the Off model (bins + weights); required by every method but `mean`. The
+            learning methods start from it, as the paper's FT and ARTE do.
+        robot: robot geometry (wheel positions, self-filter box).
+    """
+
+    def __init__(
+        self,
+        config: ArteConfig | None = None,
+        offline: OfflineModel | None = None,
+        robot: RobotGeometry | None = None,
+    ) -> None:
+        self.config = config or ArteConfig()
+        cfg = self.config
+        if cfg.method != "mean" and offline is None:
+            raise ConfigError(f"method {cfg.method!r} needs the Off model (train_offline)")
+        torch.set_num_threads(cfg.torch_threads)
+        self.robot = robot or cfg.supervision.robot
+        self.bins: CostBins | None = offline.bins if offline else None
+        self.generator = SampleGenerator(cfg.supervision)
+        self.map: GridMap | None = None
+        self.model: WheelPatchNet | None = None
+        self.learner: OnlineLearner | None = None
+        if cfg.method != "mean":
+            assert offline is not None
+            self.model = make_model(cfg)
+            self.model.load_state_dict(offline.model_state)
+            if cfg.method in LEARNING_METHODS:
+                n = cfg.costmap.patch_cells
+                self.learner = make_learner(
+                    cfg.method, self.model, (3, n, n), cfg.num_classes, cfg.ocl, seed=cfg.seed
+                )
+            else:
+                self.model.eval()
+        self._queue: list[Sample] = []
+        self._pose: Pose | None = None
+        self._cn: np.ndarray | None = None
+        self._known: np.ndarray | None = None
+        self._lethal: np.ndarray | None = None
+        self._costmap: Costmap | None = None
+        self._dirty = False
+        self.samples_seen = 0
+        self.steps: list[StepStats] = []
+        self.timings: dict[str, list[float]] = {k: [] for k in (*STAGES, "cycle")}
+        self.scans = 0
+        self.self_points = 0
+
+    # -- the loop ---------------------------------------------------------------------------
+    def process(
+        self,
+        pose: Pose | Sequence[Pose] | None = None,
+        imu: ImuBatch | None = None,
+        scan: PointCloud | None = None,
+        scan_pose: Pose | None = None,
+        learn: bool = True,
+    ) -> CycleResult:
+        """Run one cycle on what arrived since the last call (see the module docstring).
+
+        Args:
+            pose: the latest odometry pose(s) of the base (world frame).
+            imu: IMU samples since the last call (body frame).
+            scan: a LiDAR scan in frame "lidar" (with `scan_pose`, the LiDAR's world pose) or
+                in frame "world".
+            learn: False skips the learning step (samples still queue).
+        """
+        t_cycle = time.perf_counter()
+        times: dict[str, float] = {}
+        poses = [pose] if isinstance(pose, Pose) else list(pose or [])
+        for p in poses:
+            if not isinstance(p, Pose):
+                raise InputError(f"pose must be a Pose, got {type(p).__name__}")
+            self.generator.add_pose(p)
+            if self._pose is None or p.stamp_s >= self._pose.stamp_s:
+                self._pose = p
+        if imu is not None:
+            self.generator.add_imu(imu)
+        if scan is not None:
+            t0 = time.perf_counter()
+            self._insert_scan(scan, scan_pose)
+            times["map_insert"] = (time.perf_counter() - t0) * 1e3
+        t0 = time.perf_counter()
+        new = self.generator.poll()
+        self.samples_seen += len(new)
+        self._queue.extend(new)
+        times["supervision"] = (time.perf_counter() - t0) * 1e3
+        step = None
+        if (
+            learn
+            and self.learner is not None
+            and self.bins is not None
+            and len(self._queue) >= self.config.min_online_batch
+        ):
+            t0 = time.perf_counter()
+            batch = self._queue[: self.config.max_online_batch]
+            self._queue = self._queue[self.config.max_online_batch :]
+            x, y = samples_to_tensors(batch, self.bins)
+            step = self.learner.observe(x, y)
+            self.steps.append(step)
+            self._dirty = True
+            times["learning"] = (time.perf_counter() - t0) * 1e3
+        updated = False
+        if self._dirty and self._cn is not None:
+            t0 = time.perf_counter()
+            self._refresh_costmap()
+            updated = True
+            times["costmap"] = (time.perf_counter() - t0) * 1e3
+        times["cycle"] = (time.perf_counter() - t_cycle) * 1e3
+        for k, v in times.items():
+            self.timings[k].append(v)
+        return CycleResult(len(new), step, updated, times)
+
+    def _insert_scan(self, scan: PointCloud, scan_pose: Pose | None) -> None:
+        if not isinstance(scan, PointCloud):
+            raise InputError(f"scan must be a PointCloud, got {type(scan).__name__}")
+        if scan.frame == "world":
+            world = scan
+        else:
+            if scan_pose is None:
+                raise InputError(f"a scan in frame {scan.frame!r} needs scan_pose (its world pose)")
+            # Returns from the robot itself: test in the body frame (LiDAR mount offset).
+            body = scan.points + np.asarray(self.robot.lidar_xyz_m, np.float32)
+            own = self.robot.body_box_mask(body, self.config.self_filter_margin_m)
+            self.self_points += int(own.sum())
+            world = PointCloud(scan.points[~own], scan.frame, scan.stamp_s).to_world(scan_pose)
+        pose = self._pose or scan_pose
+        if pose is None:
+            raise InputError("the first scan needs a pose (pass pose= or scan_pose=)")
+        base_z = pose.position[2]
+        if self.map is None:
+            self.map = GridMap(self.config.map, center_xy=pose.position[:2], robot_z=base_z)
+        self.map.move_to((pose.position[0], pose.position[1], base_z))
+        self.map.insert(world)
+        self.scans += 1
+        lay = self.map.layers()
+        self._cn = self.map.nature_cost(lay)
+        self._known = lay.known
+        self._lethal = self.map.constraint_mask(lay)
+        xy = (pose.position[0], pose.position[1])
+        if self.generator.wants_snapshot(xy):
+            self.generator.add_snapshot(
+                MapSnapshot(self._cn, self._known, lay.spec, xy, scan.stamp_s)
+            )
+        self._dirty = True
+
+    def _refresh_costmap(self) -> None:
+        assert self.map is not None and self._cn is not None
+        assert self._known is not None and self._lethal is not None
+        spec = self.map.spec
+        if self.model is None:
+            self._costmap = mean_costmap(
+                self._cn, self._known, self._lethal, spec, self.config.costmap
+            )
+        else:
+            self._costmap = model_costmap(
+                self.model, self._cn, self._known, self._lethal, spec, self.config.costmap
+            )
+        self._dirty = False
+
+    def add_samples(self, samples: Sequence[Sample]) -> None:
+        """Queue samples from elsewhere (a dataset, a replayed drive) for the next steps."""
+        for s in samples:
+            if not isinstance(s, Sample):
+                raise InputError(f"add_samples needs Sample records, got {type(s).__name__}")
+        self._queue.extend(samples)
+
+    def save(self, path: str | os.PathLike[str], include_map: bool = False) -> Path:
+        """Write the whole state (model, memory, bins, counters; the map optionally)."""
+        from arte.pipeline.state import save_state
+
+        return save_state(self, path, include_map)
+
+    def load(self, path: str | os.PathLike[str]) -> None:
+        """Resume from `save`'s file; CheckpointError and no change if it does not fit."""
+        from arte.pipeline.state import load_state
+
+        load_state(self, path)
+
+    # -- outputs ----------------------------------------------------------------------------
+    @property
+    def costmap(self) -> Costmap | None:
+        """The latest costmap (None before the first scan)."""
+        return self._costmap
+
+    @property
+    def pending_samples(self) -> int:
+        """Samples generated but not yet learned from."""
+        return len(self._queue)
+
+    def predict_cost(self, patches: np.ndarray) -> np.ndarray:
+        """Expected cost in [0, 1] of (B, 3, N, N) patches under the current model (or the Mean
+        rule)."""
+        p = np.asarray(patches, dtype=np.float32)
+        if p.ndim != 4 or p.shape[1] != 3:
+            raise InputError(f"patches must have shape (B, 3, N, N), got {p.shape}")
+        if self.model is None:
+            return p.mean(axis=(1, 2, 3))
+        assert self.bins is not None
+        was = self.model.training
+        self.model.eval()
+        try:
+            with torch.no_grad():
+                probs = torch.softmax(self.model(torch.from_numpy(p)), dim=1).numpy()
+        finally:
+            self.model.train(was)
+        return self.bins.expected_cost(probs)
+
+    def stage_percentiles(self, q: float = 95.0) -> dict[str, float]:
+        """The q-th percentile of each stage's wall time so far, milliseconds."""
+        return {k: float(np.percentile(v, q)) for k, v in self.timings.items() if v}

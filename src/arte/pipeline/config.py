@@ -1,0 +1,74 @@
+"""Configuration of the ARTE loop."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from arte.core.errors import ConfigError
+from arte.costmap.build import CostmapConfig
+from arte.learning.config import OCLConfig, OfflineConfig
+from arte.mapping.config import GridMapConfig
+from arte.supervision.generator import SupervisionConfig
+
+METHODS = ("mean", "off", "ft", "er", "mir", "eru")
+"""The costmap methods of the paper (Table I): Mean (rule-based), Off (offline model, frozen),
+FT (fine-tuning), and the memory-based online learners ER, MIR and ERU (= ARTE)."""
+
+LEARNING_METHODS = ("ft", "er", "mir", "eru")
+
+
+@dataclass(frozen=True, slots=True)
+class ArteConfig:
+    """Everything the ARTE loop needs.
+
+    Attributes:
+        method: one of METHODS.
+        num_classes: K, classes of C_r.
+        model_width: channels of a wheel-patch embedding of Π_θ (WheelPatchNet).
+        max_online_batch: most new samples in one learning step (Mai et al.'s batch 10); the
+            step runs in every cycle that brought at least `min_online_batch` new samples.
+        min_online_batch: fewest new samples that trigger a learning step.
+        self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
+        torch_threads: torch intra-op threads of the loop (1: the loop is small-batch work;
+            more threads cost more in synchronisation than they win).
+        seed: seed of the model initialisation and of the learner's random draws.
+        map, supervision, costmap, ocl, offline: the components' configs.
+    """
+
+    method: str = "eru"
+    num_classes: int = 10
+    model_width: int = 32
+    max_online_batch: int = 10
+    min_online_batch: int = 1
+    self_filter_margin_m: float = 0.1
+    torch_threads: int = 1
+    seed: int = 0
+    map: GridMapConfig = field(default_factory=GridMapConfig)
+    supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
+    costmap: CostmapConfig = field(default_factory=CostmapConfig)
+    ocl: OCLConfig = field(
+        default_factory=lambda: OCLConfig(lr=0.05, memory_capacity=500, channels_last=False)
+    )
+    offline: OfflineConfig = field(
+        default_factory=lambda: OfflineConfig(
+            lr=0.05, epochs=30, batch_size=10, channels_last=False
+        )
+    )
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ConfigError(f"unknown method {self.method!r}; choose one of {list(METHODS)}")
+        if self.num_classes < 2:
+            raise ConfigError(f"num_classes must be >= 2, got {self.num_classes}")
+        if not 1 <= self.min_online_batch <= self.max_online_batch:
+            raise ConfigError(
+                f"need 1 <= min_online_batch <= max_online_batch, got "
+                f"{self.min_online_batch}, {self.max_online_batch}"
+            )
+        if self.supervision.patch_cells != self.costmap.patch_cells:
+            raise ConfigError(
+                f"supervision.patch_cells {self.supervision.patch_cells} != costmap.patch_cells "
+                f"{self.costmap.patch_cells}"
+            )
+        if self.torch_threads < 1:
+            raise ConfigError(f"torch_threads must be >= 1, got {self.torch_threads}")

@@ -1,0 +1,131 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from arte.core import CheckpointError, ConfigError, InputError, PointCloud, Pose
+from arte.pipeline import Arte, ArteConfig, train_offline
+
+from .synthetic import BEFORE, TYPES, mixed
+
+
+@pytest.fixture(scope="module")
+def offline():  # type: ignore[no-untyped-def]
+    return train_offline(
+        mixed(list(TYPES), 20, BEFORE, np.random.default_rng(0)), ArteConfig(method="off")
+    )
+
+
+def test_methods_and_their_needs(offline) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(ConfigError, match="unknown method"):
+        ArteConfig(method="sgd")
+    with pytest.raises(ConfigError, match="needs the Off model"):
+        Arte(ArteConfig(method="eru"))
+    assert Arte(ArteConfig(method="mean")).learner is None
+    assert Arte(ArteConfig(method="off"), offline).learner is None
+    for m in ("ft", "er", "mir", "eru"):
+        assert Arte(ArteConfig(method=m), offline).learner.name == m  # type: ignore[union-attr]
+
+
+def _ground_scan(rng: np.random.Generator, with_body: bool) -> PointCloud:
+    """Flat ground 0.6 m below the LiDAR, plus (optionally) returns from the robot's own body."""
+    r = rng.uniform(1.0, 9.0, 20000)
+    a = rng.uniform(-np.pi, np.pi, 20000)
+    ground = np.stack([r * np.cos(a), r * np.sin(a), np.full_like(r, -0.6)], 1)
+    pts = [ground]
+    if with_body:  # the bumper, the wheels, a mast: inside the robot's box, above the ground
+        pts.append(
+            np.stack(
+                [
+                    rng.uniform(-0.5, 0.4, 3000),
+                    rng.uniform(-0.3, 0.3, 3000),
+                    rng.uniform(-0.5, 0.1, 3000),
+                ],
+                1,
+            )
+        )
+    return PointCloud(np.concatenate(pts).astype(np.float32), "lidar", 0.0)
+
+
+def test_returns_from_the_robot_itself_never_enter_the_map() -> None:
+    rng = np.random.default_rng(1)
+    arte = Arte(ArteConfig(method="mean"))
+    base = Pose.from_xyz_rpy(0.0, 0.0, 0.165)
+    lidar = Pose.from_xyz_rpy(0.1, 0.0, 0.165 + 0.45)
+    arte.process(pose=base, scan=_ground_scan(rng, with_body=True), scan_pose=lidar)
+    assert arte.self_points == 3000
+    lay = arte.map.layers()  # type: ignore[union-attr]
+    assert np.nanmax(lay.max_height) < 0.02  # nothing above the ground anywhere
+    cm = arte.costmap
+    assert cm is not None and not cm.lethal.any()
+
+
+def test_scan_needs_a_pose_and_the_right_types() -> None:
+    arte = Arte(ArteConfig(method="mean"))
+    scan = _ground_scan(np.random.default_rng(0), with_body=False)
+    with pytest.raises(InputError, match="needs scan_pose"):
+        arte.process(scan=scan)
+    with pytest.raises(InputError, match="pose must be a Pose"):
+        arte.process(pose=(0.0, 0.0, 0.0))  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="Sample records"):
+        arte.add_samples([1, 2])  # type: ignore[list-item]
+
+
+def _feed(arte: Arte, seed: int, batches: int) -> None:
+    rng = np.random.default_rng(seed)
+    for _ in range(batches):
+        arte.add_samples(mixed(["gravel", "rocks"], 5, BEFORE, rng))
+        arte.process()
+
+
+def test_resume_after_a_checkpoint_is_bit_identical(offline, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    cfg = ArteConfig(method="eru")
+    a = Arte(cfg, offline)
+    _feed(a, 1, 8)
+    a.process(
+        pose=Pose.from_xyz_rpy(0.0, 0.0, 0.165),
+        scan=_ground_scan(np.random.default_rng(2), False),
+        scan_pose=Pose.from_xyz_rpy(0.1, 0.0, 0.615),
+        learn=False,
+    )
+    a.add_samples(mixed(["grass"], 3, BEFORE, np.random.default_rng(9)))  # pending at save
+    path = a.save(tmp_path / "arte.pt", include_map=True)
+    _feed(a, 3, 6)
+    want = {k: v.clone() for k, v in a.model.state_dict().items()}  # type: ignore[union-attr]
+
+    b = Arte(cfg, offline)
+    b.load(path)
+    assert b.pending_samples == 3 and b.map is not None
+    assert np.array_equal(b.map.layers().elevation, a.map.layers().elevation, equal_nan=True)  # type: ignore[union-attr]
+    _feed(b, 3, 6)
+    got = b.model.state_dict()  # type: ignore[union-attr]
+    assert all(torch.equal(want[k], got[k]) for k in want)
+    assert b.learner.step_count == a.learner.step_count  # type: ignore[union-attr]
+
+
+def test_bad_state_files_raise_and_change_nothing(offline, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    a = Arte(ArteConfig(method="er"), offline)
+    _feed(a, 1, 3)
+    good = a.save(tmp_path / "good.pt")
+    before = {k: v.clone() for k, v in a.model.state_dict().items()}  # type: ignore[union-attr]
+    truncated = tmp_path / "trunc.pt"
+    truncated.write_bytes(good.read_bytes()[:200])
+    other = tmp_path / "other.pt"
+    torch.save({"hello": 1}, other)
+    pickled = tmp_path / "pickled.pt"
+    torch.save({"format": "arte.pipeline.state", "x": Path("/")}, pickled)
+    eru_state = Arte(ArteConfig(method="eru"), offline).save(tmp_path / "eru.pt")
+    for bad, match in (
+        (truncated, "not a readable"),
+        (other, "not an ARTE pipeline state"),
+        (pickled, "not a readable"),
+        (eru_state, "method 'eru'"),
+        (tmp_path / "missing.pt", "no such"),
+    ):
+        with pytest.raises(CheckpointError, match=match):
+            a.load(bad)
+        after = a.model.state_dict()  # type: ignore[union-attr]
+        assert all(torch.equal(before[k], after[k]) for k in before)
