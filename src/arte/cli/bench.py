@@ -171,3 +171,62 @@ def ocl_tune(
         f"best: ER lr {tuning.best(s1, 'er')[0]:g}, MIR lr {mir_lr:g}, "
         f"ERU (lr, λ, τ) {tuning.best(s2, 'eru')}"
     )
+
+
+@app.command("cycle")
+def cycle(
+    cycles: int = typer.Option(100, min=5, help="Timed cycles of the default configuration."),
+    sweep: bool = typer.Option(True, help="Also 200x200 and 800x800 maps and stride 1."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Latency of each stage of the ARTE loop (map insert, supervision, ERU step, costmap)
+    and of the whole cycle, p50 and p95; plain references for the map-sized stages."""
+    from arte.bench.cycle import run
+
+    res = run(cycles=cycles, sweep=sweep)
+    if as_json:
+        typer.echo(json.dumps(res))
+        return
+    t = Table(title="ARTE cycle (ms)")
+    for col in (
+        "map",
+        "stride",
+        "cycle p50",
+        "cycle p95",
+        "insert p95",
+        "supervision p95",
+        "learning p95",
+        "costmap p95",
+        "ref insert",
+        "ref costmap",
+    ):
+        t.add_column(col, justify="right", no_wrap=True)
+    rows: list[dict] = res.get("sweep") or []  # type: ignore[assignment]
+    for r in rows:
+        p95 = r["stage_p95_ms"]
+        t.add_row(
+            f"{int(r['map_cells'] ** 0.5)}²",
+            str(r["stride_cells"]),
+            f"{r['cycle_p50_ms']:.1f}",
+            f"{r['cycle_p95_ms']:.1f}",
+            f"{p95.get('map_insert', float('nan')):.1f}",
+            f"{p95.get('supervision', float('nan')):.2f}",
+            f"{p95.get('learning', float('nan')):.1f}",
+            f"{p95.get('costmap', float('nan')):.1f}",
+            f"{r['reference_insert_p50_ms']:.1f}",
+            f"{r['reference_costmap_p50_ms']:.1f}",
+        )
+    if not rows:
+        t.add_row(
+            "400²",
+            "5",
+            f"{res['cycle_p50_ms']:.1f}",
+            f"{res['cycle_p95_ms']:.1f}",
+            "",
+            "",
+            "",
+            "",
+            "",
+            "",
+        )
+    console.print(t, width=140)

@@ -10,9 +10,16 @@ relative to the map's reference height, which keeps them exact when the map roll
 from __future__ import annotations
 
 import math
+import os
 
 import numba
 import numpy as np
+
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    # numba's default OpenMP layer shares libgomp with torch and resets torch's thread count
+    # (torch.set_num_threads(1) silently becomes 2 after the first parallel kernel); the
+    # workqueue layer keeps the two apart.
+    numba.config.THREADING_LAYER = "workqueue"
 
 N_MOMENTS = 10
 

@@ -1,0 +1,188 @@
+"""`arte bench cycle`: latency of each stage of the ARTE loop, and of the whole cycle.
+
+A drive at 1 m/s over the synthetic demo terrain feeds the loop as a robot would: a 16 x 1024
+LiDAR scan per cycle (10 Hz), odometry at 50 Hz, IMU at 200 Hz. The scans are ray-marched in
+advance (their cost is the sensor's, not ARTE's) and the IMU is gravity plus noise (its content
+does not change the timing). The learner is ERU (MIR retrieval + the ERU loss), started from an
+Off model trained on a few samples; the memory is filled before timing so every step replays 10.
+
+The reference, measured in the same run, is the plain way to do the two map-sized stages: a
+numpy `bincount` of the same moments for the insert, and the paper's costmap patchifier (cut
+every patch at the stride, run the model on the batch) for the costmap.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+import torch
+
+from arte.bench.mapping import bincount_reference
+from arte.core.types import ImuBatch, PointCloud, Pose
+from arte.costmap.build import CostmapConfig
+from arte.mapping.config import GridMapConfig
+from arte.mapping.synthetic import DemoTerrain, LidarModel, scan_heightfield
+from arte.pipeline.arte import Arte, train_offline
+from arte.pipeline.config import ArteConfig
+from arte.supervision.generator import Sample
+
+SPEED_MPS = 1.0
+SCAN_HZ = 10.0
+POSE_HZ = 50.0
+IMU_HZ = 200.0
+
+
+@dataclass(frozen=True, slots=True)
+class CycleBench:
+    """Latency figures of one configuration (milliseconds)."""
+
+    map_cells: int
+    stride_cells: int
+    cycles: int
+    cycle_p50_ms: float
+    cycle_p95_ms: float
+    stage_p50_ms: dict[str, float]
+    stage_p95_ms: dict[str, float]
+    stage_runs: dict[str, int]
+    reference_insert_p50_ms: float
+    reference_costmap_p50_ms: float
+    insert_ratio: float
+    costmap_ratio: float
+
+
+def _scans(terrain: DemoTerrain, n: int, lidar: LidarModel) -> list[tuple[Pose, np.ndarray]]:
+    out = []
+    rng = np.random.default_rng(0)
+    for k in range(n):
+        x = -4.0 + k * SPEED_MPS / SCAN_HZ
+        zg = float(terrain(np.array([x]), np.array([0.0]))[0])
+        pose = Pose.from_xyz_rpy(x + 0.1, 0.0, zg + 0.165 + 0.45)
+        pts = scan_heightfield(terrain, pose, lidar, rng)
+        local = (pts - np.asarray(pose.position, np.float32)).astype(np.float32)
+        out.append((pose, local))
+    return out
+
+
+def _patchifier_costmap(arte: Arte) -> None:
+    """The plain costmap: cut every patch at the stride, classify the batch."""
+    assert arte.model is not None and arte._cn is not None
+    cfg = arte.config.costmap
+    x = torch.from_numpy(arte._cn)[None]
+    patches = torch.nn.functional.unfold(x, cfg.patch_cells, stride=cfg.stride_cells)
+    n = cfg.patch_cells
+    patches = patches[0].T.reshape(-1, 3, n, n)
+    with torch.no_grad():
+        torch.softmax(arte.model(patches), dim=1)
+
+
+def run_one(
+    map_size_m: float,
+    stride_cells: int,
+    cycles: int,
+    scans: list[tuple[Pose, np.ndarray]],
+    seed: int = 0,
+) -> CycleBench:
+    """Time `cycles` cycles of ERU for one map size and costmap stride."""
+    cfg = ArteConfig(
+        method="eru",
+        map=GridMapConfig(size_m=map_size_m),
+        costmap=CostmapConfig(stride_cells=stride_cells),
+        seed=seed,
+    )
+    rng = np.random.default_rng(seed)
+    warm = [
+        Sample(rng.uniform(0, 1, (3, 10, 10)).astype(np.float32), float(c), 0, 0, 0, 0, 1, 1)
+        for c in rng.uniform(0, 2, 200)
+    ]
+    off = train_offline(warm, replace(cfg, offline=replace(cfg.offline, epochs=2)))
+    arte = Arte(cfg, off)
+    for i in range(0, 200, 10):  # fill the memory: every timed step replays a full batch
+        arte.add_samples(warm[i : i + 10])
+        arte.process()
+    for v in arte.timings.values():
+        v.clear()
+    ref_insert: list[float] = []
+    ref_costmap: list[float] = []
+    t = 0.0
+    x0 = scans[0][0].position[0] - 0.1
+    imu_rng = np.random.default_rng(1)
+    for k in range(cycles):
+        pose_s, local = scans[k % len(scans)]
+        lap = k // len(scans)
+        shift = np.float32(lap * len(scans) * SPEED_MPS / SCAN_HZ)
+        poses = []
+        n_pose = int(POSE_HZ / SCAN_HZ)
+        for j in range(n_pose):
+            tj = t + (j + 1) / POSE_HZ
+            poses.append(Pose.from_xyz_rpy(x0 + SPEED_MPS * tj, 0.0, 0.0, stamp_s=tj))
+        n_imu = int(IMU_HZ / SCAN_HZ)
+        ts = t + (np.arange(n_imu) + 1) / IMU_HZ
+        acc = np.zeros((n_imu, 3), np.float32)
+        acc[:, 2] = 9.81 + imu_rng.normal(0, 0.3, n_imu)
+        imu = ImuBatch(ts, acc, imu_rng.normal(0, 0.02, (n_imu, 3)).astype(np.float32))
+        t += 1.0 / SCAN_HZ
+        lidar_pose = Pose(
+            (pose_s.position[0] + float(shift), pose_s.position[1], pose_s.position[2]),
+            pose_s.orientation,
+            t,
+        )
+        scan = PointCloud(local, "lidar", t)
+        arte.process(pose=poses, imu=imu, scan=scan, scan_pose=lidar_pose)
+        # The plain reference of the two map-sized stages, on the same data.
+        world = scan.to_world(lidar_pose).points
+        t0 = time.perf_counter()
+        assert arte.map is not None
+        bincount_reference(world, arte.map.spec)
+        ref_insert.append((time.perf_counter() - t0) * 1e3)
+        t0 = time.perf_counter()
+        _patchifier_costmap(arte)
+        ref_costmap.append((time.perf_counter() - t0) * 1e3)
+    tm = arte.timings
+    p50 = {k: float(np.percentile(v, 50)) for k, v in tm.items() if v and k != "cycle"}
+    p95 = {k: float(np.percentile(v, 95)) for k, v in tm.items() if v and k != "cycle"}
+    runs = {k: len(v) for k, v in tm.items() if k != "cycle"}
+    ri, rc = float(np.median(ref_insert)), float(np.median(ref_costmap))
+    return CycleBench(
+        map_cells=cfg.map.cells,
+        stride_cells=stride_cells,
+        cycles=cycles,
+        cycle_p50_ms=float(np.percentile(tm["cycle"], 50)),
+        cycle_p95_ms=float(np.percentile(tm["cycle"], 95)),
+        stage_p50_ms=p50,
+        stage_p95_ms=p95,
+        stage_runs=runs,
+        reference_insert_p50_ms=ri,
+        reference_costmap_p50_ms=rc,
+        insert_ratio=ri / p50.get("map_insert", math.nan),
+        costmap_ratio=rc / p50.get("costmap", math.nan),
+    )
+
+
+def run(cycles: int = 100, sweep: bool = True) -> dict[str, object]:
+    """The default configuration (400 x 400 map, stride 5) and, with `sweep`, 200 / 800 maps
+    and stride 1. Returns one JSON-able dict; its top level describes the default."""
+    terrain = DemoTerrain(0, size_m=40.0)
+    scans = _scans(terrain, 20, LidarModel())
+    main = run_one(20.0, 5, cycles, scans)
+    out: dict[str, object] = {
+        "cycle_p50_ms": main.cycle_p50_ms,
+        "cycle_p95_ms": main.cycle_p95_ms,
+        **{f"{k}_p95_ms": v for k, v in main.stage_p95_ms.items()},
+        **{f"{k}_p50_ms": v for k, v in main.stage_p50_ms.items()},
+        "stage_runs": main.stage_runs,
+        "reference_insert_p50_ms": main.reference_insert_p50_ms,
+        "reference_costmap_p50_ms": main.reference_costmap_p50_ms,
+        "insert_ratio": main.insert_ratio,
+        "costmap_ratio": main.costmap_ratio,
+        "cycles": cycles,
+        "torch_threads": torch.get_num_threads(),
+    }
+    if sweep:
+        rows = [asdict(main)]
+        for size, stride in ((10.0, 5), (40.0, 5), (20.0, 1)):
+            rows.append(asdict(run_one(size, stride, max(20, cycles // 4), scans)))
+        out["sweep"] = rows
+    return out
