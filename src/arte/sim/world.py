@@ -1,0 +1,485 @@
+"""SimWorld: a Husky-like robot driving on a generated terrain, with IMU, LiDAR and odometry.
+
+Timing convention: MuJoCo evaluates sensors and body poses at the start of each physics step,
+so after a step the outputs describe the state one timestep earlier; every output (IMU sample,
+scan, pose) is stamped with that state's time. IMU samples are the mean of the physics steps in
+their sample period (a real IMU's decimation filter).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from arte.core.errors import InputError, SimulationError
+from arte.core.types import ImuBatch, PointCloud, Pose, quat_from_rpy
+from arte.sim.config import SimConfig
+from arte.sim._tyre import tyre_wrench
+from arte.sim.model import LIDAR_GEOMGROUP, BuiltModel, build_model
+from arte.sim.terrain import Terrain
+
+# Random stream identifiers of the sensors and forces (terrain streams are in terrain.py).
+_S_IMU, _S_LIDAR, _S_ODOM, _S_VEG = 101, 102, 103, 104
+_OU_TIME_S = 0.02  # correlation time of the stem-impact force
+_VIB_AXIS_WEIGHT = np.array([0.6, 0.6, 1.0])  # stems push more up/down than sideways
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of two (N, 3) arrays (np.cross is slow on small arrays)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+class StepResult(NamedTuple):
+    """What one control period produced.
+
+    Attributes:
+        imu: every IMU sample of the period (body frame; specific force incl. gravity).
+        scan: the LiDAR scan taken in this period (points in the "lidar" frame), or None.
+        scan_pose: world pose of the LiDAR when the scan was taken, or None.
+        pose: ground-truth pose of the base at the end of the period.
+        odom: odometry pose (with drift) at the end of the period.
+        time_s: simulated time at the end of the period.
+        done: the episode has ended; `reason` says why.
+        reason: "goal", "left_world", "flipped", "stuck", "timeout", "unstable" or None.
+    """
+
+    imu: ImuBatch
+    scan: PointCloud | None
+    scan_pose: Pose | None
+    pose: Pose
+    odom: Pose
+    time_s: float
+    done: bool
+    reason: str | None
+
+
+@dataclass(slots=True)
+class SimStats:
+    """Counters of one episode (reset by `reset()`)."""
+
+    control_steps: int = 0
+    physics_steps: int = 0
+    clipped_commands: int = 0
+    imu_samples: int = 0
+    scans: int = 0
+    lidar_returns: int = 0
+    lidar_dropouts: int = 0
+    vegetation_time_s: float = 0.0
+    sim_time_s: float = 0.0
+
+
+class SimWorld:
+    """One robot on one terrain. Build it with `arte.sim.make_world`.
+
+    Attributes:
+        name: environment and condition, e.g. "env2/online".
+        terrain: the generated terrain.
+        config: robot, sensors and episode settings.
+        start: (x, y, yaw_rad) of the start; goal: (x, y).
+        routes: named reference routes (polylines) of the environment, for studies and tests.
+        stats: counters of the current episode.
+    """
+
+    def __init__(
+        self,
+        terrain: Terrain,
+        start: tuple[float, float, float],
+        goal: tuple[float, float],
+        config: SimConfig | None = None,
+        seed: int = 0,
+        name: str = "custom",
+        routes: dict[str, tuple[tuple[float, float], ...]] | None = None,
+        built: BuiltModel | None = None,
+    ) -> None:
+        self.name = name
+        self.terrain = terrain
+        self.config = config or SimConfig()
+        self.seed = int(seed)
+        self.start = (float(start[0]), float(start[1]), float(start[2]))
+        self.goal = (float(goal[0]), float(goal[1]))
+        self.routes = dict(routes or {})
+        if not terrain.inside(self.start[0], self.start[1], self.config.world_margin_m):
+            raise InputError(f"start {self.start[:2]} lies outside the terrain")
+        self.robot = self.config.robot
+        self._built = built or build_model(
+            terrain, self.robot, self.config.timestep_s, self._pose_at(*self.start)
+        )
+        self.model: mujoco.MjModel = self._built.model
+        self.data = mujoco.MjData(self.model)
+        self._lidar_dirs = self._make_lidar_dirs()
+        self._veg_tables()
+        self.stats = SimStats()
+        self._done: str | None = None
+        self.reset()
+
+    # ----------------------------------------------------------------- construction helpers
+
+    def fork(self, seed: int | None = None) -> SimWorld:
+        """A copy of this world (same compiled model, fresh state and noise streams)."""
+        return SimWorld(
+            self.terrain,
+            self.start,
+            self.goal,
+            self.config,
+            self.seed if seed is None else seed,
+            self.name,
+            self.routes,
+            built=self._built,
+        )
+
+    def _make_lidar_dirs(self) -> npt.NDArray[np.float64]:
+        c = self.config.lidar
+        el = np.deg2rad(np.linspace(c.min_elevation_deg, c.max_elevation_deg, c.beams))
+        az = np.linspace(0.0, 2 * np.pi, c.azimuths, endpoint=False)
+        e, a = np.meshgrid(el, az, indexing="ij")
+        d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1)
+        return np.ascontiguousarray(d.reshape(-1, 3))
+
+    def _veg_tables(self) -> None:
+        vts = self.terrain.params.vegetations
+        self._veg_drag = np.array([v.drag_nspm3 * v.density for v in vts] + [0.0])
+        self._veg_vib = np.array([v.vibration_npm2 * v.density for v in vts] + [0.0])
+        self._has_veg = bool(len(vts)) and bool((self.terrain.vegetation >= 0).any())
+        r = self.robot
+        fx = np.array([-1, 0, 1]) * r.length_m / 3
+        fy = np.array([-1, 0, 1]) * r.width_m / 3
+        px, py = np.meshgrid(fx, fy)
+        zb = r.ground_clearance_m - r.wheel_radius_m
+        self._foot = np.stack([px.ravel(), py.ravel(), np.full(9, zb)], axis=1)
+        self._veg_apply_point = np.array([0.4 * r.length_m, 0.0, zb + 0.05])
+        b = self._built
+        self._wheel_of = np.full(self.model.ngeom, -1, np.int64)
+        for i, g in enumerate(b.wheel_geoms):
+            self._wheel_of[g] = i
+        self._mu_of = np.asarray(b.ground_friction, np.float64)
+        self._wheel_body_arr = np.asarray(b.wheel_bodies, np.int64)
+        self._root_of = np.asarray(self.model.body_rootid, np.int64)
+        self._tyre_out = np.zeros((4, 6))
+
+    def _pose_at(self, x: float, y: float, yaw: float) -> Pose:
+        z = float(self.terrain.height_at(x, y)) + self.config.robot.wheel_radius_m + 0.03
+        return Pose((x, y, z), quat_from_rpy(0.0, 0.0, yaw))
+
+    # ----------------------------------------------------------------------------- episode
+
+    def reset(self, start: tuple[float, float, float] | None = None, settle_s: float = 0.5) -> Pose:
+        """Start a new episode at `start` (x, y, yaw; default the world's start); returns the pose.
+
+        The robot is dropped onto the ground and left to settle for `settle_s` (not recorded);
+        time then restarts at 0. Noise streams restart from the seed: the same seed and the same
+        commands give the same episode.
+        """
+        x, y, yaw = self.start if start is None else (float(start[0]), float(start[1]), float(start[2]))
+        if not self.terrain.inside(x, y, self.config.world_margin_m):
+            raise InputError(f"start ({x}, {y}) lies outside the terrain")
+        m, d, b = self.model, self.data, self._built
+        mujoco.mj_resetData(m, d)
+        pose = self._pose_at(x, y, yaw)
+        d.qpos[b.base_qpos : b.base_qpos + 3] = pose.position
+        d.qpos[b.base_qpos + 3 : b.base_qpos + 7] = pose.orientation
+        d.ctrl[:] = 0.0
+        d.xfrc_applied[:] = 0.0
+        for _ in range(round(settle_s / m.opt.timestep)):
+            self._tyre_forces()
+            mujoco.mj_step(m, d)
+        d.time = 0.0
+        mujoco.mj_forward(m, d)
+        seed = self.seed
+        self._rng_imu = np.random.default_rng([seed, _S_IMU])
+        self._rng_lidar = np.random.default_rng([seed, _S_LIDAR])
+        self._rng_odom = np.random.default_rng([seed, _S_ODOM])
+        self._rng_veg = np.random.default_rng([seed, _S_VEG])
+        ic = self.config.imu
+        self._acc_bias = self._rng_imu.normal(0.0, ic.accel_bias_std, 3)
+        self._gyro_bias = self._rng_imu.normal(0.0, ic.gyro_bias_std, 3)
+        self._ou = np.zeros(3)
+        self.stats = SimStats()
+        self._done = None
+        self._stuck_s = 0.0
+        self._next_scan_s = 0.0
+        self._last_pose = self._true_pose()
+        self._odom_xy = np.array(self._last_pose.position[:2])
+        self._odom_yaw = self._last_pose.yaw_rad
+        self._prev_true_yaw = self._odom_yaw
+        self.last_scan_labels: npt.NDArray[np.int8] = np.zeros(0, np.int8)
+        return self._last_pose
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time of the latest outputs."""
+        return float(self.data.time)
+
+    @property
+    def done(self) -> str | None:
+        """Why the episode ended, or None while it runs."""
+        return self._done
+
+    def height_at(self, x: float, y: float) -> float:
+        """Ground (collision surface) height at world (x, y) in metres."""
+        return float(self.terrain.height_at(x, y))
+
+    def _true_pose(self) -> Pose:
+        d, b = self.data, self._built
+        return Pose(tuple(d.xpos[b.base_body]), tuple(d.xquat[b.base_body]), float(d.time))
+
+    def _odom_pose(self, true: Pose) -> Pose:
+        roll, pitch, _ = true.rpy
+        return Pose(
+            (float(self._odom_xy[0]), float(self._odom_xy[1]), true.position[2]),
+            quat_from_rpy(roll, pitch, self._odom_yaw),
+            true.stamp_s,
+        )
+
+    # ------------------------------------------------------------------------------ stepping
+
+    def _clip_command(self, command: tuple[float, float]) -> tuple[float, float]:
+        try:
+            v, w = (float(c) for c in command)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"command must be (v_mps, omega_radps), got {command!r}") from exc
+        if not (math.isfinite(v) and math.isfinite(w)):
+            raise InputError(f"command must be finite, got {command!r}")
+        r = self.robot
+        vc = min(max(v, -r.max_speed_mps), r.max_speed_mps)
+        wc = min(max(w, -r.max_yaw_rate_radps), r.max_yaw_rate_radps)
+        if vc != v or wc != w:
+            self.stats.clipped_commands += 1
+        return vc, wc
+
+    def _vegetation_force(self) -> None:
+        """Drag and stem-impact vibration on the chassis while it is inside vegetation."""
+        d, b, t = self.data, self._built, self.terrain
+        rot = d.xmat[b.base_body].reshape(3, 3)
+        pos = d.xpos[b.base_body]
+        pts = self._foot @ rot.T + pos
+        rows, cols = t.nearest_index(pts[:, 0], pts[:, 1])
+        kind = t.vegetation[rows, cols]
+        if (kind < 0).all():
+            d.xfrc_applied[b.base_body] = 0.0
+            self._ou *= 0.0
+            return
+        r = self.robot
+        top = t.smooth_height[rows, cols] + t.canopy_m[rows, cols]
+        bottom = pts[:, 2]
+        inside = np.clip(np.minimum(top, bottom + r.chassis_height_m) - bottom, 0.0, None)
+        under = 0.5 * np.minimum(t.canopy_m[rows, cols], r.ground_clearance_m)
+        area = (r.width_m / 3) * (inside + under) * (kind >= 0)  # m^2 per footprint column
+        drag = float(np.sum(self._veg_drag[kind] * area)) / 3
+        vib = float(np.sum(self._veg_vib[kind] * area)) / 3
+        vel = d.qvel[b.base_qvel : b.base_qvel + 3].copy()
+        vel[2] = 0.0
+        speed = float(np.hypot(vel[0], vel[1]))
+        dt = 1.0 / self.config.imu.rate_hz
+        a = math.exp(-dt / _OU_TIME_S)
+        self._ou = a * self._ou + math.sqrt(1 - a * a) * self._rng_veg.standard_normal(3)
+        force = -drag * vel + vib * speed * _VIB_AXIS_WEIGHT * self._ou
+        point = rot @ self._veg_apply_point + pos
+        torque = np.cross(point - d.xipos[b.base_body], force)
+        d.xfrc_applied[b.base_body, :3] = force
+        d.xfrc_applied[b.base_body, 3:] = torque
+        if area.any():
+            self.stats.vegetation_time_s += dt
+
+    def _tyre_forces(self) -> None:
+        """Tyre model: regularised Coulomb friction at each wheel contact, weaker sideways.
+
+        Reads each wheel contact's normal force and the slip velocity of the wheel's material
+        point there; writes the friction forces into the wheels' `xfrc_applied` (MuJoCo's own friction is off
+        for these contacts, condim 1).
+        """
+        d, b = self.data, self._built
+        nc = d.ncon
+        if nc == 0:
+            d.xfrc_applied[self._wheel_body_arr] = 0.0
+            return
+        con = d.contact
+        r = self.robot
+        tyre_wrench(
+            con.geom,
+            con.efc_address,
+            d.efc_force,
+            con.pos,
+            con.frame,
+            d.cvel,
+            d.subtree_com,
+            d.xipos,
+            np.ascontiguousarray(d.xmat[b.base_body].reshape(3, 3)[:, 0]),
+            self._wheel_of,
+            self._mu_of,
+            self._wheel_body_arr,
+            self._root_of,
+            r.lateral_friction_ratio,
+            r.slip_speed_mps,
+            self._tyre_out,
+        )
+        d.xfrc_applied[self._wheel_body_arr] = self._tyre_out
+
+    def _scan(self) -> tuple[PointCloud, Pose]:
+        c = self.config.lidar
+        d, b = self.data, self._built
+        rot = d.site_xmat[b.lidar_site].reshape(3, 3)
+        origin = d.site_xpos[b.lidar_site].copy()
+        n = len(self._lidar_dirs)
+        vec = np.ascontiguousarray(self._lidar_dirs @ rot.T).ravel()
+        geomid = np.empty(n, np.int32)
+        dist = np.empty(n, np.float64)
+        mujoco.mj_multiRay(
+            self.model, d, origin, vec, LIDAR_GEOMGROUP, True, b.base_body, geomid, dist, None, n, c.max_range_m
+        )
+        hit = (geomid >= 0) & (dist >= c.min_range_m) & (dist <= c.max_range_m)
+        drop = self._rng_lidar.random(n) < c.dropout_prob
+        noise = self._rng_lidar.normal(0.0, c.range_noise_m, n)
+        keep = hit & ~drop
+        rng_m = dist[keep] + noise[keep]
+        pts = (self._lidar_dirs[keep] * rng_m[:, None]).astype(np.float32)
+        self.last_scan_labels = (geomid[keep] == b.ray_vegetation_geom).astype(np.int8)
+        self.stats.scans += 1
+        self.stats.lidar_returns += int(keep.sum())
+        self.stats.lidar_dropouts += int((hit & drop).sum())
+        stamp = float(d.time) - self.model.opt.timestep
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, d.site_xmat[b.lidar_site])
+        return PointCloud(pts, "lidar", stamp), Pose(tuple(origin), tuple(quat), stamp)
+
+    def _check_end(self, pose: Pose, cmd: tuple[float, float], dt: float) -> str | None:
+        cfg = self.config
+        x, y, _ = pose.position
+        rot = pose.rotation_matrix()
+        if rot[2, 2] < math.cos(math.radians(cfg.max_tilt_deg)):
+            return "flipped"
+        if not self.terrain.inside(x, y, cfg.world_margin_m):
+            return "left_world"
+        if math.hypot(x - self.goal[0], y - self.goal[1]) <= cfg.goal_radius_m:
+            return "goal"
+        b = self._built
+        vel = self.data.qvel[b.base_qvel : b.base_qvel + 6]
+        moving = math.hypot(vel[0], vel[1]) >= cfg.stuck_speed_mps or abs(vel[5]) >= 0.05
+        commanded = abs(cmd[0]) > 0.1 or abs(cmd[1]) > 0.2
+        self._stuck_s = self._stuck_s + dt if (commanded and not moving) else 0.0
+        if self._stuck_s >= cfg.stuck_time_s:
+            return "stuck"
+        if cfg.max_time_s > 0 and self.data.time >= cfg.max_time_s:
+            return "timeout"
+        return None
+
+    def step(self, command: tuple[float, float]) -> StepResult:
+        """Hold `command` = (v_mps, omega_radps) for one control period and return the outputs.
+
+        Commands beyond the robot's limits are clipped (counted in `stats.clipped_commands`).
+        Raises SimulationError when called after the episode ended (call `reset()`).
+        """
+        if self._done is not None:
+            raise SimulationError(f"the episode ended ({self._done}); call reset() first")
+        cmd = self._clip_command(command)
+        cfg, r = self.config, self.robot
+        m, d, b = self.model, self.data, self._built
+        half = 0.5 * cmd[1] * r.skid_factor * r.track_m
+        left = (cmd[0] - half) / r.wheel_radius_m
+        right = (cmd[0] + half) / r.wheel_radius_m
+        fl, fr, rl, rr = b.wheel_actuators
+        d.ctrl[fl] = d.ctrl[rl] = left
+        d.ctrl[fr] = d.ctrl[rr] = right
+
+        n_imu, n_sub = cfg.imu_per_control, cfg.steps_per_imu
+        dt_imu = 1.0 / cfg.imu.rate_hz
+        stamps = np.empty(n_imu)
+        acc = np.empty((n_imu, 3))
+        gyr = np.empty((n_imu, 3))
+        aa, ga = b.accel_adr, b.gyro_adr
+        scan: PointCloud | None = None
+        scan_pose: Pose | None = None
+        scan_period = 1.0 / cfg.lidar.rate_hz
+        lidar_on = cfg.lidar.enabled
+        veg_on = cfg.vegetation_forces and self._has_veg
+        reason: str | None = None
+        pose = self._last_pose
+        k = 0
+        while k < n_imu:
+            if veg_on:
+                self._vegetation_force()
+            sa = np.zeros(3)
+            sg = np.zeros(3)
+            for _ in range(n_sub):
+                self._tyre_forces()
+                mujoco.mj_step(m, d)
+                sa += d.sensordata[aa : aa + 3]
+                sg += d.sensordata[ga : ga + 3]
+            self.stats.physics_steps += n_sub
+            if not (np.isfinite(d.qpos).all() and np.isfinite(sa).all()) or d.warning[
+                mujoco.mjtWarning.mjWARN_BADQACC
+            ].number:
+                reason = "unstable"
+                break
+            stamps[k] = d.time - m.opt.timestep
+            acc[k] = sa / n_sub
+            gyr[k] = sg / n_sub
+            k += 1
+            pose = self._true_pose()
+            pose = Pose(pose.position, pose.orientation, float(stamps[k - 1]))
+            self._integrate_odom(pose, dt_imu)
+            if lidar_on and d.time - m.opt.timestep >= self._next_scan_s - 1e-9:
+                scan, scan_pose = self._scan()
+                self._next_scan_s += scan_period
+            reason = self._check_end(pose, cmd, dt_imu)
+            if reason is not None:
+                break
+        imu = self._imu_batch(stamps[:k], acc[:k], gyr[:k])
+        self._last_pose = pose
+        self.stats.control_steps += 1
+        self.stats.imu_samples += k
+        self.stats.sim_time_s = float(d.time)
+        if reason == "unstable":
+            d.ctrl[:] = 0.0
+        self._done = reason
+        return StepResult(
+            imu=imu,
+            scan=scan,
+            scan_pose=scan_pose,
+            pose=pose,
+            odom=self._odom_pose(pose),
+            time_s=pose.stamp_s,
+            done=reason is not None,
+            reason=reason,
+        )
+
+    def _imu_batch(self, stamps: np.ndarray, acc: np.ndarray, gyr: np.ndarray) -> ImuBatch:
+        n = len(stamps)
+        ic = self.config.imu
+        rng = self._rng_imu
+        dt = 1.0 / ic.rate_hz
+        acc_walk = np.cumsum(rng.normal(0.0, ic.accel_bias_walk * math.sqrt(dt), (n, 3)), axis=0)
+        gyr_walk = np.cumsum(rng.normal(0.0, ic.gyro_bias_walk * math.sqrt(dt), (n, 3)), axis=0)
+        acc_bias = self._acc_bias + acc_walk
+        gyr_bias = self._gyro_bias + gyr_walk
+        if n:
+            self._acc_bias = acc_bias[-1].copy()
+            self._gyro_bias = gyr_bias[-1].copy()
+        a = acc + acc_bias + rng.normal(0.0, ic.accel_noise_std, (n, 3))
+        g = gyr + gyr_bias + rng.normal(0.0, ic.gyro_noise_std, (n, 3))
+        return ImuBatch(stamps.astype(np.float64), a.astype(np.float32), g.astype(np.float32))
+
+    def _integrate_odom(self, pose: Pose, dt: float) -> None:
+        """Dead-reckon the planar odometry one IMU period with the configured drift."""
+        oc = self.config.odom
+        rng = self._rng_odom
+        b = self._built
+        yaw = pose.yaw_rad
+        dyaw = math.remainder(yaw - self._prev_true_yaw, 2 * math.pi)
+        self._prev_true_yaw = yaw
+        vx, vy = float(self.data.qvel[b.base_qvel]), float(self.data.qvel[b.base_qvel + 1])
+        c, s = math.cos(yaw), math.sin(yaw)
+        noise_v, noise_w = rng.normal(0.0, 1.0, 2)
+        fwd = (c * vx + s * vy) * (1 + oc.scale_error) + oc.speed_noise_std * noise_v
+        lat = (-s * vx + c * vy) * (1 + oc.scale_error)
+        self._odom_yaw += dyaw + (oc.yaw_rate_bias_radps + oc.yaw_rate_noise_std * noise_w) * dt
+        co, so = math.cos(self._odom_yaw), math.sin(self._odom_yaw)
+        self._odom_xy += dt * np.array([co * fwd - so * lat, so * fwd + co * lat])
