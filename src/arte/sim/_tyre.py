@@ -90,3 +90,52 @@ def tyre_wrench(  # noqa: PLR0913
         out[w, 3] += ay * pz - az * py
         out[w, 4] += az * px - ax * pz
         out[w, 5] += ax * py - ay * px
+
+
+@numba.njit(cache=True)
+def vegetation_engagement(
+    pts: np.ndarray,
+    kind_grid: np.ndarray,
+    ground_grid: np.ndarray,
+    canopy_grid: np.ndarray,
+    half_w: float,
+    half_h: float,
+    res: float,
+    drag_of: np.ndarray,
+    vib_of: np.ndarray,
+    col_width: float,
+    chassis_height: float,
+    clearance: float,
+) -> tuple[float, float, float]:
+    """Drag and vibration coefficients of the chassis footprint inside vegetation.
+
+    `pts` (K, 3): world points on the chassis bottom; grids (rows, cols) of vegetation kind
+    (-1: none), visible ground height and canopy height. For each point the engaged height is
+    the canopy inside the chassis' vertical extent plus half the canopy under the chassis (stems
+    against wheels and belly); area = engaged height * col_width. Returns (sum of drag * area,
+    sum of vibration * area, engaged area), each divided by 3 (3 columns across the width).
+    """
+    rows, cols = kind_grid.shape
+    drag = 0.0
+    vib = 0.0
+    area_sum = 0.0
+    for i in range(pts.shape[0]):
+        c = int(round((pts[i, 0] + half_w) / res))
+        r = int(round((pts[i, 1] + half_h) / res))
+        c = min(max(c, 0), cols - 1)
+        r = min(max(r, 0), rows - 1)
+        k = kind_grid[r, c]
+        if k < 0:
+            continue
+        canopy = canopy_grid[r, c]
+        top = ground_grid[r, c] + canopy
+        bottom = pts[i, 2]
+        inside = min(top, bottom + chassis_height) - bottom
+        if inside < 0.0:
+            inside = 0.0
+        under = 0.5 * min(canopy, clearance)
+        area = col_width * (inside + under)
+        drag += drag_of[k] * area
+        vib += vib_of[k] * area
+        area_sum += area
+    return drag / 3.0, vib / 3.0, area_sum / 3.0

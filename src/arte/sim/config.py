@@ -107,7 +107,9 @@ class RobotGeometry:
 class LidarConfig:
     """A spinning multi-beam LiDAR (default: 16 beams x 1024 azimuths, +-15 deg, 10 Hz, 30 m).
 
-    All rays of one scan are cast at the same instant (no motion distortion). Range noise is
+    All rays of one scan are cast at the same instant (no motion distortion). Vegetation returns
+    only within `vegetation_range_m` (a cost cut: MuJoCo's ray-mesh test has no early exit; a
+    local map rarely reaches further); ground and rocks to `max_range_m`. Range noise is
     Gaussian along the ray; a dropout removes a return; rays with no surface within
     `max_range_m` return nothing.
     """
@@ -118,6 +120,7 @@ class LidarConfig:
     max_elevation_deg: float = 15.0
     rate_hz: float = 10.0
     max_range_m: float = 30.0
+    vegetation_range_m: float = 15.0
     min_range_m: float = 0.3
     range_noise_m: float = 0.02
     dropout_prob: float = 0.01
@@ -133,6 +136,7 @@ class LidarConfig:
             )
         _positive("LidarConfig.rate_hz", self.rate_hz)
         _positive("LidarConfig.max_range_m", self.max_range_m)
+        _positive("LidarConfig.vegetation_range_m", self.vegetation_range_m)
         _non_negative("LidarConfig.min_range_m", self.min_range_m)
         _non_negative("LidarConfig.range_noise_m", self.range_noise_m)
         if not 0.0 <= self.dropout_prob < 1.0:

@@ -1,6 +1,6 @@
 """Build the MuJoCo model of a terrain and the robot (MjSpec, no XML files).
 
-Geom groups (the LiDAR's filter casts at groups 3 and 4 only):
+Geom groups (the LiDAR casts at group 3, then at group 4 within its vegetation range):
 
 ====  =============================================  =========  ==========
 group  geoms                                          collides   LiDAR sees
@@ -38,7 +38,8 @@ GROUP_COLLISION = 0
 GROUP_ROBOT = 1
 GROUP_RAY_GROUND = 3
 GROUP_RAY_VEGETATION = 4
-LIDAR_GEOMGROUP = np.array([0, 0, 0, 1, 1, 0], np.uint8)
+GROUND_RAY_GROUPS = np.array([0, 0, 0, 1, 0, 0], np.uint8)
+VEGETATION_RAY_GROUPS = np.array([0, 0, 0, 0, 1, 0], np.uint8)
 _DEEP_M = 0.5
 
 
@@ -55,8 +56,8 @@ class BuiltModel:
     gyro_adr: int
     imu_site: int
     lidar_site: int
-    ray_ground_geom: int
-    ray_vegetation_geom: int  # -1 when the terrain has no vegetation
+    ray_ground_geoms: tuple[int, ...]
+    ray_vegetation_geoms: tuple[int, ...]
     robot_geoms: tuple[int, ...]
     wheel_bodies: tuple[int, int, int, int]
     wheel_geoms: tuple[int, int, int, int]
@@ -84,8 +85,39 @@ def _tuft_mesh(tufts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return verts.reshape(-1, 3), faces.reshape(-1, 3)
 
 
-def build_model(terrain: Terrain, robot: RobotGeometry, timestep_s: float, start: Pose) -> BuiltModel:
-    """Compile the model of `terrain` with the robot at `start` (its base pose)."""
+def _add_ray_mesh(
+    spec: mujoco.MjSpec, name: str, verts: np.ndarray, faces: np.ndarray, group: int, rgba: list[float]
+) -> None:
+    spec.add_mesh(
+        name=name,
+        uservert=verts.ravel().tolist(),
+        userface=faces.ravel().tolist(),
+        inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL,
+    )
+    spec.worldbody.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname=name,
+        contype=0,
+        conaffinity=0,
+        group=group,
+        rgba=rgba,
+    )
+
+
+def build_model(
+    terrain: Terrain,
+    robot: RobotGeometry,
+    timestep_s: float,
+    start: Pose,
+    ground_tile_m: float = 1000.0,
+    veg_tile_m: float = 5.0,
+) -> BuiltModel:
+    """Compile the model of `terrain` with the robot at `start` (its base pose).
+
+    The LiDAR's meshes are cut into tiles of `ground_tile_m` (surface) and `veg_tile_m`
+    (vegetation tufts).
+    """
     spec = mujoco.MjSpec()
     spec.modelname = "arte_sim"
     spec.option.timestep = timestep_s
@@ -128,41 +160,34 @@ def build_model(terrain: Terrain, robot: RobotGeometry, timestep_s: float, start
             rgba=[0.45, 0.4, 0.3, 1.0],
         )
 
-    # Ray-only meshes: the visible surface at the ray resolution, and the vegetation tufts.
+    # Ray-only meshes, cut into tiles. MuJoCo's ray-mesh test walks every BVH node along the
+    # whole ray (no early exit), so near-horizontal rays through a world-sized vegetation mesh
+    # are slow; vegetation tiles beyond the vegetation pass's range are skipped per geom. The
+    # surface stays one mesh (tiling it measured slower).
     step = round(p.ray_resolution_m / p.resolution_m)
     xs = -w / 2 + np.arange(height.shape[1]) * p.resolution_m
     ys = -h / 2 + np.arange(height.shape[0]) * p.resolution_m
-    verts, faces = _grid_mesh(xs[::step], ys[::step], terrain.smooth_height[::step, ::step])
-    inertia_shell = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
-    spec.add_mesh(
-        name="ray_ground", uservert=verts.ravel().tolist(), userface=faces.ravel().tolist(), inertia=inertia_shell
-    )
-    spec.worldbody.add_geom(
-        name="ray_ground",
-        type=mujoco.mjtGeom.mjGEOM_MESH,
-        meshname="ray_ground",
-        contype=0,
-        conaffinity=0,
-        group=GROUP_RAY_GROUND,
-        rgba=[0.5, 0.5, 0.5, 0.3],
-    )
-    if len(terrain.tufts):
-        verts, faces = _tuft_mesh(terrain.tufts)
-        spec.add_mesh(
-            name="ray_vegetation",
-            uservert=verts.ravel().tolist(),
-            userface=faces.ravel().tolist(),
-            inertia=inertia_shell,
-        )
-        spec.worldbody.add_geom(
-            name="ray_vegetation",
-            type=mujoco.mjtGeom.mjGEOM_MESH,
-            meshname="ray_vegetation",
-            contype=0,
-            conaffinity=0,
-            group=GROUP_RAY_VEGETATION,
-            rgba=[0.2, 0.6, 0.2, 0.6],
-        )
+    rx, ry, rz = xs[::step], ys[::step], terrain.smooth_height[::step, ::step]
+    per = max(2, round(ground_tile_m / p.ray_resolution_m))
+    ground_geoms: list[str] = []
+    for r0 in range(0, len(ry) - 1, per):
+        for c0 in range(0, len(rx) - 1, per):
+            r1, c1 = min(r0 + per, len(ry) - 1), min(c0 + per, len(rx) - 1)
+            verts, faces = _grid_mesh(rx[c0 : c1 + 1], ry[r0 : r1 + 1], rz[r0 : r1 + 1, c0 : c1 + 1])
+            name = f"ray_ground_{r0}_{c0}"
+            _add_ray_mesh(spec, name, verts, faces, GROUP_RAY_GROUND, [0.5, 0.5, 0.5, 0.3])
+            ground_geoms.append(name)
+    veg_geoms: list[str] = []
+    tufts = terrain.tufts
+    if len(tufts):
+        tx = np.floor((tufts[:, 0] + w / 2) / veg_tile_m).astype(np.int64)
+        ty = np.floor((tufts[:, 1] + h / 2) / veg_tile_m).astype(np.int64)
+        key = ty * 10_000 + tx
+        for k in np.unique(key):
+            verts, faces = _tuft_mesh(tufts[key == k])
+            name = f"ray_vegetation_{k}"
+            _add_ray_mesh(spec, name, verts, faces, GROUP_RAY_VEGETATION, [0.2, 0.6, 0.2, 0.6])
+            veg_geoms.append(name)
 
     # The robot.
     r = robot
@@ -246,8 +271,8 @@ def build_model(terrain: Terrain, robot: RobotGeometry, timestep_s: float, start
         gyro_adr=int(model.sensor_adr[sens_g]),
         imu_site=int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "imu")),
         lidar_site=int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "lidar")),
-        ray_ground_geom=gid("ray_ground"),
-        ray_vegetation_geom=gid("ray_vegetation") if len(terrain.tufts) else -1,
+        ray_ground_geoms=tuple(gid(n) for n in ground_geoms),
+        ray_vegetation_geoms=tuple(gid(n) for n in veg_geoms),
         robot_geoms=tuple(gid(n) for n in ["chassis"] + [f"wheel_{c[0]}" for c in corners]),
         wheel_bodies=(wb_ids[0], wb_ids[1], wb_ids[2], wb_ids[3]),
         wheel_geoms=(wg_ids[0], wg_ids[1], wg_ids[2], wg_ids[3]),

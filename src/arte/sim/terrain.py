@@ -35,6 +35,13 @@ from arte.core.types import GridSpec
 F32 = npt.NDArray[np.float32]
 XY = tuple[float, float]
 
+TUFTS_PER_M2 = 4.0
+"""LiDAR tufts per m^2 of vegetation at density 1 (each an octahedron)."""
+TUFT_HALF_SIZE_M = (0.12, 0.28)
+"""Range of the tufts' half-sizes. Few large tufts rather than many small ones: the cost of
+MuJoCo's ray casts grows with the number of tufts (measured: about 1.4 ms per 1000 tufts for a
+16 x 1024 scan)."""
+
 # Random stream identifiers (fixed, so that the streams do not depend on the order of use).
 _S_HILLS, _S_BUMPS, _S_MICRO, _S_PATCH, _S_ROCKS, _S_VEG, _S_STONES, _S_CANOPY = range(8)
 
@@ -82,7 +89,7 @@ class VegetationType:
     Attributes:
         name: identifier used by patches.
         height_m: mean canopy height above the ground.
-        density: 0..1; LiDAR tufts per m^2 are `40 * density`, and the forces scale with it.
+        density: 0..1; LiDAR tufts per m^2 are `TUFTS_PER_M2 * density`; the forces scale with it.
         drag_nspm3: viscous drag per m^2 of chassis/wheel area inside the canopy, per (m/s) of
             speed (N s / m^3): F = -drag * density * area * v.
         vibration_npm2: stem-impact excitation per m^2 of engaged area, per (m/s) of speed
@@ -471,13 +478,13 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
         cells = np.flatnonzero(veg.ravel() == k)
         if cells.size == 0 or vt.density <= 0:
             continue
-        n = int(rng.poisson(40.0 * vt.density * cells.size * res * res))
+        n = int(rng.poisson(TUFTS_PER_M2 * vt.density * cells.size * res * res))
         pick = rng.choice(cells, size=n, replace=True)
         tx = gx.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
         ty = gy.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
         top = canopy.ravel()[pick]
         tz = smooth.ravel()[pick] + top * np.sqrt(rng.uniform(0.05, 1.0, n))
-        size = rng.uniform(0.05, 0.12, n)
+        size = rng.uniform(*TUFT_HALF_SIZE_M, n)
         tufts.append(np.stack([tx, ty, tz, size], axis=1))
 
     spec = GridSpec(res, shape, (-w / 2 - res / 2, -h / 2 - res / 2))

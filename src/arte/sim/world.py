@@ -15,12 +15,14 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 from arte.core.errors import InputError, SimulationError
 from arte.core.types import ImuBatch, PointCloud, Pose, quat_from_rpy
 from arte.sim.config import SimConfig
-from arte.sim._tyre import tyre_wrench
-from arte.sim.model import LIDAR_GEOMGROUP, BuiltModel, build_model
+from arte.sim._lidar import may_hit, pooled_top
+from arte.sim._tyre import tyre_wrench, vegetation_engagement
+from arte.sim.model import GROUND_RAY_GROUPS, VEGETATION_RAY_GROUPS, BuiltModel, build_model
 from arte.sim.terrain import Terrain
 
 # Random stream identifiers of the sensors and forces (terrain streams are in terrain.py).
@@ -73,6 +75,7 @@ class SimStats:
     scans: int = 0
     lidar_returns: int = 0
     lidar_dropouts: int = 0
+    rays_cast: int = 0
     vegetation_time_s: float = 0.0
     sim_time_s: float = 0.0
 
@@ -116,6 +119,7 @@ class SimWorld:
         self.model: mujoco.MjModel = self._built.model
         self.data = mujoco.MjData(self.model)
         self._lidar_dirs = self._make_lidar_dirs()
+        self._top_ground, self._top_canopy = self._top_grids()
         self._veg_tables()
         self.stats = SimStats()
         self._done: str | None = None
@@ -144,6 +148,25 @@ class SimWorld:
         d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1)
         return np.ascontiguousarray(d.reshape(-1, 3))
 
+    _TOP_CELL_M = 0.5
+
+    def _top_grids(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """Upper bounds of the visible surface and of the vegetation (tufts included) per 0.5 m
+        cell, grown by one cell: the LiDAR's ray culling (see _lidar.py)."""
+        t = self.terrain
+        res = t.params.resolution_m
+        ground = pooled_top(t.smooth_height.astype(np.float64) + 0.02, res, self._TOP_CELL_M)
+        if not len(t.tufts):
+            return ground, None
+        canopy = np.full(t.smooth_height.shape, -np.inf)
+        has = t.vegetation >= 0
+        canopy[has] = (t.smooth_height + t.canopy_m)[has]
+        # tufts may sit off their cell and stick out of the canopy by up to their size
+        size = float(t.tufts[:, 3].max())
+        grow = max(1, math.ceil(size / res))
+        canopy = ndimage.maximum_filter(canopy, size=2 * grow + 1, mode="nearest") + size
+        return ground, pooled_top(canopy, res, self._TOP_CELL_M)
+
     def _veg_tables(self) -> None:
         vts = self.terrain.params.vegetations
         self._veg_drag = np.array([v.drag_nspm3 * v.density for v in vts] + [0.0])
@@ -164,6 +187,8 @@ class SimWorld:
         self._wheel_body_arr = np.asarray(b.wheel_bodies, np.int64)
         self._root_of = np.asarray(self.model.body_rootid, np.int64)
         self._tyre_out = np.zeros((4, 6))
+        self._is_veg_geom = np.zeros(self.model.ngeom, np.int8)
+        self._is_veg_geom[list(b.ray_vegetation_geoms)] = 1
 
     def _pose_at(self, x: float, y: float, yaw: float) -> Pose:
         z = float(self.terrain.height_at(x, y)) + self.config.robot.wheel_radius_m + 0.03
@@ -261,20 +286,26 @@ class SimWorld:
         rot = d.xmat[b.base_body].reshape(3, 3)
         pos = d.xpos[b.base_body]
         pts = self._foot @ rot.T + pos
-        rows, cols = t.nearest_index(pts[:, 0], pts[:, 1])
-        kind = t.vegetation[rows, cols]
-        if (kind < 0).all():
-            d.xfrc_applied[b.base_body] = 0.0
-            self._ou *= 0.0
-            return
+        hx, hy = t.half_extent_m
         r = self.robot
-        top = t.smooth_height[rows, cols] + t.canopy_m[rows, cols]
-        bottom = pts[:, 2]
-        inside = np.clip(np.minimum(top, bottom + r.chassis_height_m) - bottom, 0.0, None)
-        under = 0.5 * np.minimum(t.canopy_m[rows, cols], r.ground_clearance_m)
-        area = (r.width_m / 3) * (inside + under) * (kind >= 0)  # m^2 per footprint column
-        drag = float(np.sum(self._veg_drag[kind] * area)) / 3
-        vib = float(np.sum(self._veg_vib[kind] * area)) / 3
+        drag, vib, area = vegetation_engagement(
+            pts,
+            t.vegetation,
+            t.smooth_height,
+            t.canopy_m,
+            hx,
+            hy,
+            t.params.resolution_m,
+            self._veg_drag,
+            self._veg_vib,
+            r.width_m / 3,
+            r.chassis_height_m,
+            r.ground_clearance_m,
+        )
+        if area <= 0.0:
+            d.xfrc_applied[b.base_body] = 0.0
+            self._ou[:] = 0.0
+            return
         vel = d.qvel[b.base_qvel : b.base_qvel + 3].copy()
         vel[2] = 0.0
         speed = float(np.hypot(vel[0], vel[1]))
@@ -283,11 +314,10 @@ class SimWorld:
         self._ou = a * self._ou + math.sqrt(1 - a * a) * self._rng_veg.standard_normal(3)
         force = -drag * vel + vib * speed * _VIB_AXIS_WEIGHT * self._ou
         point = rot @ self._veg_apply_point + pos
-        torque = np.cross(point - d.xipos[b.base_body], force)
+        torque = _cross((point - d.xipos[b.base_body])[None, :], force[None, :])[0]
         d.xfrc_applied[b.base_body, :3] = force
         d.xfrc_applied[b.base_body, 3:] = torque
-        if area.any():
-            self.stats.vegetation_time_s += dt
+        self.stats.vegetation_time_s += dt
 
     def _tyre_forces(self) -> None:
         """Tyre model: regularised Coulomb friction at each wheel contact, weaker sideways.
@@ -329,19 +359,43 @@ class SimWorld:
         rot = d.site_xmat[b.lidar_site].reshape(3, 3)
         origin = d.site_xpos[b.lidar_site].copy()
         n = len(self._lidar_dirs)
-        vec = np.ascontiguousarray(self._lidar_dirs @ rot.T).ravel()
-        geomid = np.empty(n, np.int32)
-        dist = np.empty(n, np.float64)
-        mujoco.mj_multiRay(
-            self.model, d, origin, vec, LIDAR_GEOMGROUP, True, b.base_body, geomid, dist, None, n, c.max_range_m
-        )
+        vec = np.ascontiguousarray(self._lidar_dirs @ rot.T)
+        geomid = np.full(n, -1, np.int32)
+        dist = np.full(n, np.inf)
+        hx, hy = self.terrain.half_extent_m
+        x0, y0 = -hx - self.terrain.params.resolution_m / 2, -hy - self.terrain.params.resolution_m / 2
+        cell = self._TOP_CELL_M
+        # Pass 1: the surface and rocks, for the rays that may reach them.
+        # Pass 2: the vegetation, for the rays that pass through a canopy before the ground.
+        for groups, top, reach in (
+            (GROUND_RAY_GROUPS, self._top_ground, c.max_range_m),
+            (VEGETATION_RAY_GROUPS, self._top_canopy, c.vegetation_range_m),
+        ):
+            if top is None:
+                continue
+            t_max = np.minimum(dist, reach)
+            cand = np.empty(n, np.bool_)
+            may_hit(origin, vec, t_max, top, x0, y0, cell, c.min_range_m, cand)
+            sel = np.flatnonzero(cand)
+            self.stats.rays_cast += int(sel.size)
+            if sel.size == 0:
+                continue
+            sub_vec = np.ascontiguousarray(vec[sel]).ravel()
+            gid = np.empty(sel.size, np.int32)
+            gdist = np.empty(sel.size)
+            mujoco.mj_multiRay(
+                self.model, d, origin, sub_vec, groups, True, b.base_body, gid, gdist, None, sel.size, reach
+            )
+            better = (gid >= 0) & (gdist <= reach) & (gdist < dist[sel])
+            geomid[sel[better]] = gid[better]
+            dist[sel[better]] = gdist[better]
         hit = (geomid >= 0) & (dist >= c.min_range_m) & (dist <= c.max_range_m)
         drop = self._rng_lidar.random(n) < c.dropout_prob
         noise = self._rng_lidar.normal(0.0, c.range_noise_m, n)
         keep = hit & ~drop
         rng_m = dist[keep] + noise[keep]
         pts = (self._lidar_dirs[keep] * rng_m[:, None]).astype(np.float32)
-        self.last_scan_labels = (geomid[keep] == b.ray_vegetation_geom).astype(np.int8)
+        self.last_scan_labels = self._is_veg_geom[geomid[keep]]
         self.stats.scans += 1
         self.stats.lidar_returns += int(keep.sum())
         self.stats.lidar_dropouts += int((hit & drop).sum())

@@ -1,0 +1,49 @@
+"""The physics simulator: a Husky-like robot on generated unstructured terrain (MuJoCo).
+
+    from arte.sim import make_world
+    world = make_world("env2", "online", seed=0)
+    out = world.step((0.8, 0.0))          # (v_mps, omega_radps) held for one control period
+    out.imu, out.scan, out.scan_pose, out.pose, out.odom, out.done, out.reason
+
+Depends on arte.core only (and mujoco, scipy, numba). See docs/sim.md.
+"""
+
+from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, RobotGeometry, SimConfig
+from arte.sim.envs import CONDITIONS, ENVIRONMENTS, EnvDefinition, get_env, make_world
+from arte.sim.terrain import (
+    GroundType,
+    Patch,
+    Rock,
+    RockField,
+    Terrain,
+    TerrainParams,
+    VegetationType,
+    generate_terrain,
+    reachable,
+)
+from arte.sim.world import SimStats, SimWorld, StepResult
+
+__all__ = [
+    "CONDITIONS",
+    "ENVIRONMENTS",
+    "EnvDefinition",
+    "GroundType",
+    "ImuConfig",
+    "LidarConfig",
+    "OdomConfig",
+    "Patch",
+    "Rock",
+    "RockField",
+    "RobotGeometry",
+    "SimConfig",
+    "SimStats",
+    "SimWorld",
+    "StepResult",
+    "Terrain",
+    "TerrainParams",
+    "VegetationType",
+    "generate_terrain",
+    "get_env",
+    "make_world",
+    "reachable",
+]
