@@ -9,7 +9,7 @@ from rich.console import Console
 from rich.progress import Progress
 
 from arte import __version__
-from arte.cli import bench
+from arte.cli import bench, sim
 
 app = typer.Typer(
     help="ARTE: adaptive robot traversability estimation (self-supervised online continual learning).",
@@ -17,6 +17,7 @@ app = typer.Typer(
     add_completion=False,
 )
 app.add_typer(bench.app, name="bench")
+app.add_typer(sim.app, name="sim")
 console = Console()
 
 

@@ -108,8 +108,12 @@ class LidarConfig:
     """A spinning multi-beam LiDAR (default: 16 beams x 1024 azimuths, +-15 deg, 10 Hz, 30 m).
 
     All rays of one scan are cast at the same instant (no motion distortion). Vegetation returns
-    only within `vegetation_range_m` (a cost cut: MuJoCo's ray-mesh test has no early exit; a
-    local map rarely reaches further); ground and rocks to `max_range_m`. Range noise is
+    only within `vegetation_range_m` (a cost cut; a local map rarely reaches further); ground and
+    rocks to `max_range_m`. Both casters intersect the same ray-only geometry (the MuJoCo meshes
+    of geom groups 3 and 4, which exclude the robot and the collision heightfields):
+    "mujoco" casts with `mj_multiRay` (its ray-mesh test has no early exit: about 25 ms per
+    16 x 1024 scan here); "numba" walks the same triangles and tufts cell by cell along each ray
+    and stops at the first hit (tests check it against mj_multiRay). Range noise is
     Gaussian along the ray; a dropout removes a return; rays with no surface within
     `max_range_m` return nothing.
     """
@@ -125,6 +129,7 @@ class LidarConfig:
     range_noise_m: float = 0.02
     dropout_prob: float = 0.01
     enabled: bool = True
+    caster: str = "numba"
 
     def __post_init__(self) -> None:
         if self.beams < 1 or self.azimuths < 1:
@@ -139,6 +144,8 @@ class LidarConfig:
         _positive("LidarConfig.vegetation_range_m", self.vegetation_range_m)
         _non_negative("LidarConfig.min_range_m", self.min_range_m)
         _non_negative("LidarConfig.range_noise_m", self.range_noise_m)
+        if self.caster not in ("numba", "mujoco"):
+            raise ConfigError(f"LidarConfig.caster must be 'numba' or 'mujoco', got {self.caster!r}")
         if not 0.0 <= self.dropout_prob < 1.0:
             raise ConfigError(f"LidarConfig.dropout_prob must be in [0, 1), got {self.dropout_prob}")
 

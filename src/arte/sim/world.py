@@ -20,7 +20,7 @@ from scipy import ndimage
 from arte.core.errors import InputError, SimulationError
 from arte.core.types import ImuBatch, PointCloud, Pose, quat_from_rpy
 from arte.sim.config import SimConfig
-from arte.sim._lidar import may_hit, pooled_top
+from arte.sim._lidar import bucket_tufts, cast_surface, cast_tufts, may_hit, pooled_top
 from arte.sim._tyre import tyre_wrench, vegetation_engagement
 from arte.sim.model import GROUND_RAY_GROUPS, VEGETATION_RAY_GROUPS, BuiltModel, build_model
 from arte.sim.terrain import Terrain
@@ -120,6 +120,7 @@ class SimWorld:
         self.data = mujoco.MjData(self.model)
         self._lidar_dirs = self._make_lidar_dirs()
         self._top_ground, self._top_canopy = self._top_grids()
+        self._prepare_caster()
         self._veg_tables()
         self.stats = SimStats()
         self._done: str | None = None
@@ -353,18 +354,53 @@ class SimWorld:
         )
         d.xfrc_applied[self._wheel_body_arr] = self._tyre_out
 
-    def _scan(self) -> tuple[PointCloud, Pose]:
+    def _prepare_caster(self) -> None:
+        """Arrays of the numba caster: the same triangles as the MuJoCo ray meshes."""
+        t = self.terrain
+        p = t.params
+        step = round(p.ray_resolution_m / p.resolution_m)
+        z = np.ascontiguousarray(t.smooth_height[::step, ::step], dtype=np.float64)
+        self._surf_z = z
+        self._surf_max = np.maximum(np.maximum(z[:-1, :-1], z[:-1, 1:]), np.maximum(z[1:, 1:], z[1:, :-1]))
+        hx, hy = t.half_extent_m
+        self._surf_origin = (-hx, -hy)
+        cell = 0.5
+        rows, cols = math.ceil(2 * hy / cell), math.ceil(2 * hx / cell)
+        self._tuft_grid = (rows, cols, cell)
+        tufts = np.ascontiguousarray(t.tufts, dtype=np.float64)
+        self._tufts = tufts
+        self._tuft_start, self._tuft_items, self._tuft_top = bucket_tufts(tufts, -hx, -hy, cell, rows, cols)
+
+    def _cast_numba(self, origin: np.ndarray, vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c = self.config.lidar
+        n = len(vec)
+        dist = np.empty(n)
+        x0, y0 = self._surf_origin
+        cast_surface(
+            origin, vec, self._surf_z, x0, y0, self.terrain.params.ray_resolution_m, self._surf_max,
+            c.max_range_m, dist,
+        )
+        self.stats.rays_cast += n
+        if not len(self._tufts):
+            return dist, np.zeros(n, np.int8)
+        vdist = np.empty(n)
+        rows, cols, cell = self._tuft_grid
+        cast_tufts(
+            origin, vec, self._tufts, self._tuft_start, self._tuft_items, rows, cols, x0, y0, cell,
+            self._tuft_top, np.minimum(dist, c.vegetation_range_m), vdist,
+        )
+        self.stats.rays_cast += n
+        veg = vdist < dist
+        return np.where(veg, vdist, dist), veg.astype(np.int8)
+
+    def _cast_mujoco(self, origin: np.ndarray, vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c = self.config.lidar
         d, b = self.data, self._built
-        rot = d.site_xmat[b.lidar_site].reshape(3, 3)
-        origin = d.site_xpos[b.lidar_site].copy()
-        n = len(self._lidar_dirs)
-        vec = np.ascontiguousarray(self._lidar_dirs @ rot.T)
+        n = len(vec)
         geomid = np.full(n, -1, np.int32)
         dist = np.full(n, np.inf)
         hx, hy = self.terrain.half_extent_m
         x0, y0 = -hx - self.terrain.params.resolution_m / 2, -hy - self.terrain.params.resolution_m / 2
-        cell = self._TOP_CELL_M
         # Pass 1: the surface and rocks, for the rays that may reach them.
         # Pass 2: the vegetation, for the rays that pass through a canopy before the ground.
         for groups, top, reach in (
@@ -375,7 +411,7 @@ class SimWorld:
                 continue
             t_max = np.minimum(dist, reach)
             cand = np.empty(n, np.bool_)
-            may_hit(origin, vec, t_max, top, x0, y0, cell, c.min_range_m, cand)
+            may_hit(origin, vec, t_max, top, x0, y0, self._TOP_CELL_M, c.min_range_m, cand)
             sel = np.flatnonzero(cand)
             self.stats.rays_cast += int(sel.size)
             if sel.size == 0:
@@ -389,13 +425,27 @@ class SimWorld:
             better = (gid >= 0) & (gdist <= reach) & (gdist < dist[sel])
             geomid[sel[better]] = gid[better]
             dist[sel[better]] = gdist[better]
-        hit = (geomid >= 0) & (dist >= c.min_range_m) & (dist <= c.max_range_m)
+        labels = np.where(geomid >= 0, self._is_veg_geom[np.maximum(geomid, 0)], 0).astype(np.int8)
+        return dist, labels
+
+    def _scan(self) -> tuple[PointCloud, Pose]:
+        c = self.config.lidar
+        d, b = self.data, self._built
+        rot = d.site_xmat[b.lidar_site].reshape(3, 3)
+        origin = d.site_xpos[b.lidar_site].copy()
+        vec = np.ascontiguousarray(self._lidar_dirs @ rot.T)
+        n = len(vec)
+        if c.caster == "mujoco":
+            dist, labels = self._cast_mujoco(origin, vec)
+        else:
+            dist, labels = self._cast_numba(origin, vec)
+        hit = np.isfinite(dist) & (dist >= c.min_range_m) & (dist <= c.max_range_m)
         drop = self._rng_lidar.random(n) < c.dropout_prob
         noise = self._rng_lidar.normal(0.0, c.range_noise_m, n)
         keep = hit & ~drop
         rng_m = dist[keep] + noise[keep]
         pts = (self._lidar_dirs[keep] * rng_m[:, None]).astype(np.float32)
-        self.last_scan_labels = self._is_veg_geom[geomid[keep]]
+        self.last_scan_labels = labels[keep]
         self.stats.scans += 1
         self.stats.lidar_returns += int(keep.sum())
         self.stats.lidar_dropouts += int((hit & drop).sum())
