@@ -10,7 +10,9 @@ from rich.console import Console
 
 from arte.core.errors import ArteError
 
-app = typer.Typer(help="The MuJoCo simulator: environments, preview, speed check.", no_args_is_help=True)
+app = typer.Typer(
+    help="The MuJoCo simulator: environments, preview, speed check.", no_args_is_help=True
+)
 console = Console()
 
 

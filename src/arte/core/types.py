@@ -202,7 +202,9 @@ class ImuBatch:
         )
 
 
-def lattice_origin(center_xy: tuple[float, float], cells: int, resolution_m: float) -> tuple[int, int]:
+def lattice_origin(
+    center_xy: tuple[float, float], cells: int, resolution_m: float
+) -> tuple[int, int]:
     """Integer lattice index (ix, iy) of the lower corner of a `cells`-wide grid centred on
     `center_xy`. Origins are multiples of the resolution, so grids built at the same place agree
     exactly, however the place was reached."""

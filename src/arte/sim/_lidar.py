@@ -248,7 +248,9 @@ def cast_tufts(
             if oz + min(t_in * vz, t_out * vz) <= cell_top[r, c]:
                 for j in range(cell_start[k], cell_start[k + 1]):
                     q = cell_items[j]
-                    t = _ray_octahedron(ox, oy, oz, vx, vy, vz, tufts[q, 0], tufts[q, 1], tufts[q, 2], tufts[q, 3])
+                    t = _ray_octahedron(
+                        ox, oy, oz, vx, vy, vz, tufts[q, 0], tufts[q, 1], tufts[q, 2], tufts[q, 3]
+                    )
                     if t >= 0.0 and t < best:
                         best = t
             if t_next_x < t_next_y:

@@ -9,7 +9,7 @@ import numpy as np
 
 
 @numba.njit(cache=True)
-def tyre_wrench(  # noqa: PLR0913
+def tyre_wrench(
     geoms: np.ndarray,
     efc_address: np.ndarray,
     efc_force: np.ndarray,

@@ -54,7 +54,9 @@ def scripted_command(t_s: float) -> tuple[float, float]:
     return 0.8, 0.3 * math.sin(2 * math.pi * t_s / 8.0)
 
 
-def run_check(env: str, condition: str = "online", seconds: float = 20.0, seed: int = 0) -> CheckResult:
+def run_check(
+    env: str, condition: str = "online", seconds: float = 20.0, seed: int = 0
+) -> CheckResult:
     """Build the world, drive `seconds` of simulated time, time it against bare mj_step."""
     t0 = time.perf_counter()
     world = make_world(env, condition, seed)

@@ -133,7 +133,9 @@ class LidarConfig:
 
     def __post_init__(self) -> None:
         if self.beams < 1 or self.azimuths < 1:
-            raise ConfigError(f"LidarConfig needs beams, azimuths >= 1, got {self.beams}, {self.azimuths}")
+            raise ConfigError(
+                f"LidarConfig needs beams, azimuths >= 1, got {self.beams}, {self.azimuths}"
+            )
         if self.max_elevation_deg < self.min_elevation_deg:
             raise ConfigError(
                 f"LidarConfig.max_elevation_deg ({self.max_elevation_deg}) < min_elevation_deg "
@@ -145,9 +147,13 @@ class LidarConfig:
         _non_negative("LidarConfig.min_range_m", self.min_range_m)
         _non_negative("LidarConfig.range_noise_m", self.range_noise_m)
         if self.caster not in ("numba", "mujoco"):
-            raise ConfigError(f"LidarConfig.caster must be 'numba' or 'mujoco', got {self.caster!r}")
+            raise ConfigError(
+                f"LidarConfig.caster must be 'numba' or 'mujoco', got {self.caster!r}"
+            )
         if not 0.0 <= self.dropout_prob < 1.0:
-            raise ConfigError(f"LidarConfig.dropout_prob must be in [0, 1), got {self.dropout_prob}")
+            raise ConfigError(
+                f"LidarConfig.dropout_prob must be in [0, 1), got {self.dropout_prob}"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -243,7 +249,9 @@ class SimConfig:
         _positive("SimConfig.stuck_time_s", self.stuck_time_s)
         _non_negative("SimConfig.max_time_s", self.max_time_s)
         if not 0 < self.max_tilt_deg < 180:
-            raise ConfigError(f"SimConfig.max_tilt_deg must be in (0, 180), got {self.max_tilt_deg}")
+            raise ConfigError(
+                f"SimConfig.max_tilt_deg must be in (0, 180), got {self.max_tilt_deg}"
+            )
         imu_period = 1.0 / self.imu.rate_hz
         ratio = imu_period / self.timestep_s
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:

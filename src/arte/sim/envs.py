@@ -12,8 +12,8 @@ from trampled vegetation being lower); see docs/sim.md for the table of every pa
 
 - env1: mostly ground. After rain the ground gets harsher: the gravel road's fines are washed
   out (micro-roughness below the LiDAR's resolution grows) and the mud gets slippery.
-- env2: ground and vegetation. After rain it gets milder: wet fines fill the gravel and soften
-  it, and wet, bent bushes shake the robot less.
+- env2: ground and vegetation. After rain it gets milder: wet fines fill the coarse gravel and
+  soften it, the mud gets softer, and wet, bent bushes shake the robot less.
 - env3: mostly vegetation. Trampled vegetation makes it much milder: lower, broken shrubs with
   far less drag and vibration, and their hidden stones pressed into the ground.
 """
@@ -25,7 +25,14 @@ from dataclasses import dataclass
 
 from arte.core.errors import ConfigError, InputError
 from arte.sim.config import SimConfig
-from arte.sim.terrain import GroundType, Patch, RockField, TerrainParams, VegetationType, generate_terrain
+from arte.sim.terrain import (
+    GroundType,
+    Patch,
+    RockField,
+    TerrainParams,
+    VegetationType,
+    generate_terrain,
+)
 from arte.sim.world import SimWorld
 
 XY = tuple[float, float]
@@ -46,16 +53,22 @@ _SOUTH = (-14.0, -13.0, 14.0, -7.0)
 _START_PAD = (-20.5, -2.0, -15.5, 2.0)
 _GOAL_PAD = (15.5, -2.0, 20.5, 2.0)
 
-FIRM = GroundType("firm", friction=0.9, timeconst_s=0.02, micro_roughness_m=0.006)
-GRAVEL = GroundType("gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.015)
-SOFT = GroundType("soft", friction=0.6, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.012)
+FIRM = GroundType("firm", friction=0.9, timeconst_s=0.02, micro_roughness_m=0.01)
+GRAVEL = GroundType("gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.005)
+COARSE = GroundType("coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02)
+SOFT = GroundType(
+    "soft", friction=0.6, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.012
+)
+LITTER = GroundType(
+    "litter", friction=0.7, timeconst_s=0.04, solimp_width_m=0.01, micro_roughness_m=0.005
+)
 GRASS = VegetationType("grass", height_m=0.25, density=0.4, drag_nspm3=80.0, vibration_npm2=150.0)
 BUSH = VegetationType(
-    "bush", height_m=0.6, density=0.6, drag_nspm3=200.0, vibration_npm2=300.0,
+    "bush", height_m=0.6, density=0.6, drag_nspm3=200.0, vibration_npm2=700.0,
     hidden_stones_per_m2=0.3, stone_height_m=0.06,
 )  # fmt: skip
 SHRUB = VegetationType(
-    "shrub", height_m=0.8, density=0.85, drag_nspm3=300.0, vibration_npm2=450.0,
+    "shrub", height_m=0.8, density=0.85, drag_nspm3=350.0, vibration_npm2=1400.0,
     hidden_stones_per_m2=0.6, stone_height_m=0.07,
 )  # fmt: skip
 
@@ -75,7 +88,9 @@ class EnvDefinition:
     def terrain_params(self, condition: str) -> TerrainParams:
         """The terrain parameters of `condition` ("offline" or "online")."""
         if condition not in CONDITIONS:
-            raise InputError(f"unknown condition {condition!r}; registered: {', '.join(CONDITIONS)}")
+            raise InputError(
+                f"unknown condition {condition!r}; registered: {', '.join(CONDITIONS)}"
+            )
         return self.offline if condition == "offline" else self.online
 
 
@@ -99,7 +114,7 @@ def _clear_pads() -> tuple[Patch, ...]:
 
 
 def _env1(rain: bool) -> TerrainParams:
-    gravel = dataclasses.replace(GRAVEL, micro_roughness_m=0.04) if rain else GRAVEL
+    gravel = dataclasses.replace(GRAVEL, micro_roughness_m=0.03) if rain else GRAVEL
     firm = dataclasses.replace(FIRM, micro_roughness_m=0.012) if rain else FIRM
     soft = dataclasses.replace(SOFT, friction=0.45) if rain else SOFT
     return _base(
@@ -122,24 +137,24 @@ def _env1(rain: bool) -> TerrainParams:
 
 def _env2(rain: bool) -> TerrainParams:
     if rain:
-        gravel = dataclasses.replace(
-            GRAVEL, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.008
+        coarse = dataclasses.replace(
+            COARSE, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.008
         )
         soft = dataclasses.replace(SOFT, timeconst_s=0.07)
-        bush = dataclasses.replace(BUSH, vibration_npm2=150.0, drag_nspm3=140.0)
+        bush = dataclasses.replace(BUSH, vibration_npm2=300.0, drag_nspm3=140.0)
     else:
-        gravel, soft, bush = GRAVEL, SOFT, BUSH
+        coarse, soft, bush = COARSE, SOFT, BUSH
     return _base(
         hill_amplitude_m=0.4,
         bump_amplitude_m=0.03,
         base_ground="firm",
-        grounds=(FIRM, gravel, soft),
+        grounds=(FIRM, coarse, soft),
         vegetations=(GRASS, bush),
         patches=(
             Patch(_WORLD, vegetation="bush", coverage=0.35, blob_radius_m=1.5),
             Patch(_WORLD, vegetation="grass", coverage=0.2, blob_radius_m=1.5),
-            Patch(_CENTER, ground="gravel", vegetation="bush", coverage=0.6, blob_radius_m=1.0),
-            Patch(_NORTH, ground="gravel", vegetation=""),
+            Patch(_CENTER, ground="coarse", vegetation="bush", coverage=0.6, blob_radius_m=1.0),
+            Patch(_NORTH, ground="firm", vegetation="grass", coverage=0.5),
             Patch(_SOUTH, ground="soft", vegetation="grass", coverage=0.7),
             *_clear_pads(),
         ),
@@ -150,16 +165,16 @@ def _env2(rain: bool) -> TerrainParams:
 def _env3(trampled: bool) -> TerrainParams:
     if trampled:
         shrub = dataclasses.replace(
-            SHRUB, height_m=0.55, vibration_npm2=110.0, drag_nspm3=120.0, stone_height_m=0.035
+            SHRUB, height_m=0.55, vibration_npm2=250.0, drag_nspm3=120.0, stone_height_m=0.035
         )
-        bush = dataclasses.replace(BUSH, height_m=0.45, vibration_npm2=120.0, drag_nspm3=100.0)
+        bush = dataclasses.replace(BUSH, height_m=0.45, vibration_npm2=200.0, drag_nspm3=100.0)
     else:
         shrub, bush = SHRUB, BUSH
     return _base(
         hill_amplitude_m=0.3,
         bump_amplitude_m=0.03,
-        base_ground="soft",
-        grounds=(FIRM, SOFT),
+        base_ground="litter",
+        grounds=(FIRM, LITTER),
         vegetations=(GRASS, bush, shrub),
         patches=(
             Patch(_WORLD, vegetation="shrub", coverage=0.6, blob_radius_m=2.0),
@@ -198,7 +213,9 @@ ENVIRONMENTS: dict[str, EnvDefinition] = {
 def get_env(env: str) -> EnvDefinition:
     """The registered environment `env`; InputError listing the names otherwise."""
     if env not in ENVIRONMENTS:
-        raise InputError(f"unknown environment {env!r}; registered: {', '.join(sorted(ENVIRONMENTS))}")
+        raise InputError(
+            f"unknown environment {env!r}; registered: {', '.join(sorted(ENVIRONMENTS))}"
+        )
     return ENVIRONMENTS[env]
 
 

@@ -86,7 +86,12 @@ def _tuft_mesh(tufts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _add_ray_mesh(
-    spec: mujoco.MjSpec, name: str, verts: np.ndarray, faces: np.ndarray, group: int, rgba: list[float]
+    spec: mujoco.MjSpec,
+    name: str,
+    verts: np.ndarray,
+    faces: np.ndarray,
+    group: int,
+    rgba: list[float],
 ) -> None:
     spec.add_mesh(
         name=name,
@@ -173,7 +178,9 @@ def build_model(
     for r0 in range(0, len(ry) - 1, per):
         for c0 in range(0, len(rx) - 1, per):
             r1, c1 = min(r0 + per, len(ry) - 1), min(c0 + per, len(rx) - 1)
-            verts, faces = _grid_mesh(rx[c0 : c1 + 1], ry[r0 : r1 + 1], rz[r0 : r1 + 1, c0 : c1 + 1])
+            verts, faces = _grid_mesh(
+                rx[c0 : c1 + 1], ry[r0 : r1 + 1], rz[r0 : r1 + 1, c0 : c1 + 1]
+            )
             name = f"ray_ground_{r0}_{c0}"
             _add_ray_mesh(spec, name, verts, faces, GROUP_RAY_GROUND, [0.5, 0.5, 0.5, 0.3])
             ground_geoms.append(name)
@@ -191,7 +198,9 @@ def build_model(
 
     # The robot.
     r = robot
-    base = spec.worldbody.add_body(name="base", pos=list(start.position), quat=list(start.orientation))
+    base = spec.worldbody.add_body(
+        name="base", pos=list(start.position), quat=list(start.orientation)
+    )
     base.add_freejoint(name="base_free")
     base.add_geom(
         name="chassis",
@@ -218,7 +227,12 @@ def build_model(
     max_wheel_speed = 2.5 * r.max_speed_mps / r.wheel_radius_m
     for name, x, y in corners:
         wb = base.add_body(name=f"wheel_{name}", pos=[x, y, 0.0])
-        wb.add_joint(name=f"wheel_{name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0], damping=0.05, armature=r.wheel_armature_kgm2
+        wb.add_joint(
+            name=f"wheel_{name}",
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=[0, 1, 0],
+            damping=0.05,
+            armature=r.wheel_armature_kgm2,
         )
         wb.add_geom(
             name=f"wheel_{name}",
@@ -232,16 +246,26 @@ def build_model(
             solmix=1e-6,
             rgba=[0.1, 0.1, 0.1, 1.0],
         )
-        act = spec.add_actuator(name=f"motor_{name}", target=f"wheel_{name}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act = spec.add_actuator(
+            name=f"motor_{name}", target=f"wheel_{name}", trntype=mujoco.mjtTrn.mjTRN_JOINT
+        )
         act.set_to_velocity(kv=r.wheel_gain)
         act.ctrlrange = [-max_wheel_speed, max_wheel_speed]
         act.ctrllimited = True
         act.forcerange = [-r.wheel_torque_limit_nm, r.wheel_torque_limit_nm]
         act.forcelimited = True
     spec.add_sensor(
-        name="accel", type=mujoco.mjtSensor.mjSENS_ACCELEROMETER, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu"
+        name="accel",
+        type=mujoco.mjtSensor.mjSENS_ACCELEROMETER,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname="imu",
     )
-    spec.add_sensor(name="gyro", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
+    spec.add_sensor(
+        name="gyro",
+        type=mujoco.mjtSensor.mjSENS_GYRO,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname="imu",
+    )
     model = spec.compile()
 
     def gid(name: str) -> int:
@@ -250,9 +274,12 @@ def build_model(
     base_id = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "base"))
     jid = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "base_free"))
     acts = tuple(
-        int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{n}")) for n, _, _ in corners
+        int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{n}"))
+        for n, _, _ in corners
     )
-    wb_ids = [int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{n}")) for n, _, _ in corners]
+    wb_ids = [
+        int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{n}")) for n, _, _ in corners
+    ]
     wg_ids = [gid(f"wheel_{n}") for n, _, _ in corners]
     friction = [0.0] * model.ngeom
     for gt in p.grounds:

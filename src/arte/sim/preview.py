@@ -26,21 +26,48 @@ def draw_preview(world: SimWorld, path: str | Path, dpi: int = 110) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(13.5, 5.2))
 
     ax = axes[0]
-    im = ax.imshow(t.smooth_height, origin="lower", extent=extent, cmap="terrain", interpolation="nearest")
+    im = ax.imshow(
+        t.smooth_height, origin="lower", extent=extent, cmap="terrain", interpolation="nearest"
+    )
     fig.colorbar(im, ax=ax, label="visible height [m]", shrink=0.85)
     veg = np.ma.masked_where(t.vegetation < 0, t.canopy_m)
-    ax.imshow(veg, origin="lower", extent=extent, cmap="Greens", vmin=0.0, vmax=1.2, alpha=0.75, interpolation="nearest")
+    ax.imshow(
+        veg,
+        origin="lower",
+        extent=extent,
+        cmap="Greens",
+        vmin=0.0,
+        vmax=1.2,
+        alpha=0.75,
+        interpolation="nearest",
+    )
     rocks = np.ma.masked_where(~t.rock_mask, np.ones_like(t.canopy_m))
-    ax.imshow(rocks, origin="lower", extent=extent, cmap=ListedColormap(["#7a1010"]), interpolation="nearest")
+    ax.imshow(
+        rocks,
+        origin="lower",
+        extent=extent,
+        cmap=ListedColormap(["#7a1010"]),
+        interpolation="nearest",
+    )
     ax.set_title(f"{world.name} (seed {world.seed}): heights, vegetation (green), rocks (red)")
 
     ax = axes[1]
     names = [g.name for g in t.params.grounds]
     cmap = ListedColormap(_GROUND_COLORS[: len(names)])
     amps = np.array([g.micro_roughness_m for g in t.params.grounds])
-    im = ax.imshow(t.ground, origin="lower", extent=extent, cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5, interpolation="nearest")
+    im = ax.imshow(
+        t.ground,
+        origin="lower",
+        extent=extent,
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(names) - 0.5,
+        interpolation="nearest",
+    )
     cb = fig.colorbar(im, ax=ax, ticks=range(len(names)), shrink=0.85)
-    cb.ax.set_yticklabels([f"{n} (micro {1000 * a:.0f} mm)" for n, a in zip(names, amps, strict=True)])
+    cb.ax.set_yticklabels(
+        [f"{n} (micro {1000 * a:.0f} mm)" for n, a in zip(names, amps, strict=True)]
+    )
     if len(t.stones):
         ax.plot(t.stones[:, 0], t.stones[:, 1], ".", color="black", ms=1.5, label="hidden stones")
     ax.set_title("not seen by the LiDAR: ground type, micro-roughness, hidden stones")

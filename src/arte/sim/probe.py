@@ -88,7 +88,9 @@ def probe_world(world: SimWorld) -> SimWorld:
     )
 
 
-def _line_command(pose: Pose, ox: float, oy: float, yaw: float, speed: float) -> tuple[float, float]:
+def _line_command(
+    pose: Pose, ox: float, oy: float, yaw: float, speed: float
+) -> tuple[float, float]:
     """Follow the line through (ox, oy) with heading `yaw`: steer on heading and offset errors."""
     x, y, _ = pose.position
     lateral = -math.sin(yaw) * (x - ox) + math.cos(yaw) * (y - oy)
@@ -129,7 +131,7 @@ def probe_point(
             pieces.append(out.imu)
         if along > cfg.length_m / 2:
             break
-        if out.done and out.reason != "goal" or out.time_s > t_end:
+        if (out.done and out.reason != "goal") or out.time_s > t_end:
             return math.inf
         if out.done:  # reached the world's goal while probing: start over is not needed
             world._done = None
@@ -221,11 +223,14 @@ def drive_route(
     while True:
         x, y, _ = pose.position
         d = np.hypot(dense[idx:, 0] - x, dense[idx:, 1] - y)
-        idx += int(np.argmin(d[: 50]))
+        idx += int(np.argmin(d[:50]))
         if math.hypot(pts[-1, 0] - x, pts[-1, 1] - y) < 0.5:
             return RouteDrive(ImuBatch.concatenate(pieces), tuple(poses), reason, True)
         ahead = idx
-        while ahead < len(dense) - 1 and math.hypot(dense[ahead, 0] - x, dense[ahead, 1] - y) < lookahead_m:
+        while (
+            ahead < len(dense) - 1
+            and math.hypot(dense[ahead, 0] - x, dense[ahead, 1] - y) < lookahead_m
+        ):
             ahead += 1
         tx, ty = dense[ahead]
         alpha = math.remainder(math.atan2(ty - y, tx - x) - pose.yaw_rad, 2 * math.pi)

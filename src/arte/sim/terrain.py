@@ -22,6 +22,7 @@ geometry of everything else as it was.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -111,8 +112,16 @@ class VegetationType:
         if not self.name:
             raise ConfigError("VegetationType.name must not be empty")
         if not 0.0 <= self.density <= 1.0:
-            raise ConfigError(f"VegetationType({self.name}).density must be in [0, 1], got {self.density}")
-        for n in ("height_m", "drag_nspm3", "vibration_npm2", "hidden_stones_per_m2", "stone_height_m"):
+            raise ConfigError(
+                f"VegetationType({self.name}).density must be in [0, 1], got {self.density}"
+            )
+        for n in (
+            "height_m",
+            "drag_nspm3",
+            "vibration_npm2",
+            "hidden_stones_per_m2",
+            "stone_height_m",
+        ):
             v = float(getattr(self, n))
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"VegetationType({self.name}).{n} must be >= 0, got {v!r}")
@@ -139,7 +148,9 @@ class Patch:
     def __post_init__(self) -> None:
         x0, y0, x1, y1 = self.region
         if not (x1 > x0 and y1 > y0):
-            raise ConfigError(f"Patch.region must be (x0, y0, x1, y1) with x1 > x0, y1 > y0, got {self.region}")
+            raise ConfigError(
+                f"Patch.region must be (x0, y0, x1, y1) with x1 > x0, y1 > y0, got {self.region}"
+            )
         if not 0.0 < self.coverage <= 1.0:
             raise ConfigError(f"Patch.coverage must be in (0, 1], got {self.coverage}")
 
@@ -202,7 +213,9 @@ class TerrainParams:
 
     def __post_init__(self) -> None:
         if min(self.size_m) < 4 * self.resolution_m or self.resolution_m <= 0:
-            raise ConfigError(f"TerrainParams: bad size {self.size_m} / resolution {self.resolution_m}")
+            raise ConfigError(
+                f"TerrainParams: bad size {self.size_m} / resolution {self.resolution_m}"
+            )
         k = self.ray_resolution_m / self.resolution_m
         if abs(k - round(k)) > 1e-6 or round(k) < 1:
             raise ConfigError(
@@ -275,7 +288,9 @@ class Terrain:
         """(W/2, H/2)."""
         return self.params.size_m[0] / 2, self.params.size_m[1] / 2
 
-    def _fractional_index(self, x: npt.ArrayLike, y: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    def _fractional_index(
+        self, x: npt.ArrayLike, y: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]:
         res = self.params.resolution_m
         hx, hy = self.half_extent_m
         fc = (np.asarray(x, np.float64) + hx) / res
@@ -315,7 +330,9 @@ class Terrain:
         return abs(x) <= hx - margin_m and abs(y) <= hy - margin_m
 
 
-def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], sigma_cells: float) -> np.ndarray:
+def _smooth_noise(
+    rng: np.random.Generator, shape: tuple[int, int], sigma_cells: float
+) -> np.ndarray:
     """Gaussian-filtered white noise with unit standard deviation."""
     white = rng.standard_normal(shape)
     f = ndimage.gaussian_filter(white, sigma=max(sigma_cells, 0.3), mode="wrap")
@@ -335,7 +352,7 @@ def _distance_to_polyline(px: np.ndarray, py: np.ndarray, line: tuple[XY, ...]) 
     if len(pts) == 1:
         return np.hypot(px - pts[0, 0], py - pts[0, 1])
     best = np.full(np.shape(px), np.inf)
-    for (ax, ay), (bx, by) in zip(pts[:-1], pts[1:], strict=True):
+    for (ax, ay), (bx, by) in itertools.pairwise(pts):
         dx, dy = bx - ax, by - ay
         ll = dx * dx + dy * dy
         t = np.clip(((px - ax) * dx + (py - ay) * dy) / ll if ll > 0 else 0.0, 0.0, 1.0)
@@ -532,7 +549,9 @@ def reachable(terrain: Terrain, start_xy: XY, goal_xy: XY, **kwargs: float) -> b
     return a > 0 and a == b
 
 
-def route_clear(terrain: Terrain, route: tuple[XY, ...], step_m: float = 0.1, **kwargs: float) -> bool:
+def route_clear(
+    terrain: Terrain, route: tuple[XY, ...], step_m: float = 0.1, **kwargs: float
+) -> bool:
     """Whether every point along the polyline `route` is traversable."""
     free = traversable_mask(terrain, **kwargs)
     pts = densify(route, step_m)
@@ -544,7 +563,7 @@ def densify(route: tuple[XY, ...] | np.ndarray, step_m: float) -> np.ndarray:
     """(N, 2) points every `step_m` along a polyline (its vertices included)."""
     pts = np.asarray(route, np.float64).reshape(-1, 2)
     out = [pts[:1]]
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
+    for a, b in itertools.pairwise(pts):
         n = max(1, math.ceil(float(np.hypot(*(b - a))) / step_m))
         t = np.arange(1, n + 1)[:, None] / n
         out.append(a + t * (b - a))

@@ -19,9 +19,9 @@ from scipy import ndimage
 
 from arte.core.errors import InputError, SimulationError
 from arte.core.types import ImuBatch, PointCloud, Pose, quat_from_rpy
-from arte.sim.config import SimConfig
 from arte.sim._lidar import bucket_tufts, cast_surface, cast_tufts, may_hit, pooled_top
 from arte.sim._tyre import tyre_wrench, vegetation_engagement
+from arte.sim.config import SimConfig
 from arte.sim.model import GROUND_RAY_GROUPS, VEGETATION_RAY_GROUPS, BuiltModel, build_model
 from arte.sim.terrain import Terrain
 
@@ -204,7 +204,9 @@ class SimWorld:
         time then restarts at 0. Noise streams restart from the seed: the same seed and the same
         commands give the same episode.
         """
-        x, y, yaw = self.start if start is None else (float(start[0]), float(start[1]), float(start[2]))
+        x, y, yaw = (
+            self.start if start is None else (float(start[0]), float(start[1]), float(start[2]))
+        )
         if not self.terrain.inside(x, y, self.config.world_margin_m):
             raise InputError(f"start ({x}, {y}) lies outside the terrain")
         m, d, b = self.model, self.data, self._built
@@ -361,7 +363,9 @@ class SimWorld:
         step = round(p.ray_resolution_m / p.resolution_m)
         z = np.ascontiguousarray(t.smooth_height[::step, ::step], dtype=np.float64)
         self._surf_z = z
-        self._surf_max = np.maximum(np.maximum(z[:-1, :-1], z[:-1, 1:]), np.maximum(z[1:, 1:], z[1:, :-1]))
+        self._surf_max = np.maximum(
+            np.maximum(z[:-1, :-1], z[:-1, 1:]), np.maximum(z[1:, 1:], z[1:, :-1])
+        )
         hx, hy = t.half_extent_m
         self._surf_origin = (-hx, -hy)
         cell = 0.5
@@ -369,7 +373,9 @@ class SimWorld:
         self._tuft_grid = (rows, cols, cell)
         tufts = np.ascontiguousarray(t.tufts, dtype=np.float64)
         self._tufts = tufts
-        self._tuft_start, self._tuft_items, self._tuft_top = bucket_tufts(tufts, -hx, -hy, cell, rows, cols)
+        self._tuft_start, self._tuft_items, self._tuft_top = bucket_tufts(
+            tufts, -hx, -hy, cell, rows, cols
+        )
 
     def _cast_numba(self, origin: np.ndarray, vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c = self.config.lidar
@@ -377,8 +383,15 @@ class SimWorld:
         dist = np.empty(n)
         x0, y0 = self._surf_origin
         cast_surface(
-            origin, vec, self._surf_z, x0, y0, self.terrain.params.ray_resolution_m, self._surf_max,
-            c.max_range_m, dist,
+            origin,
+            vec,
+            self._surf_z,
+            x0,
+            y0,
+            self.terrain.params.ray_resolution_m,
+            self._surf_max,
+            c.max_range_m,
+            dist,
         )
         self.stats.rays_cast += n
         if not len(self._tufts):
@@ -386,8 +399,19 @@ class SimWorld:
         vdist = np.empty(n)
         rows, cols, cell = self._tuft_grid
         cast_tufts(
-            origin, vec, self._tufts, self._tuft_start, self._tuft_items, rows, cols, x0, y0, cell,
-            self._tuft_top, np.minimum(dist, c.vegetation_range_m), vdist,
+            origin,
+            vec,
+            self._tufts,
+            self._tuft_start,
+            self._tuft_items,
+            rows,
+            cols,
+            x0,
+            y0,
+            cell,
+            self._tuft_top,
+            np.minimum(dist, c.vegetation_range_m),
+            vdist,
         )
         self.stats.rays_cast += n
         veg = vdist < dist
@@ -400,7 +424,10 @@ class SimWorld:
         geomid = np.full(n, -1, np.int32)
         dist = np.full(n, np.inf)
         hx, hy = self.terrain.half_extent_m
-        x0, y0 = -hx - self.terrain.params.resolution_m / 2, -hy - self.terrain.params.resolution_m / 2
+        x0, y0 = (
+            -hx - self.terrain.params.resolution_m / 2,
+            -hy - self.terrain.params.resolution_m / 2,
+        )
         # Pass 1: the surface and rocks, for the rays that may reach them.
         # Pass 2: the vegetation, for the rays that pass through a canopy before the ground.
         for groups, top, reach in (
@@ -420,7 +447,18 @@ class SimWorld:
             gid = np.empty(sel.size, np.int32)
             gdist = np.empty(sel.size)
             mujoco.mj_multiRay(
-                self.model, d, origin, sub_vec, groups, True, b.base_body, gid, gdist, None, sel.size, reach
+                self.model,
+                d,
+                origin,
+                sub_vec,
+                groups,
+                True,
+                b.base_body,
+                gid,
+                gdist,
+                None,
+                sel.size,
+                reach,
             )
             better = (gid >= 0) & (gdist <= reach) & (gdist < dist[sel])
             geomid[sel[better]] = gid[better]
@@ -452,7 +490,9 @@ class SimWorld:
         stamp = float(d.time) - self.model.opt.timestep
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, d.site_xmat[b.lidar_site])
-        return PointCloud(pts, "lidar", stamp), Pose(tuple(origin), tuple(quat), stamp)
+        position = (float(origin[0]), float(origin[1]), float(origin[2]))
+        orientation = (float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3]))
+        return PointCloud(pts, "lidar", stamp), Pose(position, orientation, stamp)
 
     def _check_end(self, pose: Pose, cmd: tuple[float, float], dt: float) -> str | None:
         cfg = self.config
@@ -518,9 +558,10 @@ class SimWorld:
                 sa += d.sensordata[aa : aa + 3]
                 sg += d.sensordata[ga : ga + 3]
             self.stats.physics_steps += n_sub
-            if not (np.isfinite(d.qpos).all() and np.isfinite(sa).all()) or d.warning[
-                mujoco.mjtWarning.mjWARN_BADQACC
-            ].number:
+            if (
+                not (np.isfinite(d.qpos).all() and np.isfinite(sa).all())
+                or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+            ):
                 reason = "unstable"
                 break
             stamps[k] = d.time - m.opt.timestep
