@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
-from rich.progress import Progress
+from rich.progress import Progress, TaskID
 
 from arte import __version__
 from arte.cli import bench, sim
@@ -38,24 +38,47 @@ def main(
 
 @app.command()
 def demo(
-    out: Path = typer.Option(Path("runs/demo"), help="Folder the images and summary go to."),
-    scans: int = typer.Option(12, min=1, max=200, help="LiDAR scans taken along the drive."),
-    seed: int = typer.Option(0, help="Seed of the terrain and the sensor noise."),
+    out: Path = typer.Option(Path("runs/demo"), help="Folder the pictures and the report go to."),
+    env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
+    offline_samples: int = typer.Option(500, min=20, help="Samples of the offline drive."),
+    online_samples: int = typer.Option(300, min=10, help="Samples of the online drive."),
+    probe_points: int = typer.Option(8, min=1, help="Ground-truth places per route band."),
+    seed: int = typer.Option(0, help="Seed of the world, the sensors and the learner."),
+    mapping_only: bool = typer.Option(
+        False, "--mapping-only", help="Only build a grid map of a synthetic terrain and draw it."
+    ),
+    scans: int = typer.Option(12, min=1, max=200, help="Scans of the --mapping-only demo."),
 ) -> None:
-    """Build a grid map from LiDAR scans of a synthetic terrain and draw its layers as PNG."""
-    from arte.experiments.mapping_demo import run_mapping_demo
+    """Run ARTE in the simulator: learn env2's shift online with ERU; draw Off vs ARTE costmaps."""
+    if mapping_only:
+        from arte.experiments.mapping_demo import run_mapping_demo
 
-    with Progress(console=console, transient=True) as bar:
-        task = bar.add_task("scanning", total=scans)
-        res = run_mapping_demo(
-            out, scans=scans, seed=seed, progress=lambda k, n: bar.update(task, completed=k)
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("scanning", total=scans)
+            res = run_mapping_demo(
+                out, scans=scans, seed=seed, progress=lambda k, n: bar.update(task, completed=k)
+            )
+        console.print(
+            f"{res.scans} scans, {res.points:,} points, {res.known_fraction:.0%} of the map "
+            f"observed, {res.lethal_cells} lethal cells"
         )
-    console.print(
-        f"{res.scans} scans, {res.points:,} points, {res.known_fraction:.0%} of the map observed, "
-        f"{res.lethal_cells} lethal cells"
-    )
-    for p in res.images:
-        console.print(f"  wrote {p}")
+        for p in res.images:
+            console.print(f"  wrote {p}")
+        return
+    from arte.experiments.arte_demo import run_demo
+
+    with Progress(console=console) as bar:
+        tasks: dict[str, TaskID] = {}
+
+        def progress(stage: str, done: float, total: float) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=done, total=total)
+
+        res2 = run_demo(out, env, offline_samples, online_samples, probe_points, seed, progress)
+    r = res2.report
+    console.print((res2.out_dir / "report.md").read_text())
+    console.print(f"wrote {res2.out_dir}/ ({', '.join(r['images'])}), in {r['wall_s']:.0f} s")  # type: ignore[arg-type]
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -128,6 +129,9 @@ class Arte:
         robot: robot geometry (wheel positions, self-filter box).
     """
 
+    RECENT_KEPT = 5000
+    """Generated samples kept for inspection (`recent_samples`)."""
+
     def __init__(
         self,
         config: ArteConfig | None = None,
@@ -157,6 +161,7 @@ class Arte:
             else:
                 self.model.eval()
         self._queue: list[Sample] = []
+        self._recent: deque[Sample] = deque(maxlen=self.RECENT_KEPT)
         self._pose: Pose | None = None
         self._cn: np.ndarray | None = None
         self._known: np.ndarray | None = None
@@ -168,6 +173,7 @@ class Arte:
         self.timings: dict[str, list[float]] = {k: [] for k in (*STAGES, "cycle")}
         self.scans = 0
         self.self_points = 0
+        self.last_scan_world: PointCloud | None = None
 
     # -- the loop ---------------------------------------------------------------------------
     def process(
@@ -206,6 +212,7 @@ class Arte:
         new = self.generator.poll()
         self.samples_seen += len(new)
         self._queue.extend(new)
+        self._recent.extend(new)
         times["supervision"] = (time.perf_counter() - t0) * 1e3
         step = None
         if (
@@ -233,19 +240,25 @@ class Arte:
             self.timings[k].append(v)
         return CycleResult(len(new), step, updated, times)
 
-    def _insert_scan(self, scan: PointCloud, scan_pose: Pose | None) -> None:
+    def scan_to_world(self, scan: PointCloud, scan_pose: Pose | None) -> PointCloud:
+        """World points of a scan, returns from the robot's own body removed (and counted).
+
+        A scan in frame "world" is taken as it is; any other frame is the LiDAR's, mounted at
+        `robot.lidar_xyz_m` with axes aligned to the body, and needs `scan_pose`.
+        """
         if not isinstance(scan, PointCloud):
             raise InputError(f"scan must be a PointCloud, got {type(scan).__name__}")
         if scan.frame == "world":
-            world = scan
-        else:
-            if scan_pose is None:
-                raise InputError(f"a scan in frame {scan.frame!r} needs scan_pose (its world pose)")
-            # Returns from the robot itself: test in the body frame (LiDAR mount offset).
-            body = scan.points + np.asarray(self.robot.lidar_xyz_m, np.float32)
-            own = self.robot.body_box_mask(body, self.config.self_filter_margin_m)
-            self.self_points += int(own.sum())
-            world = PointCloud(scan.points[~own], scan.frame, scan.stamp_s).to_world(scan_pose)
+            return scan
+        if scan_pose is None:
+            raise InputError(f"a scan in frame {scan.frame!r} needs scan_pose (its world pose)")
+        body = scan.points + np.asarray(self.robot.lidar_xyz_m, np.float32)
+        own = self.robot.body_box_mask(body, self.config.self_filter_margin_m)
+        self.self_points += int(own.sum())
+        return PointCloud(scan.points[~own], scan.frame, scan.stamp_s).to_world(scan_pose)
+
+    def _insert_scan(self, scan: PointCloud, scan_pose: Pose | None) -> None:
+        world = self.scan_to_world(scan, scan_pose)
         pose = self._pose or scan_pose
         if pose is None:
             raise InputError("the first scan needs a pose (pass pose= or scan_pose=)")
@@ -255,6 +268,7 @@ class Arte:
         self.map.move_to((pose.position[0], pose.position[1], base_z))
         self.map.insert(world)
         self.scans += 1
+        self.last_scan_world = world
         lay = self.map.layers()
         self._cn = self.map.nature_cost(lay)
         self._known = lay.known
@@ -304,6 +318,11 @@ class Arte:
     def costmap(self) -> Costmap | None:
         """The latest costmap (None before the first scan)."""
         return self._costmap
+
+    def recent_samples(self, n: int | None = None) -> list[Sample]:
+        """The last `n` samples the generator produced (at most RECENT_KEPT are kept)."""
+        items = list(self._recent)
+        return items if n is None else items[len(items) - min(n, len(items)) :]
 
     @property
     def pending_samples(self) -> int:

@@ -38,7 +38,9 @@ def environment_table(env: str) -> str:
     d = ENVIRONMENTS[env]
     off, on = d.terrain_params("offline"), d.terrain_params("online")
     out = [f"### {env}: {d.description}", ""]
-    out.append(f"Start {_fmt(d.start[:2])} heading {_fmt(d.start[2])} rad, goal {_fmt(d.goal)}; routes: ")
+    out.append(
+        f"Start {_fmt(d.start[:2])} heading {_fmt(d.start[2])} rad, goal {_fmt(d.goal)}; routes: "
+    )
     out[-1] += "; ".join(f"{n} {_fmt(r)}" for n, r in d.routes)
     out.append("")
     scalar = [
@@ -72,7 +74,9 @@ def environment_table(env: str) -> str:
     out.append("")
     out += ["| rock field region | count | radius range | height range |", "|---|---|---|---|"]
     for rf in off.rock_fields:
-        out.append(f"| {_fmt(rf.region)} | {rf.count} | {_fmt(rf.radius_m)} | {_fmt(rf.height_m)} |")
+        out.append(
+            f"| {_fmt(rf.region)} | {rf.count} | {_fmt(rf.radius_m)} | {_fmt(rf.height_m)} |"
+        )
     out.append("")
     return "\n".join(out)
 

@@ -1,0 +1,131 @@
+"""Figures of the studies (matplotlib, written atomically as PNG)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.image import AxesImage
+
+from arte.costmap.types import Costmap
+from arte.viz import save_figure
+
+
+def _costmap_ax(ax: plt.Axes, cm: Costmap, title: str, path_xy: np.ndarray | None) -> AxesImage:
+    x0, y0 = cm.spec.origin_xy
+    w, h = cm.spec.size_m
+    ext = (x0, x0 + w, y0, y0 + h)
+    cost = np.where(cm.unknown, np.nan, cm.cost)
+    cmap = plt.get_cmap("jet").with_extremes(bad="#e6e6e6")
+    im = ax.imshow(
+        cost, origin="lower", extent=ext, cmap=cmap, vmin=0, vmax=1, interpolation="nearest"
+    )
+    rgba = np.zeros((*cm.lethal.shape, 4), np.float32)
+    rgba[cm.lethal] = (0.56, 0.0, 1.0, 1.0)
+    ax.imshow(rgba, origin="lower", extent=ext, interpolation="nearest")
+    if path_xy is not None and len(path_xy):
+        ax.plot(path_xy[:, 0], path_xy[:, 1], "w-", lw=0.8, alpha=0.8)
+    ax.set_title(title)
+    return im
+
+
+def demo_figures(
+    out: Path,
+    env: str,
+    costmaps: dict[str, Costmap],
+    log: object,
+    off: object,
+    offline: Sequence[object],
+    online: Sequence[object],
+    places: np.ndarray,
+    truth: np.ndarray,
+    scores: dict[str, float],
+    path_xy: Sequence[Sequence[float]],
+) -> list[Path]:
+    """The Fig. 5 layout, the learning curve and the truth comparison; returns the paths."""
+    images: list[Path] = []
+    pxy = np.asarray(path_xy, float) if len(path_xy) else None
+
+    # Fig. 5: environments left (offline above, online below), costmaps right.
+    fig = plt.figure(figsize=(16, 8.5))
+    grid = fig.add_gridspec(2, 3, width_ratios=[1.25, 1, 1])
+    for row, name in enumerate(("env_offline.png", "env_online.png")):
+        ax = fig.add_subplot(grid[row, 0])
+        ax.imshow(plt.imread(out / name))
+        ax.axis("off")
+        ax.set_title(f"{env} {'offline (previous)' if row == 0 else 'online (current)'}")
+    names = list(costmaps)
+    im = None
+    for k, (r, c) in enumerate([(0, 1), (0, 2), (1, 1), (1, 2)]):
+        ax = fig.add_subplot(grid[r, c])
+        if k < len(names):
+            nm = names[k]
+            im = _costmap_ax(
+                ax, costmaps[nm], f"{nm}  (rank corr. with truth {scores[nm]:.2f})", pxy
+            )
+        else:
+            cm = costmaps[names[1]]
+            x0, y0 = cm.spec.origin_xy
+            w, h = cm.spec.size_m
+            unc = np.where(cm.unknown, np.nan, cm.uncertainty)
+            im2 = ax.imshow(
+                unc,
+                origin="lower",
+                extent=(x0, x0 + w, y0, y0 + h),
+                cmap=plt.get_cmap("magma").with_extremes(bad="#e6e6e6"),
+                vmin=0,
+                vmax=1,
+            )
+            ax.set_title(f"{names[1]}: uncertainty (entropy / log K)")
+            fig.colorbar(im2, ax=ax, shrink=0.8)
+    if im is not None:
+        fig.colorbar(
+            im, ax=fig.axes[2:4], shrink=0.8, label="cost (blue low, red high); violet: constraint"
+        )
+    fig.suptitle("Estimated traversability costmaps after the online drive (paper Fig. 5 layout)")
+    images.append(save_figure(fig, out / "costmaps.png"))
+
+    # Learning curve.
+    losses = np.asarray(getattr(log, "losses", []), float)
+    ent = np.asarray(getattr(log, "entropies", []), float)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    axes[0].plot(getattr(off, "losses", []), "k.-")
+    axes[0].set_title("Off model: training loss per epoch")
+    axes[0].set_xlabel("epoch")
+    if losses.size:
+        k = max(1, losses.size // 30)
+        smooth = np.convolve(losses, np.ones(k) / k, mode="valid")
+        axes[1].plot(losses, color="#bbbbbb", lw=0.8, label="per step")
+        axes[1].plot(np.arange(smooth.size) + k - 1, smooth, "C0", label=f"mean of {k}")
+        axes[1].legend()
+    axes[1].set_title("ERU online: loss L = CE + penalty")
+    axes[1].set_xlabel("learning step")
+    if ent.size:
+        axes[2].plot(ent, "C3", lw=0.8)
+    axes[2].set_title("ERU online: entropy σ of the batch")
+    axes[2].set_xlabel("learning step")
+    images.append(save_figure(fig, out / "learning_curve.png"))
+
+    # Felt cost offline vs online, and the truth comparison.
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    oc = [float(getattr(s, "cost", np.nan)) for s in offline]
+    nc = [float(getattr(s, "cost", np.nan)) for s in online]
+    bins = np.linspace(0, max(oc + nc + [1.0]), 40)
+    axes[0].hist(oc, bins, alpha=0.6, label="offline")
+    axes[0].hist(nc, bins, alpha=0.6, label="online")
+    axes[0].set_title("felt cost C_r of the samples")
+    axes[0].legend()
+    for nm, cm in costmaps.items():
+        pred = cm.cost_at(places, unknown_cost=np.nan)
+        axes[1].scatter(truth, np.where(np.isinf(pred), np.nan, pred), label=nm, s=18)
+    axes[1].set_xlabel("true felt cost (probe)")
+    axes[1].set_ylabel("costmap cost")
+    axes[1].set_title("costmaps against the truth")
+    axes[1].legend()
+    images.append(save_figure(fig, out / "truth.png"))
+    return images
