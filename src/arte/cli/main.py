@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.progress import Progress, TaskID
@@ -79,6 +80,67 @@ def demo(
     r = res2.report
     console.print((res2.out_dir / "report.md").read_text())
     console.print(f"wrote {res2.out_dir}/ ({', '.join(r['images'])}), in {r['wall_s']:.0f} s")  # type: ignore[arg-type]
+
+
+@app.command()
+def offline(
+    out: Path = typer.Option(..., help="File the Off model (C_r bins + weights) is written to."),
+    env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
+    samples: int = typer.Option(500, min=20, help="Samples the scripted roam collects."),
+    seed: int = typer.Option(0, help="Seed of the world, the sensors and the model."),
+) -> None:
+    """Offline mode: roam the offline condition of an environment, collect samples, train Off."""
+    from arte.experiments.drive import offline_model
+    from arte.pipeline import save_offline
+
+    with Progress(console=console) as bar:
+        task = bar.add_task("offline drive", total=samples)
+        model, data = offline_model(
+            env, samples, seed, progress=lambda n: bar.update(task, completed=n)
+        )
+    save_offline(model, out)
+    console.print(
+        f"{len(data)} samples, C_r {np.mean([s.cost for s in data]):.3f} on average; "
+        f"loss {model.losses[0]:.3f} -> {model.losses[-1]:.3f}; wrote {out}"
+    )
+
+
+@app.command()
+def run(
+    off: Path = typer.Option(..., "--offline", help="Off model file (from `arte offline`)."),
+    env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
+    condition: str = typer.Option("online", help="Condition: offline or online."),
+    method: str = typer.Option("eru", help="mean, off, ft, er, mir or eru."),
+    samples: int = typer.Option(300, min=1, help="Stop after this many online samples."),
+    seed: int = typer.Option(0, help="Seed of the world, the sensors and the learner."),
+    state: Path | None = typer.Option(None, help="Write the whole ARTE state here at the end."),
+) -> None:
+    """Drive an environment with ARTE learning online; print what it learned and how fast."""
+    from dataclasses import replace
+
+    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
+    from arte.pipeline import Arte, ArteConfig, load_offline
+    from arte.sim import make_world
+
+    model = load_offline(off)
+    world = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+    geo = robot_geometry(world)
+    base = ArteConfig(method=method, seed=seed)
+    cfg = replace(base, supervision=replace(base.supervision, robot=geo))
+    arte = Arte(cfg, model if method != "mean" else None, robot=geo)
+    with Progress(console=console) as bar:
+        task = bar.add_task(f"{env}/{condition} {method}", total=samples)
+        log = drive(
+            world, arte, roam_path(world), max_samples=samples,
+            progress=lambda n: bar.update(task, completed=n),
+        )  # fmt: skip
+    if state is not None:
+        arte.save(state, include_map=True)
+    p95 = arte.stage_percentiles(95.0)
+    console.print(
+        f"{arte.samples_seen} samples, {len(arte.steps)} learning steps, ended by {log.reason}; "
+        f"cycle p95 {p95.get('cycle', float('nan')):.1f} ms" + (f"; wrote {state}" if state else "")
+    )
 
 
 if __name__ == "__main__":

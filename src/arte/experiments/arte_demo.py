@@ -102,7 +102,7 @@ def run_demo(
     off = train_offline(data, base_cfg, progress=lambda e, n: say("training Off", e, n))
 
     # 2. Online drive with ERU.
-    world = make_world(env, "online", seed)
+    world = make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     geo = robot_geometry(world)
     cfg = replace(base_cfg, method="eru", supervision=replace(base_cfg.supervision, robot=geo))
     arte = Arte(cfg, off, robot=geo)

@@ -16,6 +16,9 @@ from arte.supervision.generator import Sample
 
 XY = tuple[float, float]
 
+ROAM_GOAL_RADIUS_M = 0.05
+"""Goal radius while roaming: the tours pass the goal, and must not end there."""
+
 
 def robot_geometry(world: object) -> RobotGeometry:
     """The core RobotGeometry of a simulated robot (wheel layout, LiDAR mount, body box)."""
@@ -176,7 +179,7 @@ def collect_offline(
     """Roam the offline condition of `env` and collect `samples` self-supervised samples."""
     from arte.sim import make_world
 
-    world = make_world(env, "offline", seed)
+    world = make_world(env, "offline", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     cfg = config or ArteConfig()
     from dataclasses import replace
 

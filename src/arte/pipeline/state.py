@@ -26,7 +26,7 @@ from arte.supervision.cost import CostBins
 from arte.supervision.generator import Sample
 
 if TYPE_CHECKING:
-    from arte.pipeline.arte import Arte
+    from arte.pipeline.arte import Arte, OfflineModel
 
 FORMAT = "arte.pipeline.state"
 FORMAT_VERSION = 1
@@ -154,3 +154,49 @@ def load_state(arte: Arte, path: str | os.PathLike[str]) -> None:
     if map_state is not None:
         arte.map = probe
     arte._dirty = True
+
+
+OFFLINE_FORMAT = "arte.pipeline.offline"
+
+
+def save_offline(model: OfflineModel, path: str | os.PathLike[str]) -> Path:
+    """Write an Off model (bins, weights, training losses) to `path` atomically."""
+    buf = io.BytesIO()
+    torch.save(
+        {
+            "format": OFFLINE_FORMAT,
+            "format_version": FORMAT_VERSION,
+            "bins": list(model.bins.edges),
+            "model": model.model_state,
+            "losses": list(model.losses),
+            "samples": model.samples,
+        },
+        buf,
+    )
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def load_offline(path: str | os.PathLike[str]) -> OfflineModel:
+    """Read `save_offline`'s file; CheckpointError naming the file if it is not one."""
+    from arte.pipeline.arte import OfflineModel
+
+    p = Path(path)
+    if not p.is_file():
+        raise CheckpointError(f"{p}: no such Off model file")
+    try:
+        obj = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise CheckpointError(f"{p}: not a readable Off model ({type(exc).__name__})") from exc
+    if not isinstance(obj, dict) or obj.get("format") != OFFLINE_FORMAT:
+        raise CheckpointError(f"{p}: not an ARTE Off model (no format {OFFLINE_FORMAT!r})")
+    if obj.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(f"{p}: Off model format version {obj.get('format_version')!r}")
+    try:
+        return OfflineModel(
+            CostBins(tuple(float(e) for e in obj["bins"])),
+            dict(obj["model"]),
+            tuple(float(v) for v in obj["losses"]),
+            int(obj["samples"]),
+        )
+    except Exception as exc:
+        raise CheckpointError(f"{p}: malformed Off model ({exc})") from exc
