@@ -170,16 +170,21 @@ def roam_path(world: object) -> list[XY]:
 
 
 def collect_offline(
-    env: str,
+    env: str | object,
     samples: int = 500,
     seed: int = 0,
     config: ArteConfig | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> tuple[list[Sample], Arte]:
-    """Roam the offline condition of `env` and collect `samples` self-supervised samples."""
+    """Roam the offline condition of `env` (a name, or a SimWorld to roam as it is) and collect
+    `samples` self-supervised samples."""
     from arte.sim import make_world
 
-    world = make_world(env, "offline", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+    world = (
+        make_world(env, "offline", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+        if isinstance(env, str)
+        else env
+    )
     cfg = config or ArteConfig()
     from dataclasses import replace
 
