@@ -52,13 +52,14 @@ def check(
     condition: str = typer.Option("online", help="Condition: offline or online."),
     seconds: float = typer.Option(20.0, min=1.0, help="Simulated seconds to drive."),
     seed: int = typer.Option(0, help="Seed of the terrain and the noise."),
+    caster: str = typer.Option("numba", help="LiDAR ray caster: numba or mujoco (mj_multiRay)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Drive a scripted route; print the real-time factor and the measured sensor rates."""
     from arte.sim.check import run_check
 
     try:
-        res = run_check(env, condition, seconds, seed)
+        res = run_check(env, condition, seconds, seed, caster)
     except ArteError as exc:
         _fail(exc)
         return

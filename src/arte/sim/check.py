@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 
 import mujoco
 
+from arte.sim.config import LidarConfig
 from arte.sim.envs import make_world
 
 
@@ -24,6 +25,7 @@ class CheckResult:
     env: str
     condition: str
     seed: int
+    caster: str
     sim_seconds: float
     wall_seconds: float
     cpu_seconds: float
@@ -55,11 +57,14 @@ def scripted_command(t_s: float) -> tuple[float, float]:
 
 
 def run_check(
-    env: str, condition: str = "online", seconds: float = 20.0, seed: int = 0
+    env: str, condition: str = "online", seconds: float = 20.0, seed: int = 0, caster: str = "numba"
 ) -> CheckResult:
-    """Build the world, drive `seconds` of simulated time, time it against bare mj_step."""
+    """Build the world, drive `seconds` of simulated time, time it against bare mj_step.
+
+    `caster`: the LiDAR's ray caster, "numba" (default) or "mujoco" (mj_multiRay).
+    """
     t0 = time.perf_counter()
-    world = make_world(env, condition, seed)
+    world = make_world(env, condition, seed, lidar=LidarConfig(caster=caster))
     build = time.perf_counter() - t0
     world.step((0.0, 0.0))  # compile the numba kernels outside the timing
     world.reset()
@@ -96,21 +101,25 @@ def run_check(
     wall = time.perf_counter() - w0
     cpu = time.process_time() - c0
 
-    # Reference: the same model, bare mj_step, from the start pose.
+    # Reference: the same model, bare mj_step from the start pose, timed in two blocks (the
+    # faster block is kept: the one least disturbed by other load).
     model = world.model
     data = mujoco.MjData(model)
-    n_ref = max(2000, int(seconds / model.opt.timestep / 4))
-    r0 = time.perf_counter()
-    for _ in range(n_ref):
-        mujoco.mj_step(model, data)
-    ref_wall = time.perf_counter() - r0
-    ref_steps = n_ref / ref_wall
+    n_ref = max(2000, int(seconds / model.opt.timestep / 8))
+    best = math.inf
+    for _ in range(2):
+        r0 = time.perf_counter()
+        for _ in range(n_ref):
+            mujoco.mj_step(model, data)
+        best = min(best, time.perf_counter() - r0)
+    ref_steps = n_ref / best
     ref_rtf = ref_steps * model.opt.timestep
     rtf = sim / wall
     return CheckResult(
         env=env,
         condition=condition,
         seed=seed,
+        caster=caster,
         sim_seconds=sim,
         wall_seconds=wall,
         cpu_seconds=cpu,

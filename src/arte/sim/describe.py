@@ -38,7 +38,9 @@ def environment_table(env: str) -> str:
     d = ENVIRONMENTS[env]
     off, on = d.terrain_params("offline"), d.terrain_params("online")
     out = [f"### {env}: {d.description}", ""]
-    out.append(f"Start {_fmt(d.start[:2])} heading {_fmt(d.start[2])} rad, goal {_fmt(d.goal)}; routes: ")
+    out.append(
+        f"Start {_fmt(d.start[:2])} heading {_fmt(d.start[2])} rad, goal {_fmt(d.goal)}; routes: "
+    )
     out[-1] += "; ".join(f"{n} {_fmt(r)}" for n, r in d.routes)
     out.append("")
     scalar = [
@@ -50,7 +52,7 @@ def environment_table(env: str) -> str:
     out += [f"| {n} | {_changed(getattr(off, n), getattr(on, n))} |" for n in scalar]
     out.append("")
     gfields = ["friction", "timeconst_s", "dampratio", "solimp_width_m", "micro_roughness_m"]
-    out += _rows("ground type", off.grounds, on.grounds, gfields) + [""]
+    out += [*_rows("ground type", off.grounds, on.grounds, gfields), ""]
     if off.vegetations:
         vfields = [
             "height_m",
@@ -60,7 +62,7 @@ def environment_table(env: str) -> str:
             "hidden_stones_per_m2",
             "stone_height_m",
         ]
-        out += _rows("vegetation", off.vegetations, on.vegetations, vfields) + [""]
+        out += [*_rows("vegetation", off.vegetations, on.vegetations, vfields), ""]
     out += ["| # | patch region (x0, y0, x1, y1) | ground | vegetation | coverage | blob radius |"]
     out += ["|---|---|---|---|---|---|"]
     for i, (p, q) in enumerate(zip(off.patches, on.patches, strict=True)):
@@ -72,7 +74,9 @@ def environment_table(env: str) -> str:
     out.append("")
     out += ["| rock field region | count | radius range | height range |", "|---|---|---|---|"]
     for rf in off.rock_fields:
-        out.append(f"| {_fmt(rf.region)} | {rf.count} | {_fmt(rf.radius_m)} | {_fmt(rf.height_m)} |")
+        out.append(
+            f"| {_fmt(rf.region)} | {rf.count} | {_fmt(rf.radius_m)} | {_fmt(rf.height_m)} |"
+        )
     out.append("")
     return "\n".join(out)
 
@@ -80,3 +84,18 @@ def environment_table(env: str) -> str:
 def all_tables() -> str:
     """The tables of every registered environment, in name order."""
     return "\n".join(environment_table(e) for e in sorted(ENVIRONMENTS))
+
+
+def config_table() -> str:
+    """Markdown: the defaults of the robot, sensor and episode configuration."""
+    from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, RobotGeometry, SimConfig
+
+    out = ["| component | field | default |", "|---|---|---|"]
+    for cls in (RobotGeometry, LidarConfig, ImuConfig, OdomConfig, SimConfig):
+        inst = cls()
+        for f in dataclasses.fields(cls):
+            value = getattr(inst, f.name)
+            if dataclasses.is_dataclass(value):
+                continue
+            out.append(f"| {cls.__name__} | {f.name} | {_fmt(value)} |")
+    return "\n".join(out) + "\n"

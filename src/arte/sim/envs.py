@@ -153,7 +153,8 @@ def _env2(rain: bool) -> TerrainParams:
         patches=(
             Patch(_WORLD, vegetation="bush", coverage=0.35, blob_radius_m=1.5),
             Patch(_WORLD, vegetation="grass", coverage=0.2, blob_radius_m=1.5),
-            Patch(_CENTER, ground="coarse", vegetation="bush", coverage=0.6, blob_radius_m=1.0),
+            Patch(_CENTER, ground="coarse", vegetation=""),
+            Patch(_CENTER, vegetation="bush", coverage=0.6, blob_radius_m=1.0),
             Patch(_NORTH, ground="firm", vegetation="grass", coverage=0.5),
             Patch(_SOUTH, ground="soft", vegetation="grass", coverage=0.7),
             *_clear_pads(),

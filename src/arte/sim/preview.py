@@ -27,7 +27,7 @@ def draw_preview(world: SimWorld, path: str | Path, dpi: int = 110) -> Path:
 
     ax = axes[0]
     im = ax.imshow(
-        t.smooth_height, origin="lower", extent=extent, cmap="terrain", interpolation="nearest"
+        t.smooth_height, origin="lower", extent=extent, cmap="gray", interpolation="nearest"
     )
     fig.colorbar(im, ax=ax, label="visible height [m]", shrink=0.85)
     veg = np.ma.masked_where(t.vegetation < 0, t.canopy_m)
@@ -35,10 +35,10 @@ def draw_preview(world: SimWorld, path: str | Path, dpi: int = 110) -> Path:
         veg,
         origin="lower",
         extent=extent,
-        cmap="Greens",
+        cmap="YlGn",
         vmin=0.0,
-        vmax=1.2,
-        alpha=0.75,
+        vmax=1.0,
+        alpha=0.85,
         interpolation="nearest",
     )
     rocks = np.ma.masked_where(~t.rock_mask, np.ones_like(t.canopy_m))
@@ -49,7 +49,9 @@ def draw_preview(world: SimWorld, path: str | Path, dpi: int = 110) -> Path:
         cmap=ListedColormap(["#7a1010"]),
         interpolation="nearest",
     )
-    ax.set_title(f"{world.name} (seed {world.seed}): heights, vegetation (green), rocks (red)")
+    ax.set_title(
+        f"{world.name}, seed {world.seed}: seen by the LiDAR\nheight, vegetation (green), rocks (red)"
+    )
 
     ax = axes[1]
     names = [g.name for g in t.params.grounds]
@@ -70,12 +72,12 @@ def draw_preview(world: SimWorld, path: str | Path, dpi: int = 110) -> Path:
     )
     if len(t.stones):
         ax.plot(t.stones[:, 0], t.stones[:, 1], ".", color="black", ms=1.5, label="hidden stones")
-    ax.set_title("not seen by the LiDAR: ground type, micro-roughness, hidden stones")
+    ax.set_title("not seen by the LiDAR\nground type, micro-roughness, hidden stones")
 
     for ax in axes:
         for name, route in world.routes.items():
             xy = np.asarray(route)
-            ax.plot(xy[:, 0], xy[:, 1], "--", lw=1.0, color="white" if ax is axes[0] else "cyan")
+            ax.plot(xy[:, 0], xy[:, 1], "--", lw=1.0, color="tab:blue" if ax is axes[0] else "cyan")
             ax.annotate(name, xy[len(xy) // 2], color="black", fontsize=8)
         ax.plot(world.start[0], world.start[1], "o", color="blue", ms=8, label="start")
         ax.plot(world.goal[0], world.goal[1], "*", color="magenta", ms=12, label="goal")
