@@ -83,8 +83,9 @@ def probe_world(world: SimWorld) -> SimWorld:
         odom=OdomConfig(0.0, 0.0, 0.0, 0.0),
         max_time_s=0.0,
     )
+    # the goal is moved out of the world: probing near it must not end the episode
     return SimWorld(
-        world.terrain, world.start, world.goal, config, world.seed, world.name, world.routes
+        world.terrain, world.start, (1e9, 1e9), config, world.seed, world.name, world.routes
     )
 
 
@@ -108,7 +109,8 @@ def probe_point(
 ) -> float:
     """Felt cost of crossing (x, y) heading `yaw_rad`, measured in `world` (which it resets).
 
-    Pass a world from `probe_world` (no LiDAR) for speed.
+    Pass a world from `probe_world` (no LiDAR, no goal inside the world: any end of the
+    episode before the place is crossed gives +inf).
     """
     cfg = config or ProbeConfig()
     hx, hy = world.terrain.half_extent_m
@@ -121,20 +123,18 @@ def probe_point(
     nominal = (back + cfg.length_m / 2) / cfg.speed_mps
     t_end = cfg.timeout_factor * nominal + 1.0
     pieces: list[ImuBatch] = []
-    out = None
+    pose = world.pose
     while True:
-        cmd = _line_command(out.pose if out else world._last_pose, sx, sy, yaw_rad, cfg.speed_mps)
-        out = world.step(cmd)
+        out = world.step(_line_command(pose, sx, sy, yaw_rad, cfg.speed_mps))
+        pose = out.pose
         px, py, _ = out.pose.position
         along = (px - x) * c + (py - y) * s
         if abs(along) <= cfg.length_m / 2:
             pieces.append(out.imu)
         if along > cfg.length_m / 2:
             break
-        if (out.done and out.reason != "goal") or out.time_s > t_end:
+        if out.done or out.time_s > t_end:
             return math.inf
-        if out.done:  # reached the world's goal while probing: start over is not needed
-            world._done = None
     return float(measure(ImuBatch.concatenate(pieces)))
 
 
@@ -203,7 +203,8 @@ def drive_route(
 ) -> RouteDrive:
     """Drive `route` (a polyline from the robot's position) with pure pursuit; world is reset.
 
-    Completed when the base comes within 0.5 m of the last vertex.
+    Completed when the base comes within 0.5 m of the last vertex (or ends the episode at the
+    world's goal when the route ends there).
     """
     pts = np.asarray(route, np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
@@ -218,14 +219,13 @@ def drive_route(
     idx = 0
     pieces: list[ImuBatch] = []
     poses: list[Pose] = []
-    pose = world._last_pose
-    reason: str | None = None
+    pose = world.pose
     while True:
         x, y, _ = pose.position
         d = np.hypot(dense[idx:, 0] - x, dense[idx:, 1] - y)
         idx += int(np.argmin(d[:50]))
         if math.hypot(pts[-1, 0] - x, pts[-1, 1] - y) < 0.5:
-            return RouteDrive(ImuBatch.concatenate(pieces), tuple(poses), reason, True)
+            return RouteDrive(ImuBatch.concatenate(pieces), tuple(poses), None, True)
         ahead = idx
         while (
             ahead < len(dense) - 1
@@ -240,9 +240,8 @@ def drive_route(
         pieces.append(out.imu)
         poses.append(out.pose)
         pose = out.pose
-        if out.done and out.reason != "goal":
-            return RouteDrive(ImuBatch.concatenate(pieces), tuple(poses), out.reason, False)
         if out.done:
-            world._done = None
+            done = out.reason == "goal" and math.dist(world.goal, tuple(pts[-1])) < 1e-6
+            return RouteDrive(ImuBatch.concatenate(pieces), tuple(poses), out.reason, done)
         if out.time_s > limit:
             return RouteDrive(ImuBatch.concatenate(pieces), tuple(poses), "timeout", False)

@@ -247,6 +247,11 @@ class SimWorld:
         return float(self.data.time)
 
     @property
+    def pose(self) -> Pose:
+        """Ground-truth base pose of the latest outputs."""
+        return self._last_pose
+
+    @property
     def done(self) -> str | None:
         """Why the episode ended, or None while it runs."""
         return self._done
