@@ -127,3 +127,17 @@ def test_blocked_robot_is_stuck() -> None:
         if out.done:
             break
     assert out is not None and out.reason == "stuck"
+
+
+def test_flipped_robot_ends_the_episode_without_nan() -> None:
+    import mujoco
+
+    world = flat_world()
+    world.reset()
+    base = world.built_model.base_qpos
+    world.data.qpos[base + 2] = 0.6
+    world.data.qpos[base + 3 : base + 7] = (0.0, 1.0, 0.0, 0.0)  # upside down
+    mujoco.mj_forward(world.model, world.data)
+    out = world.step((0.5, 0.0))
+    assert out.done and out.reason == "flipped"
+    assert np.isfinite(out.imu.linear_acceleration).all()

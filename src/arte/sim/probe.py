@@ -85,7 +85,14 @@ def probe_world(world: SimWorld) -> SimWorld:
     )
     # the goal is moved out of the world: probing near it must not end the episode
     return SimWorld(
-        world.terrain, world.start, (1e9, 1e9), config, world.seed, world.name, world.routes
+        world.terrain,
+        world.start,
+        (1e9, 1e9),
+        config,
+        world.seed,
+        world.name,
+        world.routes,
+        built=world.built_model,
     )
 
 

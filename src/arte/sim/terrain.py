@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -276,7 +276,6 @@ class Terrain:
     rocks: tuple[Rock, ...]
     stones: npt.NDArray[np.float64]
     tufts: npt.NDArray[np.float64]
-    extra: dict[str, object] = field(default_factory=dict)
 
     @property
     def rock_mask(self) -> npt.NDArray[np.bool_]:

@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from arte.core.errors import InputError, SimulationError
+from arte.core.errors import ConfigError, InputError, SimulationError
 from arte.core.types import ImuBatch, PointCloud, Pose, quat_from_rpy
 from arte.sim._lidar import bucket_tufts, cast_surface, cast_tufts, may_hit, pooled_top
 from arte.sim._tyre import tyre_wrench, vegetation_engagement
@@ -117,6 +117,10 @@ class SimWorld:
             terrain, self.robot, self.config.timestep_s, self._pose_at(*self.start)
         )
         self.model: mujoco.MjModel = self._built.model
+        if abs(self.model.opt.timestep - self.config.timestep_s) > 1e-12:
+            raise ConfigError(
+                f"the shared model steps {self.model.opt.timestep} s, the config {self.config.timestep_s} s"
+            )
         self.data = mujoco.MjData(self.model)
         self._lidar_dirs = self._make_lidar_dirs()
         self._top_ground, self._top_canopy = self._top_grids()
@@ -245,6 +249,11 @@ class SimWorld:
     def time_s(self) -> float:
         """Simulated time of the latest outputs."""
         return float(self.data.time)
+
+    @property
+    def built_model(self) -> BuiltModel:
+        """The compiled model and its ids (shared by `fork` and the probe's copies)."""
+        return self._built
 
     @property
     def pose(self) -> Pose:
