@@ -508,11 +508,11 @@ class SimWorld:
         orientation = (float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3]))
         return PointCloud(pts, "lidar", stamp), Pose(position, orientation, stamp)
 
-    def _check_end(self, pose: Pose, cmd: tuple[float, float], dt: float) -> str | None:
+    def _check_end(
+        self, x: float, y: float, up_z: float, cmd: tuple[float, float], dt: float
+    ) -> str | None:
         cfg = self.config
-        x, y, _ = pose.position
-        rot = pose.rotation_matrix()
-        if rot[2, 2] < math.cos(math.radians(cfg.max_tilt_deg)):
+        if up_z < math.cos(math.radians(cfg.max_tilt_deg)):
             return "flipped"
         if not self.terrain.inside(x, y, cfg.world_margin_m):
             return "left_world"
@@ -560,6 +560,7 @@ class SimWorld:
         veg_on = cfg.vegetation_forces and self._has_veg
         reason: str | None = None
         pose = self._last_pose
+        last: tuple[np.ndarray, np.ndarray, float] | None = None
         k = 0
         while k < n_imu:
             if veg_on:
@@ -582,15 +583,25 @@ class SimWorld:
             acc[k] = sa / n_sub
             gyr[k] = sg / n_sub
             k += 1
-            pose = self._true_pose()
-            pose = Pose(pose.position, pose.orientation, float(stamps[k - 1]))
-            self._integrate_odom(pose, dt_imu)
+            xp, xq = d.xpos[b.base_body], d.xquat[b.base_body]
+            qw, qx, qy, qz = float(xq[0]), float(xq[1]), float(xq[2]), float(xq[3])
+            yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+            up_z = 1 - 2 * (qx * qx + qy * qy)  # world z of the body's z axis
+            self._integrate_odom(yaw, dt_imu)
+            last = (xp.copy(), xq.copy(), float(stamps[k - 1]))
             if lidar_on and d.time - m.opt.timestep >= self._next_scan_s - 1e-9:
                 scan, scan_pose = self._scan()
                 self._next_scan_s += scan_period
-            reason = self._check_end(pose, cmd, dt_imu)
+            reason = self._check_end(float(xp[0]), float(xp[1]), up_z, cmd, dt_imu)
             if reason is not None:
                 break
+        if last is not None:
+            p, q, stamp = last
+            pose = Pose(
+                (float(p[0]), float(p[1]), float(p[2])),
+                (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+                stamp,
+            )
         imu = self._imu_batch(stamps[:k], acc[:k], gyr[:k])
         self._last_pose = pose
         self.stats.control_steps += 1
@@ -626,12 +637,11 @@ class SimWorld:
         g = gyr + gyr_bias + rng.normal(0.0, ic.gyro_noise_std, (n, 3))
         return ImuBatch(stamps.astype(np.float64), a.astype(np.float32), g.astype(np.float32))
 
-    def _integrate_odom(self, pose: Pose, dt: float) -> None:
-        """Dead-reckon the planar odometry one IMU period with the configured drift."""
+    def _integrate_odom(self, yaw: float, dt: float) -> None:
+        """Dead-reckon the planar odometry one IMU period (true yaw `yaw`) with the drift."""
         oc = self.config.odom
         rng = self._rng_odom
         b = self._built
-        yaw = pose.yaw_rad
         dyaw = math.remainder(yaw - self._prev_true_yaw, 2 * math.pi)
         self._prev_true_yaw = yaw
         vx, vy = float(self.data.qvel[b.base_qvel]), float(self.data.qvel[b.base_qvel + 1])
