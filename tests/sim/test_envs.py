@@ -63,3 +63,12 @@ def test_same_seed_same_trajectory() -> None:
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
     assert not np.array_equal(runs[0][1], runs[2][1])
+
+
+def test_fork_replays_the_same_episode() -> None:
+    world = make_world("env1", "offline", 5)
+    copy = world.fork()
+    a = [world.step((0.7, 0.2)).imu.linear_acceleration for _ in range(10)]
+    b = [copy.step((0.7, 0.2)).imu.linear_acceleration for _ in range(10)]
+    np.testing.assert_array_equal(np.concatenate(a), np.concatenate(b))
+    assert copy.model is world.model

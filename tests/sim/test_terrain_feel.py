@@ -68,3 +68,28 @@ def test_vegetation_seen_by_lidar_yet_passable() -> None:
     assert inside.sum() > 100
     assert az_veg[inside].std() > 2.0 * az_flat.std()
     assert outs[-1].pose.position[0] < outs_flat[-1].pose.position[0]
+
+
+def test_soft_ground_damps_the_same_roughness() -> None:
+    from arte.sim import (
+        GroundType,
+        LidarConfig,
+        SimConfig,
+        SimWorld,
+        TerrainParams,
+        generate_terrain,
+    )
+    from arte.sim.probe import felt_cost_map
+
+    places = np.array([(-4.0, 0.0), (0.0, 2.0), (4.0, -2.0)])
+    costs = {}
+    for name, timeconst, width in (("hard", 0.02, 0.001), ("soft", 0.08, 0.02)):
+        ground = GroundType(
+            "g", micro_roughness_m=0.015, timeconst_s=timeconst, solimp_width_m=width
+        )
+        params = TerrainParams(size_m=(30.0, 20.0), grounds=(ground,), base_ground="g")
+        config = SimConfig(lidar=LidarConfig(enabled=False))
+        world = SimWorld(generate_terrain(params, 0), (-10.0, 0.0, 0.0), (12.0, 0.0), config)
+        costs[name] = felt_cost_map(world, places=places)
+    # same geometry (same seed), softer contact: the robot feels less
+    assert np.all(costs["soft"] < 0.8 * costs["hard"])
