@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from arte.core.types import GridSpec, ImuBatch
-from arte.sim import Rock, make_world
+from arte.sim import LidarConfig, Rock, make_world
 from arte.sim.probe import felt_cost_map, probe_point, probe_world, vertical_acc_rms
 
 from .conftest import flat_world
@@ -63,3 +63,11 @@ def test_measure_is_pluggable() -> None:
     assert calls and calls[0] > 150  # 1 m at 0.8 m/s, 200 Hz
     assert 0.0 < value < 2.0
     assert math.isnan(vertical_acc_rms(ImuBatch.empty()))
+
+
+def test_probe_takes_the_learning_layers_c_r() -> None:
+    felt_cost = pytest.importorskip("arte.supervision.cost").felt_cost
+    world = probe_world(make_world("env2", "offline", 0, lidar=LidarConfig(enabled=False)))
+    c_r = probe_point(world, -3.0, -0.5, measure=felt_cost)
+    vertical = probe_point(world, -3.0, -0.5)
+    assert math.isfinite(c_r) and c_r >= vertical  # C_r adds roll and pitch rates to it
