@@ -2,12 +2,26 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from arte.learning import OCLConfig, OfflineConfig
 from arte.pipeline import Arte, ArteConfig, train_offline
 
 from .synthetic import AFTER, BEFORE, TYPES, mixed, samples
+
+# The learning settings these scenarios were built with (pinned: the defaults may move).
+BASE = ArteConfig(
+    min_online_batch=1,
+    ocl=OCLConfig(lr=0.05, memory_capacity=500, channels_last=False),
+    offline=OfflineConfig(lr=0.05, epochs=30, batch_size=10, channels_last=False),
+)
+
+
+def cfg(method: str) -> ArteConfig:
+    return replace(BASE, method=method)
 
 
 def _error(arte: Arte, kind: str, costs: dict[str, float], rng: np.random.Generator) -> float:
@@ -23,12 +37,12 @@ def _error(arte: Arte, kind: str, costs: dict[str, float], rng: np.random.Genera
 def offline():  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(0)
     data = mixed(list(TYPES), 125, BEFORE, rng)  # 500 offline samples, as in the paper
-    return train_offline(data, ArteConfig(method="off"))
+    return train_offline(data, cfg("off"))
 
 
 def test_offline_model_learns_the_function(offline) -> None:  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(1)
-    arte = Arte(ArteConfig(method="off"), offline)
+    arte = Arte(cfg("off"), offline)
     for kind in TYPES:
         assert _error(arte, kind, BEFORE, rng) < 0.1, kind
     # Within a type the classes differ only by noise: the loss floor is about log(2.5).
@@ -38,7 +52,7 @@ def test_offline_model_learns_the_function(offline) -> None:  # type: ignore[no-
 def _online(method: str, offline, rng: np.random.Generator) -> tuple[Arte, dict[str, float]]:  # type: ignore[no-untyped-def]
     """Phase 1: the shifted function on gravel and grass; phase 2: only puddles (which look
     like gravel but feel smooth), for a while."""
-    arte = Arte(ArteConfig(method=method), offline)
+    arte = Arte(cfg(method), offline)
     for batch in np.array_split(np.arange(300), 30):
         arte.add_samples(mixed(["gravel", "grass"], len(batch) // 2, AFTER, rng))
         while arte.pending_samples:
@@ -62,7 +76,7 @@ def runs(offline):  # type: ignore[no-untyped-def]
         for seed in SEEDS:
             rng = np.random.default_rng(seed)
             if method == "off":
-                arte = Arte(ArteConfig(method="off"), offline)
+                arte = Arte(cfg("off"), offline)
                 err = _error(arte, "gravel", AFTER, rng)
                 res = {"after_shift": err, "gravel_later": err}
             else:

@@ -25,21 +25,27 @@ class ArteConfig:
         method: one of METHODS.
         num_classes: K, classes of C_r.
         model_width: channels of a wheel-patch embedding of Π_θ (WheelPatchNet).
-        max_online_batch: most new samples in one learning step (Mai et al.'s batch 10); the
-            step runs in every cycle that brought at least `min_online_batch` new samples.
-        min_online_batch: fewest new samples that trigger a learning step.
+        max_online_batch: most new samples in one learning step (Mai et al.'s batch 10).
+        min_online_batch: new samples that must be waiting before a learning step runs; 10
+            (one step per 2.5 m of travel at the default spacing) gives steps of Mai et al.'s
+            size; 1 steps on every sample, noisier under C_r's label noise.
         self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
         torch_threads: torch intra-op threads of the loop (1: the loop is small-batch work;
             more threads cost more in synchronisation than they win).
         seed: seed of the model initialisation and of the learner's random draws.
-        map, supervision, costmap, ocl, offline: the components' configs.
+        map, supervision, costmap: the components' configs.
+        ocl: the online learners: SGD lr 0.1 (Mai et al.), memory 500 (the paper's 500 online
+            samples fit whole), memory batch 10, MIR subsample 50, ERU lambda 1e-4, tau 1.
+        offline: the Off model: SGD lr 0.2, 60 epochs, batch 10. Chosen on env2's offline
+            data (docs/arte.md): lr 0.05 leaves the loss at log K after 30 epochs (C_n values
+            are small, gradients too), 0.5 kills the ReLUs.
     """
 
     method: str = "eru"
     num_classes: int = 10
     model_width: int = 32
     max_online_batch: int = 10
-    min_online_batch: int = 1
+    min_online_batch: int = 10
     self_filter_margin_m: float = 0.1
     torch_threads: int = 1
     seed: int = 0
@@ -47,11 +53,11 @@ class ArteConfig:
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     ocl: OCLConfig = field(
-        default_factory=lambda: OCLConfig(lr=0.05, memory_capacity=500, channels_last=False)
+        default_factory=lambda: OCLConfig(lr=0.1, memory_capacity=500, channels_last=False)
     )
     offline: OfflineConfig = field(
         default_factory=lambda: OfflineConfig(
-            lr=0.05, epochs=30, batch_size=10, channels_last=False
+            lr=0.2, epochs=60, batch_size=10, channels_last=False
         )
     )
 

@@ -53,7 +53,7 @@ _SOUTH = (-14.0, -13.0, 14.0, -7.0)
 _START_PAD = (-20.5, -2.0, -15.5, 2.0)
 _GOAL_PAD = (15.5, -2.0, 20.5, 2.0)
 
-FIRM = GroundType("firm", friction=0.9, timeconst_s=0.02, micro_roughness_m=0.01)
+FIRM = GroundType("firm", friction=0.9, timeconst_s=0.02, micro_roughness_m=0.004)
 GRAVEL = GroundType("gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.005)
 COARSE = GroundType("coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02)
 SOFT = GroundType(
@@ -114,8 +114,8 @@ def _clear_pads() -> tuple[Patch, ...]:
 
 
 def _env1(rain: bool) -> TerrainParams:
-    gravel = dataclasses.replace(GRAVEL, micro_roughness_m=0.03) if rain else GRAVEL
-    firm = dataclasses.replace(FIRM, micro_roughness_m=0.012) if rain else FIRM
+    gravel = dataclasses.replace(GRAVEL, micro_roughness_m=0.03 if rain else 0.003)
+    firm = dataclasses.replace(FIRM, micro_roughness_m=0.008) if rain else FIRM
     soft = dataclasses.replace(SOFT, friction=0.45) if rain else SOFT
     return _base(
         hill_amplitude_m=0.5,
@@ -138,12 +138,13 @@ def _env1(rain: bool) -> TerrainParams:
 def _env2(rain: bool) -> TerrainParams:
     if rain:
         coarse = dataclasses.replace(
-            COARSE, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.008
+            COARSE, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.004
         )
         soft = dataclasses.replace(SOFT, timeconst_s=0.07)
         bush = dataclasses.replace(BUSH, vibration_npm2=300.0, drag_nspm3=140.0)
     else:
-        coarse, soft, bush = COARSE, SOFT, BUSH
+        coarse, soft = COARSE, SOFT
+        bush = dataclasses.replace(BUSH, vibration_npm2=900.0)
     return _base(
         hill_amplitude_m=0.4,
         bump_amplitude_m=0.03,
@@ -154,7 +155,6 @@ def _env2(rain: bool) -> TerrainParams:
             Patch(_WORLD, vegetation="bush", coverage=0.35, blob_radius_m=1.5),
             Patch(_WORLD, vegetation="grass", coverage=0.2, blob_radius_m=1.5),
             Patch(_CENTER, ground="coarse", vegetation=""),
-            Patch(_CENTER, vegetation="bush", coverage=0.6, blob_radius_m=1.0),
             Patch(_NORTH, ground="firm", vegetation="grass", coverage=0.5),
             Patch(_SOUTH, ground="soft", vegetation="grass", coverage=0.7),
             *_clear_pads(),
@@ -175,7 +175,7 @@ def _env3(trampled: bool) -> TerrainParams:
         hill_amplitude_m=0.3,
         bump_amplitude_m=0.03,
         base_ground="litter",
-        grounds=(FIRM, LITTER),
+        grounds=(dataclasses.replace(FIRM, micro_roughness_m=0.01), LITTER),
         vegetations=(GRASS, bush, shrub),
         patches=(
             Patch(_WORLD, vegetation="shrub", coverage=0.6, blob_radius_m=2.0),
