@@ -26,7 +26,13 @@ import numpy as np
 from arte.core.io import atomic_write_text
 from arte.costmap.build import CostmapConfig, mean_costmap, model_costmap
 from arte.costmap.types import Costmap
-from arte.experiments.drive import collect_offline, drive, roam_path, robot_geometry
+from arte.experiments.drive import (
+    ROAM_GOAL_RADIUS_M,
+    collect_offline,
+    drive,
+    roam_path,
+    robot_geometry,
+)
 from arte.mapping.config import GridMapConfig
 from arte.mapping.gridmap import GridMap
 from arte.pipeline.arte import Arte, make_model, train_offline
@@ -54,10 +60,12 @@ def _spearman(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.corrcoef(ra, rb)[0, 1])
 
 
-def _probe_places(world: object, n_per_band: int, rng: np.random.Generator) -> np.ndarray:
-    """Places along the three reference routes (where the robot drove), for the probe."""
+def _probe_places(
+    world: object, n_per_band: int, rng: np.random.Generator, bands: tuple[str, ...]
+) -> np.ndarray:
+    """Places along reference routes (where the robot drove), for the probe."""
     pts = []
-    for name in ("direct", "north", "south"):
+    for name in bands:
         route = np.asarray(world.routes[name])  # type: ignore[attr-defined]
         seg = np.linalg.norm(np.diff(route, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
@@ -132,17 +140,27 @@ def run_demo(
 
     # Ground truth at sample places: the felt cost C_r, measured by driving across them.
     rng = np.random.default_rng(seed)
-    places = _probe_places(world, probe_points, rng)
+    places = _probe_places(world, probe_points, rng, ("direct", "north"))
     say("probing the truth", 0, len(places))
     truth = felt_cost_map(
         env, "online", places, seed, measure=lambda imu: felt_cost(imu, cfg.supervision.felt),
         progress=lambda d, n: say("probing the truth", d, n),
     )  # fmt: skip
     scores: dict[str, float] = {}
+    errors: dict[str, float] = {}
+    truth_f = np.asarray(truth, float)
+    ok_truth = np.isfinite(truth_f)
+    # The truth on the costmap's scale: its class under the Off model's bins, over K - 1.
+    truth_level = np.full(truth_f.shape, np.nan)
+    truth_level[ok_truth] = off.bins.classify(truth_f[ok_truth]) / (off.bins.k - 1)
     for name, cm in costmaps.items():
         pred = cm.cost_at(places, unknown_cost=math.nan)
         pred = np.where(np.isinf(pred), np.nan, pred)
-        scores[name] = _spearman(pred, np.asarray(truth, float))
+        scores[name] = _spearman(pred, truth_f)
+        both = np.isfinite(pred) & np.isfinite(truth_level)
+        errors[name] = (
+            float(np.abs(pred[both] - truth_level[both]).mean()) if both.any() else math.nan
+        )
 
     # Pictures.
     from arte.experiments.figures import demo_figures
@@ -170,6 +188,8 @@ def run_demo(
         "eru_first_losses": [float(v) for v in log.losses[:10]],
         "eru_last_losses": [float(v) for v in log.losses[-10:]],
         "spearman_vs_truth": scores,
+        "mae_vs_truth": errors,
+        "probe_places_scored": int(np.isfinite(truth_level).sum()),
         "probe_places": len(places),
         "mean_costmap_cost": {k: float(cm.cost[~cm.unknown].mean()) for k, cm in costmaps.items()},
         "drops": {k: v for k, v in arte.generator.stats.items() if k.startswith("drop_")},
@@ -194,16 +214,19 @@ def _markdown(r: dict[str, object]) -> str:
         f"{r['online_samples']} samples, mean C_r {r['online_mean_cost']:.3f}, "
         f"{r['learning_steps']} ERU steps.",
         "",
-        "Agreement of each costmap with the true felt cost measured by the probe at "
-        f"{r['probe_places']} places along the routes (Spearman rank correlation; 1 is perfect):",
+        "Each costmap against the true felt cost that the probe measured by driving across "
+        f"{r['probe_places']} places on the routes driven online: the mean absolute error "
+        "against the truth's class (under the offline bins, scaled to [0, 1]; the Mean rule has "
+        "no such scale and is shown for reference) and the Spearman rank correlation:",
         "",
-        "| costmap | Spearman vs truth | mean cost |",
-        "|---|---|---|",
+        "| costmap | MAE vs truth | Spearman vs truth | mean cost |",
+        "|---|---|---|---|",
     ]
     mc = r["mean_costmap_cost"]
-    assert isinstance(mc, dict)
+    mae = r["mae_vs_truth"]
+    assert isinstance(mc, dict) and isinstance(mae, dict)
     for k, v in scores.items():
-        lines.append(f"| {k} | {v:.2f} | {mc[k]:.3f} |")
+        lines.append(f"| {k} | {mae[k]:.3f} | {v:.2f} | {mc[k]:.3f} |")
     lines += [
         "",
         f"Simulated {r['sim_time_s']:.0f} s in {r['wall_s']:.0f} s of wall time. "

@@ -56,7 +56,8 @@ def demo_figures(
     grid = fig.add_gridspec(2, 3, width_ratios=[1.25, 1, 1])
     for row, name in enumerate(("env_offline.png", "env_online.png")):
         ax = fig.add_subplot(grid[row, 0])
-        ax.imshow(plt.imread(out / name))
+        img = plt.imread(out / name)
+        ax.imshow(img[:, : img.shape[1] // 2])  # the left panel: what the LiDAR sees
         ax.axis("off")
         ax.set_title(f"{env} {'offline (previous)' if row == 0 else 'online (current)'}")
     names = list(costmaps)

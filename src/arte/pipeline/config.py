@@ -56,9 +56,7 @@ class ArteConfig:
         default_factory=lambda: OCLConfig(lr=0.1, memory_capacity=500, channels_last=False)
     )
     offline: OfflineConfig = field(
-        default_factory=lambda: OfflineConfig(
-            lr=0.2, epochs=60, batch_size=10, channels_last=False
-        )
+        default_factory=lambda: OfflineConfig(lr=0.2, epochs=60, batch_size=10, channels_last=False)
     )
 
     def __post_init__(self) -> None:

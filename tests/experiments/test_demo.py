@@ -1,0 +1,30 @@
+"""The main demo end to end, on a small budget."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+pytest.importorskip("mujoco")
+
+from arte.cli.main import app
+
+
+def test_demo_runs_end_to_end_and_writes_its_report(tmp_path: Path) -> None:
+    res = CliRunner().invoke(
+        app,
+        ["demo", "--out", str(tmp_path), "--offline-samples", "40", "--online-samples", "20",
+         "--probe-points", "1"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["offline_samples"] == 40
+    assert report["online_samples"] >= 20
+    assert report["learning_steps"] >= 2
+    for name in ("costmaps.png", "learning_curve.png", "truth.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG", name
+    assert "| ARTE (ERU) |" in (tmp_path / "report.md").read_text()
+    assert set(report["spearman_vs_truth"]) == {"Off", "ARTE (ERU)", "Mean"}
