@@ -5,13 +5,16 @@ import json
 import pytest
 
 from arte.bench.ocl.runner import run_sweep, sweep_specs
-
-ray = pytest.importorskip("ray")
+from tests.conftest import require_or_skip
 
 
 @pytest.mark.ray
 @pytest.mark.timeout(240)
 def test_two_tasks_two_seeds_through_a_local_two_cpu_ray_cluster(tmp_path):
+    try:
+        import ray
+    except ImportError:
+        require_or_skip("ray is not installed (pip install -e '.[ocl]')")
     specs = sweep_specs(
         "mnist5k",
         ["noise"],

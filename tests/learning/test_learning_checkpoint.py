@@ -4,7 +4,7 @@ import io
 
 import pytest
 import torch
-from helpers import batches, learner, same, snapshot
+from tests.learning.helpers import batches, learner, same, snapshot
 
 from arte.core.errors import CheckpointError
 from arte.learning import load_checkpoint, read_checkpoint, save_checkpoint

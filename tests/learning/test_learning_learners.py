@@ -6,7 +6,7 @@ from itertools import pairwise
 import numpy as np
 import pytest
 import torch
-from helpers import SHAPE, K, batches, learner, same, snapshot, tiny_model
+from tests.learning.helpers import SHAPE, K, batches, learner, same, snapshot, tiny_model
 from torch import nn
 
 from arte.core.errors import ConfigError, InputError

@@ -88,7 +88,9 @@ class Learner:
         self.memory_format = (
             torch.channels_last if channels_last and len(shape) == 3 else torch.contiguous_format
         )
-        self.model = model.to(self.device, memory_format=self.memory_format)
+        self.model = model.to(self.device)
+        if self.memory_format is torch.channels_last:
+            self.model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.num_classes = num_classes
         self.max_batch = max_batch
         self.seed = seed
@@ -417,7 +419,8 @@ class ERU(MIR):
             for p in self._params:
                 if p.grad is None:
                     p.grad = torch.zeros_like(p)
-            torch._foreach_add_([p.grad for p in self._params], params, alpha=2.0 * coef)  # type: ignore[misc]
+            grads = [p.grad for p in self._params if p.grad is not None]
+            torch._foreach_add_(grads, params, alpha=2.0 * coef)
         return coef * sq
 
 

@@ -43,7 +43,9 @@ class LearningBenchResult:
         return asdict(self)
 
 
-def _reference_er(model: torch.nn.Module, lr: float, mem_x: torch.Tensor, mem_y: torch.Tensor):
+def _reference_er(
+    model: torch.nn.Module, lr: float, mem_x: torch.Tensor, mem_y: torch.Tensor
+) -> Callable[[torch.Tensor, torch.Tensor], None]:
     """A bare ER step loop: what one would write by hand without any library."""
     opt = torch.optim.SGD(model.parameters(), lr=lr)
     g = torch.Generator().manual_seed(0)
