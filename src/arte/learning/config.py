@@ -2,8 +2,9 @@
 
 Defaults follow Mai et al. (2022), "Online Continual Learning in Image Classification: An
 Empirical Survey": plain SGD, learning rate 0.1, incoming batch 10, memory batch 10, MIR scoring
-a random subsample of 50 memory examples. λ and τ of ERU were chosen on the first two tasks of
-MNIST-5k-noise (docs/learning.md); the paper gives no values.
+a random subsample of 50 memory examples. λ = 1e-4 and τ = 2 of ERU were chosen on the first
+two tasks of MNIST-5k (docs/learning.md); the paper gives no values. The image benchmark runs
+with the learning rate tuned there, 0.03.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ class OCLConfig:
     memory_batch: int = 10
     mir_subsample: int = 50
     eru_lambda: float = 1e-4
-    eru_tau: float = 1.0
+    eru_tau: float = 2.0
     max_batch: int = 4096
     channels_last: bool = True
 

@@ -65,9 +65,9 @@ class RunSpec:
     memory: int
     method: str
     seed: int
-    lr: float = 0.1
+    lr: float = 0.03
     eru_lambda: float = 1e-4
-    eru_tau: float = 1.0
+    eru_tau: float = 2.0
     max_tasks: int | None = None
     nf: int = 20
     train_per_task: int | None = None
