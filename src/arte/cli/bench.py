@@ -71,8 +71,12 @@ def learning(
         f"{res.reference_er_samples_per_s:.1f}",
         "",
     )
+    t.add_row("bare torch ER, channels-last", f"{res.reference_cl_er_step_ms:.1f}", "", "")
     console.print(t)
-    console.print(f"ER ours ÷ bare torch ER (samples/s): {res.er_ratio:.2f}")
+    console.print(
+        f"ER ours ÷ bare torch ER (samples/s): {res.er_ratio:.2f}; "
+        f"÷ the channels-last bare loop: {res.er_ratio_cl:.2f}"
+    )
 
 
 def _csv(value: str) -> list[str]:

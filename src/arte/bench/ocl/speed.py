@@ -37,6 +37,8 @@ class LearningBenchResult:
     reference_er_step_ms: float = 0.0
     reference_er_samples_per_s: float = 0.0
     er_ratio: float = 0.0  # ours ER samples/s ÷ reference samples/s
+    reference_cl_er_step_ms: float = 0.0  # the same bare loop in channels-last format
+    er_ratio_cl: float = 0.0  # ours ER samples/s ÷ channels-last reference samples/s
     relative_to_er: dict[str, float] = field(default_factory=dict)  # step time ÷ ER's
 
     def to_dict(self) -> dict[str, object]:
@@ -44,9 +46,16 @@ class LearningBenchResult:
 
 
 def _reference_er(
-    model: torch.nn.Module, lr: float, mem_x: torch.Tensor, mem_y: torch.Tensor
+    model: torch.nn.Module,
+    lr: float,
+    mem_x: torch.Tensor,
+    mem_y: torch.Tensor,
+    channels_last: bool = False,
 ) -> Callable[[torch.Tensor, torch.Tensor], None]:
-    """A bare ER step loop: what one would write by hand without any library."""
+    """A bare ER step loop: what one would write by hand without any library (optionally in
+    channels-last memory format, as our learners run image models)."""
+    fmt = torch.channels_last if channels_last else torch.contiguous_format
+    model.to(memory_format=fmt)  # type: ignore[call-overload]
     opt = torch.optim.SGD(model.parameters(), lr=lr)
     g = torch.Generator().manual_seed(0)
     cap = mem_x.shape[0]
@@ -55,9 +64,10 @@ def _reference_er(
     def step(x: torch.Tensor, y: torch.Tensor) -> None:
         model.train()
         opt.zero_grad()
-        F.cross_entropy(model(x), y).backward()
+        F.cross_entropy(model(x.contiguous(memory_format=fmt)), y).backward()
         idx = torch.randint(cap, (10,), generator=g)
-        F.cross_entropy(model(mem_x[idx]), mem_y[idx]).backward()
+        xm = mem_x[idx].contiguous(memory_format=fmt)
+        F.cross_entropy(model(xm), mem_y[idx]).backward()
         opt.step()
         for i in range(x.shape[0]):
             seen[0] += 1
@@ -93,6 +103,9 @@ def run(steps: int = 20, threads: int = 1, warmup: int = 3, seed: int = 0) -> Le
         steppers["reference"] = _reference_er(
             copy.deepcopy(base), 0.1, mem_x.clone(), mem_y.clone()
         )
+        steppers["reference_cl"] = _reference_er(
+            copy.deepcopy(base), 0.1, mem_x.clone(), mem_y.clone(), channels_last=True
+        )
         times: dict[str, list[float]] = {k: [] for k in steppers}
         for i, (x, y) in enumerate(data):  # interleaved: every method sees the same load
             for k, fn in steppers.items():
@@ -104,6 +117,7 @@ def run(steps: int = 20, threads: int = 1, warmup: int = 3, seed: int = 0) -> Le
     finally:
         torch.set_num_threads(before)
     ref = med.pop("reference")
+    ref_cl = med.pop("reference_cl")
     sps = {k: 10.0 / (v / 1e3) for k, v in med.items()}
     return LearningBenchResult(
         threads=threads,
@@ -116,4 +130,6 @@ def run(steps: int = 20, threads: int = 1, warmup: int = 3, seed: int = 0) -> Le
         reference_er_samples_per_s=10.0 / (ref / 1e3),
         er_ratio=sps["er"] / (10.0 / (ref / 1e3)),
         relative_to_er={k: v / med["er"] for k, v in med.items()},
+        reference_cl_er_step_ms=ref_cl,
+        er_ratio_cl=ref_cl / med["er"],
     )
