@@ -206,3 +206,12 @@ def test_offline_fit_lowers_the_loss():
     losses = off.fit(x, y)
     assert len(losses) == 5 and losses[-1] < losses[0] * 0.5
     assert off.step_count == 50
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device here")
+def test_learners_run_on_cuda():
+    lrn = make_learner("eru", tiny_model(), SHAPE, K, OCLConfig(memory_capacity=30), device="cuda")
+    for x, y in batches(3):
+        stats = lrn.observe(x, y)
+    assert stats.n_mem == 10 and next(lrn.model.parameters()).is_cuda
+    assert lrn.predict_proba(batches(1)[0][0]).device.type == "cpu"
