@@ -119,3 +119,18 @@ def test_cli_ocl(tmp_path):
     assert res.exit_code == 0, res.output
     assert "1/1 runs finished" in res.output
     assert (tmp_path / "table3_mnist5k.md").is_file()
+
+
+def test_run_one_on_core50_ni_fixture(tmp_path):
+    from tests.bench.test_ocl_datasets import _write_core50
+
+    root = tmp_path / "core50"
+    root.mkdir()
+    _write_core50(root)
+    spec = RunSpec("core50_ni", "none", 10, "mir", 0, nf=4, data_root=str(root))
+    res = run_one(spec, tmp_path / "out")
+    acc = np.asarray(res["accuracy_matrix"])
+    assert acc.shape == (3, 3) and res["steps"] == 3  # 3 training batches of 10 images
+    assert np.allclose(acc, acc[:, :1])  # one shared test set
+    with pytest.raises(ConfigError):
+        run_one(RunSpec("core50_ni", "noise", 10, "er", 0, nf=4, data_root=str(root)))

@@ -105,8 +105,10 @@ def _run_with_bar(specs: list, out: Path, workers: int, ray_address: str | None,
 @app.command("ocl")
 def ocl(
     out: Path = typer.Option(..., help="Output folder: runs/<key>.json, the table, results.json."),
-    dataset: str = typer.Option("mnist5k", help="mnist5k or mini_imagenet."),
-    corruption: str = typer.Option("noise,blur,occlusion", help="Comma-separated corruptions."),
+    dataset: str = typer.Option("mnist5k", help="mnist5k, mini_imagenet or core50_ni."),
+    corruption: str = typer.Option(
+        "noise,blur,occlusion", help="Comma-separated corruptions ('none' for core50_ni)."
+    ),
     memory: str = typer.Option("100,1000", help="Comma-separated memory sizes (examples)."),
     methods: str = typer.Option("er,mir,eru", help="Comma-separated: ft, er, mir, eru."),
     seeds: int = typer.Option(5, min=1, help="Seeds 0..seeds-1."),

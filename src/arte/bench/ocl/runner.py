@@ -28,13 +28,19 @@ from typing import Any
 
 import numpy as np
 
-from arte.bench.ocl.datasets import LabelledImages, load_mini_imagenet, load_mnist5k
-from arte.bench.ocl.stream import DomainIncrementalStream, build_stream
+from arte.bench.ocl.datasets import (
+    Core50NI,
+    LabelledImages,
+    load_core50_ni,
+    load_mini_imagenet,
+    load_mnist5k,
+)
+from arte.bench.ocl.stream import DomainIncrementalStream, build_stream, stream_from_core50
 from arte.core.errors import ConfigError, DatasetError, DependencyError
 from arte.core.io import atomic_write_text
 
 RESULT_VERSION = 1
-DATASETS = ("mnist5k", "mini_imagenet")
+DATASETS = ("mnist5k", "mini_imagenet", "core50_ni")
 METHODS = ("ft", "er", "mir", "eru")
 
 
@@ -43,8 +49,9 @@ class RunSpec:
     """One benchmark run. Hyperparameters default to docs/learning.md's tuned values.
 
     Attributes:
-        dataset: 'mnist5k' or 'mini_imagenet' (then `data_root` names the pickles' folder).
-        corruption: 'noise', 'blur' or 'occlusion'.
+        dataset: 'mnist5k', 'mini_imagenet' or 'core50_ni' (the last two read `data_root`).
+        corruption: 'noise', 'blur' or 'occlusion' ('none' for core50_ni, whose domains are
+            natural).
         memory: reservoir capacity in examples.
         method: 'ft', 'er', 'mir' or 'eru'.
         seed: seed of the task split, the stream order, the corruption and the model init.
@@ -106,7 +113,11 @@ class RunSpec:
 
 
 @functools.lru_cache(maxsize=2)
-def _load(dataset: str, data_root: str | None) -> LabelledImages:
+def _load(dataset: str, data_root: str | None) -> LabelledImages | Core50NI:
+    if dataset == "core50_ni":
+        if data_root is None:
+            raise ConfigError("core50_ni needs --data-root (the folder of core50_imgs.npz etc.)")
+        return load_core50_ni(data_root)
     if dataset == "mnist5k":
         return load_mnist5k()
     if dataset == "mini_imagenet":
@@ -118,9 +129,15 @@ def _load(dataset: str, data_root: str | None) -> LabelledImages:
 
 def load_stream(spec: RunSpec) -> DomainIncrementalStream:
     """The stream of a run (deterministic in its seed)."""
-    stream = build_stream(
-        _load(spec.dataset, spec.data_root), spec.corruption, spec.seed, max_tasks=spec.max_tasks
-    )
+    data = _load(spec.dataset, spec.data_root)
+    if isinstance(data, Core50NI):
+        if spec.corruption != "none":
+            raise ConfigError(
+                f"core50_ni has natural domains: use --corruption none, not {spec.corruption!r}"
+            )
+        stream = stream_from_core50(data, spec.max_tasks)
+    else:
+        stream = build_stream(data, spec.corruption, spec.seed, max_tasks=spec.max_tasks)
     if spec.train_per_task is None and spec.test_per_task is None:
         return stream
     a, b = spec.train_per_task, spec.test_per_task

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arte.bench.ocl.corruption import CORRUPTIONS, N_LEVELS, corrupt, severity
-from arte.bench.ocl.datasets import LabelledImages, to_float01
+from arte.bench.ocl.datasets import Core50NI, LabelledImages, to_float01
 from arte.core.errors import ConfigError
 
 
@@ -55,6 +55,20 @@ class DomainIncrementalStream:
     @property
     def n_train(self) -> int:
         return sum(t.x_train.shape[0] for t in self.tasks)
+
+
+def stream_from_core50(data: Core50NI, max_tasks: int | None = None) -> DomainIncrementalStream:
+    """CORe50-NI as a stream: its training batches are the tasks (natural domain shifts, no
+    corruption added); every task is scored on the one shared test set."""
+    keep = len(data.train) if max_tasks is None else max_tasks
+    if not 1 <= keep <= len(data.train):
+        raise ConfigError(f"max_tasks must lie in [1, {len(data.train)}], got {max_tasks}")
+    x_test = to_float01(data.x_test)
+    tasks = tuple(
+        Task(i, float(i), to_float01(x), y, x_test, data.y_test)
+        for i, (x, y) in enumerate(data.train[:keep])
+    )
+    return DomainIncrementalStream("core50_ni", "none", tasks, data.num_classes)
 
 
 def build_stream(
