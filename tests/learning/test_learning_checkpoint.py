@@ -4,11 +4,11 @@ import io
 
 import pytest
 import torch
-from helpers import batches, learner, same, snapshot
 
 from arte.core.errors import CheckpointError
 from arte.learning import load_checkpoint, read_checkpoint, save_checkpoint
 from arte.learning.checkpoint import FORMAT, FORMAT_VERSION
+from tests.learning.helpers import batches, learner, same, snapshot
 
 
 class NotATensor:

@@ -71,8 +71,12 @@ def learning(
         f"{res.reference_er_samples_per_s:.1f}",
         "",
     )
+    t.add_row("bare torch ER, channels-last", f"{res.reference_cl_er_step_ms:.1f}", "", "")
     console.print(t)
-    console.print(f"ER ours ÷ bare torch ER (samples/s): {res.er_ratio:.2f}")
+    console.print(
+        f"ER ours ÷ bare torch ER (samples/s): {res.er_ratio:.2f}; "
+        f"÷ the channels-last bare loop: {res.er_ratio_cl:.2f}"
+    )
 
 
 def _csv(value: str) -> list[str]:
@@ -101,17 +105,19 @@ def _run_with_bar(specs: list, out: Path, workers: int, ray_address: str | None,
 @app.command("ocl")
 def ocl(
     out: Path = typer.Option(..., help="Output folder: runs/<key>.json, the table, results.json."),
-    dataset: str = typer.Option("mnist5k", help="mnist5k or mini_imagenet."),
-    corruption: str = typer.Option("noise,blur,occlusion", help="Comma-separated corruptions."),
+    dataset: str = typer.Option("mnist5k", help="mnist5k, mini_imagenet or core50_ni."),
+    corruption: str = typer.Option(
+        "noise,blur,occlusion", help="Comma-separated corruptions ('none' for core50_ni)."
+    ),
     memory: str = typer.Option("100,1000", help="Comma-separated memory sizes (examples)."),
     methods: str = typer.Option("er,mir,eru", help="Comma-separated: ft, er, mir, eru."),
     seeds: int = typer.Option(5, min=1, help="Seeds 0..seeds-1."),
     workers: int = typer.Option(1, min=1, help="Ray CPUs (local cluster); 1: in-process."),
     ray_address: str | None = typer.Option(None, help="Join this Ray cluster instead."),
     device: str = typer.Option("cpu", help="torch device of each run (cpu or cuda)."),
-    lr: float = typer.Option(0.1, help="SGD learning rate (docs/learning.md)."),
-    eru_lambda: float = typer.Option(1e-4, help="ERU λ."),
-    eru_tau: float = typer.Option(1.0, help="ERU τ."),
+    lr: float = typer.Option(0.03, help="SGD learning rate (tuned: docs/learning.md)."),
+    eru_lambda: float = typer.Option(1e-4, help="ERU λ (tuned: docs/learning.md)."),
+    eru_tau: float = typer.Option(2.0, help="ERU τ (tuned: docs/learning.md)."),
     max_tasks: int | None = typer.Option(None, min=1, max=10, help="Only the first tasks."),
     data_root: Path | None = typer.Option(None, help="Folder of the dataset files."),
     nf: int = typer.Option(20, min=1, help="Reduced ResNet18 width (20; less: quick checks)."),

@@ -19,7 +19,7 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
     # numba's default OpenMP layer shares libgomp with torch and resets torch's thread count
     # (torch.set_num_threads(1) silently becomes 2 after the first parallel kernel); the
     # workqueue layer keeps the two apart.
-    numba.config.THREADING_LAYER = "workqueue"
+    numba.config.THREADING_LAYER = "workqueue"  # type: ignore[attr-defined]
 
 N_MOMENTS = 10
 
