@@ -28,7 +28,7 @@ def test_version() -> None:
 
 
 def test_demo_writes_layer_images(tmp_path: Path) -> None:
-    res = runner.invoke(app, ["demo", "--out", str(tmp_path), "--scans", "2"])
+    res = runner.invoke(app, ["demo", "--mapping-only", "--out", str(tmp_path), "--scans", "2"])
     assert res.exit_code == 0, res.output
     for name in ("elevation", "slope", "roughness", "height", "nature_cost", "costmap_mean"):
         png = tmp_path / f"{name}.png"
