@@ -90,6 +90,7 @@ def run_one(
         method="eru",
         map=GridMapConfig(size_m=map_size_m),
         costmap=CostmapConfig(stride_cells=stride_cells),
+        min_online_batch=1,  # the worst case: a learning step in every cycle with a new sample
         seed=seed,
     )
     rng = np.random.default_rng(seed)

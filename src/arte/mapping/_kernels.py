@@ -294,25 +294,37 @@ def _row_covariance(
     fu: float,
     fd: float,
     min_points: int,
+    count_row: np.ndarray,
     cov: np.ndarray,
-    valid: np.ndarray,
-) -> None:
-    """Covariance (6, W) of the 3 x 3 neighbourhoods of a row from its box-summed moments."""
-    w = cov.shape[1]
+    idx: np.ndarray,
+) -> int:
+    """Covariances of the 3 x 3 neighbourhoods of a row's observed cells, compacted.
+
+    Only cells with points of their own and at least `min_points` in the neighbourhood are
+    kept: their covariances go to cov[:, 0:m] and their columns to idx[0:m]; returns m. (A LiDAR
+    map is mostly unobserved, so the eigen solve runs on a fraction of the row.)
+    """
+    w = count_row.shape[0]
+    m = 0
     for j in range(w):
+        if count_row[j] <= 0.0:
+            continue
         n = fu * up[0, j] + mid[0, j] + fd * dn[0, j]
-        ok = n >= min_points
-        valid[j] = ok
-        inv = 1.0 / n if ok else 0.0
+        if n < min_points:
+            continue
+        inv = 1.0 / n
         mx = (fu * up[1, j] + mid[1, j] + fd * dn[1, j]) * inv
         my = (fu * up[2, j] + mid[2, j] + fd * dn[2, j]) * inv
         mz = (fu * up[3, j] + mid[3, j] + fd * dn[3, j]) * inv
-        cov[0, j] = (fu * up[4, j] + mid[4, j] + fd * dn[4, j]) * inv - mx * mx
-        cov[1, j] = (fu * up[5, j] + mid[5, j] + fd * dn[5, j]) * inv - mx * my
-        cov[2, j] = (fu * up[6, j] + mid[6, j] + fd * dn[6, j]) * inv - mx * mz
-        cov[3, j] = (fu * up[7, j] + mid[7, j] + fd * dn[7, j]) * inv - my * my
-        cov[4, j] = (fu * up[8, j] + mid[8, j] + fd * dn[8, j]) * inv - my * mz
-        cov[5, j] = (fu * up[9, j] + mid[9, j] + fd * dn[9, j]) * inv - mz * mz
+        cov[0, m] = (fu * up[4, j] + mid[4, j] + fd * dn[4, j]) * inv - mx * mx
+        cov[1, m] = (fu * up[5, j] + mid[5, j] + fd * dn[5, j]) * inv - mx * my
+        cov[2, m] = (fu * up[6, j] + mid[6, j] + fd * dn[6, j]) * inv - mx * mz
+        cov[3, m] = (fu * up[7, j] + mid[7, j] + fd * dn[7, j]) * inv - my * my
+        cov[4, m] = (fu * up[8, j] + mid[8, j] + fd * dn[8, j]) * inv - my * mz
+        cov[5, m] = (fu * up[9, j] + mid[9, j] + fd * dn[9, j]) * inv - mz * mz
+        idx[m] = j
+        m += 1
+    return m
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
@@ -351,7 +363,7 @@ def compute_layers(
         g = np.zeros((N_MOMENTS, w), dtype=np.float64)
         ring = np.zeros((3, N_MOMENTS, w), dtype=np.float64)
         cov = np.zeros((6, w), dtype=np.float64)
-        valid = np.zeros(w, dtype=np.bool_)
+        idx = np.zeros(w, dtype=np.int64)
         srow = np.empty(w, dtype=np.float64)
         lo = max(0, b0 - 1)
         hi = min(h, b1 + 1)
@@ -394,22 +406,31 @@ def compute_layers(
                 _box3(g, ring[nxt % 3])
             fu = 1.0 if i > 0 else 0.0
             fd = 1.0 if i + 1 < h else 0.0
-            _row_covariance(
+            m = _row_covariance(
                 ring[(i - 1) % 3],
                 ring[i % 3],
                 ring[(i + 1) % 3],
                 fu,
                 fd,
                 min_points_slope,
+                count[i],
                 cov,
-                valid,
+                idx,
             )
-            slope_from_covariance(cov[0], cov[1], cov[2], cov[3], cov[4], cov[5], srow)
             for j in range(w):
-                if count[i, j] > 0.0 and valid[j]:
-                    slope[i, j] = np.float32(srow[j])
-                else:
-                    slope[i, j] = np.nan
+                slope[i, j] = np.nan
+            if m > 0:
+                slope_from_covariance(
+                    cov[0, :m],
+                    cov[1, :m],
+                    cov[2, :m],
+                    cov[3, :m],
+                    cov[4, :m],
+                    cov[5, :m],
+                    srow[:m],
+                )
+                for q in range(m):
+                    slope[i, idx[q]] = np.float32(srow[q])
 
 
 @numba.njit(cache=True, nogil=True)

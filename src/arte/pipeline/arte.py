@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
+import numba
 import numpy as np
 import torch
 
@@ -39,7 +40,7 @@ from arte.supervision.cost import CostBins
 from arte.supervision.generator import Sample, SampleGenerator
 from arte.supervision.patches import MapSnapshot
 
-STAGES = ("map_insert", "supervision", "learning", "costmap")
+STAGES = ("map_insert", "map_layers", "supervision", "learning", "costmap")
 
 
 class CycleResult(NamedTuple):
@@ -143,6 +144,7 @@ class Arte:
         if cfg.method != "mean" and offline is None:
             raise ConfigError(f"method {cfg.method!r} needs the Off model (train_offline)")
         torch.set_num_threads(cfg.torch_threads)
+        numba.set_num_threads(min(cfg.map_threads, numba.config.NUMBA_NUM_THREADS))
         self.robot = robot or cfg.supervision.robot
         self.bins: CostBins | None = offline.bins if offline else None
         self.generator = SampleGenerator(cfg.supervision)
@@ -205,9 +207,7 @@ class Arte:
         if imu is not None:
             self.generator.add_imu(imu)
         if scan is not None:
-            t0 = time.perf_counter()
-            self._insert_scan(scan, scan_pose)
-            times["map_insert"] = (time.perf_counter() - t0) * 1e3
+            self._insert_scan(scan, scan_pose, times)
         t0 = time.perf_counter()
         new = self.generator.poll()
         self.samples_seen += len(new)
@@ -257,7 +257,10 @@ class Arte:
         self.self_points += int(own.sum())
         return PointCloud(scan.points[~own], scan.frame, scan.stamp_s).to_world(scan_pose)
 
-    def _insert_scan(self, scan: PointCloud, scan_pose: Pose | None) -> None:
+    def _insert_scan(
+        self, scan: PointCloud, scan_pose: Pose | None, times: dict[str, float]
+    ) -> None:
+        t0 = time.perf_counter()
         world = self.scan_to_world(scan, scan_pose)
         pose = self._pose or scan_pose
         if pose is None:
@@ -269,6 +272,8 @@ class Arte:
         self.map.insert(world)
         self.scans += 1
         self.last_scan_world = world
+        t1 = time.perf_counter()
+        times["map_insert"] = (t1 - t0) * 1e3
         lay = self.map.layers()
         self._cn = self.map.nature_cost(lay)
         self._known = lay.known
@@ -279,6 +284,7 @@ class Arte:
                 MapSnapshot(self._cn, self._known, lay.spec, xy, scan.stamp_s)
             )
         self._dirty = True
+        times["map_layers"] = (time.perf_counter() - t1) * 1e3
 
     def _refresh_costmap(self) -> None:
         assert self.map is not None and self._cn is not None

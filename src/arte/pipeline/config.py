@@ -32,6 +32,9 @@ class ArteConfig:
         self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
         torch_threads: torch intra-op threads of the loop (1: the loop is small-batch work;
             more threads cost more in synchronisation than they win).
+        map_threads: numba threads of the map kernels (1: on a LiDAR map, most cells empty,
+            the layer kernel takes 2.6 ms on one thread and more on two, where a thread waits
+            for the other; a dense map gains from 2).
         seed: seed of the model initialisation and of the learner's random draws.
         map, supervision, costmap: the components' configs.
         ocl: the online learners: SGD lr 0.1 (Mai et al.), memory 500 (the paper's 500 online
@@ -48,6 +51,7 @@ class ArteConfig:
     min_online_batch: int = 10
     self_filter_margin_m: float = 0.1
     torch_threads: int = 1
+    map_threads: int = 1
     seed: int = 0
     map: GridMapConfig = field(default_factory=GridMapConfig)
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
@@ -74,5 +78,7 @@ class ArteConfig:
                 f"supervision.patch_cells {self.supervision.patch_cells} != costmap.patch_cells "
                 f"{self.costmap.patch_cells}"
             )
+        if self.map_threads < 1:
+            raise ConfigError(f"map_threads must be >= 1, got {self.map_threads}")
         if self.torch_threads < 1:
             raise ConfigError(f"torch_threads must be >= 1, got {self.torch_threads}")
