@@ -144,7 +144,7 @@ class Arte:
         if cfg.method != "mean" and offline is None:
             raise ConfigError(f"method {cfg.method!r} needs the Off model (train_offline)")
         torch.set_num_threads(cfg.torch_threads)
-        numba.set_num_threads(min(cfg.map_threads, numba.config.NUMBA_NUM_THREADS))
+        numba.set_num_threads(min(cfg.map_threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         self.robot = robot or cfg.supervision.robot
         self.bins: CostBins | None = offline.bins if offline else None
         self.generator = SampleGenerator(cfg.supervision)
