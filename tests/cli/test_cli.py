@@ -51,3 +51,14 @@ def test_bad_option_is_a_clear_error() -> None:
     res = runner.invoke(app, ["demo", "--scans", "0"])
     assert res.exit_code != 0
     assert "--scans" in res.output and "greater than or equal to 1" in res.output
+
+
+def test_bench_cycle_json_reports_every_stage() -> None:
+    res = runner.invoke(app, ["bench", "cycle", "--cycles", "5", "--no-sweep", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    assert out["cycle_p95_ms"] >= out["cycle_p50_ms"] > 0
+    for stage in ("map_insert", "map_layers", "supervision", "costmap"):
+        assert out[f"{stage}_p95_ms"] > 0, stage
+    assert out["stage_runs"]["map_insert"] == 5
+    assert out["costmap_ratio"] > 0

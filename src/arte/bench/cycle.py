@@ -110,7 +110,13 @@ def run_one(
     t = 0.0
     x0 = scans[0][0].position[0] - 0.1
     imu_rng = np.random.default_rng(1)
-    for k in range(cycles):
+    warm_cycles = 5  # untimed cycles first: numba's cached kernels load on first use
+    for k in range(cycles + warm_cycles):
+        if k == warm_cycles:
+            for v in arte.timings.values():
+                v.clear()
+            ref_insert.clear()
+            ref_costmap.clear()
         pose_s, local = scans[k % len(scans)]
         lap = k // len(scans)
         shift = np.float32(lap * len(scans) * SPEED_MPS / SCAN_HZ)
@@ -166,7 +172,7 @@ def run(cycles: int = 100, sweep: bool = True) -> dict[str, object]:
     """The default configuration (400 x 400 map, stride 5) and, with `sweep`, 200 / 800 maps
     and stride 1. Returns one JSON-able dict; its top level describes the default."""
     terrain = DemoTerrain(0, size_m=40.0)
-    scans = _scans(terrain, 20, LidarModel())
+    scans = _scans(terrain, min(20, cycles), LidarModel())
     main = run_one(20.0, 5, cycles, scans)
     out: dict[str, object] = {
         "cycle_p50_ms": main.cycle_p50_ms,
