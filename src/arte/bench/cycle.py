@@ -39,7 +39,7 @@ IMU_HZ = 200.0
 class CycleBench:
     """Latency figures of one configuration (milliseconds)."""
 
-    map_cells: int
+    map_cells: int  # per side
     stride_cells: int
     cycles: int
     cycle_p50_ms: float

@@ -212,7 +212,7 @@ def cycle(
     for r in rows:
         p95 = r["stage_p95_ms"]
         t.add_row(
-            f"{int(r['map_cells'] ** 0.5)}²",
+            f"{r['map_cells']}²",
             str(r["stride_cells"]),
             f"{r['cycle_p50_ms']:.1f}",
             f"{r['cycle_p95_ms']:.1f}",
