@@ -20,6 +20,7 @@ One `observe(x, y)` step, as in Mai et al. (2022):
 
 from __future__ import annotations
 
+import abc
 import copy
 import dataclasses
 import math
@@ -59,7 +60,7 @@ def _as_tensor(name: str, value: object) -> torch.Tensor:
     raise InputError(f"{name} must be a torch.Tensor or numpy array, got {type(value).__name__}")
 
 
-class Learner:
+class Learner(abc.ABC):
     """Base class: owns the model, optimizer, RNG and counters; checks input; checkpoints.
 
     Subclasses set `name` and implement `observe`.
@@ -157,8 +158,9 @@ class Learner:
         return xt, yt.to(device=self.device, dtype=torch.int64)
 
     # ---- interface ----------------------------------------------------------------------
+    @abc.abstractmethod
     def observe(self, x: torch.Tensor, y: torch.Tensor) -> StepStats:
-        raise NotImplementedError
+        """One training step on an incoming labelled batch; each learner defines it."""
 
     def predict_proba(self, x: torch.Tensor, chunk: int = 1024) -> torch.Tensor:
         """Class probabilities `(B, K)` float32 on CPU, in eval mode, without gradients."""
