@@ -84,6 +84,7 @@ def run_one(
     cycles: int,
     scans: list[tuple[Pose, np.ndarray]],
     seed: int = 0,
+    parallel_learning: bool = False,
 ) -> CycleBench:
     """Time `cycles` cycles of ERU for one map size and costmap stride."""
     cfg = ArteConfig(
@@ -91,6 +92,7 @@ def run_one(
         map=GridMapConfig(size_m=map_size_m),
         costmap=CostmapConfig(stride_cells=stride_cells),
         min_online_batch=1,  # the worst case: a learning step in every cycle with a new sample
+        parallel_learning=parallel_learning,
         seed=seed,
     )
     rng = np.random.default_rng(seed)
@@ -168,12 +170,14 @@ def run_one(
     )
 
 
-def run(cycles: int = 100, sweep: bool = True) -> dict[str, object]:
+def run(
+    cycles: int = 100, sweep: bool = True, parallel_learning: bool = False
+) -> dict[str, object]:
     """The default configuration (400 x 400 map, stride 5) and, with `sweep`, 200 / 800 maps
     and stride 1. Returns one JSON-able dict; its top level describes the default."""
     terrain = DemoTerrain(0, size_m=40.0)
     scans = _scans(terrain, min(20, cycles), LidarModel())
-    main = run_one(20.0, 5, cycles, scans)
+    main = run_one(20.0, 5, cycles, scans, parallel_learning=parallel_learning)
     out: dict[str, object] = {
         "cycle_p50_ms": main.cycle_p50_ms,
         "cycle_p95_ms": main.cycle_p95_ms,
@@ -186,6 +190,7 @@ def run(cycles: int = 100, sweep: bool = True) -> dict[str, object]:
         "costmap_ratio": main.costmap_ratio,
         "cycles": cycles,
         "torch_threads": torch.get_num_threads(),
+        "parallel_learning": parallel_learning,
     }
     if sweep:
         rows = [asdict(main)]

@@ -183,13 +183,16 @@ def ocl_tune(
 def cycle(
     cycles: int = typer.Option(100, min=5, help="Timed cycles of the default configuration."),
     sweep: bool = typer.Option(True, help="Also 200x200 and 800x800 maps and stride 1."),
+    parallel_learning: bool = typer.Option(
+        False, help="Run the learning step on a second thread beside the map update."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Latency of each stage of the ARTE loop (map insert, supervision, ERU step, costmap)
     and of the whole cycle, p50 and p95; plain references for the map-sized stages."""
     from arte.bench.cycle import run
 
-    res = run(cycles=cycles, sweep=sweep)
+    res = run(cycles=cycles, sweep=sweep, parallel_learning=parallel_learning)
     if as_json:
         typer.echo(json.dumps(res))
         return

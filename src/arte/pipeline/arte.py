@@ -18,6 +18,7 @@ import os
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -162,6 +163,11 @@ class Arte:
                 )
             else:
                 self.model.eval()
+        self._executor: ThreadPoolExecutor | None = (
+            ThreadPoolExecutor(1, thread_name_prefix="arte-learn")
+            if cfg.parallel_learning and self.learner is not None
+            else None
+        )
         self._queue: list[Sample] = []
         self._recent: deque[Sample] = deque(maxlen=self.RECENT_KEPT)
         self._pose: Pose | None = None
@@ -206,14 +212,18 @@ class Arte:
                 self._pose = p
         if imu is not None:
             self.generator.add_imu(imu)
-        if scan is not None:
-            self._insert_scan(scan, scan_pose, times)
+        # Pairing first: it reads snapshots of earlier scans only (a patch comes from a map at
+        # least lookback_m old), so it need not wait for this cycle's scan.
         t0 = time.perf_counter()
         new = self.generator.poll()
         self.samples_seen += len(new)
         self._queue.extend(new)
         self._recent.extend(new)
         times["supervision"] = (time.perf_counter() - t0) * 1e3
+        # The learning step and the map update touch disjoint data: with
+        # `parallel_learning` the step runs on a second thread (torch and the numba kernels
+        # release the GIL) while this one takes the scan; the costmap waits for both.
+        step_future: Future[tuple[StepStats, float]] | None = None
         step = None
         if (
             learn
@@ -221,14 +231,20 @@ class Arte:
             and self.bins is not None
             and len(self._queue) >= self.config.min_online_batch
         ):
-            t0 = time.perf_counter()
             batch = self._queue[: self.config.max_online_batch]
             self._queue = self._queue[self.config.max_online_batch :]
             x, y = samples_to_tensors(batch, self.bins)
-            step = self.learner.observe(x, y)
+            if self._executor is not None:
+                step_future = self._executor.submit(self._learn, x, y)
+            else:
+                step, times["learning"] = self._learn(x, y)
+        if scan is not None:
+            self._insert_scan(scan, scan_pose, times)
+        if step_future is not None:
+            step, times["learning"] = step_future.result()
+        if step is not None:
             self.steps.append(step)
             self._dirty = True
-            times["learning"] = (time.perf_counter() - t0) * 1e3
         updated = False
         if self._dirty and self._cn is not None:
             t0 = time.perf_counter()
@@ -239,6 +255,23 @@ class Arte:
         for k, v in times.items():
             self.timings[k].append(v)
         return CycleResult(len(new), step, updated, times)
+
+    def _learn(self, x: torch.Tensor, y: torch.Tensor) -> tuple[StepStats, float]:
+        assert self.learner is not None
+        t0 = time.perf_counter()
+        step = self.learner.observe(x, y)
+        return step, (time.perf_counter() - t0) * 1e3
+
+    def close(self) -> None:
+        """Stop the learning thread (also done when the object is collected)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor = None
+
+    def __del__(self) -> None:
+        executor = getattr(self, "_executor", None)
+        if executor is not None:
+            executor.shutdown(wait=False)
 
     def scan_to_world(self, scan: PointCloud, scan_pose: Pose | None) -> PointCloud:
         """World points of a scan, returns from the robot's own body removed (and counted).

@@ -35,6 +35,11 @@ class ArteConfig:
         map_threads: numba threads of the map kernels (1: on a LiDAR map, most cells empty,
             the layer kernel takes 2.6 ms on one thread and more on two, where a thread waits
             for the other; a dense map gains from 2).
+        parallel_learning: run the learning step on a second thread while the map takes the
+            scan (the two touch disjoint data; results are identical, only the timing changes).
+            Off by default: with the second core busy (measured beside the Table III sweep) it
+            gave no gain, the step itself slowing from 5 to 8-12 ms; on a robot with a free
+            core it overlaps the step with the map update.
         seed: seed of the model initialisation and of the learner's random draws.
         map, supervision, costmap: the components' configs.
         ocl: the online learners: SGD lr 0.1 (Mai et al.), memory 500 (the paper's 500 online
@@ -52,6 +57,7 @@ class ArteConfig:
     self_filter_margin_m: float = 0.1
     torch_threads: int = 1
     map_threads: int = 1
+    parallel_learning: bool = False
     seed: int = 0
     map: GridMapConfig = field(default_factory=GridMapConfig)
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
