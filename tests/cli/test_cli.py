@@ -10,16 +10,29 @@ from arte.cli.main import app
 runner = CliRunner()
 
 
+def _command_paths() -> list[list[str]]:
+    """Every command of the `arte` tree, as argument lists."""
+    import typer.main
+
+    out: list[list[str]] = []
+
+    def walk(cmd: object, path: list[str]) -> None:
+        out.append(path)
+        if hasattr(cmd, "commands"):  # a group (typer may vendor its own click)
+            for name, sub in cmd.commands.items():  # type: ignore[attr-defined]
+                walk(sub, [*path, name])
+
+    walk(typer.main.get_command(app), [])
+    return out
+
+
 def test_every_command_has_help() -> None:
-    for args in (
-        ["--help"],
-        ["demo", "--help"],
-        ["bench", "--help"],
-        ["bench", "mapping", "--help"],
-    ):
-        res = runner.invoke(app, args)
+    paths = _command_paths()
+    assert ["demo"] in paths and ["bench", "cycle"] in paths and ["sim", "check"] in paths
+    for args in paths:
+        res = runner.invoke(app, [*args, "--help"])
         assert res.exit_code == 0, (args, res.output)
-        assert "Usage" in res.output
+        assert "Usage" in res.output, args
 
 
 def test_version() -> None:
