@@ -75,3 +75,18 @@ def test_bench_cycle_json_reports_every_stage() -> None:
         assert out[f"{stage}_p95_ms"] > 0, stage
     assert out["stage_runs"]["map_insert"] == 5
     assert out["costmap_ratio"] > 0
+
+
+def test_arte_errors_are_one_clean_line(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    res = subprocess.run(
+        [sys.executable, "-m", "arte.cli.main", "run", "--offline", str(tmp_path / "nope.pt")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2
+    assert "error:" in res.stderr and "no such Off model file" in res.stderr
+    assert "Traceback" not in res.stderr

@@ -28,3 +28,26 @@ def test_demo_runs_end_to_end_and_writes_its_report(tmp_path: Path) -> None:
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG", name
     assert "| ARTE (ERU) |" in (tmp_path / "report.md").read_text()
     assert set(report["spearman_vs_truth"]) == {"Off", "ARTE (ERU)", "Mean"}
+
+
+def test_offline_then_run_commands(tmp_path: Path) -> None:
+    runner = CliRunner()
+    off = tmp_path / "off.pt"
+    res = runner.invoke(app, ["offline", "--env", "env1", "--samples", "30", "--out", str(off)])
+    assert res.exit_code == 0, res.output
+    state = tmp_path / "state.pt"
+    res = runner.invoke(
+        app,
+        ["run", "--offline", str(off), "--env", "env1", "--method", "er", "--samples", "12",
+         "--state", str(state)],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "12 samples" in res.output
+    from arte.pipeline import Arte, ArteConfig, load_offline
+
+    arte = Arte(ArteConfig(method="er"), load_offline(off))
+    arte.load(state)  # the state written by `arte run` resumes
+    assert arte.samples_seen == 12 and arte.map is not None
+    res = runner.invoke(app, ["run", "--offline", str(tmp_path / "nope.pt")])
+    assert res.exit_code != 0
+    assert "no such Off model file" in str(res.exception)

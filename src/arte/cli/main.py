@@ -143,5 +143,16 @@ def run(
     )
 
 
+def cli() -> None:
+    """The `arte` executable: the typer app, with ARTE's own errors as one clean line."""
+    from arte.core.errors import ArteError
+
+    try:
+        app()
+    except ArteError as exc:
+        Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        raise SystemExit(2) from None
+
+
 if __name__ == "__main__":
-    app()
+    cli()
