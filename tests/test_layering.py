@@ -62,8 +62,20 @@ FORBIDDEN = {
         "cli",
         "io",
         "bench",
+        "viz",
+    },
+    "supervision": {
+        "mapping",
+        "costmap",
+        "learning",
+        "sim",
+        "pipeline",
+        "ros",
+        "experiments",
+        "cli",
     },
     "costmap": {"pipeline", "ros", "experiments", "cli", "sim"},
+    "pipeline": {"experiments", "cli", "ros", "sim", "bench"},
 }
 
 

@@ -8,12 +8,14 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
+import io
+
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap
 
+from arte.core.io import atomic_write_bytes
 from arte.sim.world import SimWorld
-from arte.viz import save_figure
 
 _GROUND_COLORS = ["#b08d57", "#9e9e9e", "#5d4037", "#c5b358", "#7b8d8e"]
 
@@ -87,4 +89,7 @@ def draw_preview(world: SimWorld, path: str | Path, dpi: int = 110) -> Path:
         ax.set_ylim(-hy, hy)
         ax.legend(loc="lower right", fontsize=7)
     fig.tight_layout()
-    return save_figure(fig, path, dpi=dpi)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return atomic_write_bytes(path, buf.getvalue())
