@@ -43,7 +43,7 @@ class ArteConfig:
         seed: seed of the model initialisation and of the learner's random draws.
         map, supervision, costmap: the components' configs.
         ocl: the online learners: SGD lr 0.1 (Mai et al.), memory 500 (the paper's 500 online
-            samples fit whole), memory batch 10, MIR subsample 50, ERU lambda 1e-4, tau 1.
+            samples fit whole), memory batch 10, MIR subsample 50, ERU lambda 1e-4, tau 2.
         offline: the Off model: SGD lr 0.2, 60 epochs, batch 10. Chosen on env2's offline
             data (docs/arte.md): lr 0.05 leaves the loss at log K after 30 epochs (C_n values
             are small, gradients too), 0.5 kills the ReLUs.
