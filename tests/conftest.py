@@ -19,3 +19,22 @@ def require_or_skip(reason: str) -> None:
     if os.environ.get("ARTE_REQUIRE_OPTIONAL") == "1":
         pytest.fail(f"required optional part missing: {reason}")
     pytest.skip(reason)
+
+
+_MISSING: list[str] = []
+
+
+def pytest_collectreport(report: pytest.CollectReport) -> None:
+    """Record modules skipped by `pytest.importorskip` (a missing optional dependency)."""
+    if report.skipped and "could not import" in str(report.longrepr):
+        _MISSING.append(f"{report.nodeid}: {report.longrepr}")
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """Under ARTE_REQUIRE_OPTIONAL=1 (CI) a missing optional dependency fails the run."""
+    if os.environ.get("ARTE_REQUIRE_OPTIONAL") == "1" and _MISSING:
+        reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+        if reporter is not None:
+            for line in _MISSING:
+                reporter.write_line(f"REQUIRED OPTIONAL PART MISSING: {line}", red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
