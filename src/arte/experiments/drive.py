@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -186,8 +186,6 @@ def collect_offline(
         else env
     )
     cfg = config or ArteConfig()
-    from dataclasses import replace
-
     cfg = replace(
         cfg, method="mean", supervision=replace(cfg.supervision, robot=robot_geometry(world))
     )
