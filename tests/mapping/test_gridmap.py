@@ -147,6 +147,45 @@ def test_rolling_keeps_world_values(
     assert np.array_equal(a.known, b.known)
 
 
+@settings(max_examples=25, deadline=None)
+@given(
+    steps=st.lists(
+        st.tuples(
+            st.floats(-0.9, 0.9),  # move, metres (the map is 2 m: some cross the storage seam)
+            st.floats(-0.9, 0.9),
+            st.integers(0, 2**31 - 1),  # seed of the points inserted after the move
+        ),
+        min_size=1,
+        max_size=6,
+    )
+)
+def test_incremental_layers_equal_a_full_recompute(steps: list[tuple[float, float, int]]) -> None:
+    """The layers a map brings up to date cell by cell after each insert and move are those a
+    whole-map recompute of the same moments gives (slopes to float32 rounding)."""
+    cfg = GridMapConfig(size_m=2.0)
+    gmap = GridMap(cfg)
+    bumpy = lambda x, y: 0.1 * np.sin(3 * x) * np.cos(2 * y) + 0.05 * x  # noqa: E731
+    gmap.insert(sample_surface(bumpy, 3000, (-1, 1, -1, 1), np.random.default_rng(0), 0.01))
+    gmap.layers()  # the first call computes the whole map; later ones only what changed
+    cx = cy = 0.0
+    for dx, dy, seed in steps:
+        cx, cy = cx + dx, cy + dy
+        gmap.move_to((cx, cy))
+        rng = np.random.default_rng(seed)
+        lo_x, lo_y = rng.uniform(-1, 0.5, 2)
+        patch = (cx + lo_x, cx + lo_x + 0.5, cy + lo_y, cy + lo_y + 0.5)
+        gmap.insert(sample_surface(bumpy, int(rng.integers(0, 400)), patch, rng, 0.01))
+        inc = gmap.layers()
+        ref = GridMap(cfg)
+        ref.load_state_dict(gmap.state_dict())
+        full = ref.layers()
+        assert inc.spec == full.spec
+        assert np.array_equal(inc.known, full.known)
+        for name in ("elevation", "roughness", "count", "max_height", "height"):
+            assert np.array_equal(inc[name], full[name], equal_nan=True), name
+        assert np.allclose(inc.slope, full.slope, atol=1e-5, rtol=0, equal_nan=True)
+
+
 def test_rolling_forgets_what_leaves_the_map(rng: np.random.Generator) -> None:
     cfg = GridMapConfig(size_m=2.0)
     gmap = GridMap(cfg)

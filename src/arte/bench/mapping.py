@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import asdict, dataclass
 
 import numba
 import numpy as np
 
 from arte.bench.timing import time_runs
-from arte.core.types import F32, GridSpec
+from arte.core.types import F32, GridSpec, Pose
 from arte.mapping import GridMap, GridMapConfig
-from arte.mapping.synthetic import DemoTerrain, sample_surface
+from arte.mapping.synthetic import DemoTerrain, LidarModel, sample_surface, scan_heightfield
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,6 +28,8 @@ class MappingBenchResult:
     layers_ms: float
     layers_threads: int
     layers_ms_1thread: float
+    scan_layers_ms: float
+    scan_points: int
     cpu_count: int
 
     def to_dict(self) -> dict[str, float | int]:
@@ -66,8 +69,8 @@ def run(points: int = 1_000_000, runs: int = 5, seed: int = 0) -> MappingBenchRe
     insert_s = time_runs(lambda: gmap.insert(pts), runs)
     ref_s = time_runs(lambda: bincount_reference(pts, gmap.spec), runs)
 
-    def layers() -> None:
-        lay = gmap.layers(refresh=True)  # what a refresh after a new scan costs
+    def layers(refresh: bool = True) -> None:
+        lay = gmap.layers(refresh=refresh)  # refresh: every cell, as after a jump or a load
         gmap.nature_cost(lay)
         gmap.constraint_mask(lay)
 
@@ -76,6 +79,24 @@ def run(points: int = 1_000_000, runs: int = 5, seed: int = 0) -> MappingBenchRe
     numba.set_num_threads(1)
     try:
         layers_1 = time_runs(layers, max(runs, 10))
+        # The loop's case: one 16 x 1024 scan arrives, only what it touched is recomputed.
+        terrain = DemoTerrain(seed)
+        scans = [
+            scan_heightfield(
+                terrain,
+                Pose.from_xyz_rpy(x, 0.0, float(terrain(np.array([x]), np.array([0.0]))[0]) + 0.6),
+                LidarModel(),
+                rng,
+            )
+            for x in np.linspace(-1.0, 1.0, max(runs, 10) + 1)
+        ]
+        scan_s = []
+        for i, scan in enumerate(scans):
+            gmap.insert(scan)
+            t0 = time.perf_counter()
+            layers(refresh=False)
+            if i:  # the first is a warm-up
+                scan_s.append(time.perf_counter() - t0)
     finally:
         numba.set_num_threads(threads)
     pps = points / float(np.median(insert_s))
@@ -90,5 +111,7 @@ def run(points: int = 1_000_000, runs: int = 5, seed: int = 0) -> MappingBenchRe
         layers_ms=float(np.median(layers_s)) * 1e3,
         layers_threads=threads,
         layers_ms_1thread=float(np.median(layers_1)) * 1e3,
+        scan_layers_ms=float(np.median(scan_s)) * 1e3,
+        scan_points=int(np.median([len(sc) for sc in scans])),
         cpu_count=os.cpu_count() or 1,
     )

@@ -41,6 +41,10 @@ def mapping(
         f"layers + C_n + constraint, {res.layers_threads} threads (ms)", f"{res.layers_ms:.2f}"
     )
     t.add_row("layers + C_n + constraint, 1 thread (ms)", f"{res.layers_ms_1thread:.2f}")
+    t.add_row(
+        f"  the same after one scan ({res.scan_points:,} points), incremental, 1 thread (ms)",
+        f"{res.scan_layers_ms:.2f}",
+    )
     console.print(t, width=100)
 
 

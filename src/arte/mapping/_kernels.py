@@ -44,12 +44,14 @@ def insert_points(
     c0: int,
     acc: np.ndarray,
     zmax: np.ndarray,
+    dirty: np.ndarray,
     stats: np.ndarray,
 ) -> None:
     """Accumulate (N, 3) float32 world points into `acc` (H, W, 10) and `zmax` (H, W).
 
     Points that are not finite, fall outside the grid, or have z outside [z_lo, z_hi] are counted
-    in `stats` and skipped. `ox, oy` is the logical origin, `r0, c0` the storage offset.
+    in `stats` and skipped. `ox, oy` is the logical origin, `r0, c0` the storage offset. Every
+    storage cell that receives a point is flagged in `dirty` (H, W) uint8 for `update_layers`.
     """
     h, w = zmax.shape
     inv = 1.0 / res
@@ -97,6 +99,7 @@ def insert_points(
         zf = np.float32(z)
         if zf > zmax[si, sj]:
             zmax[si, sj] = zf
+        dirty[si, sj] = 1
         n_in += 1
     stats[STAT_INSERTED] += n_in
     stats[STAT_NONFINITE] += n_nan
@@ -434,19 +437,220 @@ def compute_layers(
 
 
 @numba.njit(cache=True, nogil=True)
-def clear_rows(acc: np.ndarray, zmax: np.ndarray, rows: np.ndarray) -> None:
-    """Reset the given storage rows."""
+def clear_rows(acc: np.ndarray, zmax: np.ndarray, dirty: np.ndarray, rows: np.ndarray) -> None:
+    """Reset the given storage rows (and flag them dirty)."""
     for r in rows:
         acc[r, :, :] = 0.0
         zmax[r, :] = -np.inf
+        dirty[r, :] = 1
 
 
 @numba.njit(cache=True, nogil=True)
-def clear_cols(acc: np.ndarray, zmax: np.ndarray, cols: np.ndarray) -> None:
-    """Reset the given storage columns."""
+def clear_cols(acc: np.ndarray, zmax: np.ndarray, dirty: np.ndarray, cols: np.ndarray) -> None:
+    """Reset the given storage columns (and flag them dirty)."""
     for c in cols:
         acc[:, c, :] = 0.0
         zmax[:, c] = -np.inf
+        dirty[:, c] = 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _translate(src: np.ndarray, tx: float, ty: float, dst: np.ndarray) -> None:
+    """dst = moments `src` with the points shifted by (tx, ty) (layout of the module docstring)."""
+    n = src[0]
+    dst[0] = n
+    dst[1] = src[1] + n * tx
+    dst[2] = src[2] + n * ty
+    dst[3] = src[3]
+    dst[4] = src[4] + 2.0 * tx * src[1] + n * tx * tx
+    dst[5] = src[5] + tx * src[2] + ty * src[1] + n * tx * ty
+    dst[6] = src[6] + tx * src[3]
+    dst[7] = src[7] + 2.0 * ty * src[2] + n * ty * ty
+    dst[8] = src[8] + ty * src[3]
+    dst[9] = src[9]
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def update_layers(
+    acc: np.ndarray,
+    zmax: np.ndarray,
+    dirty: np.ndarray,
+    near: np.ndarray,
+    gst: np.ndarray,
+    r0: int,
+    c0: int,
+    res: float,
+    z_ref: float,
+    min_points_slope: int,
+    elevation: np.ndarray,
+    roughness: np.ndarray,
+    slope: np.ndarray,
+    count: np.ndarray,
+    max_height: np.ndarray,
+) -> int:
+    """Bring the storage-order (H, W) layers up to date with the moments, where they changed.
+
+    `dirty` flags the storage cells whose moments changed since the last call (inserted into or
+    cleared): their per-cell layers are recomputed, and their moments are restated in `gst`
+    (H, W, 10) with x, y in the storage grid's frame, which a roll does not move. A slope
+    depends on the cell and its 8 neighbours, so the slopes of the dirty cells' storage
+    neighbours (flagged in the scratch mask `near`, wrapping: a superset of the neighbours
+    under the old and the new offset after a roll) are recomputed by summing the `gst` of their
+    logical 3 x 3 neighbourhood (shifted by the grid's size where it wraps in storage). Both
+    masks are cleared. Same layers and definitions as `compute_layers`, which does the whole
+    map; this costs the cells one scan touched (a few per cent of the map), not the map.
+    Returns the number of slopes recomputed.
+    """
+    h, w = zmax.shape
+    for r in range(h):
+        cy = (r + 0.5) * res
+        for c in range(w):
+            if dirty[r, c] == 0:
+                continue
+            dirty[r, c] = 0
+            a = acc[r, c]
+            n = a[0]
+            if n <= 0.0:
+                elevation[r, c] = np.nan
+                roughness[r, c] = np.nan
+                max_height[r, c] = np.nan
+                count[r, c] = 0.0
+                gst[r, c, :] = 0.0
+            else:
+                mz = a[3] / n
+                elevation[r, c] = np.float32(mz + z_ref)
+                var = a[9] / n - mz * mz
+                roughness[r, c] = np.float32(math.sqrt(var) if var > 0.0 else 0.0)
+                max_height[r, c] = zmax[r, c]
+                count[r, c] = np.float32(n)
+                _translate(a, (c + 0.5) * res, cy, gst[r, c])
+            for dr in range(-1, 2):
+                rr = r + dr
+                rr = rr + h if rr < 0 else (rr - h if rr >= h else rr)
+                for dc in range(-1, 2):
+                    cc = c + dc
+                    cc = cc + w if cc < 0 else (cc - w if cc >= w else cc)
+                    near[rr, cc] = 1
+    m = 0
+    for r in range(h):
+        for c in range(w):
+            if near[r, c] != 0:
+                m += 1
+    cov = np.empty((6, m), dtype=np.float64)
+    cell_r = np.empty(m, dtype=np.int64)
+    cell_c = np.empty(m, dtype=np.int64)
+    s = np.empty(N_MOMENTS, dtype=np.float64)
+    t = np.empty(N_MOMENTS, dtype=np.float64)
+    span_y = h * res
+    span_x = w * res
+    m = 0
+    for r in range(h):
+        i = r - r0
+        i = i + h if i < 0 else i
+        for c in range(w):
+            if near[r, c] == 0:
+                continue
+            near[r, c] = 0
+            slope[r, c] = np.nan
+            if count[r, c] <= 0.0:
+                continue
+            j = c - c0
+            j = j + w if j < 0 else j
+            for q in range(N_MOMENTS):
+                s[q] = 0.0
+            for di in range(-1, 2):
+                if i + di < 0 or i + di >= h:  # beyond the map's logical edge
+                    continue
+                rr = r + di
+                ty = 0.0
+                if rr < 0:
+                    rr += h
+                    ty = -span_y
+                elif rr >= h:
+                    rr -= h
+                    ty = span_y
+                for dj in range(-1, 2):
+                    if j + dj < 0 or j + dj >= w:
+                        continue
+                    cc = c + dj
+                    tx = 0.0
+                    if cc < 0:
+                        cc += w
+                        tx = -span_x
+                    elif cc >= w:
+                        cc -= w
+                        tx = span_x
+                    g = gst[rr, cc]
+                    if g[0] <= 0.0:
+                        continue
+                    if tx != 0.0 or ty != 0.0:
+                        _translate(g, tx, ty, t)
+                        for q in range(N_MOMENTS):
+                            s[q] += t[q]
+                    else:
+                        for q in range(N_MOMENTS):
+                            s[q] += g[q]
+            sn = s[0]
+            if sn < min_points_slope:
+                continue
+            inv = 1.0 / sn
+            mx = s[1] * inv
+            my = s[2] * inv
+            mz = s[3] * inv
+            cov[0, m] = s[4] * inv - mx * mx
+            cov[1, m] = s[5] * inv - mx * my
+            cov[2, m] = s[6] * inv - mx * mz
+            cov[3, m] = s[7] * inv - my * my
+            cov[4, m] = s[8] * inv - my * mz
+            cov[5, m] = s[9] * inv - mz * mz
+            cell_r[m] = r
+            cell_c[m] = c
+            m += 1
+    out = np.empty(m, dtype=np.float64)
+    slope_from_covariance(
+        cov[0, :m], cov[1, :m], cov[2, :m], cov[3, :m], cov[4, :m], cov[5, :m], out
+    )
+    for q in range(m):
+        slope[cell_r[q], cell_c[q]] = np.float32(out[q])
+    return m
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def restate_all(acc: np.ndarray, res: float, gst: np.ndarray, dirty: np.ndarray) -> None:
+    """`gst` of every cell (see `update_layers`) and every dirty flag cleared: the state
+    `update_layers` leaves, after `compute_layers` has done the whole map."""
+    h, w = dirty.shape
+    for r in numba.prange(h):
+        cy = (r + 0.5) * res
+        for c in range(w):
+            _translate(acc[r, c], (c + 0.5) * res, cy, gst[r, c])
+            dirty[r, c] = 0
+
+
+@numba.njit(cache=True, nogil=True)
+def to_storage(src: np.ndarray, r0: int, c0: int, out: np.ndarray) -> None:
+    """out[(i + r0) % H, (j + c0) % W] = src[i, j]: a logical-order layer in storage order."""
+    h, w = src.shape
+    for i in range(h):
+        si = i + r0
+        si = si - h if si >= h else si
+        for j in range(w - c0):
+            out[si, j + c0] = src[i, j]
+        for j in range(w - c0, w):
+            out[si, j + c0 - w] = src[i, j]
+
+
+@numba.njit(cache=True, nogil=True)
+def to_logical(src: np.ndarray, r0: int, c0: int, out: np.ndarray) -> None:
+    """out[i, j] = src[(i + r0) % H, (j + c0) % W]: a storage-order layer in logical order."""
+    h, w = src.shape
+    for i in range(h):
+        si = i + r0
+        si = si - h if si >= h else si
+        for j in range(w - c0):
+            out[i, j] = src[si, j + c0]
+        for j in range(w - c0, w):
+            out[i, j] = src[si, j + c0 - w]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -480,35 +684,54 @@ def _min1d(src: np.ndarray, dst: np.ndarray, r: int, pad_g: np.ndarray, pad_h: n
 def height_above_ground(elevation: np.ndarray, r: int, out: np.ndarray) -> None:
     """out = elevation - (lowest elevation within a (2r+1)^2 window); NaN stays NaN.
 
-    NaN (unknown) cells are ignored by the window. A separable erosion, O(1) per cell: rows
-    first into a transposed buffer, then its rows (the original columns), both contiguous.
+    NaN (unknown) cells are ignored by the window. A separable erosion, O(1) per cell: along
+    each row, then down the columns with whole rows as vectors (van Herk / Gil-Werman on
+    blocks of 2r + 1 rows), so every pass reads and writes contiguous memory.
     """
     h, w = elevation.shape
     k = 2 * r + 1
     inf = np.float32(np.inf)
     m = max(h, w) + 2 * r
     m = ((m + k - 1) // k) * k
-    tmp_t = np.empty((w, h), dtype=np.float32)
+    rowmin = np.empty((h, w), dtype=np.float32)
     for i in numba.prange(h):
         pad_g = np.empty(m, dtype=np.float32)
         pad_h = np.empty(m, dtype=np.float32)
         row = np.empty(w, dtype=np.float32)
-        res_row = np.empty(w, dtype=np.float32)
         for j in range(w):
             v = elevation[i, j]
             row[j] = inf if math.isnan(v) else v
-        _min1d(row, res_row, r, pad_g, pad_h)
-        for j in range(w):
-            tmp_t[j, i] = res_row[j]
-    ground_t = np.empty((w, h), dtype=np.float32)
-    for j in numba.prange(w):
-        pad_g = np.empty(m, dtype=np.float32)
-        pad_h = np.empty(m, dtype=np.float32)
-        _min1d(tmp_t[j], ground_t[j], r, pad_g, pad_h)
+        _min1d(row, rowmin[i], r, pad_g, pad_h)
+    # Column pass: padded row t holds rowmin[t - r] (inf outside); prefix minima g and suffix
+    # minima s within each block of k padded rows; the window of row i is [i, i + 2r] padded.
+    mh = ((h + 2 * r + k - 1) // k) * k
+    g = np.empty((mh, w), dtype=np.float32)
+    s = np.empty((mh, w), dtype=np.float32)
+    for b in numba.prange(mh // k):
+        t0 = b * k
+        for t in range(t0, t0 + k):
+            x = t - r
+            for j in range(w):
+                v = rowmin[x, j] if 0 <= x < h else inf
+                if t > t0:
+                    p = g[t - 1, j]
+                    v = v if v < p else p
+                g[t, j] = v
+        for t in range(t0 + k - 1, t0 - 1, -1):
+            x = t - r
+            for j in range(w):
+                v = rowmin[x, j] if 0 <= x < h else inf
+                if t < t0 + k - 1:
+                    p = s[t + 1, j]
+                    v = v if v < p else p
+                s[t, j] = v
     for i in numba.prange(h):
         for j in range(w):
             v = elevation[i, j]
-            out[i, j] = np.float32(np.nan) if math.isnan(v) else v - ground_t[j, i]
+            a = s[i, j]
+            c = g[i + 2 * r, j]
+            ground = a if a < c else c
+            out[i, j] = np.float32(np.nan) if math.isnan(v) else v - ground
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)

@@ -111,6 +111,15 @@ class GridMap:
         self._z_ref = float(robot_z if z_ref is None else z_ref)
         self._acc = np.zeros((n, n, k.N_MOMENTS), dtype=np.float64)
         self._zmax = np.full((n, n), -np.inf, dtype=np.float32)
+        # Layers in storage order, brought up to date where `_dirty` flags changed moments.
+        self._dirty = np.ones((n, n), dtype=np.uint8)
+        self._all_dirty = True  # every cell: the whole-map kernel is faster than the sparse one
+        self._near = np.zeros((n, n), dtype=np.uint8)
+        self._gst = np.zeros((n, n, k.N_MOMENTS), dtype=np.float64)
+        self._store = {
+            name: np.full((n, n), np.nan, dtype=np.float32)
+            for name in ("elevation", "slope", "roughness", "count", "max_height")
+        }
         self._r0 = 0
         self._c0 = 0
         self._counts = np.zeros(4, dtype=np.int64)
@@ -158,15 +167,16 @@ class GridMap:
         if abs(dr) >= h or abs(dc) >= w:
             self._acc[:] = 0.0
             self._zmax[:] = -np.inf
+            self._all_dirty = True
             self._r0 = self._c0 = 0
         else:
             if dr:
                 rows = (self._r0 + (np.arange(dr) if dr > 0 else np.arange(h + dr, h))) % h
-                k.clear_rows(self._acc, self._zmax, rows.astype(np.int64))
+                k.clear_rows(self._acc, self._zmax, self._dirty, rows.astype(np.int64))
                 self._r0 = (self._r0 + dr) % h
             if dc:
                 cols = (self._c0 + (np.arange(dc) if dc > 0 else np.arange(w + dc, w))) % w
-                k.clear_cols(self._acc, self._zmax, cols.astype(np.int64))
+                k.clear_cols(self._acc, self._zmax, self._dirty, cols.astype(np.int64))
                 self._c0 = (self._c0 + dc) % w
         self._origin_idx = (ix, iy)
         self._spec = GridSpec(res, self._spec.shape, (ix * res, iy * res))
@@ -226,6 +236,7 @@ class GridMap:
             self._c0,
             self._acc,
             self._zmax,
+            self._dirty,
             self._counts,
         )
         self._layers = None
@@ -283,48 +294,88 @@ class GridMap:
         self._origin_idx = (ix, iy)
         self._spec = GridSpec(res, (h, w), (ix * res, iy * res))
         self._robot_z, self._z_ref = robot_z, z_ref
+        self._all_dirty = True
         self._layers = None
 
     def clear(self) -> None:
         """Forget every point (the statistics are kept)."""
         self._acc[:] = 0.0
         self._zmax[:] = -np.inf
+        self._all_dirty = True
         self._layers = None
 
     # -- output -----------------------------------------------------------------------------
     def layers(self, refresh: bool = False) -> MapLayers:
-        """All layers now (cached until the next insert or move; `refresh` recomputes).
+        """All layers now (cached until the next insert or move; `refresh` recomputes all).
 
-        The arrays are read-only.
+        Only the cells whose points changed since the last call (and their neighbours' slopes)
+        are recomputed; `refresh` recomputes every cell. The arrays are read-only copies.
         """
         if self._layers is not None and not refresh:
             return self._layers
-        h, w = self._spec.shape
-        elevation = np.empty((h, w), np.float32)
-        slope = np.empty((h, w), np.float32)
-        roughness = np.empty((h, w), np.float32)
-        count = np.empty((h, w), np.float32)
-        max_height = np.empty((h, w), np.float32)
-        k.compute_layers(
-            self._acc,
-            self._zmax,
-            self._r0,
-            self._c0,
-            self._spec.resolution_m,
-            self._z_ref,
-            self.config.min_points_slope,
-            elevation,
-            roughness,
-            slope,
-            count,
-            max_height,
-            max(1, numba.get_num_threads()),
-        )
+        st = self._store
+        res = self._spec.resolution_m
+        logical: dict[str, F32] = {}
+        if refresh or self._all_dirty:
+            h, w = self._spec.shape
+            logical = {name: np.empty((h, w), np.float32) for name in st}
+            k.compute_layers(
+                self._acc,
+                self._zmax,
+                self._r0,
+                self._c0,
+                res,
+                self._z_ref,
+                self.config.min_points_slope,
+                logical["elevation"],
+                logical["roughness"],
+                logical["slope"],
+                logical["count"],
+                logical["max_height"],
+                max(1, numba.get_num_threads()),
+            )
+            for name, arr in logical.items():
+                k.to_storage(arr, self._r0, self._c0, st[name])
+            k.restate_all(self._acc, res, self._gst, self._dirty)
+            self._all_dirty = False
+        else:
+            k.update_layers(
+                self._acc,
+                self._zmax,
+                self._dirty,
+                self._near,
+                self._gst,
+                self._r0,
+                self._c0,
+                res,
+                self._z_ref,
+                self.config.min_points_slope,
+                st["elevation"],
+                st["roughness"],
+                st["slope"],
+                st["count"],
+                st["max_height"],
+            )
+            for name, arr in st.items():
+                logical[name] = np.empty_like(arr)
+                k.to_logical(arr, self._r0, self._c0, logical[name])
+        elevation = logical["elevation"]
+        count = logical["count"]
         known = count > 0
         height = height_above_ground(elevation, self.config.ground_radius_cells)
-        out = MapLayers(self._spec, elevation, slope, roughness, count, max_height, height, known)
-        for arr in (elevation, slope, roughness, count, max_height, height, known):
-            arr.flags.writeable = False
+        out = MapLayers(
+            self._spec,
+            elevation,
+            logical["slope"],
+            logical["roughness"],
+            count,
+            logical["max_height"],
+            height,
+            known,
+        )
+        for layer in (*logical.values(), height):
+            layer.flags.writeable = False
+        known.flags.writeable = False
         self._layers = out
         return out
 
