@@ -1,4 +1,5 @@
-"""The learning step on a second thread gives the same results as the serial loop."""
+"""How the loop uses the cores changes its timing only: the learning step on a second thread
+and the costmap on two give the serial loop's results."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ from dataclasses import replace
 import numpy as np
 import torch
 
+from arte.core import PointCloud, Pose
+from arte.mapping.synthetic import DemoTerrain, LidarModel, scan_heightfield
 from arte.pipeline import Arte, ArteConfig, train_offline
 
 from .synthetic import BEFORE, TYPES, mixed
@@ -25,3 +28,23 @@ def test_parallel_learning_is_identical_to_serial() -> None:
         models.append(arte.model.state_dict())  # type: ignore[union-attr]
         arte.close()
     assert all(torch.equal(models[0][k], models[1][k]) for k in models[0])
+
+
+def test_costmap_threads_change_only_the_timing() -> None:
+    """The costmap's dense pass on two threads gives the costmap of one thread, and the loop's
+    own thread count is restored after it."""
+    off = train_offline(mixed(list(TYPES), 20, BEFORE, np.random.default_rng(0)), ArteConfig())
+    terrain = DemoTerrain(0, size_m=30.0)
+    pose = Pose.from_xyz_rpy(0.0, 0.0, float(terrain(np.array([0.0]), np.array([0.0]))[0]) + 0.6)
+    scan = PointCloud(
+        scan_heightfield(terrain, pose, LidarModel(), np.random.default_rng(1)), "world", 0.0
+    )
+    costs = []
+    for threads in (1, 2):
+        arte = Arte(replace(ArteConfig(method="off"), costmap_threads=threads), off)
+        arte.process(pose=pose, scan=scan)
+        assert torch.get_num_threads() == 1
+        assert arte.costmap is not None
+        costs.append(arte.costmap.cost)
+    assert np.allclose(costs[0], costs[1], atol=1e-6)
+    assert costs[0].std() > 0  # a real map, not a blank one

@@ -53,6 +53,15 @@ class CycleBench:
     costmap_ratio: float
 
 
+@dataclass(frozen=True, slots=True)
+class Threads:
+    """How the loop uses the cores (the ArteConfig fields of the same names)."""
+
+    map_threads: int = 1
+    costmap_threads: int = 1
+    parallel_learning: bool = False
+
+
 def _scans(terrain: DemoTerrain, n: int, lidar: LidarModel) -> list[tuple[Pose, np.ndarray]]:
     out = []
     rng = np.random.default_rng(0)
@@ -84,15 +93,18 @@ def run_one(
     cycles: int,
     scans: list[tuple[Pose, np.ndarray]],
     seed: int = 0,
-    parallel_learning: bool = False,
+    threads: Threads | None = None,
 ) -> CycleBench:
     """Time `cycles` cycles of ERU for one map size and costmap stride."""
+    th = threads or Threads()
     cfg = ArteConfig(
         method="eru",
         map=GridMapConfig(size_m=map_size_m),
         costmap=CostmapConfig(stride_cells=stride_cells),
         min_online_batch=1,  # the worst case: a learning step in every cycle with a new sample
-        parallel_learning=parallel_learning,
+        parallel_learning=th.parallel_learning,
+        map_threads=th.map_threads,
+        costmap_threads=th.costmap_threads,
         seed=seed,
     )
     rng = np.random.default_rng(seed)
@@ -170,14 +182,13 @@ def run_one(
     )
 
 
-def run(
-    cycles: int = 100, sweep: bool = True, parallel_learning: bool = False
-) -> dict[str, object]:
+def run(cycles: int = 100, sweep: bool = True, threads: Threads | None = None) -> dict[str, object]:
     """The default configuration (400 x 400 map, stride 5) and, with `sweep`, 200 / 800 maps
     and stride 1. Returns one JSON-able dict; its top level describes the default."""
     terrain = DemoTerrain(0, size_m=40.0)
     scans = _scans(terrain, min(20, cycles), LidarModel())
-    main = run_one(20.0, 5, cycles, scans, parallel_learning=parallel_learning)
+    th = threads or Threads()
+    main = run_one(20.0, 5, cycles, scans, threads=th)
     out: dict[str, object] = {
         "cycle_p50_ms": main.cycle_p50_ms,
         "cycle_p95_ms": main.cycle_p95_ms,
@@ -190,11 +201,11 @@ def run(
         "costmap_ratio": main.costmap_ratio,
         "cycles": cycles,
         "torch_threads": torch.get_num_threads(),
-        "parallel_learning": parallel_learning,
+        **asdict(th),
     }
     if sweep:
         rows = [asdict(main)]
         for size, stride in ((10.0, 5), (40.0, 5), (20.0, 1)):
-            rows.append(asdict(run_one(size, stride, max(20, cycles // 4), scans)))
+            rows.append(asdict(run_one(size, stride, max(20, cycles // 4), scans, threads=th)))
         out["sweep"] = rows
     return out

@@ -190,13 +190,16 @@ def cycle(
     parallel_learning: bool = typer.Option(
         False, help="Run the learning step on a second thread beside the map update."
     ),
+    map_threads: int = typer.Option(1, min=1, help="numba threads of the map kernels."),
+    costmap_threads: int = typer.Option(1, min=1, help="torch threads of the costmap pass."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Latency of each stage of the ARTE loop (map insert, supervision, ERU step, costmap)
     and of the whole cycle, p50 and p95; plain references for the map-sized stages."""
-    from arte.bench.cycle import run
+    from arte.bench.cycle import Threads, run
 
-    res = run(cycles=cycles, sweep=sweep, parallel_learning=parallel_learning)
+    threads = Threads(map_threads, costmap_threads, parallel_learning)
+    res = run(cycles=cycles, sweep=sweep, threads=threads)
     if as_json:
         typer.echo(json.dumps(res))
         return

@@ -328,9 +328,16 @@ class Arte:
                 self._cn, self._known, self._lethal, spec, self.config.costmap
             )
         else:
-            self._costmap = model_costmap(
-                self.model, self._cn, self._known, self._lethal, spec, self.config.costmap
-            )
+            threads = torch.get_num_threads()
+            if self.config.costmap_threads != threads:
+                torch.set_num_threads(self.config.costmap_threads)
+            try:
+                self._costmap = model_costmap(
+                    self.model, self._cn, self._known, self._lethal, spec, self.config.costmap
+                )
+            finally:
+                if self.config.costmap_threads != threads:
+                    torch.set_num_threads(threads)
         self._dirty = False
 
     def add_samples(self, samples: Sequence[Sample]) -> None:

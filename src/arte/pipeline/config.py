@@ -35,6 +35,9 @@ class ArteConfig:
         map_threads: numba threads of the map kernels (1: on a LiDAR map, most cells empty,
             the layer kernel takes 2.6 ms on one thread and more on two, where a thread waits
             for the other; a dense map gains from 2).
+        costmap_threads: torch intra-op threads of the costmap's dense pass alone (one
+            convolution pass over the whole map, large enough to share between cores; the loop
+            goes back to `torch_threads` after it).
         parallel_learning: run the learning step on a second thread while the map takes the
             scan (the two touch disjoint data; results are identical, only the timing changes).
             Off by default: with the second core busy (measured beside the Table III sweep) it
@@ -57,6 +60,7 @@ class ArteConfig:
     self_filter_margin_m: float = 0.1
     torch_threads: int = 1
     map_threads: int = 1
+    costmap_threads: int = 1
     parallel_learning: bool = False
     seed: int = 0
     map: GridMapConfig = field(default_factory=GridMapConfig)
@@ -86,5 +90,7 @@ class ArteConfig:
             )
         if self.map_threads < 1:
             raise ConfigError(f"map_threads must be >= 1, got {self.map_threads}")
+        if self.costmap_threads < 1:
+            raise ConfigError(f"costmap_threads must be >= 1, got {self.costmap_threads}")
         if self.torch_threads < 1:
             raise ConfigError(f"torch_threads must be >= 1, got {self.torch_threads}")
