@@ -134,3 +134,18 @@ def test_run_one_on_core50_ni_fixture(tmp_path):
     assert np.allclose(acc, acc[:, :1])  # one shared test set
     with pytest.raises(ConfigError):
         run_one(RunSpec("core50_ni", "noise", 10, "er", 0, nf=4, data_root=str(root)))
+
+
+def test_paired_differences_match_by_seed():
+    specs = sweep_specs("mnist5k", ["noise"], [20], ["er", "eru"], 3, **QUICK)
+    acc = {("er", 0): 0.5, ("eru", 0): 0.6, ("er", 1): 0.7, ("eru", 1): 0.6, ("er", 2): 0.4}
+    results = {
+        s.key(): {"final_accuracy": acc[(s.method, s.seed)]}
+        for s in specs
+        if (s.method, s.seed) in acc
+    }
+    lines = "\n".join(runner.paired_lines(specs, results))
+    # seeds 0 and 1 are paired (+10, -10 points); seed 2 has no ERU run and is left out
+    assert "| noise 20 | +0.00 n=2 |" in lines
+    assert "over all 2 pairs: +0.00 points (standard error 10.00)" in lines
+    assert "higher in 1, lower in 1, equal in 0" in lines

@@ -337,6 +337,7 @@ def render_table(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], c
                 ]
                 cells.append(_cell(vals))
         lines.append(f"| {meth.upper()} | " + " | ".join(cells) + " |")
+    lines += paired_lines(specs, results)
     sps: dict[str, list[float]] = {}
     for s in specs:
         if s.key() in results:
@@ -354,6 +355,54 @@ def render_table(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], c
         "",
     ]
     return "\n".join(lines)
+
+
+def paired_lines(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]]) -> list[str]:
+    """Markdown: the last method against each other one, paired by (corruption, memory, seed)
+    (same initial weights and stream), final accuracy difference in points: per cell, and over
+    all pairs with its standard error and the pairs each side won."""
+    methods = list(dict.fromkeys(s.method for s in specs))
+    if len(methods) < 2:
+        return []
+    new = methods[-1]
+    acc = {
+        (s.corruption, s.memory, s.seed, s.method): 100.0 * results[s.key()]["final_accuracy"]
+        for s in specs
+        if s.key() in results
+    }
+    cells = list(dict.fromkeys((s.corruption, s.memory) for s in specs))
+    out = [
+        "",
+        f"Paired by seed: {new.upper()}'s final accuracy minus each other method's (points; "
+        "mean over the seeds both finished, n = pairs):",
+        "",
+        "| cell | " + " | ".join(f"{new.upper()} − {m.upper()}" for m in methods[:-1]) + " |",
+        "|---|" + "---|" * (len(methods) - 1),
+    ]
+    every: dict[str, list[float]] = {m: [] for m in methods[:-1]}
+    for c, mem in cells:
+        row = []
+        for m in methods[:-1]:
+            d = [
+                acc[(c, mem, seed, new)] - acc[(c, mem, seed, m)]
+                for seed in sorted({s.seed for s in specs})
+                if (c, mem, seed, new) in acc and (c, mem, seed, m) in acc
+            ]
+            every[m] += d
+            row.append(f"{np.mean(d):+.2f} n={len(d)}" if d else "—")
+        out.append(f"| {c} {mem} | " + " | ".join(row) + " |")
+    out.append("")
+    for m, d in every.items():
+        if len(d) < 2:
+            continue
+        arr = np.asarray(d)
+        se = arr.std(ddof=1) / math.sqrt(len(arr))
+        out.append(
+            f"- {new.upper()} − {m.upper()} over all {len(arr)} pairs: {arr.mean():+.2f} points "
+            f"(standard error {se:.2f}); {new.upper()} higher in {(arr > 0).sum()}, "
+            f"lower in {(arr < 0).sum()}, equal in {(arr == 0).sum()}."
+        )
+    return out
 
 
 def write_summary(
