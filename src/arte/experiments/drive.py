@@ -22,19 +22,7 @@ ROAM_GOAL_RADIUS_M = 0.05
 
 def robot_geometry(world: object) -> RobotGeometry:
     """The core RobotGeometry of a simulated robot (wheel layout, LiDAR mount, body box)."""
-    r = world.robot  # type: ignore[attr-defined]
-    return RobotGeometry(
-        length_m=r.length_m,
-        width_m=r.width_m,
-        height_m=r.chassis_height_m + r.ground_clearance_m,
-        wheelbase_m=r.wheelbase_m,
-        track_m=r.track_m,
-        wheel_radius_m=r.wheel_radius_m,
-        max_speed_mps=r.max_speed_mps,
-        max_yaw_rate_radps=r.max_yaw_rate_radps,
-        lidar_xyz_m=tuple(r.lidar_mount_m),
-        base_height_m=r.wheel_radius_m,
-    )
+    return world.robot.geometry()  # type: ignore[attr-defined]
 
 
 @dataclass(slots=True)

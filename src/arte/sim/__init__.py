@@ -8,7 +8,7 @@
 Depends on arte.core only (and mujoco, scipy, numba). See docs/sim.md.
 """
 
-from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, RobotGeometry, SimConfig
+from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, SimConfig, SimRobot
 from arte.sim.envs import CONDITIONS, ENVIRONMENTS, EnvDefinition, get_env, make_world
 from arte.sim.terrain import (
     GroundType,
@@ -32,10 +32,10 @@ __all__ = [
     "LidarConfig",
     "OdomConfig",
     "Patch",
-    "RobotGeometry",
     "Rock",
     "RockField",
     "SimConfig",
+    "SimRobot",
     "SimStats",
     "SimWorld",
     "StepResult",

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 from arte.core.errors import ConfigError
+from arte.core.robot import RobotGeometry
 
 
 def _positive(name: str, value: float) -> None:
@@ -23,8 +24,9 @@ def _non_negative(name: str, value: float) -> None:
 
 
 @dataclass(frozen=True, slots=True)
-class RobotGeometry:
-    """A Husky-like skid-steer robot.
+class SimRobot:
+    """A Husky-like skid-steer robot: what the physics needs of it (`geometry()` gives the part
+    the rest of ARTE reads, as an `arte.core.RobotGeometry`).
 
     The base frame sits at the midpoint between the four wheel axles (x forward, y left, z up);
     at rest on flat ground its origin is `wheel_radius_m` above the ground.
@@ -94,13 +96,28 @@ class RobotGeometry:
             "lateral_friction_ratio",
             "slip_speed_mps",
         ):
-            _positive(f"RobotGeometry.{name}", float(getattr(self, name)))
-        _non_negative("RobotGeometry.ground_clearance_m", self.ground_clearance_m)
+            _positive(f"SimRobot.{name}", float(getattr(self, name)))
+        _non_negative("SimRobot.ground_clearance_m", self.ground_clearance_m)
 
     @property
     def mass_kg(self) -> float:
         """Total mass of chassis and wheels."""
         return self.chassis_mass_kg + 4 * self.wheel_mass_kg
+
+    def geometry(self) -> RobotGeometry:
+        """The robot as the rest of ARTE sees it: wheel layout, body box, LiDAR mount, limits."""
+        return RobotGeometry(
+            length_m=self.length_m,
+            width_m=self.width_m,
+            height_m=self.chassis_height_m + self.ground_clearance_m,
+            wheelbase_m=self.wheelbase_m,
+            track_m=self.track_m,
+            wheel_radius_m=self.wheel_radius_m,
+            max_speed_mps=self.max_speed_mps,
+            max_yaw_rate_radps=self.max_yaw_rate_radps,
+            lidar_xyz_m=self.lidar_mount_m,
+            base_height_m=self.wheel_radius_m,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -229,7 +246,7 @@ class SimConfig:
 
     timestep_s: float = 0.0025
     control_period_s: float = 0.05
-    robot: RobotGeometry = field(default_factory=RobotGeometry)
+    robot: SimRobot = field(default_factory=SimRobot)
     lidar: LidarConfig = field(default_factory=LidarConfig)
     imu: ImuConfig = field(default_factory=ImuConfig)
     odom: OdomConfig = field(default_factory=OdomConfig)

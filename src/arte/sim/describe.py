@@ -88,10 +88,10 @@ def all_tables() -> str:
 
 def config_table() -> str:
     """Markdown: the defaults of the robot, sensor and episode configuration."""
-    from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, RobotGeometry, SimConfig
+    from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, SimConfig, SimRobot
 
     out = ["| component | field | default |", "|---|---|---|"]
-    for cls in (RobotGeometry, LidarConfig, ImuConfig, OdomConfig, SimConfig):
+    for cls in (SimRobot, LidarConfig, ImuConfig, OdomConfig, SimConfig):
         inst = cls()
         for f in dataclasses.fields(cls):
             value = getattr(inst, f.name)

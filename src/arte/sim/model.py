@@ -31,7 +31,7 @@ import numpy as np
 from scipy import ndimage
 
 from arte.core.types import Pose
-from arte.sim.config import RobotGeometry
+from arte.sim.config import SimRobot
 from arte.sim.terrain import Terrain
 
 GROUP_COLLISION = 0
@@ -112,7 +112,7 @@ def _add_ray_mesh(
 
 def build_model(
     terrain: Terrain,
-    robot: RobotGeometry,
+    robot: SimRobot,
     timestep_s: float,
     start: Pose,
     ground_tile_m: float = 1000.0,
