@@ -217,6 +217,35 @@ def slope_from_covariance(
         out[j] = math.nan if bad else ang
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _cell_layers(
+    a: np.ndarray,
+    zmax_v: float,
+    z_ref: float,
+    i: int,
+    j: int,
+    elevation: np.ndarray,
+    roughness: np.ndarray,
+    count: np.ndarray,
+    max_height: np.ndarray,
+) -> None:
+    """The per-cell layers of moments `a` into cell (i, j): mean z, std of z, highest z and
+    the count; NaN (count 0) for a cell without points."""
+    n = a[0]
+    if n <= 0.0:
+        elevation[i, j] = np.nan
+        roughness[i, j] = np.nan
+        max_height[i, j] = np.nan
+        count[i, j] = 0.0
+        return
+    mz = a[3] / n
+    elevation[i, j] = np.float32(mz + z_ref)
+    var = a[9] / n - mz * mz
+    roughness[i, j] = np.float32(math.sqrt(var) if var > 0.0 else 0.0)
+    max_height[i, j] = zmax_v
+    count[i, j] = np.float32(n)
+
+
 @numba.njit(cache=True, nogil=True)
 def _row_moments(
     acc: np.ndarray,
@@ -246,22 +275,12 @@ def _row_moments(
             sj -= w
         a = acc[si, sj]
         n = a[0]
+        if write_layers:
+            _cell_layers(a, zmax[si, sj], z_ref, i, j, elevation, roughness, count, max_height)
         if n <= 0.0:
-            if write_layers:
-                elevation[i, j] = np.nan
-                roughness[i, j] = np.nan
-                max_height[i, j] = np.nan
-                count[i, j] = 0.0
             for m in range(N_MOMENTS):
                 g[m, j] = 0.0
             continue
-        if write_layers:
-            mz = a[3] / n
-            elevation[i, j] = np.float32(mz + z_ref)
-            var = a[9] / n - mz * mz
-            roughness[i, j] = np.float32(math.sqrt(var) if var > 0.0 else 0.0)
-            max_height[i, j] = zmax[si, sj]
-            count[i, j] = np.float32(n)
         cx = (j + 0.5) * res
         g[0, j] = n
         g[1, j] = a[1] + n * cx
@@ -509,21 +528,8 @@ def update_layers(
                 continue
             dirty[r, c] = 0
             a = acc[r, c]
-            n = a[0]
-            if n <= 0.0:
-                elevation[r, c] = np.nan
-                roughness[r, c] = np.nan
-                max_height[r, c] = np.nan
-                count[r, c] = 0.0
-                gst[r, c, :] = 0.0
-            else:
-                mz = a[3] / n
-                elevation[r, c] = np.float32(mz + z_ref)
-                var = a[9] / n - mz * mz
-                roughness[r, c] = np.float32(math.sqrt(var) if var > 0.0 else 0.0)
-                max_height[r, c] = zmax[r, c]
-                count[r, c] = np.float32(n)
-                _translate(a, (c + 0.5) * res, cy, gst[r, c])
+            _cell_layers(a, zmax[r, c], z_ref, r, c, elevation, roughness, count, max_height)
+            _translate(a, (c + 0.5) * res, cy, gst[r, c])  # all zero for an empty cell
             for dr in range(-1, 2):
                 rr = r + dr
                 rr = rr + h if rr < 0 else (rr - h if rr >= h else rr)
