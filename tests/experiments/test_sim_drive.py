@@ -26,7 +26,9 @@ def test_samples_over_rocks_feel_harsher_than_flat_ground() -> None:
     log = drive(world, arte, [(-10.0, 0.0), (11.0, 0.0)], speed_mps=0.8)
     assert log.reason in ("path_end", "goal")
     samples = arte.recent_samples()
-    xs = np.array([s.x for s in samples])
+    # samples are in the odom frame (its origin: the start); the rocks are placed in the world
+    at = world.odom_origin.transform_points(np.array([[s.x, s.y, 0.0] for s in samples]))
+    xs = at[:, 0].astype(np.float64)
     costs = np.array([s.cost for s in samples])
     on_rocks = costs[(xs > 1.5) & (xs < 7.5)]
     flat = costs[(xs < -1.0) | (xs > 9.5)]
@@ -40,11 +42,11 @@ def test_samples_over_rocks_feel_harsher_than_flat_ground() -> None:
 def test_path_follower_reaches_the_end_of_an_l_shaped_path() -> None:
     world = flat_world()
     follower = PurePursuit([(-10.0, 0.0), (-4.0, 0.0), (-4.0, 5.0)], speed_mps=0.8)
-    pose = world._last_pose
+    pose = world.pose
     for _ in range(600):
         cmd = follower.command(pose)
         if cmd is None:
             break
-        pose = world.step(cmd).pose
+        pose = world.step(cmd).true_pose
     assert cmd is None
     assert np.hypot(pose.position[0] + 4.0, pose.position[1] - 5.0) < 0.7

@@ -54,8 +54,7 @@ def test_returns_from_the_robot_itself_never_enter_the_map() -> None:
     rng = np.random.default_rng(1)
     arte = Arte(ArteConfig(method="mean"))
     base = Pose.from_xyz_rpy(0.0, 0.0, 0.165)
-    lidar = Pose.from_xyz_rpy(0.1, 0.0, 0.165 + 0.45)
-    arte.process(pose=base, scan=_ground_scan(rng, with_body=True), scan_pose=lidar)
+    arte.process(pose=base, scan=_ground_scan(rng, with_body=True))
     assert arte.self_points == 3000
     lay = arte.map.layers()  # type: ignore[union-attr]
     assert np.nanmax(lay.max_height) < 0.02  # nothing above the ground anywhere
@@ -66,7 +65,7 @@ def test_returns_from_the_robot_itself_never_enter_the_map() -> None:
 def test_scan_needs_a_pose_and_the_right_types() -> None:
     arte = Arte(ArteConfig(method="mean"))
     scan = _ground_scan(np.random.default_rng(0), with_body=False)
-    with pytest.raises(InputError, match="needs scan_pose"):
+    with pytest.raises(InputError, match="needs an odometry pose"):
         arte.process(scan=scan)
     with pytest.raises(InputError, match="pose must be a Pose"):
         arte.process(pose=(0.0, 0.0, 0.0))  # type: ignore[arg-type]
@@ -88,7 +87,6 @@ def test_resume_after_a_checkpoint_is_bit_identical(offline, tmp_path: Path) -> 
     a.process(
         pose=Pose.from_xyz_rpy(0.0, 0.0, 0.165),
         scan=_ground_scan(np.random.default_rng(2), False),
-        scan_pose=Pose.from_xyz_rpy(0.1, 0.0, 0.615),
         learn=False,
     )
     a.add_samples(mixed(["grass"], 3, BEFORE, np.random.default_rng(9)))  # pending at save

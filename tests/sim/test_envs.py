@@ -30,7 +30,7 @@ def test_environment_is_sane(env: str, condition: str) -> None:
         out = world.step((0.8, 0.1))
         assert np.isfinite(out.imu.linear_acceleration).all()
         assert np.isfinite(out.imu.angular_velocity).all()
-        assert all(math.isfinite(v) for v in (*out.pose.position, *out.odom.position))
+        assert all(math.isfinite(v) for v in (*out.true_pose.position, *out.odom.position))
         if out.scan is not None:
             scans += 1
             assert len(out.scan) > 1000
@@ -57,7 +57,7 @@ def test_same_seed_same_trajectory() -> None:
         poses, acc = [], []
         for k in range(30):
             out = w.step((0.8, 0.4 * math.sin(k / 5)))
-            poses.append(out.pose.position)
+            poses.append(out.true_pose.position)
             acc.append(out.imu.linear_acceleration)
         runs.append((np.array(poses), np.concatenate(acc), out.scan.points if out.scan else None))
     np.testing.assert_array_equal(runs[0][0], runs[1][0])

@@ -16,13 +16,13 @@ pytestmark = pytest.mark.sim
 def test_flat_ground_ranges_match_geometry(flat: SimWorld) -> None:
     flat.reset()
     out = flat.step((0.0, 0.0))
-    assert out.scan is not None and out.scan_pose is not None
+    assert out.scan is not None and flat.last_lidar_pose is not None
     assert out.scan.frame == "lidar"
     pts = out.scan.points.astype(np.float64)
     rng = np.linalg.norm(pts, axis=1)
-    rot = out.scan_pose.rotation_matrix()
+    rot = flat.last_lidar_pose.rotation_matrix()
     world_dir = (pts / rng[:, None]) @ rot.T
-    z0 = out.scan_pose.position[2]
+    z0 = flat.last_lidar_pose.position[2]
     ground = world_dir[:, 2] < -0.01
     expected = (0.0 - z0) / world_dir[ground, 2]
     residual = rng[ground] - expected
@@ -31,7 +31,7 @@ def test_flat_ground_ranges_match_geometry(flat: SimWorld) -> None:
     assert abs(residual.mean()) < 0.2 * sigma
     assert residual.std() == pytest.approx(sigma, rel=0.15)
     # world points lie on the plane z = 0 within the noise
-    zw = out.scan.to_world(out.scan_pose).points[:, 2]
+    zw = out.scan.to_world(flat.last_lidar_pose).points[:, 2]
     assert np.abs(zw).max() < 6 * sigma
     # nothing closer than the chassis corners: the robot does not see itself
     assert rng.min() > 0.9

@@ -29,23 +29,23 @@ def test_straight_drive_at_commanded_speed(flat: SimWorld, speed: float) -> None
     flat.reset()
     a = _drive(flat, (speed, 0.0), 1.5)  # accelerate
     b = _drive(flat, (speed, 0.0), 3.0)
-    measured = math.dist(a.pose.position[:2], b.pose.position[:2]) / (b.time_s - a.time_s)
+    measured = math.dist(a.true_pose.position[:2], b.true_pose.position[:2]) / (b.time_s - a.time_s)
     assert measured == pytest.approx(speed, rel=0.10)
-    assert abs(b.pose.position[1]) < 0.1  # straight
-    assert abs(b.pose.yaw_rad) < 0.05
+    assert abs(b.true_pose.position[1]) < 0.1  # straight
+    assert abs(b.true_pose.yaw_rad) < 0.05
 
 
 def test_turns_in_place(flat: SimWorld) -> None:
     flat.reset()
     a = _drive(flat, (0.0, 1.0), 1.0)  # spin up
     turned = 0.0
-    yaw_prev = a.pose.yaw_rad
+    yaw_prev = a.true_pose.yaw_rad
     for _ in range(40):  # two seconds, unwrapped
         c = flat.step((0.0, 1.0))
-        turned += math.remainder(c.pose.yaw_rad - yaw_prev, 2 * math.pi)
-        yaw_prev = c.pose.yaw_rad
+        turned += math.remainder(c.true_pose.yaw_rad - yaw_prev, 2 * math.pi)
+        yaw_prev = c.true_pose.yaw_rad
     assert turned / 2.0 == pytest.approx(1.0, rel=0.3)  # rad/s
-    assert math.dist(a.pose.position[:2], c.pose.position[:2]) < 0.1  # in place
+    assert math.dist(a.true_pose.position[:2], c.true_pose.position[:2]) < 0.1  # in place
     assert c.imu.angular_velocity[:, 2].mean() == pytest.approx(1.0, rel=0.3)
 
 
@@ -69,7 +69,8 @@ def test_odometry_drift_is_configurable() -> None:
     for w in (exact, drifting):
         w.reset()
         out = _drive(w, (1.0, 0.0), 4.0)
-        err = math.dist(out.odom.position[:2], out.pose.position[:2])
+        placed = w.odom_origin.compose(out.odom)  # the odometry in the world frame
+        err = math.dist(placed.position[:2], out.true_pose.position[:2])
         if w is exact:
             assert err < 0.02
         else:
@@ -98,7 +99,7 @@ def test_leaving_the_world_ends_the_episode_cleanly() -> None:
         if out.done:
             break
     assert out is not None and out.done and out.reason == "left_world"
-    assert all(math.isfinite(v) for v in out.pose.position)
+    assert all(math.isfinite(v) for v in out.true_pose.position)
     with pytest.raises(SimulationError):
         world.step((1.0, 0.0))
     world.reset()
@@ -113,7 +114,7 @@ def test_reaching_the_goal_ends_the_episode() -> None:
         if out.done:
             break
     assert out.reason == "goal"
-    assert math.dist(out.pose.position[:2], world.goal) <= world.config.goal_radius_m
+    assert math.dist(out.true_pose.position[:2], world.goal) <= world.config.goal_radius_m
 
 
 def test_blocked_robot_is_stuck() -> None:

@@ -31,7 +31,7 @@ def test_rock_gives_vertical_acceleration_peak() -> None:
     for name, w in (("rock", rock), ("flat", plain)):
         w.reset()
         az, outs = _vertical(w, 8.0)
-        assert outs[-1].pose.position[0] > -6.0  # it drove over
+        assert outs[-1].true_pose.position[0] > -6.0  # it drove over
         peaks[name] = float(np.abs(az - 9.81).max())
     assert peaks["rock"] > 3.0 * peaks["flat"]
     assert peaks["rock"] > 3.0
@@ -47,8 +47,8 @@ def test_vegetation_seen_by_lidar_yet_passable() -> None:
     plain = flat_world()
     world.reset()
     out = world.step((0.0, 0.0))
-    assert out.scan is not None and out.scan_pose is not None
-    pts = out.scan.to_world(out.scan_pose).points
+    assert out.scan is not None and world.last_lidar_pose is not None
+    pts = out.scan.to_world(world.last_lidar_pose).points
     labels = world.last_scan_labels
     veg = pts[labels == 1]
     assert len(veg) > 100  # the LiDAR sees the bush
@@ -59,15 +59,15 @@ def test_vegetation_seen_by_lidar_yet_passable() -> None:
     plain.reset()
     az_veg, outs = _vertical(world, 20.0)
     az_flat, outs_flat = _vertical(plain, 20.0)
-    assert outs[-1].pose.position[0] > 0.5  # passed through the bush, not stuck
+    assert outs[-1].true_pose.position[0] > 0.5  # passed through the bush, not stuck
     assert not outs[-1].done
     assert world.stats.vegetation_time_s > 5.0
     # inside the bush (x in [-5, -1]) it shakes more and is held back by the drag
-    x = np.repeat([o.pose.position[0] for o in outs], 10)
+    x = np.repeat([o.true_pose.position[0] for o in outs], 10)
     inside = (x > -5.0) & (x < -1.0)
     assert inside.sum() > 100
     assert az_veg[inside].std() > 2.0 * az_flat.std()
-    assert outs[-1].pose.position[0] < outs_flat[-1].pose.position[0]
+    assert outs[-1].true_pose.position[0] < outs_flat[-1].true_pose.position[0]
 
 
 def test_soft_ground_damps_the_same_roughness() -> None:

@@ -22,7 +22,7 @@ import torch
 
 from arte.bench.mapping import bincount_reference
 from arte.core.types import ImuBatch, PointCloud, Pose
-from arte.costmap.build import CostmapConfig
+from arte.costmap.build import CostmapConfig, model_costmap
 from arte.mapping.config import GridMapConfig
 from arte.mapping.synthetic import DemoTerrain, LidarModel, scan_heightfield
 from arte.pipeline.arte import Arte, train_offline
@@ -76,15 +76,18 @@ def _scans(terrain: DemoTerrain, n: int, lidar: LidarModel) -> list[tuple[Pose, 
 
 
 def _patchifier_costmap(arte: Arte) -> None:
-    """The plain costmap: cut every patch at the stride, classify the batch."""
-    assert arte.model is not None and arte._cn is not None
-    cfg = arte.config.costmap
-    x = torch.from_numpy(arte._cn)[None]
-    patches = torch.nn.functional.unfold(x, cfg.patch_cells, stride=cfg.stride_cells)
-    n = cfg.patch_cells
-    patches = patches[0].T.reshape(-1, 3, n, n)
-    with torch.no_grad():
-        torch.softmax(arte.model(patches), dim=1)
+    """The plain costmap: cut every cell's footprint mosaic, classify the batch."""
+    assert arte.model is not None and arte._cn is not None and arte.map is not None
+    assert arte._known is not None and arte._lethal is not None
+    model_costmap(
+        arte.model,
+        arte._cn,
+        arte._known,
+        arte._lethal,
+        arte.map.spec,
+        replace(arte.config.costmap, robot=arte.robot),
+        plain=True,
+    )
 
 
 def run_one(
@@ -122,8 +125,8 @@ def run_one(
     ref_insert: list[float] = []
     ref_costmap: list[float] = []
     t = 0.0
-    x0 = scans[0][0].position[0] - 0.1
     imu_rng = np.random.default_rng(1)
+    extrinsic_inv = arte.robot.lidar_extrinsic.inverse()
     warm_cycles = 5  # untimed cycles first: numba's cached kernels load on first use
     for k in range(cycles + warm_cycles):
         if k == warm_cycles:
@@ -134,11 +137,6 @@ def run_one(
         pose_s, local = scans[k % len(scans)]
         lap = k // len(scans)
         shift = np.float32(lap * len(scans) * SPEED_MPS / SCAN_HZ)
-        poses = []
-        n_pose = int(POSE_HZ / SCAN_HZ)
-        for j in range(n_pose):
-            tj = t + (j + 1) / POSE_HZ
-            poses.append(Pose.from_xyz_rpy(x0 + SPEED_MPS * tj, 0.0, 0.0, stamp_s=tj))
         n_imu = int(IMU_HZ / SCAN_HZ)
         ts = t + (np.arange(n_imu) + 1) / IMU_HZ
         acc = np.zeros((n_imu, 3), np.float32)
@@ -150,8 +148,17 @@ def run_one(
             pose_s.orientation,
             t,
         )
+        # The odometry of the base (odom frame = the scans' frame), at POSE_HZ, the last at
+        # the scan's stamp: ARTE places the scan with it and the extrinsic.
+        base_at_scan = lidar_pose.compose(extrinsic_inv)
+        poses = []
+        n_pose = int(POSE_HZ / SCAN_HZ)
+        for j in range(n_pose):
+            dt = (j + 1 - n_pose) / POSE_HZ
+            bx, by, bz = base_at_scan.position
+            poses.append(Pose((bx + SPEED_MPS * dt, by, bz), base_at_scan.orientation, t + dt))
         scan = PointCloud(local, "lidar", t)
-        arte.process(pose=poses, imu=imu, scan=scan, scan_pose=lidar_pose)
+        arte.process(pose=poses, imu=imu, scan=scan)
         # The plain reference of the two map-sized stages, on the same data.
         world = scan.to_world(lidar_pose).points
         t0 = time.perf_counter()

@@ -52,6 +52,11 @@ class RobotGeometry:
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"RobotGeometry.{name} must be > 0, got {v!r}")
 
+    @property
+    def lidar_extrinsic(self) -> Pose:
+        """The base -> LiDAR pose (axes aligned with the body, at `lidar_xyz_m`)."""
+        return Pose(self.lidar_xyz_m)
+
     def wheel_offsets(self) -> F64:
         """(4, 2) wheel contact points in the body frame: front-left, front-right, rear-left,
         rear-right."""

@@ -121,6 +121,30 @@ class Pose:
             dtype=np.float64,
         )
 
+    def compose(self, other: Pose) -> Pose:
+        """`self` ∘ `other`: the pose of `other`'s frame when `other` is given in this pose's
+        frame (odom_T_base.compose(base_T_lidar) = odom_T_lidar). Stamped with the later of
+        the two stamps (a static transform carries 0, as in TF)."""
+        rot = self.rotation_matrix()
+        pos = rot @ np.asarray(other.position) + np.asarray(self.position)
+        w1, x1, y1, z1 = self.orientation
+        w2, x2, y2, z2 = other.orientation
+        q = (
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        )
+        stamp = max(self.stamp_s, other.stamp_s)
+        return Pose((float(pos[0]), float(pos[1]), float(pos[2])), q, stamp)
+
+    def inverse(self) -> Pose:
+        """The inverse transform (a_T_b -> b_T_a), same stamp."""
+        rot = self.rotation_matrix()
+        pos = -(rot.T @ np.asarray(self.position))
+        w, x, y, z = self.orientation
+        return Pose((float(pos[0]), float(pos[1]), float(pos[2])), (w, -x, -y, -z), self.stamp_s)
+
     def transform_points(self, points_body: FloatArray) -> F32:
         """Map (N, 3) points from the body frame to the world frame; returns float32 (N, 3)."""
         pts = np.asarray(points_body, dtype=np.float64)
@@ -128,6 +152,34 @@ class Pose:
             raise InputError(f"points must have shape (N, 3), got {pts.shape}")
         out = pts @ self.rotation_matrix().T + np.asarray(self.position)
         return out.astype(np.float32)
+
+
+def interpolate_pose(a: Pose, b: Pose, stamp_s: float) -> Pose:
+    """The pose at `stamp_s` between `a` and `b` (linear in position, spherical-linear in
+    orientation; clamped to [a.stamp_s, b.stamp_s]), as TF interpolates a transform."""
+    span = b.stamp_s - a.stamp_s
+    t = 0.0 if span <= 0 else min(max((stamp_s - a.stamp_s) / span, 0.0), 1.0)
+    pa, pb = np.asarray(a.position), np.asarray(b.position)
+    pos = pa + t * (pb - pa)
+    qa, qb = np.asarray(a.orientation), np.asarray(b.orientation)
+    dot = float(qa @ qb)
+    if dot < 0:
+        qb, dot = -qb, -dot
+    if dot > 0.9995:
+        q = qa + t * (qb - qa)
+    else:
+        theta = math.acos(min(dot, 1.0))
+        q = (math.sin((1 - t) * theta) * qa + math.sin(t * theta) * qb) / math.sin(theta)
+    return Pose(
+        (float(pos[0]), float(pos[1]), float(pos[2])),
+        (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+        a.stamp_s + t * span if span > 0 else a.stamp_s,
+    )
+
+
+FIXED_FRAMES = ("odom", "world", "map")
+"""Frames a map may be built in: fixed frames, not a sensor's. On a robot the map lives in
+"odom" (odom -> base_link -> lidar, as TF names them)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,6 +204,10 @@ class PointCloud:
     def to_world(self, pose: Pose) -> PointCloud:
         """The same points in the world frame, given the pose of `frame` in the world."""
         return PointCloud(pose.transform_points(self.points), "world", self.stamp_s)
+
+    def transformed(self, pose: Pose, frame: str) -> PointCloud:
+        """The same points in `frame`, given the pose of this cloud's frame in `frame`."""
+        return PointCloud(pose.transform_points(self.points), frame, self.stamp_s)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,17 +1,35 @@
 """Dense inference of C_r over the map (paper Sec. IV-D): the costmap the planner reads.
 
-The costmap has one cell per patch position at a stride of `stride_cells` map cells: cell (i, j)
-is the N x N patch whose top-left map cell is (i * s, j * s), so its centre lies N/2 cells further
-on. Its cost is the model's expected class scaled to [0, 1], its uncertainty the predictive
-entropy over log K; it is lethal where any cell of the patch is in the constraint map (the
-paper's "sliced patch higher than the threshold", conservative by half a patch) and unknown where
-fewer than `min_known_fraction` of the patch's cells were observed.
+**The costmap's footprint is the training footprint.** A costmap cell is a place for the robot's
+centre; its cost is Π_θ on exactly the mosaic a sample there would have: the four N/2 x N/2
+wheel patches cut around the wheel contact points (`supervision.patches.cut_wheel_patch`, with
+the robot geometry's wheel offsets), for the robot at that place with heading h, h running over
+`CostmapConfig.headings_rad` (map frame; the probabilities are averaged over the headings).
+
+Geometry: costmap cell (i, j) covers map cells (s i .. s i + s - 1, s j .. s j + s - 1) for the
+stride s = `stride_cells`; the robot's centre is placed at the centre of map cell
+(s i + s // 2, s j + s // 2) (the costmap cell's centre for odd s). The costmap's GridSpec shares
+the map's origin. A wheel at offset (dx, dy) (rotated by h) sits in map cell
+(r + floor(0.5 + dy / res), c + floor(0.5 + dx / res)): what `GridSpec.world_to_index` gives at
+that pose, so the costmap and the sample generator cut the same cells.
+
+Fast path (`WheelPatchNet`): the wheel embedding is computed once per needed phase of the
+stride (a strided convolution over the zero-padded map), the four embeddings of a cell are
+gathered at the wheel offsets, and the 2 x 2 combination runs as one 1 x 1 convolution over
+their concatenation: for one heading about as much work as one dense pass of the network.
+Any other model gets the plain path: every mosaic cut and classified in batches (the reference
+of the tests and of `arte bench cycle`).
+
+Cost = E[class] / (K - 1) under the (heading-averaged) softmax; uncertainty = its entropy over
+log K; unknown where the wheel patches' observed fraction is below `min_known_fraction`
+(outside the map counts as unobserved, as in the sample generator); lethal where a constraint
+cell lies under the robot's body rectangle at any of the headings.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -20,21 +38,25 @@ import torch
 import torch.nn.functional as F
 
 from arte.core.errors import ConfigError, InputError
+from arte.core.robot import RobotGeometry
 from arte.core.types import F32, GridSpec
 from arte.costmap.types import Costmap
 
 
-class DenseModel(Protocol):
-    """What the costmap needs of Π_θ: per-patch logits over a whole map.
+class FootprintModel(Protocol):
+    """What the fast costmap path needs of Π_θ (`WheelPatchNet` has it).
 
-    `dense(x, stride)` maps (B, 3, H, W) to (B, K, H', W'), output (i, j) being the patch with
-    top-left cell (i * stride, j * stride). Models without a stride argument are evaluated at
-    stride 1 and subsampled.
+    `embed(x, stride)`: (B, C_in, H, W) -> (B, C, H', W'), the wheel embedding of the N/2 x N/2
+    window with top-left (i * stride, j * stride). `combine(e)`: (B, 4 C, h, w), the four wheel
+    embeddings concatenated in the mosaic's quadrant order (FL, FR, RL, RR) -> (B, K, h, w)
+    logits.
     """
 
     patch_size: int
 
-    def dense(self, x: torch.Tensor, stride: int) -> torch.Tensor: ...
+    def embed(self, x: torch.Tensor, stride: int) -> torch.Tensor: ...
+
+    def combine(self, e: torch.Tensor) -> torch.Tensor: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,58 +64,157 @@ class CostmapConfig:
     """How the costmap is made.
 
     Attributes:
-        stride_cells: map cells between costmap cells (5 = one wheel patch = 0.25 m; 1 = every
-            cell, 25 times the work).
-        patch_cells: N, the model's patch side in cells.
-        min_known_fraction: patches with fewer observed cells are unknown.
+        stride_cells: map cells per costmap cell (5 = one wheel patch = 0.25 m at 0.05 m).
+        patch_cells: N, the model's patch side in cells (N/2 per wheel patch).
+        min_known_fraction: cells whose wheel patches are less observed are unknown.
+        headings_rad: robot headings (map frame) the footprint is evaluated at; the cost is the
+            mean over them. Default one heading, the map's x axis: measured in docs/arte.md
+            (the terrain's feel is nearly isotropic, and each heading costs one more pass).
     """
 
     stride_cells: int = 5
     patch_cells: int = 10
     min_known_fraction: float = 0.5
+    headings_rad: tuple[float, ...] = (0.0,)
+    robot: RobotGeometry = field(default_factory=RobotGeometry)
 
     def __post_init__(self) -> None:
         if self.stride_cells < 1:
             raise ConfigError(f"stride_cells must be >= 1, got {self.stride_cells}")
-        if self.patch_cells < 2:
-            raise ConfigError(f"patch_cells must be >= 2, got {self.patch_cells}")
+        if self.patch_cells < 2 or self.patch_cells % 2:
+            raise ConfigError(f"patch_cells must be even and >= 2, got {self.patch_cells}")
         if not 0.0 <= self.min_known_fraction <= 1.0:
             raise ConfigError(
                 f"min_known_fraction must be in [0, 1], got {self.min_known_fraction}"
             )
+        if not self.headings_rad or not all(math.isfinite(h) for h in self.headings_rad):
+            raise ConfigError(f"headings_rad must be finite angles, got {self.headings_rad!r}")
 
 
 def costmap_spec(spec: GridSpec, config: CostmapConfig) -> GridSpec:
-    """Geometry of the costmap of a map with geometry `spec`."""
-    s, n = config.stride_cells, config.patch_cells
+    """Geometry of the costmap of a map with geometry `spec` (same origin, s times coarser)."""
+    s = config.stride_cells
     h, w = spec.shape
-    if h < n or w < n:
-        raise InputError(f"map {spec.shape} is smaller than the patch {n}")
-    shape = ((h - n) // s + 1, (w - n) // s + 1)
-    off = (n / 2 - s / 2) * spec.resolution_m
-    return GridSpec(
-        spec.resolution_m * s, shape, (spec.origin_xy[0] + off, spec.origin_xy[1] + off)
-    )
+    if h < s or w < s:
+        raise InputError(f"map {spec.shape} is smaller than one costmap cell ({s} cells)")
+    return GridSpec(spec.resolution_m * s, (h // s, w // s), spec.origin_xy)
 
 
-def _pool_masks(
-    known: npt.NDArray[np.bool_], lethal: npt.NDArray[np.bool_], config: CostmapConfig
-) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
-    n, s = config.patch_cells, config.stride_cells
-    k = torch.from_numpy(known.astype(np.float32))[None, None]
-    frac = F.avg_pool2d(k, n, s)[0, 0].numpy()
-    le = torch.from_numpy(lethal.astype(np.float32))[None, None]
-    lethal_c = F.max_pool2d(le, n, s)[0, 0].numpy() > 0
-    return frac < config.min_known_fraction, lethal_c
+def costmap_centers_index(spec: GridSpec, config: CostmapConfig) -> npt.NDArray[np.int64]:
+    """(Hc, Wc, 2) map (row, col) of the robot centre of every costmap cell."""
+    cs = costmap_spec(spec, config)
+    s = config.stride_cells
+    r = np.arange(cs.shape[0]) * s + s // 2
+    c = np.arange(cs.shape[1]) * s + s // 2
+    rr, cc = np.meshgrid(r, c, indexing="ij")
+    return np.stack([rr, cc], axis=-1).astype(np.int64)
+
+
+def wheel_offsets_cells(
+    robot: RobotGeometry, heading_rad: float, resolution_m: float
+) -> npt.NDArray[np.int64]:
+    """(4, 2) (row, col) offsets from the robot's centre cell to its wheels' cells at a heading
+    (order FL, FR, RL, RR), for a centre at a cell centre: floor(0.5 + d / res)."""
+    off = robot.wheel_offsets()
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    dx = c * off[:, 0] - s * off[:, 1]
+    dy = s * off[:, 0] + c * off[:, 1]
+    return np.stack(
+        [np.floor(0.5 + dy / resolution_m), np.floor(0.5 + dx / resolution_m)], axis=1
+    ).astype(np.int64)
+
+
+def body_kernel(
+    robot: RobotGeometry, headings_rad: tuple[float, ...], resolution_m: float
+) -> npt.NDArray[np.bool_]:
+    """(2R+1, 2R+1) bool: cells whose centre lies under the robot's body rectangle at any of
+    the headings, for the robot's centre at the kernel's centre cell."""
+    half = 0.5 * math.hypot(robot.length_m, robot.width_m)
+    r = math.ceil(half / resolution_m)
+    d = np.arange(-r, r + 1) * resolution_m
+    yy, xx = np.meshgrid(d, d, indexing="ij")
+    out = np.zeros(xx.shape, bool)
+    for h in headings_rad:
+        c, s = math.cos(h), math.sin(h)
+        along = c * xx + s * yy
+        across = -s * xx + c * yy
+        out |= (np.abs(along) <= robot.length_m / 2) & (np.abs(across) <= robot.width_m / 2)
+    return out
 
 
 def _check(cn: np.ndarray, known: np.ndarray, lethal: np.ndarray, spec: GridSpec) -> None:
     h, w = spec.shape
-    if cn.shape != (3, h, w) or cn.dtype != np.float32:
-        raise InputError(f"cn must be a (3, {h}, {w}) float32 array, got {cn.shape} {cn.dtype}")
+    if not isinstance(cn, np.ndarray) or cn.shape != (3, h, w) or cn.dtype != np.float32:
+        got = f"{cn.shape} {cn.dtype}" if isinstance(cn, np.ndarray) else type(cn).__name__
+        raise InputError(f"cn must be a (3, {h}, {w}) float32 array, got {got}")
     for name, m in (("known", known), ("lethal", lethal)):
-        if m.shape != (h, w) or m.dtype != np.bool_:
-            raise InputError(f"{name} must be a ({h}, {w}) bool array, got {m.shape} {m.dtype}")
+        if not isinstance(m, np.ndarray) or m.shape != (h, w) or m.dtype != np.bool_:
+            got = f"{m.shape} {m.dtype}" if isinstance(m, np.ndarray) else type(m).__name__
+            raise InputError(f"{name} must be a ({h}, {w}) bool array, got {got}")
+
+
+class _Layout:
+    """Index arithmetic shared by every path: padding and, per heading and wheel, where the
+    wheel patch of costmap cell (0, 0) starts in the padded map."""
+
+    def __init__(self, spec: GridSpec, config: CostmapConfig) -> None:
+        self.config = config
+        self.cspec = costmap_spec(spec, config)
+        self.half = config.patch_cells // 2
+        self.lo = self.half // 2  # cells of a wheel patch before its centre cell
+        s = config.stride_cells
+        res = spec.resolution_m
+        self.offsets = [wheel_offsets_cells(config.robot, h, res) for h in config.headings_rad]
+        self.kernel = body_kernel(config.robot, config.headings_rad, res)
+        reach = max(int(np.abs(o).max()) for o in self.offsets) + self.half
+        self.pad = max(reach, self.kernel.shape[0] // 2) + s
+        # top-left (row, col) in the padded map of wheel q's patch for costmap cell (0, 0)
+        self.starts = [self.pad + s // 2 + o - self.lo for o in self.offsets]
+
+    def pad_map(self, x: torch.Tensor) -> torch.Tensor:
+        p = self.pad
+        return F.pad(x, (p, p, p, p))
+
+
+def _wheel_sums(layout: _Layout, grid: torch.Tensor) -> list[list[torch.Tensor]]:
+    """Per heading and wheel, (Hc, Wc) sums of `grid` (1, 1, H, W) over each cell's wheel
+    patch (zero padding outside the map): one strided pooling per wheel, only where needed."""
+    s, (hc, wc), half = layout.config.stride_cells, layout.cspec.shape, layout.half
+    gp = layout.pad_map(grid)
+    out = []
+    for starts in layout.starts:
+        sums = []
+        for r0, c0 in starts:
+            win = gp[:, :, r0 : r0 + s * (hc - 1) + half, c0 : c0 + s * (wc - 1) + half]
+            sums.append(F.avg_pool2d(win, half, stride=s)[0, 0] * (half * half))
+        out.append(sums)
+    return out
+
+
+def _pooled_known(layout: _Layout, known: npt.NDArray[np.bool_]) -> torch.Tensor:
+    """(Hc, Wc) mean over the headings of the wheel patches' observed fraction."""
+    sums = _wheel_sums(layout, torch.from_numpy(known.astype(np.float32))[None, None])
+    n = layout.half * layout.half * 4 * len(sums)
+    return torch.stack([s for per in sums for s in per]).sum(0) / n
+
+
+def _pooled_lethal(layout: _Layout, lethal: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+    s, (hc, wc) = layout.config.stride_cells, layout.cspec.shape
+    if not lethal.any():
+        return np.zeros((hc, wc), bool)
+    r = layout.kernel.shape[0] // 2
+    lp = layout.pad_map(torch.from_numpy(lethal.astype(np.float32))[None, None])
+    top = layout.pad + s // 2 - r
+    rows = np.flatnonzero(layout.kernel.any(axis=1))
+    cols = np.flatnonzero(layout.kernel.any(axis=0))
+    box = layout.kernel[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    if box.all():  # an axis-aligned rectangle: a max pooling
+        win = lp[:, :, top + rows[0] :, top + cols[0] :]
+        hit = F.max_pool2d(win, box.shape, stride=s)[0, 0, :hc, :wc]
+    else:
+        k = torch.from_numpy(layout.kernel.astype(np.float32))[None, None]
+        hit = F.conv2d(lp[:, :, top:, top:], k, stride=s)[0, 0, :hc, :wc]
+    return (hit > 0).numpy()
 
 
 def mean_costmap(
@@ -103,33 +224,100 @@ def mean_costmap(
     spec: GridSpec,
     config: CostmapConfig | None = None,
 ) -> Costmap:
-    """The paper's rule-based Mean: the equal-weight average of the three C_n channels, averaged
-    over each patch's observed cells; uncertainty 0 where observed."""
+    """The paper's rule-based Mean: the equal-weight average of the three C_n channels over the
+    observed cells of the footprint's wheel patches (mean over the headings); uncertainty 0
+    where observed."""
     cfg = config or CostmapConfig()
     _check(cn, known, lethal, spec)
-    n, s = cfg.patch_cells, cfg.stride_cells
-    c = torch.from_numpy(cn.mean(axis=0) * known)[None, None]
-    k = torch.from_numpy(known.astype(np.float32))[None, None]
-    num = F.avg_pool2d(c, n, s)[0, 0].numpy()
-    den = F.avg_pool2d(k, n, s)[0, 0].numpy()
-    cost = np.where(den > 0, num / np.maximum(den, 1e-9), 0.0).astype(np.float32)
-    unknown, lethal_c = _pool_masks(known, lethal, cfg)
-    unc = unknown.astype(np.float32)
-    return Costmap(costmap_spec(spec, cfg), np.clip(cost, 0, 1), unc, lethal_c, unknown)
+    lay = _Layout(spec, cfg)
+    hc, wc = lay.cspec.shape
+    csums = _wheel_sums(lay, torch.from_numpy(cn.mean(axis=0) * known)[None, None])
+    ksums = _wheel_sums(lay, torch.from_numpy(known.astype(np.float32))[None, None])
+    cost = torch.zeros((hc, wc))
+    for cs, ks in zip(csums, ksums, strict=True):
+        num, den = sum(cs), sum(ks)
+        assert isinstance(num, torch.Tensor) and isinstance(den, torch.Tensor)
+        cost += torch.where(den > 0, num / den.clamp_min(1e-9), torch.zeros(()))
+    cost_np = (cost / len(lay.starts)).clamp_(0, 1).numpy().astype(np.float32)
+    unknown = (_pooled_known(lay, known) < cfg.min_known_fraction).numpy()
+    return Costmap(
+        lay.cspec, cost_np, unknown.astype(np.float32), _pooled_lethal(lay, lethal), unknown
+    )
+
+
+def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> list[torch.Tensor]:
+    """Per heading, (K, Hc, Wc) logits of the mosaics (fast path)."""
+    s, (hc, wc) = lay.config.stride_cells, lay.cspec.shape
+    xp = lay.pad_map(x)
+    half = lay.half
+    # which embedding rows / cols each phase must cover (every wheel using it takes a window)
+    need: dict[tuple[int, int], list[int]] = {}
+    for starts in lay.starts:
+        for r0, c0 in starts:
+            key = (int(r0) % s, int(c0) % s)
+            kr, kc = int(r0) // s, int(c0) // s
+            lo_r, lo_c, hi_r, hi_c = need.get(key, [kr, kc, kr, kc])
+            need[key] = [min(lo_r, kr), min(lo_c, kc), max(hi_r, kr), max(hi_c, kc)]
+    phases = {}
+    for (pr, pc), (lo_r, lo_c, hi_r, hi_c) in need.items():
+        r_a, c_a = pr + s * lo_r, pc + s * lo_c
+        win = xp[:, :, r_a : r_a + s * (hi_r - lo_r + hc - 1) + half,
+                 c_a : c_a + s * (hi_c - lo_c + wc - 1) + half]  # fmt: skip
+        phases[(pr, pc)] = (model.embed(win, s), lo_r, lo_c)
+    out = []
+    for starts in lay.starts:
+        parts = []
+        for r0, c0 in starts:
+            e, lo_r, lo_c = phases[(int(r0) % s, int(c0) % s)]
+            kr, kc = int(r0) // s - lo_r, int(c0) // s - lo_c
+            parts.append(e[:, :, kr : kr + hc, kc : kc + wc])
+        out.append(model.combine(torch.cat(parts, dim=1))[0])
+    return out
+
+
+def cut_mosaics(cn_known: torch.Tensor, lay: _Layout, starts: np.ndarray) -> torch.Tensor:
+    """(Hc * Wc, 3, N, N): every cell's mosaic for one heading (row-major), from the padded
+    (1, 3, Hp, Wp) map; the plain path and its tests."""
+    s, (hc, wc), half = lay.config.stride_cells, lay.cspec.shape, lay.half
+    quads = []
+    for r0, c0 in starts:
+        win = F.unfold(cn_known[:, :, r0:, c0:], half, stride=s)  # (1, 3 half^2, L)
+        rows = (cn_known.shape[2] - r0 - half) // s + 1
+        cols = (cn_known.shape[3] - c0 - half) // s + 1
+        win = win.view(3, half, half, rows, cols)[:, :, :, :hc, :wc]
+        quads.append(win.permute(3, 4, 0, 1, 2).reshape(hc * wc, 3, half, half))
+    top = torch.cat([quads[0], quads[1]], dim=3)
+    bottom = torch.cat([quads[2], quads[3]], dim=3)
+    return torch.cat([top, bottom], dim=2)
+
+
+def _plain_logits(
+    model: torch.nn.Module, x: torch.Tensor, lay: _Layout, batch: int = 4096
+) -> list[torch.Tensor]:
+    hc, wc = lay.cspec.shape
+    xp = lay.pad_map(x)
+    out = []
+    for starts in lay.starts:
+        mosaics = cut_mosaics(xp, lay, starts)
+        logits = torch.cat([model(mosaics[i : i + batch]) for i in range(0, len(mosaics), batch)])
+        out.append(logits.T.reshape(-1, hc, wc))
+    return out
 
 
 @torch.no_grad()
 def model_costmap(
-    model: DenseModel | torch.nn.Module,
+    model: FootprintModel | torch.nn.Module,
     cn: F32,
     known: npt.NDArray[np.bool_],
     lethal: npt.NDArray[np.bool_],
     spec: GridSpec,
     config: CostmapConfig | None = None,
+    plain: bool = False,
 ) -> Costmap:
-    """The learned costmap: Π_θ over every patch position at the configured stride.
+    """The learned costmap: Π_θ on every cell's footprint mosaic (see the module docstring).
 
-    cost = E[class] / (K - 1) under the model's softmax; uncertainty = entropy / log K.
+    `plain=True` forces the plain path (cut every mosaic, classify in batches) even for a
+    model with the fast path: the reference the fast path is checked and timed against.
     """
     cfg = config or CostmapConfig()
     _check(cn, known, lethal, spec)
@@ -137,32 +325,29 @@ def model_costmap(
         raise InputError(
             f"model patch_size {getattr(model, 'patch_size', None)} != config {cfg.patch_cells}"
         )
-    x = torch.from_numpy(cn)[None]
+    lay = _Layout(spec, cfg)
+    x = torch.from_numpy(cn * known)[None]
     was_training = bool(getattr(model, "training", False))
     if isinstance(model, torch.nn.Module):
         model.eval()
-    dense = getattr(model, "dense", None)
-    if not callable(dense):
-        raise InputError(
-            f"the model must have a dense(x[, stride]) method, got {type(model).__name__}"
-        )
     try:
-        if hasattr(model, "native_stride"):
-            logits = dense(x, cfg.stride_cells)
+        fast = callable(getattr(model, "embed", None)) and callable(getattr(model, "combine", None))
+        if fast and not plain:
+            per_heading = _footprint_logits(model, x, lay)  # type: ignore[arg-type]
+        elif isinstance(model, torch.nn.Module):
+            per_heading = _plain_logits(model, x, lay)
         else:
-            logits = dense(x)[:, :, :: cfg.stride_cells, :: cfg.stride_cells]
+            raise InputError(
+                f"the model must be a torch Module or have embed/combine, got {type(model).__name__}"
+            )
     finally:
         if isinstance(model, torch.nn.Module) and was_training:
             model.train()
-    logp = torch.log_softmax(logits[0].float(), dim=0)
-    p = logp.exp()
+    p = torch.stack([torch.softmax(lg.float(), dim=0) for lg in per_heading]).mean(0)
     k = p.shape[0]
     levels = torch.arange(k, dtype=torch.float32).view(k, 1, 1) / (k - 1)
     cost = (p * levels).sum(0).clamp_(0, 1).numpy()
-    ent = (-(p * logp).sum(0) / math.log(k)).clamp_(0, 1).numpy()
-    unknown, lethal_c = _pool_masks(known, lethal, cfg)
-    cspec = costmap_spec(spec, cfg)
-    if cost.shape != cspec.shape:
-        raise InputError(f"model gave a {cost.shape} costmap, expected {cspec.shape}")
+    ent = (-(p * p.clamp_min(1e-12).log()).sum(0) / math.log(k)).clamp_(0, 1).numpy()
+    unknown = (_pooled_known(lay, known) < cfg.min_known_fraction).numpy()
     ent = np.where(unknown, np.float32(1.0), ent).astype(np.float32)
-    return Costmap(cspec, cost.astype(np.float32), ent, lethal_c, unknown)
+    return Costmap(lay.cspec, cost.astype(np.float32), ent, _pooled_lethal(lay, lethal), unknown)

@@ -85,7 +85,9 @@ class DriveLog:
     """What one drive recorded."""
 
     samples: list[Sample] = field(default_factory=list)
-    poses: list[Pose] = field(default_factory=list)
+    poses: list[Pose] = field(default_factory=list)  # truth (world frame): for scoring only
+    odom: list[Pose] = field(default_factory=list)  # what ARTE got (odom frame)
+    odom_to_world: list[Pose] = field(default_factory=list)  # truth: for scoring only
     losses: list[float] = field(default_factory=list)
     entropies: list[float] = field(default_factory=list)
     reason: str | None = None
@@ -105,25 +107,33 @@ def drive(
 ) -> DriveLog:
     """Follow `path` in `world`, feeding ARTE every control period; stop at the path's end,
     at `max_samples` samples, at `max_time_s` simulated seconds, or when the episode ends.
-    `on_scan` gets every scan in the world frame (self-filtered), e.g. for a global map."""
+
+    The scripted driver follows the world-frame path on the true pose (a person driving the
+    tour); ARTE gets only what a robot has: odometry, IMU, the scan in the LiDAR frame and the
+    base -> LiDAR extrinsic. `on_scan` gets every scan as ARTE placed it (odom frame,
+    self-filtered), e.g. for a global map."""
     log = DriveLog()
     follower = PurePursuit(path, speed_mps)
     out = None
-    pose = world._last_pose  # type: ignore[attr-defined]
+    pose = world.pose  # type: ignore[attr-defined]
+    extrinsic = world.lidar_extrinsic  # type: ignore[attr-defined]
     while True:
         cmd = follower.command(pose)
         if cmd is None:
             log.reason = "path_end"
             break
         out = world.step(cmd)  # type: ignore[attr-defined]
-        pose = out.pose
+        pose = out.true_pose
         before = arte.samples_seen
+        scans_before = arte.scans
         res = arte.process(
-            pose=out.odom, imu=out.imu, scan=out.scan, scan_pose=out.scan_pose, learn=learn
+            pose=out.odom_poses, imu=out.imu, scan=out.scan, extrinsic=extrinsic, learn=learn
         )
-        log.poses.append(out.pose)
-        if on_scan is not None and out.scan is not None and arte.last_scan_world is not None:
-            on_scan(arte.last_scan_world)
+        log.poses.append(out.true_pose)
+        log.odom.append(out.odom)
+        log.odom_to_world.append(world.odom_to_world())  # type: ignore[attr-defined]
+        if on_scan is not None and arte.scans > scans_before and arte.last_scan_map is not None:
+            on_scan(arte.last_scan_map)
         if res.step is not None:
             log.losses.append(res.step.loss)
             log.entropies.append(res.step.entropy)

@@ -70,6 +70,25 @@ class WheelPatchNet(nn.Module):
             raise InputError(f"expected (B, {self.in_channels}, {n}, {n}), got {tuple(x.shape)}")
         return self.features(x).flatten(1)
 
+    def embed(self, x: torch.Tensor, stride: int) -> torch.Tensor:
+        """Wheel embeddings over a map: (B, C_in, H, W) -> (B, width, H', W'), output (i, j)
+        being the embedding of the N/2 x N/2 window with top-left (i * stride, j * stride)."""
+        conv = self.features[0]
+        assert isinstance(conv, nn.Conv2d)
+        e = torch.relu_(torch.nn.functional.conv2d(x, conv.weight, conv.bias, stride=stride))
+        return torch.relu_(self.features[2](e))
+
+    def combine(self, e: torch.Tensor) -> torch.Tensor:
+        """Logits from four wheel embeddings: (B, 4 width, h, w) holding FL, FR, RL, RR (the
+        mosaic's quadrants in row-major order) -> (B, K, h, w); the 2 x 2 combination as one
+        1 x 1 convolution over their concatenation."""
+        conv = self.features[4]
+        assert isinstance(conv, nn.Conv2d)
+        w = conv.weight  # (2C, C, 2, 2)
+        w_cat = torch.cat([w[:, :, 0, 0], w[:, :, 0, 1], w[:, :, 1, 0], w[:, :, 1, 1]], dim=1)
+        z = torch.relu_(torch.nn.functional.conv2d(e, w_cat[:, :, None, None], conv.bias))
+        return self.features[6:](z)
+
     def dense(self, x: torch.Tensor, stride: int | None = None) -> torch.Tensor:
         """Per-patch logits over a map: (B, C, H, W) -> (B, K, H', W').
 

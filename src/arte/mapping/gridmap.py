@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from arte.core.errors import InputError
-from arte.core.types import F32, GridSpec, PointCloud, Pose, lattice_origin
+from arte.core.types import F32, FIXED_FRAMES, GridSpec, PointCloud, Pose, lattice_origin
 from arte.mapping import _kernels as k
 from arte.mapping.config import GridMapConfig
 
@@ -185,10 +185,13 @@ class GridMap:
 
     # -- input ------------------------------------------------------------------------------
     def insert(self, points: PointCloud | F32, robot_z: float | None = None) -> int:
-        """Accumulate world-frame points; returns how many were inserted.
+        """Accumulate points of the map's fixed frame; returns how many were inserted.
+
+        The map is frame-agnostic: it lives in whatever fixed frame its points and poses are
+        given in (on a robot "odom"; in tests often "world").
 
         Args:
-            points: a `PointCloud` in frame "world", or an (N, 3) float32 array of world points.
+            points: a `PointCloud` in a fixed frame (`FIXED_FRAMES`), or an (N, 3) float32 array.
             robot_z: the robot's height now (defaults to the last `move_to`), metres; points
                 more than `z_below_robot_m` below or `z_above_robot_m` above it are dropped.
 
@@ -196,10 +199,10 @@ class GridMap:
         in `stats`; an empty cloud is counted. Wrong types, shapes or dtypes raise `InputError`.
         """
         if isinstance(points, PointCloud):
-            if points.frame != "world":
+            if points.frame not in FIXED_FRAMES:
                 raise InputError(
-                    f"GridMap.insert needs points in the world frame, got frame {points.frame!r}; "
-                    "transform them first (PointCloud.to_world)"
+                    f"GridMap.insert needs points in a fixed frame ({', '.join(FIXED_FRAMES)}), "
+                    f"got frame {points.frame!r}; transform them first (PointCloud.transformed)"
                 )
             pts = points.points
         elif isinstance(points, np.ndarray):

@@ -13,13 +13,14 @@ from any source (the simulator, a bag, a ROS node) and runs one cycle:
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import os
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -29,7 +30,7 @@ import torch
 
 from arte.core.errors import ConfigError, InputError
 from arte.core.robot import RobotGeometry
-from arte.core.types import ImuBatch, PointCloud, Pose
+from arte.core.types import FIXED_FRAMES, ImuBatch, PointCloud, Pose, interpolate_pose
 from arte.costmap.build import mean_costmap, model_costmap
 from arte.costmap.types import Costmap
 from arte.learning.learners import Offline, OnlineLearner, make_learner
@@ -133,6 +134,8 @@ class Arte:
 
     RECENT_KEPT = 5000
     """Generated samples kept for inspection (`recent_samples`)."""
+    POSES_KEPT = 256
+    """Odometry poses kept to place scans (about 5 s at 50 Hz)."""
 
     def __init__(
         self,
@@ -147,8 +150,10 @@ class Arte:
         torch.set_num_threads(cfg.torch_threads)
         numba.set_num_threads(min(cfg.map_threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         self.robot = robot or cfg.supervision.robot
+        # The costmap scores the training footprint: the same robot as the sample generator.
+        self._costmap_cfg = replace(cfg.costmap, robot=self.robot)
         self.bins: CostBins | None = offline.bins if offline else None
-        self.generator = SampleGenerator(cfg.supervision)
+        self.generator = SampleGenerator(replace(cfg.supervision, robot=self.robot))
         self.map: GridMap | None = None
         self.model: WheelPatchNet | None = None
         self.learner: OnlineLearner | None = None
@@ -181,7 +186,9 @@ class Arte:
         self.timings: dict[str, list[float]] = {k: [] for k in (*STAGES, "cycle")}
         self.scans = 0
         self.self_points = 0
-        self.last_scan_world: PointCloud | None = None
+        self.scans_unplaced = 0
+        self.last_scan_map: PointCloud | None = None
+        self._recent_poses: deque[Pose] = deque(maxlen=self.POSES_KEPT)
 
     # -- the loop ---------------------------------------------------------------------------
     def process(
@@ -189,16 +196,21 @@ class Arte:
         pose: Pose | Sequence[Pose] | None = None,
         imu: ImuBatch | None = None,
         scan: PointCloud | None = None,
-        scan_pose: Pose | None = None,
+        extrinsic: Pose | None = None,
         learn: bool = True,
     ) -> CycleResult:
         """Run one cycle on what arrived since the last call (see the module docstring).
 
+        Everything lives in the odometry frame, as on a robot (odom -> base_link -> lidar):
+
         Args:
-            pose: the latest odometry pose(s) of the base (world frame).
+            pose: the latest odometry pose(s) of the base (odom frame), any order.
             imu: IMU samples since the last call (body frame).
-            scan: a LiDAR scan in frame "lidar" (with `scan_pose`, the LiDAR's world pose) or
-                in frame "world".
+            scan: a LiDAR scan in frame "lidar" (placed with the odometry pose at the scan's
+                stamp, interpolated, composed with the base -> LiDAR extrinsic) or already in a
+                fixed frame ("odom"; taken as it is).
+            extrinsic: the base -> LiDAR pose for this scan (a dynamic TF); default the robot
+                geometry's mount (`RobotGeometry.lidar_extrinsic`).
             learn: False skips the learning step (samples still queue).
         """
         t_cycle = time.perf_counter()
@@ -208,6 +220,7 @@ class Arte:
             if not isinstance(p, Pose):
                 raise InputError(f"pose must be a Pose, got {type(p).__name__}")
             self.generator.add_pose(p)
+            self._add_recent_pose(p)
             if self._pose is None or p.stamp_s >= self._pose.stamp_s:
                 self._pose = p
         if imu is not None:
@@ -239,7 +252,7 @@ class Arte:
             else:
                 step, times["learning"] = self._learn(x, y)
         if scan is not None:
-            self._insert_scan(scan, scan_pose, times)
+            self._insert_scan(scan, extrinsic, times)
         if step_future is not None:
             step, times["learning"] = step_future.result()
         if step is not None:
@@ -273,38 +286,75 @@ class Arte:
         if executor is not None:
             executor.shutdown(wait=False)
 
-    def scan_to_world(self, scan: PointCloud, scan_pose: Pose | None) -> PointCloud:
-        """World points of a scan, returns from the robot's own body removed (and counted).
+    def _add_recent_pose(self, p: Pose) -> None:
+        """Keep the last poses, sorted by stamp, to place scans by interpolation (TF's job)."""
+        buf = self._recent_poses
+        if not buf or p.stamp_s > buf[-1].stamp_s:
+            buf.append(p)
+            return
+        items = sorted([*buf, p], key=lambda q: q.stamp_s)
+        buf.clear()
+        buf.extend(items[-buf.maxlen :] if buf.maxlen else items)
 
-        A scan in frame "world" is taken as it is; any other frame is the LiDAR's, mounted at
-        `robot.lidar_xyz_m` with axes aligned to the body, and needs `scan_pose`.
+    def pose_at(self, stamp_s: float) -> Pose | None:
+        """The odometry pose at `stamp_s`, interpolated between the kept poses (the nearest
+        end pose outside them, if within `max_extrapolation_s`); None if there is none."""
+        buf = self._recent_poses
+        if not buf:
+            return None
+        limit = self.config.max_scan_pose_gap_s
+        if stamp_s <= buf[0].stamp_s:
+            return buf[0] if buf[0].stamp_s - stamp_s <= limit else None
+        if stamp_s >= buf[-1].stamp_s:
+            return buf[-1] if stamp_s - buf[-1].stamp_s <= limit else None
+        stamps = [q.stamp_s for q in buf]
+        i = bisect.bisect_right(stamps, stamp_s)
+        a, b = buf[i - 1], buf[i]
+        if b.stamp_s - a.stamp_s > 2 * limit:
+            return None
+        return interpolate_pose(a, b, stamp_s)
+
+    def scan_to_map(self, scan: PointCloud, extrinsic: Pose | None = None) -> PointCloud | None:
+        """Points of a scan in the map's (odometry) frame, returns from the robot's own body
+        removed (and counted); None (counted in `scans_unplaced`) when no odometry pose lies
+        near the scan's stamp.
+
+        A scan in a fixed frame (`FIXED_FRAMES`) is taken as it is; a scan in any other frame
+        is the LiDAR's, at `extrinsic` (default the robot's mount) on the base.
         """
         if not isinstance(scan, PointCloud):
             raise InputError(f"scan must be a PointCloud, got {type(scan).__name__}")
-        if scan.frame == "world":
+        if scan.frame in FIXED_FRAMES:
             return scan
-        if scan_pose is None:
-            raise InputError(f"a scan in frame {scan.frame!r} needs scan_pose (its world pose)")
-        body = scan.points + np.asarray(self.robot.lidar_xyz_m, np.float32)
+        ext = extrinsic if extrinsic is not None else self.robot.lidar_extrinsic
+        if not isinstance(ext, Pose):
+            raise InputError(f"extrinsic must be a Pose, got {type(ext).__name__}")
+        base = self.pose_at(scan.stamp_s)
+        if base is None:
+            self.scans_unplaced += 1
+            return None
+        body = ext.transform_points(scan.points)
         own = self.robot.body_box_mask(body, self.config.self_filter_margin_m)
         self.self_points += int(own.sum())
-        return PointCloud(scan.points[~own], scan.frame, scan.stamp_s).to_world(scan_pose)
+        return PointCloud(body[~own], "base", scan.stamp_s).transformed(base, "odom")
 
     def _insert_scan(
-        self, scan: PointCloud, scan_pose: Pose | None, times: dict[str, float]
+        self, scan: PointCloud, extrinsic: Pose | None, times: dict[str, float]
     ) -> None:
         t0 = time.perf_counter()
-        world = self.scan_to_world(scan, scan_pose)
-        pose = self._pose or scan_pose
+        placed = self.scan_to_map(scan, extrinsic)
+        pose = self._pose
         if pose is None:
-            raise InputError("the first scan needs a pose (pass pose= or scan_pose=)")
+            raise InputError("the first scan needs an odometry pose (pass pose=)")
+        if placed is None:
+            return
         base_z = pose.position[2]
         if self.map is None:
             self.map = GridMap(self.config.map, center_xy=pose.position[:2], robot_z=base_z)
         self.map.move_to((pose.position[0], pose.position[1], base_z))
-        self.map.insert(world)
+        self.map.insert(placed)
         self.scans += 1
-        self.last_scan_world = world
+        self.last_scan_map = placed
         t1 = time.perf_counter()
         times["map_insert"] = (t1 - t0) * 1e3
         lay = self.map.layers()
@@ -325,7 +375,7 @@ class Arte:
         spec = self.map.spec
         if self.model is None:
             self._costmap = mean_costmap(
-                self._cn, self._known, self._lethal, spec, self.config.costmap
+                self._cn, self._known, self._lethal, spec, self._costmap_cfg
             )
         else:
             threads = torch.get_num_threads()
@@ -333,7 +383,7 @@ class Arte:
                 torch.set_num_threads(self.config.costmap_threads)
             try:
                 self._costmap = model_costmap(
-                    self.model, self._cn, self._known, self._lethal, spec, self.config.costmap
+                    self.model, self._cn, self._known, self._lethal, spec, self._costmap_cfg
                 )
             finally:
                 if self.config.costmap_threads != threads:

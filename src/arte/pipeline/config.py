@@ -30,6 +30,8 @@ class ArteConfig:
             (one step per 2.5 m of travel at the default spacing) gives steps of Mai et al.'s
             size; 1 steps on every sample, noisier under C_r's label noise.
         self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
+        max_scan_pose_gap_s: a scan is placed with the odometry interpolated at its stamp; with
+            no odometry pose within this of the stamp it is dropped (counted).
         torch_threads: torch intra-op threads of the loop (1: the loop is small-batch work;
             more threads cost more in synchronisation than they win).
         map_threads: numba threads of the map kernels (1: on a LiDAR map, most cells empty,
@@ -58,6 +60,7 @@ class ArteConfig:
     max_online_batch: int = 10
     min_online_batch: int = 10
     self_filter_margin_m: float = 0.1
+    max_scan_pose_gap_s: float = 0.2
     torch_threads: int = 1
     map_threads: int = 1
     costmap_threads: int = 1

@@ -3,7 +3,8 @@
     from arte.sim import make_world
     world = make_world("env2", "online", seed=0)
     out = world.step((0.8, 0.0))          # (v_mps, omega_radps) held for one control period
-    out.imu, out.scan, out.scan_pose, out.pose, out.odom, out.done, out.reason
+    out.imu, out.scan, out.odom_poses, out.odom    # what a robot has: feed these to ARTE
+    out.true_pose, out.done, out.reason           # truth: scores only
 
 Depends on arte.core only (and mujoco, scipy, numba). See docs/sim.md.
 """

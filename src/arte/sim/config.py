@@ -206,23 +206,43 @@ class ImuConfig:
 
 @dataclass(frozen=True, slots=True)
 class OdomConfig:
-    """Planar dead-reckoning odometry with drift.
+    """Planar odometry with drift, published at `rate_hz` in its own "odom" frame.
 
     The odometry integrates the true body-frame forward speed times `(1 + scale_error)` and the
-    true yaw rate plus `yaw_rate_bias_radps` (plus white noise of the given std per sample); its
-    z, roll and pitch are copied from the ground truth (as an IMU-aided estimator gives them).
-    All zeros: odometry equals the ground-truth pose.
+    true yaw rate plus `yaw_rate_bias_radps` (plus white noise of the given std per IMU period);
+    its z, roll and pitch are copied from the ground truth (as an IMU-aided estimator gives
+    them). The odom frame is where the robot started: the odometry reads (0, 0, yaw 0) at the
+    start of an episode, as on a robot; `SimWorld.odom_to_world()` gives the transform (truth,
+    for scoring only).
+
+    The default is LiDAR-inertial grade (FAST-LIO-class estimators drift of the order of 0.1 %
+    of the distance travelled on their published sequences): scale 0.2 %, yaw-rate bias
+    3e-5 rad/s; over the demo's 160 m tour the drift stays near 0.3 m (tested: < 1 % of the
+    distance). `OdomConfig.wheel()` gives wheel odometry (scale 1 %, yaw-rate bias 1e-3 rad/s).
+    All zeros: odometry equals the ground-truth pose (in the odom frame).
     """
 
-    scale_error: float = 0.01
-    yaw_rate_bias_radps: float = 0.001
-    speed_noise_std: float = 0.01
-    yaw_rate_noise_std: float = 0.002
+    scale_error: float = 0.002
+    yaw_rate_bias_radps: float = 3e-5
+    speed_noise_std: float = 0.005
+    yaw_rate_noise_std: float = 0.001
+    rate_hz: float = 50.0
+
+    @classmethod
+    def wheel(cls) -> OdomConfig:
+        """Wheel odometry of a skid-steer robot: 1 % scale error, 1e-3 rad/s yaw-rate bias."""
+        return cls(0.01, 0.001, 0.01, 0.002)
+
+    @classmethod
+    def exact(cls) -> OdomConfig:
+        """Odometry equal to the ground truth (for tests and the probe)."""
+        return cls(0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name in ("scale_error", "yaw_rate_bias_radps"):
             if not math.isfinite(float(getattr(self, name))):
                 raise ConfigError(f"OdomConfig.{name} must be finite")
+        _positive("OdomConfig.rate_hz", self.rate_hz)
         _non_negative("OdomConfig.speed_noise_std", self.speed_noise_std)
         _non_negative("OdomConfig.yaw_rate_noise_std", self.yaw_rate_noise_std)
 
@@ -287,11 +307,22 @@ class SimConfig:
                 f"control_period_s ({self.control_period_s} s) must not exceed the LiDAR period "
                 f"({1.0 / self.lidar.rate_hz} s): one step returns at most one scan"
             )
+        ratio = self.imu.rate_hz / self.odom.rate_hz
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ConfigError(
+                f"the odometry rate ({self.odom.rate_hz} Hz) must divide the IMU rate "
+                f"({self.imu.rate_hz} Hz)"
+            )
 
     @property
     def steps_per_imu(self) -> int:
         """Physics steps per IMU sample."""
         return round(1.0 / self.imu.rate_hz / self.timestep_s)
+
+    @property
+    def imu_per_odom(self) -> int:
+        """IMU samples per odometry message."""
+        return round(self.imu.rate_hz / self.odom.rate_hz)
 
     @property
     def imu_per_control(self) -> int:

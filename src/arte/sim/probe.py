@@ -133,8 +133,8 @@ def probe_point(
     pose = world.pose
     while True:
         out = world.step(_line_command(pose, sx, sy, yaw_rad, cfg.speed_mps))
-        pose = out.pose
-        px, py, _ = out.pose.position
+        pose = out.true_pose
+        px, py, _ = out.true_pose.position
         along = (px - x) * c + (py - y) * s
         if abs(along) <= cfg.length_m / 2:
             pieces.append(out.imu)
@@ -245,8 +245,8 @@ def drive_route(
         v = speed_mps if abs(alpha) < 1.0 else 0.2 * speed_mps
         out = world.step((v, omega))
         pieces.append(out.imu)
-        poses.append(out.pose)
-        pose = out.pose
+        poses.append(out.true_pose)
+        pose = out.true_pose
         if out.done:
             done = out.reason == "goal" and math.dist(world.goal, tuple(pts[-1])) < 1e-6
             return RouteDrive(ImuBatch.concatenate(pieces), tuple(poses), out.reason, done)

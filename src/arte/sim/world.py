@@ -41,14 +41,20 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class StepResult(NamedTuple):
-    """What one control period produced.
+    """What one control period produced: what a robot's stack gives, plus the truth.
+
+    Everything but `true_pose` is what a robot has: feed `imu`, `scan` and `odom_poses` to ARTE
+    (with the base -> LiDAR extrinsic `SimWorld.lidar_extrinsic`). `true_pose` is the
+    simulator's ground truth: it scores, it never feeds the loop.
 
     Attributes:
         imu: every IMU sample of the period (body frame; specific force incl. gravity).
         scan: the LiDAR scan taken in this period (points in the "lidar" frame), or None.
-        scan_pose: world pose of the LiDAR when the scan was taken, or None.
-        pose: ground-truth pose of the base at the end of the period.
-        odom: odometry pose (with drift) at the end of the period.
+        odom_poses: the odometry messages of the period (base pose in the "odom" frame, at
+            `OdomConfig.rate_hz`, and one at each scan instant), oldest first; may be empty
+            when the odometry is slower than the control period.
+        odom: the latest odometry pose so far (the last of `odom_poses` when there is one).
+        true_pose: ground-truth pose of the base (world frame) at the end of the period.
         time_s: simulated time at the end of the period.
         done: the episode has ended; `reason` says why.
         reason: "goal", "left_world", "flipped", "stuck", "timeout", "unstable" or None.
@@ -56,9 +62,9 @@ class StepResult(NamedTuple):
 
     imu: ImuBatch
     scan: PointCloud | None
-    scan_pose: Pose | None
-    pose: Pose
+    odom_poses: tuple[Pose, ...]
     odom: Pose
+    true_pose: Pose
     time_s: float
     done: bool
     reason: str | None
@@ -239,9 +245,20 @@ class SimWorld:
         self._stuck_s = 0.0
         self._next_scan_s = 0.0
         self._last_pose = self._true_pose()
+        # Dead reckoning runs in the world frame from the true start; it is published in the
+        # odom frame, whose origin is the start (planar x, y, yaw), as a robot's odometry starts.
         self._odom_xy = np.array(self._last_pose.position[:2])
         self._odom_yaw = self._last_pose.yaw_rad
         self._prev_true_yaw = self._odom_yaw
+        x0, y0, _ = self._last_pose.position
+        self._odom_origin = Pose((x0, y0, 0.0), quat_from_rpy(0.0, 0.0, self._odom_yaw))
+        self._odom_origin_inv = self._odom_origin.inverse()
+        self._last_odom = self._odom_pose(self._last_pose)
+        self._last_odom_true = self._last_pose
+        self._imu_count = 0
+        # Truth, for tests and scoring only (never in StepResult): the LiDAR's world pose at the
+        # last scan, and which of its points are vegetation.
+        self.last_lidar_pose: Pose | None = None
         self.last_scan_labels: npt.NDArray[np.int8] = np.zeros(0, np.int8)
         return self._last_pose
 
@@ -274,12 +291,38 @@ class SimWorld:
         return Pose(tuple(d.xpos[b.base_body]), tuple(d.xquat[b.base_body]), float(d.time))
 
     def _odom_pose(self, true: Pose) -> Pose:
+        """The odometry of the state `true`: dead-reckoned x, y, yaw in the odom frame; z,
+        roll and pitch from the truth."""
         roll, pitch, _ = true.rpy
-        return Pose(
+        dead = Pose(
             (float(self._odom_xy[0]), float(self._odom_xy[1]), true.position[2]),
             quat_from_rpy(roll, pitch, self._odom_yaw),
             true.stamp_s,
         )
+        return self._odom_origin_inv.compose(dead)
+
+    @property
+    def odom(self) -> Pose:
+        """The latest odometry pose (odom frame)."""
+        return self._last_odom
+
+    @property
+    def odom_origin(self) -> Pose:
+        """World pose of the odom frame's origin (where the episode started; planar)."""
+        return self._odom_origin
+
+    @property
+    def lidar_extrinsic(self) -> Pose:
+        """Pose of the LiDAR in the base frame (base_link -> lidar in TF's terms)."""
+        return Pose(tuple(self.robot.lidar_mount_m))  # type: ignore[arg-type]
+
+    def odom_to_world(self) -> Pose:
+        """The transform world_T_odom now (truth: it includes the odometry's drift so far).
+
+        A point p in the odom frame lies at `odom_to_world().transform_points(p)` in the world.
+        For scoring only; nothing of it may feed the loop.
+        """
+        return self._last_odom_true.compose(self._last_odom.inverse())
 
     # ------------------------------------------------------------------------------ stepping
 
@@ -554,7 +597,8 @@ class SimWorld:
         gyr = np.empty((n_imu, 3))
         aa, ga = b.accel_adr, b.gyro_adr
         scan: PointCloud | None = None
-        scan_pose: Pose | None = None
+        odom_poses: list[Pose] = []
+        per_odom = cfg.imu_per_odom
         scan_period = 1.0 / cfg.lidar.rate_hz
         lidar_on = cfg.lidar.enabled
         veg_on = cfg.vegetation_forces and self._has_veg
@@ -589,8 +633,17 @@ class SimWorld:
             up_z = 1 - 2 * (qx * qx + qy * qy)  # world z of the body's z axis
             self._integrate_odom(yaw, dt_imu)
             last = (xp.copy(), xq.copy(), float(stamps[k - 1]))
-            if lidar_on and d.time - m.opt.timestep >= self._next_scan_s - 1e-9:
-                scan, scan_pose = self._scan()
+            scan_due = lidar_on and d.time - m.opt.timestep >= self._next_scan_s - 1e-9
+            if scan_due or self._imu_count % per_odom == 0:
+                true_now = Pose(
+                    (float(xp[0]), float(xp[1]), float(xp[2])), (qw, qx, qy, qz), last[2]
+                )
+                self._last_odom = self._odom_pose(true_now)
+                self._last_odom_true = true_now
+                odom_poses.append(self._last_odom)
+            self._imu_count += 1
+            if scan_due:
+                scan, self.last_lidar_pose = self._scan()
                 self._next_scan_s += scan_period
             reason = self._check_end(float(xp[0]), float(xp[1]), up_z, cmd, dt_imu)
             if reason is not None:
@@ -613,9 +666,9 @@ class SimWorld:
         return StepResult(
             imu=imu,
             scan=scan,
-            scan_pose=scan_pose,
-            pose=pose,
-            odom=self._odom_pose(pose),
+            odom_poses=tuple(odom_poses),
+            odom=self._last_odom,
+            true_pose=pose,
             time_s=pose.stamp_s,
             done=reason is not None,
             reason=reason,
