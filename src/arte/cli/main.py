@@ -82,6 +82,63 @@ def demo(
     console.print(f"wrote {res2.out_dir}/ ({', '.join(r['images'])}), in {r['wall_s']:.0f} s")  # type: ignore[arg-type]
 
 
+def _csv(value: str, name: str) -> tuple[str, ...]:
+    items = tuple(v.strip() for v in value.split(",") if v.strip())
+    if not items:
+        raise typer.BadParameter(f"{name} needs at least one value")
+    return items
+
+
+@app.command()
+def evaluate(
+    env: str = typer.Option("env1,env2,env3", help="Environments, comma separated."),
+    seeds: str = typer.Option("0,1,2", help="Seeds, comma separated."),
+    methods: str = typer.Option("mean,off,ft,er,mir,eru", help="Methods, comma separated."),
+    out: Path = typer.Option(Path("runs/evaluate"), help="Folder of the report."),
+    places: int = typer.Option(60, min=10, help="Places per env and seed (a multiple of 10)."),
+    offline_samples: int = typer.Option(500, min=20, help="Samples of the offline tour."),
+    online_samples: int = typer.Option(500, min=10, help="Samples of the online drive."),
+    workers: int = typer.Option(1, min=1, help="Processes (one env and seed each)."),
+    cache: Path = typer.Option(Path("runs/cache"), help="Cache of the offline samples."),
+) -> None:
+    """Score every method's costmap after its online drive against the probe's felt cost."""
+    import sys
+
+    from arte.core.errors import ArteError
+    from arte.experiments.evaluate import EvalConfig
+    from arte.experiments.evaluate import evaluate as run_evaluate
+
+    try:
+        seed_list = tuple(int(s) for s in _csv(seeds, "--seeds"))
+    except ValueError as exc:
+        raise typer.BadParameter(f"--seeds must be integers: {seeds!r}") from exc
+    try:
+        cfg = EvalConfig(
+            envs=_csv(env, "--env"),
+            seeds=seed_list,
+            methods=_csv(methods, "--methods"),
+            offline_samples=offline_samples,
+            online_samples=online_samples,
+            places_per_env=places,
+            workers=workers,
+            cache_dir=str(cache),
+        )
+        with Progress(console=console) as bar:
+            tasks: dict[str, TaskID] = {}
+
+            def progress(stage: str, done: float, total: float) -> None:
+                if stage not in tasks:
+                    tasks[stage] = bar.add_task(stage, total=total)
+                bar.update(tasks[stage], completed=done, total=total)
+
+            res = run_evaluate(cfg, out, progress, command="arte " + " ".join(sys.argv[1:]))
+    except ArteError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(code=2) from exc
+    console.print(Path(res["paths"]["md"]).read_text())
+    console.print(f"wrote {', '.join(res['paths'].values())}")
+
+
 @app.command()
 def offline(
     out: Path = typer.Option(..., help="File the Off model (C_r bins + weights) is written to."),

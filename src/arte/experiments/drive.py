@@ -104,6 +104,7 @@ def drive(
     learn: bool = True,
     progress: Callable[[int], None] | None = None,
     on_scan: Callable[[PointCloud], object] | None = None,
+    on_cycle: Callable[[list[Sample]], object] | None = None,
 ) -> DriveLog:
     """Follow `path` in `world`, feeding ARTE every control period; stop at the path's end,
     at `max_samples` samples, at `max_time_s` simulated seconds, or when the episode ends.
@@ -111,7 +112,8 @@ def drive(
     The scripted driver follows the world-frame path on the true pose (a person driving the
     tour); ARTE gets only what a robot has: odometry, IMU, the scan in the LiDAR frame and the
     base -> LiDAR extrinsic. `on_scan` gets every scan as ARTE placed it (odom frame,
-    self-filtered), e.g. for a global map."""
+    self-filtered), e.g. for a global map; `on_cycle` the samples of every cycle (often none),
+    to replay the stream into other learners with the live loop's batching."""
     log = DriveLog()
     follower = PurePursuit(path, speed_mps)
     out = None
@@ -137,8 +139,11 @@ def drive(
         if res.step is not None:
             log.losses.append(res.step.loss)
             log.entropies.append(res.step.entropy)
-        if arte.samples_seen > before:
-            log.samples.extend(arte.recent_samples(arte.samples_seen - before))
+        new = arte.recent_samples(arte.samples_seen - before) if arte.samples_seen > before else []
+        if on_cycle is not None:
+            on_cycle(new)
+        if new:
+            log.samples.extend(new)
             if progress is not None:
                 progress(arte.samples_seen)
         if out.done:

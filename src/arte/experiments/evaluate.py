@@ -1,0 +1,366 @@
+"""`arte evaluate`: every method's costmap after its online drive, scored against the truth.
+
+Protocol, per environment and seed:
+
+1. **Places, chosen before any model runs**: `places_per_env` places from the seed alone, the
+   same number in each of five strata (the north band, the gap north of the centre, the centre
+   band, the gap south of it, the south band), each stratum drawn half on its route's line (within
+   0.6 m) and half off it (1.5-3 m away: terrain the robot saw but never drove), away from the
+   world's edge. Lethal places (rocks) are kept: the probe's +inf scores as the top cost.
+2. **Truth**: the probe drives the robot across each place in a copy of the online world
+   (heading = the costmap's heading convention, mapped to the world) and measures C_r over the
+   0.5 m the wheels cross (the label's own window and measure): the felt cost, never given to
+   ARTE.
+3. **Off model**: the offline tour of the seed (500 samples by default), its C_r classes and the
+   Off model (`pipeline.train_offline`).
+4. **One online drive**: ARTE's scripted tour of the online condition until `online_samples`
+   samples; the map, the samples and the costmap in the odometry frame. The tour does not depend
+   on the costmap, so every method sees the same stream: each learning method replays it with the
+   live loop's batching (the samples of each cycle queued, then one `process()`), which gives the
+   live loop's weights exactly (tested).
+5. **Scores**: each method's footprint costmap over the map of everything seen online, read at
+   the places mapped into the odometry frame with the simulator's odom -> world transform at the
+   end of the drive; on the class scale (the truth's class under the Off bins, over K - 1);
+   Spearman and MAE with bootstrap 95 % intervals per env and pooled (stratified by env and
+   seed). Mean's cost is the C_n average, not a class: its MAE is not comparable.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arte.core.errors import InputError
+from arte.core.io import atomic_write_text
+from arte.pipeline.config import LEARNING_METHODS, METHODS
+
+STRATA = ("north", "north gap", "centre", "south gap", "south")
+_BANDS = {"north": 10.0, "centre": 0.0, "south": -10.0}  # the bands' centre lines (y)
+_GAPS = {"north gap": (3.5, 6.5), "south gap": (-6.5, -3.5)}
+
+
+@dataclass(frozen=True, slots=True)
+class EvalConfig:
+    """What `evaluate` runs.
+
+    Attributes:
+        envs, seeds, methods: the grid.
+        offline_samples: samples of the offline tour (the Off model's data).
+        online_samples: samples of the online drive every method learns from.
+        places_per_env: places scored per env and seed (a multiple of 10: five strata, half on
+            and half off the routes).
+        n_boot: bootstrap resamples of the intervals.
+        workers: processes, one (env, seed) each.
+        cache_dir: where the offline samples are cached (shared with `arte sim learnability`).
+    """
+
+    envs: tuple[str, ...] = ("env1", "env2", "env3")
+    seeds: tuple[int, ...] = (0, 1, 2)
+    methods: tuple[str, ...] = METHODS
+    offline_samples: int = 500
+    online_samples: int = 500
+    places_per_env: int = 60
+    n_boot: int = 2000
+    workers: int = 1
+    cache_dir: str = "runs/cache"
+
+    def __post_init__(self) -> None:
+        bad = [m for m in self.methods if m not in METHODS]
+        if bad:
+            raise InputError(f"unknown methods {bad}; known: {', '.join(METHODS)}")
+        if self.places_per_env < 10 or self.places_per_env % 10:
+            raise InputError(f"places_per_env must be a multiple of 10, got {self.places_per_env}")
+        if self.online_samples < 10 or self.offline_samples < 20:
+            raise InputError("need at least 10 online and 20 offline samples")
+        from arte.sim.envs import get_env
+
+        for e in self.envs:
+            get_env(e)
+
+
+def choose_places(
+    routes: dict[str, tuple[tuple[float, float], ...]], n: int, seed: int
+) -> tuple[np.ndarray, list[str]]:
+    """(n, 2) world places and their strata (see the module docstring), from the seed alone."""
+    rng = np.random.default_rng([seed, 8128])
+    per = n // len(STRATA)
+    pts: list[tuple[float, float]] = []
+    labels: list[str] = []
+    for stratum in STRATA:
+        for k in range(per):
+            x = float(rng.uniform(-12.0, 12.0))
+            if stratum in _GAPS:
+                y = float(rng.uniform(*_GAPS[stratum]))
+            else:
+                y0 = _BANDS[stratum]
+                on = k < per // 2
+                off = (
+                    float(rng.uniform(-0.6, 0.6))
+                    if on
+                    else float(rng.choice([-1, 1]) * rng.uniform(1.5, 3.0))
+                )
+                y = y0 + off
+            pts.append((x, y))
+            labels.append(stratum)
+    del routes  # the bands are the routes' straight parts (envs.py): x in [-13, 13]
+    return np.asarray(pts), labels
+
+
+@dataclass(slots=True)
+class CaseResult:
+    """One (env, seed): the places, their truth and every method's prediction there."""
+
+    env: str
+    seed: int
+    places: np.ndarray
+    strata: list[str]
+    truth_raw: np.ndarray
+    truth_level: np.ndarray  # class scale, +inf = lethal
+    pred: dict[str, np.ndarray] = field(default_factory=dict)  # NaN = unknown
+    pred_lethal: dict[str, np.ndarray] = field(default_factory=dict)
+    samples_online: int = 0
+    drive_s: float = 0.0
+    costmaps: dict[str, Any] = field(default_factory=dict)
+    trajectory: np.ndarray | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        def clean(a: np.ndarray) -> list[float | None]:
+            return [None if not math.isfinite(float(v)) else float(v) for v in a]
+
+        return {
+            "env": self.env,
+            "seed": self.seed,
+            "places": self.places.tolist(),
+            "strata": self.strata,
+            "truth_raw": [float(v) if math.isfinite(v) else "inf" for v in self.truth_raw],
+            "truth_level": [float(v) if math.isfinite(v) else "inf" for v in self.truth_level],
+            "pred": {m: clean(p) for m, p in self.pred.items()},
+            "pred_lethal": {m: p.astype(bool).tolist() for m, p in self.pred_lethal.items()},
+            "samples_online": self.samples_online,
+        }
+
+
+def run_case(
+    env: str,
+    seed: int,
+    config: EvalConfig,
+    progress: Callable[[str, float, float], None] | None = None,
+    keep_costmaps: bool = False,
+) -> CaseResult:
+    """Everything of one env and seed (the module docstring's steps 1-5 but the pooling)."""
+    from arte.costmap.build import mean_costmap, model_costmap
+    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
+    from arte.experiments.learnability import collect_sets
+    from arte.mapping.config import GridMapConfig
+    from arte.mapping.gridmap import GridMap
+    from arte.pipeline.arte import Arte, make_model, train_offline
+    from arte.pipeline.config import ArteConfig
+    from arte.sim import make_world
+    from arte.sim.probe import ProbeConfig, felt_cost_map
+    from arte.supervision.cost import felt_cost
+    from arte.supervision.generator import Sample
+
+    say = progress or (lambda stage, done, total: None)
+    world = make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+    geo = robot_geometry(world)
+    base = ArteConfig(seed=seed)
+    base = replace(
+        base,
+        supervision=replace(base.supervision, robot=geo),
+        costmap=replace(base.costmap, robot=geo),
+    )
+    places, strata = choose_places(world.routes, config.places_per_env, seed)
+
+    # Truth first: it does not depend on any model.
+    heading_world = world.odom_origin.yaw_rad + base.costmap.headings_rad[0]
+    say(f"{env} s{seed}: probing", 0, len(places))
+    truth = felt_cost_map(
+        world,
+        places=places,
+        yaw_rad=heading_world,
+        config=ProbeConfig(length_m=base.supervision.window_m),
+        measure=partial(felt_cost, config=base.supervision.felt),
+        progress=lambda d, n: say(f"{env} s{seed}: probing", d, n),
+    ).astype(np.float64)
+    if not np.all(np.isfinite(truth) | np.isposinf(truth)):
+        raise InputError(f"{env} seed {seed}: a place could not be probed (NaN): {places}")
+
+    # The Off model from the offline tour (cached samples).
+    say(f"{env} s{seed}: offline tour", 0, 1)
+    sets = collect_sets([env], ["offline"], [seed], config.offline_samples, config.cache_dir)
+    s_off = sets[(env, "offline", seed)]
+    offline = [
+        Sample(p, float(c), 0.0, float(xy[0]), float(xy[1]), 0.0, 1.0, 1.0)
+        for p, c, xy in zip(s_off.patches, s_off.costs, s_off.xy, strict=True)
+    ]
+    off = train_offline(offline, base)
+    say(f"{env} s{seed}: offline tour", 1, 1)
+
+    # One online drive; the stream recorded cycle by cycle.
+    recorder = Arte(replace(base, method="mean"), robot=geo)
+    gmap_center = world.odom_origin.inverse().transform_points(np.zeros((1, 3)))[0]
+    hx, hy = world.terrain.half_extent_m
+    gmap = GridMap(
+        GridMapConfig(size_m=2 * max(hx, hy) + 4.0),
+        center_xy=(float(gmap_center[0]), float(gmap_center[1])),
+    )
+    per_cycle: list[list[Sample]] = []
+    path = roam_path(world)
+    seen = 0
+
+    def on_scan(pc: Any) -> None:
+        gmap.insert(pc)
+
+    say(f"{env} s{seed}: online drive", 0, config.online_samples)
+    log = None
+    for _ in range(3):
+        log = drive(
+            world,
+            recorder,
+            path,
+            max_samples=config.online_samples,
+            learn=False,
+            progress=lambda n: say(f"{env} s{seed}: online drive", n, config.online_samples),
+            on_scan=on_scan,
+            on_cycle=lambda new: per_cycle.append(new),
+        )
+        seen = recorder.samples_seen
+        if seen >= config.online_samples or log.reason != "path_end":
+            break
+        path = list(reversed(path))
+    assert log is not None
+    odom_to_world = world.odom_to_world()
+    lay = gmap.layers()
+    cn, known, lethal = gmap.nature_cost(lay), lay.known, gmap.constraint_mask(lay)
+    odom_places = odom_to_world.inverse().transform_points(
+        np.column_stack([places, np.zeros(len(places))])
+    )[:, :2]
+
+    truth_level = np.full(len(truth), np.inf)
+    fin = np.isfinite(truth)
+    truth_level[fin] = off.bins.classify(truth[fin]) / (off.bins.k - 1)
+    result = CaseResult(
+        env, seed, places, strata, truth, truth_level, samples_online=seen,
+        drive_s=log.sim_time_s,
+        trajectory=np.array([p.position[:2] for p in log.poses]),
+    )  # fmt: skip
+
+    # Every method's model after the same stream, then its footprint costmap.
+    for method in config.methods:
+        say(f"{env} s{seed}: {method}", 0, 1)
+        cfg = replace(base, method=method)
+        if method == "mean":
+            cm = mean_costmap(cn, known, lethal, lay.spec, cfg.costmap)
+        else:
+            model = make_model(cfg)
+            model.load_state_dict(off.model_state)
+            if method in LEARNING_METHODS:
+                learner = Arte(cfg, off, robot=geo)
+                for new in per_cycle:
+                    if new:
+                        learner.add_samples(new)
+                    learner.process()
+                assert learner.model is not None
+                model = learner.model
+            cm = model_costmap(model, cn, known, lethal, lay.spec, cfg.costmap)
+        rc = cm.spec.world_to_index(odom_places)
+        inside = cm.spec.contains(rc)
+        pred = np.full(len(places), np.nan)
+        plethal = np.zeros(len(places), bool)
+        r, c = rc[inside, 0], rc[inside, 1]
+        pred[inside] = np.where(cm.unknown[r, c], np.nan, cm.cost[r, c])
+        plethal[inside] = cm.lethal[r, c]
+        result.pred[method] = pred
+        result.pred_lethal[method] = plethal
+        if keep_costmaps:
+            result.costmaps[method] = cm
+        say(f"{env} s{seed}: {method}", 1, 1)
+    if keep_costmaps:
+        result.costmaps["_odom_to_world"] = odom_to_world
+    return result
+
+
+def _run_case_job(args: tuple[str, int, EvalConfig]) -> CaseResult:
+    env, seed, config = args
+    return run_case(env, seed, config)
+
+
+def score_cases(cases: Sequence[CaseResult], config: EvalConfig) -> list[Any]:
+    """PlaceScores per method and env (all seeds of it) and pooled."""
+    from arte.experiments.scoring import POOLED, score
+
+    out = []
+    for method in config.methods:
+        for env in [*config.envs, POOLED]:
+            sel = [c for c in cases if env == POOLED or c.env == env]
+            if not sel:
+                continue
+            pred = np.concatenate([c.pred[method] for c in sel])
+            lethal = np.concatenate([c.pred_lethal[method] for c in sel])
+            truth = np.concatenate([c.truth_level for c in sel])
+            groups = np.concatenate([[f"{c.env}/{c.seed}"] * len(c.places) for c in sel])
+            out.append(score(method, env, pred, lethal, truth, groups=groups, n_boot=config.n_boot))
+    return out
+
+
+def evaluate(
+    config: EvalConfig,
+    out_dir: str | Path,
+    progress: Callable[[str, float, float], None] | None = None,
+    command: str = "",
+) -> dict[str, Any]:
+    """Run every (env, seed) case, score, and write scores.md / .json / .png and cases.json."""
+    from arte.experiments.scoring import write_report
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} is a file, not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    probe = out / ".write-test"
+    try:
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"cannot write to --out {out}: {exc}") from exc
+    jobs = [(e, s, config) for e in config.envs for s in config.seeds]
+    say = progress or (lambda stage, done, total: None)
+    cases: list[CaseResult] = []
+    say("cases", 0, len(jobs))
+    if config.workers > 1 and len(jobs) > 1:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(config.workers, mp_context=ctx) as pool:
+            for case in pool.map(_run_case_job, jobs):
+                cases.append(case)
+                say("cases", len(cases), len(jobs))
+    else:
+        for e, s, _ in jobs:
+            cases.append(run_case(e, s, config, progress))
+            say("cases", len(cases), len(jobs))
+    scores = score_cases(cases, config)
+    notes = [
+        f"{len(config.envs)} env(s) x {len(config.seeds)} seed(s); {config.places_per_env} places "
+        "per env and seed, chosen from the seed before any model ran (five strata, half on and "
+        "half off the routes); lethal places scored as the top cost, never dropped.",
+        f"Off model on {config.offline_samples} offline samples; every method after the same "
+        f"online stream of >= {min(c.samples_online for c in cases)} samples.",
+        "Truth: the probe's C_r over the 0.5 m the wheels cross, online condition, on the class "
+        "scale of the Off bins. Mean's cost is the C_n average: its MAE is not on that scale.",
+        "95 % intervals: percentile bootstrap over places (pooled: stratified by env and seed).",
+    ]
+    if command:
+        notes.insert(0, f"Command: `{command}`")
+    paths = write_report(scores, out, "Costmaps against the felt cost (arte evaluate)", notes)
+    atomic_write_text(
+        out / "cases.json",
+        json.dumps({"command": command, "cases": [c.to_json() for c in cases]}),
+    )
+    return {"scores": [s.to_json() for s in scores], "paths": {k: str(v) for k, v in paths.items()}}

@@ -1,0 +1,199 @@
+"""What can be learned: self-supervised samples of every environment, condition and seed, and a
+gradient-boosted reference on them, held out by seed.
+
+Before tuning a learner, measure what the data allow: within each env x condition the reference
+is trained on some seeds and tested on another (never at random among overlapping patches); the
+shift is the reference trained on the offline condition and scored on the online one, against
+one trained online. The samples are what a robot gets (odometry-frame patches, IMU-felt cost)
+from the scripted roaming tour of `drive.collect_offline`; they are cached on disk under a key
+that includes the environment's parameters, so a change of the simulator collects anew.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arte.core.errors import InputError
+from arte.core.io import atomic_write_text
+
+CACHE_VERSION = 2
+"""Bump when the sample generation changes in a way the environment's parameters do not show."""
+
+
+@dataclass(frozen=True, slots=True)
+class SampleSet:
+    """Samples of one env / condition / seed: (B, 3, N, N) patches, (B,) costs, (B, 2) odom xy."""
+
+    env: str
+    condition: str
+    seed: int
+    patches: np.ndarray
+    costs: np.ndarray
+    xy: np.ndarray
+
+
+def _key(env: str, condition: str, seed: int, samples: int) -> str:
+    from arte.pipeline.config import ArteConfig
+    from arte.sim.envs import get_env
+
+    params = repr(get_env(env).terrain_params(condition))
+    sup = repr(ArteConfig().supervision)
+    h = hashlib.sha1(f"{CACHE_VERSION}|{params}|{sup}".encode()).hexdigest()[:12]
+    return f"{env}-{condition}-s{seed}-n{samples}-{h}"
+
+
+def _collect_one(args: tuple[str, str, int, int, str]) -> str:
+    env, condition, seed, samples, path = args
+    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, collect_offline
+    from arte.sim import make_world
+
+    world = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+    data, _ = collect_offline(world, samples, seed)
+    if not data:
+        raise InputError(f"no samples collected in {env}/{condition} seed {seed}")
+    tmp = Path(path + ".tmp.npz")
+    np.savez_compressed(
+        tmp,
+        patches=np.stack([s.patch for s in data]).astype(np.float32),
+        costs=np.array([s.cost for s in data], np.float64),
+        xy=np.array([[s.x, s.y] for s in data], np.float64),
+    )
+    tmp.replace(path)
+    return path
+
+
+def collect_sets(
+    envs: Sequence[str],
+    conditions: Sequence[str],
+    seeds: Sequence[int],
+    samples: int,
+    cache_dir: str | Path,
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[tuple[str, str, int], SampleSet]:
+    """Samples of every env x condition x seed (collected in `workers` processes, cached)."""
+    cache = Path(cache_dir)
+    cache.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for env in envs:
+        for cond in conditions:
+            for seed in seeds:
+                path = cache / f"{_key(env, cond, seed, samples)}.npz"
+                jobs.append((env, cond, int(seed), samples, str(path)))
+    todo = [j for j in jobs if not Path(j[4]).exists()]
+    done = len(jobs) - len(todo)
+    if progress is not None:
+        progress(done, len(jobs))
+    if todo:
+        if workers > 1:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                for _ in pool.map(_collect_one, todo):
+                    done += 1
+                    if progress is not None:
+                        progress(done, len(jobs))
+        else:
+            for j in todo:
+                _collect_one(j)
+                done += 1
+                if progress is not None:
+                    progress(done, len(jobs))
+    out = {}
+    for env, cond, seed, _, file in jobs:
+        with np.load(file) as z:
+            out[(env, cond, seed)] = SampleSet(env, cond, seed, z["patches"], z["costs"], z["xy"])
+    return out
+
+
+def _stack(sets: Sequence[SampleSet]) -> tuple[np.ndarray, np.ndarray]:
+    return np.concatenate([s.patches for s in sets]), np.concatenate([s.costs for s in sets])
+
+
+def learnability_table(
+    sets: dict[tuple[str, str, int], SampleSet], test_seed: int, threads: int = 1
+) -> list[dict[str, Any]]:
+    """Per env: the reference held out by seed within each condition, and the shift.
+
+    Rows: {"env", "condition", "spearman", "r2", "spearman_train", "n_train", "n_test"} for the
+    within-condition figures, and {"env", "condition": "offline->online", ...} for the
+    reference trained on the offline condition and scored on the online test seed; "shift" is
+    the online reference's Spearman minus that one.
+    """
+    from threadpoolctl import threadpool_limits
+
+    from arte.experiments.reference import fit_reference
+
+    rows: list[dict[str, Any]] = []
+    envs = sorted({k[0] for k in sets})
+    with threadpool_limits(threads):
+        for env in envs:
+            within: dict[str, float] = {}
+            for cond in ("offline", "online"):
+                train = [
+                    s
+                    for (e, c, sd), s in sets.items()
+                    if e == env and c == cond and sd != test_seed
+                ]
+                test = sets.get((env, cond, test_seed))
+                if not train or test is None:
+                    continue
+                x, y = _stack(train)
+                r = fit_reference(x, y, test.patches, test.costs)
+                within[cond] = r.spearman
+                rows.append({"env": env, "condition": cond, **r.to_json()})
+            train_off = [
+                s
+                for (e, c, sd), s in sets.items()
+                if e == env and c == "offline" and sd != test_seed
+            ]
+            test_on = sets.get((env, "online", test_seed))
+            if train_off and test_on is not None:
+                x, y = _stack(train_off)
+                r = fit_reference(x, y, test_on.patches, test_on.costs)
+                row = {"env": env, "condition": "offline->online", **r.to_json()}
+                if "online" in within:
+                    row["shift"] = within["online"] - r.spearman
+                rows.append(row)
+    return rows
+
+
+def write_learnability(rows: list[dict[str, Any]], out_dir: str | Path, command: str) -> Path:
+    """learnability.md and learnability.json in `out_dir`; returns the Markdown path."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} is a file, not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [
+        "# What can be learned: a gradient-boosted reference on the patches",
+        "",
+        f"`{command}`",
+        "",
+        "HistGradientBoostingRegressor on patch features (per wheel and channel mean, max, std "
+        "and the raw patch), target the felt cost C_r; trained on the other seeds, tested on "
+        "the test seed. `offline->online`: trained on the offline condition, scored online; "
+        "shift = the online reference's Spearman minus that.",
+        "",
+        "| env | condition | Spearman (test) | R² (test) | Spearman (train) | n train | n test | shift |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        shift = f"{r['shift']:.2f}" if "shift" in r else ""
+        lines.append(
+            f"| {r['env']} | {r['condition']} | {r['spearman']:.2f} | {r['r2']:.2f} | "
+            f"{r['spearman_train']:.2f} | {r['n_train']} | {r['n_test']} | {shift} |"
+        )
+    md = out / "learnability.md"
+    atomic_write_text(md, "\n".join(lines) + "\n")
+    atomic_write_text(
+        out / "learnability.json", json.dumps({"command": command, "rows": rows}, indent=1)
+    )
+    return md

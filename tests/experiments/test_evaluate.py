@@ -1,0 +1,104 @@
+"""`arte evaluate`: places chosen before any model, the replayed stream equal to the live loop,
+and a small end-to-end run."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("mujoco")
+
+from arte.experiments.drive import drive, robot_geometry
+from arte.experiments.evaluate import STRATA, EvalConfig, choose_places, evaluate
+from arte.pipeline import Arte, ArteConfig
+from arte.pipeline.arte import train_offline
+from arte.sim import ENVIRONMENTS, Rock
+
+from ..sim.conftest import flat_world
+
+
+def test_places_cover_every_stratum_on_and_off_the_routes_and_depend_on_the_seed() -> None:
+    routes = dict(ENVIRONMENTS["env2"].routes)
+    pts, strata = choose_places(routes, 60, seed=3)
+    assert pts.shape == (60, 2) and len(strata) == 60
+    assert {s: strata.count(s) for s in STRATA} == dict.fromkeys(STRATA, 12)
+    band_y = {"north": 10.0, "centre": 0.0, "south": -10.0}
+    for s, y0 in band_y.items():
+        dy = np.abs(pts[[k for k, t in enumerate(strata) if t == s], 1] - y0)
+        assert (dy <= 0.6).sum() == 6 and (dy >= 1.5).sum() == 6  # on and off the route
+    again, _ = choose_places(routes, 60, seed=3)
+    other, _ = choose_places(routes, 60, seed=4)
+    assert np.array_equal(pts, again) and not np.array_equal(pts, other)
+    assert np.all(np.abs(pts[:, 0]) <= 12) and np.all(np.abs(pts[:, 1]) <= 13)
+
+
+def test_replaying_the_stream_gives_the_live_loops_weights() -> None:
+    bumps = tuple(Rock(float(x), 0.28, 0.3, 0.06) for x in np.arange(-4.0, 6.0, 1.3))
+    path = [(-10.0, 0.0), (11.0, 0.0)]
+    world = flat_world(rocks=bumps)
+    geo = robot_geometry(world)
+    cfg = ArteConfig(method="mean", min_online_batch=3, max_online_batch=5)
+    cfg = replace(cfg, supervision=replace(cfg.supervision, robot=geo))
+    rec = Arte(cfg, robot=geo)
+    cycles: list[list[object]] = []
+    drive(world, rec, path, learn=False, on_cycle=lambda new: cycles.append(new))
+    samples = rec.recent_samples()
+    assert len(samples) > 40
+    off = train_offline(samples, replace(cfg, offline=replace(cfg.offline, epochs=3)))
+    eru = replace(cfg, method="eru")
+    live = Arte(eru, off, robot=geo)
+    drive(world.fork(), live, path)  # same seed: the same stream
+    replay = Arte(eru, off, robot=geo)
+    for new in cycles:
+        if new:
+            replay.add_samples(new)  # type: ignore[arg-type]
+        replay.process()
+    assert live.samples_seen == len(samples)  # the same stream
+    assert len(live.steps) == len(replay.steps) > 5
+    for (k, a), (_, b) in zip(
+        live.model.state_dict().items(),  # type: ignore[union-attr]
+        replay.model.state_dict().items(),  # type: ignore[union-attr]
+        strict=True,
+    ):
+        assert torch.equal(a, b), k
+
+
+def test_a_small_evaluation_writes_its_report(tmp_path: Path) -> None:
+    cfg = EvalConfig(
+        envs=("env2",),
+        seeds=(0,),
+        methods=("mean", "off", "eru"),
+        offline_samples=60,
+        online_samples=40,
+        places_per_env=10,
+        n_boot=200,
+        cache_dir=str(tmp_path / "cache"),
+    )
+    stages: set[str] = set()
+    res = evaluate(cfg, tmp_path / "out", progress=lambda s, d, n: stages.add(s))
+    assert {"cases", "env2 s0: probing", "env2 s0: online drive"} <= stages
+    for name in ("scores.md", "scores.json", "scores.png", "cases.json"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
+    scores = {(s["method"], s["group"]): s for s in res["scores"]}
+    assert set(scores) == {(m, g) for m in ("mean", "off", "eru") for g in ("env2", "pooled")}
+    # every place is scored or counted unknown: none dropped
+    for s in scores.values():
+        assert s["n"] + s["n_unknown"] == 10
+    cases = json.loads((tmp_path / "out" / "cases.json").read_text())["cases"]
+    assert cases[0]["samples_online"] >= 40 and len(cases[0]["truth_raw"]) == 10
+
+
+def test_bad_configs_say_what_is_wrong() -> None:
+    from arte.core.errors import InputError
+
+    with pytest.raises(InputError, match="unknown methods"):
+        EvalConfig(methods=("eru", "magic"))
+    with pytest.raises(InputError, match="multiple of 10"):
+        EvalConfig(places_per_env=15)
+    with pytest.raises(InputError, match="unknown environment"):
+        EvalConfig(envs=("env9",))
