@@ -17,17 +17,20 @@ def test_demo_runs_end_to_end_and_writes_its_report(tmp_path: Path) -> None:
     res = CliRunner().invoke(
         app,
         ["demo", "--out", str(tmp_path), "--offline-samples", "40", "--online-samples", "20",
-         "--probe-points", "1"],
+         "--places", "10", "--cache", str(tmp_path / "cache")],
     )  # fmt: skip
     assert res.exit_code == 0, res.output
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["offline_samples"] == 40
     assert report["online_samples"] >= 20
     assert report["learning_steps"] >= 2
-    for name in ("costmaps.png", "learning_curve.png", "truth.png"):
+    for name in ("costmaps.png", "learning_curve.png", "truth.png", "scores.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG", name
-    assert "| ARTE (ERU) |" in (tmp_path / "report.md").read_text()
-    assert set(report["spearman_vs_truth"]) == {"Off", "ARTE (ERU)", "Mean"}
+    md = (tmp_path / "report.md").read_text()
+    assert "| eru |" in md and "[" in md  # the scorer's table, with intervals
+    assert set(report["scores"]) == {"off", "eru", "mean"}
+    for s in report["scores"].values():
+        assert s["n"] + s["n_unknown"] == 10  # every place scored or counted
 
 
 def test_offline_then_run_commands(tmp_path: Path) -> None:

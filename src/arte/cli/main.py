@@ -43,7 +43,8 @@ def demo(
     env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
     offline_samples: int = typer.Option(500, min=20, help="Samples of the offline drive."),
     online_samples: int = typer.Option(300, min=10, help="Samples of the online drive."),
-    probe_points: int = typer.Option(8, min=1, help="Ground-truth places per route band."),
+    places: int = typer.Option(60, min=10, help="Places scored against the probe's truth."),
+    cache: Path = typer.Option(Path("runs/cache"), help="Cache of the offline samples."),
     seed: int = typer.Option(0, help="Seed of the world, the sensors and the learner."),
     mapping_only: bool = typer.Option(
         False, "--mapping-only", help="Only build a grid map of a synthetic terrain and draw it."
@@ -76,7 +77,9 @@ def demo(
                 tasks[stage] = bar.add_task(stage, total=total)
             bar.update(tasks[stage], completed=done, total=total)
 
-        res2 = run_demo(out, env, offline_samples, online_samples, probe_points, seed, progress)
+        res2 = run_demo(
+            out, env, offline_samples, online_samples, places, seed, progress, cache_dir=cache
+        )
     r = res2.report
     console.print((res2.out_dir / "report.md").read_text())
     console.print(f"wrote {res2.out_dir}/ ({', '.join(r['images'])}), in {r['wall_s']:.0f} s")  # type: ignore[arg-type]

@@ -130,7 +130,11 @@ class CaseResult:
     samples_online: int = 0
     drive_s: float = 0.0
     costmaps: dict[str, Any] = field(default_factory=dict)
-    trajectory: np.ndarray | None = None
+    trajectory: np.ndarray | None = None  # world frame (truth), for pictures
+    steps: dict[str, list[tuple[float, float]]] = field(default_factory=dict)  # (loss, entropy)
+    offline_costs: np.ndarray | None = None
+    online_costs: np.ndarray | None = None
+    off_losses: tuple[float, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         def clean(a: np.ndarray) -> list[float | None]:
@@ -252,6 +256,9 @@ def run_case(
         env, seed, places, strata, truth, truth_level, samples_online=seen,
         drive_s=log.sim_time_s,
         trajectory=np.array([p.position[:2] for p in log.poses]),
+        offline_costs=s_off.costs,
+        online_costs=np.array([x.cost for cyc in per_cycle for x in cyc]),
+        off_losses=off.losses,
     )  # fmt: skip
 
     # Every method's model after the same stream, then its footprint costmap.
@@ -271,6 +278,7 @@ def run_case(
                     learner.process()
                 assert learner.model is not None
                 model = learner.model
+                result.steps[method] = [(st.loss, st.entropy) for st in learner.steps]
             cm = model_costmap(model, cn, known, lethal, lay.spec, cfg.costmap)
         rc = cm.spec.world_to_index(odom_places)
         inside = cm.spec.contains(rc)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -37,21 +38,26 @@ def _costmap_ax(ax: plt.Axes, cm: Costmap, title: str, path_xy: np.ndarray | Non
 def demo_figures(
     out: Path,
     env: str,
-    costmaps: dict[str, Costmap],
-    log: object,
-    off: object,
-    offline: Sequence[object],
-    online: Sequence[object],
-    places: np.ndarray,
-    truth: np.ndarray,
-    scores: dict[str, float],
-    path_xy: Sequence[Sequence[float]],
+    case: Any,
+    labels: dict[str, str],
+    scores: Sequence[Any],
 ) -> list[Path]:
-    """The Fig. 5 layout, the learning curve and the truth comparison; returns the paths."""
-    images: list[Path] = []
-    pxy = np.asarray(path_xy, float) if len(path_xy) else None
+    """The Fig. 5 layout, the learning curve and the truth comparison of one evaluation case
+    (`evaluate.CaseResult` with its costmaps); returns the paths.
 
-    # Fig. 5: environments left (offline above, online below), costmaps right.
+    The costmaps are drawn in the odometry frame they live in; the driven trajectory and the
+    scored places (world frame, truth) are mapped into it with the simulator's transform.
+    """
+    images: list[Path] = []
+    to_odom = case.costmaps["_odom_to_world"].inverse()
+
+    def odom_xy(xy: np.ndarray) -> np.ndarray:
+        return to_odom.transform_points(np.column_stack([xy, np.zeros(len(xy))]))[:, :2]
+
+    pxy = odom_xy(case.trajectory) if case.trajectory is not None else None
+    places = odom_xy(case.places)
+    spearman = {s.method: s.spearman.estimate for s in scores if s.group == "pooled"}
+
     fig = plt.figure(figsize=(16, 8.5))
     grid = fig.add_gridspec(2, 3, width_ratios=[1.25, 1, 1])
     for row, name in enumerate(("env_offline.png", "env_online.png")):
@@ -60,17 +66,18 @@ def demo_figures(
         ax.imshow(img[:, : img.shape[1] // 2])  # the left panel: what the LiDAR sees
         ax.axis("off")
         ax.set_title(f"{env} {'offline (previous)' if row == 0 else 'online (current)'}")
-    names = list(costmaps)
+    names = list(labels)
     im = None
     for k, (r, c) in enumerate([(0, 1), (0, 2), (1, 1), (1, 2)]):
         ax = fig.add_subplot(grid[r, c])
         if k < len(names):
-            nm = names[k]
+            m = names[k]
             im = _costmap_ax(
-                ax, costmaps[nm], f"{nm}  (rank corr. with truth {scores[nm]:.2f})", pxy
+                ax, case.costmaps[m], f"{labels[m]}  (Spearman vs truth {spearman[m]:.2f})", pxy
             )
+            ax.scatter(places[:, 0], places[:, 1], s=9, facecolors="none", edgecolors="k", lw=0.6)
         else:
-            cm = costmaps[names[1]]
+            cm = case.costmaps[names[1]]
             x0, y0 = cm.spec.origin_xy
             w, h = cm.spec.size_m
             unc = np.where(cm.unknown, np.nan, cm.uncertainty)
@@ -82,51 +89,55 @@ def demo_figures(
                 vmin=0,
                 vmax=1,
             )
-            ax.set_title(f"{names[1]}: uncertainty (entropy / log K)")
+            ax.set_title(f"{labels[names[1]]}: uncertainty (entropy / log K)")
             fig.colorbar(im2, ax=ax, shrink=0.8)
+        ax.set_xlabel("x (m, odom frame)")
     if im is not None:
         fig.colorbar(
             im, ax=fig.axes[2:4], shrink=0.8, label="cost (blue low, red high); violet: constraint"
         )
-    fig.suptitle("Estimated traversability costmaps after the online drive (paper Fig. 5 layout)")
+    fig.suptitle(
+        "Costmaps after the online drive (paper Fig. 5 layout); circles: the scored places"
+    )
     images.append(save_figure(fig, out / "costmaps.png"))
 
-    # Learning curve.
-    losses = np.asarray(getattr(log, "losses", []), float)
-    ent = np.asarray(getattr(log, "entropies", []), float)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
-    axes[0].plot(getattr(off, "losses", []), "k.-")
+    axes[0].plot(case.off_losses, "k.-")
     axes[0].set_title("Off model: training loss per epoch")
     axes[0].set_xlabel("epoch")
-    if losses.size:
+    steps = np.asarray(case.steps.get("eru", []), float).reshape(-1, 2)
+    if len(steps):
+        losses, ent = steps[:, 0], steps[:, 1]
         k = max(1, losses.size // 30)
         smooth = np.convolve(losses, np.ones(k) / k, mode="valid")
         axes[1].plot(losses, color="#bbbbbb", lw=0.8, label="per step")
         axes[1].plot(np.arange(smooth.size) + k - 1, smooth, "C0", label=f"mean of {k}")
         axes[1].legend()
+        axes[2].plot(ent, "C3", lw=0.8)
     axes[1].set_title("ERU online: loss L = CE + penalty")
     axes[1].set_xlabel("learning step")
-    if ent.size:
-        axes[2].plot(ent, "C3", lw=0.8)
     axes[2].set_title("ERU online: entropy σ of the batch")
     axes[2].set_xlabel("learning step")
     images.append(save_figure(fig, out / "learning_curve.png"))
 
-    # Felt cost offline vs online, and the truth comparison.
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
-    oc = [float(getattr(s, "cost", np.nan)) for s in offline]
-    nc = [float(getattr(s, "cost", np.nan)) for s in online]
-    bins = np.linspace(0, max(oc + nc + [1.0]), 40)
+    oc, nc = np.asarray(case.offline_costs, float), np.asarray(case.online_costs, float)
+    top = float(np.nanmax(np.concatenate([oc, nc, [1.0]])))
+    bins = np.linspace(0, top, 40)
     axes[0].hist(oc, bins, alpha=0.6, label="offline")
     axes[0].hist(nc, bins, alpha=0.6, label="online")
     axes[0].set_title("felt cost C_r of the samples")
     axes[0].legend()
-    for nm, cm in costmaps.items():
-        pred = cm.cost_at(places, unknown_cost=np.nan)
-        axes[1].scatter(truth, np.where(np.isinf(pred), np.nan, pred), label=nm, s=18)
-    axes[1].set_xlabel("true felt cost (probe)")
-    axes[1].set_ylabel("costmap cost")
-    axes[1].set_title("costmaps against the truth")
+    truth = np.where(np.isinf(case.truth_level), 1.0, case.truth_level)
+    rng = np.random.default_rng(0)
+    jitter = rng.uniform(-0.015, 0.015, truth.size)
+    for m in names:
+        pred = np.where(case.pred_lethal[m], 1.0, case.pred[m])
+        axes[1].scatter(truth + jitter, pred, label=labels[m], s=14, alpha=0.7)
+    axes[1].plot([0, 1], [0, 1], "k:", lw=0.8)
+    axes[1].set_xlabel("true felt cost (probe), class scale; 1 = lethal")
+    axes[1].set_ylabel("costmap cost; 1 = lethal")
+    axes[1].set_title("costmaps against the truth at the scored places")
     axes[1].legend()
     images.append(save_figure(fig, out / "truth.png"))
     return images

@@ -54,8 +54,14 @@ _START_PAD = (-20.5, -2.0, -15.5, 2.0)
 _GOAL_PAD = (15.5, -2.0, 20.5, 2.0)
 
 FIRM = GroundType("firm", friction=0.9, timeconst_s=0.02, micro_roughness_m=0.004)
-GRAVEL = GroundType("gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.005)
-COARSE = GroundType("coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02)
+GRAVEL = GroundType(
+    "gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.005,
+    cobbles_per_m2=2.0, cobble_height_m=0.04,
+)  # fmt: skip
+COARSE = GroundType(
+    "coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02,
+    cobbles_per_m2=4.0, cobble_height_m=0.05,
+)  # fmt: skip
 SOFT = GroundType(
     "soft", friction=0.6, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.012
 )
@@ -65,12 +71,18 @@ LITTER = GroundType(
 GRASS = VegetationType("grass", height_m=0.25, density=0.4, drag_nspm3=80.0, vibration_npm2=150.0)
 BUSH = VegetationType(
     "bush", height_m=0.6, density=0.6, drag_nspm3=200.0, vibration_npm2=700.0,
-    hidden_stones_per_m2=0.3, stone_height_m=0.06,
+    hidden_stones_per_m2=0.15, stone_height_m=0.05,
 )  # fmt: skip
 SHRUB = VegetationType(
     "shrub", height_m=0.8, density=0.85, drag_nspm3=350.0, vibration_npm2=1400.0,
-    hidden_stones_per_m2=0.6, stone_height_m=0.07,
+    hidden_stones_per_m2=0.25, stone_height_m=0.06,
 )  # fmt: skip
+
+
+def _trail_stones(count: int) -> RockField:
+    """Loose stones everywhere, trails included: low enough to drive over (4-10 cm, under the
+    0.25 m constraint height), seen by the LiDAR and felt by the wheels."""
+    return RockField(_WORLD, count, radius_m=(0.08, 0.2), height_m=(0.04, 0.1), on_trails=True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,7 +110,7 @@ def _base(**kw: object) -> TerrainParams:
     common: dict[str, object] = dict(
         size_m=_SIZE,
         resolution_m=0.1,
-        ray_resolution_m=0.2,
+        ray_resolution_m=0.1,
         hill_wavelength_m=14.0,
         bump_wavelength_m=1.5,
         micro_wavelength_m=0.25,
@@ -131,7 +143,7 @@ def _env1(rain: bool) -> TerrainParams:
             Patch(_NORTH, vegetation="grass", coverage=0.3, blob_radius_m=1.0),
             *_clear_pads(),
         ),
-        rock_fields=(RockField(_WORLD, 70),),
+        rock_fields=(RockField(_WORLD, 70), _trail_stones(250)),
     )
 
 
@@ -159,7 +171,7 @@ def _env2(rain: bool) -> TerrainParams:
             Patch(_SOUTH, ground="soft", vegetation="grass", coverage=0.7),
             *_clear_pads(),
         ),
-        rock_fields=(RockField(_WORLD, 50),),
+        rock_fields=(RockField(_WORLD, 50), _trail_stones(150)),
     )
 
 
@@ -185,7 +197,7 @@ def _env3(trampled: bool) -> TerrainParams:
             Patch(_SOUTH, ground="firm", vegetation="grass", coverage=0.8),
             *_clear_pads(),
         ),
-        rock_fields=(RockField(_WORLD, 40),),
+        rock_fields=(RockField(_WORLD, 40), _trail_stones(80)),
     )
 
 

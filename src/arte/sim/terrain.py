@@ -44,7 +44,9 @@ MuJoCo's ray casts grows with the number of tufts (measured: about 1.4 ms per 10
 16 x 1024 scan)."""
 
 # Random stream identifiers (fixed, so that the streams do not depend on the order of use).
-_S_HILLS, _S_BUMPS, _S_MICRO, _S_PATCH, _S_ROCKS, _S_VEG, _S_STONES, _S_CANOPY = range(8)
+_S_HILLS, _S_BUMPS, _S_MICRO, _S_PATCH, _S_ROCKS, _S_VEG, _S_STONES, _S_CANOPY, _S_COBBLES = range(
+    9
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,6 +63,10 @@ class GroundType:
             zone makes the first centimetres of the ground softer.
         micro_roughness_m: standard deviation of the collision-only roughness (wavelength
             `TerrainParams.micro_wavelength_m`); not in the LiDAR's surface.
+        cobbles_per_m2: visible stones (cobbles) per m^2 of this ground, in both surfaces: the
+            wheels meet them and the LiDAR sees them (they raise height, slope and roughness).
+        cobble_height_m: mean cobble height (each uniform in 0.6-1.4 x this); radius uniform
+            in `cobble_radius_m`.
     """
 
     name: str
@@ -69,6 +75,9 @@ class GroundType:
     dampratio: float = 1.0
     solimp_width_m: float = 0.001
     micro_roughness_m: float = 0.005
+    cobbles_per_m2: float = 0.0
+    cobble_height_m: float = 0.05
+    cobble_radius_m: tuple[float, float] = (0.07, 0.15)
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -77,9 +86,14 @@ class GroundType:
             v = float(getattr(self, n))
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"GroundType({self.name}).{n} must be > 0, got {v!r}")
-        if not (math.isfinite(self.micro_roughness_m) and self.micro_roughness_m >= 0):
+        for n in ("micro_roughness_m", "cobbles_per_m2", "cobble_height_m"):
+            v = float(getattr(self, n))
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"GroundType({self.name}).{n} must be >= 0, got {v!r}")
+        lo, hi = self.cobble_radius_m
+        if not 0 < lo <= hi:
             raise ConfigError(
-                f"GroundType({self.name}).micro_roughness_m must be >= 0, got {self.micro_roughness_m!r}"
+                f"GroundType({self.name}).cobble_radius_m must be 0 < lo <= hi, got {self.cobble_radius_m}"
             )
 
 
@@ -167,12 +181,16 @@ class Rock:
 
 @dataclass(frozen=True, slots=True)
 class RockField:
-    """`count` rocks placed at random in `region`, sizes uniform in the given ranges."""
+    """`count` rocks placed at random in `region`, sizes uniform in the given ranges.
+
+    `on_trails`: the field ignores `TerrainParams.keep_clear` (small stones lie on trails too;
+    large rocks are kept off them so that every route stays drivable)."""
 
     region: tuple[float, float, float, float]
     count: int
     radius_m: tuple[float, float] = (0.25, 0.6)
     height_m: tuple[float, float] = (0.2, 0.5)
+    on_trails: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -436,7 +454,7 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
             rad = float(rng.uniform(*rf.radius_m))
             hgt = float(rng.uniform(*rf.height_m))
             clear = params.keep_clear_radius_m + 1.2 * rad
-            if any(
+            if not rf.on_trails and any(
                 float(_distance_to_polyline(np.array(x), np.array(y), line)) < clear
                 for line in params.keep_clear
             ):
@@ -452,6 +470,26 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
         rock_h[rs, cs] = np.maximum(rock_h[rs, cs], dome)
     smooth += rock_h
     veg[rock_h > 0.03] = -1
+
+    # Cobbles: small visible stones on the ground types that have them (both surfaces).
+    cobble_h = np.zeros(shape)
+    for gi, gt in enumerate(params.grounds):
+        if gt.cobbles_per_m2 <= 0:
+            continue
+        rng = stream(_S_COBBLES, gi)
+        cells = np.flatnonzero(ground.ravel() == gi)
+        n = int(rng.poisson(gt.cobbles_per_m2 * cells.size * res * res)) if cells.size else 0
+        if n == 0:
+            continue
+        pick = rng.choice(cells, size=n, replace=True)
+        cx = gx.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
+        cy = gy.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
+        crad = rng.uniform(*gt.cobble_radius_m, n)
+        chgt = gt.cobble_height_m * rng.uniform(0.6, 1.4, n)
+        for j in range(n):
+            rs, cs, dome = _rock_dome(xs, ys, Rock(cx[j], cy[j], crad[j], chgt[j]), 0.0, 0.0)
+            cobble_h[rs, cs] = np.maximum(cobble_h[rs, cs], dome)
+    smooth += cobble_h
 
     # Canopy height: type height with +-25 % smooth variation.
     canopy = np.zeros(shape)
