@@ -77,3 +77,57 @@ def check(
         f"real-time factor {res.reference_real_time_factor:.1f}; ratio {res.ratio_to_reference:.3f}; "
         f"load average {res.load_average_1min:.1f}"
     )
+
+
+@app.command()
+def learnability(
+    env: str = typer.Option("env1,env2,env3", help="Environments, comma separated."),
+    seeds: str = typer.Option("0,1,2", help="Seeds, comma separated; the last is the test seed."),
+    samples: int = typer.Option(500, min=50, help="Samples per env, condition and seed."),
+    out: Path = typer.Option(Path("runs/learnability"), help="Folder of the table."),
+    cache: Path = typer.Option(Path("runs/cache"), help="Cache of the collected samples."),
+    workers: int = typer.Option(2, min=1, help="Processes collecting samples."),
+    off: bool = typer.Option(True, help="Also fit the Off model held out (offline condition)."),
+) -> None:
+    """What can be learned: a gradient-boosted reference on the patches, held out by seed."""
+    import sys
+
+    from rich.progress import Progress
+
+    from arte.experiments.learnability import (
+        collect_sets,
+        learnability_table,
+        off_fit,
+        write_learnability,
+    )
+
+    try:
+        env_list = [e.strip() for e in env.split(",") if e.strip()]
+        seed_list = [int(s) for s in seeds.split(",") if s.strip()]
+    except ValueError as exc:
+        raise typer.BadParameter(f"--seeds must be integers: {seeds!r}") from exc
+    if len(seed_list) < 2:
+        raise typer.BadParameter("--seeds needs at least two seeds (train and test)")
+    try:
+        with Progress(console=console) as bar:
+            task = bar.add_task("collecting samples", total=1)
+            sets = collect_sets(
+                env_list, ("offline", "online"), seed_list, samples, cache, workers,
+                progress=lambda d, n: bar.update(task, completed=d, total=n),
+            )  # fmt: skip
+            bar.add_task("fitting the references", total=None)
+            rows = learnability_table(sets, seed_list[-1])
+            if off:
+                for e in env_list:
+                    r = off_fit(sets, e, seed_list[-1])
+                    ref = next(x for x in rows if x["env"] == e and x["condition"] == "offline")
+                    rows.append(
+                        {"env": e, "condition": "Off model (offline)", "r2": float("nan"),
+                         "n_train": ref["n_train"], "n_test": ref["n_test"], **r,
+                         "vs_reference": r["spearman"] / ref["spearman"]}
+                    )  # fmt: skip
+        md = write_learnability(rows, out, "arte " + " ".join(sys.argv[1:]))
+    except ArteError as exc:
+        _fail(exc)
+        return
+    console.print(md.read_text())

@@ -182,14 +182,19 @@ def write_learnability(rows: list[dict[str, Any]], out_dir: str | Path, command:
         "the test seed. `offline->online`: trained on the offline condition, scored online; "
         "shift = the online reference's Spearman minus that.",
         "",
-        "| env | condition | Spearman (test) | R² (test) | Spearman (train) | n train | n test | shift |",
+        "| env | condition | Spearman (test) | R² (test) | Spearman (train) | n train | n test | shift / vs reference |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        shift = f"{r['shift']:.2f}" if "shift" in r else ""
+        extra = (
+            f"{r['shift']:.2f}"
+            if "shift" in r
+            else (f"{r['vs_reference']:.2f} x" if "vs_reference" in r else "")
+        )
+        r2 = f"{r['r2']:.2f}" if np.isfinite(r["r2"]) else ""
         lines.append(
-            f"| {r['env']} | {r['condition']} | {r['spearman']:.2f} | {r['r2']:.2f} | "
-            f"{r['spearman_train']:.2f} | {r['n_train']} | {r['n_test']} | {shift} |"
+            f"| {r['env']} | {r['condition']} | {r['spearman']:.2f} | {r2} | "
+            f"{r['spearman_train']:.2f} | {r['n_train']} | {r['n_test']} | {extra} |"
         )
     md = out / "learnability.md"
     atomic_write_text(md, "\n".join(lines) + "\n")
@@ -197,3 +202,45 @@ def write_learnability(rows: list[dict[str, Any]], out_dir: str | Path, command:
         out / "learnability.json", json.dumps({"command": command, "rows": rows}, indent=1)
     )
     return md
+
+
+def off_fit(
+    sets: dict[tuple[str, str, int], SampleSet],
+    env: str,
+    test_seed: int,
+    config: Any = None,
+) -> dict[str, float]:
+    """The Off model held out within the offline condition: trained (bins and weights) on the
+    other seeds' offline samples, Spearman of its expected cost with C_r on the test seed's, and
+    on its own training data."""
+    from arte.experiments.scoring import spearman
+    from arte.pipeline.arte import make_model, train_offline
+    from arte.pipeline.config import ArteConfig
+    from arte.supervision.generator import Sample
+
+    cfg = config or ArteConfig()
+    train = [s for (e, c, sd), s in sets.items() if e == env and c == "offline" and sd != test_seed]
+    test = sets.get((env, "offline", test_seed))
+    if not train or test is None:
+        raise InputError(
+            f"need offline samples of {env} for seeds other than and equal to {test_seed}"
+        )
+    x, y = _stack(train)
+    samples = [Sample(p, float(c), 0.0, 0.0, 0.0, 0.0, 1.0, 1.0) for p, c in zip(x, y, strict=True)]
+    off = train_offline(samples, cfg)
+    model = make_model(cfg)
+    model.load_state_dict(off.model_state)
+    model.eval()
+
+    def predict(p: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            probs = torch.softmax(model(torch.from_numpy(p.astype(np.float32))), dim=1).numpy()
+        return off.bins.expected_cost(probs)
+
+    return {
+        "spearman": spearman(predict(test.patches), test.costs),
+        "spearman_train": spearman(predict(x), y),
+        "final_loss": float(off.losses[-1]),
+    }

@@ -70,12 +70,16 @@ class OfflineConfig:
         epochs: passes over the fixed dataset.
         batch_size: minibatch size of each pass (reshuffled every epoch).
         channels_last: as in OCLConfig.
+        momentum: SGD momentum of the offline fit (the online learners stay plain SGD).
+        weight_decay: L2 weight decay of the offline fit.
     """
 
     lr: float = 0.1
     epochs: int = 10
     batch_size: int = 10
     channels_last: bool = True
+    momentum: float = 0.0
+    weight_decay: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lr) and self.lr > 0):
@@ -84,3 +88,8 @@ class OfflineConfig:
             raise ConfigError(f"epochs must be >= 1, got {self.epochs}")
         if self.batch_size < 1:
             raise ConfigError(f"batch_size must be >= 1, got {self.batch_size}")
+        if not 0.0 <= self.momentum < 1.0 or not self.weight_decay >= 0.0:
+            raise ConfigError(
+                f"need 0 <= momentum < 1 and weight_decay >= 0, got {self.momentum}, "
+                f"{self.weight_decay}"
+            )

@@ -478,6 +478,13 @@ class Offline(Learner):
             device=device,
             channels_last=self.config.channels_last,
         )
+        if self.config.momentum or self.config.weight_decay:
+            self.optimizer = torch.optim.SGD(
+                [p for p in self.model.parameters() if p.requires_grad],
+                lr=self.config.lr,
+                momentum=self.config.momentum,
+                weight_decay=self.config.weight_decay,
+            )
 
     def _config_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self.config)

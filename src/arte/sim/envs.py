@@ -60,7 +60,7 @@ GRAVEL = GroundType(
 )  # fmt: skip
 COARSE = GroundType(
     "coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02,
-    cobbles_per_m2=4.0, cobble_height_m=0.05,
+    cobbles_per_m2=4.0, cobble_height_m=0.045,
 )  # fmt: skip
 SOFT = GroundType(
     "soft", friction=0.6, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.012
@@ -75,14 +75,14 @@ BUSH = VegetationType(
 )  # fmt: skip
 SHRUB = VegetationType(
     "shrub", height_m=0.8, density=0.85, drag_nspm3=350.0, vibration_npm2=1400.0,
-    hidden_stones_per_m2=0.25, stone_height_m=0.06,
+    hidden_stones_per_m2=0.15, stone_height_m=0.06,
 )  # fmt: skip
 
 
 def _trail_stones(count: int) -> RockField:
     """Loose stones everywhere, trails included: low enough to drive over (4-10 cm, under the
     0.25 m constraint height), seen by the LiDAR and felt by the wheels."""
-    return RockField(_WORLD, count, radius_m=(0.08, 0.2), height_m=(0.04, 0.1), on_trails=True)
+    return RockField(_WORLD, count, radius_m=(0.08, 0.2), height_m=(0.03, 0.08), on_trails=True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,7 +126,10 @@ def _clear_pads() -> tuple[Patch, ...]:
 
 
 def _env1(rain: bool) -> TerrainParams:
-    gravel = dataclasses.replace(GRAVEL, micro_roughness_m=0.03 if rain else 0.003)
+    # rain washes the fines out of the road: the stones are bare, the gravel rough
+    gravel = dataclasses.replace(
+        GRAVEL, micro_roughness_m=0.03 if rain else 0.003, cobble_fill=0.0 if rain else 0.7
+    )
     firm = dataclasses.replace(FIRM, micro_roughness_m=0.008) if rain else FIRM
     soft = dataclasses.replace(SOFT, friction=0.45) if rain else SOFT
     return _base(
@@ -143,15 +146,17 @@ def _env1(rain: bool) -> TerrainParams:
             Patch(_NORTH, vegetation="grass", coverage=0.3, blob_radius_m=1.0),
             *_clear_pads(),
         ),
-        rock_fields=(RockField(_WORLD, 70), _trail_stones(250)),
+        rock_fields=(RockField(_WORLD, 70), _trail_stones(120)),
     )
 
 
 def _env2(rain: bool) -> TerrainParams:
     if rain:
+        # wet fines fill the coarse gravel between its stones and soften it
         coarse = dataclasses.replace(
-            COARSE, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.004
-        )
+            COARSE, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.004,
+            cobble_fill=0.7,
+        )  # fmt: skip
         soft = dataclasses.replace(SOFT, timeconst_s=0.07)
         bush = dataclasses.replace(BUSH, vibration_npm2=300.0, drag_nspm3=140.0)
     else:
@@ -171,7 +176,7 @@ def _env2(rain: bool) -> TerrainParams:
             Patch(_SOUTH, ground="soft", vegetation="grass", coverage=0.7),
             *_clear_pads(),
         ),
-        rock_fields=(RockField(_WORLD, 50), _trail_stones(150)),
+        rock_fields=(RockField(_WORLD, 50), _trail_stones(80)),
     )
 
 

@@ -67,6 +67,9 @@ class GroundType:
             wheels meet them and the LiDAR sees them (they raise height, slope and roughness).
         cobble_height_m: mean cobble height (each uniform in 0.6-1.4 x this); radius uniform
             in `cobble_radius_m`.
+        cobble_fill: fraction of the cobbles' height filled with fines in the collision surface
+            only (0: bare stones, 0.7: fines bed them in): a change of a centimetre or two
+            between the stones, below what a 16-beam LiDAR resolves at its 2 cm range noise.
     """
 
     name: str
@@ -78,6 +81,7 @@ class GroundType:
     cobbles_per_m2: float = 0.0
     cobble_height_m: float = 0.05
     cobble_radius_m: tuple[float, float] = (0.07, 0.15)
+    cobble_fill: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -90,6 +94,10 @@ class GroundType:
             v = float(getattr(self, n))
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"GroundType({self.name}).{n} must be >= 0, got {v!r}")
+        if not 0.0 <= self.cobble_fill <= 1.0:
+            raise ConfigError(
+                f"GroundType({self.name}).cobble_fill must be in [0, 1], got {self.cobble_fill}"
+            )
         lo, hi = self.cobble_radius_m
         if not 0 < lo <= hi:
             raise ConfigError(
@@ -503,7 +511,8 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
     amps = np.array([g.micro_roughness_m for g in params.grounds])
     amp_map = ndimage.gaussian_filter(amps[ground], sigma=2.0, mode="nearest")
     micro = _smooth_noise(stream(_S_MICRO), shape, params.micro_wavelength_m / res / 4)
-    collision = smooth + amp_map * micro
+    fills = np.array([g.cobble_fill for g in params.grounds])
+    collision = smooth + amp_map * micro - fills[ground] * cobble_h
     stones: list[tuple[float, float, float, float]] = []
     for k, vt in enumerate(params.vegetations):
         if vt.hidden_stones_per_m2 <= 0:

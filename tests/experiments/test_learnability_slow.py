@@ -1,0 +1,52 @@
+"""The simulator's learnability and shift targets (issue 8), as slow tests.
+
+Within each env x condition, trained on seeds 0-1 and tested on seed 2, a gradient-boosted
+reference on the patches reaches Spearman >= 0.6 with C_r; and the shift is real: the reference
+trained offline and scored online is at least 0.3 below one trained online, in each env. The Off
+model held out within the offline condition reaches 0.9 x the reference. `arte sim
+learnability` prints the same figures. Samples are cached in runs/cache (ARTE_CACHE overrides).
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("sklearn")
+
+from arte.experiments.learnability import collect_sets, learnability_table, off_fit
+
+ENVS = ("env1", "env2", "env3")
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def sets():  # type: ignore[no-untyped-def]
+    cache = os.environ.get("ARTE_CACHE", "runs/cache")
+    return collect_sets(ENVS, ("offline", "online"), (0, 1, 2), 500, cache, workers=2)
+
+
+@pytest.fixture(scope="module")
+def rows(sets):  # type: ignore[no-untyped-def]
+    return learnability_table(sets, test_seed=2)
+
+
+@pytest.mark.parametrize("env", ENVS)
+@pytest.mark.parametrize("condition", ["offline", "online"])
+def test_what_feels_different_looks_different(rows, env: str, condition: str) -> None:  # type: ignore[no-untyped-def]
+    row = next(r for r in rows if r["env"] == env and r["condition"] == condition)
+    assert row["spearman"] >= 0.6, row
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_the_shift_is_real(rows, env: str) -> None:  # type: ignore[no-untyped-def]
+    row = next(r for r in rows if r["env"] == env and r["condition"] == "offline->online")
+    assert row["shift"] >= 0.3, row
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_the_off_model_fits(sets, rows, env: str) -> None:  # type: ignore[no-untyped-def]
+    ref = next(r for r in rows if r["env"] == env and r["condition"] == "offline")
+    assert off_fit(sets, env, test_seed=2)["spearman"] >= 0.9 * ref["spearman"]
