@@ -51,7 +51,16 @@ def environment_table(env: str) -> str:
     out += ["| terrain | value |", "|---|---|"]
     out += [f"| {n} | {_changed(getattr(off, n), getattr(on, n))} |" for n in scalar]
     out.append("")
-    gfields = ["friction", "timeconst_s", "dampratio", "solimp_width_m", "micro_roughness_m"]
+    gfields = [
+        "friction",
+        "timeconst_s",
+        "dampratio",
+        "solimp_width_m",
+        "micro_roughness_m",
+        "cobbles_per_m2",
+        "cobble_height_m",
+        "cobble_fill",
+    ]
     out += [*_rows("ground type", off.grounds, on.grounds, gfields), ""]
     if off.vegetations:
         vfields = [
@@ -72,10 +81,14 @@ def environment_table(env: str) -> str:
             f"{_changed(p.coverage, q.coverage)} | {_fmt(p.blob_radius_m)} |"
         )
     out.append("")
-    out += ["| rock field region | count | radius range | height range |", "|---|---|---|---|"]
+    out += [
+        "| rock field region | count | radius range | height range | on trails |",
+        "|---|---|---|---|---|",
+    ]
     for rf in off.rock_fields:
         out.append(
-            f"| {_fmt(rf.region)} | {rf.count} | {_fmt(rf.radius_m)} | {_fmt(rf.height_m)} |"
+            f"| {_fmt(rf.region)} | {rf.count} | {_fmt(rf.radius_m)} | {_fmt(rf.height_m)} | "
+            f"{'yes' if rf.on_trails else 'no'} |"
         )
     out.append("")
     return "\n".join(out)

@@ -53,29 +53,33 @@ _SOUTH = (-14.0, -13.0, 14.0, -7.0)
 _START_PAD = (-20.5, -2.0, -15.5, 2.0)
 _GOAL_PAD = (15.5, -2.0, 20.5, 2.0)
 
-FIRM = GroundType("firm", friction=0.9, timeconst_s=0.02, micro_roughness_m=0.004)
+FIRM = GroundType(
+    "firm", friction=0.9, timeconst_s=0.02, micro_roughness_m=0.004, meso_roughness_m=0.015
+)
 GRAVEL = GroundType(
-    "gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.005,
-    cobbles_per_m2=2.0, cobble_height_m=0.04,
+    "gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.005, meso_roughness_m=0.02,
+    cobbles_per_m2=5.0, cobble_height_m=0.06,
 )  # fmt: skip
 COARSE = GroundType(
-    "coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02,
-    cobbles_per_m2=4.0, cobble_height_m=0.045,
+    "coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02, meso_roughness_m=0.025,
+    cobbles_per_m2=6.0, cobble_height_m=0.07,
 )  # fmt: skip
 SOFT = GroundType(
-    "soft", friction=0.6, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.012
-)
+    "soft", friction=0.6, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.012,
+    meso_roughness_m=0.01,
+)  # fmt: skip
 LITTER = GroundType(
-    "litter", friction=0.7, timeconst_s=0.04, solimp_width_m=0.01, micro_roughness_m=0.005
-)
+    "litter", friction=0.7, timeconst_s=0.04, solimp_width_m=0.01, micro_roughness_m=0.005,
+    meso_roughness_m=0.015,
+)  # fmt: skip
 GRASS = VegetationType("grass", height_m=0.25, density=0.4, drag_nspm3=80.0, vibration_npm2=150.0)
 BUSH = VegetationType(
     "bush", height_m=0.6, density=0.6, drag_nspm3=200.0, vibration_npm2=700.0,
-    hidden_stones_per_m2=0.15, stone_height_m=0.05,
+    hidden_stones_per_m2=0.08, stone_height_m=0.05,
 )  # fmt: skip
 SHRUB = VegetationType(
     "shrub", height_m=0.8, density=0.85, drag_nspm3=350.0, vibration_npm2=1400.0,
-    hidden_stones_per_m2=0.15, stone_height_m=0.06,
+    hidden_stones_per_m2=0.08, stone_height_m=0.06,
 )  # fmt: skip
 
 
@@ -116,6 +120,7 @@ def _base(**kw: object) -> TerrainParams:
         micro_wavelength_m=0.25,
         keep_clear=tuple(_ROUTES.values()),
         keep_clear_radius_m=1.2,
+        roughness_field_sigma=0.4,
     )
     common.update(kw)
     return TerrainParams(**common)  # type: ignore[arg-type]
@@ -128,7 +133,7 @@ def _clear_pads() -> tuple[Patch, ...]:
 def _env1(rain: bool) -> TerrainParams:
     # rain washes the fines out of the road: the stones are bare, the gravel rough
     gravel = dataclasses.replace(
-        GRAVEL, micro_roughness_m=0.03 if rain else 0.003, cobble_fill=0.0 if rain else 0.7
+        GRAVEL, micro_roughness_m=0.03 if rain else 0.003, cobble_fill=0.1 if rain else 0.8
     )
     firm = dataclasses.replace(FIRM, micro_roughness_m=0.008) if rain else FIRM
     soft = dataclasses.replace(SOFT, friction=0.45) if rain else SOFT
@@ -155,9 +160,10 @@ def _env2(rain: bool) -> TerrainParams:
         # wet fines fill the coarse gravel between its stones and soften it
         coarse = dataclasses.replace(
             COARSE, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.004,
-            cobble_fill=0.7,
+            cobble_fill=0.75,
         )  # fmt: skip
-        soft = dataclasses.replace(SOFT, timeconst_s=0.07)
+        # the mud softens and the wheels dig ruts that the puddles hide (flat water to a LiDAR)
+        soft = dataclasses.replace(SOFT, timeconst_s=0.07, micro_roughness_m=0.035)
         bush = dataclasses.replace(BUSH, vibration_npm2=300.0, drag_nspm3=140.0)
     else:
         coarse, soft = COARSE, SOFT

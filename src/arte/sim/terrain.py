@@ -44,9 +44,10 @@ MuJoCo's ray casts grows with the number of tufts (measured: about 1.4 ms per 10
 16 x 1024 scan)."""
 
 # Random stream identifiers (fixed, so that the streams do not depend on the order of use).
-_S_HILLS, _S_BUMPS, _S_MICRO, _S_PATCH, _S_ROCKS, _S_VEG, _S_STONES, _S_CANOPY, _S_COBBLES = range(
-    9
-)
+(
+    _S_HILLS, _S_BUMPS, _S_MICRO, _S_PATCH, _S_ROCKS, _S_VEG, _S_STONES, _S_CANOPY, _S_COBBLES,
+    _S_ROUGH, _S_MESO,
+) = range(11)  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,6 +68,10 @@ class GroundType:
             wheels meet them and the LiDAR sees them (they raise height, slope and roughness).
         cobble_height_m: mean cobble height (each uniform in 0.6-1.4 x this); radius uniform
             in `cobble_radius_m`.
+        meso_roughness_m: standard deviation of the *visible* roughness (wavelength
+            `TerrainParams.meso_wavelength_m`, in both surfaces): what the LiDAR sees of how
+            rough the ground is. Both it and `micro_roughness_m` are scaled by the terrain's
+            roughness field, so ground that looks rougher feels rougher.
         cobble_fill: fraction of the cobbles' height filled with fines in the collision surface
             only (0: bare stones, 0.7: fines bed them in): a change of a centimetre or two
             between the stones, below what a 16-beam LiDAR resolves at its 2 cm range noise.
@@ -82,6 +87,7 @@ class GroundType:
     cobble_height_m: float = 0.05
     cobble_radius_m: tuple[float, float] = (0.07, 0.15)
     cobble_fill: float = 0.0
+    meso_roughness_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -90,7 +96,7 @@ class GroundType:
             v = float(getattr(self, n))
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"GroundType({self.name}).{n} must be > 0, got {v!r}")
-        for n in ("micro_roughness_m", "cobbles_per_m2", "cobble_height_m"):
+        for n in ("micro_roughness_m", "cobbles_per_m2", "cobble_height_m", "meso_roughness_m"):
             v = float(getattr(self, n))
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"GroundType({self.name}).{n} must be >= 0, got {v!r}")
@@ -212,6 +218,11 @@ class TerrainParams:
         hill_amplitude_m, hill_wavelength_m: large smooth hills (visible).
         bump_amplitude_m, bump_wavelength_m: metre-scale bumps (visible), std in metres.
         micro_wavelength_m: correlation length of the micro-roughness (collision only).
+        meso_wavelength_m: correlation length of the visible meso-roughness.
+        roughness_field_sigma, roughness_field_wavelength_m: the roughness field, a smooth
+            log-normal factor (mean 1, log-std sigma, correlation `wavelength`) scaling every
+            ground type's meso- and micro-roughness: within one ground type some places are
+            rougher than others, to the eye and to the wheels alike. 0: uniform.
         base_ground: ground type everywhere before the patches.
         grounds, vegetations: the types the patches may name.
         patches: painted in order over the base.
@@ -228,6 +239,9 @@ class TerrainParams:
     bump_amplitude_m: float = 0.0
     bump_wavelength_m: float = 1.5
     micro_wavelength_m: float = 0.25
+    meso_wavelength_m: float = 0.3
+    roughness_field_sigma: float = 0.0
+    roughness_field_wavelength_m: float = 4.0
     base_ground: str = "firm"
     grounds: tuple[GroundType, ...] = (GroundType("firm"),)
     vegetations: tuple[VegetationType, ...] = ()
@@ -499,6 +513,20 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
             cobble_h[rs, cs] = np.maximum(cobble_h[rs, cs], dome)
     smooth += cobble_h
 
+    # The roughness field: a smooth log-normal factor on every ground type's roughness.
+    if params.roughness_field_sigma > 0:
+        z = _smooth_noise(stream(_S_ROUGH), shape, params.roughness_field_wavelength_m / res / 4)
+        sig = params.roughness_field_sigma
+        rough = np.exp(sig * z - sig * sig / 2)
+    else:
+        rough = np.ones(shape)
+    # Visible meso-roughness (in both surfaces), by ground type.
+    mesos = np.array([g.meso_roughness_m for g in params.grounds])
+    if mesos.any():
+        meso_map = ndimage.gaussian_filter(mesos[ground], sigma=2.0, mode="nearest")
+        meso = _smooth_noise(stream(_S_MESO), shape, params.meso_wavelength_m / res / 4)
+        smooth += rough * meso_map * meso
+
     # Canopy height: type height with +-25 % smooth variation.
     canopy = np.zeros(shape)
     if params.vegetations:
@@ -512,7 +540,7 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
     amp_map = ndimage.gaussian_filter(amps[ground], sigma=2.0, mode="nearest")
     micro = _smooth_noise(stream(_S_MICRO), shape, params.micro_wavelength_m / res / 4)
     fills = np.array([g.cobble_fill for g in params.grounds])
-    collision = smooth + amp_map * micro - fills[ground] * cobble_h
+    collision = smooth + rough * amp_map * micro - fills[ground] * cobble_h
     stones: list[tuple[float, float, float, float]] = []
     for k, vt in enumerate(params.vegetations):
         if vt.hidden_stones_per_m2 <= 0:
@@ -574,9 +602,12 @@ def traversable_mask(
     robot_radius_m: float = 0.45,
 ) -> npt.NDArray[np.bool_]:
     """Nodes the robot's centre can occupy: away from rocks taller than `max_step_m` and from
-    visible slopes steeper than `max_slope_deg` (grown by `robot_radius_m`)."""
+    visible slopes steeper than `max_slope_deg` at the wheels' scale (the surface smoothed over
+    0.2 m), grown by `robot_radius_m`."""
     res = terrain.params.resolution_m
-    gy, gx = np.gradient(terrain.smooth_height.astype(np.float64), res)
+    # slopes at the wheels' scale: centimetre roughness and cobbles are driven over
+    surface = ndimage.gaussian_filter(terrain.smooth_height.astype(np.float64), 0.2 / res)
+    gy, gx = np.gradient(surface, res)
     steep = np.hypot(gx, gy) > math.tan(math.radians(max_slope_deg))
     blocked = (terrain.rock_height_m > max_step_m) | steep
     r = max(1, round(robot_radius_m / res))
