@@ -58,11 +58,11 @@ FIRM = GroundType(
 )
 GRAVEL = GroundType(
     "gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.005, meso_roughness_m=0.02,
-    cobbles_per_m2=5.0, cobble_height_m=0.06,
+    cobbles_per_m2=5.0, cobble_height_m=0.045,
 )  # fmt: skip
 COARSE = GroundType(
     "coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02, meso_roughness_m=0.025,
-    cobbles_per_m2=6.0, cobble_height_m=0.07,
+    cobbles_per_m2=6.0, cobble_height_m=0.05,
 )  # fmt: skip
 SOFT = GroundType(
     "soft", friction=0.6, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.012,
@@ -86,7 +86,7 @@ SHRUB = VegetationType(
 def _trail_stones(count: int) -> RockField:
     """Loose stones everywhere, trails included: low enough to drive over (4-10 cm, under the
     0.25 m constraint height), seen by the LiDAR and felt by the wheels."""
-    return RockField(_WORLD, count, radius_m=(0.08, 0.2), height_m=(0.03, 0.08), on_trails=True)
+    return RockField(_WORLD, count, radius_m=(0.08, 0.2), height_m=(0.03, 0.07), on_trails=True)
 
 
 @dataclass(frozen=True, slots=True)
