@@ -91,6 +91,11 @@ def test_a_small_evaluation_writes_its_report(tmp_path: Path) -> None:
         assert s["n"] + s["n_unknown"] == 10
     cases = json.loads((tmp_path / "out" / "cases.json").read_text())["cases"]
     assert cases[0]["samples_online"] >= 40 and len(cases[0]["truth_raw"]) == 10
+    # a rerun resumes from the kept case: no probing, the same scores
+    stages.clear()
+    again = evaluate(cfg, tmp_path / "out", progress=lambda s, d, n: stages.add(s))
+    assert stages == {"cases"}
+    assert again["scores"] == res["scores"]
 
 
 def test_bad_configs_say_what_is_wrong() -> None:

@@ -57,6 +57,8 @@ def test_the_roughness_field_scales_what_is_seen_and_felt_alike() -> None:
     # local std over 2 m blocks: where the ground looks rougher it feels rougher
     k = 20
     h, w = (s // k * k for s in seen.shape)
-    blocks = [a[:h, :w].reshape(h // k, k, w // k, k).std(axis=(1, 3)).ravel() for a in (seen, felt)]
+    blocks = [
+        a[:h, :w].reshape(h // k, k, w // k, k).std(axis=(1, 3)).ravel() for a in (seen, felt)
+    ]
     assert np.corrcoef(*blocks)[0, 1] > 0.7
     assert blocks[0].max() > 2 * blocks[0].min()

@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -115,6 +116,10 @@ def choose_places(
     return np.asarray(pts), labels
 
 
+def _num(v: float) -> float | str | None:
+    return float(v) if math.isfinite(v) else ("inf" if v > 0 else None)
+
+
 @dataclass(slots=True)
 class CaseResult:
     """One (env, seed): the places, their truth and every method's prediction there."""
@@ -135,6 +140,7 @@ class CaseResult:
     offline_costs: np.ndarray | None = None
     online_costs: np.ndarray | None = None
     off_losses: tuple[float, ...] = ()
+    timings_s: dict[str, float] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         def clean(a: np.ndarray) -> list[float | None]:
@@ -145,12 +151,30 @@ class CaseResult:
             "seed": self.seed,
             "places": self.places.tolist(),
             "strata": self.strata,
-            "truth_raw": [float(v) if math.isfinite(v) else "inf" for v in self.truth_raw],
-            "truth_level": [float(v) if math.isfinite(v) else "inf" for v in self.truth_level],
+            "truth_raw": [_num(v) for v in self.truth_raw],
+            "truth_level": [_num(v) for v in self.truth_level],
             "pred": {m: clean(p) for m, p in self.pred.items()},
             "pred_lethal": {m: p.astype(bool).tolist() for m, p in self.pred_lethal.items()},
             "samples_online": self.samples_online,
+            "timings_s": self.timings_s,
         }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> CaseResult:
+        """What `to_json` wrote (for scoring; no costmaps)."""
+
+        def arr(v: list[Any]) -> np.ndarray:
+            return np.array(
+                [np.inf if x == "inf" else (np.nan if x is None else float(x)) for x in v]
+            )
+
+        return cls(
+            d["env"], int(d["seed"]), np.asarray(d["places"], float), list(d["strata"]),
+            arr(d["truth_raw"]), arr(d["truth_level"]),
+            pred={m: arr(v) for m, v in d["pred"].items()},
+            pred_lethal={m: np.asarray(v, bool) for m, v in d["pred_lethal"].items()},
+            samples_online=int(d["samples_online"]),
+        )  # fmt: skip
 
 
 def run_case(
@@ -174,6 +198,12 @@ def run_case(
     from arte.supervision.generator import Sample
 
     say = progress or (lambda stage, done, total: None)
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+
+    def lap(stage: str) -> None:
+        timings[stage] = round(time.perf_counter() - t0 - sum(timings.values()), 1)
+
     world = make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     geo = robot_geometry(world)
     base = ArteConfig(seed=seed)
@@ -187,17 +217,26 @@ def run_case(
     # Truth first: it does not depend on any model.
     heading_world = world.odom_origin.yaw_rad + base.costmap.headings_rad[0]
     say(f"{env} s{seed}: probing", 0, len(places))
+    measure = partial(felt_cost, config=base.supervision.felt)
     truth = felt_cost_map(
         world,
         places=places,
         yaw_rad=heading_world,
         config=ProbeConfig(length_m=base.supervision.window_m),
-        measure=partial(felt_cost, config=base.supervision.felt),
+        measure=measure,
         progress=lambda d, n: say(f"{env} s{seed}: probing", d, n),
     ).astype(np.float64)
-    if not np.all(np.isfinite(truth) | np.isposinf(truth)):
-        raise InputError(f"{env} seed {seed}: a place could not be probed (NaN): {places}")
+    # A crossing with too few IMU samples in the window (the robot bounced off a stone and
+    # crossed fast or sideways) is probed again over 1 m; still unmeasured: NaN, counted and
+    # left out of every method's score alike.
+    bad = np.flatnonzero(np.isnan(truth))
+    if bad.size:
+        truth[bad] = felt_cost_map(
+            world, places=places[bad], yaw_rad=heading_world,
+            config=ProbeConfig(length_m=1.0), measure=measure,
+        ).astype(np.float64)  # fmt: skip
 
+    lap("probe")
     # The Off model from the offline tour (cached samples).
     say(f"{env} s{seed}: offline tour", 0, 1)
     sets = collect_sets([env], ["offline"], [seed], config.offline_samples, config.cache_dir)
@@ -209,6 +248,7 @@ def run_case(
     off = train_offline(offline, base)
     say(f"{env} s{seed}: offline tour", 1, 1)
 
+    lap("offline")
     # One online drive; the stream recorded cycle by cycle.
     recorder = Arte(replace(base, method="mean"), robot=geo)
     gmap_center = world.odom_origin.inverse().transform_points(np.zeros((1, 3)))[0]
@@ -242,6 +282,7 @@ def run_case(
             break
         path = list(reversed(path))
     assert log is not None
+    lap("online drive")
     odom_to_world = world.odom_to_world()
     lay = gmap.layers()
     cn, known, lethal = gmap.nature_cost(lay), lay.known, gmap.constraint_mask(lay)
@@ -249,7 +290,7 @@ def run_case(
         np.column_stack([places, np.zeros(len(places))])
     )[:, :2]
 
-    truth_level = np.full(len(truth), np.inf)
+    truth_level = np.where(np.isnan(truth), np.nan, np.inf)
     fin = np.isfinite(truth)
     truth_level[fin] = off.bins.classify(truth[fin]) / (off.bins.k - 1)
     result = CaseResult(
@@ -294,6 +335,8 @@ def run_case(
         say(f"{env} s{seed}: {method}", 1, 1)
     if keep_costmaps:
         result.costmaps["_odom_to_world"] = odom_to_world
+    lap("methods")
+    result.timings_s = timings
     return result
 
 
@@ -316,6 +359,13 @@ def score_cases(cases: Sequence[CaseResult], config: EvalConfig) -> list[Any]:
             lethal = np.concatenate([c.pred_lethal[method] for c in sel])
             truth = np.concatenate([c.truth_level for c in sel])
             groups = np.concatenate([[f"{c.env}/{c.seed}"] * len(c.places) for c in sel])
+            measured = ~np.isnan(truth)  # unmeasured places: counted in the notes
+            pred, lethal, truth, groups = (
+                pred[measured],
+                lethal[measured],
+                truth[measured],
+                groups[measured],
+            )
             out.append(score(method, env, pred, lethal, truth, groups=groups, n_boot=config.n_boot))
     return out
 
@@ -339,20 +389,39 @@ def evaluate(
         probe.unlink()
     except OSError as exc:
         raise InputError(f"cannot write to --out {out}: {exc}") from exc
+    # Each finished case is kept in DIR/cases/ (a rerun with the same settings resumes).
+    case_dir = out / "cases"
+    case_dir.mkdir(exist_ok=True)
+    tag = f"off{config.offline_samples}-on{config.online_samples}-p{config.places_per_env}"
+
+    def case_file(e: str, s: int) -> Path:
+        return case_dir / f"{e}-s{s}-{tag}.json"
+
+    def keep(case: CaseResult) -> CaseResult:
+        atomic_write_text(case_file(case.env, case.seed), json.dumps(case.to_json()))
+        return case
+
     jobs = [(e, s, config) for e in config.envs for s in config.seeds]
     say = progress or (lambda stage, done, total: None)
     cases: list[CaseResult] = []
-    say("cases", 0, len(jobs))
-    if config.workers > 1 and len(jobs) > 1:
+    for e, s, _ in jobs:
+        if case_file(e, s).exists():
+            cases.append(CaseResult.from_json(json.loads(case_file(e, s).read_text())))
+    todo = [j for j in jobs if not case_file(j[0], j[1]).exists()]
+    say("cases", len(cases), len(jobs))
+    if config.workers > 1 and len(todo) > 1:
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(config.workers, mp_context=ctx) as pool:
-            for case in pool.map(_run_case_job, jobs):
-                cases.append(case)
+            for case in pool.map(_run_case_job, todo):
+                cases.append(keep(case))
                 say("cases", len(cases), len(jobs))
     else:
-        for e, s, _ in jobs:
-            cases.append(run_case(e, s, config, progress))
+        for e, s, _ in todo:
+            cases.append(keep(run_case(e, s, config, progress)))
             say("cases", len(cases), len(jobs))
+    order = {(e, s): k for k, (e, s, _) in enumerate(jobs)}
+    cases.sort(key=lambda c: order[(c.env, c.seed)])
+    unmeasured = sum(int(np.isnan(c.truth_level).sum()) for c in cases)
     scores = score_cases(cases, config)
     notes = [
         f"{len(config.envs)} env(s) x {len(config.seeds)} seed(s); {config.places_per_env} places "
@@ -363,6 +432,8 @@ def evaluate(
         "Truth: the probe's C_r over the 0.5 m the wheels cross, online condition, on the class "
         "scale of the Off bins. Mean's cost is the C_n average: its MAE is not on that scale.",
         "95 % intervals: percentile bootstrap over places (pooled: stratified by env and seed).",
+        f"Places the probe could not measure (too few IMU samples even over 1 m), left out of "
+        f"every method's score alike: {unmeasured}.",
     ]
     if command:
         notes.insert(0, f"Command: `{command}`")

@@ -54,23 +54,23 @@ _START_PAD = (-20.5, -2.0, -15.5, 2.0)
 _GOAL_PAD = (15.5, -2.0, 20.5, 2.0)
 
 FIRM = GroundType(
-    "firm", friction=0.9, timeconst_s=0.02, micro_roughness_m=0.004, meso_roughness_m=0.015
+    "firm", friction=0.9, timeconst_s=0.02, micro_roughness_m=0.004, meso_roughness_m=0.01
 )
 GRAVEL = GroundType(
-    "gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.005, meso_roughness_m=0.02,
-    cobbles_per_m2=5.0, cobble_height_m=0.045,
+    "gravel", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.005, meso_roughness_m=0.012,
+    cobbles_per_m2=5.0, cobble_height_m=0.035,
 )  # fmt: skip
 COARSE = GroundType(
-    "coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02, meso_roughness_m=0.025,
-    cobbles_per_m2=6.0, cobble_height_m=0.05,
+    "coarse", friction=0.75, timeconst_s=0.02, micro_roughness_m=0.02, meso_roughness_m=0.015,
+    cobbles_per_m2=6.0, cobble_height_m=0.04,
 )  # fmt: skip
 SOFT = GroundType(
     "soft", friction=0.6, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.012,
-    meso_roughness_m=0.01,
+    meso_roughness_m=0.006,
 )  # fmt: skip
 LITTER = GroundType(
     "litter", friction=0.7, timeconst_s=0.04, solimp_width_m=0.01, micro_roughness_m=0.005,
-    meso_roughness_m=0.015,
+    meso_roughness_m=0.01,
 )  # fmt: skip
 GRASS = VegetationType("grass", height_m=0.25, density=0.4, drag_nspm3=80.0, vibration_npm2=150.0)
 BUSH = VegetationType(
@@ -163,7 +163,7 @@ def _env2(rain: bool) -> TerrainParams:
             cobble_fill=0.75,
         )  # fmt: skip
         # the mud softens and the wheels dig ruts that the puddles hide (flat water to a LiDAR)
-        soft = dataclasses.replace(SOFT, timeconst_s=0.07, micro_roughness_m=0.035)
+        soft = dataclasses.replace(SOFT, timeconst_s=0.07, micro_roughness_m=0.025)
         bush = dataclasses.replace(BUSH, vibration_npm2=300.0, drag_nspm3=140.0)
     else:
         coarse, soft = COARSE, SOFT

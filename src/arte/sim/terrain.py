@@ -36,6 +36,9 @@ from arte.core.types import GridSpec
 F32 = npt.NDArray[np.float32]
 XY = tuple[float, float]
 
+MAX_MICRO_M = 0.03
+"""Largest micro-roughness std the roughness field may make (env1's wet road): at 5 cm the
+robot got stuck in the pits of a 0.25 m-wavelength surface (measured)."""
 TUFTS_PER_M2 = 4.0
 """LiDAR tufts per m^2 of vegetation at density 1 (each an octahedron)."""
 TUFT_HALF_SIZE_M = (0.12, 0.28)
@@ -517,7 +520,9 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
     if params.roughness_field_sigma > 0:
         z = _smooth_noise(stream(_S_ROUGH), shape, params.roughness_field_wavelength_m / res / 4)
         sig = params.roughness_field_sigma
-        rough = np.exp(sig * z - sig * sig / 2)
+        # clipped to [0.5, 1.6]: the roughest places stay drivable (unclipped, +2 sigma
+        # doubled env1's wet-road micro-roughness to 6 cm and the robot stuck in its pits)
+        rough = np.clip(np.exp(sig * z - sig * sig / 2), 0.5, 1.6)
     else:
         rough = np.ones(shape)
     # Visible meso-roughness (in both surfaces), by ground type.
@@ -540,7 +545,9 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
     amp_map = ndimage.gaussian_filter(amps[ground], sigma=2.0, mode="nearest")
     micro = _smooth_noise(stream(_S_MICRO), shape, params.micro_wavelength_m / res / 4)
     fills = np.array([g.cobble_fill for g in params.grounds])
-    collision = smooth + rough * amp_map * micro - fills[ground] * cobble_h
+    # the field's micro-roughness is capped at MAX_MICRO_M: deeper, the robot sticks in the pits
+    micro_amp = np.minimum(rough * amp_map, MAX_MICRO_M)
+    collision = smooth + micro_amp * micro - fills[ground] * cobble_h
     stones: list[tuple[float, float, float, float]] = []
     for k, vt in enumerate(params.vegetations):
         if vt.hidden_stones_per_m2 <= 0:
