@@ -345,8 +345,11 @@ def _run_case_job(args: tuple[str, int, EvalConfig]) -> CaseResult:
     return run_case(env, seed, config)
 
 
-def score_cases(cases: Sequence[CaseResult], config: EvalConfig) -> list[Any]:
-    """PlaceScores per method and env (all seeds of it) and pooled."""
+def score_cases(
+    cases: Sequence[CaseResult], config: EvalConfig, constraint: bool = True
+) -> list[Any]:
+    """PlaceScores per method and env (all seeds of it) and pooled. `constraint=False` scores
+    the cost layer alone (the model's estimate), ignoring the constraint map's lethal cells."""
     from arte.experiments.scoring import POOLED, score
 
     out = []
@@ -357,6 +360,8 @@ def score_cases(cases: Sequence[CaseResult], config: EvalConfig) -> list[Any]:
                 continue
             pred = np.concatenate([c.pred[method] for c in sel])
             lethal = np.concatenate([c.pred_lethal[method] for c in sel])
+            if not constraint:
+                lethal = np.zeros_like(lethal)
             truth = np.concatenate([c.truth_level for c in sel])
             groups = np.concatenate([[f"{c.env}/{c.seed}"] * len(c.places) for c in sel])
             measured = ~np.isnan(truth)  # unmeasured places: counted in the notes
@@ -438,6 +443,13 @@ def evaluate(
     if command:
         notes.insert(0, f"Command: `{command}`")
     paths = write_report(scores, out, "Costmaps against the felt cost (arte evaluate)", notes)
+    # The cost layer alone: what the model estimates, without the constraint map's lethal cells
+    # (the constraint map marks vegetation taller than 0.25 m too, which the robot drives through).
+    cost_only = score_cases(cases, config, constraint=False)
+    write_report(
+        cost_only, out / "cost_only",
+        "The cost layer alone (constraint map ignored) against the felt cost", notes,
+    )  # fmt: skip
     atomic_write_text(
         out / "cases.json",
         json.dumps({"command": command, "cases": [c.to_json() for c in cases]}),
