@@ -28,6 +28,7 @@ cell lies under the robot's body rectangle at any of the headings.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -155,9 +156,30 @@ def _check(cn: np.ndarray, known: np.ndarray, lethal: np.ndarray, spec: GridSpec
 
 class _Layout:
     """Index arithmetic shared by every path: padding and, per heading and wheel, where the
-    wheel patch of costmap cell (0, 0) starts in the padded map."""
+    wheel patch of costmap cell (0, 0) starts in the padded map. Depends on the map's shape
+    and resolution, not on its origin: kept per (shape, resolution, config)."""
 
-    def __init__(self, spec: GridSpec, config: CostmapConfig) -> None:
+    def __new__(cls, spec: GridSpec, config: CostmapConfig) -> _Layout:
+        key = (spec.shape, spec.resolution_m, config)
+        cached = _LAYOUTS.get(key)
+        if cached is None:
+            cached = super().__new__(cls)
+            cached._build(spec, config)
+            if len(_LAYOUTS) > 32:
+                _LAYOUTS.clear()
+            _LAYOUTS[key] = cached
+        # a shallow copy whose costmap geometry follows this map's origin (the cached one is
+        # never changed: safe to share between threads)
+        layout = copy.copy(cached)
+        layout.cspec = costmap_spec(spec, config)
+        return layout
+
+    def __copy__(self) -> _Layout:
+        other = object.__new__(_Layout)
+        other.__dict__.update(self.__dict__)
+        return other
+
+    def _build(self, spec: GridSpec, config: CostmapConfig) -> None:
         self.config = config
         self.cspec = costmap_spec(spec, config)
         self.half = config.patch_cells // 2
@@ -191,6 +213,9 @@ def _wheel_sums(layout: _Layout, grid: torch.Tensor) -> list[list[torch.Tensor]]
     return out
 
 
+_LAYOUTS: dict[tuple[object, ...], _Layout] = {}
+
+
 def _pooled_known(layout: _Layout, known: npt.NDArray[np.bool_]) -> torch.Tensor:
     """(Hc, Wc) mean over the headings of the wheel patches' observed fraction."""
     sums = _wheel_sums(layout, torch.from_numpy(known.astype(np.float32))[None, None])
@@ -208,9 +233,11 @@ def _pooled_lethal(layout: _Layout, lethal: npt.NDArray[np.bool_]) -> npt.NDArra
     rows = np.flatnonzero(layout.kernel.any(axis=1))
     cols = np.flatnonzero(layout.kernel.any(axis=0))
     box = layout.kernel[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
-    if box.all():  # an axis-aligned rectangle: a max pooling
+    if box.all():  # an axis-aligned rectangle: a separable max pooling
         win = lp[:, :, top + rows[0] :, top + cols[0] :]
-        hit = F.max_pool2d(win, box.shape, stride=s)[0, 0, :hc, :wc]
+        kh, kw = box.shape
+        hit = F.max_pool2d(F.max_pool2d(win, (kh, 1), stride=(s, 1)), (1, kw), stride=(1, s))
+        hit = hit[0, 0, :hc, :wc]
     else:
         k = torch.from_numpy(layout.kernel.astype(np.float32))[None, None]
         hit = F.conv2d(lp[:, :, top:, top:], k, stride=s)[0, 0, :hc, :wc]
