@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,18 @@ def _version(value: bool) -> None:
     if value:
         typer.echo(f"arte {__version__}")
         raise typer.Exit()
+
+
+def _stage_bars(bar: Progress) -> Callable[[str, float, float], None]:
+    """progress(stage, done, total): one bar per stage, made when the stage first reports."""
+    tasks: dict[str, TaskID] = {}
+
+    def progress(stage: str, done: float, total: float) -> None:
+        if stage not in tasks:
+            tasks[stage] = bar.add_task(stage, total=total)
+        bar.update(tasks[stage], completed=done, total=total)
+
+    return progress
 
 
 @app.callback()
@@ -70,13 +83,7 @@ def demo(
     from arte.experiments.arte_demo import run_demo
 
     with Progress(console=console) as bar:
-        tasks: dict[str, TaskID] = {}
-
-        def progress(stage: str, done: float, total: float) -> None:
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(stage, total=total)
-            bar.update(tasks[stage], completed=done, total=total)
-
+        progress = _stage_bars(bar)
         res2 = run_demo(
             out, env, offline_samples, online_samples, places, seed, progress, cache_dir=cache
         )
@@ -127,14 +134,7 @@ def evaluate(
             cache_dir=str(cache),
         )
         with Progress(console=console) as bar:
-            tasks: dict[str, TaskID] = {}
-
-            def progress(stage: str, done: float, total: float) -> None:
-                if stage not in tasks:
-                    tasks[stage] = bar.add_task(stage, total=total)
-                bar.update(tasks[stage], completed=done, total=total)
-
-            res = run_evaluate(cfg, out, progress, command="arte " + " ".join(sys.argv[1:]))
+            res = run_evaluate(cfg, out, _stage_bars(bar), command="arte " + " ".join(sys.argv[1:]))
     except ArteError as exc:
         console.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(code=2) from exc

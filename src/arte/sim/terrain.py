@@ -421,6 +421,36 @@ def _rock_dome(
     return slice(r0, r1), slice(c0, c1), dome
 
 
+def _scatter_domes(
+    rng: np.random.Generator,
+    cells: np.ndarray,
+    per_m2: float,
+    radius_m: tuple[float, float],
+    mean_height_m: float,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    gx: np.ndarray,
+    gy: np.ndarray,
+    res: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Small domes (stones) scattered over the node `cells` at `per_m2`: radius uniform in
+    `radius_m`, height 0.6-1.4 x `mean_height_m`. Returns their height grid (shape of gx) and
+    the (K, 4) x, y, radius, height of each."""
+    heights = np.zeros(gx.shape)
+    n = int(rng.poisson(per_m2 * cells.size * res * res)) if cells.size else 0
+    if n == 0:
+        return heights, np.zeros((0, 4))
+    pick = rng.choice(cells, size=n, replace=True)
+    x = gx.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
+    y = gy.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
+    rad = rng.uniform(*radius_m, n)
+    hgt = mean_height_m * rng.uniform(0.6, 1.4, n)
+    for j in range(n):
+        rs, cs, dome = _rock_dome(xs, ys, Rock(x[j], y[j], rad[j], hgt[j]), 0.0, 0.0)
+        heights[rs, cs] = np.maximum(heights[rs, cs], dome)
+    return heights, np.stack([x, y, rad, hgt], axis=1)
+
+
 def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
     """Build the terrain that `params` and `seed` describe (deterministic)."""
     if not isinstance(seed, int | np.integer):
@@ -499,21 +529,13 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
     # Cobbles: small visible stones on the ground types that have them (both surfaces).
     cobble_h = np.zeros(shape)
     for gi, gt in enumerate(params.grounds):
-        if gt.cobbles_per_m2 <= 0:
-            continue
-        rng = stream(_S_COBBLES, gi)
-        cells = np.flatnonzero(ground.ravel() == gi)
-        n = int(rng.poisson(gt.cobbles_per_m2 * cells.size * res * res)) if cells.size else 0
-        if n == 0:
-            continue
-        pick = rng.choice(cells, size=n, replace=True)
-        cx = gx.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
-        cy = gy.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
-        crad = rng.uniform(*gt.cobble_radius_m, n)
-        chgt = gt.cobble_height_m * rng.uniform(0.6, 1.4, n)
-        for j in range(n):
-            rs, cs, dome = _rock_dome(xs, ys, Rock(cx[j], cy[j], crad[j], chgt[j]), 0.0, 0.0)
-            cobble_h[rs, cs] = np.maximum(cobble_h[rs, cs], dome)
+        if gt.cobbles_per_m2 > 0:
+            cells = np.flatnonzero(ground.ravel() == gi)
+            dome_h, _ = _scatter_domes(
+                stream(_S_COBBLES, gi), cells, gt.cobbles_per_m2, gt.cobble_radius_m,
+                gt.cobble_height_m, xs, ys, gx, gy, res,
+            )  # fmt: skip
+            cobble_h = np.maximum(cobble_h, dome_h)
     smooth += cobble_h
 
     # The roughness field: a smooth log-normal factor on every ground type's roughness.
@@ -552,22 +574,13 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
     for k, vt in enumerate(params.vegetations):
         if vt.hidden_stones_per_m2 <= 0:
             continue
-        rng = stream(_S_STONES, k)
         cells = np.flatnonzero(veg.ravel() == k)
-        n = int(rng.poisson(vt.hidden_stones_per_m2 * cells.size * res * res)) if cells.size else 0
-        if n == 0:
-            continue
-        pick = rng.choice(cells, size=n, replace=True)
-        sx = gx.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
-        sy = gy.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
-        srad = rng.uniform(0.08, 0.15, n)
-        shgt = vt.stone_height_m * rng.uniform(0.6, 1.4, n)
-        stone_h = np.zeros(shape)
-        for j in range(n):
-            rs, cs, dome = _rock_dome(xs, ys, Rock(sx[j], sy[j], srad[j], shgt[j]), 0.0, 0.0)
-            stone_h[rs, cs] = np.maximum(stone_h[rs, cs], dome)
+        stone_h, hidden = _scatter_domes(
+            stream(_S_STONES, k), cells, vt.hidden_stones_per_m2, (0.08, 0.15),
+            vt.stone_height_m, xs, ys, gx, gy, res,
+        )  # fmt: skip
         collision += stone_h
-        stones.extend(zip(sx, sy, srad, shgt, strict=True))
+        stones.extend((float(a), float(b), float(c), float(d)) for a, b, c, d in hidden)
 
     # LiDAR tufts inside the canopy: more near the top, as foliage is.
     tufts: list[np.ndarray] = []
