@@ -208,6 +208,27 @@ def test_offline_fit_lowers_the_loss():
     assert off.step_count == 50
 
 
+def test_offline_adam_fits_small_inputs_sgd_barely_moves_on():
+    """Inputs 30 times smaller than unit scale (like C_n's near-zero cells): Adam's
+    per-parameter steps fit them in 10 epochs, plain SGD at the same epochs does not."""
+    g = torch.Generator().manual_seed(1)
+    y = torch.randint(0, 2, (200,), generator=g)
+    x = (torch.randn(200, 4, generator=g) * 0.3 + (2.0 * y - 1.0).unsqueeze(1)) * 0.03
+    finals = {}
+    for opt, lr in (("sgd", 0.1), ("adam", 0.05)):
+        torch.manual_seed(0)
+        model = nn.Sequential(nn.Flatten(), nn.Linear(4, 2))
+        off = Offline(model, (4,), 2, OfflineConfig(epochs=10, lr=lr, optimizer=opt), seed=0)
+        assert isinstance(off.optimizer, torch.optim.Adam) == (opt == "adam")
+        finals[opt] = off.fit(x, y)[-1]
+    assert finals["adam"] < 0.3 < 0.55 < finals["sgd"]
+
+
+def test_offline_config_rejects_an_unknown_optimizer():
+    with pytest.raises(ConfigError, match="optimizer"):
+        OfflineConfig(optimizer="rmsprop")
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device here")
 def test_learners_run_on_cuda():
     lrn = make_learner("eru", tiny_model(), SHAPE, K, OCLConfig(memory_capacity=30), device="cuda")

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from arte.core import InputError, PointCloud, Pose
+from arte.core import ConfigError, InputError, PointCloud, Pose
 from arte.mapping import GridMap, GridMapConfig
 from arte.mapping.synthetic import LidarModel, plane, sample_surface, scan_heightfield, step
 
@@ -87,8 +87,10 @@ def test_step_is_marked_lethal_in_the_constraint_map(rng: np.random.Generator) -
     lay = gmap.layers()
     lethal = gmap.constraint_mask(lay)
     gx, _ = lay.spec.cell_centers()
-    # Upper side within the ground window of the edge: lethal; far from the edge: not.
-    near_top = (gx > 0.0) & (gx < cfg.ground_radius_m - 0.05)
+    # Upper side within the ground window of the edge: lethal (but the edge column, whose 3 x 3
+    # normal spans the face and reads as a near-vertical surface); far from the edge: not.
+    res = cfg.resolution_m
+    near_top = (gx > res) & (gx < cfg.ground_radius_m - 0.05)
     assert lethal[near_top].all()
     far = np.abs(gx) > cfg.ground_radius_m + 0.1
     assert not lethal[far].any()
@@ -292,3 +294,59 @@ def test_any_cloud_is_accounted_for_and_layers_stay_sane(pts: np.ndarray) -> Non
     assert np.isfinite(cn).all() and cn.min() >= 0.0 and cn.max() <= 1.0
     assert np.all(np.isfinite(lay.elevation[lay.known]))
     assert np.all(lay.roughness[lay.known] >= 0)
+
+
+def _canopy_and_box(rng: np.random.Generator, cfg: GridMapConfig) -> tuple[GridMap, np.ndarray]:
+    """Flat ground at z 0; over x in [-1.2, -0.6] a 0.7 m canopy (returns scattered through its
+    height, some from the ground beneath), over x in [0.6, 1.2] a solid 0.5 m box (returns on its
+    top only). Both are narrower than the local-ground window, so both read as tall."""
+    gmap = GridMap(cfg)
+    n = 60_000
+    x = rng.uniform(-2.0, 2.0, n)
+    y = rng.uniform(-2.0, 2.0, n)
+    keep = ~((x > 0.6) & (x < 1.2) & (np.abs(y) < 1.0))
+    gmap.insert(np.stack([x[keep], y[keep], np.zeros(keep.sum())], -1).astype(np.float32))
+    m = 20_000
+    x = rng.uniform(-1.2, -0.6, m)
+    y = rng.uniform(-1.0, 1.0, m)
+    z = rng.uniform(0.3, 0.7, m)
+    gmap.insert(np.stack([x, y, z], -1).astype(np.float32))
+    x = rng.uniform(0.6, 1.2, m)
+    y = rng.uniform(-1.0, 1.0, m)
+    z = 0.5 + rng.normal(0.0, 0.005, m)
+    gmap.insert(np.stack([x, y, z], -1).astype(np.float32))
+    return gmap, gmap.spec.cell_centers()[0]
+
+
+def test_canopy_is_not_lethal_a_solid_box_is(rng: np.random.Generator) -> None:
+    cfg = GridMapConfig(size_m=4.0)
+    gmap, gx = _canopy_and_box(rng, cfg)
+    lay = gmap.layers()
+    lethal = gmap.constraint_mask(lay)
+    inner = np.abs(gmap.spec.cell_centers()[1]) < 0.9
+    canopy = (gx > -1.15) & (gx < -0.65) & inner
+    box = (gx > 0.65) & (gx < 1.15) & inner
+    # the canopy stands as tall as the box in the height layer ...
+    assert np.nanmedian(lay.height[canopy]) > cfg.lethal_height_m
+    # ... but only the box is lethal
+    assert not lethal[canopy].any()
+    assert lethal[box].mean() > 0.9
+
+
+def test_height_only_rule_is_the_papers(rng: np.random.Generator) -> None:
+    cfg = GridMapConfig(size_m=4.0, solid_max_roughness_m=math.inf, solid_max_slope_rad=math.inf)
+    gmap, gx = _canopy_and_box(rng, cfg)
+    lay = gmap.layers()
+    lethal = gmap.constraint_mask(lay)
+    tall = lay.known & (lay.height > cfg.lethal_height_m)
+    assert np.array_equal(lethal, tall)
+    inner = np.abs(gmap.spec.cell_centers()[1]) < 0.9
+    assert lethal[(gx > -1.15) & (gx < -0.65) & inner].mean() > 0.9
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan])
+def test_solid_thresholds_are_validated(bad: float) -> None:
+    with pytest.raises(ConfigError, match="solid_max_roughness_m"):
+        GridMapConfig(solid_max_roughness_m=bad)
+    with pytest.raises(ConfigError, match="solid_max_slope_rad"):
+        GridMapConfig(solid_max_slope_rad=bad)

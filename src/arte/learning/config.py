@@ -72,6 +72,8 @@ class OfflineConfig:
         channels_last: as in OCLConfig.
         momentum: SGD momentum of the offline fit (the online learners stay plain SGD).
         weight_decay: L2 weight decay of the offline fit.
+        optimizer: "sgd" (the paper's) or "adam" (Kingma & Ba; per-parameter step sizes, which
+            suit C_n's small, sparse inputs). The offline fit runs once, before the robot drives.
     """
 
     lr: float = 0.1
@@ -80,8 +82,11 @@ class OfflineConfig:
     channels_last: bool = True
     momentum: float = 0.0
     weight_decay: float = 0.0
+    optimizer: str = "sgd"
 
     def __post_init__(self) -> None:
+        if self.optimizer not in ("sgd", "adam"):
+            raise ConfigError(f"optimizer must be 'sgd' or 'adam', got {self.optimizer!r}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ConfigError(f"lr must be a positive finite number, got {self.lr}")
         if self.epochs < 1:

@@ -478,9 +478,14 @@ class Offline(Learner):
             device=device,
             channels_last=self.config.channels_last,
         )
-        if self.config.momentum or self.config.weight_decay:
+        params = [p for p in self.model.parameters() if p.requires_grad]
+        if self.config.optimizer == "adam":
+            self.optimizer = torch.optim.Adam(
+                params, lr=self.config.lr, weight_decay=self.config.weight_decay
+            )
+        elif self.config.momentum or self.config.weight_decay:
             self.optimizer = torch.optim.SGD(
-                [p for p in self.model.parameters() if p.requires_grad],
+                params,
                 lr=self.config.lr,
                 momentum=self.config.momentum,
                 weight_decay=self.config.weight_decay,

@@ -30,6 +30,13 @@ class GridMapConfig:
         lethal_height_m: height above local ground beyond which a cell is lethal in the
             constraint map (paper Sec. IV-D); metres. Husky's ground clearance is 0.13 m and its
             wheels climb about 0.2 m, so 0.25 m stops it in front of what it cannot cross.
+        solid_max_roughness_m: a tall cell is lethal only if it looks solid: the std of z in the
+            cell at most this (metres). LiDAR returns from grass and bushes scatter through the
+            canopy (median std 0.10 m in the simulator's vegetation), a rock's or a wall's lie on
+            its surface (median 0.01 m). `math.inf` gives the paper's height-only rule.
+        solid_max_slope_rad: and its 3 x 3 PCA normal at most this far from vertical (radians):
+            points scattered in a canopy give a near-horizontal normal (median 86 degrees), a
+            rock's dome 35 degrees (90 % below 66). `math.inf` switches the test off.
     """
 
     size_m: float = 20.0
@@ -42,6 +49,8 @@ class GridMapConfig:
     slope_max_rad: float = math.radians(35.0)
     r_max_m: float = 0.05
     lethal_height_m: float = 0.25
+    solid_max_roughness_m: float = 0.04
+    solid_max_slope_rad: float = math.radians(75.0)
 
     def __post_init__(self) -> None:
         positive = {
@@ -54,6 +63,14 @@ class GridMapConfig:
             "r_max_m": self.r_max_m,
             "lethal_height_m": self.lethal_height_m,
         }
+        for name, value in (
+            ("solid_max_roughness_m", self.solid_max_roughness_m),
+            ("solid_max_slope_rad", self.solid_max_slope_rad),
+        ):
+            if not (isinstance(value, int | float) and not math.isnan(value) and value > 0):
+                raise ConfigError(
+                    f"GridMapConfig.{name} must be a number > 0 (math.inf: no test), got {value!r}"
+                )
         for name, value in positive.items():
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ConfigError(

@@ -391,7 +391,7 @@ class GridMap:
         return nature_cost(layers or self.layers(), self.config)
 
     def constraint_mask(self, layers: MapLayers | None = None) -> npt.NDArray[np.bool_]:
-        """(H, W) bool: cells whose height above local ground exceeds `lethal_height_m`."""
+        """(H, W) bool: solid cells whose height above local ground exceeds `lethal_height_m`."""
         return constraint_mask(layers or self.layers(), self.config)
 
 
@@ -424,6 +424,18 @@ def nature_cost(layers: MapLayers, config: GridMapConfig) -> F32:
 
 
 def constraint_mask(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.bool_]:
-    """(H, W) bool lethal mask: known cells higher than `lethal_height_m` above local ground."""
+    """(H, W) bool lethal mask: known cells higher than `lethal_height_m` above local ground that
+    look solid (see `GridMapConfig.solid_max_roughness_m` and `solid_max_slope_rad`).
+
+    The paper marks every tall cell; in grass and bushes that blocks most of a vegetated map
+    although the robot drives through them. A cell whose returns scatter in height (a canopy) is
+    not lethal; its feel is the cost model's to learn. A cell without a fitted normal (too few
+    points) passes the slope test: unseen shape is treated as solid.
+    """
     with np.errstate(invalid="ignore"):
-        return layers.known & (layers.height > config.lethal_height_m)
+        tall = layers.known & (layers.height > config.lethal_height_m)
+        if math.isfinite(config.solid_max_roughness_m):
+            tall &= ~(layers.roughness > config.solid_max_roughness_m)
+        if math.isfinite(config.solid_max_slope_rad):
+            tall &= ~(layers.slope > config.solid_max_slope_rad)
+        return tall
