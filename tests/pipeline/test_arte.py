@@ -127,3 +127,22 @@ def test_bad_state_files_raise_and_change_nothing(offline, tmp_path: Path) -> No
             a.load(bad)
         after = a.model.state_dict()  # type: ignore[union-attr]
         assert all(torch.equal(before[k], after[k]) for k in before)
+
+
+def test_histories_are_bounded_and_percentiles_cover_every_cycle(offline) -> None:  # type: ignore[no-untyped-def]
+    class Small(Arte):
+        STEPS_KEPT = 5
+        TIMINGS_KEPT = 7
+
+    arte = Small(ArteConfig(method="er"), offline)
+    rng = np.random.default_rng(0)
+    seen = []
+    for _ in range(30):
+        arte.add_samples(mixed(["gravel", "rocks"], 5, BEFORE, rng))
+        seen.append(arte.process().timings_ms["learning"])
+    assert arte.step_count == 30 and len(arte.steps) == 5
+    learning = arte.timings["learning"]
+    assert learning.count == 30 and list(learning.recent) == seen[-7:]
+    # the percentile covers all 30 steps, not only the 7 kept
+    exact = float(np.percentile(seen, 95, method="inverted_cdf"))
+    assert arte.stage_percentiles(95.0)["learning"] == pytest.approx(exact, rel=0.006)

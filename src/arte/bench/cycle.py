@@ -169,16 +169,16 @@ def run_one(
         _patchifier_costmap(arte)
         ref_costmap.append((time.perf_counter() - t0) * 1e3)
     tm = arte.timings
-    p50 = {k: float(np.percentile(v, 50)) for k, v in tm.items() if v and k != "cycle"}
-    p95 = {k: float(np.percentile(v, 95)) for k, v in tm.items() if v and k != "cycle"}
-    runs = {k: len(v) for k, v in tm.items() if k != "cycle"}
+    p50 = {k: v.quantile(50) for k, v in tm.items() if v.count and k != "cycle"}
+    p95 = {k: v.quantile(95) for k, v in tm.items() if v.count and k != "cycle"}
+    runs = {k: v.count for k, v in tm.items() if k != "cycle"}
     ri, rc = float(np.median(ref_insert)), float(np.median(ref_costmap))
     return CycleBench(
         map_cells=cfg.map.cells,
         stride_cells=stride_cells,
         cycles=cycles,
-        cycle_p50_ms=float(np.percentile(tm["cycle"], 50)),
-        cycle_p95_ms=float(np.percentile(tm["cycle"], 95)),
+        cycle_p50_ms=tm["cycle"].quantile(50),
+        cycle_p95_ms=tm["cycle"].quantile(95),
         stage_p50_ms=p50,
         stage_p95_ms=p95,
         stage_runs=runs,

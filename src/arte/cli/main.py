@@ -198,7 +198,7 @@ def run(
         arte.save(state, include_map=True)
     p95 = arte.stage_percentiles(95.0)
     console.print(
-        f"{arte.samples_seen} samples, {len(arte.steps)} learning steps, ended by {log.reason}; "
+        f"{arte.samples_seen} samples, {arte.step_count} learning steps, ended by {log.reason}; "
         f"cycle p95 {p95.get('cycle', float('nan')):.1f} ms" + (f"; wrote {state}" if state else "")
     )
 

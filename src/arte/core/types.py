@@ -258,12 +258,22 @@ class ImuBatch:
         )
 
 
+MAX_COORD_M = 1e7
+"""Largest |x|, |y| of a map centre, metres (10,000 km; a float64 still resolves 2 nm)."""
+
+
 def lattice_origin(
     center_xy: tuple[float, float], cells: int, resolution_m: float
 ) -> tuple[int, int]:
     """Integer lattice index (ix, iy) of the lower corner of a `cells`-wide grid centred on
     `center_xy`. Origins are multiples of the resolution, so grids built at the same place agree
-    exactly, however the place was reached."""
+    exactly, however the place was reached.
+
+    Raises InputError beyond `MAX_COORD_M` (no map or odometry frame reaches that far; a float
+    there has lost centimetre precision)."""
+    x, y = float(center_xy[0]), float(center_xy[1])
+    if not (abs(x) <= MAX_COORD_M and abs(y) <= MAX_COORD_M):
+        raise InputError(f"position {(x, y)!r} is beyond +-{MAX_COORD_M:g} m or not finite")
     ix = math.floor(center_xy[0] / resolution_m - cells / 2)
     iy = math.floor(center_xy[1] / resolution_m - cells / 2)
     return ix, iy

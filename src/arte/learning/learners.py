@@ -96,7 +96,7 @@ class Learner(abc.ABC):
         self.max_batch = max_batch
         self.seed = seed
         self.generator = torch.Generator().manual_seed(seed)
-        self.optimizer = torch.optim.SGD(
+        self.optimizer: torch.optim.Optimizer = torch.optim.SGD(
             [p for p in self.model.parameters() if p.requires_grad], lr=lr
         )
         self.step_count = 0

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import bisect
 import contextlib
+import logging
+import math
 import os
 import time
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -30,6 +32,7 @@ import torch
 
 from arte.core.errors import ConfigError, InputError
 from arte.core.robot import RobotGeometry
+from arte.core.stats import RunningStats
 from arte.core.types import FIXED_FRAMES, ImuBatch, PointCloud, Pose, interpolate_pose
 from arte.costmap.build import mean_costmap, model_costmap
 from arte.costmap.types import Costmap
@@ -43,6 +46,8 @@ from arte.supervision.generator import Sample, SampleGenerator
 from arte.supervision.patches import MapSnapshot
 
 STAGES = ("map_insert", "map_layers", "supervision", "learning", "costmap")
+
+log = logging.getLogger("arte")
 
 
 class CycleResult(NamedTuple):
@@ -136,6 +141,10 @@ class Arte:
     """Generated samples kept for inspection (`recent_samples`)."""
     POSES_KEPT = 256
     """Odometry poses kept to place scans (about 5 s at 50 Hz)."""
+    STEPS_KEPT = 4096
+    """Latest learning steps kept in `steps` (`step_count` counts them all)."""
+    TIMINGS_KEPT = 1024
+    """Latest wall times kept per stage (`timings[stage].recent`); the quantiles cover all."""
 
     def __init__(
         self,
@@ -182,13 +191,21 @@ class Arte:
         self._costmap: Costmap | None = None
         self._dirty = False
         self.samples_seen = 0
-        self.steps: list[StepStats] = []
-        self.timings: dict[str, list[float]] = {k: [] for k in (*STAGES, "cycle")}
+        # Bounded histories: a robot runs this for hours.
+        self.steps: deque[StepStats] = deque(maxlen=self.STEPS_KEPT)
+        self.step_count = 0
+        self.timings: dict[str, RunningStats] = {
+            k: RunningStats(keep=self.TIMINGS_KEPT) for k in (*STAGES, "cycle")
+        }
         self.scans = 0
         self.self_points = 0
         self.scans_unplaced = 0
         self.last_scan_map: PointCloud | None = None
         self._recent_poses: deque[Pose] = deque(maxlen=self.POSES_KEPT)
+        self.time_resets: Counter[str] = Counter()
+        """Clock steps ("clock") and pose jumps ("pose") that reset the pairing."""
+        self.dropped: Counter[str] = Counter()
+        """Inputs dropped before the generator: "imu_off_clock"."""
 
     # -- the loop ---------------------------------------------------------------------------
     def process(
@@ -219,11 +236,26 @@ class Arte:
         for p in poses:
             if not isinstance(p, Pose):
                 raise InputError(f"pose must be a Pose, got {type(p).__name__}")
+        if imu is not None and not isinstance(imu, ImuBatch):
+            raise InputError(f"imu must be an ImuBatch, got {type(imu).__name__}")
+        for p in sorted(poses, key=lambda q: q.stamp_s):
+            kind = self._jump_kind(p)
+            if kind is not None:
+                self._reset_time(kind, p)
             self.generator.add_pose(p)
             self._add_recent_pose(p)
             if self._pose is None or p.stamp_s >= self._pose.stamp_s:
                 self._pose = p
-        if imu is not None:
+        if imu is not None and len(imu):
+            if self._pose is not None:
+                near = np.abs(imu.stamps_s - self._pose.stamp_s) <= self.config.max_clock_jump_s
+                if not near.all():
+                    self.dropped["imu_off_clock"] += int((~near).sum())
+                    imu = ImuBatch(
+                        imu.stamps_s[near],
+                        imu.linear_acceleration[near],
+                        imu.angular_velocity[near],
+                    )
             self.generator.add_imu(imu)
         # Pairing first: it reads snapshots of earlier scans only (a patch comes from a map at
         # least lookback_m old), so it need not wait for this cycle's scan.
@@ -257,6 +289,7 @@ class Arte:
             step, times["learning"] = step_future.result()
         if step is not None:
             self.steps.append(step)
+            self.step_count += 1
             self._dirty = True
         updated = False
         if self._dirty and self._cn is not None:
@@ -266,8 +299,50 @@ class Arte:
             times["costmap"] = (time.perf_counter() - t0) * 1e3
         times["cycle"] = (time.perf_counter() - t_cycle) * 1e3
         for k, v in times.items():
-            self.timings[k].append(v)
+            self.timings[k].add(v)
         return CycleResult(len(new), step, updated, times)
+
+    def _jump_kind(self, p: Pose) -> str | None:
+        """ "clock" if `p` is stamped too far from the latest pose, "pose" if it lies too far
+        from it for the time between them, else None (see ArteConfig)."""
+        last = self._pose
+        if last is None:
+            return None
+        cfg = self.config
+        dt = p.stamp_s - last.stamp_s
+        if abs(dt) > cfg.max_clock_jump_s:
+            return "clock"
+        (x0, y0, z0), (x1, y1, z1) = last.position, p.position
+        if math.hypot(x1 - x0, y1 - y0, z1 - z0) > cfg.max_pose_jump_m + cfg.max_speed_mps * abs(
+            dt
+        ):
+            return "pose"
+        return None
+
+    def _reset_time(self, kind: str, p: Pose) -> None:
+        """One clock step or pose jump: the pairing starts afresh (no sample straddles it),
+        the map history is forgotten, and after a pose jump the map too (its frame moved).
+
+        Costs the same whatever the jump's size. Samples already formed stay queued."""
+        last = self._pose
+        assert last is not None
+        old = self.generator
+        self.generator = SampleGenerator(old.config)
+        self.generator.stats.update(old.stats)
+        self._recent_poses.clear()
+        self._pose = None
+        if kind == "pose":
+            self.map = None
+            self._cn = self._known = self._lethal = None
+            self._costmap = None
+            self._dirty = False
+        self.time_resets[kind] += 1
+        (x0, y0, _), (x1, y1, _) = last.position, p.position
+        log.warning(
+            "%s jump: pose at %.3f s (%.1f, %.1f) after %.3f s (%.1f, %.1f); pairing%s reset",
+            kind, p.stamp_s, x1, y1, last.stamp_s, x0, y0,
+            " and map" if kind == "pose" else " and map history",
+        )  # fmt: skip
 
     def _learn(self, x: torch.Tensor, y: torch.Tensor) -> tuple[StepStats, float]:
         assert self.learner is not None
@@ -444,5 +519,6 @@ class Arte:
         return self.bins.expected_cost(probs)
 
     def stage_percentiles(self, q: float = 95.0) -> dict[str, float]:
-        """The q-th percentile of each stage's wall time so far, milliseconds."""
-        return {k: float(np.percentile(v, q)) for k, v in self.timings.items() if v}
+        """The q-th percentile of each stage's wall time so far (every cycle, from a streaming
+        histogram, within 0.5 %), milliseconds."""
+        return {k: v.quantile(q) for k, v in self.timings.items() if v.count}

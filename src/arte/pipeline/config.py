@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from arte.core.errors import ConfigError
@@ -32,6 +33,14 @@ class ArteConfig:
         self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
         max_scan_pose_gap_s: a scan is placed with the odometry interpolated at its stamp; with
             no odometry pose within this of the stamp it is dropped (counted).
+        max_clock_jump_s: a pose stamped more than this before or after the latest one is a
+            clock step (a restarted clock, a bad stamp, a bag looped); IMU samples that far from
+            the latest pose are dropped (counted in `dropped`).
+        max_pose_jump_m, max_speed_mps: a pose further from the latest one than
+            `max_pose_jump_m + max_speed_mps * dt` is a pose jump (an odometry reset or
+            relocalisation). A clock step or a pose jump resets the pairing and the map history
+            (and, after a pose jump, the map) as one event, counted in `time_resets`; see
+            `Arte.process`.
         torch_threads: torch intra-op threads of the loop (1: the loop is small-batch work;
             more threads cost more in synchronisation than they win).
         map_threads: numba threads of the map kernels (1: on a LiDAR map, most cells empty,
@@ -61,6 +70,9 @@ class ArteConfig:
     min_online_batch: int = 10
     self_filter_margin_m: float = 0.1
     max_scan_pose_gap_s: float = 0.2
+    max_clock_jump_s: float = 5.0
+    max_pose_jump_m: float = 2.0
+    max_speed_mps: float = 5.0
     torch_threads: int = 1
     map_threads: int = 1
     costmap_threads: int = 1
@@ -95,5 +107,9 @@ class ArteConfig:
             raise ConfigError(f"map_threads must be >= 1, got {self.map_threads}")
         if self.costmap_threads < 1:
             raise ConfigError(f"costmap_threads must be >= 1, got {self.costmap_threads}")
+        for name in ("max_scan_pose_gap_s", "max_clock_jump_s", "max_pose_jump_m", "max_speed_mps"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"ArteConfig.{name} must be a finite number > 0, got {v!r}")
         if self.torch_threads < 1:
             raise ConfigError(f"torch_threads must be >= 1, got {self.torch_threads}")
