@@ -1,22 +1,60 @@
-"""Atomic file writes: a temporary file in the same folder, fsync, then rename."""
+"""Atomic file writes (a temporary file in the same folder, fsync, then rename) and the one
+reader of torch files (archive integrity checked, `weights_only`, one-line errors)."""
 
 from __future__ import annotations
 
 import os
+import pickle
 import tempfile
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
+
+from arte.core.errors import CheckpointError
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_stale_temps(target: Path) -> int:
+    """Remove temporary files of `atomic_write` beside `target` whose writer process is gone (a
+    save killed mid-way); returns how many."""
+    removed = 0
+    for tmp in target.parent.glob(f".{target.name}.*.tmp"):
+        parts = tmp.name[len(target.name) + 2 :].split(".")
+        if not parts or not parts[0].isdigit():
+            continue
+        pid = int(parts[0])
+        if pid == os.getpid() or _pid_alive(pid):
+            continue
+        try:
+            tmp.unlink()
+            removed += 1
+        except OSError:
+            pass
+    return removed
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]) -> Path:
     """Call `write(fileobj)` on a temporary file beside `path`, then rename it onto `path`.
 
-    A crash leaves either the old file or the new one, never a half-written file.
+    A crash leaves either the old file or the new one, never a half-written file. The temporary
+    file's name carries the writer's pid; the next save removes those of writers that died.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    clean_stale_temps(target)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=target.parent
+    )
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
@@ -41,3 +79,30 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     """Write UTF-8 `text` to `path` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def read_torch_file(path: str | os.PathLike[str], what: str) -> Any:
+    """Load a file written by `torch.save`, safely: every archive member's CRC is checked first
+    (a flipped byte is caught), then `torch.load(weights_only=True)` (no code runs). Any failure
+    is one CheckpointError naming the file and `what` it should have been."""
+    import torch  # core needs torch only here
+
+    p = Path(path)
+    if not p.is_file():
+        raise CheckpointError(f"{p}: no such {what} file")
+    try:
+        with zipfile.ZipFile(p) as zf:
+            bad = zf.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+        raise CheckpointError(f"{p}: not a readable {what} (not a torch archive: {exc})") from exc
+    except Exception as exc:  # zipfile raises what its decoders raise on garbage
+        raise CheckpointError(f"{p}: not a readable {what} ({type(exc).__name__})") from exc
+    if bad is not None:
+        raise CheckpointError(f"{p}: corrupt {what} (checksum of {bad!r} does not match)")
+    try:
+        return torch.load(p, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise CheckpointError(f"{p}: not a readable {what} ({first})") from exc
+    except Exception as exc:
+        raise CheckpointError(f"{p}: not a readable {what} ({type(exc).__name__})") from exc

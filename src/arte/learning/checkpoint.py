@@ -10,14 +10,12 @@ from __future__ import annotations
 
 import io
 import os
-import pickle
-import zipfile
 from pathlib import Path
 
 import torch
 
 from arte.core.errors import CheckpointError
-from arte.core.io import atomic_write_bytes
+from arte.core.io import atomic_write_bytes, read_torch_file
 from arte.learning.learners import Learner
 
 FORMAT = "arte.learning.checkpoint"
@@ -36,21 +34,12 @@ def save_checkpoint(learner: Learner, path: str | os.PathLike[str]) -> Path:
 def read_checkpoint(path: str | os.PathLike[str]) -> dict:
     """Read and check the envelope of a checkpoint file; returns the learner state.
 
-    Raises CheckpointError naming the file if it is missing, truncated, not a torch file, holds
-    a pickled object that `weights_only` refuses, is not ours, or is from another version.
+    Raises CheckpointError naming the file if it is missing, truncated, corrupt (a member's
+    checksum), not a torch file, holds a pickled object that `weights_only` refuses, is not
+    ours, or is from another version.
     """
     p = Path(path)
-    if not p.is_file():
-        raise CheckpointError(f"{p}: no such checkpoint file")
-    try:
-        obj = torch.load(p, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise CheckpointError(f"{p}: not a readable ARTE checkpoint ({first})") from exc
-    except Exception as exc:
-        raise CheckpointError(
-            f"{p}: not a readable ARTE checkpoint ({type(exc).__name__})"
-        ) from exc
+    obj = read_torch_file(p, "ARTE checkpoint")
     if not isinstance(obj, dict) or obj.get("format") != FORMAT:
         raise CheckpointError(f"{p}: not an ARTE learner checkpoint (no format {FORMAT!r})")
     if obj.get("format_version") != FORMAT_VERSION:

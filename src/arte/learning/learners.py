@@ -239,6 +239,8 @@ class Learner(abc.ABC):
             w = model_state[k]
             if not isinstance(w, torch.Tensor) or w.shape != v.shape or w.dtype != v.dtype:
                 raise CheckpointError(f"state's model tensor {k!r} does not match this model")
+            if w.is_floating_point() and not bool(torch.isfinite(w).all()):
+                raise CheckpointError(f"state's model tensor {k!r} holds NaN or inf")
         for key in ("generator", "torch_rng"):
             if not isinstance(state.get(key), torch.Tensor):
                 raise CheckpointError(f"state's {key} is not a tensor")
@@ -246,6 +248,10 @@ class Learner(abc.ABC):
             state.get("optimizer"), Mapping
         ):
             raise CheckpointError("state's step_count or optimizer is of the wrong kind")
+
+    def check_state(self, state: Mapping[str, Any]) -> None:
+        """Raise CheckpointError if `state` would not load (changes nothing)."""
+        self._validate_state(state)
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore `state_dict()`'s output. Also restores torch's global CPU RNG (models with
@@ -324,6 +330,15 @@ class OnlineLearner(Learner):
         # A dry run on a scratch memory of the same geometry checks the memory state fully.
         scratch = ReservoirMemory(self.memory.capacity, self.example_shape)
         scratch.load_state_dict(extra["memory"])
+        n = len(scratch)
+        labels, examples = scratch.y[:n], scratch.x[:n]
+        if n and (int(labels.min()) < 0 or int(labels.max()) >= self.num_classes):
+            raise CheckpointError(
+                f"memory labels span [{int(labels.min())}, {int(labels.max())}]; this learner has "
+                f"{self.num_classes} classes"
+            )
+        if n and examples.is_floating_point() and not bool(torch.isfinite(examples).all()):
+            raise CheckpointError("memory examples hold NaN or inf")
 
     def _retrieve(self, x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Memory batch `(x, y)` for this step; called after the new batch's backward pass."""

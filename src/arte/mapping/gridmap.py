@@ -291,6 +291,11 @@ class GridMap:
             )
         if not (0 <= r0 < h and 0 <= c0 < w):
             raise InputError(f"grid map state offset {(r0, c0)} is outside {(h, w)}")
+        if not np.isfinite(acc).all() or np.isnan(zmax).any() or np.isposinf(zmax).any():
+            raise InputError("grid map state holds NaN or inf moments")
+        if not (math.isfinite(robot_z) and math.isfinite(z_ref)):
+            raise InputError(f"grid map state has robot_z {robot_z}, z_ref {z_ref}")
+        lattice_origin((ix * res, iy * res), 0, res)  # origin within MAX_COORD_M
         self._acc[:] = acc
         self._zmax[:] = zmax
         self._r0, self._c0 = r0, c0

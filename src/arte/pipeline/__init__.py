@@ -5,12 +5,13 @@ from arte.pipeline.arte import (
     Arte,
     CycleResult,
     OfflineModel,
+    load_offline,
     make_model,
     samples_to_tensors,
+    save_offline,
     train_offline,
 )
 from arte.pipeline.config import LEARNING_METHODS, METHODS, ArteConfig
-from arte.pipeline.state import load_offline, save_offline
 
 __all__ = [
     "LEARNING_METHODS",

@@ -20,17 +20,17 @@ import math
 import os
 import time
 from collections import Counter, deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 import torch
 
-from arte.core.errors import ConfigError, InputError
+from arte.core.errors import CheckpointError, ConfigError, InputError
 from arte.core.robot import RobotGeometry
 from arte.core.stats import RunningStats
 from arte.core.types import FIXED_FRAMES, ImuBatch, PointCloud, Pose, interpolate_pose
@@ -41,6 +41,7 @@ from arte.learning.records import StepStats
 from arte.learning.wheelnet import WheelPatchNet
 from arte.mapping.gridmap import GridMap
 from arte.pipeline.config import LEARNING_METHODS, ArteConfig
+from arte.pipeline.state import read_offline, read_state, write_offline, write_state
 from arte.supervision.cost import CostBins
 from arte.supervision.generator import Sample, SampleGenerator
 from arte.supervision.patches import MapSnapshot
@@ -127,6 +128,80 @@ def train_offline(
     return OfflineModel(bins, state, tuple(losses), len(samples))
 
 
+def check_bins(bins: CostBins, config: ArteConfig) -> None:
+    """ConfigError unless `bins` has `config.num_classes` classes."""
+    if bins.k != config.num_classes:
+        raise ConfigError(
+            f"C_r bins have {bins.k} classes ({len(bins.edges)} edges); this ARTE has "
+            f"num_classes={config.num_classes}"
+        )
+
+
+def check_model_state(state: object, config: ArteConfig) -> None:
+    """ConfigError unless `state` has exactly the tensors (names, shapes, dtypes) of
+    `make_model(config)`, all finite."""
+    if not isinstance(state, Mapping):
+        raise ConfigError(f"model state must be a mapping, got {type(state).__name__}")
+    own = make_model(config).state_dict()
+    if set(state) != set(own):
+        raise ConfigError(
+            f"model state has tensors {sorted(set(state) ^ set(own))} that this model "
+            f"(model_width={config.model_width}) does not, or lacks them"
+        )
+    for k, v in own.items():
+        w = state[k]
+        if not isinstance(w, torch.Tensor) or w.shape != v.shape or w.dtype != v.dtype:
+            got = tuple(w.shape) if isinstance(w, torch.Tensor) else type(w).__name__
+            raise ConfigError(
+                f"model tensor {k!r} is {got}, this model (model_width={config.model_width}, "
+                f"num_classes={config.num_classes}) has {tuple(v.shape)}"
+            )
+        if w.is_floating_point() and not bool(torch.isfinite(w).all()):
+            raise ConfigError(f"model tensor {k!r} holds NaN or inf")
+
+
+def save_offline(model: OfflineModel, path: str | os.PathLike[str]) -> Path:
+    """Write an Off model (bins, weights, training losses) to `path` atomically."""
+    return write_offline(
+        path,
+        {
+            "bins": list(model.bins.edges),
+            "model": model.model_state,
+            "losses": list(model.losses),
+            "samples": model.samples,
+        },
+    )
+
+
+def load_offline(path: str | os.PathLike[str]) -> OfflineModel:
+    """Read `save_offline`'s file; CheckpointError naming the file if it is not one. (Its fit
+    to a config is checked when an `Arte` takes it.)"""
+    obj = read_offline(path)
+    try:
+        model = obj["model"]
+        if not isinstance(model, Mapping) or not all(
+            isinstance(v, torch.Tensor) for v in model.values()
+        ):
+            raise CheckpointError("its model is not a mapping of tensors")
+        return OfflineModel(
+            CostBins(tuple(float(e) for e in obj["bins"])),
+            dict(model),
+            tuple(float(v) for v in obj["losses"]),
+            int(obj["samples"]),
+        )
+    except Exception as exc:
+        raise CheckpointError(f"{path}: malformed Off model ({exc})") from exc
+
+
+def _map_to_tensors(gmap: GridMap) -> dict[str, Any]:
+    return {
+        k: torch.from_numpy(v)
+        if isinstance(v, np.ndarray)
+        else (list(v) if isinstance(v, tuple) else v)
+        for k, v in gmap.state_dict().items()
+    }
+
+
 class Arte:
     """The ARTE loop for one robot (see the module docstring).
 
@@ -161,6 +236,9 @@ class Arte:
         self.robot = robot or cfg.supervision.robot
         # The costmap scores the training footprint: the same robot as the sample generator.
         self._costmap_cfg = replace(cfg.costmap, robot=self.robot)
+        if offline is not None:
+            check_bins(offline.bins, cfg)
+            check_model_state(offline.model_state, cfg)
         self.bins: CostBins | None = offline.bins if offline else None
         self.generator = SampleGenerator(replace(cfg.supervision, robot=self.robot))
         self.map: GridMap | None = None
@@ -472,17 +550,127 @@ class Arte:
                 raise InputError(f"add_samples needs Sample records, got {type(s).__name__}")
         self._queue.extend(samples)
 
-    def save(self, path: str | os.PathLike[str], include_map: bool = False) -> Path:
-        """Write the whole state (model, memory, bins, counters; the map optionally)."""
-        from arte.pipeline.state import save_state
+    # -- state ------------------------------------------------------------------------------
+    def state_dict(self, include_map: bool = False) -> dict[str, Any]:
+        """The whole state as tensors and plain values: method, C_r bins, learner (model,
+        optimizer, memory, counters, RNG states) or model, the loop's counters, the samples
+        not yet learned from, and the map's moments if `include_map`."""
+        pending = self._queue
+        return {
+            "method": self.config.method,
+            "num_classes": self.config.num_classes,
+            "bins": list(self.bins.edges) if self.bins else None,
+            "learner": self.learner.state_dict() if self.learner else None,
+            "model": (
+                {k: v.detach().clone() for k, v in self.model.state_dict().items()}
+                if self.model is not None
+                else None
+            ),
+            "counters": {
+                "samples_seen": self.samples_seen,
+                "scans": self.scans,
+                "step_count": self.step_count,
+            },
+            "pending": {
+                "patch": torch.from_numpy(np.stack([s.patch for s in pending]))
+                if pending
+                else torch.zeros(0),
+                "meta": torch.tensor(
+                    [
+                        [s.cost, s.stamp_s, s.x, s.y, s.yaw_rad, s.speed_mps, s.known_fraction]
+                        for s in pending
+                    ],
+                    dtype=torch.float64,
+                ).reshape(-1, 7),
+            },
+            "map": _map_to_tensors(self.map) if include_map and self.map is not None else None,
+        }
 
-        return save_state(self, path, include_map)
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore `state_dict()`'s output. Everything is validated first (keys, shapes,
+        dtypes, finite values, bins against the classes, memory labels in range, the config);
+        on any mismatch CheckpointError is raised and nothing has changed."""
+        if not isinstance(state, Mapping):
+            raise CheckpointError(f"state must be a mapping, got {type(state).__name__}")
+        cfg = self.config
+        if state.get("method") != cfg.method or state.get("num_classes") != cfg.num_classes:
+            raise CheckpointError(
+                f"state is for method {state.get('method')!r} with {state.get('num_classes')} "
+                f"classes; this ARTE runs {cfg.method!r} with {cfg.num_classes}"
+            )
+        try:
+            bins = None
+            if state.get("bins") is not None:
+                bins = CostBins(tuple(float(e) for e in state["bins"]))
+                check_bins(bins, cfg)
+            pend = state["pending"]
+            meta, patches = pend["meta"], pend["patch"]
+            n = self.config.costmap.patch_cells
+            if isinstance(meta, torch.Tensor) and meta.numel() == 0:
+                meta = meta.reshape(0, 7)
+            if not isinstance(meta, torch.Tensor) or meta.ndim != 2 or meta.shape[1] != 7:
+                raise CheckpointError("pending samples: meta is not a (P, 7) tensor")
+            if meta.shape[0] and (
+                not isinstance(patches, torch.Tensor)
+                or tuple(patches.shape) != (meta.shape[0], 3, n, n)
+                or not bool(torch.isfinite(patches).all())
+                or not bool(torch.isfinite(meta[:, 0]).all())
+            ):
+                raise CheckpointError(f"pending samples: patches are not finite (P, 3, {n}, {n})")
+            pending = [
+                Sample(patches[i].numpy().astype(np.float32), *(float(v) for v in meta[i].tolist()))
+                for i in range(meta.shape[0])
+            ]
+            counters = state["counters"]
+            samples_seen, scans = int(counters["samples_seen"]), int(counters["scans"])
+            step_count = int(counters.get("step_count", 0))
+            if min(samples_seen, scans, step_count) < 0:
+                raise CheckpointError(f"negative counters {dict(counters)}")
+            probe: GridMap | None = None
+            if state.get("map") is not None:
+                probe = GridMap(cfg.map)
+                probe.load_state_dict(
+                    {
+                        k: v.numpy() if isinstance(v, torch.Tensor) else v
+                        for k, v in state["map"].items()
+                    }
+                )
+            if self.learner is not None:
+                if not isinstance(state.get("learner"), Mapping):
+                    raise CheckpointError("state has no learner")
+                self.learner.check_state(state["learner"])
+            elif self.model is not None:
+                check_model_state(state.get("model"), cfg)
+        except CheckpointError:
+            raise
+        except InputError as exc:
+            raise CheckpointError(str(exc)) from exc
+        except Exception as exc:
+            raise CheckpointError(f"malformed ARTE state ({type(exc).__name__}: {exc})") from exc
+        # Everything fits: apply (the learner's own loader still rolls back on failure).
+        if self.learner is not None:
+            self.learner.load_state_dict(state["learner"])
+        elif self.model is not None:
+            self.model.load_state_dict(state["model"])
+        self.bins = bins
+        self._queue = pending
+        self.samples_seen, self.scans, self.step_count = samples_seen, scans, step_count
+        if probe is not None:
+            self.map = probe
+        self._dirty = True
+
+    def save(self, path: str | os.PathLike[str], include_map: bool = False) -> Path:
+        """Write `state_dict()` to a file atomically (the map too if `include_map`)."""
+        return write_state(path, self.state_dict(include_map))
 
     def load(self, path: str | os.PathLike[str]) -> None:
-        """Resume from `save`'s file; CheckpointError and no change if it does not fit."""
-        from arte.pipeline.state import load_state
-
-        load_state(self, path)
+        """Resume from `save`'s file; CheckpointError naming the file and no change if it is
+        corrupt or does not fit."""
+        state = read_state(path)
+        try:
+            self.load_state_dict(state)
+        except CheckpointError as exc:
+            raise CheckpointError(f"{path}: {exc}") from exc
 
     # -- outputs ----------------------------------------------------------------------------
     @property

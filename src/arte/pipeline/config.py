@@ -58,9 +58,10 @@ class ArteConfig:
         map, supervision, costmap: the components' configs.
         ocl: the online learners: SGD lr 0.1 (Mai et al.), memory 500 (the paper's 500 online
             samples fit whole), memory batch 10, MIR subsample 50, ERU lambda 1e-4, tau 2.
-        offline: the Off model: SGD lr 0.2, 60 epochs, batch 10. Chosen on env2's offline
-            data (docs/arte.md): lr 0.05 leaves the loss at log K after 30 epochs (C_n values
-            are small, gradients too), 0.5 kills the ReLUs.
+        offline: the Off model: Adam lr 1e-3, 30 epochs, batch 32. Chosen held out by seed
+            within the offline condition of env1-3 (docs/arte.md): it reaches 0.66 / 0.77 /
+            0.97 x the gradient-boosted reference's Spearman where the paper's plain SGD (lr 0.2,
+            60 epochs, batch 10) reached 0.17 / 0.64 / 0.71 x, in a third of the time.
     """
 
     method: str = "eru"
@@ -85,7 +86,9 @@ class ArteConfig:
         default_factory=lambda: OCLConfig(lr=0.1, memory_capacity=500, channels_last=False)
     )
     offline: OfflineConfig = field(
-        default_factory=lambda: OfflineConfig(lr=0.2, epochs=60, batch_size=10, channels_last=False)
+        default_factory=lambda: OfflineConfig(
+            lr=1e-3, epochs=30, batch_size=32, channels_last=False, optimizer="adam"
+        )
     )
 
     def __post_init__(self) -> None:
