@@ -6,9 +6,10 @@ trained offline and scored online is at least 0.3 below one trained online, in e
 model held out within the offline condition reaches 0.9 x the reference. `arte sim
 learnability` prints the same figures. Samples are cached in runs/cache (ARTE_CACHE overrides).
 
-Status (2026-12-15, `pytest -m slow tests/experiments/test_learnability_slow.py`): 11 of 12
-fail, the targets not being met by the simulator yet (only env2's offline condition reaches
-0.6); the figures are in results/learnability/ and docs/arte.md says why. They stay failing
+Status (2026-12-16, `pytest -m slow tests/experiments/test_learnability_slow.py`): 10 of 12
+fail, the targets not being met by the simulator (only env2's offline condition reaches 0.6) and
+the Off model reaching 0.9 x the reference in env3 only (Adam fit); the figures are in
+results/learnability/ and docs/arte.md says why. They stay failing
 tests on purpose: a target, not a regression check.
 """
 
