@@ -188,6 +188,89 @@ def test_incremental_layers_equal_a_full_recompute(steps: list[tuple[float, floa
         assert np.allclose(inc.slope, full.slope, atol=1e-5, rtol=0, equal_nan=True)
 
 
+def _assert_incremental_is_whole(gmap: GridMap) -> None:
+    inc = gmap.layers()
+    ref = GridMap(gmap.config)
+    ref.load_state_dict(gmap.state_dict())
+    full = ref.layers()
+    for name in ("elevation", "roughness", "count", "max_height", "height"):
+        assert np.array_equal(inc[name], full[name], equal_nan=True), name
+    assert np.array_equal(np.isnan(inc.slope), np.isnan(full.slope)), "slope defined in one only"
+    assert np.allclose(inc.slope, full.slope, atol=1e-5, rtol=0, equal_nan=True)
+    assert np.array_equal(gmap.nature_cost(inc), ref.nature_cost(full))
+
+
+_cloud = st.tuples(
+    st.integers(0, 2**31 - 1),  # seed
+    st.integers(1, 60),  # points
+    st.sampled_from(["noisy", "one_cell", "line", "repeat", "duplicates"]),
+    st.floats(-0.9, 0.9),  # move before it, metres
+)
+
+
+@given(clouds=st.lists(_cloud, min_size=1, max_size=6))
+@settings(max_examples=150, deadline=None)
+def test_incremental_equals_whole_map_on_degenerate_clouds(
+    clouds: list[tuple[int, int, str, float]],
+) -> None:
+    """Repeated scans, duplicate points, single-cell clouds, points on a line, noisy clouds:
+    after every insert the incremental layers equal a whole-map recompute."""
+    gmap = GridMap(GridMapConfig(size_m=2.0))
+    gmap.layers()
+    last = np.zeros((1, 3), np.float32)
+    cx = 0.0
+    for seed, n, kind, move in clouds:
+        rng = np.random.default_rng(seed)
+        cx += move
+        gmap.move_to((cx, 0.0))
+        if kind == "repeat":
+            pts = last
+        elif kind == "one_cell":
+            pts = np.column_stack(
+                [np.full(n, cx + 0.012), np.full(n, 0.012), rng.normal(0, 0.02, n)]
+            )
+        elif kind == "line":
+            t = rng.uniform(-0.2, 0.2, n)
+            pts = np.column_stack([cx + t, 0.5 * t, 0.1 * t])
+        elif kind == "duplicates":
+            base = rng.normal(0, 0.1, (max(1, n // 10), 3)) + (cx, 0, 0)
+            pts = np.repeat(base, 10, axis=0)
+        else:
+            s = rng.uniform(0.01, 0.5, 3)
+            pts = rng.normal(0, 1, (n, 3)) * s + (cx, 0, 0)
+        last = pts.astype(np.float32)
+        gmap.insert(last)
+        _assert_incremental_is_whole(gmap)
+
+
+def test_the_same_30_points_twice_define_what_a_recompute_does() -> None:
+    """Regression: the incremental slope was 90 degrees (C_n 1) where the recompute gave NaN
+    (Newton's step left [0, 1/3] on a degenerate covariance)."""
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(-0.1, 0.1, 30), rng.uniform(-0.1, 0.1, 30),
+                           rng.uniform(0, 0.05, 30)]).astype(np.float32)  # fmt: skip
+    gmap = GridMap(GridMapConfig(size_m=2.0))
+    gmap.layers()
+    gmap.insert(pts)
+    gmap.layers()
+    gmap.insert(pts)
+    _assert_incremental_is_whole(gmap)
+
+
+def test_two_points_repeated_are_a_line_not_a_plane() -> None:
+    """Regression: 2 distinct points, each twice, in one neighbourhood: collinear, so no slope
+    (it read 90 degrees, or a spurious 0, after an incremental update)."""
+    a = np.array([[0.0317, 0.1616, -0.0044], [0.0163, 0.2089, 0.0384]], np.float32)
+    gmap = GridMap(GridMapConfig(size_m=2.0))
+    gmap.layers()
+    gmap.insert(a)
+    gmap.layers()
+    gmap.insert(a)
+    lay = gmap.layers()
+    assert np.isnan(lay.slope[lay.known]).all()
+    _assert_incremental_is_whole(gmap)
+
+
 def test_rolling_forgets_what_leaves_the_map(rng: np.random.Generator) -> None:
     cfg = GridMapConfig(size_m=2.0)
     gmap = GridMap(cfg)

@@ -107,6 +107,11 @@ def insert_points(
     stats[STAT_OUT_OF_BAND] += n_band
 
 
+MIN_SPREAD_M2 = 1e-8
+"""Neighbourhoods whose total variance is below this (a spread of 0.1 mm: one point, or the same
+point repeated) define no plane. Rounding leaves about 1e-13 m^2 in the moments of a 20 m map,
+which the trace normalisation would otherwise blow up into an arbitrary normal."""
+
 NEWTON_ITERATIONS = 10
 """Fixed Newton steps for the smallest eigenvalue (no data-dependent exit, so the row loop
 vectorises). Six already reach 1e-4 degrees wherever l_min < l_mid / 2; the rest guard nearly
@@ -142,7 +147,8 @@ def slope_from_covariance(
     cross product of two rows of (A - l_min I) and the angle atan(|horizontal| / |vertical|)
     by a polynomial. The loop is branch-free (selects only) so LLVM vectorises it: about 4x
     faster than the trigonometric closed form with acos. NaN where the points define no plane:
-    none, or nearly collinear (l_mid < COLLINEAR_RATIO * l_max: one scan line).
+    none, one point (total variance below MIN_SPREAD_M2), or nearly collinear (l_mid <
+    COLLINEAR_RATIO * l_max: one scan line).
     """
     for j in range(out.shape[0]):
         x00 = a00[j]
@@ -171,6 +177,11 @@ def slope_from_covariance(
             dp = (2.0 - 3.0 * lam) * lam - c2
             dp = dp if dp < -1e-30 else -1e-30
             lam = lam - pv / dp
+            # l_min of a trace-normalised PSD matrix lies in [0, 1/3]; rounding in a degenerate
+            # neighbourhood (duplicate or collinear points: c2 ~ det ~ 0) would otherwise send
+            # the step far outside and make a line look like a plane.
+            lam = lam if lam > 0.0 else 0.0
+            lam = lam if lam < 1.0 / 3.0 else 1.0 / 3.0
         s23 = 1.0 - lam  # l_mid + l_max
         p23 = c2 - lam * s23  # l_mid * l_max
         disc = s23 * s23 - 4.0 * p23
@@ -213,7 +224,7 @@ def slope_from_covariance(
         t2 = t * t
         at = t * (_AT1 + t2 * (_AT3 + t2 * (_AT5 + t2 * (_AT7 + t2 * (_AT9 + t2 * _AT11)))))
         ang = (0.5 * math.pi - at) if steep else at
-        bad = (tr <= 0.0) | (l_mid <= COLLINEAR_RATIO * l_max) | (nn <= 0.0)
+        bad = (tr <= MIN_SPREAD_M2) | (l_mid <= COLLINEAR_RATIO * l_max) | (nn <= 0.0)
         out[j] = math.nan if bad else ang
 
 
