@@ -233,11 +233,11 @@ def test_incremental_equals_whole_map_on_degenerate_clouds(
             t = rng.uniform(-0.2, 0.2, n)
             pts = np.column_stack([cx + t, 0.5 * t, 0.1 * t])
         elif kind == "duplicates":
-            base = rng.normal(0, 0.1, (max(1, n // 10), 3)) + (cx, 0, 0)
+            base = rng.normal(0, 0.1, (max(1, n // 10), 3)) + np.array([cx, 0.0, 0.0])
             pts = np.repeat(base, 10, axis=0)
         else:
             s = rng.uniform(0.01, 0.5, 3)
-            pts = rng.normal(0, 1, (n, 3)) * s + (cx, 0, 0)
+            pts = rng.normal(0, 1, (n, 3)) * s + np.array([cx, 0.0, 0.0])
         last = pts.astype(np.float32)
         gmap.insert(last)
         _assert_incremental_is_whole(gmap)
