@@ -90,3 +90,37 @@ def test_arte_errors_are_one_clean_line(tmp_path: Path) -> None:
     assert res.returncode == 2
     assert "error:" in res.stderr and "no such Off model file" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def _arte(*args: str) -> tuple[int, str, str]:
+    import subprocess
+    import sys
+
+    res = subprocess.run(
+        [sys.executable, "-m", "arte.cli.main", *args], capture_output=True, text=True, timeout=300
+    )
+    return res.returncode, res.stdout, res.stderr
+
+
+def test_unwritable_outputs_fail_first_in_one_line(tmp_path: Path) -> None:
+    """A path that cannot be written is refused before any driving (no progress bar, no
+    samples), as one line with exit status 2."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    cases = [
+        (["offline", "--out", str(blocker / "off.pt"), "--samples", "20"], "--out"),
+        (
+            ["run", "--offline", str(tmp_path / "nope.pt"), "--state", str(blocker / "s.pt")],
+            "--state",
+        ),
+        (["evaluate", "--env", "env1", "--seeds", "0", "--out", str(blocker / "ev")], "--out"),
+        (["demo", "--out", str(blocker)], "not a folder"),
+        (["sim", "learnability", "--out", str(blocker / "x"), "--seeds", "0,1"], "--out"),
+        (["bench", "ocl", "--out", str(blocker / "x")], "--out"),
+    ]
+    for args, match in cases:
+        code, out, err = _arte(*args)
+        assert code == 2, (args, out, err)
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert len(lines) == 1 and match in lines[0] and "Traceback" not in err, (args, err)
+        assert "samples" not in out, args  # nothing ran

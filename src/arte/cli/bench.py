@@ -12,6 +12,8 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from arte.cli.paths import writable_dir
+
 app = typer.Typer(
     help="Speed benchmarks; each reports a plain reference and the ratio.", no_args_is_help=True
 )
@@ -131,6 +133,8 @@ def ocl(
     """Table III: domain-incremental OCL, final accuracy mean (std) over seeds. Resumable."""
     from arte.bench.ocl.runner import sweep_specs
 
+    writable_dir(out)
+
     specs = sweep_specs(
         dataset,
         _csv(corruption),
@@ -161,6 +165,7 @@ def ocl_tune(
     workers: int = typer.Option(1, min=1, help="Ray CPUs (local cluster); 1: in-process."),
 ) -> None:
     """Choose lr (ER, MIR) then ERU's λ, τ on the first two tasks only; prints the scores."""
+    writable_dir(out)
     from arte.bench.ocl import tuning
 
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])

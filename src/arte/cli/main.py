@@ -12,6 +12,7 @@ from rich.progress import Progress, TaskID
 
 from arte import __version__
 from arte.cli import bench, sim
+from arte.cli.paths import writable_dir, writable_file
 
 app = typer.Typer(
     help="ARTE: adaptive robot traversability estimation (self-supervised online continual learning).",
@@ -65,6 +66,9 @@ def demo(
     scans: int = typer.Option(12, min=1, max=200, help="Scans of the --mapping-only demo."),
 ) -> None:
     """Run ARTE in the simulator: learn env2's shift online with ERU; draw Off vs ARTE costmaps."""
+    writable_dir(out)
+    if not mapping_only:
+        writable_dir(cache, "--cache")
     if mapping_only:
         from arte.experiments.mapping_demo import run_mapping_demo
 
@@ -118,6 +122,8 @@ def evaluate(
     from arte.experiments.evaluate import EvalConfig
     from arte.experiments.evaluate import evaluate as run_evaluate
 
+    writable_dir(out)
+    writable_dir(cache, "--cache")
     try:
         seed_list = tuple(int(s) for s in _csv(seeds, "--seeds"))
     except ValueError as exc:
@@ -136,7 +142,7 @@ def evaluate(
         with Progress(console=console) as bar:
             res = run_evaluate(cfg, out, _stage_bars(bar), command="arte " + " ".join(sys.argv[1:]))
     except ArteError as exc:
-        console.print(f"[red]error:[/red] {exc}")
+        Console(stderr=True).print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(code=2) from exc
     console.print(Path(res["paths"]["md"]).read_text())
     console.print(f"wrote {', '.join(res['paths'].values())}")
@@ -152,6 +158,8 @@ def offline(
     """Offline mode: roam the offline condition of an environment, collect samples, train Off."""
     from arte.experiments.drive import offline_model
     from arte.pipeline import save_offline
+
+    writable_file(out)
 
     with Progress(console=console) as bar:
         task = bar.add_task("offline drive", total=samples)
@@ -182,6 +190,8 @@ def run(
     from arte.pipeline import Arte, ArteConfig, load_offline
     from arte.sim import make_world
 
+    if state is not None:
+        writable_file(state, "--state")
     model = load_offline(off)
     world = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     geo = robot_geometry(world)
@@ -204,13 +214,15 @@ def run(
 
 
 def cli() -> None:
-    """The `arte` executable: the typer app, with ARTE's own errors as one clean line."""
+    """The `arte` executable: the typer app, with ARTE's own errors and the system's (a full
+    disk, a folder that vanished) as one clean line and exit status 2."""
     from arte.core.errors import ArteError
 
     try:
-        app()
-    except ArteError as exc:
-        Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        app(standalone_mode=True)
+    except (ArteError, OSError) as exc:
+        text = " ".join(str(exc).split())
+        Console(stderr=True).print(f"[bold red]error:[/] {text}", highlight=False, soft_wrap=True)
         raise SystemExit(2) from None
 
 

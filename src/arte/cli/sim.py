@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from arte.cli.paths import writable_dir, writable_file
 from arte.core.errors import ArteError
 
 app = typer.Typer(
@@ -17,7 +18,7 @@ console = Console()
 
 
 def _fail(exc: ArteError) -> None:
-    console.print(f"[red]error:[/red] {exc}")
+    Console(stderr=True).print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
     raise typer.Exit(code=2)
 
 
@@ -34,6 +35,7 @@ def preview(
     from arte.sim.preview import draw_preview
 
     try:
+        writable_file(out)
         world = make_world(env, condition, seed, lidar=LidarConfig(enabled=False))
     except ArteError as exc:
         _fail(exc)
@@ -109,6 +111,8 @@ def learnability(
     if len(seed_list) < 2:
         raise typer.BadParameter("--seeds needs at least two seeds (train and test)")
     try:
+        writable_dir(out)
+        writable_dir(cache, "--cache")
         with Progress(console=console) as bar:
             task = bar.add_task("collecting samples", total=1)
             sets = collect_sets(
