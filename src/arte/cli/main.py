@@ -213,6 +213,44 @@ def run(
     )
 
 
+@app.command()
+def soak(
+    env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
+    minutes: float = typer.Option(60.0, min=0.1, help="Simulated minutes to drive."),
+    method: str = typer.Option("eru", help="mean, off, ft, er, mir or eru."),
+    seed: int = typer.Option(0, help="Seed of the world, the sensors and the learner."),
+    every: float = typer.Option(60.0, min=1.0, help="Report every this many simulated seconds."),
+    warmup: float = typer.Option(5.0, min=0.0, help="Minutes left out of the growth fit."),
+    out: Path = typer.Option(Path("runs/soak"), help="Folder of soak.md, soak.json, soak.png."),
+    cache: Path = typer.Option(Path("runs/cache"), help="Cache of the offline samples."),
+) -> None:
+    """Drive the loop for a long time; report RSS and samples/s over time (bounded memory)."""
+    import sys
+
+    from arte.experiments.soak import soak as run_soak
+    from arte.experiments.soak import write_soak
+
+    writable_dir(out)
+    writable_dir(cache, "--cache")
+    with Progress(console=console) as bar:
+        task = bar.add_task(f"soak {env} {method}", total=minutes)
+
+        def report(row: object) -> None:
+            bar.update(task, completed=row.sim_min)  # type: ignore[attr-defined]
+            bar.console.print(
+                f"{row.sim_min:6.1f} min  RSS {row.rss_mb:7.1f} MiB  "  # type: ignore[attr-defined]
+                f"{row.samples_per_s:.2f} samples/s  {row.samples} samples"  # type: ignore[attr-defined]
+            )
+
+        res = run_soak(env, minutes, method, seed, every, warmup, cache_dir=cache, progress=report)
+    res.command = "arte " + " ".join(sys.argv[1:])
+    paths = write_soak(res, out)
+    console.print(
+        f"RSS growth after warm-up {res.growth_mb_per_h:+.2f} MiB per simulated hour; "
+        f"wrote {', '.join(str(p) for p in paths.values())}"
+    )
+
+
 def cli() -> None:
     """The `arte` executable: the typer app, with ARTE's own errors and the system's (a full
     disk, a folder that vanished) as one clean line and exit status 2."""

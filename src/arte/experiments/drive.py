@@ -105,6 +105,7 @@ def drive(
     progress: Callable[[int], None] | None = None,
     on_scan: Callable[[PointCloud], object] | None = None,
     on_cycle: Callable[[list[Sample]], object] | None = None,
+    record: bool = True,
 ) -> DriveLog:
     """Follow `path` in `world`, feeding ARTE every control period; stop at the path's end,
     at `max_samples` samples, at `max_time_s` simulated seconds, or when the episode ends.
@@ -113,7 +114,8 @@ def drive(
     tour); ARTE gets only what a robot has: odometry, IMU, the scan in the LiDAR frame and the
     base -> LiDAR extrinsic. `on_scan` gets every scan as ARTE placed it (odom frame,
     self-filtered), e.g. for a global map; `on_cycle` the samples of every cycle (often none),
-    to replay the stream into other learners with the live loop's batching."""
+    to replay the stream into other learners with the live loop's batching. `record=False`
+    keeps nothing per cycle in the log (hours-long runs: only its reason and time)."""
     log = DriveLog()
     follower = PurePursuit(path, speed_mps)
     out = None
@@ -131,19 +133,21 @@ def drive(
         res = arte.process(
             pose=out.odom_poses, imu=out.imu, scan=out.scan, extrinsic=extrinsic, learn=learn
         )
-        log.poses.append(out.true_pose)
-        log.odom.append(out.odom)
-        log.odom_to_world.append(world.odom_to_world())  # type: ignore[attr-defined]
+        if record:
+            log.poses.append(out.true_pose)
+            log.odom.append(out.odom)
+            log.odom_to_world.append(world.odom_to_world())  # type: ignore[attr-defined]
         if on_scan is not None and arte.scans > scans_before and arte.last_scan_map is not None:
             on_scan(arte.last_scan_map)
-        if res.step is not None:
+        if res.step is not None and record:
             log.losses.append(res.step.loss)
             log.entropies.append(res.step.entropy)
         new = arte.recent_samples(arte.samples_seen - before) if arte.samples_seen > before else []
         if on_cycle is not None:
             on_cycle(new)
         if new:
-            log.samples.extend(new)
+            if record:
+                log.samples.extend(new)
             if progress is not None:
                 progress(arte.samples_seen)
         if out.done:
@@ -197,7 +201,7 @@ def collect_offline(
     out: list[Sample] = []
     for _ in range(4):  # tour again (the other way) until enough samples
         log = drive(world, arte, path, max_samples=samples, learn=False, progress=progress)
-        out = arte.recent_samples(arte.samples_seen)
+        out.extend(log.samples)
         if len(out) >= samples or log.reason not in ("path_end",):
             break
         path = list(reversed(path))

@@ -212,7 +212,7 @@ class Arte:
         robot: robot geometry (wheel positions, self-filter box).
     """
 
-    RECENT_KEPT = 5000
+    RECENT_KEPT = 1000
     """Generated samples kept for inspection (`recent_samples`)."""
     POSES_KEPT = 256
     """Odometry poses kept to place scans (about 5 s at 50 Hz)."""

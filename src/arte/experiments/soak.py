@@ -1,0 +1,213 @@
+"""Soak: drive the loop for a long simulated time and watch memory and throughput.
+
+`soak(env, minutes)` roams the online condition with ARTE learning (ERU by default), turning at
+the tour's end and starting a new episode when one ends (stuck, flipped: the clock and the
+odometry restart, which ARTE takes as one counted reset), and every `every_s` simulated
+seconds records the process's resident memory (RSS), the samples and learning steps so far,
+samples per simulated second over the last interval, the time resets and the cycle's p95. The
+drive keeps no per-cycle log, so what grows is ARTE's.
+
+The growth figure is the slope of a least-squares line through RSS against simulated hours
+after `warmup_min` (the bounded buffers fill first: memory, recent samples, step and timing
+rings, torch's allocator).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arte.core.errors import InputError
+from arte.core.io import atomic_write_text
+
+
+def rss_mb() -> float:
+    """Resident memory of this process now, MiB (Linux /proc; elsewhere the peak)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            pages = int(fh.read().split()[1])
+        return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+@dataclass(frozen=True, slots=True)
+class SoakRow:
+    """One report of the soak."""
+
+    sim_min: float
+    wall_s: float
+    rss_mb: float
+    samples: int
+    steps: int
+    samples_per_s: float  # over the last interval, per simulated second
+    resets: int
+    episodes: int
+    cycle_p95_ms: float
+
+
+@dataclass(slots=True)
+class SoakResult:
+    """Rows, the growth after warm-up and the run's settings."""
+
+    env: str
+    method: str
+    minutes: float
+    warmup_min: float
+    rows: list[SoakRow] = field(default_factory=list)
+    growth_mb_per_h: float = float("nan")
+    samples_per_s_after_warmup: tuple[float, float] = (float("nan"), float("nan"))  # mean, std
+    command: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["rows"] = [asdict(r) for r in self.rows]
+        return d
+
+
+def growth_per_hour(rows: list[SoakRow], warmup_min: float) -> float:
+    """Least-squares slope of RSS (MiB) against simulated hours over the rows after warm-up."""
+    pts = [(r.sim_min / 60.0, r.rss_mb) for r in rows if r.sim_min >= warmup_min]
+    if len(pts) < 2:
+        return float("nan")
+    h, m = np.array(pts).T
+    return float(np.polyfit(h, m, 1)[0])
+
+
+def soak(
+    env: str = "env2",
+    minutes: float = 60.0,
+    method: str = "eru",
+    seed: int = 0,
+    every_s: float = 60.0,
+    warmup_min: float = 5.0,
+    offline_samples: int = 500,
+    cache_dir: str | os.PathLike[str] | None = "runs/cache",
+    progress: Callable[[SoakRow], None] | None = None,
+) -> SoakResult:
+    """Drive `minutes` of simulated time (see the module docstring)."""
+    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
+    from arte.experiments.learnability import collect_sets
+    from arte.pipeline.arte import Arte, train_offline
+    from arte.pipeline.config import ArteConfig
+    from arte.sim import make_world
+    from arte.supervision.generator import Sample
+
+    if not minutes > 0 or not every_s > 0:
+        raise InputError(f"need minutes > 0 and every_s > 0, got {minutes}, {every_s}")
+    world = make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+    geo = robot_geometry(world)
+    base = ArteConfig(method=method, seed=seed)
+    cfg = replace(
+        base,
+        supervision=replace(base.supervision, robot=geo),
+        costmap=replace(base.costmap, robot=geo),
+    )
+    off = None
+    if method != "mean":
+        sets = collect_sets([env], ["offline"], [seed], offline_samples, cache_dir)
+        s_off = sets[(env, "offline", seed)]
+        off = train_offline(
+            [Sample(p, float(c), 0.0, 0.0, 0.0, 0.0, 1.0, 1.0)
+             for p, c in zip(s_off.patches, s_off.costs, strict=True)],
+            cfg,
+        )  # fmt: skip
+    arte = Arte(cfg, off, robot=geo)
+    result = SoakResult(env, method, minutes, warmup_min)
+    path = roam_path(world)
+    total_s = minutes * 60.0
+    elapsed_before = 0.0  # simulated time of the episodes that ended
+    episodes = 1
+    t0 = time.perf_counter()
+    last_samples, last_sim = 0, 0.0
+    next_report = every_s
+    while True:
+        sim_now = elapsed_before + world.time_s
+        if sim_now >= total_s - 1e-9:
+            break
+        horizon = min(next_report, total_s) - elapsed_before
+        log = drive(world, arte, path, max_time_s=horizon, max_samples=None, record=False)
+        sim_now = elapsed_before + world.time_s
+        if log.reason == "path_end":
+            path = list(reversed(path))
+        elif log.reason not in ("time", None):
+            elapsed_before += world.time_s
+            world.reset()
+            episodes += 1
+        if sim_now >= next_report - 1e-6 or sim_now >= total_s - 1e-6:
+            dt = sim_now - last_sim
+            row = SoakRow(
+                sim_min=round(sim_now / 60.0, 3),
+                wall_s=round(time.perf_counter() - t0, 1),
+                rss_mb=round(rss_mb(), 2),
+                samples=arte.samples_seen,
+                steps=arte.step_count,
+                samples_per_s=round((arte.samples_seen - last_samples) / dt, 3) if dt > 0 else 0.0,
+                resets=sum(arte.time_resets.values()),
+                episodes=episodes,
+                cycle_p95_ms=round(arte.stage_percentiles(95.0).get("cycle", float("nan")), 2),
+            )
+            result.rows.append(row)
+            last_samples, last_sim = arte.samples_seen, sim_now
+            next_report += every_s
+            if progress is not None:
+                progress(row)
+    arte.close()
+    result.growth_mb_per_h = growth_per_hour(result.rows, warmup_min)
+    after = [r.samples_per_s for r in result.rows if r.sim_min > warmup_min]
+    if after:
+        result.samples_per_s_after_warmup = (float(np.mean(after)), float(np.std(after)))
+    return result
+
+
+def write_soak(result: SoakResult, out: str | os.PathLike[str]) -> dict[str, Path]:
+    """soak.json, soak.md and soak.png (RSS and samples/s against simulated minutes)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    paths = {"json": d / "soak.json", "md": d / "soak.md", "png": d / "soak.png"}
+    atomic_write_text(paths["json"], json.dumps(result.to_dict(), indent=1))
+    mean, std = result.samples_per_s_after_warmup
+    lines = [
+        f"# Soak: {result.env}, {result.method}, {result.minutes:g} simulated minutes",
+        "",
+        f"RSS growth after {result.warmup_min:g} min warm-up: **{result.growth_mb_per_h:+.2f} MiB "
+        f"per simulated hour** (least squares); samples/s after warm-up {mean:.2f} ± {std:.2f}.",
+        "",
+        "| sim min | wall s | RSS MiB | samples | steps | samples/s | resets | episodes | cycle p95 ms |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *(
+            f"| {r.sim_min:g} | {r.wall_s:g} | {r.rss_mb:.1f} | {r.samples} | {r.steps} | "
+            f"{r.samples_per_s:.2f} | {r.resets} | {r.episodes} | {r.cycle_p95_ms:.1f} |"
+            for r in result.rows
+        ),
+        "",
+        f"Command: `{result.command}`" if result.command else "",
+    ]
+    atomic_write_text(paths["md"], "\n".join(lines) + "\n")
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.6))
+    x = [r.sim_min for r in result.rows]
+    a1.plot(x, [r.rss_mb for r in result.rows], "o-")
+    a1.axvline(result.warmup_min, color="0.6", ls="--", label="end of warm-up")
+    a1.set(xlabel="simulated minutes", ylabel="RSS (MiB)", title="resident memory")
+    a1.legend()
+    a2.plot(x, [r.samples_per_s for r in result.rows], "o-")
+    a2.set(xlabel="simulated minutes", ylabel="samples per simulated s", title="throughput")
+    a2.set_ylim(bottom=0)
+    fig.suptitle(f"arte soak: {result.env}, {result.method}")
+    fig.tight_layout()
+    fig.savefig(paths["png"], dpi=110)
+    plt.close(fig)
+    return paths
