@@ -21,7 +21,7 @@ def test_growth_is_the_least_squares_slope_after_warmup() -> None:
 
 
 def test_a_short_soak_reports_and_writes(tmp_path: Path) -> None:
-    res = soak("env2", minutes=0.5, method="mean", every_s=10.0, warmup_min=0.0, cache_dir=None)
+    res = soak("env2", minutes=0.5, method="mean", every_s=10.0, warmup_min=0.0, cache_dir=tmp_path)
     assert [r.sim_min for r in res.rows] == pytest.approx([1 / 6, 1 / 3, 0.5], abs=0.01)
     assert res.rows[-1].samples > 30 and all(r.rss_mb > 50 for r in res.rows)
     assert all(r.samples_per_s > 0.5 for r in res.rows[1:])

@@ -90,7 +90,7 @@ def soak(
     every_s: float = 60.0,
     warmup_min: float = 5.0,
     offline_samples: int = 500,
-    cache_dir: str | os.PathLike[str] | None = "runs/cache",
+    cache_dir: str | Path = "runs/cache",
     progress: Callable[[SoakRow], None] | None = None,
 ) -> SoakResult:
     """Drive `minutes` of simulated time (see the module docstring)."""
