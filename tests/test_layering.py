@@ -74,8 +74,37 @@ FORBIDDEN = {
         "experiments",
         "cli",
     },
-    "costmap": {"pipeline", "ros", "experiments", "cli", "sim"},
+    "costmap": {"pipeline", "ros", "experiments", "cli", "sim", "planning"},
     "pipeline": {"experiments", "cli", "ros", "sim", "bench"},
+    # the planning layer sits beside `costmap`: it reads `core.Costmap`, never the builders
+    "planning": {
+        "costmap",
+        "learning",
+        "supervision",
+        "mapping",
+        "sim",
+        "pipeline",
+        "ros",
+        "experiments",
+        "cli",
+        "bench",
+    },
+    # the PMI metrics read an IMU log (core types) and nothing else
+    "metrics": {
+        "mapping",
+        "costmap",
+        "learning",
+        "supervision",
+        "planning",
+        "sim",
+        "pipeline",
+        "ros",
+        "experiments",
+        "cli",
+        "bench",
+    },
+    "io": {"sim", "ros", "experiments", "cli", "bench"},
+    "ros": {"sim", "experiments", "cli", "bench"},
 }
 
 
@@ -107,6 +136,23 @@ def test_imports_point_down(package: str) -> None:
 
 
 def test_torch_stays_out_of_mapping_and_core() -> None:
+    """No module-level torch import in core or mapping (core's torch-file reader imports it
+    when called), and importing them does not load torch."""
+    import subprocess
+    import sys
+
     for package in ("core", "mapping"):
         for py in (SRC / package).rglob("*.py"):
-            assert "import torch" not in py.read_text(), py
+            tree = ast.parse(py.read_text())
+            for node in tree.body:
+                names = (
+                    [a.name for a in node.names]
+                    if isinstance(node, ast.Import)
+                    else [node.module or ""]
+                    if isinstance(node, ast.ImportFrom)
+                    else []
+                )
+                assert not any(n.split(".")[0] == "torch" for n in names), py
+    code = "import sys, arte.core, arte.mapping; print('torch' in sys.modules)"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "False"

@@ -9,13 +9,17 @@ from arte.core.errors import (
     InputError,
     SimulationError,
 )
+from arte.core.costmap import OCC_LETHAL, OCC_UNKNOWN, Costmap
 from arte.core.io import atomic_write_bytes, atomic_write_text
 from arte.core.robot import RobotGeometry
 from arte.core.types import CellIndex, GridSpec, ImuBatch, PointCloud, Pose, quat_from_rpy
 
 __all__ = [
+    "OCC_LETHAL",
+    "OCC_UNKNOWN",
     "ArteError",
     "CellIndex",
+    "Costmap",
     "CheckpointError",
     "ConfigError",
     "DatasetError",

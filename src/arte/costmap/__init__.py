@@ -1,6 +1,7 @@
 """The traversability costmap: its type, the rule-based Mean costmap and the learned one.
 
-`Costmap` (numpy only) is importable without torch; `mean_costmap` and `model_costmap` import
+`Costmap` (numpy only) lives in `arte.core` (the planning layer reads it without this package)
+and is re-exported here; `mean_costmap` and `model_costmap` import
 torch when first used.
 """
 
@@ -8,7 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from arte.costmap.types import OCC_LETHAL, OCC_UNKNOWN, Costmap
+from arte.core.costmap import OCC_LETHAL, OCC_UNKNOWN, Costmap
 
 if TYPE_CHECKING:
     from arte.costmap.build import CostmapConfig, costmap_spec, mean_costmap, model_costmap

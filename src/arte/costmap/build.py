@@ -41,7 +41,7 @@ import torch.nn.functional as F
 from arte.core.errors import ConfigError, InputError
 from arte.core.robot import RobotGeometry
 from arte.core.types import F32, GridSpec
-from arte.costmap.types import Costmap
+from arte.core.costmap import Costmap
 
 
 class FootprintModel(Protocol):

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.image import AxesImage
 
-from arte.costmap.types import Costmap
+from arte.core.costmap import Costmap
 from arte.viz import save_figure
 
 

@@ -1,4 +1,7 @@
-"""The costmap the planner reads: cost, uncertainty, lethal and unknown masks on a `GridSpec`."""
+"""The costmap the planner reads: cost, uncertainty, lethal and unknown masks on a `GridSpec`.
+
+numpy only, in `core`: the costmap builders (`arte.costmap`) write it, the planning layer reads
+it, and neither needs the other."""
 
 from __future__ import annotations
 
