@@ -1,5 +1,6 @@
 """Core types, errors and small shared helpers. Depends on numpy only."""
 
+from arte.core.costmap import OCC_LETHAL, OCC_UNKNOWN, Costmap
 from arte.core.errors import (
     ArteError,
     CheckpointError,
@@ -9,7 +10,6 @@ from arte.core.errors import (
     InputError,
     SimulationError,
 )
-from arte.core.costmap import OCC_LETHAL, OCC_UNKNOWN, Costmap
 from arte.core.io import atomic_write_bytes, atomic_write_text
 from arte.core.robot import RobotGeometry
 from arte.core.types import CellIndex, GridSpec, ImuBatch, PointCloud, Pose, quat_from_rpy
@@ -19,9 +19,9 @@ __all__ = [
     "OCC_UNKNOWN",
     "ArteError",
     "CellIndex",
-    "Costmap",
     "CheckpointError",
     "ConfigError",
+    "Costmap",
     "DatasetError",
     "DependencyError",
     "GridSpec",

@@ -38,10 +38,11 @@ import numpy.typing as npt
 import torch
 import torch.nn.functional as F
 
+from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
 from arte.core.robot import RobotGeometry
 from arte.core.types import F32, GridSpec
-from arte.core.costmap import Costmap
+from arte.supervision.cost import expected_level, normalised_entropy
 
 
 class FootprintModel(Protocol):
@@ -370,11 +371,9 @@ def model_costmap(
     finally:
         if isinstance(model, torch.nn.Module) and was_training:
             model.train()
-    p = torch.stack([torch.softmax(lg.float(), dim=0) for lg in per_heading]).mean(0)
-    k = p.shape[0]
-    levels = torch.arange(k, dtype=torch.float32).view(k, 1, 1) / (k - 1)
-    cost = (p * levels).sum(0).clamp_(0, 1).numpy()
-    ent = (-(p * p.clamp_min(1e-12).log()).sum(0) / math.log(k)).clamp_(0, 1).numpy()
+    p = torch.stack([torch.softmax(lg.float(), dim=0) for lg in per_heading]).mean(0).numpy()
+    cost = expected_level(p, axis=0)
+    ent = normalised_entropy(p, axis=0)
     unknown = (_pooled_known(lay, known) < cfg.min_known_fraction).numpy()
     ent = np.where(unknown, np.float32(1.0), ent).astype(np.float32)
     return Costmap(lay.cspec, cost.astype(np.float32), ent, _pooled_lethal(lay, lethal), unknown)

@@ -47,9 +47,14 @@ def mean_entropy(logits: torch.Tensor) -> torch.Tensor:
     return -(logp.exp() * logp).sum(dim=1).mean()
 
 
+def eru_coefficient(entropy: float, lam: float, tau: float) -> float:
+    """λ·exp(σ/τ): the ERU weight on ‖θ‖² for a (detached) entropy σ."""
+    return lam * math.exp(entropy / tau)
+
+
 def eru_penalty(sq_norm: float, entropy: float, lam: float, tau: float) -> float:
     """λ·exp(σ/τ)·‖θ‖² for a squared parameter norm and a (detached) entropy σ."""
-    return lam * math.exp(entropy / tau) * sq_norm
+    return eru_coefficient(entropy, lam, tau) * sq_norm
 
 
 def _as_tensor(name: str, value: object) -> torch.Tensor:
@@ -429,7 +434,7 @@ class ERU(MIR):
         lam = self.config.eru_lambda
         if lam == 0.0:
             return 0.0
-        coef = lam * math.exp(entropy / self.config.eru_tau)
+        coef = eru_coefficient(entropy, lam, self.config.eru_tau)
         with torch.no_grad():
             params = [p.detach() for p in self._params]
             sq = float(torch.stack(torch._foreach_norm(params)).square().sum())

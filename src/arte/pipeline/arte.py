@@ -30,12 +30,12 @@ import numba
 import numpy as np
 import torch
 
+from arte.core.costmap import Costmap
 from arte.core.errors import CheckpointError, ConfigError, InputError
 from arte.core.robot import RobotGeometry
 from arte.core.stats import RunningStats
 from arte.core.types import FIXED_FRAMES, ImuBatch, PointCloud, Pose, interpolate_pose
 from arte.costmap.build import mean_costmap, model_costmap
-from arte.core.costmap import Costmap
 from arte.learning.learners import Offline, OnlineLearner, make_learner
 from arte.learning.records import StepStats
 from arte.learning.wheelnet import WheelPatchNet

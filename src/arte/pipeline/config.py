@@ -8,14 +8,14 @@ from dataclasses import dataclass, field
 from arte.core.errors import ConfigError
 from arte.costmap.build import CostmapConfig
 from arte.learning.config import OCLConfig, OfflineConfig
+from arte.learning.learners import ONLINE_LEARNERS
 from arte.mapping.config import GridMapConfig
 from arte.supervision.generator import SupervisionConfig
 
-METHODS = ("mean", "off", "ft", "er", "mir", "eru")
+LEARNING_METHODS = tuple(ONLINE_LEARNERS)  # ft, er, mir, eru
+METHODS = ("mean", "off", *LEARNING_METHODS)
 """The costmap methods of the paper (Table I): Mean (rule-based), Off (offline model, frozen),
 FT (fine-tuning), and the memory-based online learners ER, MIR and ERU (= ARTE)."""
-
-LEARNING_METHODS = ("ft", "er", "mir", "eru")
 
 
 @dataclass(frozen=True, slots=True)

@@ -68,6 +68,24 @@ def felt_cost(imu: ImuBatch, config: FeltCostConfig | None = None) -> float:
     return cfg.w_vertical * vertical + cfg.w_roll * roll + cfg.w_pitch * pitch
 
 
+def expected_level(probs: np.ndarray, axis: int = -1) -> F32:
+    """E[class] / (K - 1) in [0, 1] for class probabilities along `axis` (the costmap's cost and
+    `CostBins.expected_cost`)."""
+    p = np.moveaxis(np.asarray(probs, dtype=np.float32), axis, -1)
+    k = p.shape[-1]
+    levels = np.arange(k, dtype=np.float32) / (k - 1)
+    return np.clip(p @ levels, 0.0, 1.0).astype(np.float32)
+
+
+def normalised_entropy(probs: np.ndarray, axis: int = -1) -> F32:
+    """Predictive entropy over log K, in [0, 1], for class probabilities along `axis` (the
+    costmap's uncertainty)."""
+    p = np.moveaxis(np.asarray(probs, dtype=np.float32), axis, -1)
+    k = p.shape[-1]
+    h = -(p * np.log(np.maximum(p, 1e-12))).sum(-1) / math.log(k)
+    return np.clip(h, 0.0, 1.0).astype(np.float32)
+
+
 @dataclass(frozen=True, slots=True)
 class CostBins:
     """Discretisation of C_r into K classes, fixed from the offline data and stored with the model.
@@ -133,8 +151,7 @@ class CostBins:
             raise InputError(
                 f"expected_cost needs {self.k} classes on the last axis, got {p.shape}"
             )
-        levels = np.arange(self.k, dtype=np.float32) / (self.k - 1)
-        return (p @ levels).astype(np.float32)
+        return expected_level(p, axis=-1)
 
     def state_dict(self) -> dict[str, list[float]]:
         return {"edges": list(self.edges)}

@@ -38,10 +38,11 @@ from arte.bench.ocl.datasets import (
 from arte.bench.ocl.stream import DomainIncrementalStream, build_stream, stream_from_core50
 from arte.core.errors import ConfigError, DatasetError, DependencyError
 from arte.core.io import atomic_write_text
+from arte.learning.learners import ONLINE_LEARNERS
 
 RESULT_VERSION = 1
 DATASETS = ("mnist5k", "mini_imagenet", "core50_ni")
-METHODS = ("ft", "er", "mir", "eru")
+METHODS = tuple(ONLINE_LEARNERS)  # ft, er, mir, eru
 
 
 @dataclass(frozen=True, slots=True)

@@ -20,8 +20,9 @@ import torch
 import torch.nn.functional as F
 
 from arte.learning import OCLConfig, ReducedResNet18, make_learner
+from arte.learning.learners import ONLINE_LEARNERS
 
-METHODS = ("ft", "er", "mir", "eru")
+METHODS = tuple(ONLINE_LEARNERS)  # ft, er, mir, eru
 
 
 @dataclass(frozen=True, slots=True)
