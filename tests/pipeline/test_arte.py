@@ -146,3 +146,18 @@ def test_histories_are_bounded_and_percentiles_cover_every_cycle(offline) -> Non
     # the percentile covers all 30 steps, not only the 7 kept
     exact = float(np.percentile(seen, 95, method="inverted_cdf"))
     assert arte.stage_percentiles(95.0)["learning"] == pytest.approx(exact, rel=0.006)
+
+
+def test_threads_are_set_only_when_asked(offline) -> None:  # type: ignore[no-untyped-def]
+    from arte.pipeline import configure_threads
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        Arte(ArteConfig(method="er", torch_threads=1), offline)
+        train_offline(mixed(list(TYPES), 2, BEFORE, np.random.default_rng(0)), ArteConfig())
+        assert torch.get_num_threads() == 2  # no side effect of building or training
+        configure_threads(ArteConfig(torch_threads=1))
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)

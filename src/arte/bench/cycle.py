@@ -25,7 +25,7 @@ from arte.core.types import ImuBatch, PointCloud, Pose
 from arte.costmap.build import CostmapConfig, model_costmap
 from arte.mapping.config import GridMapConfig
 from arte.mapping.synthetic import DemoTerrain, LidarModel, scan_heightfield
-from arte.pipeline.arte import Arte, train_offline
+from arte.pipeline.arte import Arte, configure_threads, train_offline
 from arte.pipeline.config import ArteConfig
 from arte.supervision.generator import Sample
 
@@ -115,6 +115,7 @@ def run_one(
         Sample(rng.uniform(0, 1, (3, 10, 10)).astype(np.float32), float(c), 0, 0, 0, 0, 1, 1)
         for c in rng.uniform(0, 2, 200)
     ]
+    configure_threads(cfg)
     off = train_offline(warm, replace(cfg, offline=replace(cfg.offline, epochs=2)))
     arte = Arte(cfg, off)
     for i in range(0, 200, 10):  # fill the memory: every timed step replays a full batch

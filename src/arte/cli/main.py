@@ -187,7 +187,7 @@ def run(
     from dataclasses import replace
 
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
-    from arte.pipeline import Arte, ArteConfig, load_offline
+    from arte.pipeline import Arte, ArteConfig, configure_threads, load_offline
     from arte.sim import make_world
 
     if state is not None:
@@ -197,6 +197,7 @@ def run(
     geo = robot_geometry(world)
     base = ArteConfig(method=method, seed=seed)
     cfg = replace(base, supervision=replace(base.supervision, robot=geo))
+    configure_threads(cfg)
     arte = Arte(cfg, model if method != "mean" else None, robot=geo)
     with Progress(console=console) as bar:
         task = bar.add_task(f"{env}/{condition} {method}", total=samples)

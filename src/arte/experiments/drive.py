@@ -10,7 +10,7 @@ import numpy as np
 
 from arte.core.robot import RobotGeometry
 from arte.core.types import PointCloud, Pose
-from arte.pipeline.arte import Arte, OfflineModel, train_offline
+from arte.pipeline.arte import Arte, OfflineModel, configure_threads, train_offline
 from arte.pipeline.config import ArteConfig
 from arte.supervision.generator import Sample
 
@@ -196,6 +196,7 @@ def collect_offline(
     cfg = replace(
         cfg, method="mean", supervision=replace(cfg.supervision, robot=robot_geometry(world))
     )
+    configure_threads(cfg)
     arte = Arte(cfg, robot=robot_geometry(world))
     path = roam_path(world)
     out: list[Sample] = []

@@ -190,7 +190,7 @@ def run_case(
     from arte.experiments.learnability import collect_sets
     from arte.mapping.config import GridMapConfig
     from arte.mapping.gridmap import GridMap
-    from arte.pipeline.arte import Arte, make_model, train_offline
+    from arte.pipeline.arte import Arte, configure_threads, make_model, train_offline
     from arte.pipeline.config import ArteConfig
     from arte.sim import make_world
     from arte.sim.probe import ProbeConfig, felt_cost_map
@@ -212,6 +212,7 @@ def run_case(
         supervision=replace(base.supervision, robot=geo),
         costmap=replace(base.costmap, robot=geo),
     )
+    configure_threads(base)
     places, strata = choose_places(world.routes, config.places_per_env, seed)
 
     # Truth first: it does not depend on any model.

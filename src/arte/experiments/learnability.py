@@ -214,11 +214,12 @@ def off_fit(
     other seeds' offline samples, Spearman of its expected cost with C_r on the test seed's, and
     on its own training data."""
     from arte.experiments.scoring import spearman
-    from arte.pipeline.arte import make_model, train_offline
+    from arte.pipeline.arte import configure_threads, make_model, train_offline
     from arte.pipeline.config import ArteConfig
     from arte.supervision.generator import Sample
 
     cfg = config or ArteConfig()
+    configure_threads(cfg)
     train = [s for (e, c, sd), s in sets.items() if e == env and c == "offline" and sd != test_seed]
     test = sets.get((env, "offline", test_seed))
     if not train or test is None:

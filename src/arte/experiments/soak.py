@@ -96,7 +96,7 @@ def soak(
     """Drive `minutes` of simulated time (see the module docstring)."""
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
     from arte.experiments.learnability import collect_sets
-    from arte.pipeline.arte import Arte, train_offline
+    from arte.pipeline.arte import Arte, configure_threads, train_offline
     from arte.pipeline.config import ArteConfig
     from arte.sim import make_world
     from arte.supervision.generator import Sample
@@ -111,6 +111,7 @@ def soak(
         supervision=replace(base.supervision, robot=geo),
         costmap=replace(base.costmap, robot=geo),
     )
+    configure_threads(cfg)
     off = None
     if method != "mean":
         sets = collect_sets([env], ["offline"], [seed], offline_samples, cache_dir)

@@ -117,7 +117,6 @@ def train_offline(
     cfg = config or ArteConfig()
     if len(samples) < cfg.num_classes:
         raise InputError(f"need at least {cfg.num_classes} offline samples, got {len(samples)}")
-    torch.set_num_threads(cfg.torch_threads)
     bins = CostBins.fit([s.cost for s in samples], cfg.num_classes)
     x, y = samples_to_tensors(samples, bins)
     model = make_model(cfg)
@@ -126,6 +125,16 @@ def train_offline(
     losses = learner.fit(x, y, progress=progress)
     state = {k: v.detach().clone() for k, v in model.state_dict().items()}
     return OfflineModel(bins, state, tuple(losses), len(samples))
+
+
+def configure_threads(config: ArteConfig) -> None:
+    """Set this process's torch intra-op threads (`torch_threads`) and numba threads
+    (`map_threads`) for the loop. Process-wide, so an explicit call (the CLI, the experiment
+    runners and the ROS node make it once at start), never a side effect of building an `Arte`:
+    a program that embeds ARTE keeps its own settings unless it asks. The costmap's dense pass
+    switches to `costmap_threads` and back by itself."""
+    torch.set_num_threads(config.torch_threads)
+    numba.set_num_threads(min(config.map_threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
 
 
 def check_bins(bins: CostBins, config: ArteConfig) -> None:
@@ -231,8 +240,6 @@ class Arte:
         cfg = self.config
         if cfg.method != "mean" and offline is None:
             raise ConfigError(f"method {cfg.method!r} needs the Off model (train_offline)")
-        torch.set_num_threads(cfg.torch_threads)
-        numba.set_num_threads(min(cfg.map_threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         self.robot = robot or cfg.supervision.robot
         # The costmap scores the training footprint: the same robot as the sample generator.
         self._costmap_cfg = replace(cfg.costmap, robot=self.robot)
