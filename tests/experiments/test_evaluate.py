@@ -43,17 +43,17 @@ def test_replaying_the_stream_gives_the_live_loops_weights() -> None:
     world = flat_world(rocks=bumps)
     geo = robot_geometry(world)
     cfg = ArteConfig(method="mean", min_online_batch=3, max_online_batch=5)
-    cfg = replace(cfg, supervision=replace(cfg.supervision, robot=geo))
-    rec = Arte(cfg, robot=geo)
+    cfg = replace(cfg, robot=geo)
+    rec = Arte(cfg)
     cycles: list[list[object]] = []
     drive(world, rec, path, learn=False, on_cycle=lambda new: cycles.append(new))
     samples = rec.recent_samples()
     assert len(samples) > 40
     off = train_offline(samples, replace(cfg, offline=replace(cfg.offline, epochs=3)))
     eru = replace(cfg, method="eru")
-    live = Arte(eru, off, robot=geo)
+    live = Arte(eru, off)
     drive(world.fork(), live, path)  # same seed: the same stream
-    replay = Arte(eru, off, robot=geo)
+    replay = Arte(eru, off)
     for new in cycles:
         if new:
             replay.add_samples(new)  # type: ignore[arg-type]

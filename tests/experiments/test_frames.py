@@ -32,7 +32,7 @@ def _drive_with_drift() -> tuple[object, Arte, object]:
     world = flat_world(rocks=ROCKS + BUMPS, odom=DRIFT)
     geo = robot_geometry(world)
     cfg = ArteConfig(method="mean")
-    arte = Arte(replace(cfg, supervision=replace(cfg.supervision, robot=geo)), robot=geo)
+    arte = Arte(replace(cfg, robot=geo))
     log = drive(world, arte, [(-10.0, 0.0), (11.0, 0.0)], speed_mps=0.8)
     return world, arte, log
 

@@ -161,3 +161,20 @@ def test_threads_are_set_only_when_asked(offline) -> None:  # type: ignore[no-un
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)
+
+
+def test_one_robot_geometry() -> None:
+    from dataclasses import replace
+
+    from arte.core import RobotGeometry
+
+    geo = RobotGeometry(wheelbase_m=0.6)
+    cfg = ArteConfig(method="mean", robot=geo)
+    assert cfg.supervision.robot == geo and cfg.costmap.robot == geo
+    arte = Arte(cfg)
+    assert arte.robot == geo and arte.generator.config.robot == geo
+    other = replace(cfg, robot=RobotGeometry(wheelbase_m=0.7))
+    assert other.supervision.robot == other.robot == other.costmap.robot
+    base = ArteConfig()
+    with pytest.raises(ConfigError, match=r"set ArteConfig\.robot"):
+        replace(base, supervision=replace(base.supervision, robot=geo))

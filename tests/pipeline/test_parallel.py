@@ -10,7 +10,7 @@ import torch
 
 from arte.core import PointCloud, Pose
 from arte.mapping.synthetic import DemoTerrain, LidarModel, scan_heightfield
-from arte.pipeline import Arte, ArteConfig, train_offline
+from arte.pipeline import Arte, ArteConfig, configure_threads, train_offline
 
 from .synthetic import BEFORE, TYPES, mixed
 
@@ -41,7 +41,9 @@ def test_costmap_threads_change_only_the_timing() -> None:
     )
     costs = []
     for threads in (1, 2):
-        arte = Arte(replace(ArteConfig(method="off"), costmap_threads=threads), off)
+        cfg = replace(ArteConfig(method="off"), costmap_threads=threads)
+        configure_threads(cfg)
+        arte = Arte(cfg, off)
         arte.process(pose=pose, scan=scan)
         assert torch.get_num_threads() == 1
         assert arte.costmap is not None

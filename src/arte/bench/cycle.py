@@ -85,7 +85,7 @@ def _patchifier_costmap(arte: Arte) -> None:
         arte._known,
         arte._lethal,
         arte.map.spec,
-        replace(arte.config.costmap, robot=arte.robot),
+        arte.config.costmap,
         plain=True,
     )
 

@@ -196,9 +196,9 @@ def run(
     world = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     geo = robot_geometry(world)
     base = ArteConfig(method=method, seed=seed)
-    cfg = replace(base, supervision=replace(base.supervision, robot=geo))
+    cfg = replace(base, robot=geo)
     configure_threads(cfg)
-    arte = Arte(cfg, model if method != "mean" else None, robot=geo)
+    arte = Arte(cfg, model if method != "mean" else None)
     with Progress(console=console) as bar:
         task = bar.add_task(f"{env}/{condition} {method}", total=samples)
         log = drive(

@@ -193,11 +193,9 @@ def collect_offline(
         else env
     )
     cfg = config or ArteConfig()
-    cfg = replace(
-        cfg, method="mean", supervision=replace(cfg.supervision, robot=robot_geometry(world))
-    )
+    cfg = replace(cfg, method="mean", robot=robot_geometry(world))
     configure_threads(cfg)
-    arte = Arte(cfg, robot=robot_geometry(world))
+    arte = Arte(cfg)
     path = roam_path(world)
     out: list[Sample] = []
     for _ in range(4):  # tour again (the other way) until enough samples

@@ -207,11 +207,7 @@ def run_case(
     world = make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     geo = robot_geometry(world)
     base = ArteConfig(seed=seed)
-    base = replace(
-        base,
-        supervision=replace(base.supervision, robot=geo),
-        costmap=replace(base.costmap, robot=geo),
-    )
+    base = replace(base, robot=geo)
     configure_threads(base)
     places, strata = choose_places(world.routes, config.places_per_env, seed)
 
@@ -251,7 +247,7 @@ def run_case(
 
     lap("offline")
     # One online drive; the stream recorded cycle by cycle.
-    recorder = Arte(replace(base, method="mean"), robot=geo)
+    recorder = Arte(replace(base, method="mean"))
     gmap_center = world.odom_origin.inverse().transform_points(np.zeros((1, 3)))[0]
     hx, hy = world.terrain.half_extent_m
     gmap = GridMap(
@@ -313,7 +309,7 @@ def run_case(
             model = make_model(cfg)
             model.load_state_dict(off.model_state)
             if method in LEARNING_METHODS:
-                learner = Arte(cfg, off, robot=geo)
+                learner = Arte(cfg, off)
                 for new in per_cycle:
                     if new:
                         learner.add_samples(new)

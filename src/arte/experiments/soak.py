@@ -106,11 +106,7 @@ def soak(
     world = make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     geo = robot_geometry(world)
     base = ArteConfig(method=method, seed=seed)
-    cfg = replace(
-        base,
-        supervision=replace(base.supervision, robot=geo),
-        costmap=replace(base.costmap, robot=geo),
-    )
+    cfg = replace(base, robot=geo)
     configure_threads(cfg)
     off = None
     if method != "mean":
@@ -121,7 +117,7 @@ def soak(
              for p, c in zip(s_off.patches, s_off.costs, strict=True)],
             cfg,
         )  # fmt: skip
-    arte = Arte(cfg, off, robot=geo)
+    arte = Arte(cfg, off)
     result = SoakResult(env, method, minutes, warmup_min)
     path = roam_path(world)
     total_s = minutes * 60.0

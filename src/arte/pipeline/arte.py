@@ -22,7 +22,7 @@ import time
 from collections import Counter, deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -32,7 +32,6 @@ import torch
 
 from arte.core.costmap import Costmap
 from arte.core.errors import CheckpointError, ConfigError, InputError
-from arte.core.robot import RobotGeometry
 from arte.core.stats import RunningStats
 from arte.core.types import FIXED_FRAMES, ImuBatch, PointCloud, Pose, interpolate_pose
 from arte.costmap.build import mean_costmap, model_costmap
@@ -218,7 +217,6 @@ class Arte:
         config: method and components.
         offline: the Off model (bins + weights); required by every method but `mean`. The
             learning methods start from it, as the paper's FT and ARTE do.
-        robot: robot geometry (wheel positions, self-filter box).
     """
 
     RECENT_KEPT = 1000
@@ -234,20 +232,19 @@ class Arte:
         self,
         config: ArteConfig | None = None,
         offline: OfflineModel | None = None,
-        robot: RobotGeometry | None = None,
     ) -> None:
         self.config = config or ArteConfig()
         cfg = self.config
         if cfg.method != "mean" and offline is None:
             raise ConfigError(f"method {cfg.method!r} needs the Off model (train_offline)")
-        self.robot = robot or cfg.supervision.robot
-        # The costmap scores the training footprint: the same robot as the sample generator.
-        self._costmap_cfg = replace(cfg.costmap, robot=self.robot)
+        # One robot (ArteConfig.robot): the costmap scores the generator's training footprint.
+        self.robot = cfg.robot
+        self._costmap_cfg = cfg.costmap
         if offline is not None:
             check_bins(offline.bins, cfg)
             check_model_state(offline.model_state, cfg)
         self.bins: CostBins | None = offline.bins if offline else None
-        self.generator = SampleGenerator(replace(cfg.supervision, robot=self.robot))
+        self.generator = SampleGenerator(cfg.supervision)
         self.map: GridMap | None = None
         self.model: WheelPatchNet | None = None
         self.learner: OnlineLearner | None = None

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from arte.core.errors import ConfigError
+from arte.core.robot import RobotGeometry
 from arte.costmap.build import CostmapConfig
 from arte.learning.config import OCLConfig, OfflineConfig
 from arte.learning.learners import ONLINE_LEARNERS
@@ -55,6 +56,10 @@ class ArteConfig:
             gave no gain, the step itself slowing from 5 to 8-12 ms; on a robot with a free
             core it overlaps the step with the map update.
         seed: seed of the model initialisation and of the learner's random draws.
+        robot: the robot's geometry (wheels, LiDAR mount, body box): the one the sample
+            generator cuts patches with, the costmap scores, and the self-filter removes. The
+            components' own `robot` fields are set from it (a component geometry set while
+            this one is the default is refused: set this one).
         map, supervision, costmap: the components' configs.
         ocl: the online learners: SGD lr 0.1 (Mai et al.), memory 500 (the paper's 500 online
             samples fit whole), memory batch 10, MIR subsample 50, ERU lambda 1e-4, tau 2.
@@ -79,6 +84,7 @@ class ArteConfig:
     costmap_threads: int = 1
     parallel_learning: bool = False
     seed: int = 0
+    robot: RobotGeometry = field(default_factory=RobotGeometry)
     map: GridMapConfig = field(default_factory=GridMapConfig)
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
@@ -92,6 +98,17 @@ class ArteConfig:
     )
 
     def __post_init__(self) -> None:
+        default = RobotGeometry()
+        for name in ("supervision", "costmap"):
+            sub = getattr(self, name)
+            if sub.robot == self.robot:
+                continue
+            if self.robot == default:  # only a component's geometry was set: ambiguous
+                raise ConfigError(
+                    f"ArteConfig.{name}.robot is set but ArteConfig.robot is the default: one "
+                    f"robot geometry, set ArteConfig.robot"
+                )
+            object.__setattr__(self, name, replace(sub, robot=self.robot))
         if self.method not in METHODS:
             raise ConfigError(f"unknown method {self.method!r}; choose one of {list(METHODS)}")
         if self.num_classes < 2:
