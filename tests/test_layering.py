@@ -9,6 +9,9 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "arte"
 
+# the applications on top: no library layer imports them
+_APPS = {"ros", "experiments", "cli", "bench"}
+
 # package -> arte packages it must not import
 FORBIDDEN = {
     "core": {
@@ -77,32 +80,10 @@ FORBIDDEN = {
     "costmap": {"pipeline", "ros", "experiments", "cli", "sim", "planning"},
     "pipeline": {"experiments", "cli", "ros", "sim", "bench"},
     # the planning layer sits beside `costmap`: it reads `core.Costmap`, never the builders
-    "planning": {
-        "costmap",
-        "learning",
-        "supervision",
-        "mapping",
-        "sim",
-        "pipeline",
-        "ros",
-        "experiments",
-        "cli",
-        "bench",
-    },
+    "planning": _APPS | {"costmap", "learning", "supervision", "mapping", "sim", "pipeline"},
     # the PMI metrics read an IMU log (core types) and nothing else
-    "metrics": {
-        "mapping",
-        "costmap",
-        "learning",
-        "supervision",
-        "planning",
-        "sim",
-        "pipeline",
-        "ros",
-        "experiments",
-        "cli",
-        "bench",
-    },
+    "metrics": _APPS
+    | {"mapping", "costmap", "learning", "supervision", "planning", "sim", "pipeline"},
     "io": {"sim", "ros", "experiments", "cli", "bench"},
     "ros": {"sim", "experiments", "cli", "bench"},
 }
