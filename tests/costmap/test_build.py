@@ -22,7 +22,7 @@ def _inputs(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 @pytest.mark.parametrize("stride", [5, 1, 3])
 def test_costmap_geometry_shares_the_maps_origin(stride: int) -> None:
-    cfg = CostmapConfig(stride_cells=stride)
+    cfg = CostmapConfig(stride_m=0.05 * stride)
     cs = costmap_spec(SPEC, cfg)
     assert cs.resolution_m == pytest.approx(0.05 * stride)
     assert cs.shape == (60 // stride, 70 // stride)

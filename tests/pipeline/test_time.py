@@ -108,3 +108,26 @@ def test_jump_bounds_are_validated() -> None:
     for name in ("max_clock_jump_s", "max_pose_jump_m", "max_speed_mps"):
         with pytest.raises(ConfigError, match=name):
             ArteConfig(**{name: 0.0})  # type: ignore[arg-type]
+
+
+def test_the_loop_at_10_cm_cells_cuts_patches_of_the_same_metres() -> None:
+    """patch_m and stride_m are lengths: at 0.1 m cells the loop cuts 4-cell (0.4 m) patches
+    and its costmap has 0.2 m cells, where the same lengths are 8 and 4 cells at 0.05 m."""
+    from arte.costmap import CostmapConfig
+    from arte.supervision.generator import SupervisionConfig
+
+    for res, cells in ((0.1, 4), (0.05, 8)):
+        cfg = ArteConfig(
+            method="mean",
+            map=GridMapConfig(size_m=6.0, resolution_m=res),
+            supervision=SupervisionConfig(patch_m=0.4),
+            costmap=CostmapConfig(stride_m=0.2, patch_m=0.4),
+        )
+        arte = Arte(cfg)
+        for c in stream(12.0):
+            arte.process(pose=c.poses, imu=c.imu, scan=c.scan)
+        samples = arte.recent_samples()
+        assert len(samples) > 10
+        assert {s.patch.shape for s in samples} == {(3, cells, cells)}
+        assert arte.costmap is not None and arte.costmap.spec.resolution_m == pytest.approx(0.2)
+        assert _honest(samples) > 0.5

@@ -100,10 +100,11 @@ def run_one(
 ) -> CycleBench:
     """Time `cycles` cycles of ERU for one map size and costmap stride."""
     th = threads or Threads()
+    grid = GridMapConfig(size_m=map_size_m)
     cfg = ArteConfig(
         method="eru",
-        map=GridMapConfig(size_m=map_size_m),
-        costmap=CostmapConfig(stride_cells=stride_cells),
+        map=grid,
+        costmap=CostmapConfig(stride_m=stride_cells * grid.resolution_m),
         min_online_batch=1,  # the worst case: a learning step in every cycle with a new sample
         parallel_learning=th.parallel_learning,
         map_threads=th.map_threads,

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from arte.core.errors import InputError
+from arte.core.errors import ConfigError, InputError
 
 FloatArray = npt.NDArray[np.floating]
 F32 = npt.NDArray[np.float32]
@@ -260,6 +260,31 @@ class ImuBatch:
 
 MAX_COORD_M = 1e7
 """Largest |x|, |y| of a map centre, metres (10,000 km; a float64 still resolves 2 nm)."""
+
+
+def cells_of(length_m: float, resolution_m: float, name: str, even: bool = False) -> int:
+    """A length given in metres as a whole number of cells of side `resolution_m`.
+
+    Lengths are configured in metres so that a config stays true at any map resolution; the
+    cell count is derived here. Raises ConfigError (naming `name`) when the length is not a
+    whole number of cells (to within 1e-6 of a cell), or, with `even`, not an even one: a
+    footprint rounded silently would no longer be the one configured.
+    """
+    if not (math.isfinite(length_m) and length_m > 0):
+        raise ConfigError(f"{name} must be a finite length > 0 m, got {length_m!r}")
+    if not (math.isfinite(resolution_m) and resolution_m > 0):
+        raise ConfigError(f"the resolution must be > 0 m, got {resolution_m!r}")
+    x = length_m / resolution_m
+    n = int(round(x))
+    step = 2 if even else 1
+    if n < step or abs(x - n) > 1e-6 or n % step:
+        lo = max(step, (int(math.floor(x)) // step) * step)
+        kind = "an even number" if even else "a whole number"
+        raise ConfigError(
+            f"{name} = {length_m:g} m is {x:g} cells of {resolution_m:g} m; it must be {kind} "
+            f"of cells, e.g. {lo * resolution_m:g} or {(lo + step) * resolution_m:g} m"
+        )
+    return n
 
 
 def lattice_origin(

@@ -7,7 +7,7 @@ the robot geometry's wheel offsets), for the robot at that place with heading h,
 `CostmapConfig.headings_rad` (map frame; the probabilities are averaged over the headings).
 
 Geometry: costmap cell (i, j) covers map cells (s i .. s i + s - 1, s j .. s j + s - 1) for the
-stride s = `stride_cells`; the robot's centre is placed at the centre of map cell
+stride s = `stride_m` / resolution cells; the robot's centre is placed at the centre of map cell
 (s i + s // 2, s j + s // 2) (the costmap cell's centre for odd s). The costmap's GridSpec shares
 the map's origin. A wheel at offset (dx, dy) (rotated by h) sits in map cell
 (r + floor(0.5 + dy / res), c + floor(0.5 + dx / res)): what `GridSpec.world_to_index` gives at
@@ -41,7 +41,7 @@ import torch.nn.functional as F
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
 from arte.core.robot import RobotGeometry
-from arte.core.types import F32, GridSpec
+from arte.core.types import F32, GridSpec, cells_of
 from arte.supervision.cost import expected_level, normalised_entropy
 
 
@@ -66,25 +66,27 @@ class CostmapConfig:
     """How the costmap is made.
 
     Attributes:
-        stride_cells: map cells per costmap cell (5 = one wheel patch = 0.25 m at 0.05 m).
-        patch_cells: N, the model's patch side in cells (N/2 per wheel patch).
+        stride_m: side of a costmap cell (0.25 m = one wheel patch); a whole number of map
+            cells (`stride_cells(resolution)`: 5 at 0.05 m).
+        patch_m: side of the model's patch (0.5 m: two wheel patches); an even number N of
+            map cells (`patch_cells(resolution)`: 10 at 0.05 m), N/2 per wheel patch.
         min_known_fraction: cells whose wheel patches are less observed are unknown.
         headings_rad: robot headings (map frame) the footprint is evaluated at; the cost is the
             mean over them. Default one heading, the map's x axis: measured in docs/arte.md
             (the terrain's feel is nearly isotropic, and each heading costs one more pass).
     """
 
-    stride_cells: int = 5
-    patch_cells: int = 10
+    stride_m: float = 0.25
+    patch_m: float = 0.5
     min_known_fraction: float = 0.5
     headings_rad: tuple[float, ...] = (0.0,)
     robot: RobotGeometry = field(default_factory=RobotGeometry)
 
     def __post_init__(self) -> None:
-        if self.stride_cells < 1:
-            raise ConfigError(f"stride_cells must be >= 1, got {self.stride_cells}")
-        if self.patch_cells < 2 or self.patch_cells % 2:
-            raise ConfigError(f"patch_cells must be even and >= 2, got {self.patch_cells}")
+        for name in ("stride_m", "patch_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"CostmapConfig.{name} must be a finite length > 0, got {v!r}")
         if not 0.0 <= self.min_known_fraction <= 1.0:
             raise ConfigError(
                 f"min_known_fraction must be in [0, 1], got {self.min_known_fraction}"
@@ -92,10 +94,18 @@ class CostmapConfig:
         if not self.headings_rad or not all(math.isfinite(h) for h in self.headings_rad):
             raise ConfigError(f"headings_rad must be finite angles, got {self.headings_rad!r}")
 
+    def stride_cells(self, resolution_m: float) -> int:
+        """Map cells per costmap cell at this map resolution (ConfigError if not whole)."""
+        return cells_of(self.stride_m, resolution_m, "CostmapConfig.stride_m")
+
+    def patch_cells(self, resolution_m: float) -> int:
+        """N, the model's patch side in cells at this resolution (ConfigError if not even)."""
+        return cells_of(self.patch_m, resolution_m, "CostmapConfig.patch_m", even=True)
+
 
 def costmap_spec(spec: GridSpec, config: CostmapConfig) -> GridSpec:
     """Geometry of the costmap of a map with geometry `spec` (same origin, s times coarser)."""
-    s = config.stride_cells
+    s = config.stride_cells(spec.resolution_m)
     h, w = spec.shape
     if h < s or w < s:
         raise InputError(f"map {spec.shape} is smaller than one costmap cell ({s} cells)")
@@ -105,7 +115,7 @@ def costmap_spec(spec: GridSpec, config: CostmapConfig) -> GridSpec:
 def costmap_centers_index(spec: GridSpec, config: CostmapConfig) -> npt.NDArray[np.int64]:
     """(Hc, Wc, 2) map (row, col) of the robot centre of every costmap cell."""
     cs = costmap_spec(spec, config)
-    s = config.stride_cells
+    s = config.stride_cells(spec.resolution_m)
     r = np.arange(cs.shape[0]) * s + s // 2
     c = np.arange(cs.shape[1]) * s + s // 2
     rr, cc = np.meshgrid(r, c, indexing="ij")
@@ -183,9 +193,10 @@ class _Layout:
     def _build(self, spec: GridSpec, config: CostmapConfig) -> None:
         self.config = config
         self.cspec = costmap_spec(spec, config)
-        self.half = config.patch_cells // 2
+        self.stride = s = config.stride_cells(spec.resolution_m)
+        self.patch_cells = config.patch_cells(spec.resolution_m)
+        self.half = self.patch_cells // 2
         self.lo = self.half // 2  # cells of a wheel patch before its centre cell
-        s = config.stride_cells
         res = spec.resolution_m
         self.offsets = [wheel_offsets_cells(config.robot, h, res) for h in config.headings_rad]
         self.kernel = body_kernel(config.robot, config.headings_rad, res)
@@ -202,7 +213,7 @@ class _Layout:
 def _wheel_sums(layout: _Layout, grid: torch.Tensor) -> list[list[torch.Tensor]]:
     """Per heading and wheel, (Hc, Wc) sums of `grid` (1, 1, H, W) over each cell's wheel
     patch (zero padding outside the map): one strided pooling per wheel, only where needed."""
-    s, (hc, wc), half = layout.config.stride_cells, layout.cspec.shape, layout.half
+    s, (hc, wc), half = layout.stride, layout.cspec.shape, layout.half
     gp = layout.pad_map(grid)
     out = []
     for starts in layout.starts:
@@ -225,7 +236,7 @@ def _pooled_known(layout: _Layout, known: npt.NDArray[np.bool_]) -> torch.Tensor
 
 
 def _pooled_lethal(layout: _Layout, lethal: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
-    s, (hc, wc) = layout.config.stride_cells, layout.cspec.shape
+    s, (hc, wc) = layout.stride, layout.cspec.shape
     if not lethal.any():
         return np.zeros((hc, wc), bool)
     r = layout.kernel.shape[0] // 2
@@ -275,7 +286,7 @@ def mean_costmap(
 
 def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> list[torch.Tensor]:
     """Per heading, (K, Hc, Wc) logits of the mosaics (fast path)."""
-    s, (hc, wc) = lay.config.stride_cells, lay.cspec.shape
+    s, (hc, wc) = lay.stride, lay.cspec.shape
     xp = lay.pad_map(x)
     half = lay.half
     # which embedding rows / cols each phase must cover (every wheel using it takes a window)
@@ -306,7 +317,7 @@ def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> l
 def cut_mosaics(cn_known: torch.Tensor, lay: _Layout, starts: np.ndarray) -> torch.Tensor:
     """(Hc * Wc, 3, N, N): every cell's mosaic for one heading (row-major), from the padded
     (1, 3, Hp, Wp) map; the plain path and its tests."""
-    s, (hc, wc), half = lay.config.stride_cells, lay.cspec.shape, lay.half
+    s, (hc, wc), half = lay.stride, lay.cspec.shape, lay.half
     quads = []
     for r0, c0 in starts:
         win = F.unfold(cn_known[:, :, r0:, c0:], half, stride=s)  # (1, 3 half^2, L)
@@ -349,11 +360,12 @@ def model_costmap(
     """
     cfg = config or CostmapConfig()
     _check(cn, known, lethal, spec)
-    if getattr(model, "patch_size", cfg.patch_cells) != cfg.patch_cells:
-        raise InputError(
-            f"model patch_size {getattr(model, 'patch_size', None)} != config {cfg.patch_cells}"
-        )
     lay = _Layout(spec, cfg)
+    if getattr(model, "patch_size", lay.patch_cells) != lay.patch_cells:
+        raise InputError(
+            f"model patch_size {getattr(model, 'patch_size', None)} != the config's "
+            f"{lay.patch_cells} cells ({cfg.patch_m:g} m at {spec.resolution_m:g} m)"
+        )
     x = torch.from_numpy(cn * known)[None]
     was_training = bool(getattr(model, "training", False))
     if isinstance(model, torch.nn.Module):

@@ -93,7 +93,7 @@ def _seeded(seed: int) -> Iterator[None]:
 def make_model(config: ArteConfig) -> WheelPatchNet:
     """A freshly initialised Π_θ for `config` (same seed, same weights)."""
     with _seeded(config.seed):
-        return WheelPatchNet(config.num_classes, 3, config.costmap.patch_cells, config.model_width)
+        return WheelPatchNet(config.num_classes, 3, config.patch_cells, config.model_width)
 
 
 def samples_to_tensors(
@@ -119,7 +119,7 @@ def train_offline(
     bins = CostBins.fit([s.cost for s in samples], cfg.num_classes)
     x, y = samples_to_tensors(samples, bins)
     model = make_model(cfg)
-    n = cfg.costmap.patch_cells
+    n = cfg.patch_cells
     learner = Offline(model, (3, n, n), cfg.num_classes, cfg.offline, seed=cfg.seed)
     losses = learner.fit(x, y, progress=progress)
     state = {k: v.detach().clone() for k, v in model.state_dict().items()}
@@ -253,7 +253,7 @@ class Arte:
             self.model = make_model(cfg)
             self.model.load_state_dict(offline.model_state)
             if cfg.method in LEARNING_METHODS:
-                n = cfg.costmap.patch_cells
+                n = cfg.patch_cells
                 self.learner = make_learner(
                     cfg.method, self.model, (3, n, n), cfg.num_classes, cfg.ocl, seed=cfg.seed
                 )
@@ -609,7 +609,7 @@ class Arte:
                 check_bins(bins, cfg)
             pend = state["pending"]
             meta, patches = pend["meta"], pend["patch"]
-            n = self.config.costmap.patch_cells
+            n = self.config.patch_cells
             if isinstance(meta, torch.Tensor) and meta.numel() == 0:
                 meta = meta.reshape(0, 7)
             if not isinstance(meta, torch.Tensor) or meta.ndim != 2 or meta.shape[1] != 7:

@@ -118,11 +118,15 @@ class ArteConfig:
                 f"need 1 <= min_online_batch <= max_online_batch, got "
                 f"{self.min_online_batch}, {self.max_online_batch}"
             )
-        if self.supervision.patch_cells != self.costmap.patch_cells:
+        if not math.isclose(self.supervision.patch_m, self.costmap.patch_m, abs_tol=1e-9):
             raise ConfigError(
-                f"supervision.patch_cells {self.supervision.patch_cells} != costmap.patch_cells "
-                f"{self.costmap.patch_cells}"
+                f"supervision.patch_m {self.supervision.patch_m:g} != costmap.patch_m "
+                f"{self.costmap.patch_m:g}: the costmap must score the patch the model learns"
             )
+        res = self.map.resolution_m  # the lengths must be whole cells of this map
+        self.supervision.patch_cells(res)
+        self.costmap.patch_cells(res)
+        self.costmap.stride_cells(res)
         if self.map_threads < 1:
             raise ConfigError(f"map_threads must be >= 1, got {self.map_threads}")
         if self.costmap_threads < 1:
@@ -133,3 +137,8 @@ class ArteConfig:
                 raise ConfigError(f"ArteConfig.{name} must be a finite number > 0, got {v!r}")
         if self.torch_threads < 1:
             raise ConfigError(f"torch_threads must be >= 1, got {self.torch_threads}")
+
+    @property
+    def patch_cells(self) -> int:
+        """N, the model's patch side in map cells (`costmap.patch_m` at `map.resolution_m`)."""
+        return self.costmap.patch_cells(self.map.resolution_m)

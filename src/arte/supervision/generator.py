@@ -20,7 +20,7 @@ import numpy as np
 
 from arte.core.errors import ConfigError, InputError
 from arte.core.robot import RobotGeometry
-from arte.core.types import F32, ImuBatch, Pose
+from arte.core.types import F32, ImuBatch, Pose, cells_of
 from arte.supervision.cost import FeltCostConfig, felt_cost
 from arte.supervision.patches import MapHistory, MapSnapshot, cut_wheel_patch
 
@@ -63,7 +63,8 @@ class SupervisionConfig:
     """How samples are formed and which are refused.
 
     Attributes:
-        patch_cells: N, cells per side of the patch (N/2 per wheel patch); 10 at 0.05 m = 0.5 m.
+        patch_m: side of the patch (two wheel patches); an even number N of map cells
+            (`patch_cells(resolution)`: 10 at 0.05 m), N/2 per wheel patch.
         spacing_m: travel between consecutive samples (one wheel patch: 0.25 m).
         window_m: travel over which C_r is measured: the wheels cross a 0.5 m patch.
         min_speed_mps: windows slower than this are dropped (standing still).
@@ -81,7 +82,7 @@ class SupervisionConfig:
         history_s: how much pose / IMU history is kept behind the oldest pending window.
     """
 
-    patch_cells: int = 10
+    patch_m: float = 0.5
     spacing_m: float = 0.25
     window_m: float = 0.5
     min_speed_mps: float = 0.15
@@ -100,9 +101,14 @@ class SupervisionConfig:
     robot: RobotGeometry = field(default_factory=RobotGeometry)
 
     def __post_init__(self) -> None:
-        if self.patch_cells < 2 or self.patch_cells % 2:
-            raise ConfigError(f"patch_cells must be even and >= 2, got {self.patch_cells}")
-        for name in ("spacing_m", "window_m", "max_pose_gap_s", "max_imu_gap_s", "imu_timeout_s"):
+        for name in (
+            "patch_m",
+            "spacing_m",
+            "window_m",
+            "max_pose_gap_s",
+            "max_imu_gap_s",
+            "imu_timeout_s",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"SupervisionConfig.{name} must be > 0, got {v!r}")
@@ -110,6 +116,10 @@ class SupervisionConfig:
             raise ConfigError(
                 f"min_known_fraction must be in [0, 1], got {self.min_known_fraction}"
             )
+
+    def patch_cells(self, resolution_m: float) -> int:
+        """N, the patch side in cells at this map resolution (ConfigError if not even)."""
+        return cells_of(self.patch_m, resolution_m, "SupervisionConfig.patch_m", even=True)
 
 
 class SampleGenerator:
@@ -254,7 +264,8 @@ class SampleGenerator:
             return None, "no_map"
         pose = Pose.from_xyz_rpy(cx, cy, 0.0, yaw_rad=yc, stamp_s=tc)
         wheels = cfg.robot.wheel_positions(pose)
-        patch, known = cut_wheel_patch(snap.cn, snap.known, snap.spec, wheels, cfg.patch_cells)
+        n = cfg.patch_cells(snap.spec.resolution_m)
+        patch, known = cut_wheel_patch(snap.cn, snap.known, snap.spec, wheels, n)
         if known < cfg.min_known_fraction:
             return None, "unknown_patch"
         window = ImuBatch(self._it[sel].copy(), self._ia[sel].copy(), self._iw[sel].copy())
