@@ -14,9 +14,11 @@ from arte.experiments.soak import SoakRow, growth_per_hour, soak, write_soak
 
 
 def test_growth_is_the_least_squares_slope_after_warmup() -> None:
-    rows = [SoakRow(m, 0, 100 + 2.0 * m / 60 + (50 if m < 5 else 0), 0, 0, 1, 0, 1, 10)
+    rows = [SoakRow(m, 0, 100 + 2.0 * m / 60 + (50 if m < 5 else 0), 40 - m / 60, 1, 9, 0, 0, 1,
+                    0, 1, 10)
             for m in range(0, 31, 3)]  # fmt: skip
     assert growth_per_hour(rows, warmup_min=5) == pytest.approx(2.0)
+    assert growth_per_hour(rows, warmup_min=5, what="heap_in_use_mb") == pytest.approx(-1.0)
     assert math.isnan(growth_per_hour(rows[:1], warmup_min=5))
 
 
@@ -24,6 +26,9 @@ def test_a_short_soak_reports_and_writes(tmp_path: Path) -> None:
     res = soak("env2", minutes=0.5, method="mean", every_s=10.0, warmup_min=0.0, cache_dir=tmp_path)
     assert [r.sim_min for r in res.rows] == pytest.approx([1 / 6, 1 / 3, 0.5], abs=0.01)
     assert res.rows[-1].samples > 30 and all(r.rss_mb > 50 for r in res.rows)
+    # the C heap in use is part of RSS (glibc: measured; elsewhere NaN)
+    assert all(0 < r.heap_in_use_mb < r.rss_mb or math.isnan(r.heap_in_use_mb) for r in res.rows)
+    assert all(r.py_blocks > 10_000 for r in res.rows)
     assert all(r.samples_per_s > 0.5 for r in res.rows[1:])
     paths = write_soak(res, tmp_path)
     assert json.loads(paths["json"].read_text())["rows"][-1]["samples"] == res.rows[-1].samples

@@ -240,6 +240,7 @@ def soak(
             bar.update(task, completed=row.sim_min)  # type: ignore[attr-defined]
             bar.console.print(
                 f"{row.sim_min:6.1f} min  RSS {row.rss_mb:7.1f} MiB  "  # type: ignore[attr-defined]
+                f"heap {row.heap_in_use_mb:7.2f} MiB  "  # type: ignore[attr-defined]
                 f"{row.samples_per_s:.2f} samples/s  {row.samples} samples"  # type: ignore[attr-defined]
             )
 
@@ -247,7 +248,8 @@ def soak(
     res.command = "arte " + " ".join(sys.argv[1:])
     paths = write_soak(res, out)
     console.print(
-        f"RSS growth after warm-up {res.growth_mb_per_h:+.2f} MiB per simulated hour; "
+        f"RSS growth after warm-up {res.growth_mb_per_h:+.2f} MiB per simulated hour "
+        f"(C heap in use {res.heap_growth_mb_per_h:+.2f}); "
         f"wrote {', '.join(str(p) for p in paths.values())}"
     )
 

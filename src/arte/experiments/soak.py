@@ -14,9 +14,12 @@ rings, torch's allocator).
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import json
 import os
 import resource
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
@@ -39,6 +42,41 @@ def rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [
+        (name, ctypes.c_size_t)
+        for name in (
+            "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
+            "fordblks", "keepcost",
+        )
+    ]  # fmt: skip
+
+
+def _libc() -> Any:
+    try:
+        lib = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        lib.mallinfo2.restype = _MallInfo2
+        return lib
+    except (OSError, AttributeError):  # not glibc >= 2.33
+        return None
+
+
+_LIBC = _libc()
+
+
+def heap_mb() -> tuple[float, float]:
+    """(in use, held free) MiB of the C heap (glibc's mallinfo2; NaN elsewhere).
+
+    Every native allocation of the loop goes through it: numpy's and torch's CPU buffers,
+    MuJoCo, Python's object arenas. In-use that stays flat while RSS steps up is the
+    allocator keeping freed pages (fragmentation, a new high-water mark), not a leak.
+    """
+    if _LIBC is None:
+        return float("nan"), float("nan")
+    m = _LIBC.mallinfo2()
+    return (m.uordblks + m.hblkhd) / 2**20, m.fordblks / 2**20
+
+
 @dataclass(frozen=True, slots=True)
 class SoakRow:
     """One report of the soak."""
@@ -46,6 +84,9 @@ class SoakRow:
     sim_min: float
     wall_s: float
     rss_mb: float
+    heap_in_use_mb: float  # C heap in use (mallinfo2): live native + Python memory
+    heap_free_mb: float  # C heap freed but kept by the allocator
+    py_blocks: int  # live Python memory blocks (sys.getallocatedblocks)
     samples: int
     steps: int
     samples_per_s: float  # over the last interval, per simulated second
@@ -64,6 +105,7 @@ class SoakResult:
     warmup_min: float
     rows: list[SoakRow] = field(default_factory=list)
     growth_mb_per_h: float = float("nan")
+    heap_growth_mb_per_h: float = float("nan")  # the same slope for the heap in use
     samples_per_s_after_warmup: tuple[float, float] = (float("nan"), float("nan"))  # mean, std
     command: str = ""
 
@@ -73,9 +115,10 @@ class SoakResult:
         return d
 
 
-def growth_per_hour(rows: list[SoakRow], warmup_min: float) -> float:
-    """Least-squares slope of RSS (MiB) against simulated hours over the rows after warm-up."""
-    pts = [(r.sim_min / 60.0, r.rss_mb) for r in rows if r.sim_min >= warmup_min]
+def growth_per_hour(rows: list[SoakRow], warmup_min: float, what: str = "rss_mb") -> float:
+    """Least-squares slope of RSS (or another MiB field of the rows: `what`) against simulated
+    hours over the rows after warm-up."""
+    pts = [(r.sim_min / 60.0, getattr(r, what)) for r in rows if r.sim_min >= warmup_min]
     if len(pts) < 2:
         return float("nan")
     h, m = np.array(pts).T
@@ -141,10 +184,14 @@ def soak(
             episodes += 1
         if sim_now >= next_report - 1e-6 or sim_now >= total_s - 1e-6:
             dt = sim_now - last_sim
+            in_use, free = heap_mb()
             row = SoakRow(
                 sim_min=round(sim_now / 60.0, 3),
                 wall_s=round(time.perf_counter() - t0, 1),
                 rss_mb=round(rss_mb(), 2),
+                heap_in_use_mb=round(in_use, 3),
+                heap_free_mb=round(free, 3),
+                py_blocks=sys.getallocatedblocks(),
                 samples=arte.samples_seen,
                 steps=arte.step_count,
                 samples_per_s=round((arte.samples_seen - last_samples) / dt, 3) if dt > 0 else 0.0,
@@ -159,6 +206,7 @@ def soak(
                 progress(row)
     arte.close()
     result.growth_mb_per_h = growth_per_hour(result.rows, warmup_min)
+    result.heap_growth_mb_per_h = growth_per_hour(result.rows, warmup_min, "heap_in_use_mb")
     after = [r.samples_per_s for r in result.rows if r.sim_min > warmup_min]
     if after:
         result.samples_per_s_after_warmup = (float(np.mean(after)), float(np.std(after)))
@@ -181,12 +229,15 @@ def write_soak(result: SoakResult, out: str | os.PathLike[str]) -> dict[str, Pat
         f"# Soak: {result.env}, {result.method}, {result.minutes:g} simulated minutes",
         "",
         f"RSS growth after {result.warmup_min:g} min warm-up: **{result.growth_mb_per_h:+.2f} MiB "
-        f"per simulated hour** (least squares); samples/s after warm-up {mean:.2f} ± {std:.2f}.",
+        f"per simulated hour** (least squares); C heap in use {result.heap_growth_mb_per_h:+.2f} "
+        f"MiB/h; samples/s after warm-up {mean:.2f} ± {std:.2f}.",
         "",
-        "| sim min | wall s | RSS MiB | samples | steps | samples/s | resets | episodes | cycle p95 ms |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| sim min | wall s | RSS MiB | heap in use MiB | heap free MiB | Python blocks | samples "
+        "| steps | samples/s | resets | episodes | cycle p95 ms |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
         *(
-            f"| {r.sim_min:g} | {r.wall_s:g} | {r.rss_mb:.1f} | {r.samples} | {r.steps} | "
+            f"| {r.sim_min:g} | {r.wall_s:g} | {r.rss_mb:.1f} | {r.heap_in_use_mb:.2f} | "
+            f"{r.heap_free_mb:.2f} | {r.py_blocks} | {r.samples} | {r.steps} | "
             f"{r.samples_per_s:.2f} | {r.resets} | {r.episodes} | {r.cycle_p95_ms:.1f} |"
             for r in result.rows
         ),
@@ -196,9 +247,10 @@ def write_soak(result: SoakResult, out: str | os.PathLike[str]) -> dict[str, Pat
     atomic_write_text(paths["md"], "\n".join(lines) + "\n")
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.6))
     x = [r.sim_min for r in result.rows]
-    a1.plot(x, [r.rss_mb for r in result.rows], "o-")
+    a1.plot(x, [r.rss_mb for r in result.rows], "o-", label="RSS")
+    a1.plot(x, [r.heap_in_use_mb for r in result.rows], "s-", label="C heap in use")
     a1.axvline(result.warmup_min, color="0.6", ls="--", label="end of warm-up")
-    a1.set(xlabel="simulated minutes", ylabel="RSS (MiB)", title="resident memory")
+    a1.set(xlabel="simulated minutes", ylabel="MiB", title="memory")
     a1.legend()
     a2.plot(x, [r.samples_per_s for r in result.rows], "o-")
     a2.set(xlabel="simulated minutes", ylabel="samples per simulated s", title="throughput")
