@@ -46,7 +46,7 @@ def test_numba_caster_matches_mujoco_multiray() -> None:
         w = make_world("env3", "offline", 1, lidar=dataclasses.replace(exact, caster=caster))
         for _ in range(6):
             w.step((0.8, 0.2))
-        cloud, _ = w._scan()
+        cloud = w.lidar.scan(w.physics).cloud
         clouds[caster] = (cloud.points, w.last_scan_labels.copy())
     (pm, lm), (pn, ln) = clouds["mujoco"], clouds["numba"]
     assert len(pm) == len(pn) > 5000

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 from arte.core.errors import ConfigError, InputError
 from arte.sim.config import SimConfig
+from arte.sim.tasks import Task, task_by_name
 from arte.sim.terrain import (
     GroundType,
     Patch,
@@ -243,12 +244,20 @@ def get_env(env: str) -> EnvDefinition:
     return ENVIRONMENTS[env]
 
 
-def make_world(env: str, condition: str = "online", seed: int = 0, **overrides: object) -> SimWorld:
+def make_world(
+    env: str,
+    condition: str = "online",
+    seed: int = 0,
+    task: str | Task = "goal",
+    **overrides: object,
+) -> SimWorld:
     """Build the world of a registered environment and condition.
 
-    `seed` drives the terrain's random details and every sensor's noise. `overrides` replace
-    SimConfig fields (for example `control_period_s=0.1`, `lidar=LidarConfig(enabled=False)`,
-    `odom=OdomConfig(0, 0, 0, 0)`); an unknown name raises ConfigError.
+    `seed` drives the terrain's random details and every sensor's noise. `task` says when an
+    episode ends: "goal" (default: `GoToGoal` to the environment's goal), "roam" (`Roam`: no
+    goal) or a `Task`. `overrides` replace SimConfig fields (for example
+    `control_period_s=0.1`, `lidar=LidarConfig(enabled=False)`, `odom=OdomConfig(0, 0, 0, 0)`);
+    an unknown name raises ConfigError.
     """
     definition = get_env(env)
     params = definition.terrain_params(condition)
@@ -257,6 +266,7 @@ def make_world(env: str, condition: str = "online", seed: int = 0, **overrides: 
     if unknown:
         raise ConfigError(f"unknown SimConfig fields {unknown}; known: {', '.join(sorted(fields))}")
     config = dataclasses.replace(SimConfig(), **overrides)  # type: ignore[arg-type]
+    chosen = task_by_name(task, definition.goal) if isinstance(task, str) else task
     terrain = generate_terrain(params, seed)
     return SimWorld(
         terrain,
@@ -266,4 +276,5 @@ def make_world(env: str, condition: str = "online", seed: int = 0, **overrides: 
         seed,
         name=f"{env}/{condition}",
         routes=dict(definition.routes),
+        task=chosen,
     )
