@@ -13,6 +13,7 @@ from arte.core.errors import (
 from arte.core.io import atomic_write_bytes, atomic_write_text
 from arte.core.robot import RobotGeometry
 from arte.core.types import CellIndex, GridSpec, ImuBatch, PointCloud, Pose, quat_from_rpy
+from arte.core.world import RobotModel, StepOutput, TerrainTruth, World
 
 __all__ = [
     "OCC_LETHAL",
@@ -30,7 +31,11 @@ __all__ = [
     "PointCloud",
     "Pose",
     "RobotGeometry",
+    "RobotModel",
     "SimulationError",
+    "StepOutput",
+    "TerrainTruth",
+    "World",
     "atomic_write_bytes",
     "atomic_write_text",
     "quat_from_rpy",

@@ -10,6 +10,7 @@ import numpy as np
 
 from arte.core.robot import RobotGeometry
 from arte.core.types import PointCloud, Pose
+from arte.core.world import World
 from arte.pipeline.arte import Arte, OfflineModel, configure_threads, train_offline
 from arte.pipeline.config import ArteConfig
 from arte.supervision.generator import Sample
@@ -20,9 +21,9 @@ ROAM_GOAL_RADIUS_M = 0.05
 """Goal radius while roaming: the tours pass the goal, and must not end there."""
 
 
-def robot_geometry(world: object) -> RobotGeometry:
+def robot_geometry(world: World) -> RobotGeometry:
     """The core RobotGeometry of a simulated robot (wheel layout, LiDAR mount, body box)."""
-    return world.robot.geometry()  # type: ignore[attr-defined]
+    return world.robot.geometry()
 
 
 @dataclass(slots=True)
@@ -95,7 +96,7 @@ class DriveLog:
 
 
 def drive(
-    world: object,
+    world: World,
     arte: Arte,
     path: Sequence[XY],
     speed_mps: float = 0.8,
@@ -119,14 +120,14 @@ def drive(
     log = DriveLog()
     follower = PurePursuit(path, speed_mps)
     out = None
-    pose = world.pose  # type: ignore[attr-defined]
-    extrinsic = world.lidar_extrinsic  # type: ignore[attr-defined]
+    pose = world.pose
+    extrinsic = world.lidar_extrinsic
     while True:
         cmd = follower.command(pose)
         if cmd is None:
             log.reason = "path_end"
             break
-        out = world.step(cmd)  # type: ignore[attr-defined]
+        out = world.step(cmd)
         pose = out.true_pose
         before = arte.samples_seen
         scans_before = arte.scans
@@ -136,7 +137,7 @@ def drive(
         if record:
             log.poses.append(out.true_pose)
             log.odom.append(out.odom)
-            log.odom_to_world.append(world.odom_to_world())  # type: ignore[attr-defined]
+            log.odom_to_world.append(world.odom_to_world())
         if on_scan is not None and arte.scans > scans_before and arte.last_scan_map is not None:
             on_scan(arte.last_scan_map)
         if res.step is not None and record:
@@ -163,10 +164,10 @@ def drive(
     return log
 
 
-def roam_path(world: object) -> list[XY]:
+def roam_path(world: World) -> list[XY]:
     """A tour through every band of the environment: the reference routes one after another,
     back and forth (the scripted driver of the offline collection)."""
-    routes = world.routes  # type: ignore[attr-defined]
+    routes = world.routes
     north, direct, south = routes["north"], routes["direct"], routes["south"]
     path: list[XY] = [*north, *reversed(direct), *south, *reversed(north)]
     dedup = [path[0]]
@@ -177,17 +178,17 @@ def roam_path(world: object) -> list[XY]:
 
 
 def collect_offline(
-    env: str | object,
+    env: str | World,
     samples: int = 500,
     seed: int = 0,
     config: ArteConfig | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> tuple[list[Sample], Arte]:
-    """Roam the offline condition of `env` (a name, or a SimWorld to roam as it is) and collect
+    """Roam the offline condition of `env` (a name, or a World to roam as it is) and collect
     `samples` self-supervised samples."""
     from arte.sim import make_world
 
-    world = (
+    world: World = (
         make_world(env, "offline", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
         if isinstance(env, str)
         else env

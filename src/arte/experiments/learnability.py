@@ -24,6 +24,7 @@ import numpy as np
 
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
+from arte.core.world import World
 
 CACHE_VERSION = 2
 """Bump when the sample generation changes in a way the environment's parameters do not show."""
@@ -56,7 +57,7 @@ def _collect_one(args: tuple[str, str, int, int, str]) -> str:
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, collect_offline
     from arte.sim import make_world
 
-    world = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+    world: World = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     data, _ = collect_offline(world, samples, seed)
     if not data:
         raise InputError(f"no samples collected in {env}/{condition} seed {seed}")

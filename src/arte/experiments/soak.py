@@ -27,6 +27,7 @@ import numpy as np
 
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
+from arte.core.world import World
 
 
 def rss_mb() -> float:
@@ -103,7 +104,7 @@ def soak(
 
     if not minutes > 0 or not every_s > 0:
         raise InputError(f"need minutes > 0 and every_s > 0, got {minutes}, {every_s}")
-    world = make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+    world: World = make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     geo = robot_geometry(world)
     base = ArteConfig(method=method, seed=seed)
     cfg = replace(base, robot=geo)

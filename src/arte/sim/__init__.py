@@ -6,11 +6,16 @@
     out.imu, out.scan, out.odom_poses, out.odom    # what a robot has: feed these to ARTE
     out.true_pose, out.done, out.reason           # truth: scores only
 
+Parts (as dm_control splits them): physics.py (MuJoCo, forces, truth), sensors.py (Lidar, Imu,
+Odometry), tasks.py (GoToGoal, Roam), world.py (SimWorld, which satisfies arte.core.World).
 Depends on arte.core only (and mujoco, scipy, numba). See docs/sim.md.
 """
 
 from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, SimConfig, SimRobot
 from arte.sim.envs import CONDITIONS, ENVIRONMENTS, EnvDefinition, get_env, make_world
+from arte.sim.physics import Physics
+from arte.sim.sensors import Imu, Lidar, Odometry, Scan
+from arte.sim.tasks import TASKS, GoToGoal, Roam, Task
 from arte.sim.terrain import (
     GroundType,
     Patch,
@@ -27,19 +32,28 @@ from arte.sim.world import SimStats, SimWorld, StepResult
 __all__ = [
     "CONDITIONS",
     "ENVIRONMENTS",
+    "TASKS",
     "EnvDefinition",
+    "GoToGoal",
     "GroundType",
+    "Imu",
     "ImuConfig",
+    "Lidar",
     "LidarConfig",
     "OdomConfig",
+    "Odometry",
     "Patch",
+    "Physics",
+    "Roam",
     "Rock",
     "RockField",
+    "Scan",
     "SimConfig",
     "SimRobot",
     "SimStats",
     "SimWorld",
     "StepResult",
+    "Task",
     "Terrain",
     "TerrainParams",
     "VegetationType",

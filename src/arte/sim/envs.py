@@ -266,7 +266,7 @@ def make_world(
     if unknown:
         raise ConfigError(f"unknown SimConfig fields {unknown}; known: {', '.join(sorted(fields))}")
     config = dataclasses.replace(SimConfig(), **overrides)  # type: ignore[arg-type]
-    chosen = task_by_name(task, definition.goal) if isinstance(task, str) else task
+    chosen = task_by_name(task) if isinstance(task, str) else task
     terrain = generate_terrain(params, seed)
     return SimWorld(
         terrain,

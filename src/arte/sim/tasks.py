@@ -39,13 +39,15 @@ class Task:
         """How long a non-zero command has not moved the robot."""
         return self._stuck_s
 
-    def reached(self, physics: Physics, x: float, y: float) -> str | None:
-        """The task's own end at base position (x, y), or None (the base task has none)."""
+    def reached(self, physics: Physics, goal: XY, x: float, y: float) -> str | None:
+        """The task's own end at base position (x, y) (`goal`: the world's), or None (the base
+        task has none)."""
         return None
 
     def check(
         self,
         physics: Physics,
+        goal: XY,
         x: float,
         y: float,
         up_z: float,
@@ -54,14 +56,15 @@ class Task:
     ) -> str | None:
         """Why the episode ends after this period of `dt_s` under `command`, or None.
 
-        (x, y) is the base's world position and `up_z` the world z of the body's z axis.
+        `goal` is the world's goal (`SimWorld.goal`), (x, y) the base's world position and
+        `up_z` the world z of the body's z axis.
         """
         cfg = physics.config
         if up_z < math.cos(math.radians(cfg.max_tilt_deg)):
             return "flipped"
         if not physics.terrain.inside(x, y, cfg.world_margin_m):
             return "left_world"
-        own = self.reached(physics, x, y)
+        own = self.reached(physics, goal, x, y)
         if own is not None:
             return own
         vel = physics.base_velocity
@@ -82,28 +85,30 @@ class Roam(Task):
 
 
 class GoToGoal(Task):
-    """Reach `goal` (x, y): ends with "goal" within `SimConfig.goal_radius_m` of it (and on
-    everything the base task ends on)."""
+    """Reach the goal: ends with "goal" within `SimConfig.goal_radius_m` of it (and on
+    everything the base task ends on). The goal is `goal` (x, y), or the world's
+    (`SimWorld.goal`, read at every check) when None."""
 
     name = "goal"
 
-    def __init__(self, goal: XY) -> None:
+    def __init__(self, goal: XY | None = None) -> None:
         super().__init__()
-        self.goal = (float(goal[0]), float(goal[1]))
+        self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
 
-    def reached(self, physics: Physics, x: float, y: float) -> str | None:
+    def reached(self, physics: Physics, goal: XY, x: float, y: float) -> str | None:
+        gx, gy = goal if self.goal is None else self.goal
         radius = physics.config.goal_radius_m
-        return "goal" if math.hypot(x - self.goal[0], y - self.goal[1]) <= radius else None
+        return "goal" if math.hypot(x - gx, y - gy) <= radius else None
 
 
 TASKS = ("goal", "roam")
-"""The tasks `make_world` builds by name: "goal" (GoToGoal to the environment's goal), "roam"."""
+"""The tasks `make_world` builds by name: "goal" (GoToGoal to the world's goal), "roam"."""
 
 
-def task_by_name(name: str, goal: XY) -> Task:
-    """The task `name` ("goal" or "roam"; see TASKS); InputError otherwise."""
+def task_by_name(name: str) -> Task:
+    """A new task `name` ("goal" or "roam"; see TASKS); InputError otherwise."""
     if name == "goal":
-        return GoToGoal(goal)
+        return GoToGoal()
     if name == "roam":
         return Roam()
     raise InputError(f"unknown task {name!r}; registered: {', '.join(TASKS)}")

@@ -89,7 +89,7 @@ class SimWorld:
         start: (x, y, yaw_rad) of the start; goal: (x, y) of the environment's goal.
         routes: named reference routes (polylines) of the environment, for studies and tests.
         robot: `config.robot`.
-        task: when the episode ends (default `GoToGoal(goal)`).
+        task: when the episode ends (default `GoToGoal()`: at `goal`).
         physics: MuJoCo, the drive, the tyre and vegetation forces, the true state.
         lidar, imu, odometry: the sensors, each with its own random stream.
         stats: counters of the current episode.
@@ -117,7 +117,7 @@ class SimWorld:
         if not terrain.inside(self.start[0], self.start[1], self.config.world_margin_m):
             raise InputError(f"start {self.start[:2]} lies outside the terrain")
         self.robot = self.config.robot
-        self.task: Task = task if task is not None else GoToGoal(self.goal)
+        self.task: Task = task if task is not None else GoToGoal()
         start_pose = pose_on_ground(terrain, self.robot, *self.start)
         self.physics = Physics(terrain, self.config, start_pose, built)
         seed_ = self.seed
@@ -322,7 +322,7 @@ class SimWorld:
                 stats.rays_cast += taken.rays_cast
                 stats.lidar_returns += taken.returns
                 stats.lidar_dropouts += taken.dropouts
-            reason = task.check(phys, float(xp[0]), float(xp[1]), up_z, cmd, dt_imu)
+            reason = task.check(phys, self.goal, float(xp[0]), float(xp[1]), up_z, cmd, dt_imu)
             if reason is not None:
                 break
         if last is not None:
