@@ -68,9 +68,10 @@ _LIBC = _libc()
 def heap_mb() -> tuple[float, float]:
     """(in use, held free) MiB of the C heap (glibc's mallinfo2; NaN elsewhere).
 
-    Every native allocation of the loop goes through it: numpy's and torch's CPU buffers,
-    MuJoCo, Python's object arenas. In-use that stays flat while RSS steps up is the
-    allocator keeping freed pages (fragmentation, a new high-water mark), not a leak.
+    The native allocations of the loop go through it: numpy's and torch's CPU buffers and
+    MuJoCo's. Python's small objects live in its own mmap-ed arenas, outside it (their count is
+    `sys.getallocatedblocks()`), and so do the shared libraries' pages. In-use that stays flat
+    while RSS steps up is not a native leak.
     """
     if _LIBC is None:
         return float("nan"), float("nan")
@@ -85,7 +86,7 @@ class SoakRow:
     sim_min: float
     wall_s: float
     rss_mb: float
-    heap_in_use_mb: float  # C heap in use (mallinfo2): live native + Python memory
+    heap_in_use_mb: float  # C heap in use (mallinfo2): live numpy, torch, MuJoCo buffers
     heap_free_mb: float  # C heap freed but kept by the allocator
     py_blocks: int  # live Python memory blocks (sys.getallocatedblocks)
     samples: int
