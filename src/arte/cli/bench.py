@@ -1,4 +1,5 @@
-"""`arte bench ...`: speed benchmarks and the Table III image benchmark."""
+"""`arte bench ...`: speed benchmarks and the Table III image benchmark (whose sweep lives in
+`arte.experiments.ocl`, on the shared sweep engine `arte.experiments.sweep`)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from arte.cli.paths import writable_dir
@@ -58,7 +58,7 @@ def learning(
 ) -> None:
     """Online-learning steps/s per method (Reduced ResNet18, 3×32×32, batch 10 + memory 10)
     against a bare hand-written torch ER loop."""
-    from arte.bench.ocl.speed import run
+    from arte.bench.learning import run
 
     res = run(steps=steps, threads=threads)
     if as_json:
@@ -89,25 +89,6 @@ def _csv(value: str) -> list[str]:
     return [v.strip() for v in value.split(",") if v.strip()]
 
 
-def _run_with_bar(specs: list, out: Path, workers: int, ray_address: str | None, cmd: str) -> dict:
-    from arte.bench.ocl.runner import run_sweep
-
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total} runs"),
-        TimeElapsedColumn(),
-        console=console,
-    ) as bar:
-        task = bar.add_task("sweep", total=len(specs))
-
-        def progress(done: int, total: int, last: dict | None) -> None:
-            desc = "sweep" if last is None else f"{last['key']}: {last['final_accuracy']:.3f}"
-            bar.update(task, completed=done, total=total, description=desc)
-
-        return run_sweep(specs, out, workers, ray_address, cmd, progress)
-
-
 @app.command("ocl")
 def ocl(
     out: Path = typer.Option(..., help="Output folder: runs/<key>.json, the table, results.json."),
@@ -130,8 +111,10 @@ def ocl(
     train_per_task: int | None = typer.Option(None, min=1, help="Quick checks: images/task."),
     test_per_task: int | None = typer.Option(None, min=1, help="Quick checks: test images/task."),
 ) -> None:
-    """Table III: domain-incremental OCL, final accuracy mean (std) over seeds. Resumable."""
-    from arte.bench.ocl.runner import sweep_specs
+    """Table III: domain-incremental OCL, final accuracy mean (std) over seeds. Resumable.
+
+    The study is `arte.experiments.ocl` on the sweep engine (`arte.experiments.sweep`)."""
+    from arte.experiments.ocl.runner import run_sweep, sweep_specs
 
     writable_dir(out)
 
@@ -152,7 +135,7 @@ def ocl(
         data_root=str(data_root) if data_root is not None else None,
     )
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    results = _run_with_bar(specs, out, workers, ray_address, cmd)
+    results = run_sweep(specs, out, workers, ray_address, cmd)
     console.print(
         f"{len(results)}/{len(specs)} runs finished; table: {out / f'table3_{dataset}.md'}"
     )
@@ -166,15 +149,16 @@ def ocl_tune(
 ) -> None:
     """Choose lr (ER, MIR) then ERU's λ, τ on the first two tasks only; prints the scores."""
     writable_dir(out)
-    from arte.bench.ocl import tuning
+    from arte.experiments.ocl import tuning
+    from arte.experiments.ocl.runner import run_sweep
 
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     stage1 = tuning.lr_specs(dataset)
-    res1 = _run_with_bar(stage1, out / "lr", workers, None, cmd)
+    res1 = run_sweep(stage1, out / "lr", workers, None, cmd)
     s1 = tuning.scores(stage1, res1)
     mir_lr = tuning.best(s1, "mir")[0]
     stage2 = tuning.eru_specs(mir_lr, dataset)
-    res2 = _run_with_bar(stage2, out / "eru", workers, None, cmd)
+    res2 = run_sweep(stage2, out / "eru", workers, None, cmd)
     s2 = tuning.scores(stage2, res2)
     t = Table(title="first two tasks, memory 100, seed 0: accuracy averaged over corruptions")
     for col in ("method", "lr", "λ", "τ", "accuracy"):

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from arte.bench.ocl.runner import run_sweep, sweep_specs
+from arte.experiments.ocl.runner import run_sweep, sweep_specs
 from tests.conftest import require_or_skip
 
 
@@ -26,10 +26,10 @@ def test_two_tasks_two_seeds_through_a_local_two_cpu_ray_cluster(tmp_path):
         train_per_task=20,
         test_per_task=20,
     )
-    seen = []
-    results = run_sweep(specs, tmp_path, workers=2, progress=lambda d, t, r: seen.append(d))
+    results = run_sweep(specs, tmp_path, workers=2, progress=False)
     assert not ray.is_initialized()  # the runner shuts its cluster down
-    assert len(results) == 2 and seen[0] == 0 and seen[-1] == 2
+    assert len(results) == 2
+    assert "Runs finished: 2 of 2" in (tmp_path / "table3_mnist5k.md").read_text()
     for spec in specs:
         res = json.loads((tmp_path / "runs" / f"{spec.key()}.json").read_text())
         assert len(res["accuracy_matrix"]) == 2

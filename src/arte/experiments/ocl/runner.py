@@ -1,10 +1,12 @@
 """The Table III runner: one run = one (dataset, corruption, memory, method, seed) stream.
 
-Each run trains a fresh Reduced ResNet18 online through a 10-task domain-incremental stream,
-evaluates every task's test set after every task (the accuracy matrix), and writes one JSON file
-`runs/<key>.json` into the output folder. A sweep skips runs whose file is already there, so an
-interrupted sweep resumes where it stopped. After every finished run the sweep rewrites
-`table3_<dataset>.md` and `results.json` from the finished runs of the requested sweep.
+Each run trains a fresh Reduced ResNet18 online through a 10-task domain-incremental stream and
+evaluates every task's test set after every task (the accuracy matrix). The sweep runs on the
+shared engine (`arte.experiments.sweep`): `RunSpec` is its spec, `run_one` its run function, and
+the store is `runs/<key>.json` in the output folder, so an interrupted sweep resumes where it
+stopped and a stored run of other settings under the same key is recomputed. After every
+finished run the sweep rewrites `table3_<dataset>.md` and `results.json` from the finished runs
+of the requested sweep.
 
 Runs go out as Ray tasks (a local cluster of `workers` CPUs, or an existing cluster at
 `ray_address`); `workers = 1` runs them in-process, one after another. Sweep order is
@@ -21,23 +23,25 @@ import math
 import os
 import platform
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from arte.bench.ocl.datasets import (
+from arte.core.errors import ConfigError, DatasetError
+from arte.core.io import atomic_write_text
+from arte.experiments.ocl.datasets import (
     Core50NI,
     LabelledImages,
     load_core50_ni,
     load_mini_imagenet,
     load_mnist5k,
 )
-from arte.bench.ocl.stream import DomainIncrementalStream, build_stream, stream_from_core50
-from arte.core.errors import ConfigError, DatasetError, DependencyError
-from arte.core.io import atomic_write_text
+from arte.experiments.ocl.stream import DomainIncrementalStream, build_stream, stream_from_core50
+from arte.experiments.sweep import ResultStore
+from arte.experiments.sweep import run_sweep as run_specs
 from arte.learning.learners import ONLINE_LEARNERS
 
 RESULT_VERSION = 1
@@ -223,9 +227,13 @@ def run_one(spec: RunSpec, out_dir: str | os.PathLike[str] | None = None) -> dic
         "torch": torch.__version__,
     }
     if out_dir is not None:
-        path = Path(out_dir) / "runs" / f"{spec.key()}.json"
-        atomic_write_text(path, json.dumps(result, indent=1))
+        store(out_dir).save(spec, result)
     return result
+
+
+def store(out_dir: str | os.PathLike[str]) -> ResultStore:
+    """The result store of a sweep folder: `runs/<key>.json`."""
+    return ResultStore(Path(out_dir) / "runs", version=RESULT_VERSION)
 
 
 def sweep_specs(
@@ -250,32 +258,10 @@ def sweep_specs(
     ]
 
 
-def read_result(path: Path, spec: RunSpec) -> dict[str, Any] | None:
-    """A finished run's result if `path` holds one for exactly `spec`; None if absent or not
-    readable (then the run is redone)."""
-    if not path.is_file():
-        return None
-    try:
-        res = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    if not isinstance(res, dict) or res.get("version") != RESULT_VERSION:
-        return None
-    if res.get("spec") != spec.identity():
-        raise ConfigError(
-            f"{path} holds a run of {res.get('spec')}, not of {spec.identity()}: use another --out"
-        )
-    return res
-
-
 def finished(out_dir: Path, specs: Sequence[RunSpec]) -> dict[str, dict[str, Any]]:
-    """Results of the runs of `specs` already in `out_dir`, by key."""
-    out = {}
-    for spec in specs:
-        res = read_result(out_dir / "runs" / f"{spec.key()}.json", spec)
-        if res is not None:
-            out[spec.key()] = res
-    return out
+    """Results of the runs of `specs` already in `out_dir`, by key (unreadable files and runs
+    stored for other settings left out)."""
+    return store(out_dir).finished(specs)
 
 
 def _cell(values: list[float]) -> str:
@@ -423,28 +409,17 @@ def write_summary(
     return table
 
 
-def _ray_runner() -> Any:
-    try:
-        import ray
-    except ImportError as exc:
-        raise DependencyError(
-            "--workers > 1 runs on Ray: pip install -c constraints.txt -e '.[ocl]'"
-        ) from exc
-    return ray
-
-
 def run_sweep(
     specs: Sequence[RunSpec],
     out_dir: str | os.PathLike[str],
     workers: int = 1,
     ray_address: str | None = None,
     command: str = "",
-    progress: Callable[[int, int, dict[str, Any] | None], None] | None = None,
+    progress: bool = True,
 ) -> dict[str, dict[str, Any]]:
-    """Run the specs not yet finished in `out_dir`; returns all finished results by key.
-
-    `progress(done, total, last_result)` is called once at the start and after each run.
-    """
+    """Run the specs not yet finished in `out_dir` on the sweep engine; returns all finished
+    results by key. `progress` shows the engine's progress bar (last run's key and final
+    accuracy). Raises `SweepError` at the end if some runs failed (the others are stored)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if workers < 1:
@@ -453,39 +428,25 @@ def run_sweep(
         if s.dataset not in DATASETS:
             raise ConfigError(f"unknown dataset {s.dataset!r}; choose one of {DATASETS}")
     results = finished(out, specs)
-    todo = [s for s in specs if s.key() not in results]
-    if progress is not None:
-        progress(len(results), len(specs), None)
     write_summary(out, specs, results, command)
-    if not todo:
-        return results
-    _load(todo[0].dataset, todo[0].data_root)  # a missing dataset fails here, not in a worker
+    todo = [s for s in specs if s.key() not in results]
+    if todo:
+        _load(todo[0].dataset, todo[0].data_root)  # a missing dataset fails here, not in a worker
 
-    def done(res: dict[str, Any]) -> None:
-        results[res["key"]] = res
+    def done(spec: RunSpec, res: dict[str, Any]) -> None:
+        results[spec.key()] = res
         write_summary(out, specs, results, command)
-        if progress is not None:
-            progress(len(results), len(specs), res)
 
-    if workers == 1 and ray_address is None:
-        for s in todo:
-            done(run_one(s, out))
-        return results
-    ray = _ray_runner()
-    if ray_address is not None:
-        ray.init(address=ray_address, ignore_reinit_error=True)
-    else:
-        ray.init(num_cpus=workers, include_dashboard=False, ignore_reinit_error=True)
-    try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(run_one)
-        pending = [remote.remote(s, str(out)) for s in todo]
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            for ref in ready:
-                done(ray.get(ref))
-    finally:
-        ray.shutdown()
-    return results
+    return run_specs(
+        specs,
+        run_one,
+        store(out),
+        workers=workers,
+        ray_address=ray_address,
+        progress=progress,
+        on_result=done,
+        label=lambda spec, res: f"{spec.key()}: {res['final_accuracy']:.3f}",
+    )
 
 
 __all__ = [
@@ -499,6 +460,7 @@ __all__ = [
     "render_table",
     "run_one",
     "run_sweep",
+    "store",
     "sweep_specs",
     "write_summary",
 ]

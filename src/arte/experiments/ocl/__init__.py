@@ -4,16 +4,16 @@ Datasets (`datasets`), corruptions (`corruption`), streams of 10 tasks of rising
 (`stream`) and the sweep runner (`runner`) behind `arte bench ocl`.
 """
 
-from arte.bench.ocl.corruption import CORRUPTIONS, corrupt, severity
-from arte.bench.ocl.datasets import (
+from arte.experiments.ocl.corruption import CORRUPTIONS, corrupt, severity
+from arte.experiments.ocl.datasets import (
     Core50NI,
     LabelledImages,
     load_core50_ni,
     load_mini_imagenet,
     load_mnist5k,
 )
-from arte.bench.ocl.runner import RunSpec, run_one, run_sweep, sweep_specs
-from arte.bench.ocl.stream import DomainIncrementalStream, Task, build_stream
+from arte.experiments.ocl.runner import RunSpec, run_one, run_sweep, sweep_specs
+from arte.experiments.ocl.stream import DomainIncrementalStream, Task, build_stream
 
 __all__ = [
     "CORRUPTIONS",

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-import arte.bench.ocl.runner as runner
-from arte.bench.ocl.datasets import LabelledImages
-from arte.bench.ocl.runner import RunSpec, forgetting, run_one, run_sweep, sweep_specs
-from arte.bench.ocl.stream import build_stream
+import arte.experiments.ocl.runner as runner
 from arte.cli.main import app
 from arte.core.errors import ConfigError
+from arte.experiments.ocl.datasets import LabelledImages
+from arte.experiments.ocl.runner import RunSpec, forgetting, run_one, run_sweep, sweep_specs
+from arte.experiments.ocl.stream import build_stream
 
 QUICK = {"max_tasks": 2, "nf": 4, "train_per_task": 20, "test_per_task": 20}
 
@@ -81,32 +81,35 @@ def test_sweep_resumes_and_tabulates(tmp_path, monkeypatch):
     calls = []
     real = runner.run_one
 
-    def counting(spec, out):
+    def counting(spec, out=None):
         calls.append(spec.key())
         return real(spec, out)
 
     monkeypatch.setattr(runner, "run_one", counting)
-    results = run_sweep(specs, tmp_path, workers=1, command="arte bench ocl ...")
+    results = run_sweep(specs, tmp_path, workers=1, command="arte bench ocl ...", progress=False)
     assert len(results) == 4 and len(calls) == 4
     victim = specs[3]
     (tmp_path / "runs" / f"{victim.key()}.json").unlink()
     calls.clear()
-    run_sweep(specs, tmp_path, workers=1, command="arte bench ocl ...")
+    run_sweep(specs, tmp_path, workers=1, command="arte bench ocl ...", progress=False)
     assert calls == [victim.key()]  # only the missing run is redone
     table = (tmp_path / "table3_mnist5k.md").read_text()
     assert "Runs finished: 4 of 4" in table and "n=2" in table and "| MIR |" in table
     summary = json.loads((tmp_path / "results.json").read_text())
     assert summary["finished_runs"] == 4 and len(summary["runs"]) == 4
-    # a folder holding runs with other settings under the same key is refused
+    # a run stored with other settings under the same key is recomputed, with a message
     bad = tmp_path / "runs" / f"{specs[0].key()}.json"
-    bad.write_text(json.dumps({**json.loads(bad.read_text()), "spec": {"lr": 9}}))
-    with pytest.raises(ConfigError):
-        run_sweep(specs, tmp_path, workers=1)
+    good = json.loads(bad.read_text())
+    bad.write_text(json.dumps({**good, "spec": {"lr": 9}}))
+    calls.clear()
+    run_sweep(specs, tmp_path, workers=1, progress=False)
+    assert calls == [specs[0].key()]
+    assert json.loads(bad.read_text())["spec"] == specs[0].identity()
 
 
 def test_partial_table_shows_seeds_per_cell(tmp_path):
     specs = sweep_specs("mnist5k", ["noise"], [20], ["er"], 2, **QUICK)
-    run_sweep(specs[:1], tmp_path, workers=1)
+    run_sweep(specs[:1], tmp_path, workers=1, progress=False)
     table = runner.render_table(specs, runner.finished(tmp_path, specs), "cmd")
     assert "Runs finished: 1 of 2" in table and "(n=1)" in table
 
@@ -122,7 +125,7 @@ def test_cli_ocl(tmp_path):
 
 
 def test_run_one_on_core50_ni_fixture(tmp_path):
-    from tests.bench.test_ocl_datasets import _write_core50
+    from tests.experiments.ocl.test_datasets import _write_core50
 
     root = tmp_path / "core50"
     root.mkdir()

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arte.bench.ocl.corruption import CORRUPTIONS, N_LEVELS, corrupt, severity
-from arte.bench.ocl.datasets import Core50NI, LabelledImages, to_float01
 from arte.core.errors import ConfigError
+from arte.experiments.ocl.corruption import CORRUPTIONS, N_LEVELS, corrupt, severity
+from arte.experiments.ocl.datasets import Core50NI, LabelledImages, to_float01
 
 
 @dataclass(frozen=True)

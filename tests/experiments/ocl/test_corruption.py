@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter
 
-from arte.bench.ocl.corruption import (
+from arte.core.errors import ConfigError, InputError
+from arte.experiments.ocl.corruption import (
     BLUR_SIGMAS,
     CORRUPTIONS,
     NOISE_FACTORS,
@@ -14,7 +15,6 @@ from arte.bench.ocl.corruption import (
     corrupt,
     severity,
 )
-from arte.core.errors import ConfigError, InputError
 
 
 def _images(n: int = 64, size: int = 28) -> np.ndarray:

@@ -1,0 +1,359 @@
+"""The sweep engine every study uses: a spec per run, a run function, a result store, resume.
+
+A study describes each run by a *spec*: any object with
+
+- `key() -> str`: the run's name, unique in the sweep and safe as a file name stem
+  (letters, digits and `._=+-` only);
+- `identity() -> dict`: the JSON-able fields that fully determine the result (not the device,
+  thread count or data folder that only decide how fast or where it runs).
+
+and gives a *run function* `run_fn(spec) -> dict` (JSON-able) that does one run. `run_sweep`
+runs every spec whose result is not yet in the `ResultStore`, in order, and writes each result
+the moment it arrives, so an interrupted sweep loses at most its runs in flight and the same call
+resumes it.
+
+The store keeps one JSON file per run, `<root>/<key>.json`: the result with `version`, `key`
+and `spec` (the identity) in front. On resume a stored file counts only if it parses and its
+version, key and identity equal the spec's; a corrupt or half-written file, or one written for
+another identity under the same key (a changed setting), is reported and the run recomputed,
+never silently reused.
+
+Where runs go: `workers = 1` and no `ray_address`: in this process, one after another;
+`workers > 1`: Ray tasks on a local cluster of `workers` CPUs (one CPU per run); `ray_address`:
+Ray tasks on that existing cluster (the results still come back to this process, which writes
+them). Ray is optional and imported only then.
+
+Errors: a run that raises does not stop the sweep. Its error is reported at once, nothing is
+stored for it (the next sweep retries it), the other runs go on, and at the end `run_sweep`
+raises `SweepError` naming every failed key and its error, after every successful result is
+stored. `KeyboardInterrupt` stops the sweep at once (the stored results stay).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import closing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol, TypeVar, runtime_checkable
+
+from arte.core.errors import ArteError, ConfigError, DependencyError
+from arte.core.io import atomic_write_text
+
+_SAFE_KEY = re.compile(r"^[A-Za-z0-9._=+-]+$")
+_ENVELOPE = ("version", "key", "spec")
+
+Result = dict[str, Any]
+
+
+@runtime_checkable
+class Spec(Protocol):
+    """One run of a sweep (see the module docstring)."""
+
+    def key(self) -> str:
+        """File-name-safe name of the run, unique in its sweep."""
+        ...
+
+    def identity(self) -> dict[str, Any]:
+        """JSON-able fields that fully determine the result."""
+        ...
+
+
+S = TypeVar("S", bound=Spec)
+
+
+class SweepError(ArteError):
+    """Some runs of a sweep failed; `failures` maps their keys to the error text."""
+
+    def __init__(self, failures: dict[str, str], total: int) -> None:
+        self.failures = dict(failures)
+        lines = [f"{len(failures)} of {total} runs failed (their results are not stored):"]
+        for key, err in failures.items():
+            last = err.strip().splitlines()[-1] if err.strip() else "?"
+            lines.append(f"  {key}: {last}")
+        super().__init__("\n".join(lines))
+
+
+def _jsonable(value: Any, what: str) -> Any:
+    """`value` as it reads back from JSON (tuples become lists); ConfigError if not JSON-able."""
+    try:
+        return json.loads(json.dumps(value))
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{what} is not JSON-able: {exc}") from exc
+
+
+def check_key(key: str) -> str:
+    """`key` if it is a safe file name stem; ConfigError naming it otherwise."""
+    if not isinstance(key, str) or not _SAFE_KEY.match(key) or key in (".", ".."):
+        raise ConfigError(f"run key {key!r} is not a safe file name (letters, digits, ._=+- only)")
+    return key
+
+
+@dataclass(frozen=True, slots=True)
+class Lookup:
+    """What the store holds for one spec: `status` is 'ok' (then `result`), 'missing',
+    'corrupt' (unreadable, half-written, not a result of this store's version) or 'stale'
+    (a result of another identity under this key); `reason` says why it is not 'ok'."""
+
+    status: str
+    result: Result | None = None
+    reason: str = ""
+
+
+class ResultStore:
+    """One JSON file per run, `<root>/<key>.json`, written atomically (temporary file with a
+    unique name beside it, then rename).
+
+    Args:
+        root: the folder of the run files (created on the first write).
+        version: the result format's version; a stored file of another version is not reused.
+    """
+
+    def __init__(self, root: str | Path, version: int = 1) -> None:
+        self.root = Path(root)
+        self.version = version
+
+    def path(self, key: str) -> Path:
+        """The file of run `key`."""
+        return self.root / f"{check_key(key)}.json"
+
+    def lookup(self, spec: Spec) -> Lookup:
+        """What is stored for `spec` (never raises on a bad file: it reports it)."""
+        key = spec.key()
+        path = self.path(key)
+        if not path.is_file():
+            return Lookup("missing")
+        try:
+            stored = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            return Lookup("corrupt", reason=f"{path}: not readable JSON ({exc})")
+        if not isinstance(stored, dict):
+            return Lookup("corrupt", reason=f"{path}: not a JSON object")
+        if stored.get("version") != self.version:
+            return Lookup(
+                "corrupt",
+                reason=f"{path}: result version {stored.get('version')!r}, not {self.version}",
+            )
+        if stored.get("key") != key:
+            return Lookup("corrupt", reason=f"{path}: holds key {stored.get('key')!r}")
+        identity = _jsonable(spec.identity(), f"identity of {key}")
+        if stored.get("spec") != identity:
+            return Lookup(
+                "stale",
+                reason=f"{path}: written for {stored.get('spec')}, the run is now {identity}",
+            )
+        return Lookup("ok", stored)
+
+    def load(self, spec: Spec) -> Result | None:
+        """The stored result of exactly `spec`, or None."""
+        return self.lookup(spec).result
+
+    def save(self, spec: Spec, result: Result) -> Result:
+        """Store `result` of `spec`; returns the stored record (`version`, `key`, `spec` first,
+        then the result's own fields in their order). A result that carries one of those three
+        fields with another value is refused (ConfigError)."""
+        key = spec.key()
+        if not isinstance(result, dict):
+            raise ConfigError(f"run {key}: the run function returned {type(result).__name__}")
+        head = {
+            "version": self.version,
+            "key": key,
+            "spec": _jsonable(spec.identity(), f"identity of {key}"),
+        }
+        for field in _ENVELOPE:
+            if field in result and _jsonable(result[field], field) != head[field]:
+                raise ConfigError(
+                    f"run {key}: its result's {field!r} is {result[field]!r}, "
+                    f"the store's is {head[field]!r}"
+                )
+        record = _jsonable({**head, **result}, f"result of {key}")
+        atomic_write_text(self.path(key), json.dumps(record, indent=1))
+        return record
+
+    def finished(self, specs: Sequence[Spec]) -> dict[str, Result]:
+        """The stored results of `specs`, by key (bad or stale files left out)."""
+        out = {}
+        for spec in specs:
+            res = self.load(spec)
+            if res is not None:
+                out[spec.key()] = res
+        return out
+
+
+def _ray() -> Any:
+    try:
+        import ray
+    except ImportError as exc:
+        raise DependencyError(
+            "a sweep with workers > 1 or a Ray address runs on Ray: "
+            "pip install -c constraints.txt -e '.[ocl]'"
+        ) from exc
+    return ray
+
+
+def _run_local(specs: Sequence[S], run_fn: Callable[[S], Result]) -> Iterator[tuple[S, Any]]:
+    """(spec, result or the error text), one run after another in this process."""
+    for spec in specs:
+        try:
+            yield spec, run_fn(spec)
+        except Exception:
+            yield spec, _Failure(traceback.format_exc())
+
+
+@dataclass(frozen=True, slots=True)
+class _Failure:
+    text: str
+
+
+def _run_ray(
+    specs: Sequence[S], run_fn: Callable[[S], Result], workers: int, ray_address: str | None
+) -> Iterator[tuple[S, Any]]:
+    """(spec, result or the error text) as Ray tasks finish, one CPU per task. Starts a local
+    cluster of `workers` CPUs, or joins `ray_address`; a cluster this call started or joined is
+    shut down at the end, one the caller had already initialised is left running."""
+    ray = _ray()
+    owned = not ray.is_initialized()
+    if owned and ray_address is not None:
+        ray.init(address=ray_address)
+    elif owned:
+        ray.init(num_cpus=workers, include_dashboard=False)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(run_fn)
+        pending = {remote.remote(spec): spec for spec in specs}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                spec = pending.pop(ref)
+                try:
+                    yield spec, ray.get(ref)
+                except Exception:
+                    yield spec, _Failure(traceback.format_exc())
+    finally:
+        if owned:
+            ray.shutdown()
+
+
+def _bar(total: int, done: int, enabled: bool) -> Any:
+    """A rich progress bar (or a no-op one) with `advance(description)`."""
+
+    class _NoBar:
+        def __enter__(self) -> _NoBar:
+            return self
+
+        def __exit__(self, *exc: object) -> None:
+            return None
+
+        def advance(self, description: str) -> None:
+            return None
+
+    if not enabled:
+        return _NoBar()
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    class _RichBar(_NoBar):
+        def __init__(self) -> None:
+            self.progress = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                TextColumn("{task.completed}/{task.total} runs"),
+                TimeElapsedColumn(),
+            )
+            self.task = self.progress.add_task("sweep", total=total, completed=done)
+
+        def __enter__(self) -> _RichBar:
+            self.progress.start()
+            return self
+
+        def __exit__(self, *exc: object) -> None:
+            self.progress.stop()
+
+        def advance(self, description: str) -> None:
+            self.progress.update(self.task, advance=1, description=description)
+
+    return _RichBar()
+
+
+def run_sweep(
+    specs: Sequence[S],
+    run_fn: Callable[[S], Result],
+    store: ResultStore,
+    workers: int = 1,
+    ray_address: str | None = None,
+    progress: bool = True,
+    on_result: Callable[[S, Result], None] | None = None,
+    label: Callable[[S, Result], str] | None = None,
+    report: Callable[[str], None] | None = None,
+) -> dict[str, Result]:
+    """Run the specs whose results `store` lacks; returns every stored result of `specs` by key.
+
+    Args:
+        specs: the runs, in the order they go out; keys must be unique.
+        run_fn: does one run; a module-level function when it goes to Ray (it is pickled).
+        store: where results are read (resume) and written, one as soon as it arrives.
+        workers: 1 runs in this process; more runs Ray tasks on a local cluster of that many CPUs.
+        ray_address: join this Ray cluster instead (then `workers` is not used).
+        progress: show a rich progress bar (finished runs / all runs).
+        on_result: called after each new result is stored (e.g. to rewrite a summary table).
+        label: the bar's description after a result (default: its key).
+        report: where messages go (a corrupt or stale stored result, a failed run); default:
+            rich's stderr console.
+
+    Raises:
+        ConfigError: bad `workers`, a duplicate or unsafe key.
+        DependencyError: Ray is needed and missing.
+        SweepError: after the sweep, if some runs failed (the others are stored).
+    """
+    if workers < 1:
+        raise ConfigError(f"workers must be >= 1, got {workers}")
+    seen: set[str] = set()
+    for spec in specs:
+        key = check_key(spec.key())
+        if key in seen:
+            raise ConfigError(f"two runs of the sweep share the key {key!r}")
+        seen.add(key)
+    if report is None:
+        from rich.console import Console
+
+        console = Console(stderr=True)
+
+        def report(msg: str) -> None:
+            console.print(msg, markup=False, highlight=False)
+
+    results: dict[str, Result] = {}
+    todo: list[S] = []
+    for spec in specs:
+        found = store.lookup(spec)
+        if found.result is not None:
+            results[spec.key()] = found.result
+            continue
+        if found.status != "missing":
+            report(f"recomputing {spec.key()}: {found.reason}")
+        todo.append(spec)
+    if not todo:
+        return results
+    if workers == 1 and ray_address is None:
+        runs = _run_local(todo, run_fn)
+    else:
+        runs = _run_ray(todo, run_fn, workers, ray_address)
+    failures: dict[str, str] = {}
+    with closing(runs), _bar(len(specs), len(results), progress) as bar:
+        for spec, res in runs:
+            key = spec.key()
+            if isinstance(res, _Failure):
+                failures[key] = res.text
+                report(f"run {key} failed:\n{res.text}")
+                bar.advance(f"{key}: failed")
+                continue
+            results[key] = record = store.save(spec, res)
+            if on_result is not None:
+                on_result(spec, record)
+            bar.advance(label(spec, record) if label is not None else key)
+    if failures:
+        raise SweepError(failures, len(specs))
+    return {spec.key(): results[spec.key()] for spec in specs}
+
+
+__all__ = ["Lookup", "ResultStore", "Spec", "SweepError", "check_key", "run_sweep"]
