@@ -1,0 +1,197 @@
+from __future__ import annotations
+
+import json
+import os
+import sys
+from dataclasses import dataclass
+from typing import Any
+
+import pytest
+
+from arte.core.errors import ConfigError
+from arte.experiments.sweep import ResultStore, Spec, SweepError, run_sweep
+from tests.conftest import require_or_skip
+
+
+@dataclass(frozen=True)
+class Toy:
+    """A spec: `n` and `tag` decide the result, `where` does not."""
+
+    n: int
+    tag: str = "a"
+    where: str = "here"
+
+    def key(self) -> str:
+        return f"toy-{self.n}"
+
+    def identity(self) -> dict[str, Any]:
+        return {"n": self.n, "tag": self.tag, "shape": (self.n, 2)}
+
+
+def square(spec: Toy) -> dict[str, Any]:
+    if spec.tag == "boom" and spec.n == 2:
+        raise RuntimeError(f"run {spec.n} blew up")
+    return {"value": spec.n**2, "tag": spec.tag, "pid": os.getpid()}
+
+
+class Counting:
+    def __init__(self, fail_on: int | None = None, exc: type[BaseException] = RuntimeError):
+        self.calls: list[str] = []
+        self.fail_on = fail_on
+        self.exc = exc
+
+    def __call__(self, spec: Toy) -> dict[str, Any]:
+        self.calls.append(spec.key())
+        if spec.n == self.fail_on:
+            raise self.exc(f"run {spec.n} failed")
+        return square(spec)
+
+
+def _sweep(specs, fn, store, **kw):
+    messages: list[str] = []
+    res = run_sweep(specs, fn, store, progress=False, report=messages.append, **kw)
+    return res, messages
+
+
+def test_a_dataclass_with_key_and_identity_is_a_spec():
+    assert isinstance(Toy(1), Spec)
+
+
+def test_resume_runs_only_what_is_not_stored(tmp_path):
+    store = ResultStore(tmp_path / "runs")
+    specs = [Toy(n) for n in range(4)]
+    fn = Counting()
+    res, msgs = _sweep(specs, fn, store)
+    assert fn.calls == ["toy-0", "toy-1", "toy-2", "toy-3"] and not msgs
+    assert list(res) == [s.key() for s in specs] and res["toy-3"]["value"] == 9
+    stored = json.loads(store.path("toy-3").read_text())
+    assert list(stored)[:3] == ["version", "key", "spec"] and stored == res["toy-3"]
+    assert stored["spec"] == {"n": 3, "tag": "a", "shape": [3, 2]}
+    fn.calls.clear()
+    again, msgs = _sweep(specs, fn, store)
+    assert fn.calls == [] and again == res and not msgs
+    store.path("toy-1").unlink()
+    _sweep(specs, fn, store)
+    assert fn.calls == ["toy-1"]
+    # what does not enter the identity does not force a rerun
+    fn.calls.clear()
+    _sweep([Toy(n, where="there") for n in range(4)], fn, store)
+    assert fn.calls == []
+    assert not [p for p in (tmp_path / "runs").iterdir() if p.suffix != ".json"]  # no temps
+
+
+def test_a_result_stored_for_another_identity_is_recomputed(tmp_path):
+    store = ResultStore(tmp_path)
+    _sweep([Toy(1, "a")], square, store)
+    fn = Counting()
+    res, msgs = _sweep([Toy(1, "b")], fn, store)
+    assert fn.calls == ["toy-1"] and res["toy-1"]["tag"] == "b"
+    assert len(msgs) == 1 and msgs[0].startswith("recomputing toy-1:")
+    assert "'tag': 'a'" in msgs[0] and "'tag': 'b'" in msgs[0]
+    assert store.load(Toy(1, "b")) == res["toy-1"] and store.load(Toy(1, "a")) is None
+
+
+@pytest.mark.parametrize(
+    "content",
+    ['{"version": 1, "key": "toy-1", "sp', "", "[1, 2]", "\xff\xfe", "version-2", "other-key"],
+)
+def test_a_corrupt_or_foreign_file_is_reported_and_recomputed(tmp_path, content):
+    store = ResultStore(tmp_path, version=1)
+    (good,) = _sweep([Toy(1)], square, store)[0].values()
+    path = store.path("toy-1")
+    if content == "version-2":
+        path.write_text(json.dumps({**good, "version": 2}))
+    elif content == "other-key":
+        path.write_text(json.dumps({**good, "key": "toy-9"}))
+    else:
+        path.write_bytes(content.encode("latin-1"))
+    assert store.lookup(Toy(1)).status == "corrupt"
+    fn = Counting()
+    res, msgs = _sweep([Toy(1)], fn, store)
+    assert fn.calls == ["toy-1"] and len(msgs) == 1 and str(path) in msgs[0]
+    assert res == {"toy-1": {**good, "pid": os.getpid()}}
+    assert store.lookup(Toy(1)).status == "ok"
+
+
+def test_a_failed_run_is_reported_the_others_stored_and_retried_next_time(tmp_path):
+    store = ResultStore(tmp_path)
+    specs = [Toy(n) for n in range(4)]
+    fn = Counting(fail_on=2)
+    seen: list[str] = []
+    with pytest.raises(SweepError) as err:
+        run_sweep(
+            specs,
+            fn,
+            store,
+            progress=False,
+            on_result=lambda s, r: seen.append(s.key()),
+            report=lambda m: seen.append("msg: " + m.splitlines()[0]),
+        )
+    assert fn.calls == ["toy-0", "toy-1", "toy-2", "toy-3"]  # the sweep went on
+    assert list(err.value.failures) == ["toy-2"] and "run 2 failed" in str(err.value)
+    assert seen == ["toy-0", "toy-1", "msg: run toy-2 failed:", "toy-3"]
+    assert sorted(store.finished(specs)) == ["toy-0", "toy-1", "toy-3"]
+    retry = Counting()
+    res, _ = _sweep(specs, retry, store)
+    assert retry.calls == ["toy-2"] and len(res) == 4
+
+
+def test_an_interrupted_sweep_keeps_every_result_that_arrived(tmp_path):
+    store = ResultStore(tmp_path)
+    specs = [Toy(n) for n in range(4)]
+    fn = Counting(fail_on=2, exc=KeyboardInterrupt)
+    with pytest.raises(KeyboardInterrupt):
+        _sweep(specs, fn, store)
+    assert fn.calls == ["toy-0", "toy-1", "toy-2"]  # stopped at once
+    assert sorted(store.finished(specs)) == ["toy-0", "toy-1"]
+    resume = Counting()
+    _sweep(specs, resume, store)
+    assert resume.calls == ["toy-2", "toy-3"]
+
+
+def test_bad_sweeps_are_refused_before_any_run(tmp_path):
+    store = ResultStore(tmp_path)
+    fn = Counting()
+    with pytest.raises(ConfigError, match="share the key"):
+        _sweep([Toy(1), Toy(1, "b")], fn, store)
+
+    @dataclass(frozen=True)
+    class Unsafe(Toy):
+        def key(self) -> str:
+            return "../escape"
+
+    with pytest.raises(ConfigError, match="not a safe file name"):
+        _sweep([Unsafe(1)], fn, store)
+    with pytest.raises(ConfigError, match="workers"):
+        _sweep([Toy(1)], fn, store, workers=0)
+    assert fn.calls == []
+    with pytest.raises(ConfigError, match="'key'"):
+        store.save(Toy(1), {"key": "toy-2", "value": 1})
+
+
+def test_the_progress_bar_runs(tmp_path, capsys):
+    res = run_sweep([Toy(n) for n in range(3)], square, ResultStore(tmp_path), progress=True)
+    assert len(res) == 3
+
+
+@pytest.mark.ray
+@pytest.mark.timeout(240)
+def test_ray_local_cluster_runs_the_rest_and_reports_a_failure(tmp_path):
+    try:
+        import ray
+        import ray.cloudpickle
+    except ImportError:
+        require_or_skip("ray is not installed (pip install -e '.[ocl]')")
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers need not import tests
+    store = ResultStore(tmp_path)
+    specs = [Toy(n, "boom") for n in range(4)]
+    _sweep(specs[:1], square, store)  # toy-0 done here, before
+    with pytest.raises(SweepError) as err:
+        _sweep(specs, square, store, workers=2)
+    assert list(err.value.failures) == ["toy-2"] and "blew up" in str(err.value)
+    assert not ray.is_initialized()  # the cluster it started is shut down
+    done = store.finished(specs)
+    assert sorted(done) == ["toy-0", "toy-1", "toy-3"]
+    assert done["toy-0"]["pid"] == os.getpid()  # not rerun
+    assert {done["toy-1"]["pid"], done["toy-3"]["pid"]}.isdisjoint({os.getpid()})  # Ray workers
+    assert done["toy-3"]["value"] == 9
