@@ -86,6 +86,9 @@ FORBIDDEN = {
     | {"mapping", "costmap", "learning", "supervision", "planning", "sim", "pipeline"},
     "io": {"sim", "ros", "experiments", "cli", "bench"},
     "ros": {"sim", "experiments", "cli", "bench"},
+    # speed benchmarks measure the components; the studies (Table III included) are experiments
+    "bench": {"experiments", "cli", "ros"},
+    "experiments": {"cli", "ros"},
 }
 
 
@@ -137,3 +140,15 @@ def test_torch_stays_out_of_mapping_and_core() -> None:
     code = "import sys, arte.core, arte.mapping; print('torch' in sys.modules)"
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.strip() == "False"
+
+
+def test_the_sweep_engine_is_generic() -> None:
+    """`experiments.sweep` knows no study: it imports only `arte.core` of ARTE, and importing it
+    loads neither torch nor Ray (Ray is imported when a sweep needs it)."""
+    import subprocess
+    import sys
+
+    assert _arte_imports(SRC / "experiments" / "sweep.py") <= {"core"}
+    code = "import sys, arte.experiments.sweep; print('torch' in sys.modules, 'ray' in sys.modules)"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "False False"

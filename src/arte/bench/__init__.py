@@ -1,6 +1,6 @@
-"""Benchmarks: speed benchmarks of the components (`arte bench ...`) and, from the learning issue
-on, the domain-incremental image benchmark of the paper's Table III.
+"""Speed benchmarks of the components (`arte bench mapping|learning|cycle`).
 
 Every speed benchmark measures a plain reference in the same process and reports the ratio beside
-the absolute figure, because the machines are shared and noisy.
+the absolute figure, because the machines are shared and noisy. The Table III image study that
+`arte bench ocl` runs lives in `arte.experiments.ocl`.
 """

@@ -34,7 +34,7 @@ from __future__ import annotations
 import json
 import re
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
@@ -194,7 +194,16 @@ def _ray() -> Any:
     return ray
 
 
-def _run_local(specs: Sequence[S], run_fn: Callable[[S], Result]) -> Iterator[tuple[S, Any]]:
+@dataclass(frozen=True, slots=True)
+class _Failure:
+    """The traceback of a run that raised."""
+
+    text: str
+
+
+def _run_local(
+    specs: Sequence[S], run_fn: Callable[[S], Result]
+) -> Generator[tuple[S, Any], None, None]:
     """(spec, result or the error text), one run after another in this process."""
     for spec in specs:
         try:
@@ -203,14 +212,9 @@ def _run_local(specs: Sequence[S], run_fn: Callable[[S], Result]) -> Iterator[tu
             yield spec, _Failure(traceback.format_exc())
 
 
-@dataclass(frozen=True, slots=True)
-class _Failure:
-    text: str
-
-
 def _run_ray(
     specs: Sequence[S], run_fn: Callable[[S], Result], workers: int, ray_address: str | None
-) -> Iterator[tuple[S, Any]]:
+) -> Generator[tuple[S, Any], None, None]:
     """(spec, result or the error text) as Ray tasks finish, one CPU per task. Starts a local
     cluster of `workers` CPUs, or joins `ray_address`; a cluster this call started or joined is
     shut down at the end, one the caller had already initialised is left running."""
