@@ -1,0 +1,152 @@
+"""The global costmap: a world-sized grid that keeps what the rolling local costmap has seen.
+
+ARTE's costmap covers the local map (20 m around the robot, 0.25 m cells); a route spans 36 m
+and more. `GlobalCostmap` is a fixed grid in the odometry frame (default 0.1 m cells, 60 m
+square around where the robot started) into which every new local costmap is fused:
+
+- **latest wins where the local costmap knows**: a cell covered by a known local cell takes
+  its cost, uncertainty and lethal flag, so the global map follows the model as it learns
+  (the local costmap is recomputed by the newest model every cycle) and the constraint map as
+  it clears or fills; cells the robot has left keep the prediction of the model of their last
+  visit;
+- a local cell that is unknown changes nothing, except that a lethal one still marks its
+  cells lethal (an obstacle seen but not yet scored);
+- a cell never covered stays unknown: the planner prices it (`PlannerConfig.unknown_cost`) or
+  refuses it.
+
+Each fuse is nearest-cell resampling along the two axes (the grids are axis-aligned): index
+arithmetic only, about a millisecond for a 20 m local map at 0.1 m. `changed` gives the cells a
+fuse altered, for a planner that re-costs only what changed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from arte.core.costmap import Costmap
+from arte.core.errors import ConfigError, InputError
+from arte.core.types import GridSpec
+
+
+@dataclass(frozen=True, slots=True)
+class GlobalMapConfig:
+    """Geometry of the global costmap.
+
+    Attributes:
+        resolution_m: cell side (0.1 m: the planner's resolution; finer than the local
+            costmap's 0.25 m so that lethal cells and paths are not coarsened twice).
+        size_m: side of the square grid (60 m: the longest route, 36 m, with its margins).
+    """
+
+    resolution_m: float = 0.1
+    size_m: float = 60.0
+
+    def __post_init__(self) -> None:
+        for name in ("resolution_m", "size_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"GlobalMapConfig.{name} must be a finite length > 0, got {v!r}")
+        if self.size_m / self.resolution_m < 2:
+            raise ConfigError(
+                f"GlobalMapConfig: size_m {self.size_m} is less than two cells of "
+                f"{self.resolution_m} m"
+            )
+        if self.size_m / self.resolution_m > 20_000:
+            raise ConfigError(
+                f"GlobalMapConfig: {self.size_m} m at {self.resolution_m} m is more than 20,000 "
+                f"cells a side (a {4 * (self.size_m / self.resolution_m) ** 2 / 1e9:.1f} GB map)"
+            )
+
+
+def _axis_index(
+    g_origin: float, g_res: float, g_n: int, l_origin: float, l_res: float, l_n: int
+) -> tuple[int, int, npt.NDArray[np.int64]]:
+    """The global cells [lo, hi) whose centres fall in the local grid along one axis, and the
+    local index of each (nearest cell: the one containing the centre)."""
+    lo = max(0, math.ceil((l_origin - g_origin) / g_res - 0.5 - 1e-9))
+    hi = min(g_n, math.floor((l_origin + l_n * l_res - g_origin) / g_res - 0.5 + 1e-9) + 1)
+    if hi <= lo:
+        return 0, 0, np.zeros(0, np.int64)
+    centres = g_origin + (np.arange(lo, hi) + 0.5) * g_res
+    idx = np.clip(np.floor((centres - l_origin) / l_res).astype(np.int64), 0, l_n - 1)
+    return lo, hi, idx
+
+
+class GlobalCostmap:
+    """A world-sized costmap fused from local ones (see the module docstring).
+
+    Attributes:
+        spec: the grid (odometry frame).
+        fuses: how many local costmaps were fused.
+        changed: (H, W) bool, the cells the last `fuse` altered.
+    """
+
+    def __init__(
+        self, config: GlobalMapConfig | None = None, center_xy: tuple[float, float] = (0.0, 0.0)
+    ) -> None:
+        self.config = config or GlobalMapConfig()
+        if not all(math.isfinite(v) for v in center_xy):
+            raise InputError(f"the global map's centre must be finite, got {center_xy!r}")
+        self.spec = GridSpec.centered(center_xy, self.config.size_m, self.config.resolution_m)
+        h, w = self.spec.shape
+        self._cost = np.zeros((h, w), np.float32)
+        self._unc = np.ones((h, w), np.float32)
+        self._lethal = np.zeros((h, w), np.bool_)
+        self._unknown = np.ones((h, w), np.bool_)
+        self.changed = np.zeros((h, w), np.bool_)
+        self.fuses = 0
+
+    def fuse(self, local: Costmap) -> int:
+        """Fuse one local costmap (same frame); returns the number of cells it changed."""
+        if not isinstance(local, Costmap):
+            raise InputError(f"fuse takes a Costmap, got {type(local).__name__}")
+        g, ls = self.spec, local.spec
+        r0, r1, ri = _axis_index(g.origin_xy[1], g.resolution_m, g.shape[0],
+                                 ls.origin_xy[1], ls.resolution_m, ls.shape[0])  # fmt: skip
+        c0, c1, ci = _axis_index(g.origin_xy[0], g.resolution_m, g.shape[1],
+                                 ls.origin_xy[0], ls.resolution_m, ls.shape[1])  # fmt: skip
+        self.changed[:] = False
+        self.fuses += 1
+        if r1 <= r0 or c1 <= c0:
+            return 0
+        pick = np.ix_(ri, ci)
+        known = ~local.unknown[pick]
+        lethal = local.lethal[pick]
+        win = np.s_[r0:r1, c0:c1]
+        cost, unc = local.cost[pick], local.uncertainty[pick]
+        old_cost, old_unc = self._cost[win], self._unc[win]
+        old_lethal, old_unknown = self._lethal[win], self._unknown[win]
+        write = known | lethal
+        new_lethal = np.where(known, lethal, old_lethal | lethal)
+        new_cost = np.where(known, cost, old_cost)
+        new_unc = np.where(known, unc, old_unc)
+        new_unknown = old_unknown & ~known
+        diff = write & (
+            (new_cost != old_cost)
+            | (new_unc != old_unc)
+            | (new_lethal != old_lethal)
+            | (new_unknown != old_unknown)
+        )
+        self._cost[win], self._unc[win] = new_cost, new_unc
+        self._lethal[win], self._unknown[win] = new_lethal, new_unknown
+        self.changed[win] = diff
+        return int(diff.sum())
+
+    def costmap(self) -> Costmap:
+        """The global costmap now (copies: later fuses do not change it)."""
+        return Costmap(
+            self.spec,
+            self._cost.copy(),
+            self._unc.copy(),
+            self._lethal.copy(),
+            self._unknown.copy(),
+        )
+
+    @property
+    def known_fraction(self) -> float:
+        """Share of the grid's cells seen so far."""
+        return float(1.0 - self._unknown.mean())

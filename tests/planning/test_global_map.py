@@ -1,0 +1,98 @@
+"""The global costmap keeps what the rolling local costmap has seen, latest first."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from arte.core import Costmap, GridSpec
+from arte.core.errors import ConfigError, InputError
+from arte.planning import GlobalCostmap, GlobalMapConfig
+
+
+def _local(origin: tuple[float, float], seed: int, shape: tuple[int, int] = (40, 48)) -> Costmap:
+    rng = np.random.default_rng(seed)
+    spec = GridSpec(0.25, shape, origin)
+    unknown = rng.random(shape) < 0.2
+    lethal = rng.random(shape) < 0.05
+    cost = rng.random(shape).astype(np.float32)
+    unc = np.where(unknown, 1.0, rng.random(shape)).astype(np.float32)
+    return Costmap(spec, cost, unc, lethal, unknown)
+
+
+def _brute(gmap: GlobalCostmap, local: Costmap) -> tuple[np.ndarray, np.ndarray]:
+    """Global (row, col) cells whose centre lies in the local grid, and the local cell of each."""
+    h, w = gmap.spec.shape
+    rc = np.stack(np.meshgrid(np.arange(h), np.arange(w), indexing="ij"), -1).reshape(-1, 2)
+    lrc = local.spec.world_to_index(gmap.spec.index_to_world(rc))
+    inside = local.spec.contains(lrc)
+    return rc[inside], lrc[inside]
+
+
+def test_a_fuse_copies_the_known_local_cells_by_nearest_cell() -> None:
+    gmap = GlobalCostmap(GlobalMapConfig(size_m=20.0))
+    local = _local((-6.13, -3.4), 0)
+    n = gmap.fuse(local)
+    g, lc = _brute(gmap, local)
+    cm = gmap.costmap()
+    known = ~local.unknown[lc[:, 0], lc[:, 1]]
+    assert n == int(gmap.changed.sum()) and n > 0
+    gk, lk = g[known], lc[known]
+    assert np.array_equal(cm.cost[gk[:, 0], gk[:, 1]], local.cost[lk[:, 0], lk[:, 1]])
+    assert np.array_equal(cm.lethal[gk[:, 0], gk[:, 1]], local.lethal[lk[:, 0], lk[:, 1]])
+    assert not cm.unknown[gk[:, 0], gk[:, 1]].any()
+    # local unknown: still unknown, lethal only where the local cell is lethal
+    gu, lu = g[~known], lc[~known]
+    assert cm.unknown[gu[:, 0], gu[:, 1]].all()
+    assert np.array_equal(cm.lethal[gu[:, 0], gu[:, 1]], local.lethal[lu[:, 0], lu[:, 1]])
+    # nothing outside the local footprint changed
+    outside = np.ones(gmap.spec.shape, bool)
+    outside[g[:, 0], g[:, 1]] = False
+    assert cm.unknown[outside].all() and not cm.lethal[outside].any()
+    assert gmap.known_fraction == pytest.approx(known.sum() / outside.size)
+
+
+def test_latest_wins_where_known_and_the_past_stays_elsewhere() -> None:
+    gmap = GlobalCostmap(GlobalMapConfig(size_m=30.0))
+    first, second = _local((-8.0, -5.0), 1), _local((-3.0, -5.0), 2)  # overlap 7 m along x
+    gmap.fuse(first)
+    before = gmap.costmap()
+    gmap.fuse(second)
+    after = gmap.costmap()
+    g2, l2 = _brute(gmap, second)
+    k2 = ~second.unknown[l2[:, 0], l2[:, 1]]
+    assert np.array_equal(after.cost[g2[k2, 0], g2[k2, 1]], second.cost[l2[k2, 0], l2[k2, 1]])
+    # cells only the first saw keep its values
+    only_first = np.ones(gmap.spec.shape, bool)
+    only_first[g2[:, 0], g2[:, 1]] = False
+    assert np.array_equal(after.cost[only_first], before.cost[only_first])
+    assert np.array_equal(after.unknown[only_first], before.unknown[only_first])
+    # an unknown local cell keeps what an earlier fuse knew
+    ku = ~k2 & ~before.unknown[g2[:, 0], g2[:, 1]]
+    assert ku.any()
+    assert np.array_equal(after.cost[g2[ku, 0], g2[ku, 1]], before.cost[g2[ku, 0], g2[ku, 1]])
+    # the same map again changes nothing
+    assert gmap.fuse(second) == 0 and not gmap.changed.any()
+
+
+def test_maps_off_the_grid_or_bad_input() -> None:
+    gmap = GlobalCostmap(GlobalMapConfig(size_m=10.0), center_xy=(100.0, 0.0))
+    assert gmap.fuse(_local((-5.0, -5.0), 3)) == 0  # entirely outside
+    part = gmap.fuse(_local((103.0, -2.0), 4))  # overhangs the right edge
+    assert part > 0 and gmap.costmap().unknown[:, :50].all()
+    with pytest.raises(InputError, match="takes a Costmap"):
+        gmap.fuse("costmap")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="finite"):
+        GlobalCostmap(center_xy=(float("nan"), 0.0))
+    for kw in ({"resolution_m": 0.0}, {"size_m": -1.0}, {"size_m": 1e6, "resolution_m": 0.01}):
+        with pytest.raises(ConfigError):
+            GlobalMapConfig(**kw)  # type: ignore[arg-type]
+
+
+def test_a_returned_costmap_is_a_snapshot() -> None:
+    gmap = GlobalCostmap(GlobalMapConfig(size_m=20.0))
+    gmap.fuse(_local((-6.0, -6.0), 5))
+    snap = gmap.costmap()
+    copy = snap.cost.copy()
+    gmap.fuse(_local((-6.0, -6.0), 6))
+    assert np.array_equal(snap.cost, copy)
