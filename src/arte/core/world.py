@@ -92,6 +92,10 @@ class World(Protocol):
         """The true terrain: scores only."""
 
     @property
+    def goal(self) -> XY:
+        """The mission's goal (world frame): what an operator gives the robot."""
+
+    @property
     def routes(self) -> Mapping[str, Sequence[XY]]:
         """Named reference routes (world-frame polylines)."""
 

@@ -238,11 +238,7 @@ def run_case(
     say(f"{env} s{seed}: offline tour", 0, 1)
     sets = collect_sets([env], ["offline"], [seed], config.offline_samples, config.cache_dir)
     s_off = sets[(env, "offline", seed)]
-    offline = [
-        Sample(p, float(c), 0.0, float(xy[0]), float(xy[1]), 0.0, 1.0, 1.0)
-        for p, c, xy in zip(s_off.patches, s_off.costs, s_off.xy, strict=True)
-    ]
-    off = train_offline(offline, base)
+    off = train_offline(s_off.to_samples(), base)
     say(f"{env} s{seed}: offline tour", 1, 1)
 
     lap("offline")

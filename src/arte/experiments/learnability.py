@@ -18,13 +18,18 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
 from arte.core.world import World
+
+if TYPE_CHECKING:
+    from arte.pipeline.arte import OfflineModel
+    from arte.pipeline.config import ArteConfig
+    from arte.supervision.generator import Sample
 
 CACHE_VERSION = 2
 """Bump when the sample generation changes in a way the environment's parameters do not show."""
@@ -40,6 +45,15 @@ class SampleSet:
     patches: np.ndarray
     costs: np.ndarray
     xy: np.ndarray
+
+    def to_samples(self) -> list[Sample]:
+        """The set as `Sample`s (patch, cost and odometry position; the rest neutral)."""
+        from arte.supervision.generator import Sample
+
+        return [
+            Sample(p, float(c), 0.0, float(xy[0]), float(xy[1]), 0.0, 1.0, 1.0)
+            for p, c, xy in zip(self.patches, self.costs, self.xy, strict=True)
+        ]
 
 
 def _key(env: str, condition: str, seed: int, samples: int) -> str:
@@ -113,6 +127,21 @@ def collect_sets(
         with np.load(file) as z:
             out[(env, cond, seed)] = SampleSet(env, cond, seed, z["patches"], z["costs"], z["xy"])
     return out
+
+
+def cached_offline_model(
+    env: str,
+    seed: int,
+    config: ArteConfig,
+    samples: int = 500,
+    cache_dir: str | Path = "runs/cache",
+) -> OfflineModel:
+    """The Off model of `env` / `seed`: trained with `config` on the offline tour's samples
+    (collected once, then read from the cache)."""
+    from arte.pipeline.arte import train_offline
+
+    sets = collect_sets([env], ["offline"], [seed], samples, cache_dir)
+    return train_offline(sets[(env, "offline", seed)].to_samples(), config)
 
 
 def _stack(sets: Sequence[SampleSet]) -> tuple[np.ndarray, np.ndarray]:

@@ -140,11 +140,10 @@ def soak(
 ) -> SoakResult:
     """Drive `minutes` of simulated time (see the module docstring)."""
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
-    from arte.experiments.learnability import collect_sets
-    from arte.pipeline.arte import Arte, configure_threads, train_offline
+    from arte.experiments.learnability import cached_offline_model
+    from arte.pipeline.arte import Arte, configure_threads
     from arte.pipeline.config import ArteConfig
     from arte.sim import make_world
-    from arte.supervision.generator import Sample
 
     if not minutes > 0 or not every_s > 0:
         raise InputError(f"need minutes > 0 and every_s > 0, got {minutes}, {every_s}")
@@ -155,13 +154,7 @@ def soak(
     configure_threads(cfg)
     off = None
     if method != "mean":
-        sets = collect_sets([env], ["offline"], [seed], offline_samples, cache_dir)
-        s_off = sets[(env, "offline", seed)]
-        off = train_offline(
-            [Sample(p, float(c), 0.0, 0.0, 0.0, 0.0, 1.0, 1.0)
-             for p, c in zip(s_off.patches, s_off.costs, strict=True)],
-            cfg,
-        )  # fmt: skip
+        off = cached_offline_model(env, seed, cfg, offline_samples, cache_dir)
     arte = Arte(cfg, off)
     result = SoakResult(env, method, minutes, warmup_min)
     path = roam_path(world)
