@@ -29,8 +29,8 @@ F_IN = np.uint8(4)
 # meta slots
 M_N, M_HEAP, M_BOT, M_DROPS, M_ORPH, M_MAXDEG, M_DROPS_TOTAL = 0, 1, 2, 3, 4, 5, 6
 # param slots
-P_OX, P_OY, P_RES, P_BS, P_GAMMA, P_DELTA, P_EPS, P_BIAS, P_XW, P_YH = range(10)
-P_SIZE = 10
+P_OX, P_OY, P_RES, P_BS, P_GAMMA, P_DELTA, P_EPS, P_BIAS, P_XW, P_YH, P_INFORMED = range(11)
+P_SIZE = 11
 
 INF = math.inf
 
@@ -468,9 +468,10 @@ def grow(
 ) -> int:
     """The RRTx main loop's sampling part for rnd.shape[0] samples; returns the nodes added.
 
-    rnd (B, 3) uniforms in [0, 1): the bias draw and two coordinates. A sample is the robot's
-    position with probability P_BIAS; else uniform over the map, or, when c_best is finite and
-    the map's ellipse with foci robot and goal and major axis c_best is smaller, uniform in it.
+    rnd (B, 4) uniforms in [0, 1): the bias draw, two coordinates, the informed draw. A sample
+    is the robot's position with probability P_BIAS; else, when c_best is finite and the
+    ellipse with foci robot and goal and major axis c_best is smaller than the map, uniform in
+    it with probability P_INFORMED; else uniform over the map.
     It is saturated to the ball radius towards its nearest node (so the nearest is in the ball),
     extended (findParent over the ball, neighbour lists), rewired, and the queue reduced.
     `costs` is (cap,) float64 scratch.
@@ -505,7 +506,7 @@ def grow(
         if rnd[s, 0] < prm[P_BIAS]:
             x = robot_x
             y = robot_y
-        elif use_ell:
+        elif use_ell and rnd[s, 3] < prm[P_INFORMED]:
             rr = math.sqrt(rnd[s, 1])
             ang = 2.0 * math.pi * rnd[s, 2]
             ex = a * rr * math.cos(ang)

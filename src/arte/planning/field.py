@@ -43,9 +43,12 @@ class PlannerConfig:
         epsilon: ε of ε-consistency: a node is rewired when g − lmc > ε (cost units, metres).
         robot_bias: probability that a sample is the robot's position (the tree grows from the
             goal; this connects it to the robot).
-        informed: once a path exists, sample uniformly in the ellipse of points whose
-            straight-line detour start → x → goal is shorter than the best cost (the cost is at
-            least the length, so no better path leaves that ellipse).
+        informed_fraction: once a path exists, this fraction of the samples is drawn
+            uniformly in the ellipse of points x whose straight detour robot → x → goal is
+            shorter than the best cost (the cost is at least the length, so no better path
+            leaves it); the rest stay uniform over the map, as in the paper. 0.5: informed
+            sampling alone stops growing the graph anywhere else, and after a cost rise on the
+            path the alternatives it needs would have no nodes.
         robot_radius_m: how far from the robot `set_robot` looks for the tree node to enter
             (the best neighbour: least segment cost + that node's cost-to-goal).
     """
@@ -56,7 +59,7 @@ class PlannerConfig:
     gamma_scale: float = 1.0
     epsilon: float = 1e-6
     robot_bias: float = 0.02
-    informed: bool = True
+    informed_fraction: float = 0.5
     robot_radius_m: float = 2.0
 
     def __post_init__(self) -> None:
@@ -74,6 +77,7 @@ class PlannerConfig:
         check("gamma_scale", math.isfinite(self.gamma_scale) and self.gamma_scale > 0)
         check("epsilon", math.isfinite(self.epsilon) and self.epsilon >= 0)
         check("robot_bias", 0.0 <= self.robot_bias < 1.0)
+        check("informed_fraction", 0.0 <= self.informed_fraction <= 1.0)
         check("robot_radius_m", math.isfinite(self.robot_radius_m) and self.robot_radius_m > 0)
 
 

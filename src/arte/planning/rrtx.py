@@ -116,6 +116,7 @@ class RRTx:
         prm[K.P_DELTA] = cfg.steer_m
         prm[K.P_EPS] = cfg.epsilon
         prm[K.P_BIAS] = cfg.robot_bias
+        prm[K.P_INFORMED] = cfg.informed_fraction
         prm[K.P_XW], prm[K.P_YH] = w_m, h_m
         self._prm = prm
         self._g = _empty_graph(1024, 64, buckets)
@@ -180,14 +181,14 @@ class RRTx:
             self._mark = np.zeros(new_cap, np.uint8)
 
     def _c_best(self) -> float:
-        if not self.config.informed or self._robot is None:
+        if self.config.informed_fraction == 0.0 or self._robot is None:
             return math.inf
         return self._robot_cost
 
     def _grow(self, count: int) -> None:
         assert self._robot is not None
         self._reserve(count)
-        rnd = self._rng.random((count, 3))
+        rnd = self._rng.random((count, 4))
         K.grow(
             self._g,
             self.field.unit,
