@@ -237,3 +237,40 @@ def cycle(
             "",
         )
     console.print(t, width=140)
+
+
+@app.command("planner")
+def planner(
+    changes: int = typer.Option(30, min=0, help="Costmap changes on the path (and as many off)."),
+    solve_s: float = typer.Option(3.0, min=0.1, help="Longest initial solve (seconds)."),
+    seed: int = typer.Option(0, help="Seed of the map, the sampler and the changes."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """RRTx on a 400 × 400 synthetic costmap against scipy's 8-connected grid Dijkstra, same run:
+    initial solve to 1.05 × the grid optimum, replanning latency on and off the path."""
+    from arte.bench.planner import run
+
+    res = run(seed=seed, changes=changes, solve_s=solve_s)
+    if as_json:
+        typer.echo(json.dumps(res.to_dict()))
+        return
+    t = Table(title=f"RRTx, {res.map_cells}² map, grid optimum {res.grid_cost:.1f}")
+    t.add_column("measure", no_wrap=True, min_width=44)
+    t.add_column("value", justify="right")
+    t.add_row("grid reference: scipy Dijkstra, from scratch (ms)", f"{res.grid_ms:.0f}")
+    t.add_row("RRTx: time to ≤ 1.05 × grid optimum (s)", f"{res.time_to_1_05_s:.2f}")
+    t.add_row(
+        f"RRTx: cost ÷ grid optimum at 1 s ({res.samples_at_1s} samples)", f"{res.ratio_at_1s:.3f}"
+    )
+    for kind in ("on", "off"):
+        d = res.to_dict()
+        t.add_row(
+            f"replan, change {kind} the path, p50 / p95 (ms)",
+            f"{d[f'replan_{kind}_p50_ms']:.1f} / {d[f'replan_{kind}_p95_ms']:.1f}",
+        )
+        t.add_row(
+            f"  cost ÷ new grid optimum, p50 / max ({kind})",
+            f"{d[f'replan_{kind}_ratio_p50']:.3f} / {d[f'replan_{kind}_ratio_max']:.3f}",
+        )
+    t.add_row("grid reference replan, from scratch, p50 (ms)", f"{res.grid_replan_p50_ms:.0f}")
+    console.print(t, width=100)
