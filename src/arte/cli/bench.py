@@ -237,3 +237,48 @@ def cycle(
             "",
         )
     console.print(t, width=140)
+
+
+@app.command("tracker")
+def tracker(
+    commands: int = typer.Option(100, min=5, help="Timed commands per configuration."),
+    one_thread: bool = typer.Option(True, help="Also 2000 x 56 on 1 torch thread."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """MPPI tracker latency per command, p50 and p95: ours against pytorch_mppi's MPPI (the
+    `bench` extra) with the same kinematics and cost, at 2000 x 56 and 1000 x 30."""
+    from arte.bench.tracker import run
+
+    res = run(commands=commands, one_thread=one_thread)
+    if as_json:
+        typer.echo(json.dumps(res))
+        return
+    if res["reference"] is None:
+        console.print("pytorch_mppi is not installed (pip install -e '.[bench]'): ours only")
+    t = Table(title=f"MPPI command latency (ms), {commands} commands; target p95 <= 20 ms")
+    for col in (
+        "samples x steps",
+        "threads",
+        "ours p50",
+        "ours p95",
+        "ref p50",
+        "ref p95",
+        "ratio p50",
+    ):
+        t.add_column(col, justify="right", no_wrap=True)
+    rows: list[dict] = res["rows"]  # type: ignore[assignment]
+
+    def f(v: object) -> str:
+        return "" if v is None else f"{v:.1f}"
+
+    for r in rows:
+        t.add_row(
+            f"{r['samples']} x {r['horizon']}",
+            str(r["threads"]),
+            f(r["ours_p50_ms"]),
+            f(r["ours_p95_ms"]),
+            f(r["reference_p50_ms"]),
+            f(r["reference_p95_ms"]),
+            f(r["ratio_p50"]),
+        )
+    console.print(t, width=110)

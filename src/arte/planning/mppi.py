@@ -14,17 +14,20 @@ is read in one `grid_sample` per field for all samples and steps.
 Cost of one rollout (controls u_t = (v_t, omega_t), positions p_t after step t, t = 1..T):
 
     sum_t [ path_weight * d(p_t)^2                       distance to the path (metres^2)
-          + cost_weight * c(p_t)                         costmap cost, bilinear
+          + cost_weight * c(p_t) * |v_t| dt              costmap cost per metre driven, bilinear
           + lethal_weight * l(p_t)                       lethal cells (grown by lethal_margin_m), bilinear
           + effort_weight * |u_t / u_max|^2              control effort
           + smoothness_weight * |(u_t - u_{t-1}) / u_max|^2     change between steps (u_0: last command)
-          + progress_weight / T * (L - s(p_t)) ]           path length left, averaged over the steps
+          + progress_weight / T * (L - s(p_t) + d(p_t)) ]  distance to go, averaged over the steps
 
+The costmap term is per metre, as the planner's is: per step it would make standing still on
+cheap ground better than crossing a costly strip, and the robot would stop in front of it.
 d and s (the arc length of the nearest path point; L the path's length) are computed each call
-on a window around the robot that every rollout stays inside; c and l are one field on the
+on a window around the robot that every rollout stays inside; c and l are fields on the
 costmap's grid, set when a new `Costmap` object comes (cached while the same one comes again).
 Unknown cells cost `unknown_cost`, outside the map counts as unknown. As bilinear interpolation
-is linear, the position terms are summed into one field on the window, read once per step.
+is linear, the terms are summed into a two-channel field on the window (per step: lethal, path,
+progress; per metre: cost), read once per step with one `grid_sample`.
 """
 
 from __future__ import annotations
@@ -63,10 +66,18 @@ class MPPIConfig:
             horizon (a sample's mean speed differs from the nominal's by std / sqrt(56)) and its
             step-to-step jumps swamp the smoothness term; correlated noise makes samples that
             go to different places, and draws 8x fewer random numbers.
-        path_weight: per step and metre^2 of distance to the path. 1.0: 0.5 m off the path for
-            the whole horizon (14) weighs about 3 m of progress.
-        cost_weight: per step and unit of costmap cost. 4.0: a step on a cost-1 cell outweighs a
-            step 2 m off the path, so the robot detours around costly ground where there is room.
+        wide_fraction: share of the samples drawn with `wide_scale` times the noise std.
+            0.1: near the nominal alone MPPI stalls in front of costly ground it could drive
+            around (a stopped nominal's samples never reach the side); a tenth of wide samples
+            find the detour and cost the update little when they do not.
+        wide_scale: noise std factor of those samples. 4.0: reaches the full speed range from
+            a standstill (4 x 0.2 m/s) and a 90 degree turn within a second.
+        path_weight: per step and metre^2 of distance to the path. 0.2: the path is a guide and
+            the costmap the truth; 1 m off the path for 3 s (6) weighs less than 2 m driven on
+            cost-1 ground (10), so the robot leaves the path for cheaper ground nearby.
+        cost_weight: per metre driven and unit of costmap cost. 5.0: below the worth of a metre
+            of progress early in the horizon (about progress_weight), so costly ground slows
+            the robot and bends its course but never stops it.
         lethal_weight: per step on a lethal cell. 1000: larger than any sum of the other terms,
             so a rollout that touches lethal ground wins only if every rollout does.
         lethal_margin_m: lethal cells are grown by this radius. 0.35: about half the robot's
@@ -75,9 +86,10 @@ class MPPIConfig:
             commands that never outweighs progress.
         smoothness_weight: per step on |(u_t - u_{t-1}) / u_max|^2. 2.0: damps chatter
             between commands; sampled noise alone costs about 0.1 per step at the default stds.
-        progress_weight: per metre of path left, averaged over the horizon's steps. 10.0: going
-            10 % slower for the whole horizon costs about 2.8, so the robot drives rather than
-            waits; the term vanishes at the path's end, where d pulls it onto the last point.
+        progress_weight: per metre to go (to the path, then along it to its end), averaged over
+            the horizon's steps. 10.0: going 10 % slower for the whole horizon costs about 2.8,
+            so the robot drives rather than waits; at the path's end it is the distance to the
+            last point, a pull that stops the robot there.
         unknown_cost: cost of unobserved cells and of outside the map. 0.5: unknown ground is
             neither free nor the worst; the planner's path may cross it.
         min_speed_mps: lowest forward speed. 0.0: a skid-steer robot turns in place, and the
@@ -97,8 +109,10 @@ class MPPIConfig:
     v_std_mps: float = 0.2
     omega_std_radps: float = 0.4
     noise_knot_steps: int = 8
-    path_weight: float = 1.0
-    cost_weight: float = 4.0
+    wide_fraction: float = 0.1
+    wide_scale: float = 4.0
+    path_weight: float = 0.2
+    cost_weight: float = 5.0
     lethal_weight: float = 1000.0
     lethal_margin_m: float = 0.35
     effort_weight: float = 0.05
@@ -136,6 +150,12 @@ class MPPIConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"MPPIConfig.{name} must be finite and >= 0, got {v!r}")
+        if not (math.isfinite(self.wide_fraction) and 0 <= self.wide_fraction < 1):
+            raise ConfigError(
+                f"MPPIConfig.wide_fraction must lie in [0, 1), got {self.wide_fraction!r}"
+            )
+        if not (math.isfinite(self.wide_scale) and self.wide_scale > 0):
+            raise ConfigError(f"MPPIConfig.wide_scale must be > 0, got {self.wide_scale!r}")
         if not (math.isfinite(self.unknown_cost) and 0 <= self.unknown_cost <= 1):
             raise ConfigError(
                 f"MPPIConfig.unknown_cost must lie in [0, 1], got {self.unknown_cost!r}"
@@ -203,7 +223,11 @@ class MPPITracker:
         f32 = torch.float32
         self._lo = torch.tensor([self.limits[0][0], self.limits[1][0]], dtype=f32)[:, None]
         self._hi = torch.tensor([self.limits[0][1], self.limits[1][1]], dtype=f32)[:, None]
-        self._std = torch.tensor([config.v_std_mps, config.omega_std_radps], dtype=f32)
+        std = torch.tensor([config.v_std_mps, config.omega_std_radps], dtype=f32)
+        self._std = std[None, :, None].repeat(k, 1, 1)  # (K, 2, 1): the wide samples last
+        n_wide = int(round(config.wide_fraction * k))
+        if n_wide:
+            self._std[k - n_wide :] *= config.wide_scale
         v_scale = max(abs(self.limits[0][0]), v_max)
         self._inv_scale = 1.0 / torch.tensor([v_scale, w_max], dtype=f32)[:, None]  # (2, 1)
         # Correlated noise: knots every `noise_knot_steps` steps, linear in between:
@@ -336,8 +360,8 @@ class MPPITracker:
     # -- the fields -----------------------------------------------------------------------
 
     def _set_costmap(self, costmap: Costmap) -> None:
-        """(1, 1, H + 2, W + 2) field cost_weight * cost + lethal_weight * lethal (grown by
-        the margin), with a one-cell border of unknown cost that border padding repeats."""
+        """(1, 2, H + 2, W + 2) field: lethal_weight * lethal (grown by the margin) and
+        cost_weight * cost, with a one-cell border of unknown cost that border padding repeats."""
         cfg = self.config
         spec = costmap.spec
         cost = np.where(costmap.unknown, np.float32(cfg.unknown_cost), costmap.cost)
@@ -345,10 +369,12 @@ class MPPITracker:
         if self._inflate and lethal.any():
             dist = distance_transform_edt(~lethal) * spec.resolution_m
             lethal = dist <= cfg.lethal_margin_m + 1e-6
-        field = cfg.cost_weight * cost.astype(np.float32) + np.float32(cfg.lethal_weight) * lethal
-        field = np.pad(field, 1, constant_values=np.float32(cfg.cost_weight * cfg.unknown_cost))
-        self._map_field = torch.from_numpy(np.ascontiguousarray(field, np.float32))[None, None]
-        h, w = field.shape
+        field = np.zeros((2, lethal.shape[0] + 2, lethal.shape[1] + 2), np.float32)
+        field[0, 1:-1, 1:-1] = np.float32(cfg.lethal_weight) * lethal
+        field[1] = np.float32(cfg.cost_weight * cfg.unknown_cost)
+        field[1, 1:-1, 1:-1] = cfg.cost_weight * cost.astype(np.float32)
+        self._map_field = torch.from_numpy(field)[None]
+        h, w = field.shape[1:]
         res = spec.resolution_m
         ox, oy = spec.origin_xy[0] - res, spec.origin_xy[1] - res
         # normalised = world * a + b (align_corners=False: -1 and 1 are the outer cell edges)
@@ -359,9 +385,9 @@ class MPPITracker:
     def _window_field(
         self, path: npt.NDArray[np.float64], x0: float, y0: float
     ) -> tuple[torch.Tensor, tuple[float, float, float, float]]:
-        """The per-step field (1, 1, n, n) on the window around (x0, y0) and its affine to
-        normalised coordinates: the map field resampled, plus path_weight * d^2, plus
-        progress_weight / T * (L - s), s the arc length of the nearest path point."""
+        """The field (1, 2, n, n) on the window around (x0, y0) and its affine to normalised
+        coordinates: per step the lethal field plus path_weight * d^2 plus progress_weight / T
+        * (L - s + d), s the arc length of the nearest path point; per metre the cost field."""
         cfg = self.config
         rel = path - np.array([x0, y0])
         seg = np.diff(rel, axis=0)
@@ -399,10 +425,10 @@ class MPPITracker:
         d2_best = torch.from_numpy((diff * diff).sum(axis=1).astype(np.float32))
         s_best = torch.from_numpy(arc[nearest].astype(np.float32))
         centres = (self._win_offsets + torch.tensor([x0, y0], dtype=torch.float32)).reshape(n, n, 2)
-        field = _sample_field(self._map_field, centres, self._map_affine)  # (1, n, n)
-        d2_best.mul_(cfg.path_weight)
-        d2_best.add_(s_best.neg_().add_(length), alpha=cfg.progress_weight / cfg.horizon)
-        field += d2_best.reshape(1, n, n)
+        field = _sample_field(self._map_field, centres, self._map_affine)  # (2, n, n)
+        to_go = s_best.neg_().add_(length).add_(d2_best.sqrt())  # (L - s) + d
+        d2_best.mul_(cfg.path_weight).add_(to_go, alpha=cfg.progress_weight / cfg.horizon)
+        field[0] += d2_best.reshape(n, n)
         ax = 1.0 / self._win_half
         affine = (ax, -x0 * ax, ax, -y0 * ax)
         return field[None], affine
@@ -414,7 +440,7 @@ class MPPITracker:
         is the nominal."""
         knots = torch.randn(self._knots.shape, generator=self._gen, out=self._knots)
         k = knots.shape[0] // 2
-        knots.view(k, 2, -1).mul_(self._std[:, None])
+        knots.view(k, 2, -1).mul_(self._std)
         knots[:2].zero_()
         u = torch.mm(knots, self._interp_t, out=self._u).view(k, 2, -1)
         u += self._nominal
@@ -450,7 +476,9 @@ class MPPITracker:
     ) -> torch.Tensor:
         """(K,) total cost of each rollout (the module docstring's sum)."""
         cfg = self.config
-        total = _sample_field(field, xy, affine)[0].sum(dim=1)
+        per = _sample_field(field, xy, affine)  # (2, K, T)
+        total = per[0].sum(dim=1)
+        total += (per[1] * u[:, 0].abs()).sum(dim=1) * cfg.dt_s
         un = u * self._inv_scale
         du = self._du if self._du.shape == u.shape else torch.empty_like(u)
         torch.sub(un[:, :, :1], self._last_u * self._inv_scale, out=du[:, :, :1])
