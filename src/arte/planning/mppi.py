@@ -99,7 +99,8 @@ class MPPIConfig:
         path_field_resolution_m: cell of the distance and progress fields. 0.1 m: twice the map
             cell, bilinear error far below the path weight's scale; 15k cells at the defaults.
         threads: torch intra-op threads set when the tracker is built (process-wide); None
-            leaves torch's setting. 2: the machine class's cores.
+            leaves torch's setting. 1: on the 2-core machine shared with the loop's other
+            stages, 2 threads ran 10x slower than 1 (BENCHMARKS.md, Tracker).
     """
 
     samples: int = 2000
@@ -123,7 +124,7 @@ class MPPIConfig:
     max_speed_mps: float | None = None
     max_yaw_rate_radps: float | None = None
     path_field_resolution_m: float = 0.1
-    threads: int | None = 2
+    threads: int | None = 1
 
     def __post_init__(self) -> None:
         for name in ("samples", "horizon", "noise_knot_steps"):
