@@ -254,6 +254,50 @@ def soak(
     )
 
 
+@app.command()
+def navigate(
+    env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
+    condition: str = typer.Option("online", help="offline or online (the shifted domain)."),
+    method: str = typer.Option("eru", help="mean, off, ft, er, mir or eru."),
+    seed: int = typer.Option(0, help="Seed of the world, the sensors, the learner and planner."),
+    offline: Path | None = typer.Option(
+        None, help="Off model (arte offline --out); default: trained on the cached offline tour."
+    ),
+    max_time: float = typer.Option(180.0, min=1.0, help="Simulated seconds before a timeout."),
+    out: Path = typer.Option(Path("runs/navigate"), help="Folder of summary.json, imu.npz, PNG."),
+    cache: Path = typer.Option(Path("runs/cache"), help="Cache of the offline samples."),
+) -> None:
+    """Drive start to goal: ARTE's costmap, RRTx on the global costmap, MPPI along the path."""
+    import sys
+    from dataclasses import replace
+
+    from arte.core.errors import InputError
+    from arte.experiments.navigate import NavigateConfig, run_navigation, write_navigation
+
+    writable_dir(out)
+    writable_dir(cache, "--cache")
+    if offline is not None and not offline.is_file():
+        raise InputError(f"--offline {offline}: no such file")
+    cfg = replace(NavigateConfig(), max_time_s=max_time)
+    with Progress(console=console) as bar:
+        task = bar.add_task(f"navigate {env}/{condition} {method} s{seed}", total=max_time)
+        res = run_navigation(
+            env, condition, method, seed, offline, cfg, cache,
+            progress=lambda t, total: bar.update(task, completed=t),
+        )  # fmt: skip
+    res.settings["command"] = "arte " + " ".join(sys.argv[1:])
+    paths = write_navigation(res, out)
+    pmi = res.pmi.get("top5", {}).get("z", float("nan"))
+    console.print(
+        f"{'success' if res.success else 'FAILED'}: {res.message} after {res.time_s:.1f} s, "
+        f"{res.path_length_m:.1f} m driven, {res.goal_distance_m:.1f} m from the goal; "
+        f"PMI-abs-Top5% z {pmi:.3f}; {res.samples} samples, {res.replans} replans; "
+        f"wrote {', '.join(str(p) for p in paths.values())}"
+    )
+    if not res.success:
+        raise typer.Exit(1)
+
+
 def cli() -> None:
     """The `arte` executable: the typer app, with ARTE's own errors and the system's (a full
     disk, a folder that vanished) as one clean line and exit status 2."""

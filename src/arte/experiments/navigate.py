@@ -1,0 +1,409 @@
+"""Closed-loop navigation: the simulator, ARTE, the global costmap, RRTx and MPPI, start to goal.
+
+One run (`navigate`) is what the paper's Table II measures once:
+
+1. The robot stands still for `settle_s` while the LiDAR scans, so that ARTE has a first
+   costmap (a robot waits for its map before it moves).
+2. The mission's goal is put into the odometry frame once (the frame starts at the start pose,
+   which the operator knows); from then on everything the robot does is in that frame and from
+   what a robot has: odometry, IMU, scans. The simulator's truth only scores.
+3. Every control period (20 Hz) ARTE takes the period's odometry, IMU and scan, learns, and
+   refreshes its local costmap; each new local costmap is fused into the global costmap.
+4. Every `replan_period_s` RRTx takes the global costmap (re-costing what changed and
+   rewiring) and grows its graph by `samples_per_replan` samples; every control decision it
+   takes the robot's odometry position; every `track_period_s` (10 Hz) MPPI computes
+   the command along the planner's path on the same costmap.
+5. The run ends at the goal (the world's goal radius), or when the robot is stuck, flipped or
+   out of time; every ending is recorded and said.
+
+`write_navigation` writes `summary.json` (success, reason, time, path length, PMI table,
+samples learned, replans, per-stage timings), the IMU log (`imu.npz`), the trajectories
+(`trajectory.npz`: truth in the world frame, odometry) and `trajectory.png` (the trajectory on
+the final global costmap, beside the reference routes).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arte.core.costmap import Costmap
+from arte.core.errors import ConfigError, InputError
+from arte.core.io import atomic_write_text
+from arte.core.stats import RunningStats
+from arte.core.types import ImuBatch, Pose
+from arte.core.world import World
+from arte.metrics.pmi import PMIConfig, pmi_scores
+from arte.planning.field import PlannerConfig
+from arte.planning.global_map import GlobalCostmap, GlobalMapConfig
+from arte.planning.mppi import MPPIConfig, MPPITracker
+from arte.planning.rrtx import RRTx
+
+STAGES = ("arte", "fuse", "replan", "track", "cycle")
+
+
+@dataclass(frozen=True, slots=True)
+class NavigateConfig:
+    """One closed-loop run's settings (the components' defaults are theirs).
+
+    Attributes:
+        max_time_s: the run ends as "timeout" after this much simulated time (a 36 m route at
+            the tracker's 0.4-1 m/s takes 40-90 s).
+        settle_s: standing still at the start while the first scans come in.
+        initial_samples: the planner's samples for its first solve (a count, not a time, so
+            that a run does not depend on the machine's load: 4000 take about 0.5 s here).
+        samples_per_replan: samples added at each replan: RRTx keeps growing its graph while
+            it follows the changing costmap.
+        replan_period_s: how often RRTx takes the fused costmap and the robot's position.
+        track_period_s: MPPI's command period (10 Hz, the paper's tracker rate).
+        global_map, planner, tracker, pmi: the components' configs.
+    """
+
+    max_time_s: float = 180.0
+    settle_s: float = 1.0
+    initial_samples: int = 4000
+    samples_per_replan: int = 100
+    replan_period_s: float = 0.5
+    track_period_s: float = 0.1
+    global_map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    tracker: MPPIConfig = field(default_factory=MPPIConfig)
+    pmi: PMIConfig = field(default_factory=PMIConfig)
+
+    def __post_init__(self) -> None:
+        if self.initial_samples < 1 or self.samples_per_replan < 0:
+            raise ConfigError(
+                f"need initial_samples >= 1 and samples_per_replan >= 0, got "
+                f"{self.initial_samples}, {self.samples_per_replan}"
+            )
+        for name in ("max_time_s", "replan_period_s", "track_period_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"NavigateConfig.{name} must be a finite number > 0, got {v!r}")
+        if not (math.isfinite(self.settle_s) and self.settle_s >= 0):
+            raise ConfigError(f"NavigateConfig.settle_s must be >= 0, got {self.settle_s!r}")
+
+
+@dataclass(slots=True)
+class NavigationResult:
+    """What one run did. Frames: `true_xy` world (truth), `odom_xy` odometry."""
+
+    success: bool
+    reason: str
+    message: str
+    time_s: float
+    path_length_m: float
+    goal_distance_m: float
+    samples: int
+    learning_steps: int
+    replans: int
+    no_path_cycles: int
+    robot_on_invalid: int
+    pmi: dict[str, dict[str, float]]
+    timings_ms: dict[str, dict[str, float]]
+    true_xy: np.ndarray
+    odom_xy: np.ndarray
+    imu: ImuBatch
+    costmap: Costmap
+    odom_to_world: Pose
+    routes: dict[str, list[tuple[float, float]]]
+    goal_xy: tuple[float, float]
+    start_xy: tuple[float, float]
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON-able summary (no arrays)."""
+        return {
+            "success": self.success,
+            "reason": self.reason,
+            "message": self.message,
+            "time_s": round(self.time_s, 3),
+            "path_length_m": round(self.path_length_m, 3),
+            "goal_distance_m": round(self.goal_distance_m, 3),
+            "samples_learned": self.samples,
+            "learning_steps": self.learning_steps,
+            "replans": self.replans,
+            "no_path_cycles": self.no_path_cycles,
+            "robot_on_invalid_cell": self.robot_on_invalid,
+            "pmi": self.pmi,
+            "timings_ms": self.timings_ms,
+            "settings": self.settings,
+        }
+
+
+_MESSAGES = {
+    "goal": "reached the goal",
+    "stuck": "stuck: the robot did not move while commanded",
+    "flipped": "flipped over",
+    "left_world": "left the world",
+    "unstable": "the physics became unstable",
+    "timeout": "out of time before the goal",
+}
+
+
+def _odom_xy_yaw(pose: Pose) -> tuple[float, float, float]:
+    return float(pose.position[0]), float(pose.position[1]), pose.yaw_rad
+
+
+def navigate(
+    world: World,
+    arte: Any,
+    config: NavigateConfig | None = None,
+    seed: int = 0,
+    progress: Callable[[float, float], None] | None = None,
+) -> NavigationResult:
+    """Drive `world`'s robot from its start to its goal with `arte` (an `Arte`) making the
+    costmap, RRTx planning and MPPI tracking (see the module docstring)."""
+    cfg = config or NavigateConfig()
+    robot = world.robot.geometry()
+    extrinsic = world.lidar_extrinsic
+    origin = world.odom_origin  # the start pose: the mission's goal in the robot's frame
+    gx, gy = world.goal
+    goal_odom = origin.inverse().transform_points(np.array([[gx, gy, 0.0]]))[0, :2]
+    goal = (float(goal_odom[0]), float(goal_odom[1]))
+    stats = {k: RunningStats() for k in STAGES}
+    imu_t: list[np.ndarray] = []
+    imu_a: list[np.ndarray] = []
+    imu_w: list[np.ndarray] = []
+    true_xy: list[tuple[float, float]] = [tuple(world.pose.position[:2])]  # type: ignore[list-item]
+    odom_xy: list[tuple[float, float]] = []
+    gmap = GlobalCostmap(cfg.global_map, center_xy=(0.5 * goal[0], 0.5 * goal[1]))
+    odom = Pose.from_xyz_rpy(0.0, 0.0, 0.0)
+    reason: str | None = None
+    t_sim = 0.0
+    fresh = [gmap.costmap()]  # the global costmap as of the latest fuse (one copy per fuse)
+
+    def cycle(cmd: tuple[float, float]) -> None:
+        nonlocal odom, reason, t_sim
+        out = world.step(cmd)
+        t0 = time.perf_counter()
+        res = arte.process(pose=out.odom_poses, imu=out.imu, scan=out.scan, extrinsic=extrinsic)
+        t1 = time.perf_counter()
+        stats["arte"].add((t1 - t0) * 1e3)
+        if res.costmap_updated and arte.costmap is not None:
+            if gmap.fuse(arte.costmap):
+                fresh[0] = gmap.costmap()
+            stats["fuse"].add((time.perf_counter() - t1) * 1e3)
+        if len(out.imu):
+            imu_t.append(out.imu.stamps_s)
+            imu_a.append(out.imu.linear_acceleration)
+            imu_w.append(out.imu.angular_velocity)
+        odom = out.odom
+        odom_xy.append((float(odom.position[0]), float(odom.position[1])))
+        true_xy.append((float(out.true_pose.position[0]), float(out.true_pose.position[1])))
+        t_sim = out.time_s
+        if out.done:
+            reason = out.reason
+
+    # 1. wait for the first costmap
+    t_start = world.time_s
+    while reason is None and (world.time_s - t_start < cfg.settle_s or arte.costmap is None):
+        cycle((0.0, 0.0))
+        if world.time_s - t_start > cfg.settle_s + 5.0:
+            raise InputError("no costmap after 5 s standing still: is the LiDAR on?")
+    planner = RRTx(fresh[0], goal, cfg.planner, seed=seed)
+    x0, y0, _ = _odom_xy_yaw(odom)
+    planner.plan((x0, y0), max_samples=cfg.initial_samples)
+    tracker = MPPITracker(cfg.tracker, robot, seed=seed)
+    replans = 0
+    no_path = 0
+    off_map = 0
+    cmd = (0.0, 0.0)
+    last_replan = last_track = world.time_s
+    while reason is None:
+        now = world.time_s
+        if now - t_start > cfg.max_time_s:
+            reason = "timeout"
+            break
+        c0 = time.perf_counter()
+        x, y, yaw = _odom_xy_yaw(odom)
+        if now - last_replan >= cfg.replan_period_s - 1e-9:
+            t0 = time.perf_counter()
+            planner.update_costmap(fresh[0])
+            if cfg.samples_per_replan:
+                # the robot on a cell just marked lethal: grow the next time
+                with contextlib.suppress(InputError):
+                    planner.plan((x, y), max_samples=cfg.samples_per_replan)
+            stats["replan"].add((time.perf_counter() - t0) * 1e3)
+            replans += 1
+            last_replan = now
+        if now - last_track >= cfg.track_period_s - 1e-9 or cmd == (0.0, 0.0):
+            t0 = time.perf_counter()
+            try:
+                planner.set_robot((x, y))
+            except InputError:  # on a cell just marked lethal: keep the last robot node
+                off_map += 1
+            path = planner.path()
+            if len(path) >= 2:
+                cmd = tracker.command((x, y, yaw), path, fresh[0])
+            else:
+                cmd, no_path = (0.0, 0.0), no_path + 1
+            stats["track"].add((time.perf_counter() - t0) * 1e3)
+            last_track = now
+        cycle(cmd)
+        stats["cycle"].add((time.perf_counter() - c0) * 1e3)
+        if progress is not None:
+            progress(world.time_s - t_start, cfg.max_time_s)
+    assert reason is not None
+    txy = np.asarray(true_xy, np.float64)
+    imu = (
+        ImuBatch(np.concatenate(imu_t), np.concatenate(imu_a), np.concatenate(imu_w))
+        if imu_t
+        else ImuBatch(np.zeros(0), np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32))
+    )
+    try:
+        pmi = pmi_scores(imu, cfg.pmi).scores
+    except InputError:  # a run too short to score
+        pmi = {}
+    timings = {
+        k: {"p50": round(v.quantile(50.0), 3), "p95": round(v.quantile(95.0), 3), "n": v.count}
+        for k, v in stats.items()
+        if v.count
+    }
+    for k, v in arte.timings.items():
+        if v.count:
+            timings[f"arte.{k}"] = {
+                "p50": round(v.quantile(50.0), 3),
+                "p95": round(v.quantile(95.0), 3),
+                "n": v.count,
+            }
+    return NavigationResult(
+        success=reason == "goal",
+        reason=reason,
+        message=_MESSAGES.get(reason, reason),
+        time_s=t_sim - t_start,
+        path_length_m=float(np.hypot(*np.diff(txy, axis=0).T).sum()) if len(txy) > 1 else 0.0,
+        goal_distance_m=float(math.hypot(txy[-1, 0] - gx, txy[-1, 1] - gy)),
+        samples=int(arte.samples_seen),
+        learning_steps=int(arte.step_count),
+        replans=replans,
+        no_path_cycles=no_path,
+        robot_on_invalid=off_map,
+        pmi=pmi,
+        timings_ms=timings,
+        true_xy=txy,
+        odom_xy=np.asarray(odom_xy, np.float64).reshape(-1, 2),
+        imu=imu,
+        costmap=gmap.costmap(),
+        odom_to_world=world.odom_to_world(),
+        routes={k: [tuple(p) for p in v] for k, v in world.routes.items()},  # type: ignore[misc]
+        goal_xy=(float(gx), float(gy)),
+        start_xy=(float(true_xy[0][0]), float(true_xy[0][1])),
+        settings={"navigate": _plain(asdict(cfg))},
+    )
+
+
+def _plain(obj: Any) -> Any:
+    """asdict output made JSON-able (tuples to lists, inf/nan to strings)."""
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return str(obj)
+    return obj
+
+
+def run_navigation(
+    env: str,
+    condition: str = "online",
+    method: str = "eru",
+    seed: int = 0,
+    offline: str | os.PathLike[str] | None = None,
+    config: NavigateConfig | None = None,
+    cache_dir: str | Path = "runs/cache",
+    progress: Callable[[float, float], None] | None = None,
+) -> NavigationResult:
+    """`navigate` in a registered environment: builds the world and ARTE (the Off model from
+    `offline`, or trained on the cached offline tour of the same env and seed)."""
+    from arte.experiments.drive import robot_geometry
+    from arte.experiments.learnability import cached_offline_model
+    from arte.pipeline.arte import Arte, configure_threads, load_offline
+    from arte.pipeline.config import ArteConfig
+    from arte.sim import make_world
+
+    world = make_world(env, condition, seed)
+    acfg = replace(ArteConfig(method=method, seed=seed), robot=robot_geometry(world))
+    configure_threads(acfg)
+    off = None
+    if method != "mean":
+        off = (
+            load_offline(offline)
+            if offline is not None
+            else cached_offline_model(env, seed, acfg, cache_dir=cache_dir)
+        )
+    arte = Arte(acfg, off)
+    try:
+        res = navigate(world, arte, config, seed=seed, progress=progress)
+    finally:
+        arte.close()
+    res.settings.update({"env": env, "condition": condition, "method": method, "seed": seed})
+    return res
+
+
+def write_navigation(result: NavigationResult, out: str | os.PathLike[str]) -> dict[str, Path]:
+    """summary.json, imu.npz, trajectory.npz and trajectory.png under `out`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    from matplotlib.transforms import Affine2D
+
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    paths = {k: d / n for k, n in (("summary", "summary.json"), ("imu", "imu.npz"),
+                                   ("trajectory", "trajectory.npz"), ("png", "trajectory.png"))}  # fmt: skip
+    atomic_write_text(paths["summary"], json.dumps(result.summary(), indent=1))
+    imu = result.imu
+    np.savez_compressed(paths["imu"], stamps_s=imu.stamps_s, linear_acceleration=imu.linear_acceleration,
+                        angular_velocity=imu.angular_velocity)  # fmt: skip
+    np.savez_compressed(paths["trajectory"], true_xy=result.true_xy, odom_xy=result.odom_xy)
+    cm = result.costmap
+    o2w = result.odom_to_world
+    x0, y0 = cm.spec.origin_xy
+    w_m, h_m = cm.spec.size_m
+    img = np.ma.masked_where(cm.unknown, cm.cost)
+    fig, ax = plt.subplots(figsize=(9, 7))
+    tr = Affine2D().rotate(o2w.yaw_rad).translate(o2w.position[0], o2w.position[1]) + ax.transData
+    im = ax.imshow(img, origin="lower", extent=(x0, x0 + w_m, y0, y0 + h_m), cmap="viridis",
+                   vmin=0, vmax=1, transform=tr, interpolation="nearest")  # fmt: skip
+    lethal = np.ma.masked_where(~cm.lethal, np.ones_like(cm.cost))
+    ax.imshow(lethal, origin="lower", extent=(x0, x0 + w_m, y0, y0 + h_m),
+              cmap=ListedColormap(["red"]), transform=tr, interpolation="nearest")  # fmt: skip
+    for name, route in result.routes.items():
+        r = np.asarray(route)
+        ax.plot(r[:, 0], r[:, 1], "--", lw=1, color="0.85", label=f"route {name}")
+    ax.plot(result.true_xy[:, 0], result.true_xy[:, 1], "-", color="white", lw=2.2)
+    ax.plot(result.true_xy[:, 0], result.true_xy[:, 1], "-", color="crimson", lw=1.4,
+            label="driven (truth)")  # fmt: skip
+    ax.plot(*result.start_xy, "o", color="white", mec="k", label="start")
+    ax.plot(*result.goal_xy, "*", color="gold", mec="k", ms=14, label="goal")
+    s = result.settings
+    ax.set_title(f"{s.get('env', '')} {s.get('condition', '')} {s.get('method', '')} "
+                 f"seed {s.get('seed', '')}: {result.message}, {result.time_s:.0f} s, "
+                 f"{result.path_length_m:.1f} m")  # fmt: skip
+    ax.set(xlabel="x (m, world)", ylabel="y (m, world)")
+    xs = np.concatenate([result.true_xy[:, 0], [result.goal_xy[0]]])
+    ys = np.concatenate([result.true_xy[:, 1], [result.goal_xy[1]]])
+    for route in result.routes.values():
+        xs = np.concatenate([xs, np.asarray(route)[:, 0]])
+        ys = np.concatenate([ys, np.asarray(route)[:, 1]])
+    ax.set_xlim(xs.min() - 3, xs.max() + 3)
+    ax.set_ylim(ys.min() - 3, ys.max() + 3)
+    ax.set_aspect("equal")
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
+    fig.colorbar(im, ax=ax, shrink=0.7, label="predicted cost (red: lethal, blank: unknown)")
+    fig.tight_layout()
+    fig.savefig(paths["png"], dpi=110)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,64 @@
+"""A short closed loop: simulator, ARTE (Mean), global costmap, RRTx and MPPI, start to goal."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from arte.experiments.navigate import NavigateConfig, navigate, write_navigation
+from arte.pipeline import Arte, ArteConfig
+from arte.sim import Rock, SimWorld
+from tests.sim.conftest import flat_world
+
+ROCK = Rock(-4.0, 0.0, 0.8, 0.6)  # on the straight line from the start (-10, 0) to the goal
+
+
+@pytest.fixture(scope="module")
+def run() -> tuple[SimWorld, object]:
+    world = flat_world(rocks=(ROCK,))
+    world.goal = (2.0, 0.0)
+    arte = Arte(ArteConfig(method="mean", robot=world.robot.geometry()))
+    cfg = replace(NavigateConfig(), max_time_s=60.0)
+    res = navigate(world, arte, cfg, seed=0)
+    arte.close()
+    return world, res
+
+
+def test_the_robot_reaches_the_goal_around_the_rock(run) -> None:  # type: ignore[no-untyped-def]
+    _, res = run
+    assert res.success and res.reason == "goal", res.message
+    assert res.goal_distance_m <= 1.0 + 0.1  # the world's goal radius
+    # it went around: no point of the driven (true) trajectory within the rock's radius of its
+    # centre, and the path is longer than the straight 12 m
+    d = np.hypot(res.true_xy[:, 0] - ROCK.x, res.true_xy[:, 1] - ROCK.y)
+    assert d.min() > ROCK.radius_m
+    assert 11.0 < res.path_length_m < 20.0
+    assert res.replans > 5 and res.no_path_cycles == 0
+    assert res.pmi["top5"]["z"] > 0 and set(res.pmi) == {"max", "top1", "top5"}
+    assert {"arte", "fuse", "replan", "track", "cycle"} <= set(res.timings_ms)
+
+
+def test_the_run_writes_its_summary_log_and_picture(run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    _, res = run
+    paths = write_navigation(res, tmp_path)
+    summary = json.loads(paths["summary"].read_text())
+    assert summary["success"] is True and summary["reason"] == "goal"
+    assert summary["pmi"]["max"].keys() == {"z", "roll", "pitch", "yaw"}
+    with np.load(paths["imu"]) as z:
+        assert len(z["stamps_s"]) == len(res.imu) > 1000
+    assert paths["png"].stat().st_size > 10_000
+
+
+def test_a_timeout_ends_cleanly_and_says_so() -> None:
+    world = flat_world(rocks=(ROCK,))
+    world.goal = (2.0, 0.0)
+    arte = Arte(ArteConfig(method="mean", robot=world.robot.geometry()))
+    res = navigate(world, arte, replace(NavigateConfig(), max_time_s=3.0), seed=0)
+    arte.close()
+    assert not res.success and res.reason == "timeout" and "out of time" in res.message
