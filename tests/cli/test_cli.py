@@ -117,6 +117,9 @@ def test_unwritable_outputs_fail_first_in_one_line(tmp_path: Path) -> None:
         (["demo", "--out", str(blocker)], "not a folder"),
         (["sim", "learnability", "--out", str(blocker / "x"), "--seeds", "0,1"], "--out"),
         (["bench", "ocl", "--out", str(blocker / "x")], "--out"),
+        (["navigate", "--out", str(blocker / "nav")], "--out"),
+        (["navigate", "--offline", str(tmp_path / "nope.pt"), "--out", str(tmp_path)], "no such"),
+        (["navigate", "--env", "env9", "--out", str(tmp_path)], "unknown environment"),
     ]
     for args, match in cases:
         code, out, err = _arte(*args)
