@@ -288,42 +288,29 @@ def render_table(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], c
         f"Runs finished: {len(results)} of {len(specs)} "
         f"(seeds requested: {len(seeds)}; each cell shows mean (sample std) over its n seeds).",
         "",
-        "| Method | " + " | ".join(f"{c} {m}" for c in corruptions for m in memories) + " |",
-        "|---|" + "---|" * (len(corruptions) * len(memories)),
     ]
-    for meth in methods:
-        cells = []
-        for c in corruptions:
-            for m in memories:
-                vals = [
-                    results[s.key()]["final_accuracy"]
+
+    def metric_table(metric: str) -> list[str]:
+        rows = [
+            "| Method | " + " | ".join(f"{c} {m}" for c in corruptions for m in memories) + " |",
+            "|---|" + "---|" * (len(corruptions) * len(memories)),
+        ]
+        for meth in methods:
+            cells = [
+                _cell([
+                    results[s.key()][metric]
                     for s in specs
-                    if s.method == meth
-                    and s.corruption == c
-                    and s.memory == m
-                    and s.key() in results
-                ]
-                cells.append(_cell(vals))
-        lines.append(f"| {meth.upper()} | " + " | ".join(cells) + " |")
+                    if (s.method, s.corruption, s.memory) == (meth, c, m) and s.key() in results
+                ])
+                for c in corruptions
+                for m in memories
+            ]  # fmt: skip
+            rows.append(f"| {meth.upper()} | " + " | ".join(cells) + " |")
+        return rows
+
+    lines += metric_table("final_accuracy")
     lines += ["", "Mean forgetting (%, lower is better):", ""]
-    lines += [
-        "| Method | " + " | ".join(f"{c} {m}" for c in corruptions for m in memories) + " |",
-        "|---|" + "---|" * (len(corruptions) * len(memories)),
-    ]
-    for meth in methods:
-        cells = []
-        for c in corruptions:
-            for m in memories:
-                vals = [
-                    results[s.key()]["forgetting"]
-                    for s in specs
-                    if s.method == meth
-                    and s.corruption == c
-                    and s.memory == m
-                    and s.key() in results
-                ]
-                cells.append(_cell(vals))
-        lines.append(f"| {meth.upper()} | " + " | ".join(cells) + " |")
+    lines += metric_table("forgetting")
     lines += paired_lines(specs, results)
     sps: dict[str, list[float]] = {}
     for s in specs:
