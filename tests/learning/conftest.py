@@ -1,13 +1,3 @@
 from __future__ import annotations
 
-import pytest
-import torch
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One intra-op thread: faster on the shared 2-core machines and bit-reproducible."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+from tests._fixtures import _one_thread  # noqa: F401  (an autouse fixture)

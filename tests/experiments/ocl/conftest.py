@@ -1,12 +1,3 @@
-from __future__ import annotations
+"""torch runs on one thread in these tests."""
 
-import pytest
-import torch
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+from tests._fixtures import _one_thread  # noqa: F401  (an autouse fixture)
