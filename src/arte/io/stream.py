@@ -1,0 +1,349 @@
+"""From timestamped sensor messages to `Arte.process` cycles, the same way live and offline.
+
+A ROS node gets its topics in an order the network decides; a bag gives them in the order they
+were logged. `CycleAssembler` orders what it is given by the messages' own stamps and cuts it
+into cycles by those stamps alone, so a bag processed offline and the same bag played into the
+live node give the same cycles, hence the same costmap:
+
+- a cycle ends at each LiDAR scan: it holds the scan, every odometry pose up to the first pose
+  stamped at or after the scan (so the scan can be placed by interpolation) and every IMU sample
+  up to that pose;
+- a scan waits until that pose and the IMU up to it have arrived (each topic arrives in order,
+  so then nothing earlier is missing), or until another stream is `scan_wait_s` past it (a
+  stream has stopped: the scan goes on without it, counted);
+- with no scan for `idle_cycle_s` of stamp time (a LiDAR dropout), a cycle of poses and IMU
+  alone runs, so the supervision keeps pairing;
+- a stamp more than `max_clock_jump_s` behind its stream's latest is a clock reset (a bag looped,
+  a clock restarted): everything pending is flushed and the streams start afresh (counted);
+- a message stamped before the last cycle's end is late: it goes into the next cycle (counted);
+- the buffers are bounded (`max_pending_s`, `max_pending_scans`): the oldest is dropped, counted.
+
+`FrameTree` resolves the base -> LiDAR extrinsic from tf messages (static and dynamic edges,
+chains of them), without ROS.
+
+Only core types here: no ROS, no rosbags, no pipeline.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections import Counter
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from arte.core.errors import ConfigError
+from arte.core.types import ImuBatch, PointCloud, Pose
+
+
+@dataclass(frozen=True, slots=True)
+class StreamConfig:
+    """How `CycleAssembler` cuts streams into cycles (see the module docstring).
+
+    Attributes:
+        scan_wait_s: most stamp time a scan waits, behind the newest stream, for its odometry
+            and IMU.
+        idle_cycle_s: with no scan for this long (stamp time), a cycle without a scan runs.
+        max_clock_jump_s: a stamp this far behind its stream's latest is a clock reset.
+        max_pending_s: poses and IMU samples older than this behind the newest stamp are
+            dropped from the buffers (counted): bounded memory when a stream never comes.
+        max_pending_scans: scans waiting at most; the oldest beyond is dropped (counted).
+    """
+
+    scan_wait_s: float = 0.5
+    idle_cycle_s: float = 0.5
+    max_clock_jump_s: float = 5.0
+    max_pending_s: float = 10.0
+    max_pending_scans: int = 20
+
+    def __post_init__(self) -> None:
+        for name in ("scan_wait_s", "idle_cycle_s", "max_clock_jump_s", "max_pending_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"StreamConfig.{name} must be a finite number > 0, got {v!r}")
+        if not (isinstance(self.max_pending_scans, int) and self.max_pending_scans >= 1):
+            raise ConfigError(
+                f"StreamConfig.max_pending_scans must be an int >= 1, got {self.max_pending_scans!r}"
+            )
+
+
+class Cycle(NamedTuple):
+    """The arguments of one `Arte.process` call.
+
+    Attributes:
+        poses: odometry poses (odom frame), oldest first.
+        imu: IMU samples (body frame), oldest first; None if none.
+        scan: the LiDAR scan, or None (a cycle without a scan).
+        extrinsic: the base -> LiDAR pose at the scan's stamp, or None (the configured mount).
+        end_s: the stamp the cycle runs up to.
+    """
+
+    poses: list[Pose]
+    imu: ImuBatch | None
+    scan: PointCloud | None
+    extrinsic: Pose | None
+    end_s: float
+
+
+class FrameTree:
+    """Transforms between frames from tf messages: static edges, and dynamic edges kept as
+    their latest `keep` stamped values. `lookup(a, b, t)` gives the pose of frame b in frame
+    a, walking both frames up to a common ancestor; a dynamic edge takes its latest value
+    stamped at or before t (or its earliest, if none is)."""
+
+    def __init__(self, keep: int = 64) -> None:
+        self.keep = keep
+        self._static: dict[str, tuple[str, Pose]] = {}  # child -> (parent, parent_T_child)
+        self._dynamic: dict[str, tuple[str, list[float], list[Pose]]] = {}
+
+    def add(self, parent: str, child: str, pose: Pose, static: bool) -> None:
+        """Record parent_T_child (a tf message's transform)."""
+        parent, child = parent.lstrip("/"), child.lstrip("/")
+        if static:
+            self._static[child] = (parent, pose)
+            self._dynamic.pop(child, None)
+            return
+        if child in self._static:
+            return  # a static edge wins: tf gives a child one parent
+        entry = self._dynamic.get(child)
+        if entry is None or entry[0] != parent:
+            entry = (parent, [], [])
+            self._dynamic[child] = entry
+        _, stamps, poses = entry
+        i = bisect.bisect_right(stamps, pose.stamp_s)
+        stamps.insert(i, pose.stamp_s)
+        poses.insert(i, pose)
+        if len(stamps) > self.keep:
+            del stamps[0], poses[0]
+
+    def clear_dynamic(self) -> None:
+        """Forget the dynamic edges (after a clock reset their stamps mean nothing)."""
+        self._dynamic.clear()
+
+    def _edge(self, child: str, stamp_s: float) -> tuple[str, Pose] | None:
+        if child in self._static:
+            return self._static[child]
+        entry = self._dynamic.get(child)
+        if entry is None:
+            return None
+        parent, stamps, poses = entry
+        i = bisect.bisect_right(stamps, stamp_s)
+        return parent, poses[max(i - 1, 0)]
+
+    def _chain(self, frame: str, stamp_s: float) -> list[tuple[str, Pose]]:
+        """[(frame, identity), (parent, parent_T_frame), ...] up to the root (root_T_frame
+        accumulates along it)."""
+        out = [(frame, Pose((0.0, 0.0, 0.0)))]
+        seen = {frame}
+        acc = out[0][1]
+        while True:
+            edge = self._edge(frame, stamp_s)
+            if edge is None:
+                return out
+            parent, p_T_f = edge
+            if parent in seen:  # a loop in the tree: stop there
+                return out
+            acc = p_T_f.compose(acc)
+            out.append((parent, acc))
+            seen.add(parent)
+            frame = parent
+
+    def lookup(self, target: str, source: str, stamp_s: float) -> Pose | None:
+        """target_T_source (the pose of `source` in `target`), or None if not connected."""
+        target, source = target.lstrip("/"), source.lstrip("/")
+        up_s = dict(self._chain(source, stamp_s))  # ancestor -> ancestor_T_source
+        for frame, f_T_target in self._chain(target, stamp_s):
+            if frame in up_s:
+                p = f_T_target.inverse().compose(up_s[frame])
+                return Pose(p.position, p.orientation, 0.0)
+        return None
+
+
+_KINDS = ("pose", "imu", "scan")
+
+
+class CycleAssembler:
+    """Buffers timestamped poses, IMU samples and scans; `pop()` returns the cycles that are
+    complete (see the module docstring). Not thread-safe: one worker feeds and pops it.
+
+    Args:
+        config: the cutting rules.
+        base_frame: the robot's base frame, for the extrinsic lookup in `frames`.
+        frames: tf edges; when given, each scan's extrinsic is base_frame_T_scan.frame at the
+            scan's stamp (None, and counted as "no_extrinsic", if not connected yet).
+    """
+
+    def __init__(
+        self,
+        config: StreamConfig | None = None,
+        base_frame: str = "base_link",
+        frames: FrameTree | None = None,
+    ) -> None:
+        self.config = config or StreamConfig()
+        self.base_frame = base_frame
+        self.frames = frames
+        self.counts: Counter[str] = Counter()
+        """Events: "late_<kind>", "overflow_<kind>", "clock_reset", "scan_without_odom",
+        "scan_without_imu", "no_extrinsic", "idle_cycle"."""
+        self.received: Counter[str] = Counter()
+        self._reset()
+
+    def _reset(self) -> None:
+        self._pose_t: list[float] = []
+        self._poses: list[Pose] = []
+        self._imu_t: list[float] = []
+        self._imu_rows: list[tuple[np.ndarray, np.ndarray]] = []
+        self._scan_t: list[float] = []
+        self._scans: list[PointCloud] = []
+        self.latest: dict[str, float] = {}
+        self.cutoff_s: float | None = None
+        self._first_s = math.inf
+        self._ready: list[Cycle] = []
+
+    # -- input --------------------------------------------------------------------------------
+    def _check_clock(self, kind: str, stamp_s: float) -> None:
+        last = self.latest.get(kind)
+        if last is not None and stamp_s < last - self.config.max_clock_jump_s:
+            ready = self._ready + self._drain()
+            self._reset()
+            self._ready = ready
+            if self.frames is not None:
+                self.frames.clear_dynamic()
+            self.counts["clock_reset"] += 1
+
+    def _note(self, kind: str, stamp_s: float) -> None:
+        self.received[kind] += 1
+        if self._first_s == math.inf:
+            self._first_s = stamp_s
+        if self.cutoff_s is not None and stamp_s < self.cutoff_s:
+            self.counts[f"late_{kind}"] += 1
+        self.latest[kind] = max(self.latest.get(kind, -math.inf), stamp_s)
+
+    def push_pose(self, pose: Pose) -> None:
+        """One odometry pose (odom frame)."""
+        t = pose.stamp_s
+        self._check_clock("pose", t)
+        self._note("pose", t)
+        i = bisect.bisect_right(self._pose_t, t)
+        self._pose_t.insert(i, t)
+        self._poses.insert(i, pose)
+        self._advance()
+
+    def push_imu(self, batch: ImuBatch) -> None:
+        """IMU samples (body frame); a ROS Imu message is a batch of one."""
+        for k in range(len(batch)):
+            t = float(batch.stamps_s[k])
+            self._check_clock("imu", t)
+            self._note("imu", t)
+            i = bisect.bisect_right(self._imu_t, t)
+            self._imu_t.insert(i, t)
+            self._imu_rows.insert(i, (batch.linear_acceleration[k], batch.angular_velocity[k]))
+        self._advance()
+
+    def push_scan(self, scan: PointCloud) -> None:
+        """One LiDAR scan (in its sensor frame, or a fixed frame)."""
+        t = scan.stamp_s
+        self._check_clock("scan", t)
+        self._note("scan", t)
+        i = bisect.bisect_right(self._scan_t, t)
+        self._scan_t.insert(i, t)
+        self._scans.insert(i, scan)
+        while len(self._scans) > self.config.max_pending_scans:
+            del self._scan_t[0], self._scans[0]
+            self.counts["overflow_scan"] += 1
+        self._advance()
+
+    # -- output -------------------------------------------------------------------------------
+    def pop(self) -> list[Cycle]:
+        """The cycles completed since the last call, oldest first."""
+        out, self._ready = self._ready, []
+        return out
+
+    def flush(self) -> list[Cycle]:
+        """Every pending scan as a cycle, then the poses and IMU left as one more: at the end of
+        a bag or on shutdown."""
+        out = self.pop() + self._drain()
+        return out
+
+    def pending(self) -> dict[str, int]:
+        """Messages waiting per stream."""
+        return {"pose": len(self._poses), "imu": len(self._imu_t), "scan": len(self._scans)}
+
+    def _drain(self) -> list[Cycle]:
+        out = []
+        while self._scans:
+            t = self._scan_t[0]
+            j = bisect.bisect_left(self._pose_t, t)
+            end = self._pose_t[j] if j < len(self._pose_t) else t
+            out.append(self._emit(end, with_scan=True))
+        if self._poses or self._imu_t:
+            end = max(self._pose_t[-1:] + self._imu_t[-1:])
+            out.append(self._emit(end, with_scan=False))
+        return out
+
+    def _advance(self) -> None:
+        cfg = self.config
+        newest = max(self.latest.values()) if self.latest else -math.inf
+        while self._scans:
+            t = self._scan_t[0]
+            j = bisect.bisect_left(self._pose_t, t)
+            end = self._pose_t[j] if j < len(self._pose_t) else None
+            # an IMU never seen yet counts from the first stamp of any stream
+            imu_t = self.latest.get("imu", self._first_s)
+            if end is not None:
+                if not (imu_t >= end or newest - imu_t > cfg.scan_wait_s):
+                    break
+                if imu_t < end:
+                    self.counts["scan_without_imu"] += 1
+                self._ready.append(self._emit(end, with_scan=True))
+            elif newest - t > cfg.scan_wait_s:
+                self.counts["scan_without_odom"] += 1
+                self._ready.append(self._emit(t, with_scan=True))
+            else:
+                break
+        if not self._scans and (self._poses or self._imu_t):
+            # cut at stamp boundaries, not at whatever arrived last: the same cycles live
+            # and from a bag
+            reached = min(self.latest[k] for k in ("pose", "imu") if k in self.latest)
+            start = self.cutoff_s
+            if start is None:
+                start = min(self._pose_t[:1] + self._imu_t[:1])
+            if reached - start >= cfg.idle_cycle_s:
+                self.counts["idle_cycle"] += 1
+                self._ready.append(self._emit(start + cfg.idle_cycle_s, with_scan=False))
+        self._bound(newest)
+
+    def _bound(self, newest: float) -> None:
+        horizon = newest - self.config.max_pending_s
+        k = bisect.bisect_left(self._pose_t, horizon)
+        if k:
+            del self._pose_t[:k], self._poses[:k]
+            self.counts["overflow_pose"] += k
+        k = bisect.bisect_left(self._imu_t, horizon)
+        if k:
+            del self._imu_t[:k], self._imu_rows[:k]
+            self.counts["overflow_imu"] += k
+
+    def _emit(self, end: float, with_scan: bool) -> Cycle:
+        k = bisect.bisect_right(self._pose_t, end)
+        poses = self._poses[:k]
+        del self._pose_t[:k], self._poses[:k]
+        k = bisect.bisect_right(self._imu_t, end)
+        imu = None
+        if k:
+            acc = np.stack([r[0] for r in self._imu_rows[:k]]).astype(np.float32)
+            gyro = np.stack([r[1] for r in self._imu_rows[:k]]).astype(np.float32)
+            imu = ImuBatch(np.asarray(self._imu_t[:k], np.float64), acc, gyro)
+            del self._imu_t[:k], self._imu_rows[:k]
+        scan = extrinsic = None
+        if with_scan:
+            del self._scan_t[0]
+            scan = self._scans.pop(0)
+            if self.frames is not None:
+                extrinsic = self.frames.lookup(self.base_frame, scan.frame, scan.stamp_s)
+                if extrinsic is None:
+                    self.counts["no_extrinsic"] += 1
+        self.cutoff_s = end if self.cutoff_s is None else max(self.cutoff_s, end)
+        return Cycle(poses, imu, scan, extrinsic, end)
