@@ -1,0 +1,89 @@
+"""`arte ros ...`: ARTE as a live ROS1 node."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.console import Console
+
+from arte.core.errors import ArteError
+
+app = typer.Typer(help="ARTE on a robot: the live ROS1 node.", no_args_is_help=True)
+console = Console()
+
+
+def _fail(exc: BaseException) -> None:
+    Console(stderr=True).print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code=2)
+
+
+def load_yaml(path: Path) -> dict[str, Any]:
+    """A settings file: a mapping (empty file: no settings)."""
+    import yaml
+
+    from arte.core.errors import InputError
+
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise InputError(f"--config {path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise InputError(f"--config {path}: not YAML ({exc})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise InputError(
+            f"--config {path}: expected a mapping of settings, got {type(data).__name__}"
+        )
+    return data
+
+
+def _deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = (
+            _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+        )
+    return out
+
+
+@app.command(
+    "node",
+    context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
+)
+def node(
+    ctx: typer.Context,
+    config: Path | None = typer.Option(
+        None, "--config", help="YAML settings (NodeSettings layout); ROS parameters override it."
+    ),
+    name: str = typer.Option("arte", help="Node name."),
+) -> None:
+    """Run ARTE on live topics: PointCloud2, Imu, Odometry and tf in; costmap, uncertainty
+    (nav_msgs/OccupancyGrid) and /diagnostics out; ~save_state service. ROS remappings and
+    private parameters (`_arte/method:=er`) may follow."""
+    from arte.core.settings import from_mapping
+    from arte.ros._rospy import ros_module
+
+    try:
+        rospy = ros_module("rospy")
+        file_settings = load_yaml(config) if config is not None else {}
+        rospy.init_node(name, argv=[sys.argv[0], *ctx.args], disable_signals=False)
+        try:
+            params = rospy.get_param("~")
+        except KeyError:
+            params = {}
+        params = {k: v for k, v in dict(params).items() if k != "resolved"}  # our own output
+        from arte.ros.node import ArteNode, NodeSettings, settings_dump
+
+        settings = from_mapping(NodeSettings, _deep_merge(file_settings, dict(params)))
+        arte_node = ArteNode(settings)
+    except ArteError as exc:
+        _fail(exc)
+        return
+    rospy.set_param("~resolved", settings_dump(settings))
+    rospy.on_shutdown(arte_node.stop)
+    arte_node.start()
+    rospy.spin()
