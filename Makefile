@@ -10,7 +10,7 @@ $(STAMP): pyproject.toml constraints.txt
 	@command -v $(PYTHON) >/dev/null || { echo "need $(PYTHON) on PATH"; exit 1; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[sim,ocl,ros,bench,dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[sim,ocl,ros,bench,dev,viz]'
 	touch $(STAMP)
 
 demo: $(STAMP)
