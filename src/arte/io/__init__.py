@@ -1,0 +1,1 @@
+"""Readers and writers of files that outlive a run (recorded logs, visualisation logs)."""
