@@ -120,6 +120,8 @@ def test_unwritable_outputs_fail_first_in_one_line(tmp_path: Path) -> None:
         (["navigate", "--out", str(blocker / "nav")], "--out"),
         (["navigate", "--offline", str(tmp_path / "nope.pt"), "--out", str(tmp_path)], "no such"),
         (["navigate", "--env", "env9", "--out", str(tmp_path)], "unknown environment"),
+        (["navigate", "--rerun", str(blocker / "n.rrd"), "--out", str(tmp_path)], "--rerun"),
+        (["navigate", "--rerun", str(tmp_path / "n.txt"), "--out", str(tmp_path)], ".rrd"),
     ]
     for args, match in cases:
         code, out, err = _arte(*args)

@@ -1,5 +1,6 @@
 """Rerun logs: what is logged is what the file holds (read back with Rerun's own reader), the
-target is checked before anything is written."""
+target is checked before anything is written, and a short closed loop logs its scans,
+costmaps and trajectory."""
 
 from __future__ import annotations
 
@@ -151,3 +152,28 @@ def test_without_rerun_the_error_says_what_to_install(
     with pytest.raises(DependencyError, match="pip install rerun-sdk"):
         RerunLog(tmp_path / "run.rrd")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_short_navigation_logs_scans_costmaps_and_trajectory(tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    from arte.experiments.navigate import NavigateConfig, navigate
+    from arte.pipeline import Arte, ArteConfig
+    from tests.sim.conftest import flat_world
+
+    world = flat_world()
+    world.goal = (2.0, 0.0)
+    arte = Arte(ArteConfig(method="mean", robot=world.robot.geometry()))
+    target = tmp_path / "nav.rrd"
+    try:
+        with RerunLog(target) as log:
+            res = navigate(world, arte, replace(NavigateConfig(), max_time_s=3.0), rerun=log)
+    finally:
+        arte.close()
+    assert res.reason == "timeout"
+    rows = read_rrd(target)
+    assert rows["world/points"] == arte.scans
+    # at most one costmap per second of simulated time (3 s, plus the first)
+    assert 1 <= rows["world/costmap"] == rows["world/uncertainty"] <= 4
+    assert rows["world/robot"] == len(res.odom_xy)
+    assert 3 <= rows["world/trajectory"] <= 5
+    assert rows.get("world/plan", 0) >= 1

@@ -266,8 +266,14 @@ def navigate(
     max_time: float = typer.Option(180.0, min=1.0, help="Simulated seconds before a timeout."),
     out: Path = typer.Option(Path("runs/navigate"), help="Folder of summary.json, imu.npz, PNG."),
     cache: Path = typer.Option(Path("runs/cache"), help="Cache of the offline samples."),
+    rerun: Path | None = typer.Option(
+        None,
+        help="Also write a Rerun log (FILE.rrd: scans, costmaps, trajectory; needs rerun-sdk); "
+        "open it with `rerun FILE.rrd`.",
+    ),
 ) -> None:
     """Drive start to goal: ARTE's costmap, RRTx on the global costmap, MPPI along the path."""
+    import contextlib
     import sys
     from dataclasses import replace
 
@@ -279,14 +285,23 @@ def navigate(
     if offline is not None and not offline.is_file():
         raise InputError(f"--offline {offline}: no such file")
     cfg = replace(NavigateConfig(), max_time_s=max_time)
-    with Progress(console=console) as bar:
-        task = bar.add_task(f"navigate {env}/{condition} {method} s{seed}", total=max_time)
-        res = run_navigation(
-            env, condition, method, seed, offline, cfg, cache,
-            progress=lambda t, total: bar.update(task, completed=t),
-        )  # fmt: skip
+    with contextlib.ExitStack() as stack:
+        log = None
+        if rerun is not None:
+            from arte.io.rerun_log import RerunLog
+
+            writable_file(rerun, "--rerun")
+            log = stack.enter_context(RerunLog(rerun))
+        with Progress(console=console) as bar:
+            task = bar.add_task(f"navigate {env}/{condition} {method} s{seed}", total=max_time)
+            res = run_navigation(
+                env, condition, method, seed, offline, cfg, cache,
+                progress=lambda t, total: bar.update(task, completed=t), rerun=log,
+            )  # fmt: skip
     res.settings["command"] = "arte " + " ".join(sys.argv[1:])
-    paths = write_navigation(res, out)
+    paths: dict[str, Path] = dict(write_navigation(res, out))
+    if rerun is not None:
+        paths["rerun"] = rerun
     pmi = res.pmi.get("top5", {}).get("z", float("nan"))
     console.print(
         f"{'success' if res.success else 'FAILED'}: {res.message} after {res.time_s:.1f} s, "

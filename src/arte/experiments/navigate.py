@@ -16,6 +16,12 @@ One run (`navigate`) is what the paper's Table II measures once:
 5. The run ends at the goal (the world's goal radius), or when the robot is stuck, flipped or
    out of time; every ending is recorded and said.
 
+With a `RerunLog` (`rerun=`, `arte navigate --rerun FILE.rrd`) each cycle also logs the scan
+as ARTE placed it in the odometry frame, the odometry pose (and so the trajectory), the
+learner's loss and the command; whenever the local costmap was refreshed, but at most once per
+`RERUN_COSTMAP_PERIOD_S` of simulated time, its cost and uncertainty layers; and the planner's
+path at every replan. Without one the loop is the same as before (one `is None` test a cycle).
+
 `write_navigation` writes `summary.json` (success, reason, time, path length, PMI table,
 samples learned, replans, per-stage timings), the IMU log (`imu.npz`), the trajectories
 (`trajectory.npz`: truth in the world frame, odometry) and `trajectory.png` (the trajectory on
@@ -32,7 +38,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -48,7 +54,13 @@ from arte.planning.global_map import GlobalCostmap, GlobalMapConfig
 from arte.planning.mppi import MPPIConfig, MPPITracker
 from arte.planning.rrtx import RRTx
 
+if TYPE_CHECKING:
+    from arte.io.rerun_log import RerunLog
+
 STAGES = ("arte", "fuse", "replan", "track", "cycle")
+RERUN_COSTMAP_PERIOD_S = 1.0
+"""Least simulated time between two costmaps in a Rerun log (a 20 Hz costmap would make a
+few-minute run a gigabyte file)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,9 +172,11 @@ def navigate(
     config: NavigateConfig | None = None,
     seed: int = 0,
     progress: Callable[[float, float], None] | None = None,
+    rerun: RerunLog | None = None,
 ) -> NavigationResult:
     """Drive `world`'s robot from its start to its goal with `arte` (an `Arte`) making the
-    costmap, RRTx planning and MPPI tracking (see the module docstring)."""
+    costmap, RRTx planning and MPPI tracking (see the module docstring); `rerun` logs the
+    run (the caller opens and closes it)."""
     cfg = config or NavigateConfig()
     robot = world.robot.geometry()
     extrinsic = world.lidar_extrinsic
@@ -181,6 +195,26 @@ def navigate(
     reason: str | None = None
     t_sim = 0.0
     fresh = [gmap.costmap()]  # the global costmap as of the latest fuse (one copy per fuse)
+    logged: dict[str, Any] = {"scan": None, "costmap_s": -math.inf}  # what `rerun` last got
+
+    def log_cycle(rerun: RerunLog, out: Any, res: Any, cmd: tuple[float, float]) -> None:
+        scan = arte.last_scan_map
+        if scan is not None and scan is not logged["scan"]:  # a cycle that took a scan
+            rerun.points(scan)
+            logged["scan"] = scan
+        rerun.pose(out.odom)
+        t = out.time_s
+        if (
+            res.costmap_updated
+            and arte.costmap is not None
+            and t - logged["costmap_s"] >= RERUN_COSTMAP_PERIOD_S - 1e-9
+        ):
+            rerun.costmap(arte.costmap, t, z_m=out.odom.position[2] - robot.base_height_m)
+            logged["costmap_s"] = t
+        if res.step is not None:
+            rerun.scalar("learning/loss", res.step.loss, t)
+        rerun.scalar("cmd/v_mps", cmd[0], t)
+        rerun.scalar("cmd/omega_radps", cmd[1], t)
 
     def cycle(cmd: tuple[float, float]) -> None:
         nonlocal odom, reason, t_sim
@@ -203,6 +237,8 @@ def navigate(
         t_sim = out.time_s
         if out.done:
             reason = out.reason
+        if rerun is not None:
+            log_cycle(rerun, out, res, cmd)
 
     # 1. wait for the first costmap
     t_start = world.time_s
@@ -236,6 +272,8 @@ def navigate(
             stats["replan"].add((time.perf_counter() - t0) * 1e3)
             replans += 1
             last_replan = now
+            if rerun is not None:
+                rerun.plan(planner.path(), now, z_m=odom.position[2] - robot.base_height_m)
         if now - last_track >= cfg.track_period_s - 1e-9 or cmd == (0.0, 0.0):
             t0 = time.perf_counter()
             try:
@@ -322,9 +360,11 @@ def run_navigation(
     config: NavigateConfig | None = None,
     cache_dir: str | Path = "runs/cache",
     progress: Callable[[float, float], None] | None = None,
+    rerun: RerunLog | None = None,
 ) -> NavigationResult:
     """`navigate` in a registered environment: builds the world and ARTE (the Off model from
-    `offline`, or trained on the cached offline tour of the same env and seed)."""
+    `offline`, or trained on the cached offline tour of the same env and seed); `rerun` as in
+    `navigate`."""
     from arte.experiments.drive import robot_geometry
     from arte.experiments.learnability import cached_offline_model
     from arte.pipeline.arte import Arte, configure_threads, load_offline
@@ -343,7 +383,7 @@ def run_navigation(
         )
     arte = Arte(acfg, off)
     try:
-        res = navigate(world, arte, config, seed=seed, progress=progress)
+        res = navigate(world, arte, config, seed=seed, progress=progress, rerun=rerun)
     finally:
         arte.close()
     res.settings.update({"env": env, "condition": condition, "method": method, "seed": seed})
