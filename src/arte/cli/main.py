@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.progress import Progress, TaskID
 
 from arte import __version__
-from arte.cli import bench, sim
+from arte.cli import bag, bench, sim
 from arte.cli.paths import writable_dir, writable_file
 
 app = typer.Typer(
@@ -19,6 +19,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
+app.add_typer(bag.app, name="bag")
 app.add_typer(bench.app, name="bench")
 app.add_typer(sim.app, name="sim")
 console = Console()

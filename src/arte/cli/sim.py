@@ -1,4 +1,4 @@
-"""`arte sim ...`: preview a world, check the simulator's speed and sensor rates."""
+"""`arte sim ...`: preview a world, check the simulator's speed and sensor rates, record a bag."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ from arte.cli.paths import writable_dir, writable_file
 from arte.core.errors import ArteError
 
 app = typer.Typer(
-    help="The MuJoCo simulator: environments, preview, speed check.", no_args_is_help=True
+    help="The MuJoCo simulator: environments, preview, speed check, bag recording.",
+    no_args_is_help=True,
 )
 console = Console()
 
@@ -135,3 +136,44 @@ def learnability(
         _fail(exc)
         return
     console.print(md.read_text())
+
+
+@app.command()
+def record(
+    out: Path = typer.Option(
+        ..., help="Bag to write: run.bag (ROS1), run.mcap or run.db3 (ROS2), or a folder name."
+    ),
+    env: str = typer.Option("env2", help="Environment: env1, env2 or env3."),
+    condition: str = typer.Option("online", help="Condition: offline or online."),
+    seconds: float = typer.Option(30.0, min=0.1, help="Simulated seconds to drive."),
+    seed: int = typer.Option(0, help="Seed of the terrain and the noise."),
+    overwrite: bool = typer.Option(False, help="Replace an existing bag."),
+) -> None:
+    """Drive the scripted tour and record what the robot senses (LiDAR, IMU, odometry, TF) as a
+    ROS bag under RELLIS-3D's topic names (see docs/bags.md). ARTE does not run."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from arte.experiments.record import record as run_record
+
+    try:
+        with Progress(
+            TextColumn("[bold]recording[/bold] {task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed:.1f}/{task.total:.1f} s simulated"),
+            TimeElapsedColumn(),
+            console=console,
+        ) as bar:
+            task = bar.add_task(f"{env}/{condition} -> {out}", total=seconds)
+            res = run_record(
+                out, env, condition, seconds, seed, overwrite=overwrite,
+                progress=lambda t, total: bar.update(task, completed=t),
+            )  # fmt: skip
+    except ArteError as exc:
+        _fail(exc)
+        return
+    console.print(
+        f"wrote {res.path}: {res.sim_time_s:.1f} s simulated"
+        + (f", ended by {res.reason}" if res.reason != "time" else "")
+    )
+    for topic, n in sorted(res.counts.items()):
+        console.print(f"  {topic:<28} {n:>7,} messages", highlight=False)
