@@ -238,3 +238,23 @@ def test_undecodable_messages_are_skipped_and_counted(tmp_path: Path, name: str)
     poses = [odometry_to_pose(m.msg) for m in iter_messages(path, counter=counter)]
     assert [p.position[0] for p in poses] == [0.0, 1.0, 2.0]
     assert counter == {"skipped": 1, f"skipped:{ODOM}": 1}
+
+
+def test_rosbags_lives_only_in_io_and_io_imports_only_core() -> None:
+    import ast
+
+    src = Path(__file__).resolve().parents[2] / "src" / "arte"
+    for py in src.rglob("*.py"):
+        for node in ast.walk(ast.parse(py.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                parts = name.split(".")
+                if parts[0] == "rosbags":
+                    assert py.parent.name == "io", f"{py} imports rosbags"
+                if py.parent.name == "io" and parts[0] == "arte" and len(parts) > 1:
+                    assert parts[1] in ("core", "io"), f"{py} imports {name}"
