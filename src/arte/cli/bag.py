@@ -11,9 +11,7 @@ from rich.table import Table
 
 from arte.core.errors import ArteError
 
-app = typer.Typer(
-    help="ROS bags: what a bag holds (and, later, run ARTE on one).", no_args_is_help=True
-)
+app = typer.Typer(help="ROS bags: what a bag holds, and ARTE run over one.", no_args_is_help=True)
 console = Console()
 
 
@@ -58,3 +56,93 @@ def info(
     for role, topic in chosen.items():
         console.print(f"--{role:<7} {topic or '[red]none of the type[/red]'}", highlight=False)
     console.print(process_command(bag, chosen), highlight=False, soft_wrap=True, markup=False)
+
+
+@app.command()
+def process(
+    bag: Path = typer.Argument(
+        ..., help="The bag: file.bag, file.mcap, file.db3 or a rosbag2 folder."
+    ),
+    points: str | None = typer.Option(
+        None, help="PointCloud2 topic [default: /os1_cloud_node/points]."
+    ),
+    imu: str | None = typer.Option(None, help="Imu topic [default: /imu/data]."),
+    odom: str | None = typer.Option(None, help="Odometry topic [default: /odometry/filtered]."),
+    method: str | None = typer.Option(None, help="mean, off, ft, er, mir or eru [default: eru]."),
+    offline: Path | None = typer.Option(None, help="Off model (arte offline --out); not for mean."),
+    config: Path | None = typer.Option(
+        None, help="YAML settings, the node's layout (robot geometry under arte.robot, ...)."
+    ),
+    out: Path = typer.Option(Path("runs/bag"), help="Folder of dataset, costmaps, state, summary."),
+    snapshot_every: float = typer.Option(
+        10.0, min=0.1, help="Costmap snapshot every N bag seconds."
+    ),
+    rerun: Path | None = typer.Option(
+        None, help="Also log points, costmap, trajectory to FILE.rrd."
+    ),
+) -> None:
+    """Run ARTE over a bag as the live node would: self-supervised dataset, costmap snapshots
+    (PNG + npz), learned state and summary.json in --out."""
+    import sys
+    from dataclasses import replace
+
+    from rich.progress import Progress
+
+    from arte.cli.paths import writable_dir, writable_file
+    from arte.cli.ros import load_yaml
+    from arte.core.settings import from_mapping
+    from arte.experiments.bag import process_bag, rerun_logger, snapshot_writer, write_bag_run
+    from arte.pipeline import load_offline
+    from arte.ros.node import NodeSettings
+
+    log = None
+    try:
+        settings = from_mapping(NodeSettings, load_yaml(config) if config else {})
+        topics = replace(
+            settings.topics,
+            **{k: v for k, v in {"points": points, "imu": imu, "odom": odom}.items() if v},
+        )
+        cfg = settings.arte if method is None else replace(settings.arte, method=method)
+        off_path = offline or (Path(settings.offline) if settings.offline else None)
+        if cfg.method != "mean" and off_path is None:
+            from arte.core.errors import InputError
+
+            raise InputError(
+                f"--method {cfg.method} needs the Off model: --offline FILE (arte offline --out), "
+                f"or --method mean"
+            )
+        off = load_offline(off_path) if cfg.method != "mean" and off_path else None
+        writable_dir(out)
+        if rerun is not None:
+            from arte.io.rerun_log import RerunLog
+
+            writable_file(rerun, "--rerun")
+            log = RerunLog(rerun, application_id="arte-bag")
+        on_cycle = rerun_logger(log) if log is not None else None
+        with Progress(console=console) as bar:
+            task = bar.add_task(f"{bag.name} {cfg.method}", total=None)
+            run = process_bag(
+                bag, topics, cfg, off, settings.base_frame, settings.stream, snapshot_every,
+                progress=lambda done, total: bar.update(task, completed=done, total=total),
+                on_cycle=on_cycle, on_snapshot=snapshot_writer(out),
+            )  # fmt: skip
+        paths = write_bag_run(run, out, "arte " + " ".join(sys.argv[1:]))
+    except ArteError as exc:
+        _fail(exc)
+        return
+    finally:
+        if log is not None:
+            log.close()
+    s = run.summary()
+    events = {k: v for k, v in s["events"].items() if v}
+    console.print(
+        f"{s['cycles']} cycles, {s['scans']} scans, {s['samples']} samples, "
+        f"{s['learning_steps']} learning steps in {s['wall_s']:.1f} s; "
+        f"cycle p95 {s['cycle_ms']['p95']:.1f} ms",
+        highlight=False,
+    )
+    console.print(
+        "events: " + (", ".join(f"{k} {v}" for k, v in sorted(events.items())) or "none"),
+        highlight=False,
+    )
+    console.print(f"wrote {', '.join(str(p) for p in paths.values())}", highlight=False)

@@ -177,3 +177,4 @@ def record(
     )
     for topic, n in sorted(res.counts.items()):
         console.print(f"  {topic:<28} {n:>7,} messages", highlight=False)
+    console.print(f"robot settings for `--config`: {res.settings}", highlight=False)

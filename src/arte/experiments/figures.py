@@ -35,6 +35,18 @@ def _costmap_ax(ax: plt.Axes, cm: Costmap, title: str, path_xy: np.ndarray | Non
     return im
 
 
+def costmap_figure(
+    cm: Costmap, path: Path, title: str, trajectory: np.ndarray | None = None
+) -> Path:
+    """One costmap (odometry frame) with the constraint map and an (N, 2) trajectory, as PNG."""
+    fig, ax = plt.subplots(figsize=(6, 5.4))
+    im = _costmap_ax(ax, cm, title, trajectory)
+    fig.colorbar(im, ax=ax, label="C_r (0 easiest); grey unknown, violet lethal")
+    ax.set_xlabel("x (m, odom)")
+    ax.set_ylabel("y (m, odom)")
+    return save_figure(fig, path)
+
+
 def demo_figures(
     out: Path,
     env: str,

@@ -44,6 +44,31 @@ class RecordResult:
     counts: dict[str, int] = field(default_factory=dict)
     sim_time_s: float = 0.0
     reason: str | None = None
+    settings: Path | None = None
+    """The settings file beside the bag (`settings_path`): the simulated robot's geometry in
+    the layout `arte bag process --config` and `arte ros node --config` read."""
+
+
+def settings_path(bag: str | Path) -> Path:
+    """`run.bag` -> `run.arte.yaml` (beside the bag; for a rosbag2 folder `run`, beside it)."""
+    p = Path(bag)
+    stem = p.name[: -len(p.suffix)] if p.suffix in (".bag", ".mcap", ".db3") else p.name
+    return p.with_name(f"{stem}.arte.yaml")
+
+
+def write_settings(bag: str | Path, world: World) -> Path:
+    """Write the robot's geometry beside the bag (see `RecordResult.settings`)."""
+    import yaml
+
+    from arte.core.io import atomic_write_bytes
+    from arte.core.settings import to_mapping
+
+    text = (
+        "# ARTE settings for this recording (arte bag process --config / arte ros node --config):\n"
+        "# the simulated robot's geometry; the other settings keep their defaults.\n"
+        + yaml.safe_dump({"arte": {"robot": to_mapping(world.robot.geometry())}}, sort_keys=False)
+    )
+    return atomic_write_bytes(settings_path(bag), text.encode())
 
 
 def _twist(prev: Pose | None, pose: Pose) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
@@ -133,7 +158,7 @@ def record(
                 reason = step.reason
                 break
         counts = dict(bag.counts)
-    return RecordResult(Path(out), counts, world.time_s - t0, reason)
+    return RecordResult(Path(out), counts, world.time_s - t0, reason, write_settings(out, world))
 
 
 def damage_bag(

@@ -196,6 +196,7 @@ class RerunLog:
         self._traj_dirty = False
         self._last_pose_s = 0.0
         self._closed = False
+        self._costmap_logged_s = -math.inf
         clean_stale_temps(target)
         self._tmp = target.parent / f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
         rec = rr.RecordingStream(application_id, recording_id=recording_id)
@@ -225,6 +226,25 @@ class RerunLog:
         t = _stamp(stamp_s, what)
         self._rec.set_time(TIMELINE, duration=t)
         return t
+
+    def cycle(
+        self,
+        stamp_s: float,
+        pose: Pose | None = None,
+        scan: PointCloud | None = None,
+        costmap: Costmap | None = None,
+        costmap_period_s: float = 1.0,
+    ) -> None:
+        """One loop cycle: the latest pose, the scan as placed (odom frame), and the costmap
+        (with its uncertainty) if at least `costmap_period_s` of stamp time has passed since
+        the last one logged (a costmap is large; the loop refreshes it at the scan rate)."""
+        if pose is not None:
+            self.pose(pose)
+        if scan is not None:
+            self.points(scan, stamp_s)
+        if costmap is not None and stamp_s - self._costmap_logged_s >= costmap_period_s:
+            self.costmap(costmap, stamp_s)
+            self._costmap_logged_s = stamp_s
 
     def points(self, cloud: PointCloud, stamp_s: float | None = None) -> None:
         """Log a scan under "world/points" at `stamp_s` (default the cloud's stamp).

@@ -50,6 +50,8 @@ class StreamConfig:
         max_pending_s: poses and IMU samples older than this behind the newest stamp are
             dropped from the buffers (counted): bounded memory when a stream never comes.
         max_pending_scans: scans waiting at most; the oldest beyond is dropped (counted).
+        gap_s: a stream silent for this long (stamp time) between two messages is a gap,
+            counted as "gap_<kind>" (a dropout, a bag cut).
     """
 
     scan_wait_s: float = 0.5
@@ -57,9 +59,10 @@ class StreamConfig:
     max_clock_jump_s: float = 5.0
     max_pending_s: float = 10.0
     max_pending_scans: int = 20
+    gap_s: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("scan_wait_s", "idle_cycle_s", "max_clock_jump_s", "max_pending_s"):
+        for name in ("scan_wait_s", "idle_cycle_s", "max_clock_jump_s", "max_pending_s", "gap_s"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"StreamConfig.{name} must be a finite number > 0, got {v!r}")
@@ -185,7 +188,7 @@ class CycleAssembler:
         self.base_frame = base_frame
         self.frames = frames
         self.counts: Counter[str] = Counter()
-        """Events: "late_<kind>", "overflow_<kind>", "clock_reset", "scan_without_odom",
+        """Events: "late_<kind>", "overflow_<kind>", "gap_<kind>", "clock_reset", "scan_without_odom",
         "scan_without_imu", "no_extrinsic", "idle_cycle"."""
         self.received: Counter[str] = Counter()
         self._reset()
@@ -219,6 +222,9 @@ class CycleAssembler:
             self._first_s = stamp_s
         if self.cutoff_s is not None and stamp_s < self.cutoff_s:
             self.counts[f"late_{kind}"] += 1
+        last = self.latest.get(kind)
+        if last is not None and stamp_s - last > self.config.gap_s:
+            self.counts[f"gap_{kind}"] += 1
         self.latest[kind] = max(self.latest.get(kind, -math.inf), stamp_s)
 
     def push_pose(self, pose: Pose) -> None:

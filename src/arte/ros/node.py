@@ -292,12 +292,9 @@ class ArteNode:
 
     def _log_rerun(self, c: Cycle, updated: bool) -> None:
         assert self.rerun is not None
-        for p in c.poses[-1:]:
-            self.rerun.pose(p)
-        if c.scan is not None and self.arte.last_scan_map is not None:
-            self.rerun.points(self.arte.last_scan_map, c.end_s)
-        if updated and self.arte.costmap is not None:
-            self.rerun.costmap(self.arte.costmap, c.end_s)
+        scan = self.arte.last_scan_map if c.scan is not None else None
+        cm = self.arte.costmap if updated else None
+        self.rerun.cycle(c.end_s, c.poses[-1] if c.poses else None, scan, cm)
 
     def _maybe_publish(self, now: float, idle: bool) -> None:
         if self._version == self._published_version or self.arte.costmap is None:
