@@ -1,0 +1,41 @@
+"""Sensor data in and out: ROS message layouts (no ROS needed), bags (rosbags only here), Rerun logs."""
+
+from arte.io.pointcloud2 import (
+    FLOAT32,
+    FLOAT64,
+    INT8,
+    INT16,
+    INT32,
+    UINT8,
+    UINT16,
+    UINT32,
+    CloudLayout,
+    PointCloud2Error,
+    PointField,
+    cloud_dtype,
+    encode_points,
+    read_fields,
+    read_points,
+    read_xyz,
+    safe_read_xyz,
+)
+
+__all__ = [
+    "FLOAT32",
+    "FLOAT64",
+    "INT8",
+    "INT16",
+    "INT32",
+    "UINT8",
+    "UINT16",
+    "UINT32",
+    "CloudLayout",
+    "PointCloud2Error",
+    "PointField",
+    "cloud_dtype",
+    "encode_points",
+    "read_fields",
+    "read_points",
+    "read_xyz",
+    "safe_read_xyz",
+]
