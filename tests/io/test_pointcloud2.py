@@ -60,7 +60,7 @@ def oracle(msg: Any, names: tuple[str, ...], skip_nans: bool) -> np.ndarray:
             base = v * msg.row_step + u * msg.point_step
             rows.append([fn(data, base + off)[0] for fn, off in unpack])
     # through float64, exact for every PointField type, so one rounding to float32
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore", invalid="ignore"):  # signalling NaNs of random bytes
         out = np.array(rows, dtype=np.float64).astype(np.float32)
     if skip_nans:
         out = out[np.isfinite(out).all(axis=1)]
@@ -390,18 +390,24 @@ def random_layout(
     with the names to read: x, y, z and the scalar extras, shuffled."""
     extras = list(rng.choice(_EXTRAS, size=int(rng.integers(0, 5)), replace=False))
     names = ["x", "y", "z", *extras]
+    driver_like = rng.random() < 0.4  # x, y, z first, one type, evenly spaced (0, 4, 8 ...)
     specs = {}
+    common = int(rng.choice([7, 7, 8]))
     for n in names:
         if n in _XYZ:
             dt = int(rng.integers(1, 9)) if rng.random() < 0.1 else int(rng.choice([7, 7, 8]))
-            specs[n] = (dt, 1)
+            specs[n] = (common if driver_like else dt, 1)
         else:
             specs[n] = (int(rng.integers(1, 9)), int(rng.integers(1, 4)))
+    order_names = [str(n) for n in rng.permutation(names)]
+    gap = int(rng.integers(0, 6))
+    if driver_like:
+        order_names = ["x", "y", "z", *(n for n in order_names if n not in _XYZ)]
     fields, offset = [], 0
-    for n in rng.permutation(names):
-        offset += int(rng.integers(0, 6))
-        dt, count = specs[str(n)]
-        fields.append(PointField(str(n), offset, dt, count))
+    for n in order_names:
+        offset += gap if driver_like and n in ("y", "z") else int(rng.integers(0, 6))
+        dt, count = specs[n]
+        fields.append(PointField(n, offset, dt, count))
         offset += _SIZE[dt] * count
     point_step = offset + int(rng.integers(0, 8))
     row_step = width * point_step + int(rng.integers(0, 10))
@@ -491,7 +497,9 @@ def test_encode_points_round_trips(shape, extra_types, big, row_padding, seed):
     rng = np.random.default_rng(seed)
     pts = rng.normal(size=(height * width, 3)).astype(np.float32)
     pts[rng.random(len(pts)) < 0.1, 0] = np.nan
-    extra = {k: (rng.normal(size=len(pts)) * 100).astype(t) for k, t in extra_types.items()}
+    extra = {
+        k: _values(rng, pc._DATATYPE_OF[np.dtype(t)], len(pts)) for k, t in extra_types.items()
+    }
     lay = encode_points(pts, extra, big_endian=big, height=height, row_padding=row_padding)
     assert len(lay.data) == lay.height * lay.row_step
     np.testing.assert_array_equal(read_points(lay, skip_nans=False), pts)
@@ -506,76 +514,73 @@ def test_encode_points_round_trips(shape, extra_types, big, row_padding, seed):
 _HUGE = [2**31, 2**40, 10**9, 50_000_001, 2**63]
 
 
-@st.composite
-def corruptions(draw: st.DrawFn) -> SimpleNamespace:
-    """A valid non-empty layout with one to three lies told about it."""
-    msg, _ = draw(_layouts(1))
+_LIES = (
+    "truncate",
+    "point_step",
+    "row_step",
+    "width",
+    "height",
+    "drop",
+    "datatype",
+    "count",
+    "offset",
+    "duplicate",
+    "huge",
+    "data_type",
+    "endianness",
+)
+
+
+def corrupt(msg: SimpleNamespace, lies: list[str], seed: int) -> SimpleNamespace:
+    """`msg` with the given lies told about it (their values drawn from `seed`)."""
+    rng = np.random.default_rng(seed)
     m = SimpleNamespace(**vars(msg))
     m.fields = list(m.fields)
     raw = bytes(m.data)
-    for _ in range(draw(st.integers(1, 3))):
-        kind = draw(
-            st.sampled_from(
-                [
-                    "truncate",
-                    "point_step",
-                    "row_step",
-                    "width",
-                    "height",
-                    "drop",
-                    "datatype",
-                    "count",
-                    "offset",
-                    "duplicate",
-                    "huge",
-                    "data_type",
-                    "endianness",
-                ]
-            )
-        )
+
+    def pick(options: list[Any]) -> Any:
+        return options[int(rng.integers(len(options)))]
+
+    for kind in lies:
         if kind == "truncate":
-            raw = raw[: draw(st.integers(0, max(len(raw) - 1, 0)))]
+            raw = raw[: int(rng.integers(0, max(len(raw), 1)))]
             m.data = raw
         elif kind in ("point_step", "row_step", "width", "height"):
-            old = getattr(m, kind)
-            new = draw(
-                st.one_of(
-                    st.integers(-3, max(old, 0) + 9), st.sampled_from(_HUGE), st.just(-(2**40))
-                )
-            )
-            setattr(m, kind, new)
+            old = min(max(getattr(m, kind), 0), 1000)
+            small = int(rng.integers(-3, old + 10))
+            setattr(m, kind, pick([small, small, small, *_HUGE, -(2**40)]))
         elif kind == "drop" and m.fields:
-            i = draw(st.integers(0, len(m.fields) - 1))
-            m.fields.pop(i)
+            m.fields.pop(int(rng.integers(len(m.fields))))
         elif kind in ("datatype", "count", "offset") and m.fields:
-            i = draw(st.integers(0, len(m.fields) - 1))
-            value = draw(st.sampled_from([-(2**40), -1, 0, 9, 255, 3, 2**31, *range(1, 9)]))
+            i = int(rng.integers(len(m.fields)))
+            value = pick([-(2**40), -1, 0, 9, 255, 3, 2**31, *range(1, 9)])
             m.fields[i] = m.fields[i]._replace(**{kind: value})
         elif kind == "duplicate" and m.fields:
-            f = draw(st.sampled_from(m.fields))
-            m.fields.append(f._replace(offset=draw(st.integers(0, max(m.point_step, 0) + 4))))
-        elif kind == "huge":
-            m.height, m.width = draw(st.sampled_from([(10**4, 10**4), (1, 2**40), (2**33, 2**33)]))
-        elif kind == "data_type":
-            m.data = draw(
-                st.sampled_from(
-                    [
-                        None,
-                        "abc",
-                        3.0,
-                        np.frombuffer(raw, np.uint8).astype(np.int16),
-                        [300, 1],
-                        list(raw),
-                    ]
-                )
+            f = pick(m.fields)
+            m.fields.append(
+                f._replace(offset=int(rng.integers(0, min(max(m.point_step, 0), 1000) + 5)))
             )
+        elif kind == "huge":
+            m.height, m.width = pick([(10**4, 10**4), (1, 2**40), (2**33, 2**33), (0, 2**63)])
+        elif kind == "data_type":
+            as_int16 = np.frombuffer(raw, np.uint8).astype(np.int16)
+            m.data = pick([None, "abc", 3.0, as_int16, [300, 1], list(raw), bytearray(raw)])
         elif kind == "endianness":
             m.is_bigendian = not m.is_bigendian
     return m
 
 
+# a valid non-empty layout with one to three lies told about it
+corruptions = st.builds(
+    lambda case, lies, seed: corrupt(case[0], lies, seed),
+    _layouts(1),
+    st.lists(st.sampled_from(_LIES), min_size=1, max_size=3),
+    st.integers(0, 2**32 - 1),
+)
+
+
 @settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(corruptions())
+@given(corruptions)
 def test_corrupted_messages_raise_or_decode_correctly(msg):
     try:
         got = read_xyz(msg)

@@ -219,6 +219,7 @@ class _View(NamedTuple):
     points: np.ndarray  # (height, width) structured view of the buffer, the requested fields
     height: int
     width: int
+    buffer: np.ndarray | None = None  # the validated uint8 buffer (None when empty)
 
 
 def _view(msg: object, names: Sequence[str]) -> _View:
@@ -268,23 +269,56 @@ def _view(msg: object, names: Sequence[str]) -> _View:
     points = np.ndarray(
         shape=(height, width), dtype=dtype, buffer=buf, strides=(row_step, point_step)
     )
-    return _View(points, height, width)
+    return _View(points, height, width, buf)
 
 
 def _columns(view: _View, names: Sequence[str]) -> F32:
-    """(height * width, len(names)) float32 of the named scalar fields, one strided pass each."""
-    out = np.empty((view.height, view.width, len(names)), dtype=np.float32)
-    if out.size:
-        with np.errstate(over="ignore", invalid="ignore"):
+    """(height * width, len(names)) float32 of the named scalar fields.
+
+    Fields of one type at evenly spaced offsets (x, y, z at 0, 4, 8 in most drivers) are one
+    strided view of the buffer, cast in one pass; others are cast field by field.
+    """
+    k = len(names)
+    if not view.points.size:
+        return np.empty((0, k), dtype=np.float32)
+    fields: Mapping[str, Any] = view.points.dtype.fields or {}
+    parts: list[tuple[np.dtype, int]] = [(fields[n][0], int(fields[n][1])) for n in names]
+    for n, (dt, _) in zip(names, parts, strict=True):
+        if dt.shape:
+            raise PointCloud2Error(
+                f"field {n!r} has count {dt.shape[0]}; read it with read_fields", "bad_field"
+            )
+    base, first = parts[0]
+    spacing = parts[1][1] - first if k > 1 else base.itemsize
+    uniform = spacing > 0 and all(
+        dt == base and off == first + j * spacing for j, (dt, off) in enumerate(parts)
+    )
+    with np.errstate(over="ignore", invalid="ignore"):
+        if uniform and view.buffer is not None:
+            strided = np.ndarray(
+                shape=(view.height, view.width, k),
+                dtype=base,
+                buffer=view.buffer,
+                offset=first,
+                strides=(view.points.strides[0], view.points.strides[1], spacing),
+            )
+            out = np.array(strided, dtype=np.float32, order="C")
+        else:
+            out = np.empty((view.height, view.width, k), dtype=np.float32)
             for j, n in enumerate(names):
-                col = view.points[n]
-                if col.ndim != 2:
-                    raise PointCloud2Error(
-                        f"field {n!r} has count {col.shape[-1]}; read it with read_fields",
-                        "bad_field",
-                    )
-                out[:, :, j] = col
-    return out.reshape(-1, len(names))
+                out[:, :, j] = view.points[n]
+    return out.reshape(-1, k)
+
+
+def _finite_rows(out: F32) -> F32:
+    """The rows of `out` (N, k) whose values are all finite (`out` itself when all are)."""
+    keep = np.isfinite(out[:, 0])
+    for j in range(1, out.shape[1]):
+        keep &= np.isfinite(out[:, j])
+    if keep.all():
+        return out
+    rows = np.ascontiguousarray(out).view(np.dtype((np.void, out.shape[1] * 4))).reshape(-1)
+    return rows[keep].view(np.float32).reshape(-1, out.shape[1])
 
 
 def read_points(msg: object, fields: Sequence[str] = _XYZ, skip_nans: bool = True) -> F32:
@@ -299,11 +333,7 @@ def read_points(msg: object, fields: Sequence[str] = _XYZ, skip_nans: bool = Tru
     names = list(fields)
     view = _view(msg, names)
     out = _columns(view, names)
-    if skip_nans and out.size:
-        keep = np.isfinite(out).all(axis=1)
-        if not keep.all():
-            out = out[keep]
-    return out
+    return _finite_rows(out) if skip_nans and out.size else out
 
 
 def read_xyz(msg: object) -> F32:
@@ -326,7 +356,8 @@ def read_fields(
     view = _view(msg, [*names, *_XYZ] if finite_xyz else names)
     keep: np.ndarray | None = None
     if finite_xyz and view.points.size:
-        finite = np.asarray(np.isfinite(_columns(view, _XYZ)).all(axis=1))
+        xyz = _columns(view, _XYZ)
+        finite = np.isfinite(xyz[:, 0]) & np.isfinite(xyz[:, 1]) & np.isfinite(xyz[:, 2])
         keep = None if finite.all() else finite
     out: dict[str, np.ndarray] = {}
     for n in dict.fromkeys(names):
