@@ -50,6 +50,36 @@ def mapping(
     console.print(t, width=100)
 
 
+@app.command("pointcloud")
+def pointcloud(
+    repeats: int = typer.Option(20, min=1, help="Timed decodes of each (the median is reported)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """PointCloud2 decoding of a 16 × 1024 organised scan (x, y, z, intensity, ring, time) to
+    (N, 3) float32: ours against sensor_msgs.point_cloud2.read_points on the same message."""
+    from arte.bench.pointcloud import run
+
+    res = run(repeats=repeats)
+    if as_json:
+        typer.echo(json.dumps(res))
+        return
+    t = Table(
+        title=f"PointCloud2 {res['height']} × {res['width']}, point_step {res['point_step']}, "
+        f"median of {res['repeats']}"
+    )
+    t.add_column("decoder", no_wrap=True, min_width=44)
+    t.add_column("points", justify="right")
+    t.add_column("ms", justify="right")
+    t.add_row("ours (arte.io.read_xyz)", f"{res['ours_points']:,}", f"{res['ours_ms']:.3f}")
+    t.add_row(
+        "sensor_msgs.point_cloud2.read_points → array",
+        f"{res['reference_points']:,}",
+        f"{res['reference_ms']:.2f}",
+    )
+    t.add_row("ratio (reference ÷ ours)", "", f"{res['ratio']:.1f}x")
+    console.print(t, width=100)
+
+
 @app.command("learning")
 def learning(
     steps: int = typer.Option(20, min=3, help="Timed steps per method (the median is reported)."),
