@@ -262,6 +262,10 @@ def test_malformed_messages_raise_what_is_wrong():
         counter: Counter[str] = Counter()
         assert safe_read_xyz(msg, counter) is None
         assert counter == Counter({f"pointcloud2_{reason}": 1})
+    with pytest.raises(PointCloud2Error, match="at least one field"):
+        read_points(lay, ())
+    with pytest.raises(PointCloud2Error, match="no field"):
+        read_fields(lay, ["ring"])
     with pytest.raises(PointCloud2Error, match="no attribute 'row_step'"):
         read_xyz(SimpleNamespace(**{k: v for k, v in lay._asdict().items() if k != "row_step"}))
     assert safe_read_xyz(lay) is not None and len(safe_read_xyz(lay)) == 64  # type: ignore[arg-type]

@@ -331,6 +331,8 @@ def read_points(msg: object, fields: Sequence[str] = _XYZ, skip_nans: bool = Tru
     if isinstance(fields, str):
         fields = (fields,)
     names = list(fields)
+    if not names:
+        raise PointCloud2Error("read_points needs at least one field name", "bad_field")
     view = _view(msg, names)
     out = _columns(view, names)
     return _finite_rows(out) if skip_nans and out.size else out
