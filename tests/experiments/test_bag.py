@@ -81,7 +81,7 @@ def test_a_damaged_bag_processes_to_the_end_with_the_events_counted(bags: dict[s
     # the dropped IMU: scans went on without it
     assert ev.get("gap_imu", 0) >= 2, ev
     # the clock jump back 50 s: the stream started afresh and the loop reset its pairing
-    assert ev.get("clock_reset", 0) >= 1, ev
+    assert ev.get("clock_jump", 0) >= 1, ev
     assert a.time_resets["clock"] >= 1
     # to the end: the scans after the jump were all placed
     assert a.scans >= clean.arte.scans - 16  # type: ignore[union-attr]  # the 1.5 s gap lost 15
@@ -112,7 +112,7 @@ def test_cli_bag_process_writes_dataset_costmaps_state_summary_and_rerun(
     )  # fmt: skip
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["events"]["clock_reset"] >= 1
+    assert summary["events"]["clock_jump"] >= 1
     assert summary["samples"] > 0
     data = np.load(out / "dataset.npz")
     assert data["patch"].shape[0] == summary["samples"] == len(data["cost"])

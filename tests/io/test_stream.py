@@ -130,11 +130,11 @@ def test_an_odometry_dropout_lets_scans_through_counted() -> None:
     assert sum(c.scan is not None for c in cycles) == 30
 
 
-def test_a_clock_reset_flushes_and_starts_afresh() -> None:
+def test_a_clock_jump_flushes_and_starts_afresh() -> None:
     first = _streams(1.0, t0=100.0)
     second = _streams(1.0, t0=0.0)
     cycles, a = _run(_sorted(first) + _sorted(second))
-    assert a.counts["clock_reset"] >= 1
+    assert a.counts["clock_jump"] >= 1
     assert sum(c.scan is not None for c in cycles) == 20
     assert sum(len(c.poses) for c in cycles) == 100
     ends = [c.end_s for c in cycles]

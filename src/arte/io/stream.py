@@ -13,8 +13,9 @@ live node give the same cycles, hence the same costmap:
   stream has stopped: the scan goes on without it, counted);
 - with no scan for `idle_cycle_s` of stamp time (a LiDAR dropout), a cycle of poses and IMU
   alone runs, so the supervision keeps pairing;
-- a stamp more than `max_clock_jump_s` behind its stream's latest is a clock reset (a bag looped,
-  a clock restarted): everything pending is flushed and the streams start afresh (counted);
+- a stamp more than `max_clock_jump_s` before or after its stream's latest is a clock jump (a
+  bag looped, a clock restarted or stepped, a long recording gap): everything pending is flushed
+  as cycles and the streams start afresh (counted as "clock_jump");
 - a message stamped before the last cycle's end is late: it goes into the next cycle (counted);
 - the buffers are bounded (`max_pending_s`, `max_pending_scans`): the oldest is dropped, counted.
 
@@ -46,7 +47,8 @@ class StreamConfig:
         scan_wait_s: most stamp time a scan waits, behind the newest stream, for its odometry
             and IMU.
         idle_cycle_s: with no scan for this long (stamp time), a cycle without a scan runs.
-        max_clock_jump_s: a stamp this far behind its stream's latest is a clock reset.
+        max_clock_jump_s: a stamp this far before or after its stream's latest is a clock
+            jump.
         max_pending_s: poses and IMU samples older than this behind the newest stamp are
             dropped from the buffers (counted): bounded memory when a stream never comes.
         max_pending_scans: scans waiting at most; the oldest beyond is dropped (counted).
@@ -122,7 +124,7 @@ class FrameTree:
             del stamps[0], poses[0]
 
     def clear_dynamic(self) -> None:
-        """Forget the dynamic edges (after a clock reset their stamps mean nothing)."""
+        """Forget the dynamic edges (after a clock jump their stamps mean nothing)."""
         self._dynamic.clear()
 
     def _edge(self, child: str, stamp_s: float) -> tuple[str, Pose] | None:
@@ -188,7 +190,7 @@ class CycleAssembler:
         self.base_frame = base_frame
         self.frames = frames
         self.counts: Counter[str] = Counter()
-        """Events: "late_<kind>", "overflow_<kind>", "gap_<kind>", "clock_reset", "scan_without_odom",
+        """Events: "late_<kind>", "overflow_<kind>", "gap_<kind>", "clock_jump", "scan_without_odom",
         "scan_without_imu", "no_extrinsic", "idle_cycle"."""
         self.received: Counter[str] = Counter()
         self._reset()
@@ -208,13 +210,14 @@ class CycleAssembler:
     # -- input --------------------------------------------------------------------------------
     def _check_clock(self, kind: str, stamp_s: float) -> None:
         last = self.latest.get(kind)
-        if last is not None and stamp_s < last - self.config.max_clock_jump_s:
+        jump = self.config.max_clock_jump_s
+        if last is not None and not (last - jump <= stamp_s <= last + jump):
             ready = self._ready + self._drain()
             self._reset()
             self._ready = ready
             if self.frames is not None:
                 self.frames.clear_dynamic()
-            self.counts["clock_reset"] += 1
+            self.counts["clock_jump"] += 1
 
     def _note(self, kind: str, stamp_s: float) -> None:
         self.received[kind] += 1

@@ -353,7 +353,7 @@ class ArteNode:
             "learning_steps": a.step_count,
             "loss": f"{self.last_loss:.4f}",
             "pending_samples": a.pending_samples,
-            "resets": sum(a.time_resets.values()) + events.get("clock_reset", 0),
+            "resets": sum(a.time_resets.values()) + events.get("clock_jump", 0),
             "errors": self.errors,
             "published": self.publish_count,
             "resumed": self.resumed,
