@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from arte.cli.main import app
 from arte.core.types import ImuBatch, Pose
 from arte.experiments.drive import ROAM_GOAL_RADIUS_M
-from arte.experiments.record import damage_bag, record
+from arte.experiments.record import STAMP_OFFSET_S, damage_bag, record
 from arte.io.bags import DEFAULT_TOPICS, BagError, BagWriter, bag_info, iter_messages
 from arte.io.messages import odometry_to_pose, stamp_ns, transform_to_pose
 from arte.sim import SimWorld, make_world
@@ -84,7 +84,7 @@ def test_recorded_bag_holds_what_a_robot_has(
 
 def test_recording_is_reproducible_and_offset(world: SimWorld, tmp_path: Path) -> None:
     a = record(tmp_path / "a.bag", seconds=0.5, world=world)
-    b = record(tmp_path / "b.bag", seconds=0.5, world=world, stamp_offset_s=1000.0)
+    b = record(tmp_path / "b.bag", seconds=0.5, world=world, stamp_offset_s=STAMP_OFFSET_S + 1000.0)
     ma = [m for m in iter_messages(a.path, topics=[ODOM])]
     mb = [m for m in iter_messages(b.path, topics=[ODOM])]
     assert a.counts == b.counts and len(ma) == len(mb) > 0

@@ -99,10 +99,10 @@ def test_any_interleaving_that_keeps_each_topic_in_order_gives_the_same_cycles(s
     streams = _streams(1.5)
     reference, _ = _run(_sorted(streams))
     # merge the three topics at random, each in its own order (as TCPROS delivers them),
-    # each topic delayed by up to 0.3 s of arrival jitter
+    # each topic delayed by up to 0.8 s of arrival jitter
     queues = {k: list(v) for k, v in streams.items()}
     order: list[tuple[str, object]] = []
-    delay = {k: rnd.uniform(0.0, 0.3) for k in queues}
+    delay = {k: rnd.uniform(0.0, 0.8) for k in queues}
     while any(queues.values()):
         live = [k for k in queues if queues[k]]
         k = min(live, key=lambda k: queues[k][0][0] + delay[k] + rnd.uniform(0, 0.05))
@@ -115,7 +115,7 @@ def test_any_interleaving_that_keeps_each_topic_in_order_gives_the_same_cycles(s
 def test_a_lidar_dropout_runs_cycles_without_a_scan() -> None:
     s = _streams(4.0)
     s["scan"] = [r for r in s["scan"] if not 1.0 <= r[0] < 3.0]
-    cycles, a = _run(_sorted(s))
+    cycles, a = _run(_sorted(s), StreamConfig(idle_cycle_s=0.5))
     idle = [c for c in cycles if c.scan is None]
     assert a.counts["idle_cycle"] >= 3
     assert all(c.end_s - c.poses[0].stamp_s <= 0.5 + 1e-9 for c in idle if c.poses)
@@ -123,11 +123,12 @@ def test_a_lidar_dropout_runs_cycles_without_a_scan() -> None:
 
 
 def test_an_odometry_dropout_lets_scans_through_counted() -> None:
-    s = _streams(3.0)
-    s["pose"] = [r for r in s["pose"] if not 1.0 <= r[0] < 2.0]
+    s = _streams(5.0)
+    s["pose"] = [r for r in s["pose"] if not 1.0 <= r[0] < 3.5]
     cycles, a = _run(_sorted(s))
     assert a.counts["scan_without_odom"] >= 5
-    assert sum(c.scan is not None for c in cycles) == 30
+    assert a.counts["gap_pose"] == 1
+    assert sum(c.scan is not None for c in cycles) == 50
 
 
 def test_a_clock_jump_flushes_and_starts_afresh() -> None:

@@ -102,13 +102,14 @@ class Listener:
             s.unregister()
 
 
-def _wait(pred: Any, timeout_s: float, what: str) -> None:
+def _wait(pred: Any, timeout_s: float, what: str, detail: Any = None) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if pred():
             return
         time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+    extra = f": {detail()}" if detail is not None else ""
+    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}{extra}")
 
 
 def _settle(listener: Listener, quiet_s: float = 3.0, timeout_s: float = 60.0) -> dict[str, str]:
@@ -183,7 +184,7 @@ def test_node_publishes_the_costmap_the_offline_run_gives(
             and int(d["published"]) > 0
         )
 
-    _wait(all_in, 60, "the node to take every scan")
+    _wait(all_in, 60, "the node to take every scan", listener.latest)
     d = _settle(listener)  # after the idle flush the last costmap goes out
     assert d["received_points"] == str(clouds), d
     assert d.get("dropped_queue_points") is None, d
@@ -202,7 +203,11 @@ def test_node_publishes_the_costmap_the_offline_run_gives(
     assert msg.info.origin.position.x == pytest.approx(cm.spec.origin_xy[0])
     assert msg.header.frame_id == "odom"
     live = np.asarray(msg.data, np.int8).reshape(cm.spec.shape)
-    assert (live == cost).all(), f"{(live != cost).sum()} cells differ"
+    diff = np.argwhere(live != cost)
+    assert not len(diff), (
+        f"{len(diff)} cells differ, e.g. {[(tuple(i), int(live[tuple(i)]), int(cost[tuple(i)])) for i in diff[:3]]}; "
+        f"cycles live {d['cycles']} offline {offline.cycles}; live {d}; offline events {offline.events}"
+    )
 
 
 def test_node_saves_resumes_and_survives_a_lidar_dropout(

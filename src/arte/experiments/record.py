@@ -36,6 +36,10 @@ BASE_FRAME = "base_link"
 LIDAR_FRAME = "lidar"
 
 
+STAMP_OFFSET_S = 1_700_000_000.0
+"""Default clock of a recording: Unix time 2023-11-14T22:13:20Z at the simulator's t = 0."""
+
+
 @dataclass(frozen=True, slots=True)
 class RecordResult:
     """What `record` wrote: the bag, the messages per topic, the simulated span."""
@@ -92,7 +96,7 @@ def record(
     *,
     world: World | None = None,
     overwrite: bool = False,
-    stamp_offset_s: float = 0.0,
+    stamp_offset_s: float = STAMP_OFFSET_S,
     progress: Callable[[float, float], None] | None = None,
 ) -> RecordResult:
     """Drive `env`/`condition` (seed `seed`) along `roam_path` with the scripted pure-pursuit
@@ -100,8 +104,9 @@ def record(
     (.bag, .mcap, .db3 or a folder: see `arte.io.bags`). ARTE does not run.
 
     `world`: a world to drive instead of building one (it is reset first; tests reuse one).
-    `stamp_offset_s` is added to every stamp (the simulator starts at 0 s; a real bag's clock
-    is Unix time). `progress(sim_s, seconds)` is called every control period."""
+    `stamp_offset_s` is added to every stamp: the simulator starts at 0 s, ROS1 tools refuse
+    time zero (`rosbag play` drops a message logged at 0), and a real bag's clock is Unix time;
+    the default puts the run on 2023-11-14 (`STAMP_OFFSET_S`). `progress(sim_s, seconds)` is called every control period."""
     if not (math.isfinite(seconds) and seconds > 0):
         raise InputError(f"seconds must be > 0, got {seconds!r}")
     if not (math.isfinite(stamp_offset_s) and stamp_offset_s >= 0):

@@ -127,11 +127,13 @@ def train_offline(
 
 
 def configure_threads(config: ArteConfig) -> None:
-    """Set this process's torch intra-op threads (`torch_threads`) and numba threads
-    (`map_threads`) for the loop. Process-wide, so an explicit call (the CLI, the experiment
-    runners and the ROS node make it once at start), never a side effect of building an `Arte`:
-    a program that embeds ARTE keeps its own settings unless it asks. The costmap's dense pass
-    switches to `costmap_threads` and back by itself."""
+    """Set torch's intra-op threads (`torch_threads`, process-wide) and numba's threads
+    (`map_threads`; numba's setting is per calling thread) for the loop. An explicit call (the
+    CLI, the experiment runners, and the ROS node's worker thread make it), never a side effect
+    of building an `Arte`: a program that embeds ARTE keeps its own settings unless it asks.
+    Call it on the thread that runs `Arte.process`: in another thread numba uses every core,
+    and its parallel reductions round differently. The costmap's dense pass switches to
+    `costmap_threads` and back by itself."""
     torch.set_num_threads(config.torch_threads)
     numba.set_num_threads(min(config.map_threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
 

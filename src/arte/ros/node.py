@@ -15,7 +15,9 @@ layout.
 from __future__ import annotations
 
 import contextlib
+import heapq
 import logging
+import math
 import threading
 import time
 import traceback
@@ -88,6 +90,16 @@ class NodeSettings:
         for name in ("scan_queue", "message_queue"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"NodeSettings.{name} must be >= 1, got {getattr(self, name)}")
+
+
+def _stamp_key(item: tuple[str, Any]) -> float:
+    """The header stamp of a queued message (a tf message: its first transform's), in s."""
+    kind, msg = item
+    try:
+        header = msg.transforms[0].header if kind in ("tf", "tf_static") else msg.header
+        return float(header.stamp.secs) + 1e-9 * float(header.stamp.nsecs)
+    except (AttributeError, IndexError, TypeError):
+        return -math.inf
 
 
 def occupancy_grids(costmap: Costmap) -> tuple[np.ndarray, np.ndarray]:
@@ -244,22 +256,24 @@ class ArteNode:
         with self._wake:
             if not any(self._queues.values()) and not self._stop.is_set():
                 self._wake.wait(0.05)
-            items = []
-            for kind in ("tf_static", "tf", "odom", "imu", "points"):
-                q = self._queues[kind]
-                while q:
-                    items.append((kind, q.popleft()))
-        return items
+            runs = []
+            for kind, q in self._queues.items():
+                runs.append([(kind, m) for m in q])
+                q.clear()
+        # in stamp order across the topics, as a bag is: after a stall of the worker (the
+        # first cycle compiles the map kernels) a batch holds seconds of every topic, and fed
+        # topic by topic it would cut other cycles than the bag's
+        return list(heapq.merge(*runs, key=_stamp_key))
 
     def _run(self) -> None:
+        configure_threads(self.arte.config)  # numba's thread count is per thread
         while True:
             items = self._take()
             now = time.monotonic()
             if items:
                 self._last_input = now
                 self._flushed = False
-                self.feeder.feed_all(items)
-                self._process(self.feeder.cycles())
+                self._process(self.feeder.feed_all(items))
             elif not self._flushed and (
                 now - self._last_input > self.settings.idle_flush_s or self._stop.is_set()
             ):
