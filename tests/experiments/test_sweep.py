@@ -175,6 +175,7 @@ def test_the_progress_bar_runs(tmp_path, capsys):
 
 
 @pytest.mark.ray
+@pytest.mark.xdist_group("ray")  # one local Ray cluster at a time
 @pytest.mark.timeout(240)
 def test_ray_local_cluster_runs_the_rest_and_reports_a_failure(tmp_path):
     try:

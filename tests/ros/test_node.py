@@ -5,6 +5,7 @@ dropout, saying so in its diagnostics."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import signal
 import subprocess
@@ -30,7 +31,8 @@ from arte.io.bags import bag_info
 from arte.pipeline import ArteConfig, save_offline, train_offline
 from arte.ros.node import occupancy_grids
 
-pytestmark = [pytest.mark.ros, pytest.mark.sim]
+# one worker for every ROS test (one roscore, no two bags played at once)
+pytestmark = [pytest.mark.ros, pytest.mark.sim, pytest.mark.xdist_group("ros")]
 
 ARTE = Path(sys.executable).with_name("arte")
 SECONDS = 12.0
@@ -228,7 +230,8 @@ def test_node_saves_resumes_and_survives_a_lidar_dropout(
             drop_topic=("/os1_cloud_node/points", start + 4.0, start + 7.0),
         )
     listener = Listener(rospy)
-    proc = start_node(run_files["config"], f"_state:={state}")
+    rrd = tmp / "node.rrd"
+    proc = start_node(run_files["config"], f"_state:={state}", f"_rerun:={rrd}")
     _wait_ready(rospy, proc)
     _play(damaged)
     _wait(lambda: int(listener.latest().get("learning_steps", 0)) > 0, 60, "learning")
@@ -251,6 +254,12 @@ def test_node_saves_resumes_and_survives_a_lidar_dropout(
     proc.wait(30)
     assert proc.returncode == 0, Path(proc.log_path).read_text()[-3000:]
     assert state.stat().st_mtime_ns >= saved_at
+    # the Rerun log, closed at shutdown, reads back
+    if importlib.util.find_spec("rerun") is not None:
+        from arte.io.rerun_log import read_rrd
+
+        rows = read_rrd(rrd)
+        assert rows.get("world/points", 0) > 50 and rows.get("world/costmap", 0) > 2, rows
     # resume on start
     listener.status.clear()
     proc2 = start_node(run_files["config"], f"_state:={state}")
@@ -273,3 +282,16 @@ def test_node_refuses_a_state_file_that_does_not_fit(
     )  # fmt: skip
     assert out.returncode == 2, out.stdout + out.stderr
     assert "bad_state.pt" in out.stderr
+
+
+def test_nested_private_parameters_reach_the_settings(
+    roscore: str, run_files: dict[str, Any]
+) -> None:
+    # a misspelt nested ARTE setting given as `_arte/methd:=er` is refused by name: the
+    # command-line parameter went through the parameter server into the settings
+    out = subprocess.run(
+        [str(ARTE), "ros", "node", "--config", str(run_files["config"]), "__name:=arte_typo", "_arte/methd:=er"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "unknown setting(s) ['methd']" in out.stderr

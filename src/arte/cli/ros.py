@@ -60,6 +60,9 @@ def node(
         None, "--config", help="YAML settings (NodeSettings layout); ROS parameters override it."
     ),
     name: str = typer.Option("arte", help="Node name."),
+    rerun: Path | None = typer.Option(
+        None, help="Log points, costmap, uncertainty and trajectory to FILE.rrd (or ~rerun)."
+    ),
 ) -> None:
     """Run ARTE on live topics: PointCloud2, Imu, Odometry and tf in; costmap, uncertainty
     (nav_msgs/OccupancyGrid) and /diagnostics out; ~save_state service. ROS remappings and
@@ -78,7 +81,12 @@ def node(
         params = {k: v for k, v in dict(params).items() if k != "resolved"}  # our own output
         from arte.ros.node import ArteNode, NodeSettings, settings_dump
 
-        settings = from_mapping(NodeSettings, _deep_merge(file_settings, dict(params)))
+        merged = _deep_merge(file_settings, dict(params))
+        if rerun is not None:
+            from arte.cli.paths import writable_file
+
+            merged["rerun"] = str(writable_file(rerun, "--rerun"))
+        settings = from_mapping(NodeSettings, merged)
         arte_node = ArteNode(settings)
     except ArteError as exc:
         _fail(exc)

@@ -9,6 +9,7 @@ from tests.conftest import require_or_skip
 
 
 @pytest.mark.ray
+@pytest.mark.xdist_group("ray")  # one local Ray cluster at a time
 @pytest.mark.timeout(240)
 def test_two_tasks_two_seeds_through_a_local_two_cpu_ray_cluster(tmp_path):
     try:
