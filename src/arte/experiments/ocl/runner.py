@@ -40,6 +40,7 @@ from arte.experiments.ocl.datasets import (
     load_mnist5k,
 )
 from arte.experiments.ocl.stream import DomainIncrementalStream, build_stream, stream_from_core50
+from arte.experiments.paired import paired_table, pooled_lines
 from arte.experiments.sweep import ResultStore
 from arte.experiments.sweep import run_sweep as run_specs
 from arte.learning.learners import ONLINE_LEARNERS
@@ -340,43 +341,22 @@ def paired_lines(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]]) -
         return []
     new = methods[-1]
     acc = {
-        (s.corruption, s.memory, s.seed, s.method): 100.0 * results[s.key()]["final_accuracy"]
+        (f"{s.corruption} {s.memory}", s.seed, s.method): 100.0 * results[s.key()]["final_accuracy"]
         for s in specs
         if s.key() in results
     }
-    cells = list(dict.fromkeys((s.corruption, s.memory) for s in specs))
+    cells = list(dict.fromkeys(f"{s.corruption} {s.memory}" for s in specs))
+    seeds = sorted({s.seed for s in specs})
+    rows, every = paired_table(acc, new, methods[:-1], cells, seeds)
     out = [
         "",
         f"Paired by seed: {new.upper()}'s final accuracy minus each other method's (points; "
         "mean over the seeds both finished, n = pairs):",
         "",
-        "| cell | " + " | ".join(f"{new.upper()} − {m.upper()}" for m in methods[:-1]) + " |",
-        "|---|" + "---|" * (len(methods) - 1),
+        *rows,
+        "",
     ]
-    every: dict[str, list[float]] = {m: [] for m in methods[:-1]}
-    for c, mem in cells:
-        row = []
-        for m in methods[:-1]:
-            d = [
-                acc[(c, mem, seed, new)] - acc[(c, mem, seed, m)]
-                for seed in sorted({s.seed for s in specs})
-                if (c, mem, seed, new) in acc and (c, mem, seed, m) in acc
-            ]
-            every[m] += d
-            row.append(f"{np.mean(d):+.2f} n={len(d)}" if d else "—")
-        out.append(f"| {c} {mem} | " + " | ".join(row) + " |")
-    out.append("")
-    for m, d in every.items():
-        if len(d) < 2:
-            continue
-        arr = np.asarray(d)
-        se = arr.std(ddof=1) / math.sqrt(len(arr))
-        out.append(
-            f"- {new.upper()} − {m.upper()} over all {len(arr)} pairs: {arr.mean():+.2f} points "
-            f"(standard error {se:.2f}); {new.upper()} higher in {(arr > 0).sum()}, "
-            f"lower in {(arr < 0).sum()}, equal in {(arr == 0).sum()}."
-        )
-    return out
+    return out + pooled_lines(every, new, "points")
 
 
 def write_summary(
