@@ -116,6 +116,75 @@ def choose_places(
     return np.asarray(pts), labels
 
 
+def probe_truth(
+    world: Any,
+    places: np.ndarray,
+    config: Any,
+    progress: Callable[[int, int], None] | None = None,
+) -> np.ndarray:
+    """(N,) felt cost at (N, 2) world `places`, probed in a copy of `world` (the module
+    docstring's step 2): the robot crosses each place along the costmap's heading convention
+    (`config`, an `ArteConfig`: its first heading, mapped to the world) and C_r is measured over
+    the label's window with the label's own measure. A crossing with too few IMU samples in the
+    window (the robot bounced off a stone and crossed fast or sideways) is probed again over
+    1 m; still unmeasured: NaN (left out of every method's score alike). +inf: not crossable."""
+    from arte.sim.probe import ProbeConfig, felt_cost_map
+    from arte.supervision.cost import felt_cost
+
+    heading_world = world.odom_origin.yaw_rad + config.costmap.headings_rad[0]
+    measure = partial(felt_cost, config=config.supervision.felt)
+    truth = felt_cost_map(
+        world,
+        places=places,
+        yaw_rad=heading_world,
+        config=ProbeConfig(length_m=config.supervision.window_m),
+        measure=measure,
+        progress=progress,
+    ).astype(np.float64)
+    bad = np.flatnonzero(np.isnan(truth))
+    if bad.size:
+        truth[bad] = felt_cost_map(
+            world, places=places[bad], yaw_rad=heading_world,
+            config=ProbeConfig(length_m=1.0), measure=measure,
+        ).astype(np.float64)  # fmt: skip
+    return truth
+
+
+def truth_levels(truth: np.ndarray, bins: Any) -> np.ndarray:
+    """The probe's felt cost on the class scale of `bins` (class / (K - 1)); +inf (not
+    crossable) and NaN (unmeasured) kept."""
+    level = np.where(np.isnan(truth), np.nan, np.inf)
+    fin = np.isfinite(truth)
+    level[fin] = bins.classify(truth[fin]) / (bins.k - 1)
+    return level
+
+
+def world_grid_map(world: Any) -> Any:
+    """An empty `GridMap` in the odometry frame that covers the whole of `world` (with a 2 m
+    margin): the map of everything seen, for scoring a model over every place."""
+    from arte.mapping.config import GridMapConfig
+    from arte.mapping.gridmap import GridMap
+
+    center = world.odom_origin.inverse().transform_points(np.zeros((1, 3)))[0]
+    hx, hy = world.terrain.half_extent_m
+    return GridMap(
+        GridMapConfig(size_m=2 * max(hx, hy) + 4.0), center_xy=(float(center[0]), float(center[1]))
+    )
+
+
+def read_places(cm: Any, odom_places: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cost, lethal) of costmap `cm` at (N, 2) odometry-frame places: cost NaN where the
+    costmap does not know the place or it lies outside, lethal False outside."""
+    rc = cm.spec.world_to_index(odom_places)
+    inside = cm.spec.contains(rc)
+    pred = np.full(len(odom_places), np.nan)
+    lethal = np.zeros(len(odom_places), bool)
+    r, c = rc[inside, 0], rc[inside, 1]
+    pred[inside] = np.where(cm.unknown[r, c], np.nan, cm.cost[r, c])
+    lethal[inside] = cm.lethal[r, c]
+    return pred, lethal
+
+
 def _num(v: float) -> float | str | None:
     return float(v) if math.isfinite(v) else ("inf" if v > 0 else None)
 
@@ -188,13 +257,9 @@ def run_case(
     from arte.costmap.build import mean_costmap, model_costmap
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
     from arte.experiments.learnability import collect_sets
-    from arte.mapping.config import GridMapConfig
-    from arte.mapping.gridmap import GridMap
     from arte.pipeline.arte import Arte, configure_threads, make_model, train_offline
     from arte.pipeline.config import ArteConfig
     from arte.sim import make_world
-    from arte.sim.probe import ProbeConfig, felt_cost_map
-    from arte.supervision.cost import felt_cost
     from arte.supervision.generator import Sample
 
     say = progress or (lambda stage, done, total: None)
@@ -212,26 +277,10 @@ def run_case(
     places, strata = choose_places(world.routes, config.places_per_env, seed)
 
     # Truth first: it does not depend on any model.
-    heading_world = world.odom_origin.yaw_rad + base.costmap.headings_rad[0]
     say(f"{env} s{seed}: probing", 0, len(places))
-    measure = partial(felt_cost, config=base.supervision.felt)
-    truth = felt_cost_map(
-        world,
-        places=places,
-        yaw_rad=heading_world,
-        config=ProbeConfig(length_m=base.supervision.window_m),
-        measure=measure,
-        progress=lambda d, n: say(f"{env} s{seed}: probing", d, n),
-    ).astype(np.float64)
-    # A crossing with too few IMU samples in the window (the robot bounced off a stone and
-    # crossed fast or sideways) is probed again over 1 m; still unmeasured: NaN, counted and
-    # left out of every method's score alike.
-    bad = np.flatnonzero(np.isnan(truth))
-    if bad.size:
-        truth[bad] = felt_cost_map(
-            world, places=places[bad], yaw_rad=heading_world,
-            config=ProbeConfig(length_m=1.0), measure=measure,
-        ).astype(np.float64)  # fmt: skip
+    truth = probe_truth(
+        world, places, base, progress=lambda d, n: say(f"{env} s{seed}: probing", d, n)
+    )
 
     lap("probe")
     # The Off model from the offline tour (cached samples).
@@ -244,12 +293,7 @@ def run_case(
     lap("offline")
     # One online drive; the stream recorded cycle by cycle.
     recorder = Arte(replace(base, method="mean"))
-    gmap_center = world.odom_origin.inverse().transform_points(np.zeros((1, 3)))[0]
-    hx, hy = world.terrain.half_extent_m
-    gmap = GridMap(
-        GridMapConfig(size_m=2 * max(hx, hy) + 4.0),
-        center_xy=(float(gmap_center[0]), float(gmap_center[1])),
-    )
+    gmap = world_grid_map(world)
     per_cycle: list[list[Sample]] = []
     path = roam_path(world)
     seen = 0
@@ -283,9 +327,7 @@ def run_case(
         np.column_stack([places, np.zeros(len(places))])
     )[:, :2]
 
-    truth_level = np.where(np.isnan(truth), np.nan, np.inf)
-    fin = np.isfinite(truth)
-    truth_level[fin] = off.bins.classify(truth[fin]) / (off.bins.k - 1)
+    truth_level = truth_levels(truth, off.bins)
     result = CaseResult(
         env, seed, places, strata, truth, truth_level, samples_online=seen,
         drive_s=log.sim_time_s,
@@ -314,13 +356,7 @@ def run_case(
                 model = learner.model
                 result.steps[method] = [(st.loss, st.entropy) for st in learner.steps]
             cm = model_costmap(model, cn, known, lethal, lay.spec, cfg.costmap)
-        rc = cm.spec.world_to_index(odom_places)
-        inside = cm.spec.contains(rc)
-        pred = np.full(len(places), np.nan)
-        plethal = np.zeros(len(places), bool)
-        r, c = rc[inside, 0], rc[inside, 1]
-        pred[inside] = np.where(cm.unknown[r, c], np.nan, cm.cost[r, c])
-        plethal[inside] = cm.lethal[r, c]
+        pred, plethal = read_places(cm, odom_places)
         result.pred[method] = pred
         result.pred_lethal[method] = plethal
         if keep_costmaps:

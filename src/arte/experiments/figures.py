@@ -47,6 +47,44 @@ def costmap_figure(
     return save_figure(fig, path)
 
 
+def costmap_panels(
+    panels: Sequence[tuple[Costmap, str, np.ndarray | None, np.ndarray | None]],
+    path: Path,
+    title: str,
+) -> Path:
+    """Costmaps side by side (Fig. 5's layout), each with its constraint map (violet), an
+    (N, 2) trajectory and (start, goal) marks, all in that costmap's frame; one colour bar.
+
+    Args:
+        panels: (costmap, panel title, trajectory or None, (2, 2) start and goal or None).
+        path: the PNG to write.
+        title: the figure's title.
+    """
+    n = len(panels)
+    if n == 0:
+        raise ValueError("costmap_panels needs at least one panel")
+    fig, axes = plt.subplots(1, n, figsize=(6.2 * n, 5.6), squeeze=False)
+    im = None
+    for ax, (cm, name, traj, marks) in zip(axes[0], panels, strict=True):
+        im = _costmap_ax(ax, cm, name, None)
+        if traj is not None and len(traj):
+            ax.plot(traj[:, 0], traj[:, 1], "-", color="white", lw=2.4)
+            ax.plot(traj[:, 0], traj[:, 1], "-", color="crimson", lw=1.3, label="driven")
+        if marks is not None and len(marks) == 2:
+            ax.plot(*marks[0], "o", color="white", mec="k", label="start")
+            ax.plot(*marks[1], "*", color="gold", mec="k", ms=14, label="goal")
+        ax.set_xlabel("x (m, odom)")
+        ax.set_ylabel("y (m, odom)")
+        ax.set_aspect("equal")
+        ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
+    assert im is not None
+    fig.colorbar(
+        im, ax=list(axes[0]), shrink=0.8, label="C_r (0 easiest); grey unknown, violet lethal"
+    )
+    fig.suptitle(title)
+    return save_figure(fig, path)
+
+
 def demo_figures(
     out: Path,
     env: str,

@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing
+import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -66,6 +67,13 @@ def _key(env: str, condition: str, seed: int, samples: int) -> str:
     return f"{env}-{condition}-s{seed}-n{samples}-{h}"
 
 
+def cache_key(env: str, condition: str, seed: int, samples: int) -> str:
+    """The file stem of a cached set of `env` / `condition` / `seed` with `samples` samples: it
+    holds a hash of the environment's parameters and the supervision settings, so a changed
+    simulator or label collects anew (other per-world caches, e.g. the probe's truth, reuse it)."""
+    return _key(env, condition, seed, samples)
+
+
 def _collect_one(args: tuple[str, str, int, int, str]) -> str:
     env, condition, seed, samples, path = args
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, collect_offline
@@ -75,7 +83,9 @@ def _collect_one(args: tuple[str, str, int, int, str]) -> str:
     data, _ = collect_offline(world, samples, seed)
     if not data:
         raise InputError(f"no samples collected in {env}/{condition} seed {seed}")
-    tmp = Path(path + ".tmp.npz")
+    # a name of its own: two processes collecting the same set (Ray workers of a sweep) each
+    # write their own file; the identical results replace one another atomically
+    tmp = Path(f"{path}.{os.getpid()}.tmp.npz")
     np.savez_compressed(
         tmp,
         patches=np.stack([s.patch for s in data]).astype(np.float32),
@@ -135,13 +145,16 @@ def cached_offline_model(
     config: ArteConfig,
     samples: int = 500,
     cache_dir: str | Path = "runs/cache",
+    first: int | None = None,
 ) -> OfflineModel:
     """The Off model of `env` / `seed`: trained with `config` on the offline tour's samples
-    (collected once, then read from the cache)."""
+    (collected once, then read from the cache); `first` trains on only the first that many of
+    them (quick checks that reuse the cached set)."""
     from arte.pipeline.arte import train_offline
 
     sets = collect_sets([env], ["offline"], [seed], samples, cache_dir)
-    return train_offline(sets[(env, "offline", seed)].to_samples(), config)
+    data = sets[(env, "offline", seed)].to_samples()
+    return train_offline(data if first is None else data[:first], config)
 
 
 def _stack(sets: Sequence[SampleSet]) -> tuple[np.ndarray, np.ndarray]:

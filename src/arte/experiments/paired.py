@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Hashable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
-Values = Mapping[tuple[Hashable, Hashable, str], float]
+Values = Mapping[tuple[Any, Any, str], float]
 
 
 def differences(

@@ -354,6 +354,11 @@ def _fmt(iv: Interval) -> str:
     return f"{iv.estimate:.2f} [{iv.low:.2f}, {iv.high:.2f}]"
 
 
+def format_interval(iv: Interval) -> str:
+    """'0.42 [0.31, 0.55]' (two decimals; 'n/a' where undefined), as the reports print it."""
+    return _fmt(iv)
+
+
 def _md_cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
