@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.progress import Progress, TaskID
 
 from arte import __version__
-from arte.cli import bag, bench, ros, sim
+from arte.cli import bag, bench, experiment, ros, sim
 from arte.cli.paths import writable_dir, writable_file
 
 app = typer.Typer(
@@ -21,6 +21,7 @@ app = typer.Typer(
 )
 app.add_typer(bag.app, name="bag")
 app.add_typer(bench.app, name="bench")
+app.add_typer(experiment.app, name="experiment")
 app.add_typer(sim.app, name="sim")
 app.add_typer(ros.app, name="ros")
 console = Console()

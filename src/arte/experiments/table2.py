@@ -507,13 +507,15 @@ class Metric:
     lower_is_better: bool = True
     success_only: bool = False
     fmt: str = ".3f"
+    rate: bool = False
+    """A 0/1 number: the table shows 'successes/runs', the paired differences the rate's."""
 
 
 PMI_ROWS = tuple(
     Metric(f"{PMI_LABELS[m]} {c}", ("pmi", m, c)) for m in PMI_METRICS for c in COMPONENTS
 )
 NAV_ROWS = (
-    Metric("success (1 = goal)", ("success",), lower_is_better=False, fmt=".2f"),
+    Metric("success (runs that reached the goal)", ("success",), False, fmt=".2f", rate=True),
     Metric("time s (successful runs)", ("time_s",), success_only=True, fmt=".1f"),
     Metric("path length m (successful runs)", ("path_length_m",), success_only=True, fmt=".1f"),
 )
@@ -628,8 +630,11 @@ def _metric_table(study: _Study, env: str, rows: Sequence[Metric]) -> list[str]:
         for m in methods:
             vals = study.values(env, m, metric)
             expected = study.expected[(env, m)]
-            cells.append(_mean_std(vals, metric.fmt, expected))
             arr = _finite(vals)
+            if metric.rate:
+                cells.append(f"{int(arr.sum())}/{arr.size}" if arr.size else "—")
+            else:
+                cells.append(_mean_std(vals, metric.fmt, expected))
             means.append(float(arr.mean()) if arr.size else math.nan)
         cells = _bold_best(cells, means, metric.lower_is_better)
         lines.append(f"| {metric.name} | " + " | ".join(cells) + " |")
@@ -834,6 +839,12 @@ def write_table2(
         "",
         *cm_lines,
         "",
+        "Per trial (mean (std) over the trials of each run's own score):",
+        "",
+    ]
+    for env in study.envs:
+        lines += [f"### {env}", "", *_metric_table(study, env, COSTMAP_ROWS), ""]
+    lines += [
         "## Model accuracy after the run, on samples never learned from",
         "",
         "The online (adaptation) and offline (forgetting) tours of the held-out world (seed "
@@ -843,7 +854,7 @@ def write_table2(
         "",
     ]
     for env in study.envs:
-        lines += [f"### {env}", "", *_metric_table(study, env, (*COSTMAP_ROWS, *ACCURACY_ROWS)), ""]
+        lines += [f"### {env}", "", *_metric_table(study, env, ACCURACY_ROWS), ""]
     paired, paired_doc = _paired_lines(study)
     if paired:
         lines += [

@@ -1,0 +1,160 @@
+"""Table II: the spec, the report on synthetic results, and two short runs through Ray."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from arte.core.errors import ConfigError
+from arte.experiments.table2 import (
+    RESULT_VERSION,
+    Table2Spec,
+    run_study,
+    store,
+    study_specs,
+    write_table2,
+)
+from arte.metrics.pmi import COMPONENTS
+from tests.conftest import require_or_skip
+
+PLACES = 10
+
+
+def _record(spec: Table2Spec, z_top5: float, success: bool = True) -> dict[str, Any]:
+    """A stored run record of the shape `run_table2` returns, with chosen numbers."""
+    rng = np.random.default_rng(spec.trial * 31 + len(spec.method))
+    pmi = {
+        m: {c: z_top5 * f for c in COMPONENTS}
+        for m, f in (("max", 2.0), ("top1", 1.5), ("top5", 1.0))
+    }
+    truth = np.linspace(0, 1, PLACES)
+    pred = np.clip(truth + rng.normal(0, 0.2, PLACES), 0, 1)
+    side = {
+        "spearman": {"estimate": 0.5, "low": 0.1, "high": 0.8},
+        "mae": {"estimate": 0.2, "low": 0.1, "high": 0.3},
+        "pred": pred.tolist(),
+        "pred_lethal": [False] * PLACES,
+    }
+    acc = {"accuracy": 0.3, "mae": 0.2, "spearman": 0.4, "n": 500}
+    return {
+        "version": RESULT_VERSION,
+        "key": spec.key(),
+        "spec": spec.identity(),
+        "env": spec.env,
+        "method": spec.method,
+        "trial": spec.trial,
+        "success": success,
+        "reason": "goal" if success else "timeout",
+        "time_s": 60.0 + spec.trial,
+        "path_length_m": 40.0,
+        "pmi": pmi,
+        "costmap": {"truth_level": truth.tolist(), "final": side, "planner": side},
+        "accuracy": {"after_run": {"online_heldout": acc, "offline_heldout": acc}},
+        "maps": None,
+        "wall_s": {"total": 100.0},
+    }
+
+
+def test_the_spec_names_its_settings_and_refuses_bad_ones() -> None:
+    s = Table2Spec("env2", "eru", 3)
+    assert s.key() == "env2-eru-t3" and s.holdout_seed == 4
+    assert "cache_dir" not in s.identity() and "out_dir" not in s.identity()
+    quick = Table2Spec("env2", "mean", 0, online_samples=40, max_time_s=4.0, places=10)
+    assert quick.key() == "env2-mean-t0-on40-T4-p10"
+    specs = study_specs(2, ["env1", "env2"], ["off", "eru"])
+    assert [s.key() for s in specs[:4]] == [
+        "env1-off-t0",
+        "env1-eru-t0",
+        "env2-off-t0",
+        "env2-eru-t0",
+    ]
+    for bad in ({"method": "sgd"}, {"places": 15}, {"online_samples": 501}, {"trial": -1}):
+        with pytest.raises(ConfigError):
+            Table2Spec(**{"env": "env2", "method": "eru", "trial": 0, **bad})  # type: ignore[arg-type]
+
+
+def test_the_report_lays_out_table_ii_counts_a_failed_run_and_pairs_by_trial(
+    tmp_path: Path,
+) -> None:
+    specs = study_specs(3, ["env1", "env2"], ["mean", "off", "eru"], places=PLACES)
+    # ARTE's top-5 % z is 1.0 below Off's in every trial: the paired difference is exactly -1
+    z = {"mean": 3.0, "off": 4.0, "eru": 3.0}
+    failed = "env2-off-t2-p10"
+    results = {
+        s.key(): _record(s, z[s.method] + 0.5 * s.trial, success=s.trial != 1 or s.method != "mean")
+        for s in specs
+        if s.key() != failed
+    }
+    paths = write_table2(
+        results, tmp_path, specs, failures={failed: "Traceback\nInputError: boom"}, command="arte x"
+    )
+    md = paths["md"].read_text()
+    assert "Runs finished: 17 of 18; failed: 1; not run yet: 0" in md
+    assert f"- {failed}: failed: InputError: boom" in md
+    # the paper's rows and columns, per env
+    assert "## env1" in md and "## env2" in md
+    assert "| Metric | Mean | Off | ARTE |" in md
+    for row in ("PMI-Max z", "PMI-abs-Top1% roll", "PMI-abs-Top5% yaw"):
+        assert f"| {row} |" in md
+    # mean (std) over the three trials: 3.0, 3.5, 4.0 -> 3.500 (0.500); bold is the row's best
+    env1 = md.split("## env1")[1].split("## env2")[0]
+    top5z = next(line for line in env1.splitlines() if line.startswith("| PMI-abs-Top5% z |"))
+    assert top5z == "| PMI-abs-Top5% z | **3.500 (0.500)** | 4.500 (0.500) | **3.500 (0.500)** |"
+    # env2's Off lost a trial: its cell says n=2
+    env2 = md.split("## env2")[1].split("## Navigation")[0]
+    assert "4.250 (0.354) n=2" in env2
+    # navigation: success counted, time over successful runs only
+    assert "| success (runs that reached the goal) | 2/3 | **3/3** | **3/3** |" in md
+    assert "| time s (successful runs) | **61.0 (1.4) n=2** |" in md  # trial 1 timed out
+    assert "| endings | goal 2, timeout 1 | goal 3 | goal 3 |" in md
+    # paired by trial: ARTE - Off = -1 exactly in every trial; env2 has two pairs only
+    assert "| PMI-abs-Top5% z (lower better) | +0.000 ± 0.000 (n=3) | -1.000 ± 0.000 (n=3) |" in md
+    env2_paired = md.split("### ARTE − each baseline, env2")[1].split("###")[0]
+    assert "-1.000 ± 0.000 (n=2)" in env2_paired
+    assert "ARTE − Off over all 5 pairs: -1.000 PMI-abs-Top5% z" in md
+    assert "```sh\narte x\n```" in md
+    doc = json.loads(paths["json"].read_text())
+    assert doc["finished_runs"] == 17 and list(doc["failed"]) == [failed]
+    cell = doc["table2"]["env1"]["PMI-abs-Top5% z"]["ARTE"]
+    assert cell["n"] == 3 and math.isclose(cell["mean"], 3.5) and math.isclose(cell["std"], 0.5)
+    assert doc["paired_differences"]["env1"]["PMI-abs-Top5% z"]["off"] == [-1.0, -1.0, -1.0]
+    # a run not yet run (no failure given) is counted as such
+    md2 = write_table2(
+        {k: v for k, v in results.items() if "env1-eru-t0" not in k}, tmp_path, specs
+    )
+    assert "not run yet: 2" in md2["md"].read_text()
+
+
+@pytest.mark.ray
+@pytest.mark.sim
+@pytest.mark.timeout(400)
+def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    try:
+        import ray
+    except ImportError:
+        require_or_skip("ray is not installed (pip install -e '.[ocl]')")
+    cache = Path(__file__).resolve().parents[2] / "runs" / "cache"
+    if not any(cache.glob("env2-online-s1-n500-*.npz")):
+        pytest.skip(f"needs the cached env2 sample sets of seeds 0 and 1 in {cache}")
+    specs = study_specs(
+        [0], ["env2"], ["mean", "eru"], offline_samples=60, online_samples=40, max_time_s=3.0,
+        places=PLACES, n_boot=50, cache_dir=str(cache),
+    )  # fmt: skip
+    results = run_study(specs, tmp_path, workers=2, command="test", progress=False)
+    assert not ray.is_initialized()
+    assert sorted(results) == sorted(s.key() for s in specs)
+    for s in specs:
+        rec = store(tmp_path).load(s)
+        assert rec is not None and rec["reason"] == "timeout" and rec["pmi"]["top5"]["z"] > 0
+        assert len(rec["costmap"]["final"]["pred"]) == PLACES
+        assert (tmp_path / rec["maps"]).is_file()
+    eru = results["env2-eru-t0-off60-on40-T3-p10-b50"]
+    assert eru["learning_steps_before_drive"] == 4  # 40 samples, steps of 10
+    md = (tmp_path / "table2.md").read_text()
+    assert "Runs finished: 2 of 2" in md and "| Metric | Mean | ARTE |" in md
