@@ -139,22 +139,42 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
         import ray
     except ImportError:
         require_or_skip("ray is not installed (pip install -e '.[ocl]')")
-    cache = Path(__file__).resolve().parents[2] / "runs" / "cache"
-    if not any(cache.glob("env2-online-s1-n500-*.npz")):
-        pytest.skip(f"needs the cached env2 sample sets of seeds 0 and 1 in {cache}")
+    # the cached env2 tours of seeds 0 (the trial) and 1 (held out), linked into a cache of the
+    # test's own (the probe's truth is written there, not into the shared cache)
+    shared = Path(__file__).resolve().parents[2] / "runs" / "cache"
+    sets = list(shared.glob("env2-o*line-s[01]-n500-*.npz"))
+    if len(sets) < 4:
+        pytest.skip(f"needs the cached env2 sample sets of seeds 0 and 1 in {shared}")
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    for f in sets:
+        (cache / f.name).symlink_to(f)
     specs = study_specs(
         [0], ["env2"], ["mean", "eru"], offline_samples=60, online_samples=40, max_time_s=3.0,
         places=PLACES, n_boot=50, cache_dir=str(cache),
     )  # fmt: skip
-    results = run_study(specs, tmp_path, workers=2, command="test", progress=False)
+    out = tmp_path / "out"
+    results = run_study(specs, out, workers=2, command="test", progress=False)
     assert not ray.is_initialized()
     assert sorted(results) == sorted(s.key() for s in specs)
     for s in specs:
-        rec = store(tmp_path).load(s)
+        rec = store(out).load(s)
         assert rec is not None and rec["reason"] == "timeout" and rec["pmi"]["top5"]["z"] > 0
         assert len(rec["costmap"]["final"]["pred"]) == PLACES
-        assert (tmp_path / rec["maps"]).is_file()
+        assert (out / rec["maps"]).is_file()
     eru = results["env2-eru-t0-off60-on40-T3-p10-b50"]
     assert eru["learning_steps_before_drive"] == 4  # 40 samples, steps of 10
-    md = (tmp_path / "table2.md").read_text()
+    assert any(cache.glob("truth-env2-online-s0-n10-*.npz"))
+    md = (out / "table2.md").read_text()
     assert "Runs finished: 2 of 2" in md and "| Metric | Mean | ARTE |" in md
+
+
+def test_the_cli_refuses_an_unknown_method_before_any_run(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from arte.cli.main import app
+
+    args = ["experiment", "table2", "--methods", "eru,sgd", "--out", str(tmp_path / "o")]
+    res = CliRunner().invoke(app, [*args, "--cache", str(tmp_path / "c")])
+    assert res.exit_code == 2 and "sgd" in res.output
+    assert not (tmp_path / "o" / "runs").exists()
