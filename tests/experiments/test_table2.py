@@ -139,19 +139,16 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
         import ray
     except ImportError:
         require_or_skip("ray is not installed (pip install -e '.[ocl]')")
-    # the cached env2 tours of seeds 0 (the trial) and 1 (held out), linked into a cache of the
-    # test's own (the probe's truth is written there, not into the shared cache)
+    # short tours (60 samples) of env2, seeds 0 (the trial) and 1 (held out): collected into
+    # the test's own cache on a fresh machine (seconds), linked from the shared one if there
     shared = Path(__file__).resolve().parents[2] / "runs" / "cache"
-    sets = list(shared.glob("env2-o*line-s[01]-n500-*.npz"))
-    if len(sets) < 4:
-        pytest.skip(f"needs the cached env2 sample sets of seeds 0 and 1 in {shared}")
     cache = tmp_path / "cache"
     cache.mkdir()
-    for f in sets:
+    for f in shared.glob("env2-o*line-s[01]-n60-*.npz"):
         (cache / f.name).symlink_to(f)
     specs = study_specs(
-        [0], ["env2"], ["mean", "eru"], offline_samples=60, online_samples=40, max_time_s=3.0,
-        places=PLACES, n_boot=50, cache_dir=str(cache),
+        [0], ["env2"], ["mean", "eru"], offline_samples=60, online_samples=40, set_size=60,
+        max_time_s=3.0, places=PLACES, n_boot=50, cache_dir=str(cache),
     )  # fmt: skip
     out = tmp_path / "out"
     results = run_study(specs, out, workers=2, command="test", progress=False)
@@ -162,7 +159,7 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
         assert rec is not None and rec["reason"] == "timeout" and rec["pmi"]["top5"]["z"] > 0
         assert len(rec["costmap"]["final"]["pred"]) == PLACES
         assert (out / rec["maps"]).is_file()
-    eru = results["env2-eru-t0-off60-on40-T3-p10-b50"]
+    eru = results["env2-eru-t0-off60-on40-n60-T3-p10-b50"]
     assert eru["learning_steps_before_drive"] == 4  # 40 samples, steps of 10
     assert any(cache.glob("truth-env2-online-s0-n10-*.npz"))
     md = (out / "table2.md").read_text()

@@ -93,8 +93,10 @@ class Table2Spec:
         env: env1, env2 or env3.
         method: mean, off, ft, er, mir or eru.
         trial: the seed of the run (worlds, sensors, models, planner, tracker).
-        offline_samples: the Off model's samples (first of the cached offline tour, <= 500).
+        offline_samples: the Off model's samples (first of the cached offline tour, <= set_size).
         online_samples: samples learned before the drive (first of the cached online tour).
+        set_size: samples of each cached tour (500, the paper's; a short test uses fewer, so
+            that a fresh machine collects its tours in seconds).
         max_time_s: simulated seconds before the drive ends as a timeout.
         places: places scored against the probe (a multiple of 10).
         n_boot: bootstrap resamples of the intervals.
@@ -107,6 +109,7 @@ class Table2Spec:
     trial: int
     offline_samples: int = SET_SIZE
     online_samples: int = SET_SIZE
+    set_size: int = SET_SIZE
     max_time_s: float = 180.0
     places: int = 60
     n_boot: int = 2000
@@ -121,9 +124,10 @@ class Table2Spec:
             raise ConfigError(f"unknown method {self.method!r}; choose from {', '.join(METHODS)}")
         if self.trial < 0:
             raise ConfigError(f"trial must be >= 0, got {self.trial}")
-        if not 10 <= self.offline_samples <= SET_SIZE or not 10 <= self.online_samples <= SET_SIZE:
+        n = self.set_size
+        if not 10 <= self.offline_samples <= n or not 10 <= self.online_samples <= n:
             raise ConfigError(
-                f"offline_samples and online_samples must lie in [10, {SET_SIZE}], got "
+                f"offline_samples and online_samples must lie in [10, set_size {n}], got "
                 f"{self.offline_samples}, {self.online_samples}"
             )
         if self.places < 10 or self.places % 10:
@@ -152,6 +156,8 @@ class Table2Spec:
             parts.append(f"off{self.offline_samples}")
         if self.online_samples != SET_SIZE:
             parts.append(f"on{self.online_samples}")
+        if self.set_size != SET_SIZE:
+            parts.append(f"n{self.set_size}")
         if self.max_time_s != 180.0:
             parts.append(f"T{self.max_time_s:g}")
         if self.places != 60:
@@ -347,10 +353,10 @@ def run_table2(spec: Table2Spec) -> Result:
     cfg = replace(ArteConfig(method=method, seed=seed), robot=robot_geometry(world))
     configure_threads(cfg)
     off = cached_offline_model(
-        env, seed, cfg, samples=SET_SIZE, cache_dir=spec.cache_dir, first=spec.offline_samples
+        env, seed, cfg, samples=spec.set_size, cache_dir=spec.cache_dir, first=spec.offline_samples
     )
     hold = spec.holdout_seed
-    sets = collect_sets([env], ["offline", "online"], [seed, hold], SET_SIZE, spec.cache_dir)
+    sets = collect_sets([env], ["offline", "online"], [seed, hold], spec.set_size, spec.cache_dir)
     online = sets[(env, "online", seed)]
     eval_sets = {
         "online_heldout": sets[(env, "online", hold)],
@@ -942,13 +948,15 @@ def prepare_cache(
     that parallel runs do not collect the same set at once."""
     from arte.experiments.learnability import collect_sets
 
-    by_dir: dict[str, set[tuple[str, int]]] = {}
+    by_dir: dict[tuple[str, int], set[tuple[str, int]]] = {}
     for s in specs:
-        by_dir.setdefault(s.cache_dir, set()).update({(s.env, s.trial), (s.env, s.holdout_seed)})
-    for cache, pairs in by_dir.items():
+        by_dir.setdefault((s.cache_dir, s.set_size), set()).update(
+            {(s.env, s.trial), (s.env, s.holdout_seed)}
+        )
+    for (cache, n), pairs in by_dir.items():
         for env in sorted({e for e, _ in pairs}):
             seeds = sorted({t for e, t in pairs if e == env})
-            collect_sets([env], ["offline", "online"], seeds, SET_SIZE, cache, workers, progress)
+            collect_sets([env], ["offline", "online"], seeds, n, cache, workers, progress)
 
 
 def run_study(
