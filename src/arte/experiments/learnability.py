@@ -66,6 +66,26 @@ def _key(env: str, condition: str, seed: int, samples: int) -> str:
     return f"{env}-{condition}-s{seed}-n{samples}-{h}"
 
 
+def cache_path(cache_dir: str | Path, env: str, condition: str, seed: int, samples: int) -> Path:
+    """The cache file of one sample set: `<cache_dir>/<env>-<condition>-s<seed>-n<samples>-<hash>.npz`,
+    the hash over the environment's parameters and the supervision config (a change of either
+    names another file)."""
+    return Path(cache_dir) / f"{_key(env, condition, seed, samples)}.npz"
+
+
+def load_set(path: str | Path, env: str, condition: str, seed: int) -> SampleSet:
+    """Read one cache file (`patches`, `costs`, `xy`, in stream order); InputError naming it if
+    it is missing or not a sample set."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"sample set {p} is missing")
+    try:
+        with np.load(p) as z:
+            return SampleSet(env, condition, seed, z["patches"], z["costs"], z["xy"])
+    except (OSError, KeyError, ValueError) as exc:
+        raise InputError(f"{p}: not a sample set ({exc})") from exc
+
+
 def _collect_one(args: tuple[str, str, int, int, str]) -> str:
     env, condition, seed, samples, path = args
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, collect_offline
@@ -102,7 +122,7 @@ def collect_sets(
     for env in envs:
         for cond in conditions:
             for seed in seeds:
-                path = cache / f"{_key(env, cond, seed, samples)}.npz"
+                path = cache_path(cache, env, cond, seed, samples)
                 jobs.append((env, cond, int(seed), samples, str(path)))
     todo = [j for j in jobs if not Path(j[4]).exists()]
     done = len(jobs) - len(todo)
@@ -124,8 +144,7 @@ def collect_sets(
                     progress(done, len(jobs))
     out = {}
     for env, cond, seed, _, file in jobs:
-        with np.load(file) as z:
-            out[(env, cond, seed)] = SampleSet(env, cond, seed, z["patches"], z["costs"], z["xy"])
+        out[(env, cond, seed)] = load_set(file, env, cond, seed)
     return out
 
 

@@ -23,7 +23,7 @@ import math
 import os
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -273,13 +273,45 @@ def _cell(values: list[float]) -> str:
     return f"{pct.mean():.2f} ({pct.std(ddof=1):.2f}) n={len(pct)}"
 
 
+def table3_cell(spec: Any) -> str:
+    """The column of a Table III run: its corruption and memory."""
+    return f"{spec.corruption} {spec.memory}"
+
+
+def metric_rows(
+    specs: Sequence[Any],
+    results: dict[str, dict[str, Any]],
+    metric: str,
+    cell: Callable[[Any], str] = table3_cell,
+    header: str = "Method",
+) -> list[str]:
+    """Markdown table of `metric` (a fraction, shown in %): methods as rows, the cells
+    (`cell(spec)`, in order of first appearance) as columns, mean (sample std) over the
+    finished seeds, n = number of finished seeds. Specs need `key()` and `method`; any study's
+    specs do (Table III's, the terrain study's)."""
+    cells = list(dict.fromkeys(cell(s) for s in specs))
+    methods = list(dict.fromkeys(s.method for s in specs))
+    rows = [
+        f"| {header} | " + " | ".join(cells) + " |",
+        "|---|" + "---|" * len(cells),
+    ]
+    for meth in methods:
+        values = [
+            _cell([
+                results[s.key()][metric]
+                for s in specs
+                if s.method == meth and cell(s) == c and s.key() in results
+            ])
+            for c in cells
+        ]  # fmt: skip
+        rows.append(f"| {meth.upper()} | " + " | ".join(values) + " |")
+    return rows
+
+
 def render_table(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], command: str) -> str:
     """Markdown table laid out like the paper's Table III: methods as rows, corruption ×
     memory as columns, final accuracy (%) averaged over all tasks' test sets, mean (sample std)
     over the finished seeds, n = number of finished seeds."""
-    corruptions = list(dict.fromkeys(s.corruption for s in specs))
-    memories = list(dict.fromkeys(s.memory for s in specs))
-    methods = list(dict.fromkeys(s.method for s in specs))
     seeds = sorted({s.seed for s in specs})
     dataset = specs[0].dataset if specs else "?"
     lines = [
@@ -289,28 +321,9 @@ def render_table(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], c
         f"(seeds requested: {len(seeds)}; each cell shows mean (sample std) over its n seeds).",
         "",
     ]
-
-    def metric_table(metric: str) -> list[str]:
-        rows = [
-            "| Method | " + " | ".join(f"{c} {m}" for c in corruptions for m in memories) + " |",
-            "|---|" + "---|" * (len(corruptions) * len(memories)),
-        ]
-        for meth in methods:
-            cells = [
-                _cell([
-                    results[s.key()][metric]
-                    for s in specs
-                    if (s.method, s.corruption, s.memory) == (meth, c, m) and s.key() in results
-                ])
-                for c in corruptions
-                for m in memories
-            ]  # fmt: skip
-            rows.append(f"| {meth.upper()} | " + " | ".join(cells) + " |")
-        return rows
-
-    lines += metric_table("final_accuracy")
+    lines += metric_rows(specs, results, "final_accuracy")
     lines += ["", "Mean forgetting (%, lower is better):", ""]
-    lines += metric_table("forgetting")
+    lines += metric_rows(specs, results, "forgetting")
     lines += paired_lines(specs, results)
     sps: dict[str, list[float]] = {}
     for s in specs:
@@ -331,45 +344,75 @@ def render_table(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], c
     return "\n".join(lines)
 
 
-def paired_lines(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]]) -> list[str]:
-    """Markdown: the last method against each other one, paired by (corruption, memory, seed)
-    (same initial weights and stream), final accuracy difference in points: per cell, and over
+def paired_differences(
+    specs: Sequence[Any],
+    results: dict[str, dict[str, Any]],
+    cell: Callable[[Any], str] = table3_cell,
+    metric: str = "final_accuracy",
+) -> dict[str, dict[str, list[float]]]:
+    """The last method minus each other one, in points of `metric`, paired by (cell, seed)
+    (same initial weights and stream): `{other method: {cell: [difference per seed, in seed
+    order]}}`, only the seeds both finished. Specs need `key()`, `method` and `seed`."""
+    methods = list(dict.fromkeys(s.method for s in specs))
+    if len(methods) < 2:
+        return {}
+    new = methods[-1]
+    value = {
+        (cell(s), s.seed, s.method): 100.0 * results[s.key()][metric]
+        for s in specs
+        if s.key() in results
+    }
+    cells = list(dict.fromkeys(cell(s) for s in specs))
+    seeds = sorted({s.seed for s in specs})
+    return {
+        m: {
+            c: [
+                value[(c, seed, new)] - value[(c, seed, m)]
+                for seed in seeds
+                if (c, seed, new) in value and (c, seed, m) in value
+            ]
+            for c in cells
+        }
+        for m in methods[:-1]
+    }
+
+
+def paired_lines(
+    specs: Sequence[Any],
+    results: dict[str, dict[str, Any]],
+    cell: Callable[[Any], str] = table3_cell,
+    metric: str = "final_accuracy",
+    what: str = "final accuracy",
+) -> list[str]:
+    """Markdown: the last method against each other one, paired by (cell, seed) (same initial
+    weights and stream), difference of `metric` (`what` names it) in points: per cell, and over
     all pairs with its standard error and the pairs each side won."""
     methods = list(dict.fromkeys(s.method for s in specs))
     if len(methods) < 2:
         return []
     new = methods[-1]
-    acc = {
-        (s.corruption, s.memory, s.seed, s.method): 100.0 * results[s.key()]["final_accuracy"]
-        for s in specs
-        if s.key() in results
-    }
-    cells = list(dict.fromkeys((s.corruption, s.memory) for s in specs))
+    diffs = paired_differences(specs, results, cell, metric)
+    cells = list(dict.fromkeys(cell(s) for s in specs))
     out = [
         "",
-        f"Paired by seed: {new.upper()}'s final accuracy minus each other method's (points; "
+        f"Paired by seed: {new.upper()}'s {what} minus each other method's (points; "
         "mean over the seeds both finished, n = pairs):",
         "",
         "| cell | " + " | ".join(f"{new.upper()} − {m.upper()}" for m in methods[:-1]) + " |",
         "|---|" + "---|" * (len(methods) - 1),
     ]
-    every: dict[str, list[float]] = {m: [] for m in methods[:-1]}
-    for c, mem in cells:
+    for c in cells:
         row = []
         for m in methods[:-1]:
-            d = [
-                acc[(c, mem, seed, new)] - acc[(c, mem, seed, m)]
-                for seed in sorted({s.seed for s in specs})
-                if (c, mem, seed, new) in acc and (c, mem, seed, m) in acc
-            ]
-            every[m] += d
+            d = diffs[m][c]
             row.append(f"{np.mean(d):+.2f} n={len(d)}" if d else "—")
-        out.append(f"| {c} {mem} | " + " | ".join(row) + " |")
+        out.append(f"| {c} | " + " | ".join(row) + " |")
     out.append("")
-    for m, d in every.items():
-        if len(d) < 2:
+    for m in methods[:-1]:
+        every = [v for c in cells for v in diffs[m][c]]
+        if len(every) < 2:
             continue
-        arr = np.asarray(d)
+        arr = np.asarray(every)
         se = arr.std(ddof=1) / math.sqrt(len(arr))
         out.append(
             f"- {new.upper()} − {m.upper()} over all {len(arr)} pairs: {arr.mean():+.2f} points "
@@ -444,10 +487,14 @@ __all__ = [
     "finished",
     "forgetting",
     "load_stream",
+    "metric_rows",
+    "paired_differences",
+    "paired_lines",
     "render_table",
     "run_one",
     "run_sweep",
     "store",
     "sweep_specs",
+    "table3_cell",
     "write_summary",
 ]

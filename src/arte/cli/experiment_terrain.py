@@ -1,0 +1,63 @@
+"""`arte experiment terrain-ocl`: FT, ER, MIR, ERU on the self-supervised terrain stream.
+
+`register(app)` adds the command to a typer app (the `experiment` group calls it); the study
+itself is `arte.experiments.terrain_ocl` on the sweep engine.
+"""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from arte.cli.paths import writable_dir
+
+console = Console()
+
+
+def _csv(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def terrain_ocl(
+    seeds: int = typer.Option(5, min=1, help="Seeds 0..seeds-1 (data: cache seed s % 3)."),
+    methods: str = typer.Option("ft,er,mir,eru", help="Comma-separated: ft, er, mir, eru."),
+    out: Path = typer.Option(
+        Path("results/terrain_ocl"), help="Output folder: runs/<key>.json, the report."
+    ),
+    workers: int = typer.Option(1, min=1, help="Ray CPUs (local cluster); 1: in-process."),
+    ray_address: str | None = typer.Option(None, help="Join this Ray cluster instead."),
+    cache: Path = typer.Option(Path("runs/cache"), help="Folder of the cached sample sets."),
+    inits: str = typer.Option("off,random", help="Starting models: off, random."),
+    references: bool = typer.Option(
+        True, "--references/--no-references", help="Also run the joint and gbdt references."
+    ),
+    eru_lambda: float = typer.Option(1e-4, help="ERU λ (ArteConfig.ocl's)."),
+) -> None:
+    """ERU on its own ground: the six terrain tasks (env1-3 × offline/online) as a Table III
+    stream; accuracy, forgetting, paired differences by seed. Resumable."""
+    from arte.experiments.terrain_ocl import run_study, terrain_specs
+
+    writable_dir(out)
+    specs = terrain_specs(
+        _csv(methods),
+        seeds,
+        _csv(inits),
+        references=references,
+        eru_lambda=eru_lambda,
+        cache=str(cache),
+    )
+    cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    results = run_study(specs, out, workers, ray_address, cmd)
+    console.print(f"{len(results)}/{len(specs)} runs finished; report: {out / 'terrain_ocl.md'}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add `terrain-ocl` to `app`."""
+    app.command("terrain-ocl")(terrain_ocl)
+
+
+__all__ = ["register", "terrain_ocl"]
