@@ -67,13 +67,13 @@ def _key(env: str, condition: str, seed: int, samples: int) -> str:
     return f"{env}-{condition}-s{seed}-n{samples}-{h}"
 
 
-<<<<<<< HEAD
 def cache_key(env: str, condition: str, seed: int, samples: int) -> str:
     """The file stem of a cached set of `env` / `condition` / `seed` with `samples` samples: it
     holds a hash of the environment's parameters and the supervision settings, so a changed
     simulator or label collects anew (other per-world caches, e.g. the probe's truth, reuse it)."""
     return _key(env, condition, seed, samples)
-=======
+
+
 def cache_path(cache_dir: str | Path, env: str, condition: str, seed: int, samples: int) -> Path:
     """The cache file of one sample set: `<cache_dir>/<env>-<condition>-s<seed>-n<samples>-<hash>.npz`,
     the hash over the environment's parameters and the supervision config (a change of either
@@ -92,7 +92,6 @@ def load_set(path: str | Path, env: str, condition: str, seed: int) -> SampleSet
             return SampleSet(env, condition, seed, z["patches"], z["costs"], z["xy"])
     except (OSError, KeyError, ValueError) as exc:
         raise InputError(f"{p}: not a sample set ({exc})") from exc
->>>>>>> terrain-ocl
 
 
 def _collect_one(args: tuple[str, str, int, int, str]) -> str:
