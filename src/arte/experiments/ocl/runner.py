@@ -345,6 +345,24 @@ def render_table(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], c
     return "\n".join(lines)
 
 
+def _paired_values(
+    specs: Sequence[Any],
+    results: dict[str, dict[str, Any]],
+    cell: Callable[[Any], str],
+    metric: str,
+) -> tuple[list[str], dict[tuple[str, int, str], float], list[str], list[int]]:
+    """(methods, {(cell, seed, method): 100 x metric} of the finished runs, cells, seeds)."""
+    methods = list(dict.fromkeys(s.method for s in specs))
+    value = {
+        (cell(s), s.seed, s.method): 100.0 * results[s.key()][metric]
+        for s in specs
+        if s.key() in results
+    }
+    cells = list(dict.fromkeys(cell(s) for s in specs))
+    seeds = sorted({s.seed for s in specs})
+    return methods, value, cells, seeds
+
+
 def paired_differences(
     specs: Sequence[Any],
     results: dict[str, dict[str, Any]],
@@ -354,17 +372,10 @@ def paired_differences(
     """The last method minus each other one, in points of `metric`, paired by (cell, seed)
     (same initial weights and stream): `{other method: {cell: [difference per seed, in seed
     order]}}`, only the seeds both finished. Specs need `key()`, `method` and `seed`."""
-    methods = list(dict.fromkeys(s.method for s in specs))
+    methods, value, cells, seeds = _paired_values(specs, results, cell, metric)
     if len(methods) < 2:
         return {}
     new = methods[-1]
-    value = {
-        (cell(s), s.seed, s.method): 100.0 * results[s.key()][metric]
-        for s in specs
-        if s.key() in results
-    }
-    cells = list(dict.fromkeys(cell(s) for s in specs))
-    seeds = sorted({s.seed for s in specs})
     return {
         m: {
             c: [
@@ -388,17 +399,10 @@ def paired_lines(
     """Markdown: the last method against each other one, paired by (cell, seed) (same initial
     weights and stream), difference of `metric` (`what` names it) in points: per cell, and over
     all pairs with its standard error and the pairs each side won."""
-    methods = list(dict.fromkeys(s.method for s in specs))
+    methods, acc, cells, seeds = _paired_values(specs, results, cell, metric)
     if len(methods) < 2:
         return []
     new = methods[-1]
-    acc = {
-        (cell(s), s.seed, s.method): 100.0 * results[s.key()][metric]
-        for s in specs
-        if s.key() in results
-    }
-    cells = list(dict.fromkeys(cell(s) for s in specs))
-    seeds = sorted({s.seed for s in specs})
     rows, every = paired_table(acc, new, methods[:-1], cells, seeds)
     out = [
         "",
