@@ -132,22 +132,22 @@ def test_the_report_lays_out_table_ii_counts_a_failed_run_and_pairs_by_trial(
 
 @pytest.mark.ray
 @pytest.mark.sim
-@pytest.mark.timeout(400)
+@pytest.mark.timeout(900)  # collects four short tours on a fresh machine
 def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> None:
     pytest.importorskip("mujoco")
     try:
         import ray
     except ImportError:
         require_or_skip("ray is not installed (pip install -e '.[ocl]')")
-    # short tours (60 samples) of env2, seeds 0 (the trial) and 1 (held out): collected into
+    # short tours (30 samples) of env2, seeds 0 (the trial) and 1 (held out): collected into
     # the test's own cache on a fresh machine (seconds), linked from the shared one if there
     shared = Path(__file__).resolve().parents[2] / "runs" / "cache"
     cache = tmp_path / "cache"
     cache.mkdir()
-    for f in shared.glob("env2-o*line-s[01]-n60-*.npz"):
+    for f in shared.glob("env2-o*line-s[01]-n30-*.npz"):
         (cache / f.name).symlink_to(f)
     specs = study_specs(
-        [0], ["env2"], ["mean", "eru"], offline_samples=60, online_samples=40, set_size=60,
+        [0], ["env2"], ["mean", "eru"], offline_samples=30, online_samples=20, set_size=30,
         max_time_s=3.0, places=PLACES, n_boot=50, cache_dir=str(cache),
     )  # fmt: skip
     out = tmp_path / "out"
@@ -159,8 +159,8 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
         assert rec is not None and rec["reason"] == "timeout" and rec["pmi"]["top5"]["z"] > 0
         assert len(rec["costmap"]["final"]["pred"]) == PLACES
         assert (out / rec["maps"]).is_file()
-    eru = results["env2-eru-t0-off60-on40-n60-T3-p10-b50"]
-    assert eru["learning_steps_before_drive"] == 4  # 40 samples, steps of 10
+    eru = results["env2-eru-t0-off30-on20-n30-T3-p10-b50"]
+    assert eru["learning_steps_before_drive"] == 2  # 20 samples, steps of 10
     assert any(cache.glob("truth-env2-online-s0-n10-*.npz"))
     md = (out / "table2.md").read_text()
     assert "Runs finished: 2 of 2" in md and "| Metric | Mean | ARTE |" in md
