@@ -343,19 +343,7 @@ def test_read_xyz_equals_sensor_msgs_read_points():
     }
     for big in (False, True):
         lay = encode_points(pts, extra, big_endian=big, height=4, row_padding=6)
-        msg = RosCloud(
-            height=lay.height,
-            width=lay.width,
-            fields=[
-                RosField(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
-                for f in lay.fields
-            ],
-            is_bigendian=lay.is_bigendian,
-            point_step=lay.point_step,
-            row_step=lay.row_step,
-            data=lay.data,
-            is_dense=lay.is_dense,
-        )
+        msg = lay.message(RosCloud, RosField)
         ref = np.array(
             list(pc2.read_points(msg, field_names=("x", "y", "z"), skip_nans=True)),
             dtype=np.float32,

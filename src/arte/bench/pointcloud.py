@@ -49,19 +49,7 @@ def lidar_scan(height: int = 16, width: int = 1024, seed: int = 0) -> Any:
         "time": np.tile(np.linspace(0.0, 0.1, width, dtype=np.float32), height),
     }
     lay = encode_points(pts, extra, height=height)
-    return cloud_t(
-        height=lay.height,
-        width=lay.width,
-        fields=[
-            field_t(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
-            for f in lay.fields
-        ],
-        is_bigendian=lay.is_bigendian,
-        point_step=lay.point_step,
-        row_step=lay.row_step,
-        data=lay.data,
-        is_dense=lay.is_dense,
-    )
+    return lay.message(cloud_t, field_t)
 
 
 def run(repeats: int = 20) -> dict[str, float | int]:

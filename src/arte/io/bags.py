@@ -9,7 +9,7 @@ The format follows the path, for writing and for reading:
 - ``run`` (no suffix): a rosbag2 folder as ``ros2 bag record -o run`` makes it:
   ``run/metadata.yaml`` and ``run/run.db3`` (sqlite3). Reading, a folder may hold either storage.
 
-Every bag is written under a temporary sibling (``.run.bag.partial-XXXX``) and renamed at
+Every bag is written under a temporary sibling (``.run.bag.partial-<random suffix>``) and renamed at
 close, so a failure leaves no half-written bag under the final name. An existing bag is never
 replaced unless ``overwrite=True``.
 
@@ -47,6 +47,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from arte.core.errors import InputError
 from arte.core.types import ImuBatch, PointCloud, Pose
+from arte.io.pointcloud2 import encode_points
 
 BagFormat = Literal["ros1", "ros2-mcap", "ros2-sqlite3"]
 
@@ -65,8 +66,6 @@ TOPIC_TYPES: dict[str, str] = {
 """The message type each role needs."""
 
 _TF_MSGDEF = "geometry_msgs/TransformStamped[] transforms"
-_FLOAT32 = 7  # sensor_msgs/PointField.FLOAT32
-_CLOUD_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("intensity", "<f4")])
 _NEVER = QosTime(2147483647, 4294967295)
 _LATCHED = Qos(
     QosHistory.KEEP_LAST,
@@ -273,29 +272,18 @@ class BagWriter:
         """One sensor_msgs/PointCloud2 (x, y, z, intensity float32; intensity zeros unless
         given as (N,)), in `frame_id` (default the cloud's frame), stamped `cloud.stamp_s`."""
         n = len(cloud)
-        rec = np.zeros(n, _CLOUD_DTYPE)
-        rec["x"], rec["y"], rec["z"] = cloud.points[:, 0], cloud.points[:, 1], cloud.points[:, 2]
+        values = np.zeros(n, np.float32)
         if intensity is not None:
             values = np.asarray(intensity, np.float32).reshape(-1)
             if values.shape[0] != n:
                 raise InputError(f"intensity has {values.shape[0]} values for {n} points")
-            rec["intensity"] = values
-        field = self._type("sensor_msgs/msg/PointField")
-        fields = [
-            field(name=name, offset=4 * i, datatype=_FLOAT32, count=1)
-            for i, name in enumerate(("x", "y", "z", "intensity"))
-        ]
+        lay = encode_points(cloud.points, {"intensity": values})
         ns = _ns(cloud.stamp_s, topic)
-        msg = self._type("sensor_msgs/msg/PointCloud2")(
+        msg = lay.message(
+            self._type("sensor_msgs/msg/PointCloud2"),
+            self._type("sensor_msgs/msg/PointField"),
             header=self._header(ns, frame_id or cloud.frame),
-            height=1,
-            width=n,
-            fields=fields,
-            is_bigendian=False,
-            point_step=_CLOUD_DTYPE.itemsize,
-            row_step=_CLOUD_DTYPE.itemsize * n,
-            data=rec.view(np.uint8).reshape(-1),
-            is_dense=bool(np.isfinite(cloud.points).all()),
+            data=np.frombuffer(lay.data, np.uint8),
         )
         self.write_message(topic, "sensor_msgs/msg/PointCloud2", msg, ns)
 

@@ -91,6 +91,25 @@ class CloudLayout(NamedTuple):
     data: bytes
     is_dense: bool
 
+    def message(self, cloud_cls: Any, field_cls: Any, **overrides: Any) -> Any:
+        """A PointCloud2 of the class `cloud_cls` (rospy's or a rosbags typestore's), its fields
+        of `field_cls`; `overrides` set other attributes or replace these (header, data)."""
+        body: dict[str, Any] = {
+            "height": self.height,
+            "width": self.width,
+            "fields": [
+                field_cls(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
+                for f in self.fields
+            ],
+            "is_bigendian": self.is_bigendian,
+            "point_step": self.point_step,
+            "row_step": self.row_step,
+            "data": self.data,
+            "is_dense": self.is_dense,
+        }
+        body.update(overrides)
+        return cloud_cls(**body)
+
 
 def _int(what: str, value: object, reason: str) -> int:
     if isinstance(value, bool):
