@@ -69,7 +69,7 @@ from arte.experiments.sweep import Result, ResultStore, SweepError, run_sweep
 from arte.metrics.pmi import COMPONENTS
 from arte.pipeline.config import LEARNING_METHODS, METHODS
 
-RESULT_VERSION = 1
+RESULT_VERSION = 2
 ENVS = ("env1", "env2", "env3")
 SET_SIZE = 500
 """Samples of every cached tour (offline and online) the runs read their data from."""
@@ -100,6 +100,8 @@ class Table2Spec:
         max_time_s: simulated seconds before the drive ends as a timeout.
         places: places scored against the probe (a multiple of 10).
         n_boot: bootstrap resamples of the intervals.
+        heldout: score adaptation and forgetting on the held-out seed's tours (`holdout_seed`);
+            False (the demo) skips them and their collection.
         cache_dir: the sample and truth cache (not part of the identity).
         out_dir: where `maps/<key>.npz` is written (not part of the identity; None: nowhere).
     """
@@ -113,6 +115,7 @@ class Table2Spec:
     max_time_s: float = 180.0
     places: int = 60
     n_boot: int = 2000
+    heldout: bool = True
     cache_dir: str = "runs/cache"
     out_dir: str | None = None
 
@@ -164,6 +167,8 @@ class Table2Spec:
             parts.append(f"p{self.places}")
         if self.n_boot != 2000:
             parts.append(f"b{self.n_boot}")
+        if not self.heldout:
+            parts.append("noheld")
         return "-".join(parts)
 
 
@@ -356,11 +361,16 @@ def run_table2(spec: Table2Spec) -> Result:
         env, seed, cfg, samples=spec.set_size, cache_dir=spec.cache_dir, first=spec.offline_samples
     )
     hold = spec.holdout_seed
-    sets = collect_sets([env], ["offline", "online"], [seed, hold], spec.set_size, spec.cache_dir)
+    seeds = [seed, hold] if spec.heldout else [seed]
+    sets = collect_sets([env], ["offline", "online"], seeds, spec.set_size, spec.cache_dir)
     online = sets[(env, "online", seed)]
+    heldout_sets = (
+        {"online_heldout": sets[(env, "online", hold)],
+         "offline_heldout": sets[(env, "offline", hold)]}
+        if spec.heldout else {}
+    )  # fmt: skip
     eval_sets = {
-        "online_heldout": sets[(env, "online", hold)],
-        "offline_heldout": sets[(env, "offline", hold)],
+        **heldout_sets,
         "online_learned": dataclasses.replace(
             online,
             patches=online.patches[: spec.online_samples],
@@ -449,7 +459,7 @@ def run_table2(spec: Table2Spec) -> Result:
         "env": env,
         "method": method,
         "trial": seed,
-        "holdout_seed": hold,
+        "holdout_seed": hold if spec.heldout else None,
         "success": res.success,
         "reason": res.reason,
         "message": res.message,
@@ -951,7 +961,7 @@ def prepare_cache(
     by_dir: dict[tuple[str, int], set[tuple[str, int]]] = {}
     for s in specs:
         by_dir.setdefault((s.cache_dir, s.set_size), set()).update(
-            {(s.env, s.trial), (s.env, s.holdout_seed)}
+            {(s.env, s.trial), (s.env, s.holdout_seed)} if s.heldout else {(s.env, s.trial)}
         )
     for (cache, n), pairs in by_dir.items():
         for env in sorted({e for e, _ in pairs}):

@@ -61,8 +61,15 @@ class ArteConfig:
             components' own `robot` fields are set from it (a component geometry set while
             this one is the default is refused: set this one).
         map, supervision, costmap: the components' configs.
-        ocl: the online learners: SGD lr 0.1 (Mai et al.), memory 500 (the paper's 500 online
-            samples fit whole), memory batch 10, MIR subsample 50, ERU lambda 1e-4, tau 2.
+        ocl: the online learners: SGD lr 0.03, memory 500 (the paper's 500 online samples fit
+            whole), memory batch 10, MIR subsample 50, ERU lambda 1e-4, tau 2. The rate was
+            chosen held out by seed (`scripts/online_lr.py`, results/online_lr): each learner
+            replays seed 0's 500 online samples from seed 0's Off model and is scored on seed
+            1's online and offline samples in env1-3. Mai et al.'s 0.1 (tuned for image models
+            learned from scratch) flattened the Off model's predictions within 50 steps (their
+            spread over the held-out online samples fell 3-7x) and gave every learner the worst
+            held-out Spearman; 0.03, 0.01 and 0.003 tied on Spearman, 0.03 had the lowest MAE
+            (and is the rate the image benchmark chose).
         offline: the Off model: Adam lr 1e-3, 30 epochs, batch 32. Chosen held out by seed
             within the offline condition of env1-3 (docs/arte.md): it reaches 0.66 / 0.77 /
             0.97 x the gradient-boosted reference's Spearman where the paper's plain SGD (lr 0.2,
@@ -89,7 +96,7 @@ class ArteConfig:
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     ocl: OCLConfig = field(
-        default_factory=lambda: OCLConfig(lr=0.1, memory_capacity=500, channels_last=False)
+        default_factory=lambda: OCLConfig(lr=0.03, memory_capacity=500, channels_last=False)
     )
     offline: OfflineConfig = field(
         default_factory=lambda: OfflineConfig(
