@@ -1,8 +1,9 @@
-"""The main demo end to end, on a small budget."""
+"""The main demo end to end, on a small budget: two tours, two drives, the report."""
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -13,24 +14,39 @@ pytest.importorskip("mujoco")
 from arte.cli.main import app
 
 
-def test_demo_runs_end_to_end_and_writes_its_report(tmp_path: Path) -> None:
+def test_demo_drives_off_and_arte_and_writes_its_report(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
     res = CliRunner().invoke(
         app,
-        ["demo", "--out", str(tmp_path), "--offline-samples", "40", "--online-samples", "20",
-         "--places", "10", "--cache", str(tmp_path / "cache")],
+        ["demo", "--out", str(out), "--samples", "30", "--max-time", "12", "--places", "10",
+         "--cache", str(tmp_path / "cache")],
     )  # fmt: skip
     assert res.exit_code == 0, res.output
-    report = json.loads((tmp_path / "report.json").read_text())
-    assert report["offline_samples"] == 40
-    assert report["online_samples"] >= 20
-    assert report["learning_steps"] >= 2
-    for name in ("costmaps.png", "learning_curve.png", "truth.png", "scores.png"):
-        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG", name
-    md = (tmp_path / "report.md").read_text()
-    assert "| eru |" in md and "[" in md  # the scorer's table, with intervals
-    assert set(report["scores"]) == {"off", "eru", "mean"}
-    for s in report["scores"].values():
-        assert s["n"] + s["n_unknown"] == 10  # every place scored or counted
+    report = json.loads((out / "report.json").read_text())
+    assert set(report["runs"]) == {"off", "eru"} and report["samples"] == 30
+    off, eru = report["runs"]["off"], report["runs"]["eru"]
+    assert off["learning_steps"] == 0  # Off stays frozen
+    assert eru["learning_steps"] >= 3  # 30 online samples in batches of 10, then the drive's
+    for run in (off, eru):
+        assert 0 < run["time_s"] <= 12.0 + 0.1  # a drive ends at the first control step past it
+        assert run["success"] or run["reason"] in ("timeout", "stuck", "flipped", "left_world")
+        for metric in ("max", "top1", "top5"):
+            for c in ("z", "roll", "pitch", "yaw"):
+                assert math.isfinite(run["pmi"][metric][c]) and run["pmi"][metric][c] >= 0
+        for which in ("final", "planner"):
+            cm = run["costmap"][which]
+            assert cm["n"] + cm["n_unknown"] == 10  # every place scored or counted
+    assert (out / "fig5_env2.png").read_bytes()[:4] == b"\x89PNG"
+    md = (out / "report.md").read_text()
+    assert "| PMI-abs-Top5% z |" in md and "| Off | final model" in md and "[" in md
+    # the run records are the study's (runs/<key>.json), its report beside the demo's
+    assert len(list((out / "runs").glob("env2-*-t0-*.json"))) == 2
+    assert "Runs finished: 2 of 2" in (out / "table2.md").read_text()
+
+
+def test_demo_refuses_places_not_a_multiple_of_ten(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["demo", "--out", str(tmp_path), "--places", "15"])
+    assert res.exit_code == 2 and "multiple of 10" in res.output
 
 
 def test_offline_then_run_commands(tmp_path: Path) -> None:

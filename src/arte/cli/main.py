@@ -58,17 +58,20 @@ def main(
 def demo(
     out: Path = typer.Option(Path("runs/demo"), help="Folder the pictures and the report go to."),
     env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
-    offline_samples: int = typer.Option(500, min=20, help="Samples of the offline drive."),
-    online_samples: int = typer.Option(300, min=10, help="Samples of the online drive."),
+    samples: int = typer.Option(
+        250, min=20, help="Samples of each tour: the Off model's, and ARTE's online ones."
+    ),
+    max_time: float = typer.Option(90.0, min=10.0, help="Simulated seconds a drive may take."),
     places: int = typer.Option(60, min=10, help="Places scored against the probe's truth."),
-    cache: Path = typer.Option(Path("runs/cache"), help="Cache of the offline samples."),
+    workers: int = typer.Option(2, min=1, help="Processes: the tours and drives in parallel."),
+    cache: Path = typer.Option(Path("runs/cache"), help="Cache of the tours and the truth."),
     seed: int = typer.Option(0, help="Seed of the world, the sensors and the learner."),
     mapping_only: bool = typer.Option(
         False, "--mapping-only", help="Only build a grid map of a synthetic terrain and draw it."
     ),
     scans: int = typer.Option(12, min=1, max=200, help="Scans of the --mapping-only demo."),
 ) -> None:
-    """Run ARTE in the simulator: learn env2's shift online with ERU; draw Off vs ARTE costmaps."""
+    """Off and ARTE each drive env2 from start to goal; report PMI, costmaps vs truth, Fig. 5."""
     writable_dir(out)
     if not mapping_only:
         writable_dir(cache, "--cache")
@@ -87,16 +90,28 @@ def demo(
         for p in res.images:
             console.print(f"  wrote {p}")
         return
+    import sys
+
+    from arte.core.errors import ArteError
     from arte.experiments.arte_demo import run_demo
 
-    with Progress(console=console) as bar:
-        progress = _stage_bars(bar)
-        res2 = run_demo(
-            out, env, offline_samples, online_samples, places, seed, progress, cache_dir=cache
-        )
-    r = res2.report
-    console.print((res2.out_dir / "report.md").read_text())
-    console.print(f"wrote {res2.out_dir}/ ({', '.join(r['images'])}), in {r['wall_s']:.0f} s")  # type: ignore[arg-type]
+    if places % 10:
+        raise typer.BadParameter(f"--places must be a multiple of 10, got {places}")
+    command = " ".join(["arte", *sys.argv[1:]]) if sys.argv[1:2] == ["demo"] else "arte demo"
+    try:
+        with Progress(console=console) as bar:
+            res2 = run_demo(
+                out, env, samples, max_time, places, seed, workers, cache_dir=cache,
+                progress=_stage_bars(bar), command=command,
+            )  # fmt: skip
+    except ArteError as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    from rich.markdown import Markdown
+
+    console.print(Markdown((res2.out_dir / "report.md").read_text()))
+    console.print(
+        f"wrote {res2.out_dir}/ (report.md, {res2.report['figure']}, table2.md)", markup=False
+    )
 
 
 def _csv(value: str, name: str) -> tuple[str, ...]:

@@ -1,39 +1,46 @@
-"""The main demo: ARTE learns env2's shift in the simulator (the paper's Fig. 5, for env2).
+"""The main demo (`make demo`): in env2, the Off model and ARTE each drive from start to goal.
 
-It is one case of `arte evaluate` (the same places, truth, drive and scorer), for the Mean rule,
-the Off model and ARTE (ERU):
+It is one trial of the Table II study (`arte.experiments.table2`, docs/table2.md), short:
 
-1. a scripted tour of env2's offline condition collects the self-supervised samples; the C_r
-   classes and the Off model are fitted on them;
-2. a tour of the online condition (after rain: milder) feeds ARTE, which starts from the Off
-   model and keeps learning with ERU; everything in the odometry frame;
-3. each costmap (the training footprint, over the map of everything seen online) is scored
-   against the felt cost the probe measures at 60 places chosen before any model ran, with
-   bootstrap 95 % intervals.
+1. two scripted tours, one of env2's offline condition and one of its online condition (after
+   the change), collect the self-supervised samples (C_r felt while the wheels cross the
+   patches the LiDAR saw); the probe measures the felt cost at `places` places chosen before
+   any model ran (the truth, which only scores). The three run in parallel processes and are
+   cached;
+2. the Off model learns the offline tour; ARTE starts from it and learns the online tour with
+   ERU, one sample per cycle as the live loop does;
+3. both drive env2's online world from its start to its goal at the same time (one process
+   each): RRTx plans on the costmap the method makes, MPPI tracks, ARTE keeps learning;
+4. the report (`report.md`, `report.json`) has the PMI table (the paper's Table II for one
+   env and one trial), the drive's success, time and path length, the costmaps against the
+   probe's truth with bootstrap 95 % intervals, and `fig5_<env>.png`: the trajectories on
+   the final costmaps with the constraint map.
 
-Everything lands in the output folder: the costmaps side by side (`costmaps.png`), the learning
-curve, the truth comparison, the scores (`scores.md`, `.json`, `.png`) and a report.
+The run records are those of the study (`runs/<key>.json`, `maps/`), so `arte experiment
+table2 --out <out>` can extend them, and `table2.md` is written beside the report.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import multiprocessing
+import queue
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-import numpy as np
-
+from arte.core.errors import ConfigError
 from arte.core.io import atomic_write_text
-from arte.experiments.evaluate import EvalConfig, run_case, score_cases
-from arte.experiments.scoring import POOLED, write_report
 
 Progress = Callable[[str, float, float], None]
 """progress(stage, done, total)"""
 
-DEMO_METHODS = ("off", "eru", "mean")
-LABELS = {"off": "Off", "eru": "ARTE (ERU)", "mean": "Mean"}
+DEMO_METHODS = ("off", "eru")
+LABELS = {"off": "Off", "eru": "ARTE (ERU)"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,88 +48,276 @@ class DemoResult:
     """Where the demo wrote its outputs and its headline figures."""
 
     out_dir: Path
-    report: dict[str, object]
+    report: dict[str, Any]
+
+
+def _tour(args: tuple[str, str, int, int, str]) -> str:
+    from arte.experiments.learnability import _collect_one
+
+    return _collect_one(args)
+
+
+def _truth(env: str, seed: int, places: int, cache_dir: str) -> int:
+    from arte.experiments.drive import robot_geometry
+    from arte.experiments.table2 import cached_truth
+    from arte.pipeline.config import ArteConfig
+    from arte.sim import make_world
+
+    cfg = ArteConfig(robot=robot_geometry(make_world(env, "online", seed)))
+    return len(cached_truth(env, seed, places, cfg, cache_dir)[2])
+
+
+def _drive(spec: Any, events: Any) -> dict[str, Any]:
+    from arte.experiments.table2 import run_table2
+
+    def progress(stage: str, done: float, total: float) -> None:
+        events.put((spec.method, stage, done, total))
+
+    return run_table2(spec, progress)
 
 
 def run_demo(
     out_dir: str | Path,
     env: str = "env2",
-    offline_samples: int = 500,
-    online_samples: int = 300,
+    samples: int = 250,
+    max_time_s: float = 90.0,
     places: int = 60,
     seed: int = 0,
-    progress: Progress | None = None,
+    workers: int = 2,
     cache_dir: str | Path = "runs/cache",
+    n_boot: int = 2000,
+    progress: Progress | None = None,
+    command: str = "arte demo",
 ) -> DemoResult:
-    """Run the demo (see the module docstring); returns the report."""
-    from arte.experiments.figures import demo_figures
-    from arte.sim import make_world
-    from arte.sim.preview import draw_preview
+    """Run the demo (see the module docstring); returns the report. `samples`: the size of
+    each tour (the Off model's samples and ARTE's online samples); `workers`: processes (the
+    tours and the drives run in parallel when 2 or more)."""
+    from arte.experiments.learnability import cache_path
+    from arte.experiments.table2 import Table2Spec, store, write_table2
 
+    if workers < 1:
+        raise ConfigError(f"workers must be >= 1, got {workers}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    cache = Path(cache_dir)
+    cache.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    cfg = EvalConfig(
-        envs=(env,),
-        seeds=(seed,),
-        methods=DEMO_METHODS,
-        offline_samples=offline_samples,
-        online_samples=online_samples,
-        places_per_env=places,
-        cache_dir=str(cache_dir),
-    )
-    case = run_case(env, seed, cfg, progress, keep_costmaps=True)
-    scores = score_cases([case], cfg)
-    notes = [
-        f"{places} places of {env} seed {seed}, chosen before any model ran (five strata, half "
-        "on and half off the routes); lethal places scored as the top cost.",
-        f"Off: {offline_samples} offline samples. ARTE (ERU): the Off model, then "
-        f"{case.samples_online} online samples.",
-        "Truth: the probe's felt cost C_r, on the class scale of the Off bins (Mean's cost is "
-        "the C_n average, not a class: its MAE is not comparable).",
+    specs = [
+        Table2Spec(
+            env,
+            m,
+            seed,
+            offline_samples=samples,
+            online_samples=samples,
+            set_size=samples,
+            max_time_s=max_time_s,
+            places=places,
+            n_boot=n_boot,
+            heldout=False,
+            cache_dir=str(cache),
+            out_dir=str(out),
+        )
+        for m in DEMO_METHODS
     ]
-    paths = write_report(scores, out, f"ARTE demo: {env}, seed {seed}", notes)
-    draw_preview(make_world(env, "offline", seed), out / "env_offline.png")
-    draw_preview(make_world(env, "online", seed), out / "env_online.png")
-    images = demo_figures(out, env, case, {m: LABELS[m] for m in DEMO_METHODS}, scores)
-    wall = time.perf_counter() - t_start
-    by = {(s.method, s.group): s for s in scores}
-    report: dict[str, object] = {
-        "env": env,
-        "seed": seed,
-        "offline_samples": offline_samples,
-        "online_samples": case.samples_online,
-        "learning_steps": len(case.steps.get("eru", [])),
-        "offline_mean_cost": float(np.mean(np.asarray(case.offline_costs))),
-        "online_mean_cost": float(np.mean(np.asarray(case.online_costs))),
-        "places": places,
-        "scores": {m: by[(m, POOLED)].to_json() for m in DEMO_METHODS},
-        "sim_time_s": case.drive_s,
-        "wall_s": wall,
-        "images": [p.name for p in [*images, paths["png"]]],
-    }
+    say = progress or (lambda stage, done, total: None)
+    ctx = multiprocessing.get_context("spawn")
+    walls: dict[str, float] = {}
+
+    # 1. the tours and the truth, in parallel
+    tours = [
+        (env, cond, seed, samples, str(cache_path(cache, env, cond, seed, samples)))
+        for cond in ("offline", "online")
+    ]
+    todo = [t for t in tours if not Path(t[4]).is_file()]
+    with ProcessPoolExecutor(min(workers, 3), mp_context=ctx) as pool:
+        jobs: list[Future[Any]] = [pool.submit(_tour, t) for t in todo]
+        jobs.append(pool.submit(_truth, env, seed, places, str(cache)))
+        _wait(jobs, lambda k: say("tours and truth", k, len(jobs)))
+    walls["tours_and_truth"] = time.perf_counter() - t_start
+
+    # 2.-3. learn, then drive, one process per method
+    results: dict[str, dict[str, Any]] = {}
+    rs = store(out)
+    t_drive = time.perf_counter()
+    with ctx.Manager() as manager:
+        events = manager.Queue()
+        with ProcessPoolExecutor(min(workers, len(specs)), mp_context=ctx) as pool:
+            futures = {s.method: pool.submit(_drive, s, events) for s in specs}
+            while not all(f.done() for f in futures.values()):
+                _drain(events, say)
+                time.sleep(0.2)
+            _drain(events, say)
+            for s in specs:
+                record = futures[s.method].result()
+                results[s.key()] = rs.save(s, record)
+    walls["drives"] = time.perf_counter() - t_drive
+    write_table2(results, out, specs, command=command)
+    walls["total"] = time.perf_counter() - t_start
+    report = _report(specs, results, walls, command)
     atomic_write_text(out / "report.json", json.dumps(report, indent=2))
-    atomic_write_text(out / "report.md", _markdown(report, paths["md"].read_text()))
+    atomic_write_text(out / "report.md", _markdown(report))
     return DemoResult(out, report)
 
 
-def _markdown(r: dict[str, object], scores_md: str) -> str:
+def _wait(jobs: Sequence[Future[Any]], tick: Callable[[int], None]) -> None:
+    tick(0)
+    for done, f in enumerate(jobs, 1):
+        f.result()  # re-raises a failed job's error
+        tick(done)
+
+
+def _drain(events: Any, say: Progress) -> None:
+    while True:
+        try:
+            method, stage, done, total = events.get_nowait()
+        except queue.Empty:
+            return
+        name = {"online": "learning the online tour", "drive": "driving (simulated s)"}[stage]
+        say(f"{LABELS.get(method, method)}: {name}", done, total)
+
+
+def _f(v: Any, fmt: str = ".2f") -> str:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return "—"
+    return format(x, fmt) if math.isfinite(x) else "—"
+
+
+def _iv(d: Mapping[str, Any]) -> str:
+    return f"{_f(d.get('estimate'))} [{_f(d.get('low'))}, {_f(d.get('high'))}]"
+
+
+def _report(
+    specs: Sequence[Any],
+    results: Mapping[str, Mapping[str, Any]],
+    walls: Mapping[str, float],
+    command: str,
+) -> dict[str, Any]:
+    s0 = specs[0]
+    by = {s.method: results[s.key()] for s in specs}
+    runs = {}
+    for m, r in by.items():
+        cm = r["costmap"]
+        runs[m] = {
+            "label": LABELS[m],
+            "success": r["success"],
+            "reason": r["reason"],
+            "time_s": r["time_s"],
+            "path_length_m": r["path_length_m"],
+            "goal_distance_m": r["goal_distance_m"],
+            "samples_learned_driving": r["samples_learned_driving"],
+            "learning_steps": r["learning_steps"],
+            "pmi": r["pmi"],
+            "costmap": {
+                k: {
+                    x: cm[k][x]
+                    for x in (
+                        "spearman",
+                        "mae",
+                        "n",
+                        "n_unknown",
+                        "n_lethal_truth",
+                        "n_lethal_pred",
+                    )
+                }
+                for k in ("final", "planner")
+            },
+            "accuracy_on_learned": r["accuracy"]["after_run"],
+        }
+    return {
+        "env": s0.env,
+        "seed": s0.trial,
+        "samples": s0.set_size,
+        "max_time_s": s0.max_time_s,
+        "places": s0.places,
+        "runs": runs,
+        "wall_s": {k: round(v, 1) for k, v in walls.items()},
+        "figure": f"fig5_{s0.env}.png",
+        "command": command,
+    }
+
+
+def _markdown(r: Mapping[str, Any]) -> str:
+    from arte.experiments.table2 import COMPONENTS, PMI_LABELS, PMI_METRICS
+
+    runs = r["runs"]
+    ms = list(runs)
+    head = "| | " + " | ".join(runs[m]["label"] for m in ms) + " |"
+    sep = "|---|" + "---|" * len(ms)
     lines = [
-        f"# ARTE demo: {r['env']} (seed {r['seed']})",
+        f"# ARTE demo: Off and ARTE drive {r['env']} from start to goal (seed {r['seed']})",
         "",
-        f"Offline: {r['offline_samples']} samples from a scripted tour of the offline condition, "
-        f"mean felt cost C_r {r['offline_mean_cost']:.3f}. Online (after the change): "
-        f"{r['online_samples']} samples, mean C_r {r['online_mean_cost']:.3f}, "
-        f"{r['learning_steps']} ERU steps.",
+        f"`{r['command']}`, {r['wall_s']['total']:.0f} s of wall time (tours and truth "
+        f"{r['wall_s']['tours_and_truth']:.0f} s, drives {r['wall_s']['drives']:.0f} s).",
         "",
-        "Each costmap against the felt cost the probe measured at the places (Spearman rank "
-        "correlation and mean absolute error, bootstrap 95 % intervals):",
+        f"The Off model learned {r['samples']} samples of a tour of the offline condition; "
+        f"ARTE (ERU) started from it and learned {r['samples']} samples of a tour of the online "
+        "condition (after the change), then both drove the online world from its start to its "
+        f"goal (RRTx + MPPI, at most {r['max_time_s']:g} simulated s), ARTE learning on.",
         "",
-        *scores_md.split("\n")[2:],
-        f"Simulated {r['sim_time_s']:.0f} s of online drive; the demo took {r['wall_s']:.0f} s "
-        "of wall time.",
+        "## The drive",
         "",
-        "Pictures: " + ", ".join(str(x) for x in r["images"]),  # type: ignore[attr-defined]
+        head,
+        sep,
+        "| ending | "
+        + " | ".join(
+            "reached the goal" if runs[m]["success"] else str(runs[m]["reason"]) for m in ms
+        )
+        + " |",
+        "| time s | " + " | ".join(_f(runs[m]["time_s"], ".1f") for m in ms) + " |",
+        "| path length m | " + " | ".join(_f(runs[m]["path_length_m"], ".1f") for m in ms) + " |",
+        "| distance left to the goal m | "
+        + " | ".join(_f(runs[m]["goal_distance_m"], ".1f") for m in ms)
+        + " |",
+        "| samples learned while driving | "
+        + " | ".join(
+            str(runs[m]["samples_learned_driving"]) if m != "off" else "— (frozen)" for m in ms
+        )
+        + " |",
+        "",
+        "## PMI over the drive (the paper's Table II; lower is better)",
+        "",
+        head,
+        sep,
+    ]
+    for metric in PMI_METRICS:
+        for c in COMPONENTS:
+            cells = [_f(runs[m]["pmi"].get(metric, {}).get(c), ".3f") for m in ms]
+            lines.append(f"| {PMI_LABELS[metric]} {c} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "PMI covers the whole drive, a timeout included: compare it with the ending above.",
+        "",
+        "## The costmap against the truth",
+        "",
+        f"At {r['places']} places chosen before any model ran, the probe's felt cost C_r (on the "
+        "Off model's class scale) against each costmap: Spearman (higher is better) and MAE "
+        "(lower is better) with bootstrap 95 % intervals; lethal places score as the top cost, "
+        "places the map never saw are counted as unknown.",
+        "",
+        "| method | costmap | Spearman [95 % CI] | MAE [95 % CI] | n (lethal truth/pred, "
+        "unknown) |",
+        "|---|---|---|---|---|",
+    ]
+    for m in ms:
+        for k, name in (("final", "final model, all seen"), ("planner", "the planner's")):
+            c = runs[m]["costmap"][k]
+            lines.append(
+                f"| {runs[m]['label']} | {name} | {_iv(c['spearman'])} | {_iv(c['mae'])} | "
+                f"{c['n']} ({c['n_lethal_truth']}/{c['n_lethal_pred']}, {c['n_unknown']}) |"
+            )
+    lines += [
+        "",
+        f"![trajectories on the costmaps]({r['figure']})",
+        "",
+        f"`{r['figure']}`: each method's final costmap over everything it saw, the constraint map "
+        "(violet) and the driven trajectory. One trial is an example, not a result: the study "
+        "over trials and envs is `arte experiment table2` (docs/table2.md); `table2.md` here is "
+        "its report for these two runs.",
         "",
     ]
     return "\n".join(lines)
+
+
+__all__ = ["DEMO_METHODS", "DemoResult", "run_demo"]

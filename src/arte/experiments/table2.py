@@ -333,8 +333,12 @@ def load_costmap(z: Mapping[str, np.ndarray], prefix: str) -> Any:
     )
 
 
-def run_table2(spec: Table2Spec) -> Result:
-    """One run of the study (the module docstring's steps 1-6); the engine's run function."""
+def run_table2(
+    spec: Table2Spec, progress: Callable[[str, float, float], None] | None = None
+) -> Result:
+    """One run of the study (the module docstring's steps 1-6); the engine's run function.
+    `progress(stage, done, total)` hears of the online replay (samples) and the drive
+    (simulated seconds)."""
     import torch
 
     from arte.costmap.build import mean_costmap, model_costmap
@@ -389,9 +393,12 @@ def run_table2(spec: Table2Spec) -> Result:
 
     # 2. the online data, replayed one sample per cycle (the live loop's batching)
     if method in LEARNING_METHODS:
-        for sample in online.to_samples()[: spec.online_samples]:
+        replay = online.to_samples()[: spec.online_samples]
+        for i, sample in enumerate(replay):
             arte.add_samples([sample])
             arte.process()
+            if progress is not None and (i + 1) % 10 == 0:
+                progress("online", i + 1, len(replay))
     steps_before = arte.step_count
     acc_before = {k: model_accuracy(arte, s, off.bins) for k, s in eval_sets.items()}
     lap("online")
@@ -399,9 +406,11 @@ def run_table2(spec: Table2Spec) -> Result:
     # 3. start to goal, learning on
     gmap = world_grid_map(world)
     try:
+        drive_progress = None if progress is None else lambda t, T: progress("drive", t, T)
         res = navigate(
-            world, _SeenMap(arte, gmap), NavigateConfig(max_time_s=spec.max_time_s), seed=seed
-        )
+            world, _SeenMap(arte, gmap), NavigateConfig(max_time_s=spec.max_time_s), seed=seed,
+            progress=drive_progress,
+        )  # fmt: skip
     finally:
         arte.close()
     lap("navigate")

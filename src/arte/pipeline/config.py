@@ -67,9 +67,10 @@ class ArteConfig:
             replays seed 0's 500 online samples from seed 0's Off model and is scored on seed
             1's online and offline samples in env1-3. Mai et al.'s 0.1 (tuned for image models
             learned from scratch) flattened the Off model's predictions within 50 steps (their
-            spread over the held-out online samples fell 3-7x) and gave every learner the worst
-            held-out Spearman; 0.03, 0.01 and 0.003 tied on Spearman, 0.03 had the lowest MAE
-            (and is the rate the image benchmark chose).
+            spread over the held-out online samples fell from 0.15 to 0.02-0.04); 0.03 gave FT,
+            ER and ERU each its best held-out online Spearman (0.06 / 0.09 / 0.05, Off 0.035),
+            at the price of forgetting (offline Spearman 0.05, Off 0.18; 0.003 forgets least
+            and adapts least). It is also the rate the image benchmark chose.
         offline: the Off model: Adam lr 1e-3, 30 epochs, batch 32. Chosen held out by seed
             within the offline condition of env1-3 (docs/arte.md): it reaches 0.66 / 0.77 /
             0.97 x the gradient-boosted reference's Spearman where the paper's plain SGD (lr 0.2,
