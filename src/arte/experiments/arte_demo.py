@@ -14,7 +14,8 @@ It is one trial of the Table II study (`arte.experiments.table2`, docs/table2.md
 4. the report (`report.md`, `report.json`) has the PMI table (the paper's Table II for one
    env and one trial), the drive's success, time and path length, the costmaps against the
    probe's truth with bootstrap 95 % intervals, and `fig5_<env>.png`: the trajectories on
-   the final costmaps with the constraint map.
+   the final costmaps with the constraint map; `env_offline.png` and `env_online.png` draw
+   the two conditions.
 
 The run records are those of the study (`runs/<key>.json`, `maps/`), so `arte experiment
 table2 --out <out>` can extend them, and `table2.md` is written beside the report.
@@ -152,6 +153,11 @@ def run_demo(
                 results[s.key()] = rs.save(s, record)
     walls["drives"] = time.perf_counter() - t_drive
     write_table2(results, out, specs, command=command)
+    from arte.sim import make_world
+    from arte.sim.preview import draw_preview
+
+    for cond in ("offline", "online"):
+        draw_preview(make_world(env, cond, seed), out / f"env_{cond}.png")
     walls["total"] = time.perf_counter() - t_start
     report = _report(specs, results, walls, command)
     atomic_write_text(out / "report.json", json.dumps(report, indent=2))
@@ -310,6 +316,11 @@ def _markdown(r: Mapping[str, Any]) -> str:
     lines += [
         "",
         f"![trajectories on the costmaps]({r['figure']})",
+        "",
+        "The two conditions (`env_offline.png`, `env_online.png`: ground types, hidden stones, "
+        "the routes; left what the LiDAR sees, right what it does not):",
+        "",
+        "![offline](env_offline.png) ![online](env_online.png)",
         "",
         f"`{r['figure']}`: each method's final costmap over everything it saw, the constraint map "
         "(violet) and the driven trajectory. One trial is an example, not a result: the study "
