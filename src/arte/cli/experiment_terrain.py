@@ -36,6 +36,9 @@ def terrain_ocl(
         True, "--references/--no-references", help="Also run the joint and gbdt references."
     ),
     eru_lambda: float = typer.Option(1e-4, help="ERU λ (ArteConfig.ocl's)."),
+    lr: float = typer.Option(
+        0.1, min=1e-6, help="SGD lr of the online learners (ArteConfig.ocl's is 0.03)."
+    ),
 ) -> None:
     """ERU on its own ground: the six terrain tasks (env1-3 × offline/online) as a Table III
     stream; accuracy, forgetting, paired differences by seed. Resumable."""
@@ -48,6 +51,7 @@ def terrain_ocl(
         _csv(inits),
         references=references,
         eru_lambda=eru_lambda,
+        lr=lr,
         cache=str(cache),
     )
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])

@@ -28,7 +28,9 @@ Protocol (docs/learning.md, "Table III on the terrain stream", says why):
   `init="random"`: a fresh model learns all six tasks online.
 - Online: one pass over each task's training samples in stream order, batches of 10 (the
   loop's min/max_online_batch; a task's last batch may be smaller), one `observe` per batch;
-  ArteConfig.ocl: SGD lr 0.1, memory 500, memory batch 10, MIR subsample 50, ERU λ 1e-4, τ 2.
+  SGD lr `TerrainSpec.lr` (0.1 by default, Mai et al.'s and ArteConfig.ocl's before its
+  held-out choice of 0.03; `--lr 0.03` runs the loop's rate), memory 500, memory batch 10, MIR
+  subsample 50, ERU λ 1e-4, τ 2.
 - After each task every task's test block is scored (the accuracy matrix); reported are the
   final average accuracy, the forgetting (`ocl.runner.forgetting`) and the share predicted
   within one class of the label.
@@ -758,6 +760,8 @@ def render_report(results: dict[str, dict[str, Any]], command: str = "") -> str:
     seeds = sorted({e.seed for e in ents})
     any_run = results[ents[0].key()] if ents else None
     names = any_run["tasks"] if any_run else [task_name(e, c) for e, c in TASKS]
+    rates = {float(results[e.key()]["spec"].get("lr", 0.1)) for e in online}
+    lr_txt = " / ".join(f"{v:g}" for v in sorted(rates)) or "—"
     lines = [
         "# ERU on its own ground: FT, ER, MIR, ERU on the self-supervised terrain stream",
         "",
@@ -767,7 +771,7 @@ def render_report(results: dict[str, dict[str, Any]], command: str = "") -> str:
         "test set is one contiguous block of its route (20 %; training samples within 1 m of it "
         "dropped); seeds 0-2 read cache seeds 0-2 and hold out the last block, seeds 3-4 read "
         "cache seeds 0-1 and hold out the block before it. One pass per task in stream-order "
-        "batches of 10; SGD lr 0.1, memory 500, ERU λ 1e-4, τ 2. *from Off*: the Off model "
+        f"batches of 10; SGD lr {lr_txt}, memory 500, ERU λ 1e-4, τ 2. *from Off*: the Off model "
         "trained on task 0's training block is the start (row 0 of its accuracy matrix), tasks "
         "1-5 are learned online; *random init*: all six online. Protocol and reading: "
         'docs/learning.md, "Table III on the terrain stream".',
