@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -417,7 +418,10 @@ def test_canopy_is_not_lethal_a_solid_box_is(rng: np.random.Generator) -> None:
 
 
 def test_height_only_rule_is_the_papers(rng: np.random.Generator) -> None:
-    cfg = GridMapConfig(size_m=4.0, solid_max_roughness_m=math.inf, solid_max_slope_rad=math.inf)
+    cfg = GridMapConfig(
+        size_m=4.0, solid_max_roughness_m=math.inf, solid_max_slope_rad=math.inf,
+        solid_min_points=1,
+    )  # fmt: skip
     gmap, gx = _canopy_and_box(rng, cfg)
     lay = gmap.layers()
     lethal = gmap.constraint_mask(lay)
@@ -425,6 +429,25 @@ def test_height_only_rule_is_the_papers(rng: np.random.Generator) -> None:
     assert np.array_equal(lethal, tall)
     inner = np.abs(gmap.spec.cell_centers()[1]) < 0.9
     assert lethal[(gx > -1.15) & (gx < -0.65) & inner].mean() > 0.9
+
+
+def test_a_tall_cell_with_too_few_returns_is_not_judged_solid_yet() -> None:
+    """One return on a far shrub reads as roughness 0: lethal only once `solid_min_points`
+    returns show its spread (or its solid surface)."""
+    cfg = GridMapConfig(size_m=4.0)
+    xs, ys = np.meshgrid(np.arange(-1.9, 1.9, 0.02), np.arange(-1.9, 1.9, 0.02))
+    ground = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], -1)
+    ground = ground[np.hypot(ground[:, 0] - 1.5, ground[:, 1] - 1.5) > 0.2]  # unseen around it
+    far_return = np.array([[1.5, 1.5, 0.6]])  # a single return 0.6 m up
+    for min_points, expect in ((3, False), (1, True)):
+        gmap = GridMap(dataclasses.replace(cfg, solid_min_points=min_points))
+        gmap.insert(np.concatenate([ground, far_return]).astype(np.float32))
+        lay = gmap.layers()
+        r, c = (int(v) for v in gmap.spec.world_to_index(np.array([[1.5, 1.5]]))[0])
+        assert lay.count[r, c] >= 1 and lay.height[r, c] > cfg.lethal_height_m
+        assert bool(gmap.constraint_mask(lay)[r, c]) is expect, min_points
+    with pytest.raises(ConfigError, match="solid_min_points"):
+        GridMapConfig(solid_min_points=0)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.nan])

@@ -69,7 +69,7 @@ from arte.experiments.sweep import Result, ResultStore, SweepError, run_sweep
 from arte.metrics.pmi import COMPONENTS
 from arte.pipeline.config import LEARNING_METHODS, METHODS
 
-RESULT_VERSION = 2
+RESULT_VERSION = 3
 ENVS = ("env1", "env2", "env3")
 SET_SIZE = 500
 """Samples of every cached tour (offline and online) the runs read their data from."""

@@ -37,6 +37,13 @@ class GridMapConfig:
         solid_max_slope_rad: and its 3 x 3 PCA normal at most this far from vertical (radians):
             points scattered in a canopy give a near-horizontal normal (median 86 degrees), a
             rock's dome 35 degrees (90 % below 66). `math.inf` switches the test off.
+        solid_min_points: and at least this many returns, enough to judge its spread: a cell
+            with one or two returns has a roughness of 0 whatever it is, so far cells at the
+            edge of the view (a 16-beam LiDAR puts one or two returns in a 5 cm cell at 8-10 m)
+            read as solid. In env3's shrubs that fringe closed a wall across the map ahead of
+            the start, RRTx found no path and every method drove out of the world backwards
+            (results/table2, first runs). A cell gathers returns as the robot comes closer,
+            and the planner replans every 0.5 s; 1 gives the old rule.
     """
 
     size_m: float = 20.0
@@ -51,6 +58,7 @@ class GridMapConfig:
     lethal_height_m: float = 0.25
     solid_max_roughness_m: float = 0.04
     solid_max_slope_rad: float = math.radians(75.0)
+    solid_min_points: int = 3
 
     def __post_init__(self) -> None:
         positive = {
@@ -79,6 +87,11 @@ class GridMapConfig:
         if self.ground_radius_m < 0 or not math.isfinite(self.ground_radius_m):
             raise ConfigError(
                 f"GridMapConfig.ground_radius_m must be >= 0, got {self.ground_radius_m!r}"
+            )
+        if not (isinstance(self.solid_min_points, int) and self.solid_min_points >= 1):
+            raise ConfigError(
+                f"GridMapConfig.solid_min_points must be an integer >= 1, got "
+                f"{self.solid_min_points!r}"
             )
         if self.min_points_slope < 3:
             raise ConfigError(

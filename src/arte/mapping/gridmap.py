@@ -434,11 +434,14 @@ def constraint_mask(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.
 
     The paper marks every tall cell; in grass and bushes that blocks most of a vegetated map
     although the robot drives through them. A cell whose returns scatter in height (a canopy) is
-    not lethal; its feel is the cost model's to learn. A cell without a fitted normal (too few
-    points) passes the slope test: unseen shape is treated as solid.
+    not lethal; its feel is the cost model's to learn. A cell with fewer than
+    `solid_min_points` returns is not judged yet (not lethal; C_n and the model cost it). A cell
+    without a fitted normal passes the slope test: unseen shape is treated as solid.
     """
     with np.errstate(invalid="ignore"):
         tall = layers.known & (layers.height > config.lethal_height_m)
+        if config.solid_min_points > 1:
+            tall &= layers.count >= config.solid_min_points
         if math.isfinite(config.solid_max_roughness_m):
             tall &= ~(layers.roughness > config.solid_max_roughness_m)
         if math.isfinite(config.solid_max_slope_rad):
