@@ -3,13 +3,16 @@ from __future__ import annotations
 import json
 import os
 import sys
+import tempfile
 from dataclasses import dataclass
 from typing import Any
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from arte.core.errors import ConfigError
-from arte.experiments.sweep import ResultStore, Spec, SweepError, run_sweep
+from arte.experiments.sweep import NewerRecordError, ResultStore, Spec, SweepError, run_sweep
 from tests.conftest import require_or_skip
 
 
@@ -93,14 +96,14 @@ def test_a_result_stored_for_another_identity_is_recomputed(tmp_path):
 
 @pytest.mark.parametrize(
     "content",
-    ['{"version": 1, "key": "toy-1", "sp', "", "[1, 2]", "\xff\xfe", "version-2", "other-key"],
+    ['{"version": 1, "key": "toy-1", "sp', "", "[1, 2]", "\xff\xfe", "version-0", "other-key"],
 )
 def test_a_corrupt_or_foreign_file_is_reported_and_recomputed(tmp_path, content):
     store = ResultStore(tmp_path, version=1)
     (good,) = _sweep([Toy(1)], square, store)[0].values()
     path = store.path("toy-1")
-    if content == "version-2":
-        path.write_text(json.dumps({**good, "version": 2}))
+    if content == "version-0":  # an older code's record: replaced
+        path.write_text(json.dumps({**good, "version": 0}))
     elif content == "other-key":
         path.write_text(json.dumps({**good, "key": "toy-9"}))
     else:
@@ -196,3 +199,163 @@ def test_ray_local_cluster_runs_the_rest_and_reports_a_failure(tmp_path):
     assert done["toy-0"]["pid"] == os.getpid()  # not rerun
     assert {done["toy-1"]["pid"], done["toy-3"]["pid"]}.isdisjoint({os.getpid()})  # Ray workers
     assert done["toy-3"]["value"] == 9
+
+
+# -- a newer version's record is never overwritten ---------------------------------------------
+
+
+def test_a_newer_versions_record_is_kept_and_the_run_skipped(tmp_path):
+    newer = ResultStore(tmp_path, version=3)
+    _sweep([Toy(1), Toy(2)], square, newer)
+    path = newer.path("toy-1")
+    before = path.read_bytes()
+    older = ResultStore(tmp_path, version=2)
+    assert older.lookup(Toy(1)).status == "newer"
+    fn = Counting()
+    res, msgs = _sweep([Toy(1), Toy(2), Toy(3)], fn, older)
+    assert fn.calls == ["toy-3"]  # the newer records are not recomputed
+    assert path.read_bytes() == before  # nor overwritten
+    assert json.loads(newer.path("toy-2").read_text())["version"] == 3
+    assert list(res) == ["toy-3"]  # a newer format is not handed to this code
+    skipped = [m for m in msgs if m.startswith("skipping")]
+    assert len(skipped) == 2 and "toy-1" in skipped[0] and "newer" in skipped[0]
+    assert "3" in skipped[0] and "kept" in skipped[0]
+    with pytest.raises(NewerRecordError, match="toy-1"):
+        older.save(Toy(1), {"value": 0})
+    assert path.read_bytes() == before
+
+
+def test_a_newer_record_written_during_the_run_is_kept(tmp_path):
+    """Newer code sharing the folder stores the same key while this run computes."""
+    older = ResultStore(tmp_path, version=1)
+    newer = ResultStore(tmp_path, version=2)
+
+    def racing(spec: Toy) -> dict[str, Any]:
+        newer.save(spec, {"value": "from newer code"})
+        return square(spec)
+
+    res, msgs = _sweep([Toy(1)], racing, older)  # no SweepError: skipping is not failing
+    assert res == {}
+    assert json.loads(older.path("toy-1").read_text())["value"] == "from newer code"
+    assert len(msgs) == 1 and msgs[0].startswith("skipping toy-1") and "newer" in msgs[0]
+
+
+@pytest.mark.parametrize("version", ["2", True, None, [2], 1.5e308, "inf"])
+def test_odd_version_fields_are_corrupt_not_newer(tmp_path, version):
+    store = ResultStore(tmp_path, version=1)
+    (good,) = _sweep([Toy(1)], square, store)[0].values()
+    store.path("toy-1").write_text(json.dumps({**good, "version": version}))
+    found = store.lookup(Toy(1))
+    if version == 1.5e308:  # a number above 1 is a newer version, however large
+        assert found.status == "newer"
+    else:
+        assert found.status == "corrupt" and "version" in found.reason
+
+
+# -- lookup never raises on a file's content -----------------------------------------------------
+
+
+@pytest.mark.parametrize("depth", [5_000, 200_000])
+def test_a_deeply_nested_record_is_corrupt_not_a_recursion_error(tmp_path, depth):
+    store = ResultStore(tmp_path)
+    path = store.path("toy-1")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("[" * depth + "]" * depth)
+    found = store.lookup(Toy(1))
+    assert found.status == "corrupt" and str(path) in found.reason
+    assert "nested" in found.reason
+    fn = Counting()
+    res, msgs = _sweep([Toy(1)], fn, store)  # reported, then recomputed
+    assert fn.calls == ["toy-1"] and res["toy-1"]["value"] == 1
+    assert len(msgs) == 1 and msgs[0].startswith("recomputing toy-1")
+
+
+def test_a_deeply_nested_spec_inside_a_valid_envelope_is_reported_briefly(tmp_path):
+    store = ResultStore(tmp_path)
+    deep = "[" * 900 + "]" * 900  # loads, but must not be echoed whole
+    store.path("toy-1").parent.mkdir(parents=True, exist_ok=True)
+    store.path("toy-1").write_text(f'{{"version": 1, "key": "toy-1", "spec": {deep}}}')
+    found = store.lookup(Toy(1))
+    assert found.status == "stale" and len(found.reason) < 400
+
+
+def test_a_folder_in_place_of_a_record_is_missing_and_its_run_fails_cleanly(tmp_path):
+    store = ResultStore(tmp_path)
+    store.path("toy-1").mkdir(parents=True)
+    assert store.lookup(Toy(1)).status == "missing"
+    with pytest.raises(SweepError) as err:
+        _sweep([Toy(1), Toy(2)], square, store)
+    assert list(err.value.failures) == ["toy-1"] and "cannot be stored" in str(err.value)
+    assert store.lookup(Toy(2)).status == "ok"
+
+
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+    lambda kids: (
+        st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=6), kids, max_size=4)
+    ),
+    max_leaves=20,
+)
+_ENVELOPES = st.fixed_dictionaries(
+    {},
+    optional={
+        "version": _JSON | st.integers(-3, 3),
+        "key": _JSON | st.just("toy-1"),
+        "spec": _JSON | st.just({"n": 1, "tag": "a", "shape": [1, 2]}),
+        "value": _JSON,
+    },
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    content=st.binary(max_size=200)
+    | _JSON.map(lambda v: json.dumps(v).encode())
+    | _ENVELOPES.map(lambda v: json.dumps(v).encode())
+    | st.integers(1, 3000).map(lambda d: b'{"a":' * d + b"1" + b"}" * d)
+)
+def test_lookup_never_raises_on_any_content(content):
+    with tempfile.TemporaryDirectory() as tmp:
+        store = ResultStore(tmp, version=1)
+        store.path("toy-1").write_bytes(content)
+        found = store.lookup(Toy(1))
+        assert found.status in ("ok", "corrupt", "stale", "newer")
+        assert (found.result is not None) == (found.status == "ok")
+        if found.status != "ok":
+            assert found.reason and str(store.path("toy-1")) in found.reason
+
+
+# -- a result that cannot be stored is a failed run, not an abort --------------------------------
+
+
+def test_a_result_that_cannot_be_stored_is_a_failed_run(tmp_path):
+    store = ResultStore(tmp_path)
+    nested: list[Any] = []
+    cur = nested
+    for _ in range(100_000):
+        cur.append([])
+        cur = cur[0]
+    odd = {1: {"value": {1, 2}}, 2: "not a dict", 3: {"value": nested}}
+
+    def fn(spec: Toy) -> Any:
+        return odd.get(spec.n, square(spec))
+
+    specs = [Toy(n) for n in range(5)]
+    seen: list[str] = []
+    with pytest.raises(SweepError) as err:
+        run_sweep(
+            specs, fn, store, progress=False,
+            on_result=lambda s, r: seen.append(s.key()), report=seen.append,
+        )  # fmt: skip
+    assert sorted(err.value.failures) == ["toy-1", "toy-2", "toy-3"]
+    text = str(err.value)
+    assert "3 of 5 runs failed" in text and "cannot be stored" in text
+    assert "not JSON-able" in err.value.failures["toy-1"]
+    assert "returned str" in err.value.failures["toy-2"]
+    assert [s for s in seen if not s.startswith("run ")] == ["toy-0", "toy-4"]  # the sweep went on
+    assert sum(s.startswith("run toy-") and "failed" in s for s in seen) == 3
+    assert sorted(store.finished(specs)) == ["toy-0", "toy-4"]
+    assert not store.path("toy-1").exists() and not store.path("toy-3").exists()
+    retry = Counting()
+    res, _ = _sweep(specs, retry, store)  # retried next time, as any failed run
+    assert retry.calls == ["toy-1", "toy-2", "toy-3"] and len(res) == 5

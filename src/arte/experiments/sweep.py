@@ -14,25 +14,30 @@ resumes it.
 
 The store keeps one JSON file per run, `<root>/<key>.json`: the result with `version`, `key`
 and `spec` (the identity) in front. On resume a stored file counts only if it parses and its
-version, key and identity equal the spec's; a corrupt or half-written file, or one written for
-another identity under the same key (a changed setting), is reported and the run recomputed,
-never silently reused.
+version, key and identity equal the spec's; a corrupt or half-written file (whatever its bytes:
+`lookup` never raises on a file's content), one of an older version, or one written for another
+identity under the same key (a changed setting), is reported and the run recomputed, never
+silently reused. A file of a *newer* version (written by newer code sharing the folder) is
+never overwritten: the run is skipped, the newer record kept, and the skip reported; it is not
+among the results `run_sweep` returns (its format is not this code's).
 
 Where runs go: `workers = 1` and no `ray_address`: in this process, one after another;
 `workers > 1`: Ray tasks on a local cluster of `workers` CPUs (one CPU per run); `ray_address`:
 Ray tasks on that existing cluster (the results still come back to this process, which writes
 them). Ray is optional and imported only then.
 
-Errors: a run that raises does not stop the sweep. Its error is reported at once, nothing is
-stored for it (the next sweep retries it), the other runs go on, and at the end `run_sweep`
-raises `SweepError` naming every failed key and its error, after every successful result is
-stored. `KeyboardInterrupt` stops the sweep at once (the stored results stay).
+Errors: a run that raises, or whose result cannot be stored (not a dict, not JSON-able, a
+write that fails), does not stop the sweep. Its error is reported at once, nothing is stored
+for it (the next sweep retries it), the other runs go on, and at the end `run_sweep` raises
+`SweepError` naming every failed key and its error, after every successful result is stored. `KeyboardInterrupt` stops the sweep at once (the stored results stay).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import re
+import reprlib
 import traceback
 from collections.abc import Callable, Generator, Sequence
 from contextlib import closing
@@ -77,12 +82,39 @@ class SweepError(ArteError):
         super().__init__("\n".join(lines))
 
 
+class NewerRecordError(ConfigError):
+    """The store holds a record of a newer result version for this key; it is not overwritten."""
+
+
 def _jsonable(value: Any, what: str) -> Any:
-    """`value` as it reads back from JSON (tuples become lists); ConfigError if not JSON-able."""
+    """`value` as it reads back from JSON (tuples become lists); ConfigError if not JSON-able
+    (an object JSON does not know, a circular or too deeply nested structure)."""
     try:
-        return json.loads(json.dumps(value))
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{what} is not JSON-able: {exc}") from exc
+        return json.loads(json.dumps(value, allow_nan=True))
+    except (TypeError, ValueError, RecursionError) as exc:
+        raise ConfigError(f"{what} is not JSON-able: {exc}") from None
+
+
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxstring, _SHORT.maxother = 4, 80, 80
+
+
+def _short(value: Any) -> str:
+    """A bounded repr of a stored value for a message (never raises, whatever its depth)."""
+    try:
+        return _SHORT.repr(value)
+    except Exception:  # a message must not fail on odd content
+        return f"<{type(value).__name__}>"
+
+
+def _newer(stored: Any, version: int) -> bool:
+    """Whether the stored `version` field names a version above this store's."""
+    return (
+        isinstance(stored, int | float)
+        and not isinstance(stored, bool)
+        and math.isfinite(stored)
+        and stored > version
+    )
 
 
 def check_key(key: str) -> str:
@@ -95,8 +127,9 @@ def check_key(key: str) -> str:
 @dataclass(frozen=True, slots=True)
 class Lookup:
     """What the store holds for one spec: `status` is 'ok' (then `result`), 'missing',
-    'corrupt' (unreadable, half-written, not a result of this store's version) or 'stale'
-    (a result of another identity under this key); `reason` says why it is not 'ok'."""
+    'corrupt' (unreadable, half-written, odd content, an older version), 'newer' (a record of
+    a newer result version: kept, never overwritten) or 'stale' (a result of another identity
+    under this key); `reason` says why it is not 'ok'."""
 
     status: str
     result: Result | None = None
@@ -121,29 +154,47 @@ class ResultStore:
         return self.root / f"{check_key(key)}.json"
 
     def lookup(self, spec: Spec) -> Lookup:
-        """What is stored for `spec` (never raises on a bad file: it reports it)."""
+        """What is stored for `spec`. Never raises on a file's content (any bytes, any JSON,
+        any depth): what cannot be read as this store's record is reported as 'corrupt'.
+        ConfigError only for a bad spec (an unsafe key, an identity that is not JSON-able)."""
         key = spec.key()
         path = self.path(key)
-        if not path.is_file():
-            return Lookup("missing")
+        identity = _jsonable(spec.identity(), f"identity of {key}")
+        try:
+            if not path.is_file():
+                return Lookup("missing")
+            return self._check(path, key, identity)
+        except Exception as exc:  # odd content must not stop a sweep: report it
+            return Lookup("corrupt", reason=f"{path}: not a readable record ({_short(exc)})")
+
+    def _check(self, path: Path, key: str, identity: Any) -> Lookup:
         try:
             stored = json.loads(path.read_text(encoding="utf-8"))
+        except RecursionError:
+            return Lookup("corrupt", reason=f"{path}: JSON nested too deeply to read")
         except (OSError, UnicodeDecodeError, ValueError) as exc:
             return Lookup("corrupt", reason=f"{path}: not readable JSON ({exc})")
         if not isinstance(stored, dict):
             return Lookup("corrupt", reason=f"{path}: not a JSON object")
-        if stored.get("version") != self.version:
+        version = stored.get("version")
+        if _newer(version, self.version):
+            return Lookup(
+                "newer",
+                reason=f"{path}: result version {_short(version)}, newer than this code's "
+                f"{self.version}",
+            )
+        if version != self.version or isinstance(version, bool):
             return Lookup(
                 "corrupt",
-                reason=f"{path}: result version {stored.get('version')!r}, not {self.version}",
+                reason=f"{path}: result version {_short(version)}, not {self.version}",
             )
         if stored.get("key") != key:
-            return Lookup("corrupt", reason=f"{path}: holds key {stored.get('key')!r}")
-        identity = _jsonable(spec.identity(), f"identity of {key}")
+            return Lookup("corrupt", reason=f"{path}: holds key {_short(stored.get('key'))}")
         if stored.get("spec") != identity:
             return Lookup(
                 "stale",
-                reason=f"{path}: written for {stored.get('spec')}, the run is now {identity}",
+                reason=f"{path}: written for {_short(stored.get('spec'))}, the run is now "
+                f"{_short(identity)}",
             )
         return Lookup("ok", stored)
 
@@ -154,7 +205,8 @@ class ResultStore:
     def save(self, spec: Spec, result: Result) -> Result:
         """Store `result` of `spec`; returns the stored record (`version`, `key`, `spec` first,
         then the result's own fields in their order). A result that carries one of those three
-        fields with another value is refused (ConfigError)."""
+        fields with another value, or is not JSON-able, is refused (ConfigError); a stored
+        record of a newer version is never overwritten (NewerRecordError)."""
         key = spec.key()
         if not isinstance(result, dict):
             raise ConfigError(f"run {key}: the run function returned {type(result).__name__}")
@@ -170,6 +222,9 @@ class ResultStore:
                     f"the store's is {head[field]!r}"
                 )
         record = _jsonable({**head, **result}, f"result of {key}")
+        found = self.lookup(spec)
+        if found.status == "newer":
+            raise NewerRecordError(f"run {key}: not stored, {found.reason}")
         atomic_write_text(self.path(key), json.dumps(record, indent=1))
         return record
 
@@ -291,7 +346,8 @@ def run_sweep(
     label: Callable[[S, Result], str] | None = None,
     report: Callable[[str], None] | None = None,
 ) -> dict[str, Result]:
-    """Run the specs whose results `store` lacks; returns every stored result of `specs` by key.
+    """Run the specs whose results `store` lacks; returns every stored result of `specs` by key
+    (a run whose stored record is of a newer version is skipped, reported, and left out).
 
     Args:
         specs: the runs, in the order they go out; keys must be unique.
@@ -306,9 +362,11 @@ def run_sweep(
             rich's stderr console.
 
     Raises:
-        ConfigError: bad `workers`, a duplicate or unsafe key.
+        ConfigError: bad `workers`, a duplicate or unsafe key, an identity that is not
+            JSON-able (all before any run).
         DependencyError: Ray is needed and missing.
-        SweepError: after the sweep, if some runs failed (the others are stored).
+        SweepError: after the sweep, if some runs failed (the others are stored). A run whose
+            result cannot be stored (not JSON-able, a failed write) is one of them.
     """
     if workers < 1:
         raise ConfigError(f"workers must be >= 1, got {workers}")
@@ -333,6 +391,9 @@ def run_sweep(
         if found.result is not None:
             results[spec.key()] = found.result
             continue
+        if found.status == "newer":
+            report(f"skipping {spec.key()}: {found.reason}; the newer record is kept")
+            continue
         if found.status != "missing":
             report(f"recomputing {spec.key()}: {found.reason}")
         todo.append(spec)
@@ -346,18 +407,35 @@ def run_sweep(
     with closing(runs), _bar(len(specs), len(results), progress) as bar:
         for spec, res in runs:
             key = spec.key()
+            if not isinstance(res, _Failure):
+                try:
+                    record = store.save(spec, res)
+                except NewerRecordError as exc:  # written meanwhile by newer code: keep it
+                    report(f"skipping {key}: {exc}; the newer record is kept")
+                    bar.advance(f"{key}: kept newer")
+                    continue
+                except Exception as exc:  # not JSON-able, a full disk: this run failed
+                    res = _Failure(f"run {key}: its result cannot be stored: {exc}")
             if isinstance(res, _Failure):
                 failures[key] = res.text
                 report(f"run {key} failed:\n{res.text}")
                 bar.advance(f"{key}: failed")
                 continue
-            results[key] = record = store.save(spec, res)
+            results[key] = record
             if on_result is not None:
                 on_result(spec, record)
             bar.advance(label(spec, record) if label is not None else key)
     if failures:
         raise SweepError(failures, len(specs))
-    return {spec.key(): results[spec.key()] for spec in specs}
+    return {spec.key(): results[spec.key()] for spec in specs if spec.key() in results}
 
 
-__all__ = ["Lookup", "ResultStore", "Spec", "SweepError", "check_key", "run_sweep"]
+__all__ = [
+    "Lookup",
+    "NewerRecordError",
+    "ResultStore",
+    "Spec",
+    "SweepError",
+    "check_key",
+    "run_sweep",
+]
