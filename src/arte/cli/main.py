@@ -239,37 +239,61 @@ def soak(
     method: str = typer.Option("eru", help="mean, off, ft, er, mir or eru."),
     seed: int = typer.Option(0, help="Seed of the world, the sensors and the learner."),
     every: float = typer.Option(60.0, min=1.0, help="Report every this many simulated seconds."),
-    warmup: float = typer.Option(5.0, min=0.0, help="Minutes left out of the growth fit."),
-    out: Path = typer.Option(Path("runs/soak"), help="Folder of soak.md, soak.json, soak.png."),
+    warmup: float = typer.Option(
+        20.0,
+        "--warmup-minutes",
+        "--warmup",
+        min=0.0,
+        help="Simulated minutes left out of the growth fit (the buffers fill first).",
+    ),
+    max_growth: float = typer.Option(
+        1.0,
+        "--max-growth-mib-per-h",
+        min=0.0,
+        help="Bound of the verdict: RSS growth after warm-up, MiB per simulated hour.",
+    ),
+    out: Path = typer.Option(
+        Path("runs/soak"), help="Folder of soak.md, soak.json (rewritten every row), soak.png."
+    ),
     cache: Path = typer.Option(Path("runs/cache"), help="Cache of the offline samples."),
 ) -> None:
-    """Drive the loop for a long time; report RSS and samples/s over time (bounded memory)."""
+    """Drive the loop for a long time; report RSS and samples/s over time, and whether RSS
+    growth after warm-up is within the bound (exit 1 when it is not)."""
     import sys
 
+    from arte.experiments.soak import SoakRow, verdict_line, write_soak
     from arte.experiments.soak import soak as run_soak
-    from arte.experiments.soak import write_soak
 
     writable_dir(out)
     writable_dir(cache, "--cache")
+    command = "arte " + " ".join(sys.argv[1:])
     with Progress(console=console) as bar:
         task = bar.add_task(f"soak {env} {method}", total=minutes)
 
-        def report(row: object) -> None:
-            bar.update(task, completed=row.sim_min)  # type: ignore[attr-defined]
+        def report(row: SoakRow) -> None:
+            bar.update(task, completed=row.sim_min)
             bar.console.print(
-                f"{row.sim_min:6.1f} min  RSS {row.rss_mb:7.1f} MiB  "  # type: ignore[attr-defined]
-                f"heap {row.heap_in_use_mb:7.2f} MiB  "  # type: ignore[attr-defined]
-                f"{row.samples_per_s:.2f} samples/s  {row.samples} samples"  # type: ignore[attr-defined]
+                f"{row.sim_min:6.1f} min  wall {row.wall_s:7.0f} s  RSS {row.rss_mb:7.1f} MiB  "
+                f"heap {row.heap_in_use_mb:7.2f} MiB  {row.py_blocks} blocks  "
+                f"{row.samples_per_s:.2f} samples/s  {row.samples} samples",
+                highlight=False,
             )
 
-        res = run_soak(env, minutes, method, seed, every, warmup, cache_dir=cache, progress=report)
-    res.command = "arte " + " ".join(sys.argv[1:])
+        res = run_soak(
+            env, minutes, method, seed, every, warmup, cache_dir=cache, progress=report,
+            max_growth_mb_per_h=max_growth, out=out, command=command,
+        )  # fmt: skip
     paths = write_soak(res, out)
+    lo, hi = res.growth_ci95_mb_per_h
     console.print(
-        f"RSS growth after warm-up {res.growth_mb_per_h:+.2f} MiB per simulated hour "
-        f"(C heap in use {res.heap_growth_mb_per_h:+.2f}); "
-        f"wrote {', '.join(str(p) for p in paths.values())}"
+        f"RSS growth after {warmup:g} min warm-up {res.growth_mb_per_h:+.2f} MiB per simulated "
+        f"hour (95 % [{lo:+.2f}, {hi:+.2f}]; C heap in use {res.heap_growth_mb_per_h:+.2f}); "
+        f"wrote {', '.join(str(p) for p in paths.values())}",
+        highlight=False,
     )
+    console.print(verdict_line(res).replace("**", ""), highlight=False)
+    if res.passed is False:
+        raise typer.Exit(1)
 
 
 @app.command()

@@ -9,7 +9,14 @@ drive keeps no per-cycle log, so what grows is ARTE's.
 
 The growth figure is the slope of a least-squares line through RSS against simulated hours
 after `warmup_min` (the bounded buffers fill first: memory, recent samples, step and timing
-rings, torch's allocator).
+rings, torch's allocator; 20 minutes by default, as a shorter warm-up cannot tell filling from
+growth), with a 95 % interval from the fit's standard error (Student's t). The rows are not
+independent (RSS moves in steps), so the interval is a lower bound on the uncertainty. The
+verdict compares the slope with `max_growth_mb_per_h`; the report also says whether the
+interval's upper end is within the bound.
+
+With `out`, soak.json and soak.md are rewritten (atomically) after every row, with the fit so
+far, so a run that is killed still leaves its table; soak.png is drawn at the end.
 """
 
 from __future__ import annotations
@@ -105,8 +112,12 @@ class SoakResult:
     method: str
     minutes: float
     warmup_min: float
+    max_growth_mb_per_h: float = 1.0  # the bound of the verdict
     rows: list[SoakRow] = field(default_factory=list)
     growth_mb_per_h: float = float("nan")
+    growth_ci95_mb_per_h: tuple[float, float] = (float("nan"), float("nan"))
+    passed: bool | None = None  # growth <= bound; None before two rows after warm-up
+    complete: bool = False  # False while running (or when the run was killed)
     heap_growth_mb_per_h: float = float("nan")  # the same slope for the heap in use
     samples_per_s_after_warmup: tuple[float, float] = (float("nan"), float("nan"))  # mean, std
     command: str = ""
@@ -127,18 +138,58 @@ def growth_per_hour(rows: list[SoakRow], warmup_min: float, what: str = "rss_mb"
     return float(np.polyfit(h, m, 1)[0])
 
 
+def growth_fit(
+    rows: list[SoakRow], warmup_min: float, what: str = "rss_mb"
+) -> tuple[float, float, float]:
+    """(slope, low, high): `growth_per_hour` with its 95 % interval from the least-squares fit's
+    standard error and Student's t with n - 2 degrees of freedom (NaN for the interval with
+    fewer than three rows after warm-up, and for all three with fewer than two)."""
+    from scipy import stats
+
+    pts = [(r.sim_min / 60.0, getattr(r, what)) for r in rows if r.sim_min >= warmup_min]
+    if len(pts) < 2:
+        return float("nan"), float("nan"), float("nan")
+    h, m = np.array(pts, dtype=float).T
+    slope, icpt = np.polyfit(h, m, 1)
+    n = len(pts)
+    if n < 3:
+        return float(slope), float("nan"), float("nan")
+    resid = m - (slope * h + icpt)
+    sxx = float(np.sum((h - h.mean()) ** 2))
+    se = float(np.sqrt(np.sum(resid**2) / (n - 2) / sxx)) if sxx > 0 else float("nan")
+    half = float(stats.t.ppf(0.975, n - 2)) * se
+    return float(slope), float(slope - half), float(slope + half)
+
+
+def update_fit(result: SoakResult) -> SoakResult:
+    """Fill `result`'s growth figures, interval, verdict and rate from its rows (in place)."""
+    slope, lo, hi = growth_fit(result.rows, result.warmup_min)
+    result.growth_mb_per_h = slope
+    result.growth_ci95_mb_per_h = (lo, hi)
+    result.passed = None if np.isnan(slope) else bool(slope <= result.max_growth_mb_per_h)
+    result.heap_growth_mb_per_h = growth_per_hour(result.rows, result.warmup_min, "heap_in_use_mb")
+    after = [r.samples_per_s for r in result.rows if r.sim_min > result.warmup_min]
+    if after:
+        result.samples_per_s_after_warmup = (float(np.mean(after)), float(np.std(after)))
+    return result
+
+
 def soak(
     env: str = "env2",
     minutes: float = 60.0,
     method: str = "eru",
     seed: int = 0,
     every_s: float = 60.0,
-    warmup_min: float = 5.0,
+    warmup_min: float = 20.0,
     offline_samples: int = 500,
     cache_dir: str | Path = "runs/cache",
     progress: Callable[[SoakRow], None] | None = None,
+    max_growth_mb_per_h: float = 1.0,
+    out: str | os.PathLike[str] | None = None,
+    command: str = "",
 ) -> SoakResult:
-    """Drive `minutes` of simulated time (see the module docstring)."""
+    """Drive `minutes` of simulated time (see the module docstring); with `out`, rewrite the
+    tables there after every row (`write_soak_tables`)."""
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
     from arte.experiments.learnability import cached_offline_model
     from arte.pipeline.arte import Arte, configure_threads
@@ -147,6 +198,11 @@ def soak(
 
     if not minutes > 0 or not every_s > 0:
         raise InputError(f"need minutes > 0 and every_s > 0, got {minutes}, {every_s}")
+    if not warmup_min >= 0 or not max_growth_mb_per_h >= 0:
+        raise InputError(
+            f"need warmup_min >= 0 and max_growth_mb_per_h >= 0, got {warmup_min}, "
+            f"{max_growth_mb_per_h}"
+        )
     world: World = make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
     geo = robot_geometry(world)
     base = ArteConfig(method=method, seed=seed)
@@ -156,7 +212,7 @@ def soak(
     if method != "mean":
         off = cached_offline_model(env, seed, cfg, offline_samples, cache_dir)
     arte = Arte(cfg, off)
-    result = SoakResult(env, method, minutes, warmup_min)
+    result = SoakResult(env, method, minutes, warmup_min, max_growth_mb_per_h, command=command)
     path = roam_path(world)
     total_s = minutes * 60.0
     elapsed_before = 0.0  # simulated time of the episodes that ended
@@ -197,35 +253,64 @@ def soak(
             result.rows.append(row)
             last_samples, last_sim = arte.samples_seen, sim_now
             next_report += every_s
+            update_fit(result)
+            if out is not None:
+                write_soak_tables(result, out)
             if progress is not None:
                 progress(row)
     arte.close()
-    result.growth_mb_per_h = growth_per_hour(result.rows, warmup_min)
-    result.heap_growth_mb_per_h = growth_per_hour(result.rows, warmup_min, "heap_in_use_mb")
-    after = [r.samples_per_s for r in result.rows if r.sim_min > warmup_min]
-    if after:
-        result.samples_per_s_after_warmup = (float(np.mean(after)), float(np.std(after)))
+    result.complete = True
+    update_fit(result)
+    if out is not None:
+        write_soak_tables(result, out)
     return result
 
 
-def write_soak(result: SoakResult, out: str | os.PathLike[str]) -> dict[str, Path]:
-    """soak.json, soak.md and soak.png (RSS and samples/s against simulated minutes)."""
-    import matplotlib
+def verdict_line(result: SoakResult) -> str:
+    """The pass/fail sentence of the report: the slope, its interval and the bound."""
+    bound = result.max_growth_mb_per_h
+    lo, hi = result.growth_ci95_mb_per_h
+    if result.passed is None:
+        return (
+            f"Verdict: none yet (fewer than two rows after the {result.warmup_min:g} min "
+            f"warm-up); bound {bound:g} MiB per simulated hour."
+        )
+    word = "PASS" if result.passed else "FAIL"
+    within = "within" if hi <= bound else "not within"
+    return (
+        f"Verdict: **{word}**: {result.growth_mb_per_h:+.2f} MiB/h "
+        f"{'<=' if result.passed else '>'} the bound {bound:g} MiB/h (95 % interval "
+        f"[{lo:+.2f}, {hi:+.2f}] MiB/h; its upper end is {within} the bound)."
+    )
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def write_soak_tables(result: SoakResult, out: str | os.PathLike[str]) -> dict[str, Path]:
+    """soak.json and soak.md, each written atomically (called after every row of a run)."""
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
-    paths = {"json": d / "soak.json", "md": d / "soak.md", "png": d / "soak.png"}
+    paths = {"json": d / "soak.json", "md": d / "soak.md"}
     atomic_write_text(paths["json"], json.dumps(result.to_dict(), indent=1))
     mean, std = result.samples_per_s_after_warmup
+    lo, hi = result.growth_ci95_mb_per_h
+    done = result.rows[-1].sim_min if result.rows else 0.0
     lines = [
         f"# Soak: {result.env}, {result.method}, {result.minutes:g} simulated minutes",
         "",
+        *(
+            []
+            if result.complete
+            else [
+                f"**Partial**: {done:g} of {result.minutes:g} simulated minutes so far (the run "
+                "is going on, or was stopped).",
+                "",
+            ]
+        ),
         f"RSS growth after {result.warmup_min:g} min warm-up: **{result.growth_mb_per_h:+.2f} MiB "
-        f"per simulated hour** (least squares); C heap in use {result.heap_growth_mb_per_h:+.2f} "
+        f"per simulated hour** (least squares; 95 % interval [{lo:+.2f}, {hi:+.2f}] from its "
+        f"standard error); C heap in use {result.heap_growth_mb_per_h:+.2f} "
         f"MiB/h; samples/s after warm-up {mean:.2f} ± {std:.2f}.",
+        "",
+        verdict_line(result),
         "",
         "| sim min | wall s | RSS MiB | heap in use MiB | heap free MiB | Python blocks | samples "
         "| steps | samples/s | resets | episodes | cycle p95 ms |",
@@ -240,6 +325,18 @@ def write_soak(result: SoakResult, out: str | os.PathLike[str]) -> dict[str, Pat
         f"Command: `{result.command}`" if result.command else "",
     ]
     atomic_write_text(paths["md"], "\n".join(lines) + "\n")
+    return paths
+
+
+def write_soak(result: SoakResult, out: str | os.PathLike[str]) -> dict[str, Path]:
+    """soak.json, soak.md and soak.png (RSS and samples/s against simulated minutes)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths: dict[str, Path] = dict(write_soak_tables(result, out))
+    paths["png"] = Path(out) / "soak.png"
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.6))
     x = [r.sim_min for r in result.rows]
     a1.plot(x, [r.rss_mb for r in result.rows], "o-", label="RSS")
