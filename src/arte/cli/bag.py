@@ -52,6 +52,11 @@ def info(
     for t in summary.topics.values():
         table.add_row(t.topic, t.msgtype, f"{t.count:,}", f"{t.rate_hz:.1f}")
     console.print(table)
+    if summary.damage is not None:
+        Console(stderr=True).print(
+            f"[red]damaged:[/red] {summary.damage.describe()}; the counts above are up to there",
+            highlight=False, soft_wrap=True, markup=True,
+        )  # fmt: skip
     chosen = suggest_topics(summary)
     for role, topic in chosen.items():
         console.print(f"--{role:<7} {topic or '[red]none of the type[/red]'}", highlight=False)
@@ -74,6 +79,9 @@ def process(
         None, help="YAML settings, the node's layout (robot geometry under arte.robot, ...)."
     ),
     out: Path = typer.Option(Path("runs/bag"), help="Folder of dataset, costmaps, state, summary."),
+    overwrite: bool = typer.Option(
+        False, help="Clear an earlier run's files from --out first (else such an --out is refused)."
+    ),
     snapshot_every: float = typer.Option(
         10.0, min=0.1, help="Costmap snapshot every N bag seconds."
     ),
@@ -82,7 +90,12 @@ def process(
     ),
 ) -> None:
     """Run ARTE over a bag as the live node would: self-supervised dataset, costmap snapshots
-    (PNG + npz), learned state and summary.json in --out."""
+    (PNG + npz), learned state and summary.json in --out.
+
+    Exit status: 0 complete; 2 nothing done (bad arguments, unreadable bag, --out holds an
+    earlier run); 3 no samples made; 4 partial (a damaged bag read up to the damage, or an
+    error mid-run); 130 Ctrl-C, 143 SIGTERM. Whatever the status, --out holds what was done
+    and summary.json says how far it got ("status", "reason", "damage", "drops")."""
     import sys
     from dataclasses import replace
 
@@ -91,12 +104,14 @@ def process(
     from arte.cli.paths import writable_dir, writable_file
     from arte.cli.ros import load_yaml
     from arte.core.settings import from_mapping
-    from arte.experiments.bag import process_bag, rerun_logger, snapshot_writer, write_bag_run
+    from arte.experiments.bag import prepare_out, rerun_logger, run_bag
     from arte.pipeline import load_offline
     from arte.ros.node import NodeSettings
 
     log = None
     try:
+        writable_dir(out)
+        prepare_out(out, overwrite)
         settings = from_mapping(NodeSettings, load_yaml(config) if config else {})
         topics = replace(
             settings.topics,
@@ -112,37 +127,59 @@ def process(
                 f"or --method mean"
             )
         off = load_offline(off_path) if cfg.method != "mean" and off_path else None
-        writable_dir(out)
         if rerun is not None:
             from arte.io.rerun_log import RerunLog
 
             writable_file(rerun, "--rerun")
             log = RerunLog(rerun, application_id="arte-bag")
         on_cycle = rerun_logger(log) if log is not None else None
-        with Progress(console=console) as bar:
+        with Progress(console=console, transient=True) as bar:
             task = bar.add_task(f"{bag.name} {cfg.method}", total=None)
-            run = process_bag(
-                bag, topics, cfg, off, settings.base_frame, settings.stream, snapshot_every,
+            run, code, paths = run_bag(
+                bag, out, topics, cfg, off, settings.base_frame, settings.stream, snapshot_every,
+                overwrite=False, command="arte " + " ".join(sys.argv[1:]),
                 progress=lambda done, total: bar.update(task, completed=done, total=total),
-                on_cycle=on_cycle, on_snapshot=snapshot_writer(out),
+                on_cycle=on_cycle,
             )  # fmt: skip
-        paths = write_bag_run(run, out, "arte " + " ".join(sys.argv[1:]))
     except ArteError as exc:
         _fail(exc)
         return
     finally:
         if log is not None:
             log.close()
+    report(run, paths)
+    if code:
+        raise typer.Exit(code=code)
+
+
+def report(run: object, paths: dict[str, Path]) -> None:
+    """The end of `arte bag process`: counts, every drop, where a bag broke, why a run
+    stopped or made no sample, the files written."""
+    from arte.experiments.bag import BagRun
+
+    assert isinstance(run, BagRun)
     s = run.summary()
-    events = {k: v for k, v in s["events"].items() if v}
+    err = Console(stderr=True)
     console.print(
-        f"{s['cycles']} cycles, {s['scans']} scans, {s['samples']} samples, "
+        f"{s['status']}: {s['cycles']} cycles, {s['scans']} scans, {s['samples']} samples, "
         f"{s['learning_steps']} learning steps in {s['wall_s']:.1f} s; "
         f"cycle p95 {s['cycle_ms']['p95']:.1f} ms",
         highlight=False,
     )
-    console.print(
-        "events: " + (", ".join(f"{k} {v}" for k, v in sorted(events.items())) or "none"),
-        highlight=False,
-    )
+    drops = s["drops"]
+    if drops:
+        for stage, counts in drops.items():
+            items = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
+            console.print(
+                f"dropped / events ({stage}): " + ", ".join(f"{k} {v:,}" for k, v in items),
+                highlight=False, soft_wrap=True,
+            )  # fmt: skip
+    else:
+        console.print("dropped / events: none", highlight=False)
+    if run.damage is not None:
+        err.print(f"[red]damaged:[/red] {run.damage.describe()}", highlight=False, soft_wrap=True)
+    elif run.status != "complete" and run.reason:
+        err.print(f"[red]stopped:[/red] {run.reason}", highlight=False, soft_wrap=True)
+    if s["samples"] == 0:
+        err.print(f"[red]{run.no_samples_reason()}[/red]", highlight=False, soft_wrap=True)
     console.print(f"wrote {', '.join(str(p) for p in paths.values())}", highlight=False)

@@ -9,16 +9,30 @@ Writes into the output folder:
 - `costmaps/costmap_<stamp>.npz` and `.png` every `snapshot_every_s` of bag time and at the
   end (cost, uncertainty, lethal, unknown, origin, resolution);
 - `state.pt`: the learned state (`Arte.save`, map included), to resume or to run the node from;
-- `summary.json`: messages, cycles, samples, learning steps, everything dropped or out of the
-  ordinary (gaps, clock resets, dropped messages), stage timings.
+- `summary.json`: `status` ("running" while it runs, then "complete" or "partial"), `reason`
+  (why a partial run stopped), `damage` (where a damaged bag broke, how to repair it),
+  messages, cycles, samples, learning steps, `drops` (everything dropped or out of the
+  ordinary, by stage: bag reading, message conversion, stream assembly, the loop, the
+  sample windows), collapsed `warnings`, stage timings.
+
+`run_bag` is what `arte bag process` runs: it refuses an `out` that holds an earlier run
+(or clears it, `overwrite`), writes a "running" summary first, and whatever stops the run (an
+error, Ctrl-C, SIGTERM, a damaged bag) still leaves the dataset, the state, the last costmap
+and a "partial" summary saying why. Exit codes (`EXIT_*`): 0 complete with samples, 3 no
+samples, 4 partial, 130/143 interrupted.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
+import shutil
+import signal
+import sys
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,15 +40,29 @@ from typing import Any
 import numpy as np
 
 from arte.core.costmap import Costmap
-from arte.core.errors import InputError
+from arte.core.errors import ArteError, InputError
 from arte.core.io import atomic_write_bytes
 from arte.core.types import Pose
-from arte.io.bags import BagError, bag_info, iter_messages
+from arte.io.bags import BagError, ReadReport, bag_info, iter_messages
 from arte.io.feed import MessageFeeder, Topics
 from arte.io.rerun_log import RerunLog
+from arte.io.salvage import BagDamage
 from arte.io.stream import Cycle, StreamConfig
 from arte.pipeline import Arte, ArteConfig, CycleResult, OfflineModel, configure_threads
 from arte.supervision.generator import Sample
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+"""Bad arguments, an unreadable bag, an --out holding an earlier run: nothing was done."""
+EXIT_NO_SAMPLES = 3
+"""The run made no samples (summary.json says why: its biggest drops)."""
+EXIT_PARTIAL = 4
+"""The run stopped early (a damaged bag, an error): summary.json has status "partial"."""
+EXIT_INTERRUPTED = 130
+"""Ctrl-C (SIGINT); SIGTERM gives 143. The summary is "partial" and what was done is saved."""
+
+OUTPUTS = ("summary.json", "state.pt", "dataset.npz", "costmaps")
+"""What a run writes into its folder (an earlier run is recognised by these)."""
 
 
 @dataclass(slots=True)
@@ -53,15 +81,79 @@ class BagRun:
     final_costmap: Costmap | None = None
     wall_s: float = 0.0
     arte: Arte | None = None
+    status: str = "running"
+    """"running", "complete" (the bag read to its end) or "partial" (stopped early)."""
+    reason: str | None = None
+    """Why a partial run stopped (the damage, the error, the signal)."""
+    damage: BagDamage | None = None
+    salvaged: bool = False
+    """The bag's index was unusable: it was read record by record, in file order."""
+    read_errors: Counter[str] = field(default_factory=Counter)
+    feeder: MessageFeeder | None = None
+    warnings: dict[str, int] = field(default_factory=dict)
+    """Warning lines by their template, as `collapsed_warnings` counted them."""
+
+    def drops(self) -> dict[str, dict[str, int]]:
+        """Everything dropped or out of the ordinary, by stage, nonzero counts only:
+        "bag" (undecodable messages), "messages" (conversion: malformed clouds, bad poses),
+        "stream" (the assembler: gaps, clock jumps, late, overflow, scans without odometry or
+        IMU), "loop" (`Arte`: resets, poses out of range, IMU off the clock, unplaced
+        scans), "windows" (the sample generator's dropped windows and stream faults)."""
+        out: dict[str, dict[str, int]] = {}
+        out["bag"] = dict(self.read_errors)
+        if self.feeder is not None:
+            out["messages"] = dict(self.feeder.dropped)
+            out["stream"] = dict(self.feeder.assembler.counts)
+        a = self.arte
+        if a is not None:
+            loop: dict[str, int] = {f"reset_{k}": v for k, v in a.time_resets.items()}
+            loop.update(a.dropped)
+            loop["scans_unplaced"] = a.scans_unplaced
+            out["loop"] = loop
+            stats = a.generator.stats
+            out["windows"] = {
+                k: v for k, v in stats.items() if k.startswith(("drop_", "late_", "duplicate_"))
+            }
+        return {
+            k: {n: int(c) for n, c in v.items() if c} for k, v in out.items() if any(v.values())
+        }
+
+    def top_drops(self, n: int = 3) -> list[tuple[str, int]]:
+        """The `n` biggest drops as ("stage:reason", count), biggest first (idle cycles, which
+        are not losses, left out)."""
+        flat = [
+            (f"{stage}:{k}", v)
+            for stage, d in self.drops().items()
+            for k, v in d.items()
+            if k != "idle_cycle"
+        ]
+        return sorted(flat, key=lambda kv: (-kv[1], kv[0]))[:n]
+
+    def no_samples_reason(self) -> str:
+        """One line: why no sample was made (the biggest drops)."""
+        a = self.arte
+        if a is not None and a.scans == 0:
+            why = "no scan was placed in the map"
+        elif not self.cycles:
+            why = "no cycle ran"
+        else:
+            why = "every sample window was dropped"
+        top = ", ".join(f"{k} {v:,}" for k, v in self.top_drops())
+        return f"0 samples: {why}" + (f"; biggest drops: {top}" if top else "")
 
     def summary(self) -> dict[str, Any]:
         a = self.arte
-        assert a is not None
+        if a is None:
+            raise InputError("the run has no ARTE loop to summarise")
         span = (
             (self.trajectory[-1].stamp_s - self.trajectory[0].stamp_s) if self.trajectory else 0.0
         )
         return {
             "bag": self.bag,
+            "status": self.status,
+            "reason": self.reason,
+            "damage": self.damage.to_dict() if self.damage is not None else None,
+            "salvaged": self.salvaged,
             "topics": {
                 "points": self.topics.points,
                 "imu": self.topics.imu,
@@ -77,6 +169,8 @@ class BagRun:
             "time_resets": dict(a.time_resets),
             "dropped_in_loop": dict(a.dropped),
             "events": self.events,
+            "drops": self.drops(),
+            "warnings": dict(self.warnings),
             "odometry_span_s": span,
             "wall_s": self.wall_s,
             "cycle_ms": {
@@ -105,6 +199,134 @@ def run_cycles(arte: Arte, cycles: list[Cycle], run: BagRun, on_cycle: OnCycle |
             on_cycle(c, res, arte)
 
 
+class BagProcessor:
+    """ARTE over one bag, step by step, so that whatever stops it the caller still holds the
+    run (`self.run`) to save: `__init__` checks the bag and its topics (BagError naming the
+    topics it has) and builds the loop; `process()` reads the bag to its end or to its damage.
+
+    On any exception inside `process()` (KeyboardInterrupt included) the run is marked
+    "partial" with the reason, its counts and final costmap are filled in, and the exception
+    goes on."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        topics: Topics | None = None,
+        config: ArteConfig | None = None,
+        offline: OfflineModel | None = None,
+        base_frame: str = "base_link",
+        stream: StreamConfig | None = None,
+        snapshot_every_s: float = 10.0,
+        progress: Callable[[int, int], None] | None = None,
+        on_cycle: OnCycle | None = None,
+        on_snapshot: Callable[[BagRun, float, Costmap], object] | None = None,
+    ) -> None:
+        self.path = path
+        self.topics = topics = topics or Topics()
+        config = config or ArteConfig()
+        info = bag_info(path)
+        present = info.topics
+        for kind in ("points", "imu", "odom"):
+            name = getattr(topics, kind)
+            if name not in present:
+                listing = ", ".join(f"{t.topic} ({t.msgtype})" for t in present.values())
+                where = f" (read up to its damage: {info.damage.where()})" if info.damage else ""
+                raise BagError(
+                    f"{path}: no topic {name!r} for --{kind}; the bag has{where}: "
+                    f"{listing or 'no messages'}"
+                )
+        self.by_topic = topics.by_topic()
+        self.wanted = [t for t in self.by_topic if t in present]
+        self.total = sum(present[t].count for t in self.wanted)
+        configure_threads(config)
+        arte = Arte(config, offline if config.method != "mean" else None)
+        self.feeder = MessageFeeder(base_frame, stream or StreamConfig())
+        self.run = BagRun(str(path), topics, config.method, arte=arte, feeder=self.feeder)
+        self.snapshot_every_s = snapshot_every_s
+        self.progress = progress
+        self.on_cycle = on_cycle
+        self.on_snapshot = on_snapshot
+        self._snapshot_done_at: float | None = None
+
+    def _snapshot(self, stamp_s: float) -> None:
+        arte = self.run.arte
+        assert arte is not None
+        if arte.costmap is None:
+            return
+        self.run.snapshots.append(stamp_s)
+        self._snapshot_done_at = stamp_s
+        if self.on_snapshot is not None:
+            self.on_snapshot(self.run, stamp_s, arte.costmap)
+
+    def process(self) -> BagRun:
+        """Read the bag and run the loop (see the class docstring)."""
+        run, arte, feeder = self.run, self.run.arte, self.feeder
+        assert arte is not None
+        next_snapshot: float | None = None
+        t0 = time.perf_counter()
+        report = ReadReport()
+        done = 0
+        try:
+            messages = iter_messages(self.path, self.wanted, counter=run.read_errors, report=report)
+            for done, m in enumerate(messages, start=1):
+                kind = self.by_topic[m.topic]
+                run.messages[kind] += 1
+                feeder.feed(kind, m.msg)
+                cycles = feeder.cycles()
+                if cycles:
+                    run_cycles(arte, cycles, run, self.on_cycle)
+                    end = cycles[-1].end_s
+                    every = self.snapshot_every_s
+                    if next_snapshot is None or end < next_snapshot - every:  # start, reset
+                        next_snapshot = end + every
+                    elif end >= next_snapshot and arte.costmap is not None:
+                        self._snapshot(end)
+                        next_snapshot = end + every
+                if self.progress is not None and done % 200 == 0:
+                    self.progress(done, self.total)
+            run_cycles(arte, feeder.flush(), run, self.on_cycle)
+            run.damage, run.salvaged = report.damage, report.salvaged
+            if report.damage is not None:
+                run.status = "partial"
+                run.reason = f"the bag is damaged: {report.damage.describe()}"
+            else:
+                run.status = "complete"
+            self._finish(t0)
+            if self.progress is not None:
+                self.progress(self.total, self.total)
+        except BaseException as exc:
+            run.status = "partial"
+            run.damage, run.salvaged = report.damage, report.salvaged
+            run.reason = stop_reason(exc, done)
+            with contextlib.suppress(Exception):  # the first failure is the one to report
+                self._finish(t0)
+            raise
+        return run
+
+    def _finish(self, t0: float) -> None:
+        run, arte = self.run, self.run.arte
+        assert arte is not None
+        run.final_costmap = arte.costmap
+        if arte.costmap is not None:
+            end = run.trajectory[-1].stamp_s if run.trajectory else 0.0
+            if self._snapshot_done_at != end:
+                self._snapshot(end)
+        run.wall_s = time.perf_counter() - t0
+        run.events = {
+            **self.feeder.events(),
+            **{f"read_{k}": v for k, v in run.read_errors.items()},
+        }
+
+
+def stop_reason(exc: BaseException, message_index: int) -> str:
+    """One line: what stopped a run, at which message."""
+    if isinstance(exc, KeyboardInterrupt):
+        what = str(exc) or "SIGINT"
+        return f"interrupted ({what}) at message {message_index:,}"
+    first = (str(exc).strip().splitlines() or [""])[0]
+    return f"{type(exc).__name__} at message {message_index:,}: {first}"
+
+
 def process_bag(
     path: str | Path,
     topics: Topics | None = None,
@@ -120,55 +342,12 @@ def process_bag(
     """Run ARTE over the bag at `path` (see the module docstring); `on_snapshot(run, stamp,
     costmap)` gets the costmap every `snapshot_every_s` of bag time and at the end (written at
     once: an hour-long bag's snapshots are not held). BagError if a topic is missing (the
-    message lists the bag's topics)."""
-    topics = topics or Topics()
-    config = config or ArteConfig()
-    info = bag_info(path)
-    present = info.topics
-    for kind in ("points", "imu", "odom"):
-        name = getattr(topics, kind)
-        if name not in present:
-            listing = ", ".join(f"{t.topic} ({t.msgtype})" for t in present.values())
-            raise BagError(f"{path}: no topic {name!r} for --{kind}; the bag has: {listing}")
-    by_topic = topics.by_topic()
-    wanted = [t for t in by_topic if t in present]
-    total = sum(present[t].count for t in wanted)
-    configure_threads(config)
-    arte = Arte(config, offline if config.method != "mean" else None)
-    feeder = MessageFeeder(base_frame, stream or StreamConfig())
-    run = BagRun(str(path), topics, config.method, arte=arte)
-    next_snapshot: float | None = None
-    t0 = time.perf_counter()
-    read_errors: Counter[str] = Counter()
-    for done, m in enumerate(iter_messages(path, wanted, counter=read_errors), start=1):
-        kind = by_topic[m.topic]
-        run.messages[kind] += 1
-        feeder.feed(kind, m.msg)
-        cycles = feeder.cycles()
-        if cycles:
-            run_cycles(arte, cycles, run, on_cycle)
-            end = cycles[-1].end_s
-            if next_snapshot is None or end < next_snapshot - snapshot_every_s:  # start, reset
-                next_snapshot = end + snapshot_every_s
-            elif end >= next_snapshot and arte.costmap is not None:
-                run.snapshots.append(end)
-                if on_snapshot is not None:
-                    on_snapshot(run, end, arte.costmap)
-                next_snapshot = end + snapshot_every_s
-        if progress is not None and done % 200 == 0:
-            progress(done, total)
-    run_cycles(arte, feeder.flush(), run, on_cycle)
-    run.final_costmap = arte.costmap
-    if arte.costmap is not None:
-        end = run.trajectory[-1].stamp_s if run.trajectory else 0.0
-        run.snapshots.append(end)
-        if on_snapshot is not None:
-            on_snapshot(run, end, arte.costmap)
-    if progress is not None:
-        progress(total, total)
-    run.wall_s = time.perf_counter() - t0
-    run.events = {**feeder.events(), **{f"read_{k}": v for k, v in read_errors.items()}}
-    return run
+    message lists the bag's topics). A damaged bag is read up to its damage (`run.damage`,
+    status "partial")."""
+    return BagProcessor(
+        path, topics, config, offline, base_frame, stream, snapshot_every_s, progress,
+        on_cycle, on_snapshot,
+    ).process()  # fmt: skip
 
 
 def write_dataset(samples: list[Sample], path: Path) -> Path:
@@ -213,19 +392,61 @@ def write_costmap(
     return [npz, png]
 
 
+def prepare_out(out: Path, overwrite: bool = False) -> Path:
+    """Make `out` ready for a run: refused (InputError naming it, with the fix) when it holds
+    an earlier run's outputs (`OUTPUTS`), unless `overwrite`, which removes them (and only
+    them: other files in the folder stay). Old and new files are never mixed."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    old = sorted(n for n in OUTPUTS if (out / n).exists() or (out / n).is_symlink())
+    if out.is_dir():  # atomic_write's temporaries of a killed writer
+        old += sorted(p.name for n in OUTPUTS for p in out.glob(f".{n}.*.tmp"))
+    if old and not overwrite:
+        raise InputError(
+            f"--out {out}: holds an earlier run ({', '.join(old)}); pass --overwrite to "
+            "replace it, or choose another folder"
+        )
+    for name in old:
+        p = out / name
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink(missing_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def write_summary(run: BagRun, out: Path, command: str = "", **extra: Any) -> Path:
+    """summary.json (atomically)."""
+    summary = run.summary()
+    summary["command"] = command
+    summary.update(extra)
+    return atomic_write_bytes(
+        out / "summary.json", (json.dumps(summary, indent=2, default=str) + "\n").encode()
+    )
+
+
 def write_bag_run(run: BagRun, out: Path, command: str = "") -> dict[str, Path]:
-    """Write the dataset, the state and the summary into `out` (the snapshots are written
-    during the run by `snapshot_writer`)."""
+    """Write the dataset, the state and then the summary into `out` (the snapshots are
+    written during the run by `snapshot_writer`). Each is tried whatever happened to the
+    others; the summary names what could not be saved (`save_errors`), and is written last,
+    so a summary that says "complete" or "partial" comes with the files it describes."""
     if run.arte is None:
         raise InputError("the run has no ARTE state to write")
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"dataset": write_dataset(run.samples, out / "dataset.npz")}
-    paths["state"] = run.arte.save(out / "state.pt", include_map=True)
-    summary = run.summary()
-    summary["command"] = command
-    paths["summary"] = atomic_write_bytes(
-        out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode()
-    )
+    paths: dict[str, Path] = {}
+    errors: dict[str, str] = {}
+    arte = run.arte
+    for name, save in (
+        ("dataset", lambda: write_dataset(run.samples, out / "dataset.npz")),
+        ("state", lambda: arte.save(out / "state.pt", include_map=True)),
+    ):
+        try:
+            paths[name] = save()
+        except Exception as exc:  # save what can be saved; say what could not
+            errors[name] = f"{type(exc).__name__}: {exc}"
+    paths["summary"] = write_summary(run, out, command, save_errors=errors)
     return paths
 
 
@@ -251,3 +472,121 @@ def rerun_logger(log: RerunLog) -> OnCycle:
         log.cycle(c.end_s, c.poses[-1] if c.poses else None, scan, cm)
 
     return on_cycle
+
+
+class _Collapse(logging.Handler):
+    """Writes the first `keep` warnings of each template (the unformatted message) to
+    `stream` and counts every one."""
+
+    def __init__(self, keep: int, stream: Any) -> None:
+        super().__init__(logging.WARNING)
+        self.keep = keep
+        self.stream = stream
+        self.counts: Counter[str] = Counter()
+        self.first: dict[str, str] = {}
+
+    def emit(self, record: logging.LogRecord) -> None:
+        key = str(record.msg)
+        self.counts[key] += 1
+        if key not in self.first:
+            with contextlib.suppress(Exception):
+                self.first[key] = record.getMessage()
+        if self.counts[key] <= self.keep:
+            try:
+                self.stream.write(record.getMessage() + "\n")
+            except Exception:  # a closed stream must not stop the run
+                self.handleError(record)
+
+
+@contextlib.contextmanager
+def collapsed_warnings(keep: int = 3, stream: Any = None) -> Iterator[Counter[str]]:
+    """ARTE's warnings (loggers "arte", "arte.*") during the block: the first `keep` of each
+    kind printed, the rest counted, and at the end one "... N more like: ..." line per kind.
+    Yields the counts by template (summary.json's `warnings`)."""
+    out = stream if stream is not None else sys.stderr
+    logger = logging.getLogger("arte")
+    handler = _Collapse(keep, out)
+    propagate = logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False
+    try:
+        yield handler.counts
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = propagate
+        for key, n in handler.counts.items():
+            if n > keep:
+                with contextlib.suppress(Exception):
+                    like = handler.first.get(key, key)
+                    out.write(f"... and {n - keep:,} more warnings like: {like}\n")
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt("SIGTERM") in the block (main thread only), so a
+    terminated run unwinds and saves like Ctrl-C."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt("SIGTERM")
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def exit_code(run: BagRun, interrupted: BaseException | None = None) -> int:
+    """The exit status of a run (see `EXIT_*`)."""
+    if isinstance(interrupted, KeyboardInterrupt):
+        return 143 if str(interrupted) == "SIGTERM" else EXIT_INTERRUPTED
+    if run.status != "complete":
+        return EXIT_PARTIAL
+    if run.arte is None or run.arte.samples_seen == 0:
+        return EXIT_NO_SAMPLES
+    return EXIT_OK
+
+
+def run_bag(
+    bag: str | Path,
+    out: Path,
+    topics: Topics | None = None,
+    config: ArteConfig | None = None,
+    offline: OfflineModel | None = None,
+    base_frame: str = "base_link",
+    stream: StreamConfig | None = None,
+    snapshot_every_s: float = 10.0,
+    overwrite: bool = False,
+    command: str = "",
+    progress: Callable[[int, int], None] | None = None,
+    on_cycle: OnCycle | None = None,
+    warnings_to: Any = None,
+) -> tuple[BagRun, int, dict[str, Path]]:
+    """`arte bag process`: ARTE over `bag` into `out`, saving whatever happens (see the module
+    docstring). Returns the run, its exit code and the files written. An ArteError before
+    the run starts (a missing topic, an --out holding an earlier run) is raised: nothing was
+    done. An exception that is not ARTE's (a bug) is raised after the partial run is saved."""
+    out = prepare_out(Path(out), overwrite)
+    proc = BagProcessor(
+        bag, topics, config, offline, base_frame, stream, snapshot_every_s, progress,
+        on_cycle, snapshot_writer(out),
+    )  # fmt: skip
+    run = proc.run
+    write_summary(run, out, command)  # "running": a run killed by SIGKILL says so
+    stopped: BaseException | None = None
+    try:
+        with collapsed_warnings(stream=warnings_to) as counts, sigterm_as_interrupt():
+            try:
+                proc.process()
+            finally:
+                run.warnings = dict(counts)
+    except (KeyboardInterrupt, ArteError) as exc:
+        stopped = exc
+    finally:
+        paths = write_bag_run(run, out, command)
+    return run, exit_code(run, stopped), paths

@@ -14,7 +14,14 @@ close, so a failure leaves no half-written bag under the final name. An existing
 replaced unless ``overwrite=True``.
 
 Message time (the bag's log time) is the message's header stamp. PointCloud2 is written with
-fields x, y, z, intensity (float32, little-endian, point_step 16, height 1).
+fields x, y, z, intensity (float32, little-endian, point_step 16, height 1). MCAP chunks carry
+the CRC-32 of their records (rosbags' writer leaves 0, "not computed"), so a flipped bit is
+found when the bag is read.
+
+Reading, a damaged bag (no index, cut short, a chunk that fails its CRC) is read up to the
+damage (`arte.io.salvage`): `iter_messages(..., report=ReadReport())` yields the messages
+before it and puts where it broke, and how to repair it, in `report.damage`; `bag_info` says
+it in `BagInfo.damage`.
 """
 
 from __future__ import annotations
@@ -22,7 +29,9 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import struct
 import tempfile
+from binascii import crc32
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -43,11 +52,13 @@ from rosbags.interfaces import (
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
+from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from arte.core.errors import InputError
 from arte.core.types import ImuBatch, PointCloud, Pose
 from arte.io.pointcloud2 import encode_points
+from arte.io.salvage import HINTS, BagDamage, Salvager
 
 BagFormat = Literal["ros1", "ros2-mcap", "ros2-sqlite3"]
 
@@ -85,6 +96,32 @@ class BagError(InputError):
     """A bag cannot be read or written: missing, unknown kind, not a bag, no such topic."""
 
 
+class _CrcMcapWriter(McapWriter):
+    """rosbags' MCAP storage with each chunk's CRC-32 (of its uncompressed records) written:
+    rosbags writes 0 ("not computed"), and a reader then takes a flipped bit for data."""
+
+    def close_chunk(self) -> None:
+        crc = crc32(self.chunk.bio.getvalue())
+        super().close_chunk()
+        (start,) = struct.unpack_from("<Q", self.chunks[-1].getvalue(), 16)  # ChunkIndex
+        end = self.bio.tell()
+        self.bio.seek(start + 9 + 24)  # opcode, length, start/end time, uncompressed size
+        self.bio.write(struct.pack("<I", crc))
+        self.bio.seek(end)
+
+
+_PLUGINS: Mapping[StoragePlugin, Any] = {
+    **Writer2.STORAGE_PLUGINS,
+    StoragePlugin.MCAP: _CrcMcapWriter,
+}
+
+
+class _Writer2(Writer2):
+    """rosbags' rosbag2 writer with `_CrcMcapWriter` for MCAP."""
+
+    STORAGE_PLUGINS = _PLUGINS
+
+
 # --------------------------------------------------------------------------- paths and formats
 
 
@@ -113,12 +150,21 @@ def _is_rosbag2_dir(p: Path) -> bool:
     return p.is_dir() and (p / "metadata.yaml").is_file()
 
 
+def _storage_file(p: Path) -> Path | None:
+    """The storage file of a bag: the file itself, or a rosbag2 folder's first .mcap / .db3
+    (a folder a killed recorder left has no metadata.yaml yet)."""
+    if not p.is_dir():
+        return p
+    files = sorted(p.glob("*.mcap")) or sorted(p.glob("*.db3"))
+    return files[0] if files else None
+
+
 def _check_readable(path: str | Path) -> Path:
     p = Path(path)
     if not p.exists():
         raise BagError(f"{p}: no such bag")
     if p.is_dir():
-        if not _is_rosbag2_dir(p):
+        if not _is_rosbag2_dir(p) and _storage_file(p) is None:
             raise BagError(f"{p}: not a bag (a folder without a rosbag2 metadata.yaml)")
     else:
         bag_format(p)
@@ -177,7 +223,7 @@ class BagWriter:
             self._writer = Writer1(inner)
         else:
             plugin = StoragePlugin.MCAP if self.format == "ros2-mcap" else StoragePlugin.SQLITE3
-            self._writer = Writer2(inner, version=8, storage_plugin=plugin)
+            self._writer = _Writer2(inner, version=8, storage_plugin=plugin)
         self._conns: dict[str, Any] = {}
         self._open = False
         try:
@@ -445,6 +491,8 @@ class BagInfo(NamedTuple):
     topics: Mapping[str, TopicInfo]
     start_ns: int
     end_ns: int
+    damage: BagDamage | None = None
+    """Where the bag broke (its messages are counted up to there), or None."""
 
     @property
     def duration_s(self) -> float:
@@ -497,55 +545,175 @@ def _select(reader: AnyReader, path: Path, topics: Iterable[str] | None) -> list
     return [c for c in reader.connections if c.topic in set(wanted)]
 
 
+@dataclass(slots=True)
+class ReadReport:
+    """What `iter_messages` met besides messages: `damage` (where the bag broke, None if it
+    read to its end) and `salvaged` (read record by record: the index was unusable)."""
+
+    damage: BagDamage | None = None
+    salvaged: bool = False
+
+
+def _count_skip(counter: Counter[str] | None, topic: str) -> None:
+    if counter is not None:
+        counter["skipped"] += 1
+        counter[f"skipped:{topic}"] += 1
+
+
+def _salvager(p: Path, why: str) -> Salvager:
+    """A Salvager for the bag at `p`, or BagError if what is there is no bag at all."""
+    storage = _storage_file(p)
+    fmt = bag_format(p)
+    if storage is None or not _looks_like(storage, fmt):
+        raise BagError(f"{p}: not a readable bag ({why})")
+    return Salvager(storage, fmt)
+
+
+def _looks_like(storage: Path, fmt: str) -> bool:
+    """Whether the file starts as a bag of `fmt` does (its magic)."""
+    magic = {"ros1": b"#ROSBAG V2.0\n", "ros2-mcap": b"\x89MCAP0\r\n"}.get(
+        fmt, b"SQLite format 3\x00"
+    )
+    try:
+        with open(storage, "rb") as fh:
+            return fh.read(len(magic)) == magic
+    except OSError:
+        return False
+
+
+def _locate(p: Path, detail: str, read: int, last_ns: int | None) -> BagDamage:
+    """The damage rosbags met mid-way (`detail`), with the byte offset or row a record-by-
+    record scan of the file finds (rosbags reads in time order: `read` and `last_ns` are
+    what it gave before)."""
+    fmt = bag_format(p)
+    offset = row = None
+    storage = _storage_file(p)
+    if storage is not None and _looks_like(storage, fmt):
+        scan = Salvager(storage, fmt)
+        with contextlib.suppress(Exception):
+            for _ in scan.messages():
+                pass
+        if scan.damage is not None:
+            offset, row = scan.damage.offset, scan.damage.row
+    path = storage or p
+    return BagDamage(
+        str(path), fmt, detail, offset, row, read, last_ns, HINTS[fmt].format(path=path)
+    )
+
+
 def iter_messages(
     path: str | Path,
     topics: Iterable[str] | None = None,
     counter: Counter[str] | None = None,
+    report: ReadReport | None = None,
 ) -> Iterator[BagMessage]:
     """The messages of a bag (ROS1 or ROS2), deserialised, in log-time order; only `topics`
     when given (BagError naming the bag's topics if one is missing).
 
     A message that fails to deserialise is skipped and counted in `counter`: "skipped" and
-    "skipped:<topic>"."""
-    with _Open(path) as reader:
-        conns = _select(reader, Path(path), topics)
+    "skipped:<topic>".
+
+    A damaged bag (`arte.io.salvage`): without `report`, BagError saying where it broke and
+    how to repair it. With `report`, the messages before the damage are yielded and the
+    damage goes into `report.damage`. A bag whose index is unusable is then read record by
+    record (`report.salvaged`): in file order (a chunk's messages in time order), and the
+    topics cannot be checked beforehand (a missing one yields nothing)."""
+    p = _check_readable(path)
+    try:
+        opened = _Open(p)
+        reader = opened.__enter__()
+    except BagError as exc:
+        scan = _salvager(p, str(exc).split("(", 1)[-1].rstrip(")"))
+        if report is None:
+            for _ in scan.messages():
+                pass
+            where = scan.damage.describe() if scan.damage else ""
+            raise BagError(f"{exc}; {where or HINTS[scan.format].format(path=p)}") from None
+        report.salvaged = True
+        wanted = set(topics) if topics is not None else None
+        for got in scan.messages():
+            if wanted is not None and got.topic not in wanted:
+                continue
+            try:
+                decoded = scan.deserialize(got.data, got.msgtype)
+            except Exception:  # bad sensor data is dropped and counted
+                _count_skip(counter, got.topic)
+                continue
+            yield BagMessage(got.topic, got.msgtype, int(got.log_time_ns), decoded)
+        report.damage = scan.damage
+        return
+    try:
+        conns = _select(reader, p, topics)
         if not conns:
             return
-        for conn, log_ns, raw in reader.messages(connections=conns):
+        read, last = 0, None
+        it = reader.messages(connections=conns)
+        while True:
+            try:
+                conn, log_ns, raw = next(it)
+            except StopIteration:
+                break
+            except Exception as exc:  # a chunk that fails its CRC, a cut record
+                dmg = _locate(p, f"{type(exc).__name__}: {exc}", read, last)
+                if report is None:
+                    raise BagError(dmg.describe()) from None
+                report.damage = dmg
+                return
+            read, last = read + 1, int(log_ns)
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
             except Exception:  # bad sensor data is dropped and counted
-                if counter is not None:
-                    counter["skipped"] += 1
-                    counter[f"skipped:{conn.topic}"] += 1
+                _count_skip(counter, conn.topic)
                 continue
             yield BagMessage(conn.topic, conn.msgtype, int(log_ns), msg)
+    finally:
+        opened.__exit__(None, None, None)
 
 
 def bag_info(path: str | Path) -> BagInfo:
-    """Topics, types, counts, rates and times of a bag (reads it once, without deserialising)."""
-    p = Path(path)
-    with _Open(p) as reader:
-        types: dict[str, str] = {}
-        for c in reader.connections:
-            types.setdefault(c.topic, c.msgtype)
-        count: Counter[str] = Counter()
-        first: dict[str, int] = {}
-        last: dict[str, int] = {}
+    """Topics, types, counts, rates and times of a bag (reads it once, without
+    deserialising). A damaged bag's messages are counted up to the damage, which is in
+    `BagInfo.damage`; BagError only when it is no bag at all."""
+    p = _check_readable(path)
+    types: dict[str, str] = {}
+    count: Counter[str] = Counter()
+    first: dict[str, int] = {}
+    last: dict[str, int] = {}
+    dmg: BagDamage | None = None
+
+    def note(t: str, log_ns: int) -> None:
+        count[t] += 1
+        first[t] = min(first.get(t, log_ns), log_ns)
+        last[t] = max(last.get(t, log_ns), log_ns)
+
+    try:
+        opened = _Open(p)
+        reader = opened.__enter__()
+    except BagError as exc:
+        scan = _salvager(p, str(exc).split("(", 1)[-1].rstrip(")"))
+        for got in scan.messages():
+            types.setdefault(got.topic, got.msgtype)
+            note(got.topic, got.log_time_ns)
+        dmg = scan.damage
+    else:
         try:
-            for conn, log_ns, _ in reader.messages():
-                t = conn.topic
-                count[t] += 1
-                first[t] = min(first.get(t, log_ns), log_ns)
-                last[t] = max(last.get(t, log_ns), log_ns)
-        except Exception as exc:
-            raise BagError(f"{p}: cannot read the messages ({exc})") from None
+            for c in reader.connections:
+                types.setdefault(c.topic, c.msgtype)
+            read, latest = 0, None
+            try:
+                for conn, log_ns, _ in reader.messages():
+                    note(conn.topic, log_ns)
+                    read, latest = read + 1, int(log_ns)
+            except Exception as exc:  # a chunk that fails its CRC, a cut record
+                dmg = _locate(p, f"{type(exc).__name__}: {exc}", read, latest)
+        finally:
+            opened.__exit__(None, None, None)
     infos = {
         t: TopicInfo(t, types[t], count[t], first.get(t, 0), last.get(t, 0)) for t in sorted(types)
     }
     start = min(first.values(), default=0)
     end = max(last.values(), default=0)
-    return BagInfo(p, bag_format(p), infos, start, end)
+    return BagInfo(p, bag_format(p), infos, start, end, dmg)
 
 
 def suggest_topics(info: BagInfo) -> dict[str, str | None]:

@@ -2,7 +2,7 @@
 
 Duck-typed: a message is anything with the attributes ``height, width, fields, is_bigendian,
 point_step, row_step, data, is_dense``, where ``data`` is ``bytes`` (rospy), a 1-d ``uint8``
-numpy array (rosbags) or any contiguous buffer, and each field has ``name, offset, datatype,
+numpy array (rosbags) or any buffer (contiguous or not), and each field has ``name, offset, datatype,
 count``. The decoder builds one numpy structured dtype from the fields and views the buffer with
 strides ``(row_step, point_step)``: rows may carry padding (``row_step > width * point_step``)
 and clouds may be organised (``height > 1``), in either byte order.
@@ -207,7 +207,12 @@ def _iter_fields(fields: object) -> list[Any]:
 
 
 def _buffer(data: object) -> np.ndarray:
-    """The message's data as a 1-d uint8 array, without a copy where it can be avoided."""
+    """The message's data as a 1-d uint8 array, without a copy where it can be avoided.
+
+    A numpy array must be 1-d uint8 (a strided one is copied). Any other object of the
+    buffer protocol is taken as its bytes in logical (C) order (bytes, bytearray, memoryview
+    of any format and shape, array.array, mmap); a non-contiguous one (a strided memoryview)
+    is copied into a contiguous buffer first."""
     if isinstance(data, np.ndarray):
         if data.ndim != 1 or data.dtype != np.uint8:
             raise PointCloud2Error(
@@ -215,13 +220,6 @@ def _buffer(data: object) -> np.ndarray:
                 "bad_data",
             )
         return data if data.flags.c_contiguous else np.ascontiguousarray(data)
-    if isinstance(data, bytes | bytearray | memoryview):
-        try:
-            return np.frombuffer(data, dtype=np.uint8)
-        except (ValueError, TypeError) as e:
-            raise PointCloud2Error(
-                f"data is not a contiguous byte buffer ({e})", "bad_data"
-            ) from None
     if isinstance(data, list | tuple):
         try:
             return np.asarray(data, dtype=np.uint8).reshape(-1)
@@ -229,9 +227,22 @@ def _buffer(data: object) -> np.ndarray:
             raise PointCloud2Error(
                 "data is a sequence but not of bytes 0..255", "bad_data"
             ) from None
-    raise PointCloud2Error(
-        f"data must be bytes or a uint8 array, got {type(data).__name__}", "bad_data"
-    )
+    try:
+        view = memoryview(data)  # type: ignore[arg-type]
+    except ValueError as e:  # a released memoryview
+        raise PointCloud2Error(f"data is not a readable byte buffer ({e})", "bad_data") from None
+    except TypeError:
+        raise PointCloud2Error(
+            f"data must be bytes, a uint8 array or a buffer, got {type(data).__name__}",
+            "bad_data",
+        ) from None
+    try:
+        if view.c_contiguous:
+            return np.frombuffer(view.cast("B") if view.ndim else view.tobytes(), np.uint8)
+        # strided or Fortran-ordered: one copy, in the buffer's logical order
+        return np.frombuffer(view.tobytes(), np.uint8)
+    except (ValueError, TypeError, BufferError, NotImplementedError) as e:
+        raise PointCloud2Error(f"data is not a readable byte buffer ({e})", "bad_data") from None
 
 
 class _View(NamedTuple):

@@ -36,7 +36,10 @@ from typing import NamedTuple
 import numpy as np
 
 from arte.core.errors import ConfigError
-from arte.core.types import ImuBatch, PointCloud, Pose
+from arte.core.types import FIXED_FRAMES, ImuBatch, PointCloud, Pose
+
+MAX_PENDING_SCANS = 1000
+"""Most scans `StreamConfig.max_pending_scans` may hold (a scan can be megabytes)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,6 +60,10 @@ class StreamConfig:
         max_pending_scans: scans waiting at most; the oldest beyond is dropped (counted).
         gap_s: a stream silent for this long (stamp time) between two messages is a gap,
             counted as "gap_<kind>" (a dropout, a bag cut).
+
+    Checked (ConfigError naming the field and value): the times finite, > 0 and bounded
+    (scan_wait_s <= 60 s and <= max_pending_s, the others <= 1 h, max_clock_jump_s <= 1 day),
+    max_pending_scans an int in 1..MAX_PENDING_SCANS.
     """
 
     scan_wait_s: float = 1.0
@@ -67,13 +74,34 @@ class StreamConfig:
     gap_s: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("scan_wait_s", "idle_cycle_s", "max_clock_jump_s", "max_pending_s", "gap_s"):
+        highs = {
+            "scan_wait_s": 60.0,
+            "idle_cycle_s": 3600.0,
+            "max_clock_jump_s": 86400.0,
+            "max_pending_s": 3600.0,
+            "gap_s": 3600.0,
+        }
+        for name, high in highs.items():
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"StreamConfig.{name} must be a finite number > 0, got {v!r}")
-        if not (isinstance(self.max_pending_scans, int) and self.max_pending_scans >= 1):
+            if not (
+                isinstance(v, int | float)
+                and not isinstance(v, bool)
+                and math.isfinite(v)
+                and 0 < v <= high
+            ):
+                raise ConfigError(
+                    f"StreamConfig.{name} must be a finite number > 0 and <= {high:g}, got {v!r}"
+                )
+        n = self.max_pending_scans
+        if not (isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= MAX_PENDING_SCANS):
             raise ConfigError(
-                f"StreamConfig.max_pending_scans must be an int >= 1, got {self.max_pending_scans!r}"
+                f"StreamConfig.max_pending_scans must be an int in 1..{MAX_PENDING_SCANS}, "
+                f"got {n!r}"
+            )
+        if self.scan_wait_s > self.max_pending_s:
+            raise ConfigError(
+                f"StreamConfig.scan_wait_s {self.scan_wait_s!r} is more than max_pending_s "
+                f"{self.max_pending_s!r}: a waiting scan's poses would be dropped first"
             )
 
 
@@ -180,7 +208,8 @@ class CycleAssembler:
         config: the cutting rules.
         base_frame: the robot's base frame, for the extrinsic lookup in `frames`.
         frames: tf edges; when given, each scan's extrinsic is base_frame_T_scan.frame at the
-            scan's stamp (None, and counted as "no_extrinsic", if not connected yet).
+            scan's stamp (None, and counted as "no_extrinsic", if not connected yet; a scan
+            already in a fixed frame, `FIXED_FRAMES`, needs none).
     """
 
     def __init__(
@@ -353,7 +382,7 @@ class CycleAssembler:
         if with_scan:
             del self._scan_t[0]
             scan = self._scans.pop(0)
-            if self.frames is not None:
+            if self.frames is not None and scan.frame not in FIXED_FRAMES:
                 extrinsic = self.frames.lookup(self.base_frame, scan.frame, scan.stamp_s)
                 if extrinsic is None:
                     self.counts["no_extrinsic"] += 1

@@ -33,7 +33,7 @@ import torch
 from arte.core.costmap import Costmap
 from arte.core.errors import CheckpointError, ConfigError, InputError
 from arte.core.stats import RunningStats
-from arte.core.types import FIXED_FRAMES, ImuBatch, PointCloud, Pose, interpolate_pose
+from arte.core.types import FIXED_FRAMES, MAX_COORD_M, ImuBatch, PointCloud, Pose, interpolate_pose
 from arte.costmap.build import mean_costmap, model_costmap
 from arte.learning.learners import Offline, OnlineLearner, make_learner
 from arte.learning.records import StepStats
@@ -203,6 +203,12 @@ def load_offline(path: str | os.PathLike[str]) -> OfflineModel:
         raise CheckpointError(f"{path}: malformed Off model ({exc})") from exc
 
 
+def _placeable(p: Pose) -> bool:
+    """Whether a map can be centred at `p` (finite, within +-MAX_COORD_M)."""
+    x, y, z = p.position
+    return all(math.isfinite(v) and abs(v) <= MAX_COORD_M for v in (x, y, z, p.stamp_s))
+
+
 def _map_to_tensors(gmap: GridMap) -> dict[str, Any]:
     return {
         k: torch.from_numpy(v)
@@ -291,7 +297,8 @@ class Arte:
         self.time_resets: Counter[str] = Counter()
         """Clock steps ("clock") and pose jumps ("pose") that reset the pairing."""
         self.dropped: Counter[str] = Counter()
-        """Inputs dropped before the generator: "imu_off_clock"."""
+        """Inputs dropped before the generator: "imu_off_clock", "pose_out_of_range" (a pose
+        beyond +-MAX_COORD_M or not finite: an odometry glitch no map can be placed at)."""
 
     # -- the loop ---------------------------------------------------------------------------
     def process(
@@ -325,6 +332,9 @@ class Arte:
         if imu is not None and not isinstance(imu, ImuBatch):
             raise InputError(f"imu must be an ImuBatch, got {type(imu).__name__}")
         for p in sorted(poses, key=lambda q: q.stamp_s):
+            if not _placeable(p):  # a glitch no map can hold: dropped, counted
+                self.dropped["pose_out_of_range"] += 1
+                continue
             kind = self._jump_kind(p)
             if kind is not None:
                 self._reset_time(kind, p)

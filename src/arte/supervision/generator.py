@@ -29,6 +29,7 @@ DROP_REASONS = (
     "accelerating",  # start / stop: speed changed too much across the window
     "turning",  # yaw rate above max_yaw_rate_radps (skid-steer slip dominates)
     "pose_gap",  # a hole in the odometry inside the window
+    "pose_jump",  # the odometry jumped inside the window (a reset, a glitch)
     "imu_gap",  # IMU missing or too sparse in the window (after waiting imu_timeout_s)
     "no_map",  # no snapshot taken far enough before the robot reached the place
     "unknown_patch",  # the patch was mostly unobserved
@@ -80,6 +81,13 @@ class SupervisionConfig:
         snapshot_spacing_m: robot travel between kept map snapshots.
         snapshots_kept: how many snapshots are kept.
         history_s: how much pose / IMU history is kept behind the oldest pending window.
+        max_pose_jump_m, max_speed_mps: a step between consecutive poses longer than
+            `max_pose_jump_m + max_speed_mps * dt` is a pose jump (an odometry reset or a
+            glitch): it adds no travel, and a window that holds it is dropped ("pose_jump").
+            The defaults are `ArteConfig`'s.
+
+    Every field is checked (ConfigError naming it): lengths and times finite and > 0 (rates,
+    speeds, fractions >= 0), sizes bounded (`snapshots_kept` 1..1000: each holds a C_n map).
     """
 
     patch_m: float = 0.5
@@ -97,24 +105,50 @@ class SupervisionConfig:
     snapshot_spacing_m: float = 0.25
     snapshots_kept: int = 24
     history_s: float = 10.0
+    max_pose_jump_m: float = 2.0
+    max_speed_mps: float = 5.0
     felt: FeltCostConfig = field(default_factory=FeltCostConfig)
     robot: RobotGeometry = field(default_factory=RobotGeometry)
 
     def __post_init__(self) -> None:
-        for name in (
-            "patch_m",
-            "spacing_m",
-            "window_m",
-            "max_pose_gap_s",
-            "max_imu_gap_s",
-            "imu_timeout_s",
-        ):
+        # (field, lowest allowed, whether the lowest is allowed, highest)
+        bounds = (
+            ("patch_m", 0.0, False, 10.0),
+            ("spacing_m", 0.0, False, 100.0),
+            ("window_m", 0.0, False, 100.0),
+            ("min_speed_mps", 0.0, True, 100.0),
+            ("max_speed_change", 0.0, True, 1e3),
+            ("max_yaw_rate_radps", 0.0, False, 1e3),
+            ("max_pose_gap_s", 0.0, False, 3600.0),
+            ("max_imu_gap_s", 0.0, False, 3600.0),
+            ("min_imu_rate_hz", 0.0, True, 1e6),
+            ("imu_timeout_s", 0.0, False, 3600.0),
+            ("lookback_m", 0.0, True, 1e3),
+            ("min_known_fraction", 0.0, True, 1.0),
+            ("snapshot_spacing_m", 0.0, False, 1e3),
+            ("history_s", 0.0, False, 3600.0),
+            ("max_pose_jump_m", 0.0, False, 1e6),
+            ("max_speed_mps", 0.0, False, 1e3),
+        )
+        for name, low, closed, high in bounds:
             v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"SupervisionConfig.{name} must be > 0, got {v!r}")
-        if not 0 <= self.min_known_fraction <= 1:
+            ok = (
+                isinstance(v, int | float)
+                and not isinstance(v, bool)
+                and math.isfinite(v)
+                and (v >= low if closed else v > low)
+                and v <= high
+            )
+            if not ok:
+                side = ">=" if closed else ">"
+                raise ConfigError(
+                    f"SupervisionConfig.{name} must be a finite number {side} {low:g} and "
+                    f"<= {high:g}, got {v!r}"
+                )
+        n = self.snapshots_kept
+        if not (isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 1000):
             raise ConfigError(
-                f"min_known_fraction must be in [0, 1], got {self.min_known_fraction}"
+                f"SupervisionConfig.snapshots_kept must be an int in 1..1000, got {n!r}"
             )
 
     def patch_cells(self, resolution_m: float) -> int:
@@ -137,6 +171,8 @@ class SampleGenerator:
         self._iw = np.zeros((0, 3), np.float32)
         self._next_s: float | None = None  # distance of the next window centre
         self._consumed_t = -math.inf  # messages older than this can no longer be used
+        self._jump_t = np.zeros(0)  # start stamps of the pose jumps among the kept poses
+        self._hole_t = np.zeros(0)  # start stamps of holes longer than history_s
         self.stats: Counter[str] = Counter()
 
     # -- streams ------------------------------------------------------------------------------
@@ -202,18 +238,18 @@ class SampleGenerator:
         out: list[Sample] = []
         if self._pt.size < 2:
             return out
-        d = self._d0 + np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self._pxy, axis=0).T))])
+        d = self._travel()
         half = cfg.window_m / 2
         if self._next_s is None:
             # The first window starts where the stream starts.
             self._next_s = d[0] + half
         latest_pose_t = float(self._pt[-1])
         imu_until = float(self._it[-1]) if self._it.size else -math.inf
+        if self._next_s - half < d[0]:  # history forgotten: skip ahead, in one step
+            k = math.ceil((d[0] - (self._next_s - half)) / cfg.spacing_m - 1e-9)
+            self._next_s += k * cfg.spacing_m
         while self._next_s + half <= d[-1]:
             s = self._next_s
-            if s - half < d[0]:  # history forgotten: skip ahead
-                self._next_s = s + cfg.spacing_m
-                continue
             t0 = float(np.interp(s - half, d, self._pt))
             t1 = float(np.interp(s + half, d, self._pt))
             if imu_until < t1 and latest_pose_t < t1 + cfg.imu_timeout_s:
@@ -228,11 +264,37 @@ class SampleGenerator:
         self._trim(d)
         return out
 
+    def _travel(self) -> np.ndarray:
+        """(P,) travelled distance at each kept pose. A pose jump (a step longer than
+        `max_pose_jump_m + max_speed_mps * dt`, or not finite) and a hole in the poses longer
+        than `history_s` add none: the windows follow the robot's travel, not the size of a
+        jump or of a long gap, so a poll costs the same whatever the jump. Their steps' start
+        stamps go into `_jump_t` and `_hole_t`."""
+        cfg = self.config
+        steps = np.hypot(*np.diff(self._pxy, axis=0).T)
+        dts = np.diff(self._pt)
+        jump = ~(steps <= cfg.max_pose_jump_m + cfg.max_speed_mps * dts)  # NaN is a jump
+        hole = ~jump & (dts > cfg.history_s)
+        broken = jump | hole
+        if broken.any():
+            steps = np.where(broken, 0.0, steps)
+        self._jump_t = self._pt[:-1][jump]
+        self._hole_t = self._pt[:-1][hole]
+        return self._d0 + np.concatenate([[0.0], np.cumsum(steps)])
+
     def _make(self, s: float, t0: float, t1: float, d: np.ndarray) -> tuple[Sample | None, str]:
         cfg = self.config
         dt = t1 - t0
         if dt <= 0:
             return None, "pose_gap"
+        if self._jump_t.size or self._hole_t.size:  # a step [t_k, t_k+1] overlapping it
+            i = int(np.searchsorted(self._pt, t0, side="right")) - 1
+            j = int(np.searchsorted(self._pt, t1, side="left"))
+            starts = self._pt[max(i, 0) : max(j, 0)]
+            if np.isin(starts, self._jump_t).any():
+                return None, "pose_jump"
+            if np.isin(starts, self._hole_t).any():
+                return None, "pose_gap"
         speed = cfg.window_m / dt
         if speed < cfg.min_speed_mps:
             return None, "slow"
