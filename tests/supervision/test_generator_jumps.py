@@ -5,8 +5,6 @@ config's fields are checked with their names and values."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
