@@ -54,7 +54,7 @@ def _reference_er(
     channels_last: bool = False,
 ) -> Callable[[torch.Tensor, torch.Tensor], None]:
     """A bare ER step loop: what one would write by hand without any library (optionally in
-    channels-last memory format, as our learners run image models)."""
+    channels-last memory format, the opt-in our learners take where it is safe)."""
     fmt = torch.channels_last if channels_last else torch.contiguous_format
     model.to(memory_format=fmt)  # type: ignore[call-overload]
     opt = torch.optim.SGD(model.parameters(), lr=lr)

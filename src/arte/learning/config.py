@@ -13,6 +13,11 @@ import math
 from dataclasses import dataclass
 
 from arte.core.errors import ConfigError
+from arte.core.limits import check_int, check_number
+
+MAX_MEMORY_CAPACITY = 10_000_000
+"""Most examples a replay memory may hold (its bytes are checked where the example shape is
+known: `ReservoirMemory`, `ArteConfig`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -29,8 +34,16 @@ class OCLConfig:
         eru_tau: τ of the ERU loss (temperature of the entropy, in nats).
         max_batch: largest incoming batch `observe` accepts (guards against passing a dataset).
         channels_last: keep the model and image batches `(B, C, H, W)` in torch's channels-last
-            memory format (about 25 % faster convolutions on CPU; same results up to float
-            rounding). Applies only to examples of 3 dimensions.
+            memory format. Off by default: oneDNN's CPU convolutions crash (abort or segfault
+            in `backward`) on channels-last tensors whose spatial size reaches 1 × 1, which the
+            reduced ResNet does on small images, and the crash depends on the CPU. Opt in only
+            for inputs that stay larger than 1 × 1 through the network (BENCHMARKS.md has the
+            speed it buys). Applies only to examples of 3 dimensions.
+
+    Limits (docs/settings.md): lr in (0, 100]; memory_capacity in [0, 10**7] (0: no memory,
+    which only FineTune accepts; the learners that replay refuse it); memory_batch in
+    [1, 10**5]; mir_subsample in [memory_batch, 10**6]; max_batch in [1, 10**6]; eru_lambda
+    in [0, 10**6]; eru_tau in (0, 10**6].
     """
 
     lr: float = 0.1
@@ -40,7 +53,7 @@ class OCLConfig:
     eru_lambda: float = 1e-4
     eru_tau: float = 2.0
     max_batch: int = 4096
-    channels_last: bool = True
+    channels_last: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lr) and self.lr > 0):
@@ -59,6 +72,14 @@ class OCLConfig:
             raise ConfigError(f"eru_tau must be finite and > 0, got {self.eru_tau}")
         if self.max_batch < 1:
             raise ConfigError(f"max_batch must be >= 1, got {self.max_batch}")
+        owner = "OCLConfig"
+        check_number(owner, "lr", self.lr, lo=0, lo_open=True, hi=100.0)
+        check_int(owner, "memory_capacity", self.memory_capacity, 0, MAX_MEMORY_CAPACITY)
+        check_int(owner, "memory_batch", self.memory_batch, 1, 10**5)
+        check_int(owner, "mir_subsample", self.mir_subsample, 1, 10**6)
+        check_int(owner, "max_batch", self.max_batch, 1, 10**6)
+        check_number(owner, "eru_lambda", self.eru_lambda, lo=0, hi=1e6)
+        check_number(owner, "eru_tau", self.eru_tau, lo=0, lo_open=True, hi=1e6)
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,12 +95,15 @@ class OfflineConfig:
         weight_decay: L2 weight decay of the offline fit.
         optimizer: "sgd" (the paper's) or "adam" (Kingma & Ba; per-parameter step sizes, which
             suit C_n's small, sparse inputs). The offline fit runs once, before the robot drives.
+
+    Limits (docs/settings.md): lr in (0, 100]; epochs in [1, 10**5]; batch_size in
+    [1, 10**6]; momentum in [0, 1); weight_decay finite in [0, 10**3].
     """
 
     lr: float = 0.1
     epochs: int = 10
     batch_size: int = 10
-    channels_last: bool = True
+    channels_last: bool = False
     momentum: float = 0.0
     weight_decay: float = 0.0
     optimizer: str = "sgd"
@@ -98,3 +122,9 @@ class OfflineConfig:
                 f"need 0 <= momentum < 1 and weight_decay >= 0, got {self.momentum}, "
                 f"{self.weight_decay}"
             )
+        owner = "OfflineConfig"
+        check_number(owner, "lr", self.lr, lo=0, lo_open=True, hi=100.0)
+        check_int(owner, "epochs", self.epochs, 1, 10**5)
+        check_int(owner, "batch_size", self.batch_size, 1, 10**6)
+        check_number(owner, "momentum", self.momentum, lo=0, hi=1.0)
+        check_number(owner, "weight_decay", self.weight_decay, lo=0, hi=1e3)

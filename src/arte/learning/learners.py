@@ -24,6 +24,7 @@ import abc
 import copy
 import dataclasses
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -65,6 +66,41 @@ def _as_tensor(name: str, value: object) -> torch.Tensor:
     raise InputError(f"{name} must be a torch.Tensor or numpy array, got {type(value).__name__}")
 
 
+def channels_last_safe(model: nn.Module, example_shape: Sequence[int]) -> bool:
+    """Whether `model` can run in torch's channels-last memory format on examples of
+    `example_shape` `(C, H, W)` without meeting the oneDNN fault: every convolution's input and
+    output keep a spatial size above 1 × 1 in both directions.
+
+    oneDNN's CPU convolutions have aborted or segfaulted in `backward` on channels-last tensors
+    whose height or width is 1 (a reduced ResNet18 on 8 × 8 images reaches 1 × 1 in its last
+    stage), and whether a given CPU crashes varies. Probed with one forward pass of a zero
+    example in the contiguous format, eval mode, no gradient (batch-norm statistics untouched).
+    """
+    shape = tuple(int(s) for s in example_shape)
+    if len(shape) != 3:
+        return False
+    sizes: list[tuple[int, ...]] = []
+
+    def hook(_m: nn.Module, inputs: tuple[torch.Tensor, ...], output: torch.Tensor) -> None:
+        sizes.append(tuple(inputs[0].shape[-2:]))
+        sizes.append(tuple(output.shape[-2:]))
+
+    handles = [m.register_forward_hook(hook) for m in model.modules() if isinstance(m, nn.Conv2d)]
+    was_training = model.training
+    model.eval()
+    try:
+        device = next((p.device for p in model.parameters()), torch.device("cpu"))
+        with torch.no_grad():
+            model(torch.zeros((1, *shape), device=device))
+    except (RuntimeError, InputError):
+        return False
+    finally:
+        for h in handles:
+            h.remove()
+        model.train(was_training)
+    return bool(sizes) and all(min(s) > 1 for s in sizes)
+
+
 class Learner(abc.ABC):
     """Base class: owns the model, optimizer, RNG and counters; checks input; checkpoints.
 
@@ -91,10 +127,18 @@ class Learner(abc.ABC):
             raise ConfigError(f"num_classes must be >= 2, got {num_classes}")
         self.device = torch.device(device)
         self.example_shape = shape
-        self.memory_format = (
-            torch.channels_last if channels_last and len(shape) == 3 else torch.contiguous_format
-        )
+        self.memory_format = torch.contiguous_format
         self.model = model.to(self.device)
+        if channels_last and len(shape) == 3 and channels_last_safe(self.model, shape):
+            self.memory_format = torch.channels_last
+        elif channels_last and len(shape) == 3:
+            warnings.warn(
+                f"channels_last ignored: the model reaches a 1-pixel-wide feature map on "
+                f"examples of shape {shape}, where oneDNN's channels-last convolutions can "
+                f"crash; running in the contiguous format",
+                RuntimeWarning,
+                stacklevel=3,
+            )
         if self.memory_format is torch.channels_last:
             self.model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.num_classes = num_classes
@@ -315,6 +359,11 @@ class OnlineLearner(Learner):
             channels_last=self.config.channels_last,
         )
         capacity = self.config.memory_capacity if self.uses_memory else 0
+        if self.uses_memory and capacity < 1:
+            raise ConfigError(
+                f"OCLConfig.memory_capacity={capacity}: {type(self).__name__} replays a memory "
+                f"and needs at least 1 slot (0 would make it FineTune; use method 'ft')"
+            )
         self.memory = ReservoirMemory(capacity, self.example_shape, generator=self.generator)
         self._params = [p for p in self.model.parameters() if p.requires_grad]
 
