@@ -21,24 +21,11 @@ def _fail(exc: BaseException) -> None:
 
 
 def load_yaml(path: Path) -> dict[str, Any]:
-    """A settings file: a mapping (empty file: no settings)."""
-    import yaml
+    """A settings file: a mapping (empty file: no settings). ConfigError, one line, if it
+    cannot be read, is not UTF-8, not YAML or not a mapping (`arte.core.settings`)."""
+    from arte.core.settings import load_settings_file
 
-    from arte.core.errors import InputError
-
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise InputError(f"--config {path}: cannot read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise InputError(f"--config {path}: not YAML ({exc})") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise InputError(
-            f"--config {path}: expected a mapping of settings, got {type(data).__name__}"
-        )
-    return data
+    return load_settings_file(path, "--config")
 
 
 def _deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
