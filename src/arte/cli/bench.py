@@ -140,6 +140,9 @@ def ocl(
     nf: int = typer.Option(20, min=1, help="Reduced ResNet18 width (20; less: quick checks)."),
     train_per_task: int | None = typer.Option(None, min=1, help="Quick checks: images/task."),
     test_per_task: int | None = typer.Option(None, min=1, help="Quick checks: test images/task."),
+    channels_last: bool = typer.Option(
+        False, help="Opt-in channels-last memory format where it is safe (BENCHMARKS.md)."
+    ),
 ) -> None:
     """Table III: domain-incremental OCL, final accuracy mean (std) over seeds. Resumable.
 
@@ -163,6 +166,7 @@ def ocl(
         train_per_task=train_per_task,
         test_per_task=test_per_task,
         data_root=str(data_root) if data_root is not None else None,
+        channels_last=channels_last,
     )
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     results = run_sweep(specs, out, workers, ray_address, cmd)

@@ -71,6 +71,10 @@ class RunSpec:
         device: torch device ('cpu' or 'cuda').
         threads: torch intra-op threads of the run.
         data_root: folder of dataset files (mini_imagenet only).
+        channels_last: run the model in torch's channels-last memory format (opt-in: faster
+            convolutions on some CPUs, BENCHMARKS.md; the learner keeps the contiguous format,
+            with a warning, where a convolution would reach 1 × 1, which crashed oneDNN). Same
+            results up to float rounding: part of the key (`-cl`) only when set.
     """
 
     dataset: str
@@ -89,6 +93,7 @@ class RunSpec:
     device: str = "cpu"
     threads: int = 1
     data_root: str | None = None
+    channels_last: bool = False
 
     def identity(self) -> dict[str, Any]:
         """The fields that decide the result (device, threads and data_root do not)."""
@@ -98,7 +103,7 @@ class RunSpec:
         if self.method != "eru":
             d.pop("eru_lambda")
             d.pop("eru_tau")
-        for k in ("nf", "train_per_task", "test_per_task"):  # only when changed from default
+        for k in ("nf", "train_per_task", "test_per_task", "channels_last"):  # when changed
             if d[k] == RunSpec.__dataclass_fields__[k].default:
                 d.pop(k)
         return d
@@ -115,6 +120,8 @@ class RunSpec:
             parts.append(f"nf{self.nf}")
         if self.train_per_task is not None or self.test_per_task is not None:
             parts.append(f"n{self.train_per_task}x{self.test_per_task}")
+        if self.channels_last:
+            parts.append("cl")
         return "-".join(parts)
 
 
@@ -183,6 +190,7 @@ def run_one(spec: RunSpec, out_dir: str | os.PathLike[str] | None = None) -> dic
         memory_capacity=spec.memory,
         eru_lambda=spec.eru_lambda,
         eru_tau=spec.eru_tau,
+        channels_last=spec.channels_last,
     )
     torch.manual_seed(spec.seed)
     model = ReducedResNet18(stream.num_classes, in_channels=stream.example_shape[0], nf=spec.nf)
