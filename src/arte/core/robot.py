@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arte.core.errors import ConfigError
+from arte.core.limits import MAX_ROBOT_M, MAX_SPEED_MPS, check_number, check_vector
 from arte.core.types import F64, Pose
 
 
@@ -26,6 +27,9 @@ class RobotGeometry:
         max_yaw_rate_radps: top turn rate, rad/s.
         lidar_xyz_m: LiDAR position in the body frame (x forward, y left, z up), metres.
         base_height_m: height of the body frame origin above the ground when level, metres.
+
+    Limits (docs/settings.md): lengths in (0, 20 m] (`base_height_m` in [0, 20 m]), the
+    LiDAR's coordinates finite within ±20 m, speed in (0, 100 m/s], yaw rate in (0, 100 rad/s].
     """
 
     length_m: float = 0.99
@@ -51,6 +55,15 @@ class RobotGeometry:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"RobotGeometry.{name} must be > 0, got {v!r}")
+        owner = "RobotGeometry"
+        for name in ("length_m", "width_m", "height_m", "wheelbase_m", "track_m", "wheel_radius_m"):
+            check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=MAX_ROBOT_M)
+        check_number(owner, "base_height_m", self.base_height_m, lo=0, hi=MAX_ROBOT_M)
+        check_number(owner, "max_speed_mps", self.max_speed_mps, lo=0, lo_open=True,
+                     hi=MAX_SPEED_MPS)  # fmt: skip
+        check_number(owner, "max_yaw_rate_radps", self.max_yaw_rate_radps, lo=0, lo_open=True,
+                     hi=100.0)  # fmt: skip
+        check_vector(owner, "lidar_xyz_m", self.lidar_xyz_m, 3, MAX_ROBOT_M)
 
     @property
     def lidar_extrinsic(self) -> Pose:

@@ -40,6 +40,7 @@ import torch.nn.functional as F
 
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
+from arte.core.limits import check_number
 from arte.core.robot import RobotGeometry
 from arte.core.types import F32, GridSpec, cells_of
 from arte.supervision.cost import expected_level, normalised_entropy
@@ -93,6 +94,16 @@ class CostmapConfig:
             )
         if not self.headings_rad or not all(math.isfinite(h) for h in self.headings_rad):
             raise ConfigError(f"headings_rad must be finite angles, got {self.headings_rad!r}")
+        # Limits (docs/settings.md): lengths at most 100 m; at most 64 headings (one dense
+        # pass each); the pass's memory is checked by ArteConfig, which knows the map.
+        for name in ("stride_m", "patch_m"):
+            check_number("CostmapConfig", name, getattr(self, name), lo=0, lo_open=True, hi=100.0)
+        check_number("CostmapConfig", "min_known_fraction", self.min_known_fraction, lo=0, hi=1)
+        if len(self.headings_rad) > 64:
+            raise ConfigError(
+                f"CostmapConfig.headings_rad: {len(self.headings_rad)} headings, at most 64 "
+                f"(each costs one dense pass)"
+            )
 
     def stride_cells(self, resolution_m: float) -> int:
         """Map cells per costmap cell at this map resolution (ConfigError if not whole)."""

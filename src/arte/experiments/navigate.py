@@ -103,6 +103,15 @@ class NavigateConfig:
                 raise ConfigError(f"NavigateConfig.{name} must be a finite number > 0, got {v!r}")
         if not (math.isfinite(self.settle_s) and self.settle_s >= 0):
             raise ConfigError(f"NavigateConfig.settle_s must be >= 0, got {self.settle_s!r}")
+        # Limits (docs/settings.md): times at most a day; planner samples at most 10**7 at
+        # first and 10**6 a replan (RRTx keeps every node)
+        from arte.core.limits import MAX_DURATION_S, check_int, check_number
+
+        owner = "NavigateConfig"
+        for name in ("max_time_s", "settle_s", "replan_period_s", "track_period_s"):
+            check_number(owner, name, getattr(self, name), lo=0, hi=MAX_DURATION_S)
+        check_int(owner, "initial_samples", self.initial_samples, 1, 10**7)
+        check_int(owner, "samples_per_replan", self.samples_per_replan, 0, 10**6)
 
 
 @dataclass(slots=True)

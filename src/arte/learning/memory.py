@@ -7,6 +7,16 @@ from collections.abc import Mapping, Sequence
 import torch
 
 from arte.core.errors import CheckpointError, ConfigError, InputError
+from arte.core.limits import MAX_MEMORY_BYTES, check_memory
+
+
+def memory_bytes(capacity: int, example_shape: Sequence[int]) -> int:
+    """Bytes a memory of `capacity` float32 examples of `example_shape` and their int64 labels
+    takes (checked against `MAX_MEMORY_BYTES` before anything is allocated)."""
+    per = 4
+    for s in example_shape:
+        per *= int(s)
+    return int(capacity) * (per + 8)
 
 
 class ReservoirMemory:
@@ -39,6 +49,15 @@ class ReservoirMemory:
         shape = tuple(int(s) for s in example_shape)
         if not shape or any(s < 1 for s in shape):
             raise ConfigError(f"example_shape must be positive sizes, got {tuple(example_shape)}")
+        most = MAX_MEMORY_BYTES // memory_bytes(1, shape)
+        check_memory(
+            "ReservoirMemory",
+            "capacity",
+            capacity,
+            memory_bytes(capacity, shape),
+            f"the replay memory of {shape} float32 examples",
+            hint=f"at most {most} such examples",
+        )
         self.capacity = capacity
         self.example_shape = shape
         self.x = torch.zeros((capacity, *shape), dtype=torch.float32)

@@ -6,6 +6,12 @@ import math
 from dataclasses import dataclass
 
 from arte.core.errors import ConfigError
+from arte.core.limits import MAX_LENGTH_M, MAX_MEMORY_BYTES, check_int, check_memory, check_number
+
+GRID_BYTES_PER_CELL = 2 * 10 * 8 + 4 + 1 + 1 + 5 * 4 + 6 * 4 + 1
+"""Memory of one grid map cell: the point moments and the ground window's moments (10
+float64 each), the highest z (float32), two uint8 flags, five stored float32 layers, and the
+logical copy `layers()` hands out (six float32 layers and the known mask)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +50,11 @@ class GridMapConfig:
             the start, RRTx found no path and every method drove out of the world backwards
             (results/table2, first runs). A cell gathers returns as the robot comes closer,
             and the planner replans every 0.5 s; 1 gives the old rule.
+
+    Limits (docs/settings.md): the layers of `cells`² cells (`GRID_BYTES_PER_CELL` each) must
+    fit in `arte.core.limits.MAX_MEMORY_BYTES` (4 GiB: 4511 cells a side, 225.6 m at 0.05 m);
+    resolution at most 10 m; the z bands, heights and the ground radius at most 1 km;
+    slopes at most pi/2 (or inf where allowed); point counts at most 10**6.
     """
 
     size_m: float = 20.0
@@ -103,6 +114,40 @@ class GridMapConfig:
                 f"GridMapConfig: size_m / resolution_m must give at least 3 cells, got "
                 f"{self.size_m} / {self.resolution_m}"
             )
+        self._check_bounds()
+
+    def _check_bounds(self) -> None:
+        """Upper bounds (the class docstring's Limits); the memory before any allocation."""
+        owner = "GridMapConfig"
+        n = self.size_m / self.resolution_m
+        most = math.isqrt(MAX_MEMORY_BYTES // GRID_BYTES_PER_CELL)
+        check_memory(
+            owner,
+            "size_m",
+            self.size_m,
+            self.estimated_bytes,
+            f"the grid map layers ({n:.0f} x {n:.0f} cells at resolution_m={self.resolution_m:g})",
+            hint=f"max {most * self.resolution_m:.4g} m at {self.resolution_m:g} m",
+        )
+        check_number(owner, "size_m", self.size_m, lo=0, lo_open=True, hi=MAX_LENGTH_M, unit="m")
+        check_number(owner, "resolution_m", self.resolution_m, lo=0, lo_open=True, hi=10.0)
+        for name in ("z_below_robot_m", "z_above_robot_m", "h_max_m", "r_max_m"):
+            check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=1000.0)
+        check_number(owner, "lethal_height_m", self.lethal_height_m, lo=0, lo_open=True, hi=1000.0)
+        check_number(owner, "ground_radius_m", self.ground_radius_m, lo=0, hi=1000.0)
+        check_number(owner, "slope_max_rad", self.slope_max_rad, lo=0, lo_open=True, hi=math.pi / 2)
+        check_number(owner, "solid_max_roughness_m", self.solid_max_roughness_m, lo=0,
+                     lo_open=True, hi=1000.0, inf_ok=True)  # fmt: skip
+        check_number(owner, "solid_max_slope_rad", self.solid_max_slope_rad, lo=0,
+                     lo_open=True, hi=math.pi / 2, inf_ok=True)  # fmt: skip
+        check_int(owner, "min_points_slope", self.min_points_slope, 3, 10**6)
+        check_int(owner, "solid_min_points", self.solid_min_points, 1, 10**6)
+
+    @property
+    def estimated_bytes(self) -> float:
+        """Memory the map's layers need (`cells`² x `GRID_BYTES_PER_CELL`), in bytes."""
+        n = self.size_m / self.resolution_m
+        return n * n * GRID_BYTES_PER_CELL
 
     @property
     def cells(self) -> int:

@@ -47,6 +47,7 @@ import numpy.typing as npt
 from scipy.signal import savgol_filter
 
 from arte.core.errors import ConfigError, InputError
+from arte.core.limits import MAX_DURATION_S, check_number
 from arte.core.types import ImuBatch
 
 COMPONENTS = ("z", "roll", "pitch", "yaw")
@@ -92,6 +93,21 @@ class PMIConfig:
             raise ConfigError(f"top_percents must lie in (0, 100], got {self.top_percents!r}")
         if self.angular not in ("rate", "acceleration"):
             raise ConfigError(f"angular must be 'rate' or 'acceleration', got {self.angular!r}")
+        # Limits (docs/settings.md): windows and times at most a day, weights and the gap
+        # factor at most 1e6, at most 100 percentages
+        for name in ("jerk_time_s", "smooth_window_s", "gravity_window_s"):
+            check_number("PMIConfig", name, getattr(self, name), lo=0, lo_open=True,
+                         hi=MAX_DURATION_S)  # fmt: skip
+        check_number("PMIConfig", "max_gap_factor", self.max_gap_factor, lo=0, lo_open=True,
+                     hi=1e6)  # fmt: skip
+        for name in ("w_a", "w_j", "w_aj"):
+            v = getattr(self, name)
+            if v is not None:
+                check_number("PMIConfig", name, v, lo=0, hi=1e6)
+        if len(self.top_percents) > 100:
+            raise ConfigError(
+                f"PMIConfig.top_percents: {len(self.top_percents)} values, at most 100"
+            )
 
     @property
     def weights(self) -> tuple[float, float, float]:

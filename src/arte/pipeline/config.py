@@ -6,10 +6,22 @@ import math
 from dataclasses import dataclass, field, replace
 
 from arte.core.errors import ConfigError
+from arte.core.limits import (
+    MAX_DURATION_S,
+    MAX_LENGTH_M,
+    MAX_MEMORY_BYTES,
+    MAX_SPEED_MPS,
+    check_int,
+    check_memory,
+    check_number,
+    check_seed,
+    check_threads,
+)
 from arte.core.robot import RobotGeometry
 from arte.costmap.build import CostmapConfig
 from arte.learning.config import OCLConfig, OfflineConfig
 from arte.learning.learners import ONLINE_LEARNERS
+from arte.learning.memory import memory_bytes
 from arte.mapping.config import GridMapConfig
 from arte.supervision.generator import SupervisionConfig
 
@@ -75,6 +87,13 @@ class ArteConfig:
             within the offline condition of env1-3 (docs/arte.md): it reaches 0.66 / 0.77 /
             0.97 x the gradient-boosted reference's Spearman where the paper's plain SGD (lr 0.2,
             60 epochs, batch 10) reached 0.17 / 0.64 / 0.71 x, in a third of the time.
+
+    Limits (docs/settings.md): num_classes in [2, 1000]; model_width in [1, 4096]; online
+    batches in [1, 10**5]; self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
+    max_pose_jump_m in (0, 10 km]; max_speed_mps in (0, 100 m/s]; each thread count in
+    [1, 256]; seed in [0, 2**63 - 1]. The replay memory of a method that keeps one (er, mir,
+    eru: `ocl.memory_capacity` >= 1 patches of 3 x N x N float32) and the costmap's dense
+    pass (`costmap_bytes`) must each fit in 4 GiB, as the map does (`GridMapConfig`).
     """
 
     method: str = "eru"
@@ -145,6 +164,68 @@ class ArteConfig:
                 raise ConfigError(f"ArteConfig.{name} must be a finite number > 0, got {v!r}")
         if self.torch_threads < 1:
             raise ConfigError(f"torch_threads must be >= 1, got {self.torch_threads}")
+        self._check_bounds()
+
+    def _check_bounds(self) -> None:
+        """The Limits of the class docstring; memory estimated before anything is allocated."""
+        owner = "ArteConfig"
+        check_int(owner, "num_classes", self.num_classes, 2, 1000)
+        check_int(owner, "model_width", self.model_width, 1, 4096)
+        check_int(owner, "max_online_batch", self.max_online_batch, 1, 10**5)
+        check_int(owner, "min_online_batch", self.min_online_batch, 1, 10**5)
+        check_number(owner, "self_filter_margin_m", self.self_filter_margin_m, lo=0, hi=10.0)
+        for name in ("max_scan_pose_gap_s", "max_clock_jump_s"):
+            check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=MAX_DURATION_S)
+        check_number(owner, "max_pose_jump_m", self.max_pose_jump_m, lo=0, lo_open=True,
+                     hi=MAX_LENGTH_M)  # fmt: skip
+        check_number(owner, "max_speed_mps", self.max_speed_mps, lo=0, lo_open=True,
+                     hi=MAX_SPEED_MPS)  # fmt: skip
+        for name in ("torch_threads", "map_threads", "costmap_threads"):
+            check_threads(owner, name, getattr(self, name))
+        check_seed(owner, "seed", self.seed)
+        if self.max_online_batch > self.ocl.max_batch:
+            raise ConfigError(
+                f"ArteConfig.max_online_batch={self.max_online_batch} exceeds ocl.max_batch="
+                f"{self.ocl.max_batch}, the largest batch a learner accepts"
+            )
+        n = self.patch_cells
+        if self.method in LEARNING_METHODS and self.method != "ft":
+            if self.ocl.memory_capacity < 1:
+                raise ConfigError(
+                    f"ArteConfig.ocl.memory_capacity={self.ocl.memory_capacity}: method "
+                    f"{self.method!r} replays a memory and needs at least 1 slot (0 makes it "
+                    f"'ft')"
+                )
+            shape = (3, n, n)
+            check_memory(
+                owner,
+                "ocl.memory_capacity",
+                self.ocl.memory_capacity,
+                memory_bytes(self.ocl.memory_capacity, shape),
+                f"the replay memory of {n} x {n} patches",
+                hint=f"at most {MAX_MEMORY_BYTES // memory_bytes(1, shape)} patches",
+            )
+        check_memory(
+            owner,
+            "model_width",
+            self.model_width,
+            self.costmap_bytes,
+            f"the costmap's dense pass over {self.map.cells} x {self.map.cells} map cells "
+            f"({len(self.costmap.headings_rad)} heading(s), stride "
+            f"{self.costmap.stride_cells(self.map.resolution_m)} cells)",
+        )
+
+    @property
+    def costmap_bytes(self) -> int:
+        """About the memory of the costmap's dense pass (`costmap.build.model_costmap`'s fast
+        path): a `model_width`-channel float32 embedding of the padded map per wheel phase
+        (at most 4 per heading, at most stride² in all), plus the padded 3-layer input."""
+        m, n = self.map.cells, self.patch_cells
+        s = self.costmap.stride_cells(self.map.resolution_m)
+        phases = min(s * s, 4 * len(self.costmap.headings_rad))
+        side = m + n  # the map padded by a patch
+        embed = phases * self.model_width * (side // s + 1) ** 2 * 4
+        return int(embed + 3 * side * side * 4)
 
     @property
     def patch_cells(self) -> int:

@@ -17,6 +17,7 @@ import numpy.typing as npt
 
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
+from arte.core.limits import MAX_LENGTH_M, check_number
 from arte.core.types import F64, GridSpec
 from arte.planning._field_kernels import polyline_cost, segment_cost
 
@@ -79,6 +80,15 @@ class PlannerConfig:
         check("robot_bias", 0.0 <= self.robot_bias < 1.0)
         check("informed_fraction", 0.0 <= self.informed_fraction <= 1.0)
         check("robot_radius_m", math.isfinite(self.robot_radius_m) and self.robot_radius_m > 0)
+        # Limits (docs/settings.md): lengths at most 10 km, weight and gamma_scale at most 1e6
+        owner = "PlannerConfig"
+        check_number(owner, "weight", self.weight, lo=0, hi=1e6)
+        check_number(owner, "gamma_scale", self.gamma_scale, lo=0, lo_open=True, hi=1e6)
+        check_number(owner, "epsilon", self.epsilon, lo=0, hi=1e6)
+        check_number(owner, "robot_bias", self.robot_bias, lo=0, hi=1.0)
+        check_number(owner, "informed_fraction", self.informed_fraction, lo=0, hi=1.0)
+        for name in ("steer_m", "robot_radius_m"):
+            check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=MAX_LENGTH_M)
 
 
 @dataclass(frozen=True, slots=True)

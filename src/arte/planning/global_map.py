@@ -29,7 +29,12 @@ import numpy.typing as npt
 
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
+from arte.core.limits import MAX_LENGTH_M, MAX_MEMORY_BYTES, check_memory, check_number
 from arte.core.types import GridSpec
+
+GLOBAL_BYTES_PER_CELL = 4 + 4 + 3 * 1 + 2 * 8
+"""Memory of one global map cell: cost and uncertainty (float32), three bool layers, and the
+planner's cost field over it (cost and integrand, float64)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,6 +45,10 @@ class GlobalMapConfig:
         resolution_m: cell side (0.1 m: the planner's resolution; finer than the local
             costmap's 0.25 m so that lethal cells and paths are not coarsened twice).
         size_m: side of the square grid (60 m: the longest route, 36 m, with its margins).
+
+    Limits (docs/settings.md): size_m at most 10 km, resolution_m at most 100 m, and its
+    layers plus the planner's float64 cost field (`GLOBAL_BYTES_PER_CELL` a cell) within
+    4 GiB (12,612 cells a side: 1261 m at 0.1 m).
     """
 
     resolution_m: float = 0.1
@@ -55,11 +64,20 @@ class GlobalMapConfig:
                 f"GlobalMapConfig: size_m {self.size_m} is less than two cells of "
                 f"{self.resolution_m} m"
             )
-        if self.size_m / self.resolution_m > 20_000:
-            raise ConfigError(
-                f"GlobalMapConfig: {self.size_m} m at {self.resolution_m} m is more than 20,000 "
-                f"cells a side (a {4 * (self.size_m / self.resolution_m) ** 2 / 1e9:.1f} GB map)"
-            )
+        n = self.size_m / self.resolution_m
+        most = math.isqrt(MAX_MEMORY_BYTES // GLOBAL_BYTES_PER_CELL)
+        check_memory(
+            "GlobalMapConfig",
+            "size_m",
+            self.size_m,
+            n * n * GLOBAL_BYTES_PER_CELL,
+            f"the global costmap and its cost field ({n:.0f} x {n:.0f} cells at resolution_m="
+            f"{self.resolution_m:g})",
+            hint=f"max {most * self.resolution_m:.4g} m at {self.resolution_m:g} m",
+        )
+        check_number("GlobalMapConfig", "size_m", self.size_m, lo=0, lo_open=True, hi=MAX_LENGTH_M)
+        check_number("GlobalMapConfig", "resolution_m", self.resolution_m, lo=0, lo_open=True,
+                     hi=100.0)  # fmt: skip
 
 
 def _axis_index(

@@ -43,6 +43,13 @@ from scipy.ndimage import distance_transform_edt
 
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
+from arte.core.limits import (
+    MAX_SPEED_MPS,
+    check_int,
+    check_memory,
+    check_number,
+    check_threads,
+)
 from arte.core.robot import RobotGeometry
 
 
@@ -178,6 +185,47 @@ class MPPIConfig:
             raise ConfigError(
                 f"MPPIConfig.threads must be an int >= 1 or None, got {self.threads!r}"
             )
+        self._check_bounds()
+
+    def _check_bounds(self) -> None:
+        """Limits (docs/settings.md): samples in [2, 10**6], horizon and noise_knot_steps in
+        [1, 10**4], the rollout buffers (`rollout_bytes`) within 4 GiB, dt_s at most 10 s,
+        stds, scales, weights and lengths at most 1e6 (lethal_margin_m, the field's
+        resolution at most 100 m), speeds at most 100 m/s, threads in [1, 256]."""
+        owner = "MPPIConfig"
+        check_int(owner, "samples", self.samples, 2, 10**6)
+        check_int(owner, "horizon", self.horizon, 1, 10**4)
+        check_int(owner, "noise_knot_steps", self.noise_knot_steps, 1, 10**4)
+        check_memory(
+            owner,
+            "samples",
+            self.samples,
+            self.rollout_bytes,
+            f"the rollouts ({self.samples} samples x {self.horizon} steps)",
+        )
+        check_number(owner, "dt_s", self.dt_s, lo=0, lo_open=True, hi=10.0)
+        for name in ("temperature", "v_std_mps", "omega_std_radps", "wide_scale"):
+            check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=1e6)
+        for name in ("path_weight", "cost_weight", "lethal_weight", "effort_weight",
+                     "smoothness_weight", "progress_weight"):  # fmt: skip
+            check_number(owner, name, getattr(self, name), lo=0, hi=1e6)
+        check_number(owner, "lethal_margin_m", self.lethal_margin_m, lo=0, hi=100.0)
+        check_number(owner, "path_field_resolution_m", self.path_field_resolution_m, lo=0,
+                     lo_open=True, hi=100.0)  # fmt: skip
+        check_number(owner, "min_speed_mps", self.min_speed_mps, lo=-MAX_SPEED_MPS,
+                     hi=MAX_SPEED_MPS)  # fmt: skip
+        for name in ("max_speed_mps", "max_yaw_rate_radps"):
+            v = getattr(self, name)
+            if v is not None:
+                check_number(owner, name, v, lo=0, lo_open=True, hi=MAX_SPEED_MPS)
+        if self.threads is not None:
+            check_threads(owner, "threads", self.threads)
+
+    @property
+    def rollout_bytes(self) -> int:
+        """About the memory of one command's rollouts: per sample and step the noisy and the
+        clipped command, their difference, the pose and the costs (16 float32)."""
+        return int(self.samples) * (int(self.horizon) + 1) * 16 * 4
 
 
 _WINDOW_MARGIN_M = 0.5  # the path window reaches this far past the farthest rollout point

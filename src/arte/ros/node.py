@@ -30,6 +30,7 @@ import numpy as np
 
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError
+from arte.core.limits import MAX_DURATION_S, check_int, check_number
 from arte.core.settings import to_mapping
 from arte.io.feed import KINDS, MessageFeeder, Topics, counts_of
 from arte.io.stream import Cycle, StreamConfig
@@ -90,6 +91,13 @@ class NodeSettings:
         for name in ("scan_queue", "message_queue"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"NodeSettings.{name} must be >= 1, got {getattr(self, name)}")
+        # Limits (docs/settings.md): periods finite, at most a day; at most 1000 scans and
+        # 10**6 messages a topic waiting (a scan is megabytes, a message kilobytes)
+        for name in ("publish_period_s", "diagnostics_period_s", "stale_after_s", "idle_flush_s"):
+            check_number("NodeSettings", name, getattr(self, name), lo=0, lo_open=True,
+                         hi=MAX_DURATION_S)  # fmt: skip
+        check_int("NodeSettings", "scan_queue", self.scan_queue, 1, 1000)
+        check_int("NodeSettings", "message_queue", self.message_queue, 1, 10**6)
 
 
 def _stamp_key(item: tuple[str, Any]) -> float:

@@ -10,7 +10,37 @@ import math
 from dataclasses import dataclass, field
 
 from arte.core.errors import ConfigError
+from arte.core.limits import (
+    MAX_DURATION_S,
+    MAX_RATE_HZ,
+    MAX_ROBOT_M,
+    MAX_SPEED_MPS,
+    check_int,
+    check_number,
+    check_vector,
+)
 from arte.core.robot import RobotGeometry
+
+# Upper bounds of SimRobot's fields (docs/settings.md): a ground robot, not a typo.
+_ROBOT_MAX = {
+    "chassis_mass_kg": 10_000.0,
+    "wheel_mass_kg": 1_000.0,
+    "length_m": MAX_ROBOT_M,
+    "width_m": MAX_ROBOT_M,
+    "chassis_height_m": MAX_ROBOT_M,
+    "ground_clearance_m": MAX_ROBOT_M,
+    "wheel_radius_m": MAX_ROBOT_M,
+    "track_m": MAX_ROBOT_M,
+    "wheelbase_m": MAX_ROBOT_M,
+    "max_speed_mps": MAX_SPEED_MPS,
+    "max_yaw_rate_radps": 100.0,
+    "wheel_gain": 1e6,
+    "wheel_torque_limit_nm": 1e6,
+    "skid_factor": 100.0,
+    "wheel_armature_kgm2": 1e4,
+    "lateral_friction_ratio": 100.0,
+    "slip_speed_mps": MAX_SPEED_MPS,
+}
 
 
 def _positive(name: str, value: float) -> None:
@@ -98,6 +128,10 @@ class SimRobot:
         ):
             _positive(f"SimRobot.{name}", float(getattr(self, name)))
         _non_negative("SimRobot.ground_clearance_m", self.ground_clearance_m)
+        for name, hi in _ROBOT_MAX.items():
+            check_number("SimRobot", name, getattr(self, name), lo=0, hi=hi)
+        check_vector("SimRobot", "lidar_mount_m", self.lidar_mount_m, 3, MAX_ROBOT_M)
+        check_vector("SimRobot", "imu_mount_m", self.imu_mount_m, 3, MAX_ROBOT_M)
 
     @property
     def mass_kg(self) -> float:
@@ -171,6 +205,27 @@ class LidarConfig:
             raise ConfigError(
                 f"LidarConfig.dropout_prob must be in [0, 1), got {self.dropout_prob}"
             )
+        # Limits (docs/settings.md): at most 1024 beams, 65,536 azimuths and 2**22 rays a
+        # scan (the caster's buffers), elevations within ±90 deg, rate at most 1 kHz, ranges
+        # at most 1 km (min below max), noise at most 10 m
+        check_int("LidarConfig", "beams", self.beams, 1, 1024)
+        check_int("LidarConfig", "azimuths", self.azimuths, 1, 65_536)
+        if self.beams * self.azimuths > 2**22:
+            raise ConfigError(
+                f"LidarConfig.beams={self.beams} x azimuths={self.azimuths} = "
+                f"{self.beams * self.azimuths} rays a scan, at most {2**22}"
+            )
+        for name in ("min_elevation_deg", "max_elevation_deg"):
+            check_number("LidarConfig", name, getattr(self, name), lo=-90.0, hi=90.0)
+        check_number("LidarConfig", "rate_hz", self.rate_hz, lo=0, lo_open=True, hi=1000.0)
+        for name in ("max_range_m", "vegetation_range_m", "min_range_m"):
+            check_number("LidarConfig", name, getattr(self, name), lo=0, hi=1000.0)
+        check_number("LidarConfig", "range_noise_m", self.range_noise_m, lo=0, hi=10.0)
+        if self.min_range_m >= self.max_range_m:
+            raise ConfigError(
+                f"LidarConfig.min_range_m={self.min_range_m} must be below max_range_m="
+                f"{self.max_range_m}"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,6 +257,8 @@ class ImuConfig:
             "gyro_bias_walk",
         ):
             _non_negative(f"ImuConfig.{name}", float(getattr(self, name)))
+            check_number("ImuConfig", name, getattr(self, name), lo=0, hi=1e3)
+        check_number("ImuConfig", "rate_hz", self.rate_hz, lo=0, lo_open=True, hi=MAX_RATE_HZ)
 
 
 @dataclass(frozen=True, slots=True)
@@ -245,6 +302,13 @@ class OdomConfig:
         _positive("OdomConfig.rate_hz", self.rate_hz)
         _non_negative("OdomConfig.speed_noise_std", self.speed_noise_std)
         _non_negative("OdomConfig.yaw_rate_noise_std", self.yaw_rate_noise_std)
+        # Limits (docs/settings.md): |scale_error| < 1, |bias| and noise at most 100
+        check_number("OdomConfig", "scale_error", self.scale_error, lo=-0.999, hi=0.999)
+        check_number("OdomConfig", "yaw_rate_bias_radps", self.yaw_rate_bias_radps, lo=-100.0,
+                     hi=100.0)  # fmt: skip
+        check_number("OdomConfig", "speed_noise_std", self.speed_noise_std, lo=0, hi=100.0)
+        check_number("OdomConfig", "yaw_rate_noise_std", self.yaw_rate_noise_std, lo=0, hi=100.0)
+        check_number("OdomConfig", "rate_hz", self.rate_hz, lo=0, lo_open=True, hi=MAX_RATE_HZ)
 
 
 @dataclass(frozen=True, slots=True)
@@ -289,6 +353,16 @@ class SimConfig:
             raise ConfigError(
                 f"SimConfig.max_tilt_deg must be in (0, 180), got {self.max_tilt_deg}"
             )
+        # Limits (docs/settings.md): timestep at most 0.1 s, periods and times at most a day,
+        # the goal radius and world margin at most 1 km, stuck speed at most 100 m/s
+        check_number("SimConfig", "timestep_s", self.timestep_s, lo=0, lo_open=True, hi=0.1)
+        for name in ("control_period_s", "stuck_time_s"):
+            check_number("SimConfig", name, getattr(self, name), lo=0, lo_open=True,
+                         hi=MAX_DURATION_S)  # fmt: skip
+        check_number("SimConfig", "max_time_s", self.max_time_s, lo=0, hi=MAX_DURATION_S * 365)
+        for name in ("goal_radius_m", "world_margin_m"):
+            check_number("SimConfig", name, getattr(self, name), lo=0, hi=1000.0)
+        check_number("SimConfig", "stuck_speed_mps", self.stuck_speed_mps, lo=0, hi=MAX_SPEED_MPS)
         imu_period = 1.0 / self.imu.rate_hz
         ratio = imu_period / self.timestep_s
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:

@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from arte.core.errors import ConfigError, InputError
+from arte.core.limits import MAX_SPEED_MPS, check_number
 from arte.core.types import GridSpec, ImuBatch, Pose
 from arte.sim.config import LidarConfig, OdomConfig
 from arte.sim.world import SimWorld
@@ -73,6 +74,15 @@ class ProbeConfig:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"ProbeConfig.{name} must be >= 0, got {v!r}")
+        # Limits (docs/settings.md): speed at most 100 m/s, lengths at most 1 km, settle at
+        # most an hour, timeout factor at most 1000
+        check_number("ProbeConfig", "speed_mps", self.speed_mps, lo=0, lo_open=True,
+                     hi=MAX_SPEED_MPS)  # fmt: skip
+        for name in ("run_up_m", "length_m", "edge_margin_m"):
+            check_number("ProbeConfig", name, getattr(self, name), lo=0, hi=1000.0)
+        check_number("ProbeConfig", "settle_s", self.settle_s, lo=0, hi=3600.0)
+        check_number("ProbeConfig", "timeout_factor", self.timeout_factor, lo=0, lo_open=True,
+                     hi=1000.0)  # fmt: skip
 
 
 def probe_world(world: SimWorld) -> SimWorld:
