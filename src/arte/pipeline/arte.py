@@ -204,9 +204,13 @@ def load_offline(path: str | os.PathLike[str]) -> OfflineModel:
 
 
 def _placeable(p: Pose) -> bool:
-    """Whether a map can be centred at `p` (finite, within +-MAX_COORD_M)."""
+    """Whether a map can be centred at `p`: a position within +-MAX_COORD_M and a finite stamp
+    (any size: a robot's clock reads about 1.7e9 s since 1970; the loop's clock checks handle
+    its jumps)."""
     x, y, z = p.position
-    return all(math.isfinite(v) and abs(v) <= MAX_COORD_M for v in (x, y, z, p.stamp_s))
+    return math.isfinite(p.stamp_s) and all(
+        math.isfinite(v) and abs(v) <= MAX_COORD_M for v in (x, y, z)
+    )
 
 
 def _map_to_tensors(gmap: GridMap) -> dict[str, Any]:
