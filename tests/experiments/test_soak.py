@@ -19,6 +19,7 @@ from arte.experiments.soak import (
     growth_fit,
     growth_per_hour,
     soak,
+    t975,
     update_fit,
     verdict_line,
     write_soak,
@@ -93,3 +94,11 @@ def test_ten_minutes_keep_memory_flat_and_samples_steady() -> None:
     assert max(r.rss_mb for r in after) - after[0].rss_mb <= 2.0
     rates = [r.samples_per_s for r in after]
     assert min(rates) >= 0.6 * max(rates)
+
+
+def test_t975_matches_students_t_without_scipy_in_the_run() -> None:
+    stats = pytest.importorskip("scipy.stats")
+    for dof in (1, 2, 5, 6, 7, 10, 30, 68, 500):
+        assert t975(dof) == pytest.approx(stats.t.ppf(0.975, dof), abs=1e-4)
+    with pytest.raises(InputError, match="dof"):
+        t975(0)

@@ -138,14 +138,32 @@ def growth_per_hour(rows: list[SoakRow], warmup_min: float, what: str = "rss_mb"
     return float(np.polyfit(h, m, 1)[0])
 
 
+_T975_SMALL = (12.706205, 4.302653, 3.182446, 2.776445, 2.570582, 2.446912)  # 1-6 d.o.f.
+
+
+def t975(dof: int) -> float:
+    """Student's t quantile at 97.5 % for `dof` >= 1 degrees of freedom, without scipy (the
+    soak measures its own process: a scipy import mid-run is 40 MiB of RSS, and its code pages
+    fault in row after row). Exact to 6 digits for 1-6, then the Cornish-Fisher expansion in
+    1/dof of Abramowitz & Stegun 26.7.5 (error < 1e-4 from 7 on)."""
+    if dof < 1:
+        raise InputError(f"need dof >= 1, got {dof}")
+    if dof <= len(_T975_SMALL):
+        return _T975_SMALL[dof - 1]
+    z, v = 1.959963984540054, float(dof)
+    g1 = (z**3 + z) / 4
+    g2 = (5 * z**5 + 16 * z**3 + 3 * z) / 96
+    g3 = (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / 384
+    g4 = (79 * z**9 + 776 * z**7 + 1482 * z**5 - 1920 * z**3 - 945 * z) / 92160
+    return z + g1 / v + g2 / v**2 + g3 / v**3 + g4 / v**4
+
+
 def growth_fit(
     rows: list[SoakRow], warmup_min: float, what: str = "rss_mb"
 ) -> tuple[float, float, float]:
     """(slope, low, high): `growth_per_hour` with its 95 % interval from the least-squares fit's
     standard error and Student's t with n - 2 degrees of freedom (NaN for the interval with
     fewer than three rows after warm-up, and for all three with fewer than two)."""
-    from scipy import stats
-
     pts = [(r.sim_min / 60.0, getattr(r, what)) for r in rows if r.sim_min >= warmup_min]
     if len(pts) < 2:
         return float("nan"), float("nan"), float("nan")
@@ -157,7 +175,7 @@ def growth_fit(
     resid = m - (slope * h + icpt)
     sxx = float(np.sum((h - h.mean()) ** 2))
     se = float(np.sqrt(np.sum(resid**2) / (n - 2) / sxx)) if sxx > 0 else float("nan")
-    half = float(stats.t.ppf(0.975, n - 2)) * se
+    half = t975(n - 2) * se
     return float(slope), float(slope - half), float(slope + half)
 
 
