@@ -168,3 +168,26 @@ __all__ = [
     "check_vector",
     "format_bytes",
 ]
+
+
+MAX_SAMPLES = 100_000
+"""Most samples a study's tour may collect (a 500-sample tour takes minutes; 1e5, days)."""
+MAX_PLACES = 10_000
+"""Most places a study scores against the probe (each one is a short drive)."""
+MAX_BOOT = 1_000_000
+"""Most bootstrap resamples of an interval."""
+
+
+def check_study_sizes(owner: str, cfg: Any) -> None:
+    """The sizes a study's config may have (tours, places, bootstrap resamples), each in
+    [1, its bound]; ConfigError naming the field otherwise."""
+    for name, hi in (
+        ("offline_samples", MAX_SAMPLES),
+        ("online_samples", MAX_SAMPLES),
+        ("set_size", MAX_SAMPLES),
+        ("places", MAX_PLACES),
+        ("places_per_env", MAX_PLACES),
+        ("n_boot", MAX_BOOT),
+    ):
+        if hasattr(cfg, name):
+            check_int(owner, name, getattr(cfg, name), 1, hi)

@@ -42,6 +42,7 @@ import numpy as np
 
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
+from arte.core.limits import check_seed, check_study_sizes, check_threads
 from arte.pipeline.config import LEARNING_METHODS, METHODS
 
 STRATA = ("north", "north gap", "centre", "south gap", "south")
@@ -82,6 +83,10 @@ class EvalConfig:
             raise InputError(f"places_per_env must be a multiple of 10, got {self.places_per_env}")
         if self.online_samples < 10 or self.offline_samples < 20:
             raise InputError("need at least 10 online and 20 offline samples")
+        check_study_sizes("EvalConfig", self)
+        for seed in self.seeds:
+            check_seed("EvalConfig", "seeds", seed)
+        check_threads("EvalConfig", "workers", self.workers)
         from arte.sim.envs import get_env
 
         for e in self.envs:

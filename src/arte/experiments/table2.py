@@ -64,6 +64,13 @@ import numpy as np
 
 from arte.core.errors import ConfigError, InputError
 from arte.core.io import atomic_write, atomic_write_text
+from arte.core.limits import (
+    MAX_DURATION_S,
+    MAX_SEED,
+    check_int,
+    check_number,
+    check_study_sizes,
+)
 from arte.experiments.paired import paired_table, pooled_lines
 from arte.experiments.sweep import Result, ResultStore, SweepError, run_sweep
 from arte.metrics.pmi import COMPONENTS
@@ -139,6 +146,10 @@ class Table2Spec:
             raise ConfigError(f"max_time_s must be > 0, got {self.max_time_s}")
         if self.n_boot < 1:
             raise ConfigError(f"n_boot must be >= 1, got {self.n_boot}")
+        check_study_sizes("Table2Spec", self)
+        check_int("Table2Spec", "trial", self.trial, 0, MAX_SEED - 1)  # the held-out seed: +1
+        check_number("Table2Spec", "max_time_s", self.max_time_s, lo=0, lo_open=True,
+                     hi=MAX_DURATION_S, unit="s")  # fmt: skip
 
     @property
     def holdout_seed(self) -> int:

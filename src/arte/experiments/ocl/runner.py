@@ -32,6 +32,7 @@ import numpy as np
 
 from arte.core.errors import ConfigError, DatasetError
 from arte.core.io import atomic_write_text
+from arte.core.limits import check_int, check_number, check_seed, check_threads
 from arte.experiments.ocl.datasets import (
     Core50NI,
     LabelledImages,
@@ -43,6 +44,7 @@ from arte.experiments.ocl.stream import DomainIncrementalStream, build_stream, s
 from arte.experiments.paired import paired_table, pooled_lines
 from arte.experiments.sweep import ResultStore
 from arte.experiments.sweep import run_sweep as run_specs
+from arte.learning.config import MAX_MEMORY_CAPACITY
 from arte.learning.learners import ONLINE_LEARNERS
 
 RESULT_VERSION = 1
@@ -94,6 +96,22 @@ class RunSpec:
     threads: int = 1
     data_root: str | None = None
     channels_last: bool = False
+
+    def __post_init__(self) -> None:
+        o = "RunSpec"
+        check_int(o, "memory", self.memory, 0, MAX_MEMORY_CAPACITY)
+        check_seed(o, "seed", self.seed)
+        check_number(o, "lr", self.lr, lo=0, lo_open=True, hi=100.0)
+        check_number(o, "eru_lambda", self.eru_lambda, lo=0, hi=1e6)
+        check_number(o, "eru_tau", self.eru_tau, lo=0, lo_open=True, hi=1e6)
+        if self.max_tasks is not None:
+            check_int(o, "max_tasks", self.max_tasks, 1, 10_000)
+        check_int(o, "nf", self.nf, 1, 4096)
+        for name in ("train_per_task", "test_per_task"):
+            if getattr(self, name) is not None:
+                check_int(o, name, getattr(self, name), 1, 10_000_000)
+        check_int(o, "batch_size", self.batch_size, 1, 100_000)
+        check_threads(o, "threads", self.threads)
 
     def identity(self) -> dict[str, Any]:
         """The fields that decide the result (device, threads and data_root do not)."""
