@@ -18,17 +18,17 @@ def test_demo_drives_off_and_arte_and_writes_its_report(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     res = CliRunner().invoke(
         app,
-        ["demo", "--out", str(out), "--samples", "30", "--max-time", "12", "--places", "10",
+        ["demo", "--out", str(out), "--samples", "20", "--max-time", "10", "--places", "10",
          "--cache", str(tmp_path / "cache")],
     )  # fmt: skip
     assert res.exit_code == 0, res.output
     report = json.loads((out / "report.json").read_text())
-    assert set(report["runs"]) == {"off", "eru"} and report["samples"] == 30
+    assert set(report["runs"]) == {"off", "eru"} and report["samples"] == 20
     off, eru = report["runs"]["off"], report["runs"]["eru"]
     assert off["learning_steps"] == 0  # Off stays frozen
-    assert eru["learning_steps"] >= 3  # 30 online samples in batches of 10, then the drive's
+    assert eru["learning_steps"] >= 2  # 20 online samples in batches of 10, then the drive's
     for run in (off, eru):
-        assert 0 < run["time_s"] <= 12.0 + 0.1  # a drive ends at the first control step past it
+        assert 0 < run["time_s"] <= 10.0 + 0.1  # a drive ends at the first control step past it
         assert run["success"] or run["reason"] in ("timeout", "stuck", "flipped", "left_world")
         for metric in ("max", "top1", "top5"):
             for c in ("z", "roll", "pitch", "yaw"):

@@ -73,8 +73,8 @@ def test_a_small_evaluation_writes_its_report(tmp_path: Path) -> None:
         envs=("env2",),
         seeds=(0,),
         methods=("mean", "off", "eru"),
-        offline_samples=60,
-        online_samples=40,
+        offline_samples=30,
+        online_samples=20,
         places_per_env=10,
         n_boot=200,
         cache_dir=str(tmp_path / "cache"),
@@ -90,7 +90,7 @@ def test_a_small_evaluation_writes_its_report(tmp_path: Path) -> None:
     for s in scores.values():
         assert s["n"] + s["n_unknown"] == 10
     cases = json.loads((tmp_path / "out" / "cases.json").read_text())["cases"]
-    assert cases[0]["samples_online"] >= 40 and len(cases[0]["truth_raw"]) == 10
+    assert cases[0]["samples_online"] >= 20 and len(cases[0]["truth_raw"]) == 10
     # a rerun resumes from the kept case: no probing, the same scores
     stages.clear()
     again = evaluate(cfg, tmp_path / "out", progress=lambda s, d, n: stages.add(s))

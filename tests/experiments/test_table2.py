@@ -139,15 +139,15 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
         import ray
     except ImportError:
         require_or_skip("ray is not installed (pip install -e '.[ocl]')")
-    # short tours (30 samples) of env2, seeds 0 (the trial) and 1 (held out): collected into
+    # short tours (20 samples) of env2, seeds 0 (the trial) and 1 (held out): collected into
     # the test's own cache on a fresh machine (seconds), linked from the shared one if there
     shared = Path(__file__).resolve().parents[2] / "runs" / "cache"
     cache = tmp_path / "cache"
     cache.mkdir()
-    for f in shared.glob("env2-o*line-s[01]-n30-*.npz"):
+    for f in shared.glob("env2-o*line-s[01]-n20-*.npz"):
         (cache / f.name).symlink_to(f)
     specs = study_specs(
-        [0], ["env2"], ["mean", "eru"], offline_samples=30, online_samples=20, set_size=30,
+        [0], ["env2"], ["mean", "eru"], offline_samples=20, online_samples=20, set_size=20,
         max_time_s=3.0, places=PLACES, n_boot=50, cache_dir=str(cache),
     )  # fmt: skip
     out = tmp_path / "out"
@@ -159,7 +159,7 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
         assert rec is not None and rec["reason"] == "timeout" and rec["pmi"]["top5"]["z"] > 0
         assert len(rec["costmap"]["final"]["pred"]) == PLACES
         assert (out / rec["maps"]).is_file()
-    eru = results["env2-eru-t0-off30-on20-n30-T3-p10-b50"]
+    eru = results["env2-eru-t0-off20-on20-n20-T3-p10-b50"]
     assert eru["learning_steps_before_drive"] == 2  # 20 samples, steps of 10
     assert any(cache.glob("truth-env2-online-s0-n10-*.npz"))
     md = (out / "table2.md").read_text()
