@@ -148,6 +148,23 @@ def test_histories_are_bounded_and_percentiles_cover_every_cycle(offline) -> Non
     assert arte.stage_percentiles(95.0)["learning"] == pytest.approx(exact, rel=0.006)
 
 
+def test_the_free_heap_is_released_every_trim_period(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import arte.pipeline.arte as mod
+
+    calls = []
+    monkeypatch.setattr(mod, "release_free_heap", lambda: calls.append(1) or True)
+
+    class Small(Arte):
+        HEAP_TRIM_EVERY = 4
+
+    arte = Small(ArteConfig(method="mean"))
+    for i in range(10):
+        arte.process(pose=Pose((0.01 * i, 0.0, 0.0), stamp_s=0.1 * i))
+    assert arte.cycles == 10 and arte.heap_trims == len(calls) == 2
+    monkeypatch.undo()
+    assert mod.release_free_heap() is (mod._MALLOC_TRIM is not None)  # glibc: trims; else no-op
+
+
 def test_threads_are_set_only_when_asked(offline) -> None:  # type: ignore[no-untyped-def]
     from arte.pipeline import configure_threads
 

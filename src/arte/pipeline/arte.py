@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import bisect
 import contextlib
+import ctypes
+import ctypes.util
 import logging
 import math
 import os
@@ -203,6 +205,34 @@ def load_offline(path: str | os.PathLike[str]) -> OfflineModel:
         raise CheckpointError(f"{path}: malformed Off model ({exc})") from exc
 
 
+def _find_malloc_trim() -> Callable[[int], int] | None:
+    try:
+        fn = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+    fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
+    return fn
+
+
+_MALLOC_TRIM = _find_malloc_trim()
+
+
+def release_free_heap() -> bool:
+    """Give the C heap's free pages back to the system (glibc's `malloc_trim(0)`: every arena,
+    not only the top); False where there is no glibc (nothing done).
+
+    Without it the main arena grows by a megabyte now and then while the heap in use stays
+    flat: fragmentation, not a leak (a 90-minute soak: RSS +4.6 MiB per simulated hour after
+    20 minutes, the `[heap]` mapping +2.2 MiB in 19 minutes, C heap in use flat). A likely
+    cause: the loop's transient map arrays (up to about 2 MiB each, every cycle) come from the
+    heap once glibc's dynamic mmap threshold has risen above them.
+    """
+    if _MALLOC_TRIM is None:
+        return False
+    _MALLOC_TRIM(0)
+    return True
+
+
 def _placeable(p: Pose) -> bool:
     """Whether a map can be centred at `p`: a position within +-MAX_COORD_M and a finite stamp
     (any size: a robot's clock reads about 1.7e9 s since 1970; the loop's clock checks handle
@@ -241,6 +271,9 @@ class Arte:
     filling ring, about 6 Python blocks a step, as 1.3 MiB/h of growth.)"""
     TIMINGS_KEPT = 1024
     """Latest wall times kept per stage (`timings[stage].recent`); the quantiles cover all."""
+    HEAP_TRIM_EVERY = 600
+    """Cycles between two `release_free_heap` calls (a minute at 10 Hz; about 1 ms each), so
+    the allocator's fragmentation does not grow RSS over hours (`heap_trims` counts them)."""
 
     def __init__(
         self,
@@ -303,6 +336,9 @@ class Arte:
         self.dropped: Counter[str] = Counter()
         """Inputs dropped before the generator: "imu_off_clock", "pose_out_of_range" (a pose
         beyond +-MAX_COORD_M or not finite: an odometry glitch no map can be placed at)."""
+        self.cycles = 0
+        self.heap_trims = 0
+        """`release_free_heap` calls made (every HEAP_TRIM_EVERY cycles; none without glibc)."""
 
     # -- the loop ---------------------------------------------------------------------------
     def process(
@@ -397,6 +433,9 @@ class Arte:
             self._refresh_costmap()
             updated = True
             times["costmap"] = (time.perf_counter() - t0) * 1e3
+        self.cycles += 1
+        if self.HEAP_TRIM_EVERY > 0 and self.cycles % self.HEAP_TRIM_EVERY == 0:
+            self.heap_trims += release_free_heap()  # the learning thread is idle here
         times["cycle"] = (time.perf_counter() - t_cycle) * 1e3
         for k, v in times.items():
             self.timings[k].add(v)
