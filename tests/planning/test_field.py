@@ -33,11 +33,12 @@ def test_lethal_unknown_and_off_map_are_invalid():
     unknown = np.zeros((20, 20), np.bool_)
     unknown[5, :] = True
     cm = make_costmap(cost, lethal, unknown)
-    f = CostField.from_costmap(cm, PlannerConfig(unknown_cost=0.5))
+    flat = {"unknown_quantile": None, "inscribed_radius_m": 0.0, "inflation_radius_m": 0.0}
+    f = CostField.from_costmap(cm, PlannerConfig(unknown_cost=0.5, **flat))
     # a segment that only clips the lethal cell's corner is invalid too
     assert path_cost(f, np.array([[0.95, 1.12], [1.12, 0.95]])) == math.inf
     assert path_cost(f, np.array([[0.5, 0.05], [0.5, 1.0]])) == pytest.approx(0.95 + 0.1 * 5)
-    f_none = CostField.from_costmap(cm, PlannerConfig(unknown_cost=None))
+    f_none = CostField.from_costmap(cm, PlannerConfig(unknown_cost=None, **flat))
     assert path_cost(f_none, np.array([[0.5, 0.05], [0.5, 1.0]])) == math.inf
     assert path_cost(f, np.array([[0.5, 0.5], [2.5, 0.5]])) == math.inf
     assert path_cost(f, np.zeros((0, 2))) == math.inf

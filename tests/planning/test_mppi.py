@@ -208,3 +208,27 @@ def test_bad_costmap_and_config() -> None:
         MPPIConfig(min_speed_mps=2.0, max_speed_mps=1.0)
     with pytest.raises(ConfigError, match="min_speed_mps"):
         MPPITracker(MPPIConfig(min_speed_mps=1.5), RobotGeometry(), seed=0)
+
+
+def test_on_the_planner_field_it_keeps_the_planner_clearance() -> None:
+    """Given the planner's CostField, the tracker keeps off its invalid cells (the lethal block
+    grown by the inscribed radius) and reads no lethal penalty inside valid cells."""
+    from arte.planning import CostField, PlannerConfig
+
+    h, w = SPEC.shape
+    lethal = np.zeros((h, w), np.bool_)
+    lethal[75:85, 60:70] = True  # x in [2, 3), y in [-0.5, 0.5): on the straight line
+    cm = with_masks(np.zeros((h, w)), lethal)
+    field = CostField.from_costmap(cm, PlannerConfig())
+    tracker = MPPITracker(SMALL, RobotGeometry(), seed=0)
+    # a path that bends round the block through valid cells only
+    path = np.array([[0.0, 0.0], [1.5, 0.0], [2.5, 1.2], [3.5, 0.0], [6.0, 0.0]])
+    states, _ = drive(tracker, path, field, (0.0, 0.0, 0.0), seconds=25.0)
+    assert np.hypot(*(states[-1, :2] - path[-1])) < 0.3
+    rc = SPEC.world_to_index(states[:, :2])
+    assert np.isfinite(field.cost[rc[:, 0], rc[:, 1]]).mean() > 0.97
+    assert lethal_cells_visited(states, cm) == 0
+    # the lethal channel is zero on every valid cell: the planner's path is never penalised
+    tracker._set_costmap(field)
+    inner = tracker._map_field[0, 0, 1:-1, 1:-1].numpy()
+    assert not inner[np.isfinite(field.cost)].any()

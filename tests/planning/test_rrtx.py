@@ -76,7 +76,9 @@ def _mean_y_inside(path: np.ndarray) -> float:
 
 
 def test_replanning_takes_the_detour_after_a_rise_and_the_shortcut_after_a_fall():
-    cfg = PlannerConfig(steer_m=1.0, robot_radius_m=1.0)
+    # 0.6 m corridors: no inflation (the inscribed radius would close them)
+    cfg = PlannerConfig(steer_m=1.0, robot_radius_m=1.0, inscribed_radius_m=0.0,
+                        inflation_radius_m=0.0)  # fmt: skip
     p = RRTx(_corridors(False), (9.5, 3.0), cfg, seed=0)
     p.plan((0.5, 3.0), max_samples=4000)
     assert _mean_y_inside(p.path()) < 3.0  # the short corridor

@@ -110,3 +110,67 @@ def polyline_cost(unit: np.ndarray, ox: float, oy: float, res: float, pts: np.nd
         if not total < math.inf:
             return math.inf
     return total
+
+
+@numba.njit(cache=True, nogil=True)
+def lethal_distance(lethal: np.ndarray, reach: int) -> np.ndarray:
+    """(H, W) float64 distance in cells from each cell centre to the nearest lethal cell centre,
+    exact up to `reach` cells and inf beyond (0 on lethal cells).
+
+    Stamps a disc of radius `reach` around every lethal cell with a non-lethal 4-neighbour: the
+    lethal cell nearest a free cell always has one (a step from an interior lethal cell toward
+    the free cell reaches a nearer lethal cell), so interior cells need no stamp. Cost: the
+    obstacles' edge cells × the disc, a few ms where a full distance transform of a 600 × 600
+    map takes 50."""
+    h, w = lethal.shape
+    d2 = np.full((h, w), np.inf)
+    r2 = reach * reach
+    for i in range(h):
+        for j in range(w):
+            if not lethal[i, j]:
+                continue
+            d2[i, j] = 0.0
+            edge = (
+                (i > 0 and not lethal[i - 1, j])
+                or (i < h - 1 and not lethal[i + 1, j])
+                or (j > 0 and not lethal[i, j - 1])
+                or (j < w - 1 and not lethal[i, j + 1])
+            )
+            if not edge:
+                continue
+            for di in range(-reach, reach + 1):
+                ii = i + di
+                if ii < 0 or ii >= h:
+                    continue
+                for dj in range(-reach, reach + 1):
+                    jj = j + dj
+                    if jj < 0 or jj >= w:
+                        continue
+                    q = di * di + dj * dj
+                    if q <= r2 and q < d2[ii, jj]:
+                        d2[ii, jj] = q
+    return np.sqrt(d2)
+
+
+@numba.njit(cache=True, nogil=True)
+def inside_polygon(xs: np.ndarray, ys: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """(N,) whether each point (xs[k], ys[k]) lies inside the closed polygon (M, 2) (even-odd
+    rule; points on an edge may go either way)."""
+    n = xs.shape[0]
+    m = poly.shape[0]
+    out = np.zeros(n, np.bool_)
+    for k in range(n):
+        x = xs[k]
+        y = ys[k]
+        inside = False
+        j = m - 1
+        for i in range(m):
+            xi, yi = poly[i, 0], poly[i, 1]
+            xj, yj = poly[j, 0], poly[j, 1]
+            if (yi > y) != (yj > y):
+                xc = xi + (y - yi) * (xj - xi) / (yj - yi)
+                if x < xc:
+                    inside = not inside
+            j = i
+        out[k] = inside
+    return out

@@ -1,9 +1,19 @@
 """The cost functional every planner is scored on, and the planners' configuration.
 
 A path's cost is ∫ (1 + w·c(s)) ds over its polyline: its length in metres, plus w metres per
-metre driven on a fully costly cell. c is the costmap's per-cell cost, `unknown_cost` on unknown
-cells, and invalid (inf) on lethal cells, on unknown cells when `unknown_cost is None`, and off the
-map. `path_cost` is the one function that scores a path, for the planners, the tests and the
+metre driven on a fully costly cell. `CostField.from_costmap` makes the per-cell c, the one
+objective that the planner (RRTx) and the tracker (MPPI) both read:
+
+- the costmap's cost where known;
+- unknown cells: the unknown rule (`PlannerConfig.unknown_quantile`): a high quantile of the
+  known costs of the map, at least `unknown_floor`, rounded up to `UNKNOWN_STEP`; or the flat
+  `unknown_cost`; invalid when `unknown_cost is None`;
+- inflation, Nav2's inflation layer: invalid within `inscribed_radius_m` of a lethal cell
+  (cell centre to cell centre), then exp(-cost_scaling_per_m · (d - inscribed_radius_m)) out
+  to `inflation_radius_m`, the larger of it and the cell's own cost;
+- invalid (inf) on lethal cells, outside the mission boundary (`boundary_xy`) and off the map.
+
+`path_cost` is the one function that scores a path, for the planners, the tests and the
 benchmark alike.
 """
 
@@ -19,7 +29,18 @@ from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
 from arte.core.limits import MAX_LENGTH_M, check_number
 from arte.core.types import F64, GridSpec
-from arte.planning._field_kernels import polyline_cost, segment_cost
+from arte.planning._field_kernels import (
+    inside_polygon,
+    lethal_distance,
+    polyline_cost,
+    segment_cost,
+)
+
+UNKNOWN_STEP = 0.05
+"""The unknown rule's cost is rounded up to a multiple of this, so that it changes only now and
+then as the map grows (each change re-costs every edge over unknown ground in RRTx)."""
+UNKNOWN_MIN_KNOWN_CELLS = 100
+"""Below this many known free cells the unknown rule falls back to the flat `unknown_cost`."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,10 +52,30 @@ class PlannerConfig:
             free ground, so the robot detours up to 11× the distance to stay on easy terrain,
             and a mid-cost cell (c = 0.5) 6×: cost dominates length, length still breaks ties
             and keeps paths short on uniform ground.
-        unknown_cost: c of unknown cells, in [0, 1], or None to make unknown cells invalid.
-            0.5: the middle of the cost scale, as no observation says nothing either way; the
-            planner crosses unknown ground rather than detour far on known costly ground, and
-            prefers known easy ground to it.
+        unknown_cost: c of unknown cells, in [0, 1], when `unknown_quantile` is None or the
+            map knows fewer than `UNKNOWN_MIN_KNOWN_CELLS` free cells; None makes unknown
+            cells invalid (whatever the rule). 0.5: the middle of the cost scale.
+        unknown_quantile: the unknown rule: unknown cells cost this quantile of the costs of
+            the map's known, non-lethal cells (before inflation), at least `unknown_floor`,
+            rounded up to `UNKNOWN_STEP`; None: the flat `unknown_cost`. 0.75: unseen ground
+            is taken to be as costly as the costlier quarter of the ground seen, so the planner
+            prefers typical known ground to it, yet crosses it rather than detour far over the
+            costliest known ground (docs/planning.md measures it on the Table II maps).
+        unknown_floor: least cost of unknown cells under the rule. 0.2: where all the ground
+            seen is easy, a metre of unseen ground still costs 3 m of seen easy ground.
+        inscribed_radius_m: cells whose centre lies within this distance of a lethal cell's
+            centre are invalid (Nav2's inscribed cost): the body's clearance, shared by the
+            planner and the tracker. 0.35: half the Husky's width (0.67 m) rounded up.
+        inflation_radius_m: beyond the inscribed radius, out to this distance, the cost rises
+            toward the obstacle (Nav2's inflation). 1.0: a body length; 0 or at most
+            `inscribed_radius_m` turns the decay off.
+        cost_scaling_per_m: the decay exp(-k (d - inscribed_radius_m)) (Nav2's
+            cost_scaling_factor). 3.0 (Nav2's default): 1 at the inscribed radius, 0.74 at
+            10 cm beyond, 0.14 at the inflation radius; paths keep to the middle of a gap.
+        boundary_xy: the mission boundary, a polygon of (x, y) vertices in the costmap's frame
+            (odometry, for the closed loop; `arte.experiments.navigate` converts the
+            operator's world-frame polygon), or None. Cells not wholly inside (centre and
+            corners) are invalid: no path leaves it.
         steer_m: RRTx's δ: the longest edge, and the cap of the shrinking ball radius (metres).
             2 m: 20 cells, long enough to cross the map's cost blobs in few edges early on,
             short enough that the ball soon shrinks below it.
@@ -56,6 +97,12 @@ class PlannerConfig:
 
     weight: float = 10.0
     unknown_cost: float | None = 0.5
+    unknown_quantile: float | None = 0.75
+    unknown_floor: float = 0.2
+    inscribed_radius_m: float = 0.35
+    inflation_radius_m: float = 1.0
+    cost_scaling_per_m: float = 3.0
+    boundary_xy: tuple[tuple[float, float], ...] | None = None
     steer_m: float = 2.0
     gamma_scale: float = 1.0
     epsilon: float = 1e-6
@@ -74,6 +121,35 @@ class PlannerConfig:
             self.unknown_cost is None
             or (math.isfinite(self.unknown_cost) and 0.0 <= self.unknown_cost <= 1.0),
         )
+        check(
+            "unknown_quantile",
+            self.unknown_quantile is None
+            or (math.isfinite(self.unknown_quantile) and 0.0 <= self.unknown_quantile <= 1.0),
+        )
+        check("unknown_floor", math.isfinite(self.unknown_floor) and 0 <= self.unknown_floor <= 1)
+        for name in ("inscribed_radius_m", "inflation_radius_m", "cost_scaling_per_m"):
+            v = getattr(self, name)
+            check(name, isinstance(v, int | float) and math.isfinite(v) and v >= 0)
+            check_number("PlannerConfig", name, v, lo=0, hi=100.0)
+        if self.boundary_xy is not None:
+            try:
+                poly = np.asarray(self.boundary_xy, dtype=np.float64)
+            except (TypeError, ValueError) as e:
+                raise ConfigError(
+                    f"PlannerConfig.boundary_xy must be (x, y) vertices, got {self.boundary_xy!r}"
+                ) from e
+            if poly.ndim != 2 or poly.shape[1] != 2 or poly.shape[0] < 3:
+                raise ConfigError(
+                    f"PlannerConfig.boundary_xy needs at least 3 (x, y) vertices, got {poly.shape}"
+                )
+            if not np.isfinite(poly).all() or np.abs(poly).max() > MAX_LENGTH_M:
+                raise ConfigError(
+                    f"PlannerConfig.boundary_xy must be finite within ±{MAX_LENGTH_M:g} m"
+                )
+            x, y = poly[:, 0], poly[:, 1]
+            area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+            if not area > 0:
+                raise ConfigError("PlannerConfig.boundary_xy encloses no area")
         check("steer_m", math.isfinite(self.steer_m) and self.steer_m > 0)
         check("gamma_scale", math.isfinite(self.gamma_scale) and self.gamma_scale > 0)
         check("epsilon", math.isfinite(self.epsilon) and self.epsilon >= 0)
@@ -98,8 +174,10 @@ class CostField:
     Attributes:
         spec: the costmap's grid.
         weight: w of the functional.
-        cost: (H, W) float64 c in [0, 1], inf where invalid (lethal; unknown if not allowed).
+        cost: (H, W) float64 c in [0, 1], inf where invalid (lethal, inscribed, outside the
+            boundary; unknown if not allowed).
         unit: (H, W) float64 1 + w·c, the integrand (inf where invalid).
+        unknown_value: the c the unknown cells got (inf: invalid; nan: not from a costmap).
     """
 
     spec: GridSpec
@@ -107,19 +185,47 @@ class CostField:
     cost: F64
     unit: F64
 
+    unknown_value: float = math.nan
+
     @classmethod
     def from_costmap(cls, costmap: Costmap, config: PlannerConfig | None = None) -> CostField:
-        """c from a costmap: its cost, `unknown_cost` where unknown (or inf), inf where lethal."""
+        """c from a costmap (the module docstring): its cost, the unknown rule, the inflation
+        around lethal cells, inf where lethal, inscribed or outside the boundary.
+
+        The latest few fields are kept by the costmap object's identity and the config: the
+        planner and the tracker asking for the same costmap get the same field, computed once.
+        A `Costmap` is frozen; do not write into its arrays after asking for its field."""
         cfg = config or PlannerConfig()
         if not isinstance(costmap, Costmap):
             raise InputError(f"costmap must be a Costmap, got {type(costmap).__name__}")
+        for cm, key, fld in _FIELDS:
+            if cm is costmap and key == cfg:
+                return fld
+        fld = cls._build(costmap, cfg)
+        _FIELDS.insert(0, (costmap, cfg, fld))
+        del _FIELDS[_FIELDS_KEPT:]
+        return fld
+
+    @classmethod
+    def _build(cls, costmap: Costmap, cfg: PlannerConfig) -> CostField:
+        spec = costmap.spec
         c = costmap.cost.astype(np.float64)
-        if cfg.unknown_cost is None:
-            c[costmap.unknown] = np.inf
-        else:
-            c[costmap.unknown] = cfg.unknown_cost
-        c[costmap.lethal] = np.inf
-        return cls(costmap.spec, cfg.weight, c, 1.0 + cfg.weight * c)
+        lethal = costmap.lethal
+        unknown_c = unknown_cost(costmap, cfg)
+        c[costmap.unknown] = unknown_c
+        res = spec.resolution_m
+        if lethal.any() and (cfg.inscribed_radius_m > 0 or cfg.inflation_radius_m > 0):
+            reach_m = max(cfg.inscribed_radius_m, cfg.inflation_radius_m)
+            d = lethal_distance(lethal, int(math.floor(reach_m / res + 1e-9))) * res
+            near = np.isfinite(d)
+            infl = np.zeros_like(c)
+            infl[near] = np.exp(-cfg.cost_scaling_per_m * (d[near] - cfg.inscribed_radius_m))
+            np.maximum(c, np.minimum(infl, 1.0), out=c)
+            c[d <= cfg.inscribed_radius_m + 1e-9] = np.inf
+        c[lethal] = np.inf
+        if cfg.boundary_xy is not None:
+            c[~boundary_mask(spec, cfg.boundary_xy)] = np.inf
+        return cls(spec, cfg.weight, c, 1.0 + cfg.weight * c, unknown_c)
 
     def valid_at(self, xy: npt.ArrayLike) -> npt.NDArray[np.bool_]:
         """(N,) whether each world point (x, y) lies on a valid cell of the map."""
@@ -157,6 +263,52 @@ class CostField:
         return float(
             segment_cost(self.unit, ox, oy, self.spec.resolution_m, a[0], a[1], b[0], b[1])
         )
+
+
+_FIELDS: list[tuple[Costmap, PlannerConfig, CostField]] = []
+_FIELDS_KEPT = 2
+_MASKS: dict[tuple[GridSpec, tuple[tuple[float, float], ...]], npt.NDArray[np.bool_]] = {}
+
+
+def unknown_cost(costmap: Costmap, config: PlannerConfig) -> float:
+    """The c of the costmap's unknown cells under `config`'s rule (inf: invalid)."""
+    if config.unknown_cost is None:
+        return math.inf
+    if config.unknown_quantile is None:
+        return float(config.unknown_cost)
+    known = costmap.cost[~costmap.unknown & ~costmap.lethal]
+    if known.size < UNKNOWN_MIN_KNOWN_CELLS:
+        return float(config.unknown_cost)
+    q = float(np.quantile(known, config.unknown_quantile))
+    q = math.ceil(q / UNKNOWN_STEP - 1e-6) * UNKNOWN_STEP
+    return float(min(1.0, max(config.unknown_floor, q)))
+
+
+def boundary_mask(
+    spec: GridSpec, polygon: tuple[tuple[float, float], ...]
+) -> npt.NDArray[np.bool_]:
+    """(H, W) bool: the cells wholly inside `polygon` (centre and four corners inside); kept
+    per grid and polygon (read-only)."""
+    key = (spec, tuple((float(x), float(y)) for x, y in polygon))
+    mask = _MASKS.get(key)
+    if mask is None:
+        poly = np.asarray(key[1], dtype=np.float64)
+        h, w = spec.shape
+        res = spec.resolution_m
+        ox, oy = spec.origin_xy
+        # corner grid (H + 1, W + 1), then the centres
+        cx = ox + np.arange(w + 1) * res
+        cy = oy + np.arange(h + 1) * res
+        gx, gy = np.meshgrid(cx, cy)
+        corners = inside_polygon(gx.ravel(), gy.ravel(), poly).reshape(h + 1, w + 1)
+        mx, my = np.meshgrid(cx[:-1] + 0.5 * res, cy[:-1] + 0.5 * res)
+        mask = inside_polygon(mx.ravel(), my.ravel(), poly).reshape(h, w)
+        mask &= corners[:-1, :-1] & corners[1:, :-1] & corners[:-1, 1:] & corners[1:, 1:]
+        mask.setflags(write=False)
+        if len(_MASKS) >= 8:
+            _MASKS.clear()
+        _MASKS[key] = mask
+    return mask
 
 
 def path_cost(field: CostField, polyline: npt.ArrayLike) -> float:

@@ -25,8 +25,14 @@ cheap ground better than crossing a costly strip, and the robot would stop in fr
 d and s (the arc length of the nearest path point; L the path's length) are computed each call
 on a window around the robot that every rollout stays inside; c and l are fields on the
 costmap's grid, set when a new `Costmap` object comes (cached while the same one comes again).
-Unknown cells cost `unknown_cost`, outside the map counts as unknown. As bilinear interpolation
-is linear, the terms are summed into a two-channel field on the window (per step: lethal, path,
+Unknown cells cost `unknown_cost`, outside the map counts as unknown.
+
+Given a `CostField` instead of a `Costmap` (the closed loop does this), the tracker reads the
+planner's own objective: c is the field's cost (the unknown rule and the inflation around lethal
+cells included) and l its invalid cells (lethal, inscribed, outside the mission boundary, off the
+map), eroded by one cell so that a point in a valid cell, where the planner's path may run,
+reads l = 0; `lethal_margin_m` and `unknown_cost` are then not used: the clearance is the
+field's, one for planner and tracker. As bilinear interpolation is linear, the terms are summed into a two-channel field on the window (per step: lethal, path,
 progress; per metre: cost), read once per step with one `grid_sample`.
 """
 
@@ -51,6 +57,7 @@ from arte.core.limits import (
     check_threads,
 )
 from arte.core.robot import RobotGeometry
+from arte.planning.field import CostField
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,8 +94,9 @@ class MPPIConfig:
             the robot and bends its course but never stops it.
         lethal_weight: per step on a lethal cell. 1000: larger than any sum of the other terms,
             so a rollout that touches lethal ground wins only if every rollout does.
-        lethal_margin_m: lethal cells are grown by this radius. 0.35: about half the robot's
-            width (0.67 m), so the body, not only its centre, keeps off them.
+        lethal_margin_m: lethal cells of a `Costmap` are grown by this radius. 0.35: about
+            half the robot's width (0.67 m), so the body, not only its centre, keeps off them.
+            Not used for a `CostField`, whose inflation is the clearance.
         effort_weight: per step on |u / u_max|^2. 0.05: a light preference for gentle
             commands that never outweighs progress.
         smoothness_weight: per step on |(u_t - u_{t-1}) / u_max|^2. 2.0: damps chatter
@@ -312,7 +320,7 @@ class MPPITracker:
         self._win_offsets_np = self._win_offsets.numpy().astype(np.float64)
         self._ext_pad = math.ceil(_FIELD_REACH_M / res)
         self._inflate = config.lethal_margin_m > 0
-        self._map_source: Costmap | None = None
+        self._map_source: Costmap | CostField | None = None
         self._map_field = torch.zeros((1, 1, 1, 1), dtype=f32)
         self._map_affine = (1.0, 0.0, 1.0, 0.0)
         self.reset()
@@ -339,7 +347,7 @@ class MPPITracker:
         return self._nominal.T.numpy().copy()
 
     def command(
-        self, state: npt.ArrayLike, path: npt.ArrayLike, costmap: Costmap
+        self, state: npt.ArrayLike, path: npt.ArrayLike, costmap: Costmap | CostField
     ) -> tuple[float, float]:
         """One MPPI iteration: the (v m/s, omega rad/s) to apply for the next `dt_s`.
 
@@ -348,10 +356,13 @@ class MPPITracker:
                 must lie on the costmap.
             path: (N, 2) polyline to follow, N >= 2, in the same frame (the planner's path,
                 from near the robot to the goal).
-            costmap: the latest costmap; the same object again reuses its tensor.
+            costmap: the latest costmap, or the planner's `CostField` of it (the module
+                docstring); the same object again reuses its tensor.
         """
-        if not isinstance(costmap, Costmap):
-            raise InputError(f"costmap must be a Costmap, got {type(costmap).__name__}")
+        if not isinstance(costmap, Costmap | CostField):
+            raise InputError(
+                f"costmap must be a Costmap or a CostField, got {type(costmap).__name__}"
+            )
         x0, y0, yaw0 = self._check_state(state, costmap)
         pts = self._check_path(path)
         with torch.inference_mode():
@@ -370,7 +381,9 @@ class MPPITracker:
     # -- validation ---------------------------------------------------------------------------
 
     @staticmethod
-    def _check_state(state: npt.ArrayLike, costmap: Costmap) -> tuple[float, float, float]:
+    def _check_state(
+        state: npt.ArrayLike, costmap: Costmap | CostField
+    ) -> tuple[float, float, float]:
         try:
             s = np.asarray(state, dtype=np.float64).reshape(-1)
         except (TypeError, ValueError) as e:
@@ -408,20 +421,37 @@ class MPPITracker:
 
     # -- the fields -----------------------------------------------------------------------
 
-    def _set_costmap(self, costmap: Costmap) -> None:
-        """(1, 2, H + 2, W + 2) field: lethal_weight * lethal (grown by the margin) and
-        cost_weight * cost, with a one-cell border of unknown cost that border padding repeats."""
+    def _set_costmap(self, costmap: Costmap | CostField) -> None:
+        """(1, 2, H + 2, W + 2) field: lethal_weight * lethal and cost_weight * cost, with a
+        one-cell border that border padding repeats. A `Costmap`: lethal grown by the margin,
+        unknown cells and the border at `unknown_cost`. A `CostField`: its invalid cells eroded
+        by one cell (the border invalid), its cost (1 on invalid cells)."""
         cfg = self.config
         spec = costmap.spec
-        cost = np.where(costmap.unknown, np.float32(cfg.unknown_cost), costmap.cost)
-        lethal = costmap.lethal
-        if self._inflate and lethal.any():
-            dist = distance_transform_edt(~lethal) * spec.resolution_m
-            lethal = dist <= cfg.lethal_margin_m + 1e-6
-        field = np.zeros((2, lethal.shape[0] + 2, lethal.shape[1] + 2), np.float32)
-        field[0, 1:-1, 1:-1] = np.float32(cfg.lethal_weight) * lethal
-        field[1] = np.float32(cfg.cost_weight * cfg.unknown_cost)
-        field[1, 1:-1, 1:-1] = cfg.cost_weight * cost.astype(np.float32)
+        h0, w0 = spec.shape
+        field = np.zeros((2, h0 + 2, w0 + 2), np.float32)
+        if isinstance(costmap, CostField):
+            invalid = np.ones((h0 + 2, w0 + 2), np.bool_)
+            invalid[1:-1, 1:-1] = ~np.isfinite(costmap.cost)
+            core = invalid.copy()  # invalid with all 8 neighbours invalid
+            core[1:-1, 1:-1] = invalid[1:-1, 1:-1]
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    core[1:-1, 1:-1] &= invalid[1 + dr : h0 + 1 + dr, 1 + dc : w0 + 1 + dc]
+            field[0] = np.float32(cfg.lethal_weight) * core
+            field[1] = np.float32(cfg.cost_weight)
+            field[1, 1:-1, 1:-1] = cfg.cost_weight * np.where(
+                invalid[1:-1, 1:-1], 1.0, costmap.cost
+            ).astype(np.float32)
+        else:
+            cost = np.where(costmap.unknown, np.float32(cfg.unknown_cost), costmap.cost)
+            lethal = costmap.lethal
+            if self._inflate and lethal.any():
+                dist = distance_transform_edt(~lethal) * spec.resolution_m
+                lethal = dist <= cfg.lethal_margin_m + 1e-6
+            field[0, 1:-1, 1:-1] = np.float32(cfg.lethal_weight) * lethal
+            field[1] = np.float32(cfg.cost_weight * cfg.unknown_cost)
+            field[1, 1:-1, 1:-1] = cfg.cost_weight * cost.astype(np.float32)
         self._map_field = torch.from_numpy(field)[None]
         h, w = field.shape[1:]
         res = spec.resolution_m
