@@ -4,6 +4,7 @@ the mission boundary, and one field per costmap."""
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -147,7 +148,7 @@ def test_no_path_leaves_the_boundary(seed: int) -> None:
     path = planner.path()
     assert len(path) >= 2  # found on these draws; every point of it inside, densely
     t = np.linspace(0.0, 1.0, 50)[:, None]
-    dense = np.concatenate([a + t * (b - a) for a, b in zip(path[:-1], path[1:], strict=True)])
+    dense = np.concatenate([a + t * (b - a) for a, b in pairwise(path)])
     assert _inside(poly, dense).all()
     # and the whole valid set of the field lies inside it
     assert _inside(poly, cm.spec.index_to_world(ok)).all()
