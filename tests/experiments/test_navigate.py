@@ -50,6 +50,15 @@ def test_the_run_writes_its_summary_log_and_picture(run, tmp_path: Path) -> None
     summary = json.loads(paths["summary"].read_text())
     assert summary["success"] is True and summary["reason"] == "goal"
     assert summary["pmi"]["max"].keys() == {"z", "roll", "pitch", "yaw"}
+    rec = summary["recovery"]
+    assert rec.keys() == {"footprint_clears", "cells_cleared", "backups", "spins", "time_s",
+                          "exhausted"}  # fmt: skip
+    assert rec["backups"] == rec["spins"] == 0 and rec["exhausted"] is False
+    # the mission boundary: the world's extent less the margin, in the world frame
+    hx, hy = run[0].terrain.half_extent_m
+    bound = np.asarray(summary["boundary_xy_world"])
+    assert bound.min(axis=0) == pytest.approx([-hx + 1.5, -hy + 1.5])
+    assert bound.max(axis=0) == pytest.approx([hx - 1.5, hy - 1.5])
     with np.load(paths["imu"]) as z:
         assert len(z["stamps_s"]) == len(res.imu) > 1000
     assert paths["png"].stat().st_size > 10_000

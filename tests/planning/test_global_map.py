@@ -96,3 +96,27 @@ def test_a_returned_costmap_is_a_snapshot() -> None:
     copy = snap.cost.copy()
     gmap.fuse(_local((-6.0, -6.0), 6))
     assert np.array_equal(snap.cost, copy)
+
+
+def test_clear_footprint_clears_the_body_and_keeps_it_clear() -> None:
+    gmap = GlobalCostmap(GlobalMapConfig(0.1, 10.0))
+    spec = GridSpec(0.1, gmap.spec.shape, gmap.spec.origin_xy)
+    h, w = spec.shape
+    every = Costmap(spec, np.zeros((h, w), np.float32), np.zeros((h, w), np.float32),
+                    np.ones((h, w), np.bool_), np.zeros((h, w), np.bool_))  # fmt: skip
+    gmap.fuse(every)
+    # a 1.0 x 0.6 m body at (1.02, 2.03) (no cell centre on its edge), heading 90 degrees:
+    # 0.6 m along x, 1.0 m along y, grown by half a cell
+    n = gmap.clear_footprint((1.02, 2.03), np.pi / 2, 1.0, 0.6)
+    gx, gy = spec.cell_centers()
+    body = (np.abs(gx - 1.02) <= 0.35) & (np.abs(gy - 2.03) <= 0.55)
+    assert n == body.sum() and np.array_equal(gmap.changed, body)
+    lethal = gmap.costmap().lethal
+    assert not lethal[body].any() and lethal[~body].all()
+    assert np.array_equal(gmap.traversed, body)
+    # later fuses saying lethal do not undo it; clearing again clears nothing new
+    gmap.fuse(every)
+    assert not gmap.costmap().lethal[body].any()
+    assert gmap.clear_footprint((1.02, 2.03), np.pi / 2, 1.0, 0.6) == 0
+    with pytest.raises(InputError):
+        gmap.clear_footprint((np.nan, 0.0), 0.0, 1.0, 0.6)

@@ -9,11 +9,17 @@ One run (`navigate`) is what the paper's Table II measures once:
    what a robot has: odometry, IMU, scans. The simulator's truth only scores.
 3. Every control period (20 Hz) ARTE takes the period's odometry, IMU and scan, learns, and
    refreshes its local costmap; each new local costmap is fused into the global costmap.
-4. Every `replan_period_s` RRTx takes the global costmap (re-costing what changed and
-   rewiring) and grows its graph by `samples_per_replan` samples; every control decision it
-   takes the robot's odometry position; every `track_period_s` (10 Hz) MPPI computes
-   the command along the planner's path on the same costmap.
-5. The run ends at the goal (the world's goal radius), or when the robot is stuck, flipped or
+4. The decisions are `arte.planning.navigator.Navigator`'s (no simulator inside): every
+   `replan_period_s` RRTx takes the global costmap (re-costing what changed and rewiring) and
+   grows its graph by `samples_per_replan` samples; every `track_period_s` (10 Hz) the
+   robot's odometry position enters the tree and MPPI computes the command along the path on
+   the same objective (one `CostField` per costmap: the inflation, the unknown rule, the
+   mission boundary). With no way on it recovers (clears its footprint, backs up, spins),
+   bounded and counted in the summary's `recovery`.
+5. The mission boundary (`NavigateConfig.boundary_xy`, world frame; by default the world's
+   extent less `boundary_margin_m`) is put into the odometry frame with the start pose, as
+   the goal is, and bounds the planner.
+6. The run ends at the goal (the world's goal radius), or when the robot is stuck, flipped or
    out of time; every ending is recorded and said.
 
 With a `RerunLog` (`rerun=`, `arte navigate --rerun FILE.rrd`) each cycle also logs the scan
@@ -23,14 +29,13 @@ learner's loss and the command; whenever the local costmap was refreshed, but at
 path at every replan. Without one the loop is the same as before (one `is None` test a cycle).
 
 `write_navigation` writes `summary.json` (success, reason, time, path length, PMI table,
-samples learned, replans, per-stage timings), the IMU log (`imu.npz`), the trajectories
+samples learned, replans, recovery counts, the boundary, per-stage timings), the IMU log (`imu.npz`), the trajectories
 (`trajectory.npz`: truth in the world frame, odometry) and `trajectory.png` (the trajectory on
 the final global costmap, beside the reference routes).
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
@@ -51,8 +56,8 @@ from arte.core.world import World
 from arte.metrics.pmi import PMIConfig, pmi_scores
 from arte.planning.field import PlannerConfig
 from arte.planning.global_map import GlobalCostmap, GlobalMapConfig
-from arte.planning.mppi import MPPIConfig, MPPITracker
-from arte.planning.rrtx import RRTx
+from arte.planning.mppi import MPPIConfig
+from arte.planning.navigator import LoopConfig, Navigator, RecoveryConfig
 
 if TYPE_CHECKING:
     from arte.io.rerun_log import RerunLog
@@ -77,7 +82,15 @@ class NavigateConfig:
             it follows the changing costmap.
         replan_period_s: how often RRTx takes the fused costmap and the robot's position.
         track_period_s: MPPI's command period (10 Hz, the paper's tracker rate).
-        global_map, planner, tracker, pmi: the components' configs.
+        boundary_xy: the mission boundary, a polygon of (x, y) vertices in the WORLD frame
+            (the frame the operator gives the goal in; `navigate` puts it into the odometry
+            frame with the start pose, as it does the goal). None: the world's extent
+            (`World.terrain.half_extent_m`) less `boundary_margin_m`, the simulator's case;
+            on a robot, give the polygon. The planner never plans outside it.
+        boundary_margin_m: how far inside the world's edge the default boundary runs. 1.5 m:
+            the simulator ends a run as "left_world" 1 m from the edge
+            (`SimConfig.world_margin_m`), and half the body is 0.5 m.
+        global_map, planner, tracker, recovery, pmi: the components' configs.
     """
 
     max_time_s: float = 180.0
@@ -89,7 +102,10 @@ class NavigateConfig:
     global_map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     tracker: MPPIConfig = field(default_factory=MPPIConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     pmi: PMIConfig = field(default_factory=PMIConfig)
+    boundary_xy: tuple[tuple[float, float], ...] | None = None
+    boundary_margin_m: float = 1.5
 
     def __post_init__(self) -> None:
         if self.initial_samples < 1 or self.samples_per_replan < 0:
@@ -112,6 +128,36 @@ class NavigateConfig:
             check_number(owner, name, getattr(self, name), lo=0, hi=MAX_DURATION_S)
         check_int(owner, "initial_samples", self.initial_samples, 1, 10**7)
         check_int(owner, "samples_per_replan", self.samples_per_replan, 0, 10**6)
+        check_number(owner, "boundary_margin_m", self.boundary_margin_m, lo=0, hi=1e4)
+        if self.boundary_xy is not None:  # the planner's checks, on the world-frame polygon
+            replace(self.planner, boundary_xy=self.boundary_xy)
+
+    def loop(self, boundary_odom: tuple[tuple[float, float], ...] | None) -> LoopConfig:
+        """The navigator's settings, the planner bounded by `boundary_odom` (odometry frame)."""
+        return LoopConfig(
+            initial_samples=self.initial_samples,
+            samples_per_replan=self.samples_per_replan,
+            replan_period_s=self.replan_period_s,
+            track_period_s=self.track_period_s,
+            planner=replace(self.planner, boundary_xy=boundary_odom),
+            tracker=self.tracker,
+            recovery=self.recovery,
+        )
+
+
+def mission_boundary(world: World, config: NavigateConfig) -> np.ndarray:
+    """(M, 2) world-frame polygon of the mission boundary: `config.boundary_xy`, or the world's
+    extent less `config.boundary_margin_m`."""
+    if config.boundary_xy is not None:
+        return np.asarray(config.boundary_xy, np.float64)
+    hx, hy = world.terrain.half_extent_m
+    m = config.boundary_margin_m
+    if not (hx > m and hy > m):
+        raise ConfigError(
+            f"NavigateConfig.boundary_margin_m {m} leaves nothing of the world's extent "
+            f"±{hx} × ±{hy} m"
+        )
+    return np.array([[-hx + m, -hy + m], [hx - m, -hy + m], [hx - m, hy - m], [-hx + m, hy - m]])
 
 
 @dataclass(slots=True)
@@ -129,6 +175,8 @@ class NavigationResult:
     replans: int
     no_path_cycles: int
     robot_on_invalid: int
+    recovery: dict[str, Any]
+    boundary_xy: list[tuple[float, float]]
     pmi: dict[str, dict[str, float]]
     timings_ms: dict[str, dict[str, float]]
     true_xy: np.ndarray
@@ -155,6 +203,8 @@ class NavigationResult:
             "replans": self.replans,
             "no_path_cycles": self.no_path_cycles,
             "robot_on_invalid_cell": self.robot_on_invalid,
+            "recovery": self.recovery,
+            "boundary_xy_world": [[round(x, 3), round(y, 3)] for x, y in self.boundary_xy],
             "pmi": self.pmi,
             "timings_ms": self.timings_ms,
             "settings": self.settings,
@@ -200,10 +250,15 @@ def navigate(
     true_xy: list[tuple[float, float]] = [tuple(world.pose.position[:2])]  # type: ignore[list-item]
     odom_xy: list[tuple[float, float]] = []
     gmap = GlobalCostmap(cfg.global_map, center_xy=(0.5 * goal[0], 0.5 * goal[1]))
+    bound_world = mission_boundary(world, cfg)
+    bound_odom = origin.inverse().transform_points(
+        np.column_stack([bound_world, np.zeros(len(bound_world))])
+    )[:, :2]
+    loop = cfg.loop(tuple((float(px), float(py)) for px, py in bound_odom))
+    navs: list[Navigator] = []  # the navigator, once the first costmap came
     odom = Pose.from_xyz_rpy(0.0, 0.0, 0.0)
     reason: str | None = None
     t_sim = 0.0
-    fresh = [gmap.costmap()]  # the global costmap as of the latest fuse (one copy per fuse)
     logged: dict[str, Any] = {"scan": None, "costmap_s": -math.inf}  # what `rerun` last got
 
     def log_cycle(rerun: RerunLog, out: Any, res: Any, cmd: tuple[float, float]) -> None:
@@ -233,8 +288,10 @@ def navigate(
         t1 = time.perf_counter()
         stats["arte"].add((t1 - t0) * 1e3)
         if res.costmap_updated and arte.costmap is not None:
-            if gmap.fuse(arte.costmap):
-                fresh[0] = gmap.costmap()
+            if navs:
+                navs[0].fuse(arte.costmap)
+            else:
+                gmap.fuse(arte.costmap)
             stats["fuse"].add((time.perf_counter() - t1) * 1e3)
         if len(out.imu):
             imu_t.append(out.imu.stamps_s)
@@ -255,15 +312,9 @@ def navigate(
         cycle((0.0, 0.0))
         if world.time_s - t_start > cfg.settle_s + 5.0:
             raise InputError("no costmap after 5 s standing still: is the LiDAR on?")
-    planner = RRTx(fresh[0], goal, cfg.planner, seed=seed)
-    x0, y0, _ = _odom_xy_yaw(odom)
-    planner.plan((x0, y0), max_samples=cfg.initial_samples)
-    tracker = MPPITracker(cfg.tracker, robot, seed=seed)
-    replans = 0
-    no_path = 0
-    off_map = 0
+    nav = Navigator(gmap, goal, robot, loop, seed=seed)
+    navs.append(nav)
     cmd = (0.0, 0.0)
-    last_replan = last_track = world.time_s
     while reason is None:
         now = world.time_s
         if now - t_start > cfg.max_time_s:
@@ -271,35 +322,15 @@ def navigate(
             break
         c0 = time.perf_counter()
         x, y, yaw = _odom_xy_yaw(odom)
-        if now - last_replan >= cfg.replan_period_s - 1e-9:
-            t0 = time.perf_counter()
-            planner.update_costmap(fresh[0])
-            if cfg.samples_per_replan:
-                # the robot on a cell just marked lethal: grow the next time
-                with contextlib.suppress(InputError):
-                    planner.plan((x, y), max_samples=cfg.samples_per_replan)
-            stats["replan"].add((time.perf_counter() - t0) * 1e3)
-            replans += 1
-            last_replan = now
-            if rerun is not None:
-                rerun.plan(planner.path(), now, z_m=odom.position[2] - robot.base_height_m)
-        if now - last_track >= cfg.track_period_s - 1e-9 or cmd == (0.0, 0.0):
-            t0 = time.perf_counter()
-            try:
-                planner.set_robot((x, y))
-            except InputError:  # on a cell just marked lethal: keep the last robot node
-                off_map += 1
-            path = planner.path()
-            if len(path) >= 2:
-                cmd = tracker.command((x, y, yaw), path, fresh[0])
-            else:
-                cmd, no_path = (0.0, 0.0), no_path + 1
-            stats["track"].add((time.perf_counter() - t0) * 1e3)
-            last_track = now
+        cmd = nav.step(now, (x, y, yaw))
+        if rerun is not None and nav.replanned:
+            rerun.plan(nav.path(), now, z_m=odom.position[2] - robot.base_height_m)
         cycle(cmd)
         stats["cycle"].add((time.perf_counter() - c0) * 1e3)
         if progress is not None:
             progress(world.time_s - t_start, cfg.max_time_s)
+    if navs:
+        stats["replan"], stats["track"] = navs[0].stats["replan"], navs[0].stats["track"]
     assert reason is not None
     txy = np.asarray(true_xy, np.float64)
     imu = (
@@ -332,9 +363,11 @@ def navigate(
         goal_distance_m=float(math.hypot(txy[-1, 0] - gx, txy[-1, 1] - gy)),
         samples=int(arte.samples_seen),
         learning_steps=int(arte.step_count),
-        replans=replans,
-        no_path_cycles=no_path,
-        robot_on_invalid=off_map,
+        replans=navs[0].replans if navs else 0,
+        no_path_cycles=navs[0].no_path if navs else 0,
+        robot_on_invalid=navs[0].robot_on_invalid if navs else 0,
+        recovery=dict(navs[0].recovery) if navs else {},
+        boundary_xy=[(float(px), float(py)) for px, py in bound_world],
         pmi=pmi,
         timings_ms=timings,
         true_xy=txy,
@@ -435,6 +468,9 @@ def write_navigation(result: NavigationResult, out: str | os.PathLike[str]) -> d
     ax.plot(result.true_xy[:, 0], result.true_xy[:, 1], "-", color="white", lw=2.2)
     ax.plot(result.true_xy[:, 0], result.true_xy[:, 1], "-", color="crimson", lw=1.4,
             label="driven (truth)")  # fmt: skip
+    if result.boundary_xy:
+        b = np.asarray(result.boundary_xy + result.boundary_xy[:1])
+        ax.plot(b[:, 0], b[:, 1], ":", color="k", lw=1.2, label="mission boundary")
     ax.plot(*result.start_xy, "o", color="white", mec="k", label="start")
     ax.plot(*result.goal_xy, "*", color="gold", mec="k", ms=14, label="goal")
     s = result.settings

@@ -1,9 +1,9 @@
 """Planning on the costmap: the global costmap, the shared cost functional, a grid reference,
-the RRTx planner and the MPPI tracker.
+the RRTx planner, the MPPI tracker and the navigator that runs them in a loop.
 
 Reads `arte.core.Costmap` only (never the builders) and returns plain numpy arrays. The tracker
-needs torch; it is imported on first use (`arte.planning.MPPITracker`), so that the planner
-alone stays torch-free."""
+(and the navigator) need torch; they are imported on first use (`arte.planning.MPPITracker`,
+`arte.planning.Navigator`), so that the planner alone stays torch-free."""
 
 from typing import Any
 
@@ -17,10 +17,13 @@ __all__ = [
     "GlobalCostmap",
     "GlobalMapConfig",
     "GridPath",
+    "LoopConfig",
     "MPPIConfig",
     "MPPITracker",
+    "Navigator",
     "PlannerConfig",
     "RRTx",
+    "RecoveryConfig",
     "grid_path",
     "path_cost",
 ]
@@ -31,4 +34,8 @@ def __getattr__(name: str) -> Any:
         from arte.planning import mppi
 
         return getattr(mppi, name)
+    if name in ("LoopConfig", "Navigator", "RecoveryConfig"):
+        from arte.planning import navigator
+
+        return getattr(navigator, name)
     raise AttributeError(f"module 'arte.planning' has no attribute {name!r}")

@@ -11,8 +11,11 @@ square around where the robot started) into which every new local costmap is fus
   visit;
 - a local cell that is unknown changes nothing, except that a lethal one still marks its
   cells lethal (an obstacle seen but not yet scored);
-- a cell never covered stays unknown: the planner prices it (`PlannerConfig.unknown_cost`) or
-  refuses it.
+- a cell never covered stays unknown: the planner prices it (`PlannerConfig`'s unknown rule)
+  or refuses it;
+- a cell the robot's body has stood on (`clear_footprint`, the recovery's first action) is
+  traversable: it is never lethal again, whatever later local costmaps say (standing there is
+  stronger evidence than a return seen from afar).
 
 Each fuse is nearest-cell resampling along the two axes (the grids are axis-aligned): index
 arithmetic only, about a millisecond for a 20 m local map at 0.1 m. `changed` gives the cells a
@@ -115,6 +118,7 @@ class GlobalCostmap:
         self._unc = np.ones((h, w), np.float32)
         self._lethal = np.zeros((h, w), np.bool_)
         self._unknown = np.ones((h, w), np.bool_)
+        self._traversed = np.zeros((h, w), np.bool_)
         self.changed = np.zeros((h, w), np.bool_)
         self.fuses = 0
 
@@ -139,7 +143,7 @@ class GlobalCostmap:
         old_cost, old_unc = self._cost[win], self._unc[win]
         old_lethal, old_unknown = self._lethal[win], self._unknown[win]
         write = known | lethal
-        new_lethal = np.where(known, lethal, old_lethal | lethal)
+        new_lethal = np.where(known, lethal, old_lethal | lethal) & ~self._traversed[win]
         new_cost = np.where(known, cost, old_cost)
         new_unc = np.where(known, unc, old_unc)
         new_unknown = old_unknown & ~known
@@ -153,6 +157,45 @@ class GlobalCostmap:
         self._lethal[win], self._unknown[win] = new_lethal, new_unknown
         self.changed[win] = diff
         return int(diff.sum())
+
+    def clear_footprint(
+        self, xy: tuple[float, float], yaw_rad: float, length_m: float, width_m: float
+    ) -> int:
+        """Mark the cells under the robot's body (a `length_m` × `width_m` rectangle at `xy`,
+        heading `yaw_rad`, grown by half a cell) traversed: not lethal now nor after any later
+        fuse. Returns how many lethal cells it cleared; `changed` is those cells."""
+        vals = (*xy, yaw_rad, length_m, width_m)
+        if not all(math.isfinite(v) for v in vals) or length_m <= 0 or width_m <= 0:
+            raise InputError(f"clear_footprint needs a finite pose and size > 0, got {vals!r}")
+        spec = self.spec
+        res = spec.resolution_m
+        reach = 0.5 * math.hypot(length_m, width_m) + res
+        x0, y0 = spec.origin_xy
+        h, w = spec.shape
+        c0 = max(0, math.floor((xy[0] - reach - x0) / res))
+        c1 = min(w, math.ceil((xy[0] + reach - x0) / res) + 1)
+        r0 = max(0, math.floor((xy[1] - reach - y0) / res))
+        r1 = min(h, math.ceil((xy[1] + reach - y0) / res) + 1)
+        self.changed[:] = False
+        if c1 <= c0 or r1 <= r0:
+            return 0
+        cx = x0 + (np.arange(c0, c1) + 0.5) * res - xy[0]
+        cy = y0 + (np.arange(r0, r1) + 0.5) * res - xy[1]
+        gx, gy = np.meshgrid(cx, cy)
+        ca, sa = math.cos(yaw_rad), math.sin(yaw_rad)
+        along, across = ca * gx + sa * gy, -sa * gx + ca * gy
+        body = (np.abs(along) <= 0.5 * (length_m + res)) & (np.abs(across) <= 0.5 * (width_m + res))
+        win = np.s_[r0:r1, c0:c1]
+        cleared = body & self._lethal[win]
+        self._traversed[win] |= body
+        self._lethal[win] &= ~body
+        self.changed[win] = cleared
+        return int(cleared.sum())
+
+    @property
+    def traversed(self) -> npt.NDArray[np.bool_]:
+        """(H, W) bool copy: the cells `clear_footprint` marked traversable."""
+        return self._traversed.copy()
 
     def costmap(self) -> Costmap:
         """The global costmap now (copies: later fuses do not change it)."""
