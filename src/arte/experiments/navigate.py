@@ -438,8 +438,8 @@ def write_navigation(result: NavigationResult, out: str | os.PathLike[str]) -> d
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
-    from matplotlib.transforms import Affine2D
+
+    from arte.experiments.figures import COLORBAR_LABEL, draw_costmap, frame_labels
 
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
@@ -452,16 +452,8 @@ def write_navigation(result: NavigationResult, out: str | os.PathLike[str]) -> d
     np.savez_compressed(paths["trajectory"], true_xy=result.true_xy, odom_xy=result.odom_xy)
     cm = result.costmap
     o2w = result.odom_to_world
-    x0, y0 = cm.spec.origin_xy
-    w_m, h_m = cm.spec.size_m
-    img = np.ma.masked_where(cm.unknown, cm.cost)
     fig, ax = plt.subplots(figsize=(9, 7))
-    tr = Affine2D().rotate(o2w.yaw_rad).translate(o2w.position[0], o2w.position[1]) + ax.transData
-    im = ax.imshow(img, origin="lower", extent=(x0, x0 + w_m, y0, y0 + h_m), cmap="viridis",
-                   vmin=0, vmax=1, transform=tr, interpolation="nearest")  # fmt: skip
-    lethal = np.ma.masked_where(~cm.lethal, np.ones_like(cm.cost))
-    ax.imshow(lethal, origin="lower", extent=(x0, x0 + w_m, y0, y0 + h_m),
-              cmap=ListedColormap(["red"]), transform=tr, interpolation="nearest")  # fmt: skip
+    im = draw_costmap(ax, cm, (o2w.position[0], o2w.position[1], o2w.yaw_rad))
     for name, route in result.routes.items():
         r = np.asarray(route)
         ax.plot(r[:, 0], r[:, 1], "--", lw=1, color="0.85", label=f"route {name}")
@@ -477,7 +469,7 @@ def write_navigation(result: NavigationResult, out: str | os.PathLike[str]) -> d
     ax.set_title(f"{s.get('env', '')} {s.get('condition', '')} {s.get('method', '')} "
                  f"seed {s.get('seed', '')}: {result.message}, {result.time_s:.0f} s, "
                  f"{result.path_length_m:.1f} m")  # fmt: skip
-    ax.set(xlabel="x (m, world)", ylabel="y (m, world)")
+    frame_labels(ax, "world")
     xs = np.concatenate([result.true_xy[:, 0], [result.goal_xy[0]]])
     ys = np.concatenate([result.true_xy[:, 1], [result.goal_xy[1]]])
     for route in result.routes.values():
@@ -487,7 +479,7 @@ def write_navigation(result: NavigationResult, out: str | os.PathLike[str]) -> d
     ax.set_ylim(ys.min() - 3, ys.max() + 3)
     ax.set_aspect("equal")
     ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
-    fig.colorbar(im, ax=ax, shrink=0.7, label="predicted cost (red: lethal, blank: unknown)")
+    fig.colorbar(im, ax=ax, shrink=0.7, label=COLORBAR_LABEL)
     fig.tight_layout()
     fig.savefig(paths["png"], dpi=110)
     plt.close(fig)

@@ -779,7 +779,7 @@ def _constant(text: str) -> Callable[[object], str]:
     return lambda _cell: text
 
 
-def _to_odom(xy: np.ndarray, odom_to_world: np.ndarray) -> np.ndarray:
+def to_odom(xy: np.ndarray, odom_to_world: np.ndarray) -> np.ndarray:
     """(N, 2) world points into the odometry frame of (x, y, yaw) `odom_to_world`."""
     x, y, yaw = (float(v) for v in odom_to_world)
     c, s = math.cos(yaw), math.sin(yaw)
@@ -788,10 +788,12 @@ def _to_odom(xy: np.ndarray, odom_to_world: np.ndarray) -> np.ndarray:
 
 
 def _fig5(study: _Study, out: Path) -> list[Path]:
-    """fig5_<env>.png: the Off and ARTE costmaps after the run, for the first trial both runs
-    finished with their maps (the final model over everything seen, the constraint map, the
-    driven trajectory: truth mapped into the run's odometry frame)."""
-    from arte.experiments.figures import costmap_panels
+    """fig5_<env>.png, in the world frame: for the first trial both the Off and the ARTE run
+    finished with their maps, a row per method of the final model's costmap over everything
+    the run saw and the planner's map (the fused global costmap it drove on, at the end), each
+    with its constraint map, drawn through the run's odom -> world transform at the end; the
+    driven trajectory (truth) and the start and goal in the world frame."""
+    from arte.experiments.figures import MapPanel, costmap_panels
 
     keys = {(s.env, s.method, s.trial): s.key() for s in study.specs}
     paths = []
@@ -805,21 +807,35 @@ def _fig5(study: _Study, out: Path) -> list[Path]:
             for m, f in files.items():
                 r = recs[m]
                 assert r is not None
-                with np.load(f) as z:
-                    cm = load_costmap(z, "final")
-                    traj = _to_odom(z["true_xy"], z["odom_to_world"])
-                    marks = _to_odom(np.stack([z["start_xy"], z["goal_xy"]]), z["odom_to_world"])
                 ending = "reached the goal" if r.get("success") else str(r.get("reason"))
                 name = (
                     f"{label(m)}: {ending}, {_num(r.get('time_s')):.0f} s, "
                     f"{_num(r.get('path_length_m')):.1f} m"
                 )
-                panels.append((cm, name, traj, marks))
+                with np.load(f) as z:
+                    to_world = np.asarray(z["odom_to_world"], np.float64)
+                    traj = np.asarray(z["true_xy"], np.float64)
+                    marks = np.stack([z["start_xy"], z["goal_xy"]]).astype(np.float64)
+                    for prefix, what in (
+                        ("final", "final model's costmap"),
+                        ("planner", "planner's map (driven on)"),
+                    ):
+                        if f"{prefix}_cost" not in z:
+                            continue
+                        panels.append(
+                            MapPanel(
+                                load_costmap(z, prefix),
+                                f"{name}\n{what}",
+                                traj,
+                                marks,
+                                to_world,
+                            )
+                        )
             title = (
-                f"{env} online, trial {trial}: costmaps after the run (final model over "
-                "everything seen; violet: constraint map; line: driven trajectory)"
+                f"{env} online, trial {trial}, world frame: costmaps after the run (final "
+                "model over everything seen; the planner's map); line: driven (truth)"
             )
-            paths.append(costmap_panels(panels, out / f"fig5_{env}.png", title))
+            paths.append(costmap_panels(panels, out / f"fig5_{env}.png", title, ncols=2))
             break
     return paths
 
