@@ -10,13 +10,21 @@ the ratio reached at 1 s), the grid reference's time and cost; then replanning l
 (`update_costmap`, p50/p95) after changes ON the current path (a disc of raised cost that the path
 crosses) and OFF it (a disc at least 8 m from the path), and the path cost after each replan over
 a from-scratch grid optimum on the new field.
+
+The first solve (what the closed loop does before it moves: `FIRST_SOLVE_SAMPLES` samples, a
+count, with the coarse-grid warm start, `RRTx.plan(warm_start=True)`): its cost over the grid
+optimum and its time, with and without the warm start, on this map and, with `maps_dir`, on
+every saved planner map of a Table II store (`<out>/maps/<key>.npz`: the fused global costmap
+at the end of the run, from the run's start to its goal, both mapped into its odometry frame).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import gaussian_filter
@@ -25,6 +33,8 @@ from arte.core.costmap import Costmap
 from arte.core.types import GridSpec
 from arte.planning import CostField, PlannerConfig, RRTx, grid_path, path_cost
 
+FIRST_SOLVE_SAMPLES = 4000
+"""The closed loop's first solve (`NavigateConfig.initial_samples`; a test keeps them equal)."""
 START_XY = (-17.0, -17.0)
 GOAL_XY = (17.0, 17.0)
 
@@ -88,6 +98,12 @@ class PlannerBench:
     replan_off_ratio_max: float = math.nan
     grid_replan_p50_ms: float = math.nan
     changes: int = 0
+    first_solve_samples: int = 0
+    first_solve_ratio: float = math.nan
+    first_solve_s: float = math.nan
+    first_solve_cold_ratio: float = math.nan
+    first_solve_cold_s: float = math.nan
+    table2: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -102,11 +118,107 @@ def _warm_up() -> None:
     path_cost(p.field, p.path())
 
 
+def first_solve(
+    cm: Costmap,
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    samples: int = FIRST_SOLVE_SAMPLES,
+    warm_start: bool = True,
+    seed: int = 0,
+    config: PlannerConfig | None = None,
+) -> tuple[float, float]:
+    """(path cost, seconds) of a fresh RRTx's first solve of `samples` samples (inf: none)."""
+    t0 = time.perf_counter()
+    p = RRTx(cm, goal_xy, config, seed=seed)
+    c = p.plan(start_xy, max_samples=samples, warm_start=warm_start)
+    return c, time.perf_counter() - t0
+
+
+@dataclass(slots=True)
+class MapFirstSolve:
+    """The first solve on one saved Table II planner map."""
+
+    key: str
+    env: str
+    grid_cost: float
+    ratio: float
+    seconds: float
+    cold_ratio: float
+    cold_seconds: float
+
+
+def table2_maps_first_solve(
+    maps_dir: str | os.PathLike[str],
+    samples: int = FIRST_SOLVE_SAMPLES,
+    seed: int = 0,
+    config: PlannerConfig | None = None,
+    cold: bool = True,
+) -> list[MapFirstSolve]:
+    """The first solve (warm start; and cold, without it, when `cold`) on every
+    `maps_dir/*.npz` of a Table II store, from its start to its goal, against the grid
+    optimum on the same field. Maps where the grid finds no path (the end-of-run map may wall
+    the start in) or the start or goal is invalid are left out."""
+    from arte.core.errors import InputError
+    from arte.experiments.table2 import load_costmap, to_odom
+
+    _warm_up()
+    out = []
+    for f in sorted(Path(maps_dir).glob("*.npz")):
+        with np.load(f) as z:
+            if "planner_cost" not in z:
+                continue
+            cm = load_costmap(z, "planner")
+            ends = to_odom(np.stack([z["start_xy"], z["goal_xy"]]), z["odom_to_world"])
+        s = (float(ends[0, 0]), float(ends[0, 1]))
+        g = (float(ends[1, 0]), float(ends[1, 1]))
+        try:
+            ref = grid_path(CostField.from_costmap(cm, config), s, g)
+        except InputError:
+            continue
+        if not math.isfinite(ref.cost):
+            continue
+        c, t = first_solve(cm, s, g, samples, True, seed, config)
+        cc, ct = first_solve(cm, s, g, samples, False, seed, config) if cold else (math.nan,) * 2
+        out.append(
+            MapFirstSolve(
+                f.stem, f.stem.split("-")[0], ref.cost, c / ref.cost, t, cc / ref.cost, ct
+            )
+        )
+    return out
+
+
+def summarise_first_solves(rows: list[MapFirstSolve]) -> dict[str, dict[str, float]]:
+    """Per env (and "all"): maps, median and worst ratio (warm, cold), median and max seconds,
+    and how many maps stay within 1.05."""
+    groups: dict[str, list[MapFirstSolve]] = {}
+    for r in rows:
+        groups.setdefault(r.env, []).append(r)
+        groups.setdefault("all", []).append(r)
+    out = {}
+    for env, rs in groups.items():
+        ratio = np.array([r.ratio for r in rs])
+        cold = np.array([r.cold_ratio for r in rs])
+        secs = np.array([r.seconds for r in rs])
+        out[env] = {
+            "maps": len(rs),
+            "ratio_median": float(np.median(ratio)),
+            "ratio_worst": float(np.max(ratio)),
+            "within_1_05": int(np.sum(ratio <= 1.05)),
+            "cold_ratio_median": float(np.median(cold)),
+            "cold_ratio_worst": float(np.max(cold)),
+            "seconds_median": float(np.median(secs)),
+            "seconds_max": float(np.max(secs)),
+        }
+    return out
+
+
 def run(
     seed: int = 0,
     changes: int = 30,
     solve_s: float = 3.0,
     config: PlannerConfig | None = None,
+    first_samples: int = FIRST_SOLVE_SAMPLES,
+    maps_dir: str | os.PathLike[str] | None = None,
 ) -> PlannerBench:
     """Run the benchmark (see the module docstring)."""
     cfg = config or PlannerConfig()
@@ -150,6 +262,17 @@ def run(
         curve=curve,
         changes=changes,
     )
+    res.first_solve_samples = first_samples
+    for warm in (True, False):
+        c, t = first_solve(cm, START_XY, GOAL_XY, first_samples, warm, seed, cfg)
+        if warm:
+            res.first_solve_ratio, res.first_solve_s = c / ref.cost, t
+        else:
+            res.first_solve_cold_ratio, res.first_solve_cold_s = c / ref.cost, t
+    if maps_dir is not None:
+        res.table2 = summarise_first_solves(
+            table2_maps_first_solve(maps_dir, first_samples, seed, cfg)
+        )
     if changes:
         _replan(planner, cm, res, changes, seed, cfg)
     return res

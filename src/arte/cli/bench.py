@@ -278,13 +278,26 @@ def planner(
     changes: int = typer.Option(30, min=0, help="Costmap changes on the path (and as many off)."),
     solve_s: float = typer.Option(3.0, min=0.1, help="Longest initial solve (seconds)."),
     seed: int = typer.Option(0, help="Seed of the map, the sampler and the changes."),
+    first_samples: int = typer.Option(
+        4000, min=1, help="Samples of the first solve (the closed loop's initial_samples)."
+    ),
+    maps: Path | None = typer.Option(
+        None,
+        help="A Table II store's maps folder (e.g. results/table2/maps): the first solve on "
+        "each saved planner map too.",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """RRTx on a 400 × 400 synthetic costmap against scipy's 8-connected grid Dijkstra, same run:
-    initial solve to 1.05 × the grid optimum, replanning latency on and off the path."""
+    initial solve to 1.05 × the grid optimum, the closed loop's first solve (a sample count,
+    warm-started from a coarse grid), replanning latency on and off the path."""
     from arte.bench.planner import run
 
-    res = run(seed=seed, changes=changes, solve_s=solve_s)
+    if maps is not None and not maps.is_dir():
+        raise typer.BadParameter(f"{maps} is not a folder", param_hint="--maps")
+    res = run(
+        seed=seed, changes=changes, solve_s=solve_s, first_samples=first_samples, maps_dir=maps
+    )
     if as_json:
         typer.echo(json.dumps(res.to_dict()))
         return
@@ -296,6 +309,24 @@ def planner(
     t.add_row(
         f"RRTx: cost ÷ grid optimum at 1 s ({res.samples_at_1s} samples)", f"{res.ratio_at_1s:.3f}"
     )
+    t.add_row(
+        f"first solve, {res.first_solve_samples} samples, warm start: cost ÷ optimum (s)",
+        f"{res.first_solve_ratio:.3f} ({res.first_solve_s:.2f})",
+    )
+    t.add_row(
+        "  without the warm start: cost ÷ optimum (s)",
+        f"{res.first_solve_cold_ratio:.3f} ({res.first_solve_cold_s:.2f})",
+    )
+    for env, e in res.table2.items():
+        t.add_row(
+            f"first solve on Table II maps, {env} ({e['maps']:.0f}): median / worst",
+            f"{e['ratio_median']:.3f} / {e['ratio_worst']:.3f}",
+        )
+        t.add_row(
+            f"  within 1.05: {e['within_1_05']:.0f}/{e['maps']:.0f}; cold median / worst",
+            f"{e['cold_ratio_median']:.3f} / {e['cold_ratio_worst']:.3f}",
+        )
+        t.add_row("  seconds, median / max", f"{e['seconds_median']:.2f} / {e['seconds_max']:.2f}")
     for kind in ("on", "off"):
         d = res.to_dict()
         t.add_row(

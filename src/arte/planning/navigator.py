@@ -222,13 +222,14 @@ class Navigator:
 
     def _grow(self, x: float, y: float, samples: int) -> None:
         """Grow the planner from the robot (the initial solve's samples if it has not had
-        them: a start on an invalid cell postpones it)."""
-        if not self.planner.samples:
+        them, warm-started from a coarse grid: a start on an invalid cell postpones it)."""
+        first = not self.planner.samples
+        if first:
             samples = max(samples, self.config.initial_samples)
         if samples:
             # the robot on an invalid cell: grow the next time
             with contextlib.suppress(InputError):
-                self.planner.plan((x, y), max_samples=samples)
+                self.planner.plan((x, y), max_samples=samples, warm_start=first)
 
     def _clear(self, x: float, y: float, yaw: float) -> bool:
         """Clear the body's cells in the global costmap; the planner takes the map at once."""

@@ -25,9 +25,22 @@ from arte.core.errors import ConfigError, InputError
 from arte.core.types import F64
 from arte.planning import _rrtx_kernels as K
 from arte.planning.field import CostField, PlannerConfig, path_cost
+from arte.planning.grid import grid_path
 
 _BATCH = 256
 _DEFAULT_SAMPLES = 5000
+SEED_FACTOR = 4
+"""The warm start's coarse grid: blocks of SEED_FACTOR × SEED_FACTOR cells (0.4 m at 0.1 m)."""
+SEED_VALID = (0.5, 0.0)
+"""One seed per entry: a coarse block is valid when more than this fraction of its cells are
+(0.5 may close a narrow gap, 0 may open a thin wall; the tree takes the better)."""
+SEED_SPACING_M = 0.5
+"""The warm start inserts a node every SEED_SPACING_M along the coarse path."""
+SEED_FRACTION = 0.5
+"""Of the warm start's remaining samples, this fraction is drawn in a tube around the coarse
+path, the rest as usual (uniform, robot bias, informed)."""
+SEED_TUBE_M = 1.0
+"""σ of the tube's lateral offset (metres), a normal draw across the coarse path."""
 _MAX_NEIGHBOURS = 256
 """Neighbour slots per node at most; edges beyond are not stored (counted in `dropped_edges`)."""
 
@@ -75,6 +88,63 @@ def _resized(gr: K.Graph, cap: int, k: int) -> K.Graph:
         else:
             b[:n] = a[:n]
     return out
+
+
+def coarse_seed_path(
+    field: CostField,
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    factor: int | None = None,
+    valid: float = 0.5,
+) -> F64:
+    """A cheap seed for the first solve: the 8-connected grid optimum (`grid_path`) on a grid
+    coarsened `factor` times (default `SEED_FACTOR`), (N, 2) world points from start to goal;
+    (0, 2) if none.
+
+    A coarse block's integrand is the mean of its valid cells; a block is valid when more than
+    the fraction `valid` of its cells are (0.5: a gap narrower than a block may close; 0: a
+    block is valid when any cell is, so a thin wall may open). The seed is a hint: the tree
+    checks every edge on the full field. The start's and goal's blocks are always valid."""
+    factor = SEED_FACTOR if factor is None else factor
+    if factor < 1:
+        raise ConfigError(f"factor must be ≥ 1, got {factor}")
+    if not 0.0 <= valid < 1.0:
+        raise ConfigError(f"valid must be in [0, 1), got {valid}")
+    spec = field.spec
+    h, w = spec.shape
+    hc, wc = -(-h // factor), -(-w // factor)
+    pad = np.full((hc * factor, wc * factor), np.inf)
+    pad[:h, :w] = field.unit
+    blocks = pad.reshape(hc, factor, wc, factor).swapaxes(1, 2).reshape(hc, wc, -1)
+    ok = np.isfinite(blocks)
+    n_ok = ok.sum(axis=2)
+    weight = field.weight if field.weight > 0 else 1.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(n_ok > 0, np.where(ok, blocks, 0.0).sum(axis=2) / n_ok, 1.0 + weight)
+    cspec = type(spec)(spec.resolution_m * factor, (hc, wc), spec.origin_xy)
+    unit = np.where(n_ok > valid * factor * factor, mean, np.inf)
+    for r, c in cspec.world_to_index(np.array([start_xy, goal_xy], dtype=np.float64)):
+        if 0 <= r < hc and 0 <= c < wc:
+            unit[r, c] = mean[r, c]
+    coarse = CostField(cspec, field.weight, (unit - 1.0) / weight, unit)
+    try:
+        ref = grid_path(coarse, start_xy, goal_xy)
+    except InputError:
+        return np.zeros((0, 2))
+    if not len(ref.path):
+        return np.zeros((0, 2))
+    pts = np.vstack([np.asarray(start_xy), ref.path[1:-1], np.asarray(goal_xy)])
+    return np.asarray(pts, dtype=np.float64)
+
+
+def _resample(poly: F64, spacing: float) -> F64:
+    """Points every `spacing` along a polyline (its ends included)."""
+    seg = np.hypot(*np.diff(poly, axis=0).T)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    if arc[-1] <= 0:
+        return poly[:1].copy()
+    s = np.linspace(0.0, arc[-1], max(2, int(math.ceil(arc[-1] / spacing)) + 1))
+    return np.stack([np.interp(s, arc, poly[:, 0]), np.interp(s, arc, poly[:, 1])], axis=1)
 
 
 class RRTx:
@@ -128,6 +198,7 @@ class RRTx:
         self._g.meta[K.M_BOT] = -1
         self._robot: tuple[float, float] | None = None
         self._robot_cost = math.inf
+        self._seeds: list[F64] = []
         self.samples = 0
 
     # ------------------------------------------------------------ state
@@ -185,10 +256,11 @@ class RRTx:
             return math.inf
         return self._robot_cost
 
-    def _grow(self, count: int) -> None:
+    def _grow(self, count: int, rnd: F64 | None = None) -> None:
         assert self._robot is not None
         self._reserve(count)
-        rnd = self._rng.random((count, 4))
+        if rnd is None:
+            rnd = self._rng.random((count, 4))
         K.grow(
             self._g,
             self.field.unit,
@@ -202,17 +274,77 @@ class RRTx:
         self.samples += count
         self._reconnect_robot()
 
+    def _as_uniforms(self, xy: F64) -> F64:
+        """`grow`'s (B, 4) draws that make the kernel take the points `xy` as they are (the
+        uniform branch: no robot bias, no informed draw)."""
+        prm = self._prm
+        rnd = np.ones((len(xy), 4))
+        rnd[:, 1] = (xy[:, 0] - prm[K.P_OX]) / prm[K.P_XW]
+        rnd[:, 2] = (xy[:, 1] - prm[K.P_OY]) / prm[K.P_YH]
+        return rnd
+
+    def _tube(self, count: int) -> F64:
+        """`count` draws: SEED_FRACTION of them in the tube around the seed paths (a uniform
+        arc position over all of them, a normal offset across of σ SEED_TUBE_M), the rest as
+        usual."""
+        rnd = self._rng.random((count, 4))
+        if not self._seeds:
+            return rnd
+        a = np.concatenate([p[:-1] for p in self._seeds])
+        seg = np.concatenate([np.diff(p, axis=0) for p in self._seeds])
+        length = np.hypot(seg[:, 0], seg[:, 1])
+        arc = np.concatenate([[0.0], np.cumsum(length)])
+        if arc[-1] <= 0:
+            return rnd
+        pick = self._rng.random(count) < SEED_FRACTION
+        m = int(pick.sum())
+        s = self._rng.random(m) * arc[-1]
+        k = np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(seg) - 1)
+        ln = np.maximum(length[k], 1e-12)
+        base = a[k] + seg[k] * ((s - arc[k]) / ln)[:, None]
+        normal = np.stack([-seg[k, 1], seg[k, 0]], axis=1) / ln[:, None]
+        xy = base + normal * (SEED_TUBE_M * self._rng.standard_normal(m))[:, None]
+        rnd[pick] = self._as_uniforms(xy)
+        return rnd
+
+    def _warm_start(self, budget: int | None) -> int:
+        """Insert the coarse seed paths' points (goal first); returns the samples spent."""
+        assert self._robot is not None
+        self._seeds = []
+        for v in SEED_VALID:
+            p = coarse_seed_path(self.field, self._robot, self.goal_xy, valid=v)
+            if len(p) >= 2 and not any(
+                q.shape == p.shape and np.array_equal(q, p) for q in self._seeds
+            ):
+                self._seeds.append(p)
+        done = 0
+        for p in self._seeds:
+            pts = _resample(p, SEED_SPACING_M)[::-1]
+            if budget is not None:
+                pts = pts[: max(0, budget - done)]
+            for lo in range(0, len(pts), _BATCH):
+                part = pts[lo : lo + _BATCH]
+                self._grow(len(part), self._as_uniforms(part))
+                done += len(part)
+        return done
+
     def plan(
         self,
         start_xy: tuple[float, float],
         max_samples: int | None = None,
         time_budget_s: float | None = None,
+        warm_start: bool = False,
     ) -> float:
         """Grow the graph from the robot at `start_xy`; returns the path cost (inf: none yet).
 
         Stops after `max_samples` samples or `time_budget_s` seconds, whichever comes first
         (5000 samples when neither is given); samples are drawn in batches of 256 (a time budget
         is checked between batches). Can be called again to keep growing.
+
+        `warm_start`: first solve a coarse grid (`coarse_seed_path`, blocks of SEED_FACTOR
+        cells), insert a node every SEED_SPACING_M along its path (each counts as a sample),
+        then draw SEED_FRACTION of the remaining samples of this call in a tube around it (σ
+        SEED_TUBE_M across), the rest as usual. Deterministic like the rest (a count, a seed).
         """
         if max_samples is not None and max_samples < 0:
             raise ConfigError(f"max_samples must be ≥ 0, got {max_samples}")
@@ -222,12 +354,12 @@ class RRTx:
         if max_samples is None and time_budget_s is None:
             max_samples = _DEFAULT_SAMPLES
         t0 = time.perf_counter()
-        done = 0
+        done = self._warm_start(max_samples) if warm_start else 0
         while max_samples is None or done < max_samples:
             if time_budget_s is not None and time.perf_counter() - t0 >= time_budget_s:
                 break
             count = _BATCH if max_samples is None else min(_BATCH, max_samples - done)
-            self._grow(count)
+            self._grow(count, self._tube(count) if warm_start else None)
             done += count
         return self.path_cost()
 
