@@ -420,7 +420,7 @@ def test_canopy_is_not_lethal_a_solid_box_is(rng: np.random.Generator) -> None:
 def test_height_only_rule_is_the_papers(rng: np.random.Generator) -> None:
     cfg = GridMapConfig(
         size_m=4.0, solid_max_roughness_m=math.inf, solid_max_slope_rad=math.inf,
-        solid_min_points=1,
+        solid_min_points=1, constraint="height",
     )  # fmt: skip
     gmap, gx = _canopy_and_box(rng, cfg)
     lay = gmap.layers()
@@ -433,8 +433,9 @@ def test_height_only_rule_is_the_papers(rng: np.random.Generator) -> None:
 
 def test_a_tall_cell_with_too_few_returns_is_not_judged_solid_yet() -> None:
     """One return on a far shrub reads as roughness 0: lethal only once `solid_min_points`
-    returns show its spread (or its solid surface)."""
-    cfg = GridMapConfig(size_m=4.0)
+    returns show its spread (or its solid surface). The height rule alone: the evidence rule
+    asks for confirmation on top (tests/mapping/test_constraint_evidence.py)."""
+    cfg = GridMapConfig(size_m=4.0, constraint="height")
     xs, ys = np.meshgrid(np.arange(-1.9, 1.9, 0.02), np.arange(-1.9, 1.9, 0.02))
     ground = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], -1)
     ground = ground[np.hypot(ground[:, 0] - 1.5, ground[:, 1] - 1.5) > 0.2]  # unseen around it

@@ -777,3 +777,210 @@ def nature_cost(
                 elif v > 1.0:
                     v = 1.0
                 out[c, i, j] = v
+
+
+# Constraint evidence (GridMapConfig.constraint == "evidence"): per storage cell, four float32
+# counters in an (EV_LAYERS, H, W) array and the id of the last scan that hit it, int64 (H, W).
+EV_PASS, EV_NEAR, EV_SCANS, EV_TRAVERSED = 0, 1, 2, 3
+EV_LAYERS = 4
+
+
+@numba.njit(cache=True, nogil=True)
+def clear_evidence(ev: np.ndarray, last: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> None:
+    """Reset the evidence of the given storage rows and columns (the cells a roll forgets)."""
+    for r in rows:
+        ev[:, r, :] = 0.0
+        last[r, :] = -1
+    for c in cols:
+        ev[:, :, c] = 0.0
+        last[:, c] = -1
+
+
+@numba.njit(cache=True, nogil=True)
+def _storage(i: int, j: int, r0: int, c0: int, h: int, w: int) -> tuple[int, int]:
+    si = i + r0
+    if si >= h:
+        si -= h
+    sj = j + c0
+    if sj >= w:
+        sj -= w
+    return si, sj
+
+
+@numba.njit(cache=True, nogil=True, fastmath=False)
+def insert_evidence(
+    pts: np.ndarray,
+    ox: float,
+    oy: float,
+    res: float,
+    z_lo: float,
+    z_hi: float,
+    r0: int,
+    c0: int,
+    sensor: np.ndarray,
+    has_sensor: bool,
+    confirm_range: float,
+    scan_id: int,
+    stride: int,
+    end_skip: float,
+    top_margin: float,
+    zmax: np.ndarray,
+    ev: np.ndarray,
+    last: np.ndarray,
+) -> int:
+    """The constraint evidence of one scan (after `insert_points` took its points).
+
+    For each point `insert_points` keeps (finite, inside, within [z_lo, z_hi]): its cell counts
+    one near return if it lies within `confirm_range` of `sensor` (every return does when
+    `has_sensor` is False: its range is unknown), and the scan once (`last` holds the id of the
+    last scan counted). With a sensor origin, every `stride`-th kept point's ray is walked cell by
+    cell (a 2-D DDA, Amanatides & Woo) from the sensor to `end_skip` metres before the return,
+    clipped to the map: each cell with returns (`zmax` finite) that the ray crosses at least
+    `top_margin` below its highest return gains `stride` passes. Returns the rays walked.
+    """
+    h, w = zmax.shape
+    inv = 1.0 / res
+    sx = sensor[0]
+    sy = sensor[1]
+    sz = sensor[2]
+    r2 = confirm_range * confirm_range
+    kept = 0
+    walked = 0
+    for k in range(pts.shape[0]):
+        x = np.float64(pts[k, 0])
+        y = np.float64(pts[k, 1])
+        z = np.float64(pts[k, 2])
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            continue
+        if z < z_lo or z > z_hi:
+            continue
+        fx = (x - ox) * inv
+        fy = (y - oy) * inv
+        if fx < 0.0 or fy < 0.0 or fx >= w or fy >= h:
+            continue
+        si, sj = _storage(int(fy), int(fx), r0, c0, h, w)
+        ex = x - sx
+        ey = y - sy
+        ez = z - sz
+        if not has_sensor or ex * ex + ey * ey + ez * ez <= r2:
+            ev[EV_NEAR, si, sj] += 1.0
+        if last[si, sj] != scan_id:
+            last[si, sj] = scan_id
+            ev[EV_SCANS, si, sj] += 1.0
+        kept += 1
+        if not has_sensor or (kept - 1) % stride != 0:
+            continue
+        length = math.sqrt(ex * ex + ey * ey)
+        if length <= end_skip or length <= 0.0:
+            continue
+        walked += 1
+        # The ray in cell units: p(t) = a + t * d, t in [0, t_lim].
+        ax = (sx - ox) * inv
+        ay = (sy - oy) * inv
+        dx = fx - ax
+        dy = fy - ay
+        t0 = 0.0
+        t1 = 1.0 - end_skip / length
+        # Clip to the map's square [0, w) x [0, h) (slabs).
+        if dx != 0.0:
+            ta = (0.0 - ax) / dx
+            tb = (w - ax) / dx
+            if ta > tb:
+                ta, tb = tb, ta
+            t0 = max(t0, ta)
+            t1 = min(t1, tb)
+        elif ax < 0.0 or ax >= w:
+            continue
+        if dy != 0.0:
+            ta = (0.0 - ay) / dy
+            tb = (h - ay) / dy
+            if ta > tb:
+                ta, tb = tb, ta
+            t0 = max(t0, ta)
+            t1 = min(t1, tb)
+        elif ay < 0.0 or ay >= h:
+            continue
+        if t0 >= t1:
+            continue
+        px = ax + t0 * dx
+        py = ay + t0 * dy
+        j = min(max(int(math.floor(px)), 0), w - 1)
+        i = min(max(int(math.floor(py)), 0), h - 1)
+        step_j = 1 if dx > 0.0 else -1
+        step_i = 1 if dy > 0.0 else -1
+        if dx != 0.0:
+            nxt = j + 1 if dx > 0.0 else j
+            tmx = (nxt - ax) / dx
+            tdx = abs(1.0 / dx)
+        else:
+            tmx = math.inf
+            tdx = math.inf
+        if dy != 0.0:
+            nyt = i + 1 if dy > 0.0 else i
+            tmy = (nyt - ay) / dy
+            tdy = abs(1.0 / dy)
+        else:
+            tmy = math.inf
+            tdy = math.inf
+        t = t0
+        while t < t1:
+            tn = min(tmx, tmy, t1)
+            za = sz + t * ez
+            zb = sz + tn * ez
+            ztop = za if za > zb else zb
+            ci, cj = _storage(i, j, r0, c0, h, w)
+            if np.float64(zmax[ci, cj]) >= ztop + top_margin:  # -inf (no returns) never
+                ev[EV_PASS, ci, cj] += stride
+            if tmx < tmy:
+                j += step_j
+                t = tmx
+                tmx += tdx
+                if j < 0 or j >= w:
+                    break
+            else:
+                i += step_i
+                t = tmy
+                tmy += tdy
+                if i < 0 or i >= h:
+                    break
+    return walked
+
+
+@numba.njit(cache=True, nogil=True)
+def mark_footprint(
+    cx: float,
+    cy: float,
+    cos_yaw: float,
+    sin_yaw: float,
+    half_l: float,
+    half_w: float,
+    ox: float,
+    oy: float,
+    res: float,
+    r0: int,
+    c0: int,
+    ev: np.ndarray,
+) -> int:
+    """Flag the cells whose centres lie under the rectangle (centre, yaw, half sides) as
+    traversed and restart their near-return count (strong new evidence must come after).
+    Returns the cells marked."""
+    _, h, w = ev.shape
+    reach = abs(half_l * cos_yaw) + abs(half_w * sin_yaw)
+    reach_y = abs(half_l * sin_yaw) + abs(half_w * cos_yaw)
+    j0 = max(0, int(math.floor((cx - reach - ox) / res)))
+    j1 = min(w - 1, int(math.floor((cx + reach - ox) / res)))
+    i0 = max(0, int(math.floor((cy - reach_y - oy) / res)))
+    i1 = min(h - 1, int(math.floor((cy + reach_y - oy) / res)))
+    n = 0
+    for i in range(i0, i1 + 1):
+        py = oy + (i + 0.5) * res - cy
+        for j in range(j0, j1 + 1):
+            px = ox + (j + 0.5) * res - cx
+            u = px * cos_yaw + py * sin_yaw
+            v = -px * sin_yaw + py * cos_yaw
+            if abs(u) <= half_l and abs(v) <= half_w:
+                si, sj = _storage(i, j, r0, c0, h, w)
+                ev[EV_TRAVERSED, si, sj] = 1.0
+                ev[EV_NEAR, si, sj] = 0.0
+                n += 1
+    return n

@@ -8,10 +8,15 @@ from dataclasses import dataclass
 from arte.core.errors import ConfigError
 from arte.core.limits import MAX_LENGTH_M, MAX_MEMORY_BYTES, check_int, check_memory, check_number
 
-GRID_BYTES_PER_CELL = 2 * 10 * 8 + 4 + 1 + 1 + 5 * 4 + 6 * 4 + 1
+GRID_BYTES_PER_CELL = 2 * 10 * 8 + 4 + 1 + 1 + 5 * 4 + 6 * 4 + 1 + 4 * 4 + 8 + 3 * 4 + 1
 """Memory of one grid map cell: the point moments and the ground window's moments (10
 float64 each), the highest z (float32), two uint8 flags, five stored float32 layers, and the
-logical copy `layers()` hands out (six float32 layers and the known mask)."""
+logical copy `layers()` hands out (six float32 layers and the known mask); the constraint
+evidence (four float32 counters, the last scan's id as int64) and its logical copy (three
+float32 layers and the traversed mask)."""
+
+CONSTRAINT_RULES = ("evidence", "height")
+"""`GridMapConfig.constraint`: the evidence rule (default) or the height rule."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,6 +55,28 @@ class GridMapConfig:
             the start, RRTx found no path and every method drove out of the world backwards
             (results/table2, first runs). A cell gathers returns as the robot comes closer,
             and the planner replans every 0.5 s; 1 gives the old rule.
+        constraint: which rule makes a cell lethal. "height" is the height rule above (tall
+            and solid-looking: with the solid tests at inf and `solid_min_points` 1, the
+            paper's Sec. IV-D rule). "evidence" (default) also asks the rays and the robot
+            (docs/constraint_map.md): a tall solid cell is lethal only if (a) the rays do not
+            pass through its column below its top (free space: vegetation lets rays through,
+            a rock does not), (b) it is confirmed by `confirm_min_returns` returns from within
+            `confirm_range_m` or by returns in `confirm_min_scans` scans (a sparse far return
+            is weak evidence), and (c) the robot's body has not driven over it, unless
+            `traversed_min_returns` near returns since then say otherwise.
+        ray_stride: every `ray_stride`-th return of a scan is traced for free space (a 2-D
+            DDA walk from the LiDAR to the return); each traced ray counts `ray_stride`.
+        ray_end_skip_m: the last part of a ray, this far (horizontally) from its return, gives
+            no free-space evidence: the return's own surface lies there; metres.
+        ray_top_margin_m: a ray passes through a cell's column when it runs at least this far
+            below the highest return of the cell; metres.
+        permeable_fraction: a cell whose rays passing below its top make at least this
+            fraction of its rays (passes / (passes + returns)) is permeable: not lethal.
+        confirm_range_m: returns from within this range of the LiDAR confirm a cell; metres.
+        confirm_min_returns: near returns that confirm a cell.
+        confirm_min_scans: or scans with a return in the cell that confirm it (from any range).
+        traversed_min_returns: near returns, counted from the last time the robot's footprint
+            covered a cell, that make a driven-over cell lethal again (strong new evidence).
 
     Limits (docs/settings.md): the layers of `cells`² cells (`GRID_BYTES_PER_CELL` each) must
     fit in `arte.core.limits.MAX_MEMORY_BYTES` (4 GiB: 4511 cells a side, 225.6 m at 0.05 m);
@@ -70,6 +97,15 @@ class GridMapConfig:
     solid_max_roughness_m: float = 0.04
     solid_max_slope_rad: float = math.radians(75.0)
     solid_min_points: int = 3
+    constraint: str = "evidence"
+    ray_stride: int = 4
+    ray_end_skip_m: float = 0.15
+    ray_top_margin_m: float = 0.05
+    permeable_fraction: float = 0.25
+    confirm_range_m: float = 6.0
+    confirm_min_returns: int = 3
+    confirm_min_scans: int = 20
+    traversed_min_returns: int = 30
 
     def __post_init__(self) -> None:
         positive = {
@@ -103,6 +139,11 @@ class GridMapConfig:
             raise ConfigError(
                 f"GridMapConfig.solid_min_points must be an integer >= 1, got "
                 f"{self.solid_min_points!r}"
+            )
+        if self.constraint not in CONSTRAINT_RULES:
+            raise ConfigError(
+                f"GridMapConfig.constraint must be one of {CONSTRAINT_RULES}, got "
+                f"{self.constraint!r}"
             )
         if self.min_points_slope < 3:
             raise ConfigError(
@@ -142,6 +183,14 @@ class GridMapConfig:
                      lo_open=True, hi=math.pi / 2, inf_ok=True)  # fmt: skip
         check_int(owner, "min_points_slope", self.min_points_slope, 3, 10**6)
         check_int(owner, "solid_min_points", self.solid_min_points, 1, 10**6)
+        check_int(owner, "ray_stride", self.ray_stride, 1, 10**6)
+        check_number(owner, "ray_end_skip_m", self.ray_end_skip_m, lo=0, hi=1000.0)
+        check_number(owner, "ray_top_margin_m", self.ray_top_margin_m, lo=0, hi=1000.0)
+        check_number(owner, "permeable_fraction", self.permeable_fraction, lo=0, lo_open=True,
+                     hi=1.0)  # fmt: skip
+        check_number(owner, "confirm_range_m", self.confirm_range_m, lo=0, hi=MAX_LENGTH_M)
+        for name in ("confirm_min_returns", "confirm_min_scans", "traversed_min_returns"):
+            check_int(owner, name, getattr(self, name), 1, 10**6)
 
     @property
     def estimated_bytes(self) -> float:

@@ -8,6 +8,7 @@ moving by k cells clears k rows or columns and changes an offset; nothing else i
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numba
@@ -15,12 +16,16 @@ import numpy as np
 import numpy.typing as npt
 
 from arte.core.errors import InputError
+from arte.core.robot import RobotGeometry
 from arte.core.types import F32, FIXED_FRAMES, GridSpec, PointCloud, Pose, lattice_origin
 from arte.mapping import _kernels as k
 from arte.mapping.config import GridMapConfig
 
 LAYER_NAMES = ("elevation", "slope", "roughness", "count", "max_height", "height")
 """Float32 layers that `layers()` returns (plus the boolean `known` mask)."""
+
+EVIDENCE_NAMES = ("pass_through", "near_returns", "scans")
+"""Float32 constraint evidence layers that `layers()` returns (plus the `traversed` mask)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,6 +73,12 @@ class MapLayers:
         height: elevation above the local ground estimate (lowest elevation within
             `ground_radius_m`), metres, >= 0.
         known: bool mask of cells with at least one point.
+        pass_through: rays that crossed the cell's column below its highest return (each
+            traced ray counts `ray_stride`); free-space evidence.
+        near_returns: returns from within `confirm_range_m` of the LiDAR (every return of a
+            scan inserted without its origin), counted since the footprint last covered it.
+        scans: scans that put a return in the cell.
+        traversed: bool mask of cells the robot's footprint has covered.
     """
 
     spec: GridSpec
@@ -78,10 +89,15 @@ class MapLayers:
     max_height: F32
     height: F32
     known: npt.NDArray[np.bool_]
+    pass_through: F32
+    near_returns: F32
+    scans: F32
+    traversed: npt.NDArray[np.bool_]
 
     def __getitem__(self, name: str) -> np.ndarray:
-        if name not in (*LAYER_NAMES, "known"):
-            raise InputError(f"unknown layer {name!r}; layers are {(*LAYER_NAMES, 'known')}")
+        names = (*LAYER_NAMES, "known", *EVIDENCE_NAMES, "traversed")
+        if name not in names:
+            raise InputError(f"unknown layer {name!r}; layers are {names}")
         return getattr(self, name)
 
 
@@ -120,6 +136,12 @@ class GridMap:
             name: np.full((n, n), np.nan, dtype=np.float32)
             for name in ("elevation", "slope", "roughness", "count", "max_height")
         }
+        # Constraint evidence (storage order): counters and the id of the last scan per cell.
+        self._ev = np.zeros((k.EV_LAYERS, n, n), dtype=np.float32)
+        self._last = np.full((n, n), -1, dtype=np.int64)
+        self._scan_id = 0
+        self.rays_walked = 0
+        """Rays the free-space evidence has traced so far."""
         self._r0 = 0
         self._c0 = 0
         self._counts = np.zeros(4, dtype=np.int64)
@@ -167,16 +189,21 @@ class GridMap:
         if abs(dr) >= h or abs(dc) >= w:
             self._acc[:] = 0.0
             self._zmax[:] = -np.inf
+            self._ev[:] = 0.0
+            self._last[:] = -1
             self._all_dirty = True
             self._r0 = self._c0 = 0
         else:
+            none = np.zeros(0, np.int64)
             if dr:
                 rows = (self._r0 + (np.arange(dr) if dr > 0 else np.arange(h + dr, h))) % h
                 k.clear_rows(self._acc, self._zmax, self._dirty, rows.astype(np.int64))
+                k.clear_evidence(self._ev, self._last, rows.astype(np.int64), none)
                 self._r0 = (self._r0 + dr) % h
             if dc:
                 cols = (self._c0 + (np.arange(dc) if dc > 0 else np.arange(w + dc, w))) % w
                 k.clear_cols(self._acc, self._zmax, self._dirty, cols.astype(np.int64))
+                k.clear_evidence(self._ev, self._last, none, cols.astype(np.int64))
                 self._c0 = (self._c0 + dc) % w
         self._origin_idx = (ix, iy)
         self._spec = GridSpec(res, self._spec.shape, (ix * res, iy * res))
@@ -184,7 +211,12 @@ class GridMap:
         return dr, dc
 
     # -- input ------------------------------------------------------------------------------
-    def insert(self, points: PointCloud | F32, robot_z: float | None = None) -> int:
+    def insert(
+        self,
+        points: PointCloud | F32,
+        robot_z: float | None = None,
+        origin: Sequence[float] | None = None,
+    ) -> int:
         """Accumulate points of the map's fixed frame; returns how many were inserted.
 
         The map is frame-agnostic: it lives in whatever fixed frame its points and poses are
@@ -194,6 +226,12 @@ class GridMap:
             points: a `PointCloud` in a fixed frame (`FIXED_FRAMES`), or an (N, 3) float32 array.
             robot_z: the robot's height now (defaults to the last `move_to`), metres; points
                 more than `z_below_robot_m` below or `z_above_robot_m` above it are dropped.
+            origin: the LiDAR's (x, y, z) in the same frame when it took the scan. It gives
+                the constraint evidence its rays (free space) and ranges (near returns);
+                without it a scan adds no free-space evidence and all its returns count as
+                near (their range is unknown: a cloud merged from many places).
+
+        Each call is one scan for the constraint evidence (`GridMapConfig.constraint`).
 
         Non-finite points, points outside the map and implausible heights are dropped and counted
         in `stats`; an empty cloud is counted. Wrong types, shapes or dtypes raise `InputError`.
@@ -217,6 +255,14 @@ class GridMap:
             )
         if robot_z is not None and not math.isfinite(robot_z):
             raise InputError(f"robot_z must be finite, got {robot_z!r}")
+        sensor = np.zeros(3, np.float64)
+        if origin is not None:
+            try:
+                sensor = np.asarray(origin, dtype=np.float64).reshape(3)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"origin must be (x, y, z), got {origin!r}") from exc
+            if not np.isfinite(sensor).all():
+                raise InputError(f"origin must be finite, got {origin!r}")
         self._clouds += 1
         n = pts.shape[0]
         self._received += n
@@ -242,8 +288,81 @@ class GridMap:
             self._dirty,
             self._counts,
         )
+        cfg = self.config
+        if cfg.constraint == "evidence":
+            self._scan_id += 1
+            self.rays_walked += k.insert_evidence(
+                pts,
+                self._spec.origin_xy[0],
+                self._spec.origin_xy[1],
+                self._spec.resolution_m,
+                rz - cfg.z_below_robot_m,
+                rz + cfg.z_above_robot_m,
+                self._r0,
+                self._c0,
+                sensor,
+                origin is not None,
+                cfg.confirm_range_m,
+                self._scan_id,
+                cfg.ray_stride,
+                cfg.ray_end_skip_m,
+                cfg.ray_top_margin_m,
+                self._zmax,
+                self._ev,
+                self._last,
+            )
         self._layers = None
         return int(self._counts[k.STAT_INSERTED]) - before
+
+    def mark_traversed(
+        self,
+        pose: Pose | tuple[float, float, float],
+        footprint: RobotGeometry | tuple[float, float],
+    ) -> int:
+        """Footprint supervision: the cells under the robot's body at `pose` are traversable.
+
+        Args:
+            pose: the base's pose in the map's frame, or (x, y, yaw).
+            footprint: the body (a `RobotGeometry`: its length and width) or (length_m,
+                width_m), centred on the base.
+
+        A marked cell is not lethal (`GridMapConfig.constraint` "evidence") until
+        `traversed_min_returns` near returns have come since the footprint last covered it.
+        Returns the cells marked (those inside the map).
+        """
+        if isinstance(pose, Pose):
+            x, y, _ = pose.position
+            yaw = pose.yaw_rad
+        else:
+            if len(pose) != 3:
+                raise InputError(f"mark_traversed needs a Pose or (x, y, yaw), got {pose!r}")
+            x, y, yaw = (float(v) for v in pose)
+        if isinstance(footprint, RobotGeometry):
+            length, width = footprint.length_m, footprint.width_m
+        else:
+            length, width = (float(v) for v in footprint)
+        if not all(math.isfinite(v) for v in (x, y, yaw, length, width)) or min(length, width) <= 0:
+            raise InputError(
+                f"mark_traversed needs a finite pose and a footprint > 0, got "
+                f"{(x, y, yaw)!r}, {(length, width)!r}"
+            )
+        n = k.mark_footprint(
+            float(x),
+            float(y),
+            math.cos(yaw),
+            math.sin(yaw),
+            0.5 * length,
+            0.5 * width,
+            self._spec.origin_xy[0],
+            self._spec.origin_xy[1],
+            self._spec.resolution_m,
+            self._r0,
+            self._c0,
+            self._ev,
+        )
+        if n:
+            self._layers = None
+        return int(n)
 
     @property
     def stats(self) -> InsertStats:
@@ -264,6 +383,9 @@ class GridMap:
         return {
             "acc": self._acc.copy(),
             "zmax": self._zmax.copy(),
+            "evidence": self._ev.copy(),
+            "last_scan": self._last.copy(),
+            "scan_id": self._scan_id,
             "offset": (self._r0, self._c0),
             "origin_idx": self._origin_idx,
             "robot_z": self._robot_z,
@@ -281,6 +403,11 @@ class GridMap:
             robot_z = float(state["robot_z"])  # type: ignore[arg-type]
             z_ref = float(state["z_ref"])  # type: ignore[arg-type]
             res = float(state["resolution_m"])  # type: ignore[arg-type]
+            # States saved before the constraint evidence existed restore with none.
+            ev = np.asarray(state.get("evidence", np.zeros((k.EV_LAYERS, *zmax.shape))),
+                            dtype=np.float32)  # fmt: skip
+            last = np.asarray(state.get("last_scan", np.full(zmax.shape, -1)), dtype=np.int64)
+            scan_id = int(state.get("scan_id", 0))  # type: ignore[call-overload]
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"malformed grid map state ({exc})") from exc
         h, w = self._spec.shape
@@ -288,6 +415,11 @@ class GridMap:
             raise InputError(
                 f"grid map state is for a {acc.shape[:2]} map at {res} m, this map is "
                 f"{(h, w)} at {self._spec.resolution_m} m"
+            )
+        if ev.shape != self._ev.shape or last.shape != (h, w) or not np.isfinite(ev).all():
+            raise InputError(
+                f"grid map state's evidence is {ev.shape} (finite: {np.isfinite(ev).all()}), "
+                f"this map's {self._ev.shape}"
             )
         if not (0 <= r0 < h and 0 <= c0 < w):
             raise InputError(f"grid map state offset {(r0, c0)} is outside {(h, w)}")
@@ -298,6 +430,9 @@ class GridMap:
         lattice_origin((ix * res, iy * res), 0, res)  # origin within MAX_COORD_M
         self._acc[:] = acc
         self._zmax[:] = zmax
+        self._ev[:] = ev
+        self._last[:] = last
+        self._scan_id = scan_id
         self._r0, self._c0 = r0, c0
         self._origin_idx = (ix, iy)
         self._spec = GridSpec(res, (h, w), (ix * res, iy * res))
@@ -306,9 +441,11 @@ class GridMap:
         self._layers = None
 
     def clear(self) -> None:
-        """Forget every point (the statistics are kept)."""
+        """Forget every point and all constraint evidence (the statistics are kept)."""
         self._acc[:] = 0.0
         self._zmax[:] = -np.inf
+        self._ev[:] = 0.0
+        self._last[:] = -1
         self._all_dirty = True
         self._layers = None
 
@@ -371,6 +508,13 @@ class GridMap:
         count = logical["count"]
         known = count > 0
         height = height_above_ground(elevation, self.config.ground_radius_cells)
+        ev = {}
+        for name, q in zip(EVIDENCE_NAMES, (k.EV_PASS, k.EV_NEAR, k.EV_SCANS), strict=True):
+            ev[name] = np.empty((self._spec.shape), np.float32)
+            k.to_logical(self._ev[q], self._r0, self._c0, ev[name])
+        trav = np.empty(self._spec.shape, np.float32)
+        k.to_logical(self._ev[k.EV_TRAVERSED], self._r0, self._c0, trav)
+        traversed = trav > 0
         out = MapLayers(
             self._spec,
             elevation,
@@ -380,10 +524,15 @@ class GridMap:
             logical["max_height"],
             height,
             known,
+            ev["pass_through"],
+            ev["near_returns"],
+            ev["scans"],
+            traversed,
         )
-        for layer in (*logical.values(), height):
+        for layer in (*logical.values(), height, *ev.values()):
             layer.flags.writeable = False
         known.flags.writeable = False
+        traversed.flags.writeable = False
         self._layers = out
         return out
 
@@ -396,7 +545,7 @@ class GridMap:
         return nature_cost(layers or self.layers(), self.config)
 
     def constraint_mask(self, layers: MapLayers | None = None) -> npt.NDArray[np.bool_]:
-        """(H, W) bool: solid cells whose height above local ground exceeds `lethal_height_m`."""
+        """(H, W) bool lethal mask (`GridMapConfig.constraint`'s rule; see `constraint_mask`)."""
         return constraint_mask(layers or self.layers(), self.config)
 
 
@@ -429,7 +578,34 @@ def nature_cost(layers: MapLayers, config: GridMapConfig) -> F32:
 
 
 def constraint_mask(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.bool_]:
-    """(H, W) bool lethal mask: known cells higher than `lethal_height_m` above local ground that
+    """(H, W) bool lethal mask of `config.constraint`'s rule.
+
+    "height": `height_rule`. "evidence" (default): the cells of the height rule that the rays,
+    the ranges and the robot do not clear. A tall cell is lethal only if
+    - it is not permeable: rays passing its column below its top make less than
+      `permeable_fraction` of its rays (passes / (passes + returns); a shrub lets rays through
+      to what lies behind and under it, a rock stops them);
+    - it is confirmed: `confirm_min_returns` returns from within `confirm_range_m`, or returns
+      in `confirm_min_scans` scans (one far return of a sparse LiDAR is weak evidence);
+    - the robot's body has not driven over it, or `traversed_min_returns` near returns came
+      since it did (strong new evidence).
+    """
+    tall = height_rule(layers, config)
+    if config.constraint == "height":
+        return tall
+    with np.errstate(invalid="ignore", divide="ignore"):
+        passes = layers.pass_through
+        permeable = passes >= config.permeable_fraction * (passes + layers.count)
+        near = layers.near_returns
+        confirmed = (near >= config.confirm_min_returns) | (
+            layers.scans >= config.confirm_min_scans
+        )
+        cleared = layers.traversed & (near < config.traversed_min_returns)
+    return tall & ~(permeable & (passes > 0)) & confirmed & ~cleared
+
+
+def height_rule(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.bool_]:
+    """(H, W) bool: known cells higher than `lethal_height_m` above local ground that
     look solid (see `GridMapConfig.solid_max_roughness_m` and `solid_max_slope_rad`).
 
     The paper marks every tall cell; in grass and bushes that blocks most of a vegetated map

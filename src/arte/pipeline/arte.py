@@ -330,6 +330,8 @@ class Arte:
         self.self_points = 0
         self.scans_unplaced = 0
         self.last_scan_map: PointCloud | None = None
+        self.last_scan_origin: tuple[float, float, float] | None = None
+        """The LiDAR's position (odom frame) at the last placed scan: its rays' origin."""
         self._recent_poses: deque[Pose] = deque(maxlen=self.POSES_KEPT)
         self.time_resets: Counter[str] = Counter()
         """Clock steps ("clock") and pose jumps ("pose") that reset the pairing."""
@@ -539,6 +541,7 @@ class Arte:
         if not isinstance(scan, PointCloud):
             raise InputError(f"scan must be a PointCloud, got {type(scan).__name__}")
         if scan.frame in FIXED_FRAMES:
+            self.last_scan_origin = None  # a merged or pre-placed cloud: no single origin
             return scan
         ext = extrinsic if extrinsic is not None else self.robot.lidar_extrinsic
         if not isinstance(ext, Pose):
@@ -550,6 +553,8 @@ class Arte:
         body = ext.transform_points(scan.points)
         own = self.robot.body_box_mask(body, self.config.self_filter_margin_m)
         self.self_points += int(own.sum())
+        ox, oy, oz = base.transform_points(np.array([ext.position]))[0]
+        self.last_scan_origin = (float(ox), float(oy), float(oz))
         return PointCloud(body[~own], "base", scan.stamp_s).transformed(base, "odom")
 
     def _insert_scan(
@@ -566,7 +571,8 @@ class Arte:
         if self.map is None:
             self.map = GridMap(self.config.map, center_xy=pose.position[:2], robot_z=base_z)
         self.map.move_to((pose.position[0], pose.position[1], base_z))
-        self.map.insert(placed)
+        self.map.mark_traversed(pose, self.robot)  # footprint supervision
+        self.map.insert(placed, origin=self.last_scan_origin)
         self.scans += 1
         self.last_scan_map = placed
         t1 = time.perf_counter()

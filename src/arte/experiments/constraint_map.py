@@ -1,0 +1,324 @@
+"""The constraint map against the simulator's truth: does it tell vegetation from rock?
+
+Each run drives one route of one environment (scripted pure pursuit on the true pose, as the
+offline collection does) through ARTE's own loop (`Arte.process`: odometry, the scan in the
+LiDAR frame, the extrinsic; footprint supervision on the odometry pose), and every
+`snapshot_every`-th scan it takes the map's lethal mask into the world frame. Only the scoring
+reads the truth (the terrain's rocks and vegetation, `odom_to_world`); nothing of it feeds the
+map.
+
+- **Obstacle**: a rock taller than `obstacle_height_m` (default the lethal height, 0.25 m):
+  what the robot cannot drive over. Its footprint is the terrain's rock nodes (height above the
+  ground > 3 cm) within 1.2 radii of its centre (the dome's outer support).
+- **Precision**: of all lethal area, summed over the snapshots, the fraction whose cell centre
+  lies within `margin_m` (0.3 m) of an obstacle's footprint.
+- **Recall**: of the obstacles whose centre lies within `near_path_m` (5 m) of the driven path,
+  the fraction with a lethal cell on their footprint (grown by one cell, 5 cm) in the snapshot
+  nearest the robot's closest approach.
+
+`run_study` writes `<out>/constraint_map.json` and `<out>/constraint_map.md`
+(`arte experiment constraint-map`, docs/constraint_map.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from arte.core.errors import InputError
+from arte.core.types import PointCloud
+from arte.experiments.drive import drive, robot_geometry
+from arte.mapping.config import GridMapConfig
+from arte.pipeline.arte import Arte
+from arte.pipeline.config import ArteConfig
+
+ROCK_NODE_M = 0.03
+"""A terrain node belongs to a rock where the rock stands this far above the ground."""
+
+
+class _MapOnly(Arte):
+    """ARTE's loop without the costmap (the study reads the map only; the costmap is the
+    slowest stage and changes nothing the map holds)."""
+
+    def _refresh_costmap(self) -> None:
+        self._dirty = False
+
+
+@dataclass(slots=True)
+class RunResult:
+    """One drive's figures (see the module docstring)."""
+
+    env: str
+    seed: int
+    route: str
+    constraint: str
+    reason: str | None
+    sim_time_s: float
+    wall_s: float
+    scans: int
+    snapshots: int
+    lethal_m2: float
+    """Lethal area summed over the snapshots."""
+    near_obstacle_m2: float
+    on_vegetation_m2: float
+    obstacles_near_path: int
+    obstacles_detected: int
+    missed: list[dict[str, float]] = field(default_factory=list)
+    map_insert_ms: float = math.nan
+    map_layers_ms: float = math.nan
+
+    @property
+    def precision(self) -> float:
+        return self.near_obstacle_m2 / self.lethal_m2 if self.lethal_m2 > 0 else math.nan
+
+    @property
+    def recall(self) -> float:
+        n = self.obstacles_near_path
+        return self.obstacles_detected / n if n else math.nan
+
+    def to_json(self) -> dict[str, object]:
+        d = asdict(self)
+        d["precision"] = self.precision
+        d["recall"] = self.recall
+        return d
+
+
+def _obstacle_distance(terrain, rocks, obstacle_height_m: float):  # type: ignore[no-untyped-def]
+    """(distance to the nearest obstacle node per terrain node, metres; obstacle id per node,
+    -1 elsewhere) on the terrain's node grid."""
+    rock_h = np.asarray(terrain.rock_height_m)
+    shape = rock_h.shape
+    owner = np.full(shape, -1, np.int64)
+    res = float(terrain.params.resolution_m)
+    for q, rock in enumerate(rocks):
+        if rock.height_m <= obstacle_height_m:
+            continue
+        reach = 1.2 * rock.radius_m + res
+        xs = np.arange(rock.x - reach, rock.x + reach + res / 2, res / 2)
+        gx, gy = np.meshgrid(xs, np.arange(rock.y - reach, rock.y + reach + res / 2, res / 2))
+        inside = np.hypot(gx - rock.x, gy - rock.y) <= 1.2 * rock.radius_m
+        r, c = terrain.nearest_index(gx[inside], gy[inside])
+        on = rock_h[r, c] > ROCK_NODE_M
+        owner[r[on], c[on]] = q
+    obstacle = owner >= 0
+    if not obstacle.any():
+        return np.full(shape, np.inf), owner
+    dist = ndimage.distance_transform_edt(~obstacle) * res
+    return dist, owner
+
+
+def measure_run(
+    env: str,
+    seed: int,
+    route: str = "direct",
+    map_config: GridMapConfig | None = None,
+    condition: str = "online",
+    snapshot_every: int = 5,
+    obstacle_height_m: float = 0.25,
+    margin_m: float = 0.3,
+    near_path_m: float = 5.0,
+    max_time_s: float = 150.0,
+) -> RunResult:
+    """Drive `route` of `env` (seed `seed`) and score the constraint map (module docstring)."""
+    from arte.sim import make_world
+
+    world = make_world(env, condition, seed)
+    if route not in world.routes:
+        raise InputError(f"unknown route {route!r}; routes: {', '.join(world.routes)}")
+    base = ArteConfig()
+    cfg = replace(base, method="mean", robot=robot_geometry(world), map=map_config or base.map)
+    arte = _MapOnly(cfg)
+    terrain = world.terrain
+    rocks = list(terrain.rocks)
+    dist, owner = _obstacle_distance(terrain, rocks, obstacle_height_m)
+    veg = np.asarray(terrain.vegetation)
+    res = cfg.map.resolution_m
+    cell_m2 = res * res
+    snaps: list[np.ndarray] = []  # world (x, y) of the lethal cells
+    snap_xy: list[tuple[float, float]] = []  # robot (world) at each snapshot
+    totals = {"lethal": 0.0, "near": 0.0, "veg": 0.0}
+    count = [0]
+
+    def on_scan(_: PointCloud) -> None:
+        count[0] += 1
+        if count[0] % snapshot_every or arte.map is None:
+            return
+        lethal = arte.map.constraint_mask()
+        rr, cc = np.nonzero(lethal)
+        cx, cy = arte.map.spec.cell_centers()
+        odom = np.column_stack([cx[rr, cc], cy[rr, cc], np.zeros(rr.size)])
+        xy = world.odom_to_world().transform_points(odom)[:, :2].astype(np.float64)
+        snaps.append(xy)
+        snap_xy.append(tuple(world.pose.position[:2]))  # type: ignore[arg-type]
+        if xy.size:
+            r, c = terrain.nearest_index(xy[:, 0], xy[:, 1])
+            totals["lethal"] += xy.shape[0] * cell_m2
+            totals["near"] += float((dist[r, c] <= margin_m).sum()) * cell_m2
+            totals["veg"] += float((veg[r, c] >= 0).sum()) * cell_m2
+
+    t0 = time.perf_counter()
+    log = drive(
+        world, arte, world.routes[route], learn=False, max_time_s=max_time_s, on_scan=on_scan
+    )
+    wall = time.perf_counter() - t0
+    arte.close()
+    # Recall: the obstacles near the path, each in the snapshot nearest its closest approach.
+    path = np.array([p.position[:2] for p in log.poses], np.float64)
+    sxy = np.array(snap_xy, np.float64).reshape(-1, 2)
+    n_near = n_found = 0
+    missed: list[dict[str, float]] = []
+    for q, rock in enumerate(rocks):
+        if rock.height_m <= obstacle_height_m or not (owner == q).any() or path.size == 0:
+            continue
+        d = np.hypot(path[:, 0] - rock.x, path[:, 1] - rock.y)
+        k = int(np.argmin(d))
+        if d[k] > near_path_m or sxy.size == 0:
+            continue
+        n_near += 1
+        s = int(np.argmin(np.hypot(sxy[:, 0] - path[k, 0], sxy[:, 1] - path[k, 1])))
+        xy = snaps[s]
+        hit = False
+        if xy.size:
+            near = np.hypot(xy[:, 0] - rock.x, xy[:, 1] - rock.y) <= 1.2 * rock.radius_m + res
+            hit = bool(near.any())
+        if hit:
+            n_found += 1
+        else:
+            missed.append(
+                {
+                    "x": round(rock.x, 2),
+                    "y": round(rock.y, 2),
+                    "radius_m": round(rock.radius_m, 3),
+                    "height_m": round(rock.height_m, 3),
+                    "closest_m": round(float(d[k]), 2),
+                }
+            )
+    timings = arte.timings
+    return RunResult(
+        env=env,
+        seed=seed,
+        route=route,
+        constraint=cfg.map.constraint,
+        reason=log.reason,
+        sim_time_s=round(log.sim_time_s, 2),
+        wall_s=round(wall, 1),
+        scans=arte.scans,
+        snapshots=len(snaps),
+        lethal_m2=round(totals["lethal"], 4),
+        near_obstacle_m2=round(totals["near"], 4),
+        on_vegetation_m2=round(totals["veg"], 4),
+        obstacles_near_path=n_near,
+        obstacles_detected=n_found,
+        missed=missed,
+        map_insert_ms=round(timings["map_insert"].mean, 3),
+        map_layers_ms=round(timings["map_layers"].mean, 3),
+    )
+
+
+def summarise(results: Sequence[RunResult]) -> dict[str, dict[str, float]]:
+    """Pooled precision (area) and recall (obstacles) per environment and over all runs."""
+    groups: dict[str, list[RunResult]] = {}
+    for r in results:
+        groups.setdefault(r.env, []).append(r)
+        groups.setdefault("all", []).append(r)
+    out: dict[str, dict[str, float]] = {}
+    for name, rs in groups.items():
+        lethal = sum(r.lethal_m2 for r in rs)
+        near = sum(r.near_obstacle_m2 for r in rs)
+        veg = sum(r.on_vegetation_m2 for r in rs)
+        n = sum(r.obstacles_near_path for r in rs)
+        found = sum(r.obstacles_detected for r in rs)
+        out[name] = {
+            "runs": len(rs),
+            "precision": near / lethal if lethal > 0 else math.nan,
+            "recall": found / n if n else math.nan,
+            "lethal_m2_per_snapshot": lethal / max(1, sum(r.snapshots for r in rs)),
+            "on_vegetation": veg / lethal if lethal > 0 else math.nan,
+            "obstacles_near_path": n,
+            "obstacles_detected": found,
+            "map_insert_ms": float(np.mean([r.map_insert_ms for r in rs])),
+            "map_layers_ms": float(np.mean([r.map_layers_ms for r in rs])),
+        }
+    return out
+
+
+def _report(results: Sequence[RunResult], summary: dict[str, dict[str, float]], cmd: str) -> str:
+    lines = [
+        "# Constraint map against the simulator's truth",
+        "",
+        f"Command: `{cmd}`",
+        "",
+        "Precision: lethal area within 0.3 m of a rock taller than 0.25 m (summed over the "
+        "snapshots). Recall: such rocks within 5 m of the driven path that are lethal when the "
+        "robot passes closest. See docs/constraint_map.md.",
+        "",
+        "| group | runs | precision | recall (found / near path) | lethal m² per snapshot "
+        "| on vegetation | insert ms | layers ms |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, s in summary.items():
+        lines.append(
+            f"| {name} | {s['runs']} | {s['precision']:.3f} | {s['recall']:.3f} "
+            f"({s['obstacles_detected']}/{s['obstacles_near_path']}) "
+            f"| {s['lethal_m2_per_snapshot']:.2f} | {s['on_vegetation']:.3f} "
+            f"| {s['map_insert_ms']:.2f} | {s['map_layers_ms']:.2f} |"
+        )
+    lines += [
+        "",
+        "| env | seed | route | reason | precision | recall | lethal m² | missed rocks |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        miss = "; ".join(
+            f"({m['x']}, {m['y']}) h {m['height_m']} at {m['closest_m']} m" for m in r.missed
+        )
+        lines.append(
+            f"| {r.env} | {r.seed} | {r.route} | {r.reason} | {r.precision:.3f} | "
+            f"{r.recall:.3f} ({r.obstacles_detected}/{r.obstacles_near_path}) | "
+            f"{r.lethal_m2:.1f} | {miss or '-'} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def run_study(
+    envs: Sequence[str],
+    seeds: Sequence[int],
+    out: Path | None = None,
+    routes: Sequence[str] = ("direct",),
+    map_config: GridMapConfig | None = None,
+    cmd: str = "",
+    progress: Callable[[str], None] | None = print,
+    **kw: object,
+) -> tuple[list[RunResult], dict[str, dict[str, float]]]:
+    """`measure_run` over envs x seeds x routes; writes the json and md report to `out`."""
+    results: list[RunResult] = []
+    for env in envs:
+        for seed in seeds:
+            for route in routes:
+                r = measure_run(env, int(seed), route, map_config, **kw)  # type: ignore[arg-type]
+                results.append(r)
+                if progress is not None:
+                    progress(
+                        f"{env} seed {seed} {route}: precision {r.precision:.3f}, recall "
+                        f"{r.obstacles_detected}/{r.obstacles_near_path}, {r.reason}, "
+                        f"{r.wall_s:.0f} s"
+                    )
+    summary = summarise(results)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        doc = {
+            "command": cmd,
+            "summary": summary,
+            "runs": [r.to_json() for r in results],
+        }
+        (out / "constraint_map.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")
+        (out / "constraint_map.md").write_text(_report(results, summary, cmd))
+    return results, summary
