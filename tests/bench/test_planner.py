@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 from typer.testing import CliRunner
@@ -18,6 +19,9 @@ def test_bench_planner_reports_rrtx_and_the_grid_reference():
     assert out["grid_cost"] > 0 and out["grid_ms"] > 0
     assert 0.5 < out["ratio_final"] < 2.0
     assert out["replan_on_p95_ms"] > 0 and out["replan_off_p95_ms"] > 0
+    assert out["first_solve_samples"] == 4000
+    assert out["first_solve_ratio"] <= 1.05 and out["first_solve_s"] > 0
+    assert math.isfinite(out["first_solve_cold_ratio"]) and out["table2"] == {}
 
 
 def test_first_solve_samples_are_the_closed_loops():
