@@ -100,6 +100,31 @@ def test_on_a_lethal_cell_the_footprint_is_cleared_and_the_robot_drives_on() -> 
     assert not gmap.costmap().lethal[gmap.traversed].any()
 
 
+def test_when_rrtx_has_no_path_yet_the_grid_plans_and_the_robot_drives_on() -> None:
+    """A gap two valid cells across (0.8 m less the inscribed zones): RRTx with 20 samples and
+    no growth has no path; the grid reference (complete) has, and MPPI tracks it."""
+
+    def narrow(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+        return (gx > 7.5) & (gx < 8.0) & ~((gy > 1.1) & (gy < 1.9))
+
+    loop = LoopConfig(initial_samples=20, samples_per_replan=0, tracker=SMALL)
+    nav = Navigator(_gmap(narrow), GOAL, ROBOT, loop, seed=0)
+    states = _drive(nav, (2.0, 0.0, 0.0), seconds=60.0)
+    assert math.hypot(states[-1, 0] - GOAL[0], states[-1, 1] - GOAL[1]) < 0.5
+    rec = nav.recovery
+    assert rec["grid_plans"] >= 1 and rec["grid_cycles"] > 10
+    assert rec["backups"] == rec["spins"] == 0
+    i = int(np.argmin(np.abs(states[:, 0] - 7.75)))
+    assert 1.2 < states[i, 1] < 1.8  # through the gap
+    # without the fallback it stands, then spends its motions
+    off = LoopConfig(initial_samples=20, samples_per_replan=0, tracker=SMALL,
+                     recovery=RecoveryConfig(grid_fallback=False, max_actions=2))  # fmt: skip
+    nav = Navigator(_gmap(narrow), GOAL, ROBOT, off, seed=0)
+    states = _drive(nav, (2.0, 0.0, 0.0), seconds=10.0)
+    assert nav.recovery["grid_plans"] == 0 and nav.recovery["exhausted"]
+    assert states[:, 0].max() < 2.1
+
+
 def _ring(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
     """A lethal ring round the goal: no path."""
     r = np.hypot(gx - GOAL[0], gy - GOAL[1])

@@ -15,10 +15,13 @@ costmap's frame (odometry).
 - **Recovery** (Nav2's recovery behaviours, bounded): when the robot's own cell is invalid
   (lethal, or inscribed next to a lethal cell), the cells under its body are cleared in the
   global costmap (standing on a cell is evidence it is traversable: `clear_footprint`), and the
-  planner takes the cleared map at once. When there is still no path for `no_path_s`, it backs
-  up `backup_m` (if no lethal cell lies in the strip behind it) or else spins in place
-  `spin_rad`, alternating, at most `max_actions` times and `max_time_s` in all per run. Every
-  action is counted (`recovery`).
+  planner takes the cleared map at once. When RRTx has had no path for `no_path_s`, the grid
+  reference (`grid_path`, Dijkstra: complete on the grid, where a sampling planner needs many
+  samples to thread a narrow gap between inflated obstacles) plans from the robot, at most every
+  `grid_hold_s`, and MPPI tracks its path while RRTx keeps growing. When the grid finds none
+  either (no path exists), it backs up `backup_m` (if no lethal cell lies in the strip behind
+  it) or else spins in place `spin_rad`, alternating, at most `max_actions` times and
+  `max_time_s` in all per run. Every action is counted (`recovery`).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from arte.core.robot import RobotGeometry
 from arte.core.stats import RunningStats
 from arte.planning.field import CostField, PlannerConfig
 from arte.planning.global_map import GlobalCostmap
+from arte.planning.grid import grid_path
 from arte.planning.mppi import MPPIConfig, MPPITracker
 from arte.planning.rrtx import RRTx
 
@@ -54,6 +58,10 @@ class RecoveryConfig:
         spin_rate_radps: its yaw rate. 0.8 rad/s: about 2 s a spin.
         max_actions: motions (backups and spins) at most per run; then the robot stands.
         max_time_s: time in motions at most per run.
+        grid_fallback: with RRTx pathless for `no_path_s`, plan on the grid (Dijkstra) and track
+            that path. True: on a 600 x 600 map a solve takes 0.4-1.3 s, worth it only then.
+        grid_hold_s: a grid path is kept this long before the grid plans again (the costmap
+            changes under it). 2.0 s: about 2 m of driving.
     """
 
     no_path_s: float = 1.0
@@ -63,9 +71,11 @@ class RecoveryConfig:
     spin_rate_radps: float = 0.8
     max_actions: int = 10
     max_time_s: float = 30.0
+    grid_fallback: bool = True
+    grid_hold_s: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("no_path_s", "backup_m", "spin_rad", "max_time_s"):
+        for name in ("no_path_s", "backup_m", "spin_rad", "max_time_s", "grid_hold_s"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 86400):
                 raise ConfigError(f"RecoveryConfig.{name} must lie in [0, 86400], got {v!r}")
@@ -114,8 +124,9 @@ class Navigator:
     Attributes:
         replans, no_path, robot_on_invalid: counts (replans done; track decisions without a
             path; track decisions with the robot on an invalid cell).
-        recovery: counts of the recovery's actions (footprint_clears, cells_cleared, backups,
-            spins, time_s, exhausted: the budget was spent while still needed).
+        recovery: counts of the recovery's actions (footprint_clears, cells_cleared; grid_plans:
+            grid solves, grid_cycles: track decisions on a grid path; backups, spins, time_s:
+            in motions; exhausted: the motion budget was spent while still needed).
         stats: RunningStats of the "replan" and "track" stages (ms).
         replanned: whether the last `step` replanned.
     """
@@ -140,6 +151,8 @@ class Navigator:
         self.recovery: dict[str, Any] = {
             "footprint_clears": 0,
             "cells_cleared": 0,
+            "grid_plans": 0,
+            "grid_cycles": 0,
             "backups": 0,
             "spins": 0,
             "time_s": 0.0,
@@ -154,6 +167,9 @@ class Navigator:
         self._action: tuple[float, float, float] | None = None  # (end_s, v, omega)
         self._action_start = 0.0
         self._spin_sign = 1.0
+        self._goal = self.planner.goal_xy
+        self._grid: np.ndarray | None = None  # the grid fallback's path and when it was made
+        self._grid_s = -math.inf
 
     # -- inputs ---------------------------------------------------------------------------
 
@@ -259,13 +275,36 @@ class Navigator:
         path = self.planner.path()
         if len(path) >= 2:
             self._no_path_since = None
+            self._grid = None
             return self.tracker.command((x, y, yaw), path, self.field)
         self.no_path += 1
         if self._no_path_since is None:
             self._no_path_since = now_s
         if now_s - self._no_path_since >= self.config.recovery.no_path_s - 1e-9:
+            grid = self._grid_path(now_s, x, y)
+            if grid is not None:
+                self.recovery["grid_cycles"] += 1
+                return self.tracker.command((x, y, yaw), grid, self.field)
             return self._recover(now_s, x, y, yaw)
         return (0.0, 0.0)
+
+    def _grid_path(self, now_s: float, x: float, y: float) -> np.ndarray | None:
+        """The grid reference's path from the robot (kept `grid_hold_s`), or None if there is
+        none (or the fallback is off, or the robot's cell is invalid)."""
+        rc = self.config.recovery
+        if not rc.grid_fallback:
+            return None
+        if now_s - self._grid_s < rc.grid_hold_s - 1e-9:
+            return self._grid
+        self._grid_s = now_s
+        self.recovery["grid_plans"] += 1
+        try:
+            found = grid_path(self.field, (x, y), self._goal)
+        except InputError:
+            self._grid = None
+            return None
+        self._grid = np.vstack([[x, y], found.path]) if len(found.path) else None
+        return self._grid
 
     def _recover(self, now_s: float, x: float, y: float, yaw: float) -> tuple[float, float]:
         """Start a backup or a spin (alternating, a backup only with the strip behind free of
