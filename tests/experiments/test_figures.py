@@ -112,10 +112,9 @@ def test_world_panels_name_the_world_frame_and_share_one_window(tmp_path: Path):
         for a in axes:
             assert "world frame" in a.get_xlabel() and "world frame" in a.get_ylabel()
             assert a.get_xlim() == axes[0].get_xlim() and a.get_ylim() == axes[0].get_ylim()
-            labels = a.get_legend().get_texts()
-            assert {"driven", "start", "goal", "unknown", "lethal"} <= {
-                t.get_text() for t in labels
-            }
+        (legend,) = fig.legends
+        labels = {t.get_text() for t in legend.get_texts()}
+        assert {"driven", "start", "goal", "unknown", "lethal"} <= labels
         assert "world frame" in fig.get_suptitle()
     finally:
         plt.close(fig)
@@ -181,3 +180,7 @@ def test_fig5_from_stored_maps_shows_both_costmaps_of_off_and_arte_in_the_world_
     assert planner.costmap.spec.origin_xy == (-6.0, -6.0)
     assert np.allclose(planner.to_world, (10.0, 10.0, 0.1))
     assert np.allclose(planner.trajectory, [[10.0, 10.0], [12.0, 11.0]])  # world, as stored
+    # the simulator's tall rocks of that world, in the world frame, on every panel
+    assert planner.obstacles is not None and len(planner.obstacles) > 0
+    assert all(p.obstacles is planner.obstacles for p in panels)
+    assert "rock" in planner.obstacles_label

@@ -135,6 +135,7 @@ class MapPanel:
         to_world: (x, y, yaw) odom -> world of the costmap, to draw it in the world frame
             (None: the figure is in the costmap's frame).
         obstacles: (M, 2) points of the true obstacles in the figure's frame, or None.
+        obstacles_label: their legend entry.
     """
 
     costmap: Costmap
@@ -143,6 +144,7 @@ class MapPanel:
     marks: np.ndarray | None = None
     to_world: np.ndarray | None = None
     obstacles: np.ndarray | None = None
+    obstacles_label: str = "true obstacle"
 
 
 def costmap_panels(
@@ -155,7 +157,7 @@ def costmap_panels(
 def panels_figure(panels: Sequence[MapPanel], title: str, ncols: int | None = None) -> Figure:
     """Costmaps in a grid of `ncols` columns (Fig. 5's layout; default: all in one row), each
     with its constraint map, trajectory, (start, goal) marks and true obstacles; one colour
-    bar. The frame is the world's where every panel has `to_world` (then all panels show the
+    bar and one legend (below the panels, so that it hides no map). The frame is the world's where every panel has `to_world` (then all panels show the
     same world window), else "odom"; the axes and the title name it.
     """
     n = len(panels)
@@ -168,6 +170,7 @@ def panels_figure(panels: Sequence[MapPanel], title: str, ncols: int | None = No
     rows = -(-n // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(6.2 * cols, 5.6 * rows), squeeze=False)
     im = None
+    legend: dict[str, object] = {}
     for k, ax in enumerate(axes.flat):
         if k >= n:
             ax.set_axis_off()
@@ -175,8 +178,9 @@ def panels_figure(panels: Sequence[MapPanel], title: str, ncols: int | None = No
         p = panels[k]
         im = draw_costmap(ax, p.costmap, p.to_world)
         if p.obstacles is not None and len(p.obstacles):
-            ax.plot(*np.asarray(p.obstacles).T, "x", color="white", ms=3, mew=0.8)
-            ax.plot([], [], "x", color="k", label="true obstacle")
+            ob = np.asarray(p.obstacles, np.float64).reshape(-1, 2)
+            ax.plot(ob[:, 0], ob[:, 1], "x", color="white", ms=5, mew=2.4)
+            ax.plot(ob[:, 0], ob[:, 1], "x", color="black", ms=5, mew=1.1, label=p.obstacles_label)
         if p.trajectory is not None and len(p.trajectory):
             ax.plot(p.trajectory[:, 0], p.trajectory[:, 1], "-", color="white", lw=2.4)
             ax.plot(p.trajectory[:, 0], p.trajectory[:, 1], "-", color="crimson", lw=1.3,
@@ -187,9 +191,9 @@ def panels_figure(panels: Sequence[MapPanel], title: str, ncols: int | None = No
         ax.set_title(p.title, fontsize=10)
         frame_labels(ax, frame)
         ax.set_aspect("equal")
-        handles, _ = ax.get_legend_handles_labels()
-        ax.legend(handles=[*handles, *legend_patches()], loc="upper left", fontsize=8,
-                  framealpha=0.8)  # fmt: skip
+        handles, labels = ax.get_legend_handles_labels()
+        for h, lab in zip(handles, labels, strict=True):
+            legend.setdefault(lab, h)
     assert im is not None
     if frame == "world":  # one view for all: the union of the maps' world extents
         used = list(axes.flat)[:n]
@@ -201,5 +205,7 @@ def panels_figure(panels: Sequence[MapPanel], title: str, ncols: int | None = No
             a.set_xlim(x_lo, x_hi)
             a.set_ylim(y_lo, y_hi)
     fig.colorbar(im, ax=list(axes.flat), shrink=0.8, label=COLORBAR_LABEL)
+    handles = [*legend.values(), *legend_patches()]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False)
     fig.suptitle(title if f"{frame} frame" in title else f"{title} ({frame} frame)")
     return fig

@@ -49,6 +49,7 @@ and `fig5_<env>.png`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -787,12 +788,32 @@ def to_odom(xy: np.ndarray, odom_to_world: np.ndarray) -> np.ndarray:
     return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
 
 
+FIG5_OBSTACLE_HEIGHT_M = 0.25
+"""Fig. 5 marks the simulator's rocks taller than this (what the robot cannot drive over: the
+constraint-map study's `obstacle_height_m`)."""
+
+
+@functools.lru_cache(maxsize=8)
+def _true_obstacles(env: str, trial: int) -> np.ndarray | None:
+    """(M, 2) world (x, y) of the rocks taller than FIG5_OBSTACLE_HEIGHT_M in the online world
+    of (env, trial), from the simulator (its truth, for the figure only); None where the
+    simulator cannot be imported. Cached per process (a world takes seconds to build)."""
+    try:
+        from arte.sim import make_world
+    except ImportError:  # the marks are optional: no simulator, no marks
+        return None
+    rocks = make_world(env, "online", trial).terrain.rocks
+    pts = [(r.x, r.y) for r in rocks if r.height_m > FIG5_OBSTACLE_HEIGHT_M]
+    return np.asarray(pts, np.float64).reshape(-1, 2)
+
+
 def _fig5(study: _Study, out: Path) -> list[Path]:
     """fig5_<env>.png, in the world frame: for the first trial both the Off and the ARTE run
     finished with their maps, a row per method of the final model's costmap over everything
     the run saw and the planner's map (the fused global costmap it drove on, at the end), each
     with its constraint map, drawn through the run's odom -> world transform at the end; the
-    driven trajectory (truth) and the start and goal in the world frame."""
+    driven trajectory (truth) and the start and goal in the world frame, and the simulator's
+    rocks taller than FIG5_OBSTACLE_HEIGHT_M (the true obstacles) as black crosses."""
     from arte.experiments.figures import MapPanel, costmap_panels
 
     keys = {(s.env, s.method, s.trial): s.key() for s in study.specs}
@@ -804,6 +825,7 @@ def _fig5(study: _Study, out: Path) -> list[Path]:
             if len(files) < 2 or not all(f.is_file() for f in files.values()):
                 continue
             panels = []
+            rocks = _true_obstacles(env, int(trial))
             for m, f in files.items():
                 r = recs[m]
                 assert r is not None
@@ -829,6 +851,8 @@ def _fig5(study: _Study, out: Path) -> list[Path]:
                                 traj,
                                 marks,
                                 to_world,
+                                rocks,
+                                f"rock > {FIG5_OBSTACLE_HEIGHT_M:g} m (truth)",
                             )
                         )
             title = (
