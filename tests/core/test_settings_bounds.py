@@ -29,6 +29,7 @@ from arte.pipeline import ArteConfig
 from arte.planning.field import PlannerConfig
 from arte.planning.global_map import GlobalMapConfig
 from arte.planning.mppi import MPPIConfig
+from arte.planning.navigator import RecoveryConfig
 from arte.ros.node import NodeSettings
 from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, SimConfig, SimRobot
 from arte.sim.probe import ProbeConfig
@@ -38,7 +39,7 @@ NAN, INF = math.nan, math.inf
 CONFIGS = [
     RobotGeometry, GridMapConfig, CostmapConfig, OCLConfig, OfflineConfig, ArteConfig,
     PlannerConfig, GlobalMapConfig, MPPIConfig, PMIConfig, SimRobot, LidarConfig, ImuConfig,
-    OdomConfig, SimConfig, ProbeConfig, NodeSettings, NavigateConfig,
+    OdomConfig, SimConfig, ProbeConfig, NodeSettings, NavigateConfig, RecoveryConfig,
 ]  # fmt: skip
 
 # (config, field, bad value): each must be refused with the field's name in the message
@@ -100,6 +101,15 @@ BAD: list[tuple[type, str, Any]] = [
     (PlannerConfig, "steer_m", 1e9),
     (PlannerConfig, "robot_bias", NAN),
     (PlannerConfig, "weight", INF),
+    (PlannerConfig, "inscribed_radius_m", NAN),
+    (PlannerConfig, "inflation_radius_m", 1e9),
+    (PlannerConfig, "cost_scaling_per_m", -1.0),
+    (PlannerConfig, "unknown_quantile", 2.0),
+    (PlannerConfig, "unknown_floor", NAN),
+    (PlannerConfig, "boundary_xy", ((0.0, 0.0), (1.0, 1.0))),
+    (RecoveryConfig, "max_actions", -1),
+    (RecoveryConfig, "backup_speed_mps", INF),
+    (RecoveryConfig, "grid_hold_s", NAN),
     (GlobalMapConfig, "size_m", 1e5),
     (GlobalMapConfig, "resolution_m", NAN),
     (MPPIConfig, "samples", 10**9),
@@ -137,6 +147,8 @@ BAD: list[tuple[type, str, Any]] = [
     (NavigateConfig, "initial_samples", 10**9),
     (NavigateConfig, "max_time_s", INF),
     (NavigateConfig, "settle_s", NAN),
+    (NavigateConfig, "boundary_margin_m", -1.0),
+    (NavigateConfig, "boundary_xy", ((0.0, 0.0), (1.0, 0.0), (NAN, 1.0))),
 ]
 
 

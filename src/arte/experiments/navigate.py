@@ -130,7 +130,12 @@ class NavigateConfig:
         check_int(owner, "samples_per_replan", self.samples_per_replan, 0, 10**6)
         check_number(owner, "boundary_margin_m", self.boundary_margin_m, lo=0, hi=1e4)
         if self.boundary_xy is not None:  # the planner's checks, on the world-frame polygon
-            replace(self.planner, boundary_xy=self.boundary_xy)
+            try:
+                replace(self.planner, boundary_xy=self.boundary_xy)
+            except ConfigError as e:
+                raise ConfigError(
+                    f"NavigateConfig.boundary_xy (world frame): {e}".replace("PlannerConfig.", "")
+                ) from e
 
     def loop(self, boundary_odom: tuple[tuple[float, float], ...] | None) -> LoopConfig:
         """The navigator's settings, the planner bounded by `boundary_odom` (odometry frame)."""
