@@ -184,3 +184,62 @@ def test_fig5_from_stored_maps_shows_both_costmaps_of_off_and_arte_in_the_world_
     assert planner.obstacles is not None and len(planner.obstacles) > 0
     assert all(p.obstacles is planner.obstacles for p in panels)
     assert "rock" in planner.obstacles_label
+
+
+def test_navigate_trajectory_png_is_in_the_world_frame_with_the_shared_colours(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+):
+    from matplotlib.figure import Figure
+
+    from arte.core.types import ImuBatch, Pose
+    from arte.experiments.navigate import NavigationResult, write_navigation
+
+    yaw = 0.3
+    o2w = Pose((4.0, -2.0, 0.0), (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)))
+    imu = ImuBatch(np.zeros(1), np.zeros((1, 3), np.float32), np.zeros((1, 3), np.float32))
+    traj = np.array([[4.0, -2.0], [6.0, 0.0], [8.0, 1.0]])
+    res = NavigationResult(
+        False, "timeout", "timed out", 10.0, 5.0, 3.0, 0, 0, 0, 0, 0, {}, [], {}, {},
+        traj, traj - (4.0, -2.0), imu, _costmap(), o2w, {}, (8.0, 1.0), (4.0, -2.0),
+    )  # fmt: skip
+    seen: list[Figure] = []
+    real = Figure.savefig
+
+    def spy(self, *args, **kwargs):
+        seen.append(self)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
+    paths = write_navigation(res, tmp_path)
+    assert paths["png"].read_bytes()[:4] == b"\x89PNG"
+    (fig,) = seen
+    ax = fig.axes[0]
+    assert "world frame" in ax.get_xlabel() and "world frame" in ax.get_ylabel()
+    cost_im, lethal_im = ax.get_images()
+    assert np.allclose(cost_im.get_cmap()(np.nan), UNKNOWN_RGBA)
+    assert np.allclose(lethal_im.get_cmap()(1.0), LETHAL_RGBA)
+
+
+def test_the_demos_world_previews_name_the_world_frame(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+):
+    from matplotlib.figure import Figure
+
+    from arte.sim import make_world
+    from arte.sim.preview import draw_preview
+
+    seen: list[Figure] = []
+    real = Figure.savefig
+
+    def spy(self, *args, **kwargs):
+        seen.append(self)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
+    out = draw_preview(make_world("env2", "online", 0), tmp_path / "env_online.png")
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    (fig,) = seen
+    maps = [a for a in fig.axes if a.get_xlabel()]  # the two maps (colour bars have none)
+    assert len(maps) == 2
+    for ax in maps:
+        assert "world frame" in ax.get_xlabel() and "world frame" in ax.get_ylabel()
