@@ -122,8 +122,9 @@ class Navigator:
         seed: the planner's and the tracker's seed.
 
     Attributes:
-        replans, no_path, robot_on_invalid: counts (replans done; track decisions without a
-            path; track decisions with the robot on an invalid cell).
+        replans, no_path, robot_on_invalid: counts (replans done; track decisions without an
+            RRTx path; track decisions with the robot on an invalid cell even after clearing
+            its footprint).
         recovery: counts of the recovery's actions (footprint_clears, cells_cleared; grid_plans:
             grid solves, grid_cycles: track decisions on a grid path; backups, spins, time_s:
             in motions; exhausted: the motion budget was spent while still needed).
