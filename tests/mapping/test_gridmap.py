@@ -177,7 +177,12 @@ def test_incremental_layers_equal_a_full_recompute(steps: list[tuple[float, floa
         rng = np.random.default_rng(seed)
         lo_x, lo_y = rng.uniform(-1, 0.5, 2)
         patch = (cx + lo_x, cx + lo_x + 0.5, cy + lo_y, cy + lo_y + 0.5)
-        gmap.insert(sample_surface(bumpy, int(rng.integers(0, 400)), patch, rng, 0.01))
+        gmap.insert(
+            sample_surface(bumpy, int(rng.integers(0, 400)), patch, rng, 0.01),
+            origin=(cx + rng.uniform(-0.5, 0.5), cy, 0.5),  # rays: the constraint evidence
+        )
+        if seed % 3 == 0:
+            gmap.mark_traversed((cx, cy, float(rng.uniform(-3, 3))), (0.6, 0.4))
         inc = gmap.layers()
         ref = GridMap(cfg)
         ref.load_state_dict(gmap.state_dict())
@@ -187,6 +192,9 @@ def test_incremental_layers_equal_a_full_recompute(steps: list[tuple[float, floa
         for name in ("elevation", "roughness", "count", "max_height", "height"):
             assert np.array_equal(inc[name], full[name], equal_nan=True), name
         assert np.allclose(inc.slope, full.slope, atol=1e-5, rtol=0, equal_nan=True)
+        for name in ("pass_through", "near_returns", "scans", "traversed"):
+            assert np.array_equal(inc[name], full[name]), name
+        _assert_same_constraint(gmap, inc, ref, full)
 
 
 def _assert_incremental_is_whole(gmap: GridMap) -> None:
@@ -199,6 +207,15 @@ def _assert_incremental_is_whole(gmap: GridMap) -> None:
     assert np.array_equal(np.isnan(inc.slope), np.isnan(full.slope)), "slope defined in one only"
     assert np.allclose(inc.slope, full.slope, atol=1e-5, rtol=0, equal_nan=True)
     assert np.array_equal(gmap.nature_cost(inc), ref.nature_cost(full))
+    _assert_same_constraint(gmap, inc, ref, full)
+
+
+def _assert_same_constraint(gmap, inc, ref, full) -> None:  # type: ignore[no-untyped-def]
+    """Equal lethal masks, but where a slope lies within float32 rounding of the solid test's
+    threshold (the two slopes agree to 1e-5 rad, not bit for bit)."""
+    differ = gmap.constraint_mask(inc) != ref.constraint_mask(full)
+    edge = np.abs(inc.slope - gmap.config.solid_max_slope_rad) < 1e-4
+    assert not (differ & ~edge).any()
 
 
 _cloud = st.tuples(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numba
 import numpy as np
@@ -30,6 +30,10 @@ class MappingBenchResult:
     layers_ms_1thread: float
     scan_layers_ms: float
     scan_points: int
+    scan_insert_ms: float
+    """One scan's insert with its origin: points and the constraint evidence (rays walked)."""
+    scan_insert_height_ms: float
+    """The same with the height rule (`constraint="height"`: no evidence kept)."""
     cpu_count: int
 
     def to_dict(self) -> dict[str, float | int]:
@@ -81,22 +85,28 @@ def run(points: int = 1_000_000, runs: int = 5, seed: int = 0) -> MappingBenchRe
         layers_1 = time_runs(layers, max(runs, 10))
         # The loop's case: one 16 x 1024 scan arrives, only what it touched is recomputed.
         terrain = DemoTerrain(seed)
-        scans = [
-            scan_heightfield(
-                terrain,
-                Pose.from_xyz_rpy(x, 0.0, float(terrain(np.array([x]), np.array([0.0]))[0]) + 0.6),
-                LidarModel(),
-                rng,
-            )
+        poses = [
+            Pose.from_xyz_rpy(x, 0.0, float(terrain(np.array([x]), np.array([0.0]))[0]) + 0.6)
             for x in np.linspace(-1.0, 1.0, max(runs, 10) + 1)
         ]
+        scans = [scan_heightfield(terrain, p, LidarModel(), rng) for p in poses]
         scan_s = []
-        for i, scan in enumerate(scans):
-            gmap.insert(scan)
+        insert_scan_s = []
+        for i, (scan, pose) in enumerate(zip(scans, poses, strict=True)):
             t0 = time.perf_counter()
+            gmap.insert(scan, origin=pose.position)
+            t1 = time.perf_counter()
             layers(refresh=False)
             if i:  # the first is a warm-up
-                scan_s.append(time.perf_counter() - t0)
+                scan_s.append(time.perf_counter() - t1)
+                insert_scan_s.append(t1 - t0)
+        plain = GridMap(replace(config, constraint="height"))
+        insert_height_s = []
+        for i, (scan, pose) in enumerate(zip(scans, poses, strict=True)):
+            t0 = time.perf_counter()
+            plain.insert(scan, origin=pose.position)
+            if i:
+                insert_height_s.append(time.perf_counter() - t0)
     finally:
         numba.set_num_threads(threads)
     pps = points / float(np.median(insert_s))
@@ -113,5 +123,7 @@ def run(points: int = 1_000_000, runs: int = 5, seed: int = 0) -> MappingBenchRe
         layers_ms_1thread=float(np.median(layers_1)) * 1e3,
         scan_layers_ms=float(np.median(scan_s)) * 1e3,
         scan_points=int(np.median([len(sc) for sc in scans])),
+        scan_insert_ms=float(np.median(insert_scan_s)) * 1e3,
+        scan_insert_height_ms=float(np.median(insert_height_s)) * 1e3,
         cpu_count=os.cpu_count() or 1,
     )

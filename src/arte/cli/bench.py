@@ -47,6 +47,12 @@ def mapping(
         f"  the same after one scan ({res.scan_points:,} points), incremental, 1 thread (ms)",
         f"{res.scan_layers_ms:.2f}",
     )
+    t.add_row(
+        "  that scan's insert with its rays (constraint evidence, ms)", f"{res.scan_insert_ms:.2f}"
+    )
+    t.add_row(
+        "  that scan's insert, height rule (no evidence, ms)", f"{res.scan_insert_height_ms:.2f}"
+    )
     console.print(t, width=100)
 
 

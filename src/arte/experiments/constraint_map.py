@@ -7,13 +7,16 @@ LiDAR frame, the extrinsic; footprint supervision on the odometry pose), and eve
 reads the truth (the terrain's rocks and vegetation, `odom_to_world`); nothing of it feeds the
 map.
 
-- **Obstacle**: a rock taller than `obstacle_height_m` (default the lethal height, 0.25 m):
-  what the robot cannot drive over. Its footprint is the terrain's rock nodes (height above the
-  ground > 3 cm) within 1.2 radii of its centre (the dome's outer support).
+- **Obstacle**: a rock at least `obstacle_height_m` tall (0.2 m: the Husky's wheels climb about
+  0.2 m and its body clears 0.13 m; every rock of the rock fields is 0.2-0.5 m, the trail
+  stones 3-7 cm are not obstacles). Its footprint is the terrain's rock nodes (height above
+  the ground > 3 cm) within 1.2 radii of its centre (the dome's outer support).
 - **Precision**: of all lethal area, summed over the snapshots, the fraction whose cell centre
-  lies within `margin_m` (0.3 m) of an obstacle's footprint.
-- **Recall**: of the obstacles whose centre lies within `near_path_m` (5 m) of the driven path,
-  the fraction with a lethal cell on their footprint (grown by one cell, 5 cm) in the snapshot
+  lies within `margin_m` (0.3 m) of an obstacle's footprint. Also reported against the rocks
+  taller than `recall_height_m` only (`precision_tall`: a 0.2-0.25 m rock counts as free).
+- **Recall**: of the rocks taller than `recall_height_m` (the lethal height, 0.25 m: those the
+  map is meant to mark) whose centre lies within `near_path_m` (5 m) of the driven path, the
+  fraction with a lethal cell on their footprint (grown by one cell, 5 cm) in the snapshot
   nearest the robot's closest approach.
 
 `run_study` writes `<out>/constraint_map.json` and `<out>/constraint_map.md`
@@ -67,6 +70,7 @@ class RunResult:
     lethal_m2: float
     """Lethal area summed over the snapshots."""
     near_obstacle_m2: float
+    near_tall_m2: float
     on_vegetation_m2: float
     obstacles_near_path: int
     obstacles_detected: int
@@ -79,6 +83,10 @@ class RunResult:
         return self.near_obstacle_m2 / self.lethal_m2 if self.lethal_m2 > 0 else math.nan
 
     @property
+    def precision_tall(self) -> float:
+        return self.near_tall_m2 / self.lethal_m2 if self.lethal_m2 > 0 else math.nan
+
+    @property
     def recall(self) -> float:
         n = self.obstacles_near_path
         return self.obstacles_detected / n if n else math.nan
@@ -86,19 +94,20 @@ class RunResult:
     def to_json(self) -> dict[str, object]:
         d = asdict(self)
         d["precision"] = self.precision
+        d["precision_tall"] = self.precision_tall
         d["recall"] = self.recall
         return d
 
 
 def _obstacle_distance(terrain, rocks, obstacle_height_m: float):  # type: ignore[no-untyped-def]
     """(distance to the nearest obstacle node per terrain node, metres; obstacle id per node,
-    -1 elsewhere) on the terrain's node grid."""
+    -1 elsewhere) on the terrain's node grid; obstacles: rocks at least `obstacle_height_m`."""
     rock_h = np.asarray(terrain.rock_height_m)
     shape = rock_h.shape
     owner = np.full(shape, -1, np.int64)
     res = float(terrain.params.resolution_m)
     for q, rock in enumerate(rocks):
-        if rock.height_m <= obstacle_height_m:
+        if rock.height_m < obstacle_height_m:
             continue
         reach = 1.2 * rock.radius_m + res
         xs = np.arange(rock.x - reach, rock.x + reach + res / 2, res / 2)
@@ -121,7 +130,8 @@ def measure_run(
     map_config: GridMapConfig | None = None,
     condition: str = "online",
     snapshot_every: int = 5,
-    obstacle_height_m: float = 0.25,
+    obstacle_height_m: float = 0.2,
+    recall_height_m: float = 0.25,
     margin_m: float = 0.3,
     near_path_m: float = 5.0,
     max_time_s: float = 150.0,
@@ -137,13 +147,14 @@ def measure_run(
     arte = _MapOnly(cfg)
     terrain = world.terrain
     rocks = list(terrain.rocks)
-    dist, owner = _obstacle_distance(terrain, rocks, obstacle_height_m)
+    dist, _ = _obstacle_distance(terrain, rocks, obstacle_height_m)
+    dist_tall, owner = _obstacle_distance(terrain, rocks, recall_height_m + 1e-9)
     veg = np.asarray(terrain.vegetation)
     res = cfg.map.resolution_m
     cell_m2 = res * res
     snaps: list[np.ndarray] = []  # world (x, y) of the lethal cells
     snap_xy: list[tuple[float, float]] = []  # robot (world) at each snapshot
-    totals = {"lethal": 0.0, "near": 0.0, "veg": 0.0}
+    totals = {"lethal": 0.0, "near": 0.0, "tall": 0.0, "veg": 0.0}
     count = [0]
 
     def on_scan(_: PointCloud) -> None:
@@ -161,6 +172,7 @@ def measure_run(
             r, c = terrain.nearest_index(xy[:, 0], xy[:, 1])
             totals["lethal"] += xy.shape[0] * cell_m2
             totals["near"] += float((dist[r, c] <= margin_m).sum()) * cell_m2
+            totals["tall"] += float((dist_tall[r, c] <= margin_m).sum()) * cell_m2
             totals["veg"] += float((veg[r, c] >= 0).sum()) * cell_m2
 
     t0 = time.perf_counter()
@@ -175,7 +187,7 @@ def measure_run(
     n_near = n_found = 0
     missed: list[dict[str, float]] = []
     for q, rock in enumerate(rocks):
-        if rock.height_m <= obstacle_height_m or not (owner == q).any() or path.size == 0:
+        if rock.height_m <= recall_height_m or not (owner == q).any() or path.size == 0:
             continue
         d = np.hypot(path[:, 0] - rock.x, path[:, 1] - rock.y)
         k = int(np.argmin(d))
@@ -213,6 +225,7 @@ def measure_run(
         snapshots=len(snaps),
         lethal_m2=round(totals["lethal"], 4),
         near_obstacle_m2=round(totals["near"], 4),
+        near_tall_m2=round(totals["tall"], 4),
         on_vegetation_m2=round(totals["veg"], 4),
         obstacles_near_path=n_near,
         obstacles_detected=n_found,
@@ -232,12 +245,14 @@ def summarise(results: Sequence[RunResult]) -> dict[str, dict[str, float]]:
     for name, rs in groups.items():
         lethal = sum(r.lethal_m2 for r in rs)
         near = sum(r.near_obstacle_m2 for r in rs)
+        tall = sum(r.near_tall_m2 for r in rs)
         veg = sum(r.on_vegetation_m2 for r in rs)
         n = sum(r.obstacles_near_path for r in rs)
         found = sum(r.obstacles_detected for r in rs)
         out[name] = {
             "runs": len(rs),
             "precision": near / lethal if lethal > 0 else math.nan,
+            "precision_tall": tall / lethal if lethal > 0 else math.nan,
             "recall": found / n if n else math.nan,
             "lethal_m2_per_snapshot": lethal / max(1, sum(r.snapshots for r in rs)),
             "on_vegetation": veg / lethal if lethal > 0 else math.nan,
@@ -255,17 +270,19 @@ def _report(results: Sequence[RunResult], summary: dict[str, dict[str, float]], 
         "",
         f"Command: `{cmd}`",
         "",
-        "Precision: lethal area within 0.3 m of a rock taller than 0.25 m (summed over the "
-        "snapshots). Recall: such rocks within 5 m of the driven path that are lethal when the "
-        "robot passes closest. See docs/constraint_map.md.",
+        "Precision: lethal area within 0.3 m of a rock the robot cannot drive over (>= 0.2 m; "
+        "'tall': > 0.25 m only), summed over the snapshots. Recall: rocks taller than 0.25 m "
+        "within 5 m of the driven path that are lethal when the robot passes closest. See "
+        "docs/constraint_map.md.",
         "",
-        "| group | runs | precision | recall (found / near path) | lethal m² per snapshot "
-        "| on vegetation | insert ms | layers ms |",
-        "|---|---|---|---|---|---|---|---|",
+        "| group | runs | precision | precision (tall) | recall (found / near path) "
+        "| lethal m² per snapshot | on vegetation | insert ms | layers ms |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, s in summary.items():
         lines.append(
-            f"| {name} | {s['runs']} | {s['precision']:.3f} | {s['recall']:.3f} "
+            f"| {name} | {s['runs']} | {s['precision']:.3f} | {s['precision_tall']:.3f} "
+            f"| {s['recall']:.3f} "
             f"({s['obstacles_detected']}/{s['obstacles_near_path']}) "
             f"| {s['lethal_m2_per_snapshot']:.2f} | {s['on_vegetation']:.3f} "
             f"| {s['map_insert_ms']:.2f} | {s['map_layers_ms']:.2f} |"

@@ -70,8 +70,12 @@ class GridMapConfig:
             no free-space evidence: the return's own surface lies there; metres.
         ray_top_margin_m: a ray passes through a cell's column when it runs at least this far
             below the highest return of the cell; metres.
-        permeable_fraction: a cell whose rays passing below its top make at least this
-            fraction of its rays (passes / (passes + returns)) is permeable: not lethal.
+        permeable_fraction: a cell is permeable (not lethal) when the rays passing below the
+            tops of the cells within `permeable_radius_m` make at least this fraction of
+            their rays (passes / (passes + returns)), and there is at least one.
+        permeable_radius_m: half-side of that window, metres (0.1 m: 5 x 5 cells, the size
+            of a tuft of foliage; a ray seldom crosses a tuft's own cells below their tops,
+            but often its neighbours').
         confirm_range_m: returns from within this range of the LiDAR confirm a cell; metres.
         confirm_min_returns: near returns that confirm a cell.
         confirm_min_scans: or scans with a return in the cell that confirm it (from any range).
@@ -79,7 +83,7 @@ class GridMapConfig:
             covered a cell, that make a driven-over cell lethal again (strong new evidence).
 
     Limits (docs/settings.md): the layers of `cells`² cells (`GRID_BYTES_PER_CELL` each) must
-    fit in `arte.core.limits.MAX_MEMORY_BYTES` (4 GiB: 4511 cells a side, 225.6 m at 0.05 m);
+    fit in `arte.core.limits.MAX_MEMORY_BYTES` (4 GiB: 4161 cells a side, 208.1 m at 0.05 m);
     resolution at most 10 m; the z bands, heights and the ground radius at most 1 km;
     slopes at most pi/2 (or inf where allowed); point counts at most 10**6.
     """
@@ -101,7 +105,8 @@ class GridMapConfig:
     ray_stride: int = 4
     ray_end_skip_m: float = 0.15
     ray_top_margin_m: float = 0.05
-    permeable_fraction: float = 0.25
+    permeable_fraction: float = 0.01
+    permeable_radius_m: float = 0.1
     confirm_range_m: float = 6.0
     confirm_min_returns: int = 3
     confirm_min_scans: int = 20
@@ -188,6 +193,7 @@ class GridMapConfig:
         check_number(owner, "ray_top_margin_m", self.ray_top_margin_m, lo=0, hi=1000.0)
         check_number(owner, "permeable_fraction", self.permeable_fraction, lo=0, lo_open=True,
                      hi=1.0)  # fmt: skip
+        check_number(owner, "permeable_radius_m", self.permeable_radius_m, lo=0, hi=10.0)
         check_number(owner, "confirm_range_m", self.confirm_range_m, lo=0, hi=MAX_LENGTH_M)
         for name in ("confirm_min_returns", "confirm_min_scans", "traversed_min_returns"):
             check_int(owner, name, getattr(self, name), 1, 10**6)
@@ -202,6 +208,11 @@ class GridMapConfig:
     def cells(self) -> int:
         """Cells per side."""
         return int(round(self.size_m / self.resolution_m))
+
+    @property
+    def permeable_radius_cells(self) -> int:
+        """Half-side of the permeability window in cells."""
+        return int(round(self.permeable_radius_m / self.resolution_m))
 
     @property
     def ground_radius_cells(self) -> int:

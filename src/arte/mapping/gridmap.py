@@ -582,9 +582,10 @@ def constraint_mask(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.
 
     "height": `height_rule`. "evidence" (default): the cells of the height rule that the rays,
     the ranges and the robot do not clear. A tall cell is lethal only if
-    - it is not permeable: rays passing its column below its top make less than
-      `permeable_fraction` of its rays (passes / (passes + returns); a shrub lets rays through
-      to what lies behind and under it, a rock stops them);
+    - it is not permeable: over the cells within `permeable_radius_m` (about a tuft of
+      foliage), the rays passing their columns below their tops are none, or less than
+      `permeable_fraction` of their rays (passes / (passes + returns)): foliage lets rays
+      through to what lies behind and under it, a rock stops every one;
     - it is confirmed: `confirm_min_returns` returns from within `confirm_range_m`, or returns
       in `confirm_min_scans` scans (one far return of a sparse LiDAR is weak evidence);
     - the robot's body has not driven over it, or `traversed_min_returns` near returns came
@@ -594,14 +595,34 @@ def constraint_mask(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.
     if config.constraint == "height":
         return tall
     with np.errstate(invalid="ignore", divide="ignore"):
-        passes = layers.pass_through
-        permeable = passes >= config.permeable_fraction * (passes + layers.count)
+        k = config.permeable_radius_cells
+        passes = box_sum(layers.pass_through, k)
+        permeable = (passes > 0) & (
+            passes >= config.permeable_fraction * (passes + box_sum(layers.count, k))
+        )
         near = layers.near_returns
         confirmed = (near >= config.confirm_min_returns) | (
             layers.scans >= config.confirm_min_scans
         )
         cleared = layers.traversed & (near < config.traversed_min_returns)
-    return tall & ~(permeable & (passes > 0)) & confirmed & ~cleared
+    return tall & ~permeable & confirmed & ~cleared
+
+
+def box_sum(layer: np.ndarray, radius_cells: int) -> np.ndarray:
+    """(H, W) float64: the sum of `layer` over the (2r+1)² window around each cell (cells
+    beyond the edge count 0; NaN counts 0). Summed area table: O(1) a cell."""
+    a = np.nan_to_num(np.asarray(layer, dtype=np.float64), nan=0.0)
+    r = int(radius_cells)
+    if r <= 0:
+        return a
+    h, w = a.shape
+    sat = np.zeros((h + 1, w + 1))
+    np.cumsum(np.cumsum(a, axis=0), axis=1, out=sat[1:, 1:])
+    i0 = np.clip(np.arange(h) - r, 0, h)
+    i1 = np.clip(np.arange(h) + r + 1, 0, h)
+    j0 = np.clip(np.arange(w) - r, 0, w)
+    j1 = np.clip(np.arange(w) + r + 1, 0, w)
+    return sat[i1][:, j1] - sat[i0][:, j1] - sat[i1][:, j0] + sat[i0][:, j0]
 
 
 def height_rule(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.bool_]:
