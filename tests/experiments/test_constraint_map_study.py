@@ -15,7 +15,7 @@ def test_scoring_on_a_short_drive(tmp_path) -> None:  # type: ignore[no-untyped-
     assert r.scans > 10 and r.snapshots >= 5
     assert 0.0 <= r.near_tall_m2 <= r.near_obstacle_m2 <= r.lethal_m2
     assert r.on_vegetation_m2 <= r.lethal_m2
-    assert 0 <= r.obstacles_detected <= r.obstacles_near_path
+    assert 0 <= r.obstacles_detected_strict <= r.obstacles_detected <= r.obstacles_near_path
     s = summarise([r, r])
     assert s["all"]["runs"] == 2 and s["env1"]["obstacles_near_path"] == 2 * r.obstacles_near_path
     if r.lethal_m2 > 0:
@@ -25,11 +25,12 @@ def test_scoring_on_a_short_drive(tmp_path) -> None:  # type: ignore[no-untyped-
 def test_summary_pools_area_and_obstacles() -> None:
     def run(env: str, lethal: float, near: float, n: int, found: int) -> RunResult:
         return RunResult(env, 0, "direct", "evidence", "goal", 1.0, 1.0, 10, 2, lethal, near,
-                         near, 0.0, n, found)  # fmt: skip
+                         near, 0.0, n, found, found - 1)  # fmt: skip
 
     s = summarise([run("a", 1.0, 1.0, 2, 2), run("a", 3.0, 0.0, 2, 1)])
     assert s["a"]["precision"] == pytest.approx(0.25)
     assert s["a"]["recall"] == pytest.approx(0.75)
+    assert s["a"]["recall_strict"] == pytest.approx(0.25)
 
 
 @pytest.mark.slow

@@ -16,8 +16,10 @@ map.
   taller than `recall_height_m` only (`precision_tall`: a 0.2-0.25 m rock counts as free).
 - **Recall**: of the rocks taller than `recall_height_m` (the lethal height, 0.25 m: those the
   map is meant to mark) whose centre lies within `near_path_m` (5 m) of the driven path, the
-  fraction with a lethal cell on their footprint (grown by one cell, 5 cm) in the snapshot
-  nearest the robot's closest approach.
+  fraction with a lethal cell on their footprint (grown by one cell, 5 cm) in a snapshot taken
+  within `recall_window_m` (1 m, about 1 s of driving) of the robot's closest approach. (The
+  snapshot nearest the closest approach alone, `recall_strict`, misses rocks beside the start:
+  there the map is half a second old.)
 
 `run_study` writes `<out>/constraint_map.json` and `<out>/constraint_map.md`
 (`arte experiment constraint-map`, docs/constraint_map.md).
@@ -74,6 +76,7 @@ class RunResult:
     on_vegetation_m2: float
     obstacles_near_path: int
     obstacles_detected: int
+    obstacles_detected_strict: int
     missed: list[dict[str, float]] = field(default_factory=list)
     map_insert_ms: float = math.nan
     map_layers_ms: float = math.nan
@@ -134,6 +137,7 @@ def measure_run(
     recall_height_m: float = 0.25,
     margin_m: float = 0.3,
     near_path_m: float = 5.0,
+    recall_window_m: float = 1.0,
     max_time_s: float = 150.0,
 ) -> RunResult:
     """Drive `route` of `env` (seed `seed`) and score the constraint map (module docstring)."""
@@ -184,7 +188,7 @@ def measure_run(
     # Recall: the obstacles near the path, each in the snapshot nearest its closest approach.
     path = np.array([p.position[:2] for p in log.poses], np.float64)
     sxy = np.array(snap_xy, np.float64).reshape(-1, 2)
-    n_near = n_found = 0
+    n_near = n_found = n_strict = 0
     missed: list[dict[str, float]] = []
     for q, rock in enumerate(rocks):
         if rock.height_m <= recall_height_m or not (owner == q).any() or path.size == 0:
@@ -194,13 +198,17 @@ def measure_run(
         if d[k] > near_path_m or sxy.size == 0:
             continue
         n_near += 1
-        s = int(np.argmin(np.hypot(sxy[:, 0] - path[k, 0], sxy[:, 1] - path[k, 1])))
-        xy = snaps[s]
-        hit = False
-        if xy.size:
-            near = np.hypot(xy[:, 0] - rock.x, xy[:, 1] - rock.y) <= 1.2 * rock.radius_m + res
-            hit = bool(near.any())
-        if hit:
+        gap = np.hypot(sxy[:, 0] - path[k, 0], sxy[:, 1] - path[k, 1])
+        nearest = int(np.argmin(gap))
+
+        def lethal_on(s: int, rock: object = rock) -> bool:
+            xy = snaps[s]
+            d = np.hypot(xy[:, 0] - rock.x, xy[:, 1] - rock.y)  # type: ignore[attr-defined]
+            return bool(xy.size) and bool((d <= 1.2 * rock.radius_m + res).any())  # type: ignore[attr-defined]
+
+        window = [s for s in np.flatnonzero(gap <= recall_window_m)] or [nearest]
+        n_strict += lethal_on(nearest)
+        if any(lethal_on(int(s)) for s in window):
             n_found += 1
         else:
             missed.append(
@@ -229,6 +237,7 @@ def measure_run(
         on_vegetation_m2=round(totals["veg"], 4),
         obstacles_near_path=n_near,
         obstacles_detected=n_found,
+        obstacles_detected_strict=n_strict,
         missed=missed,
         map_insert_ms=round(timings["map_insert"].mean, 3),
         map_layers_ms=round(timings["map_layers"].mean, 3),
@@ -249,15 +258,18 @@ def summarise(results: Sequence[RunResult]) -> dict[str, dict[str, float]]:
         veg = sum(r.on_vegetation_m2 for r in rs)
         n = sum(r.obstacles_near_path for r in rs)
         found = sum(r.obstacles_detected for r in rs)
+        strict = sum(r.obstacles_detected_strict for r in rs)
         out[name] = {
             "runs": len(rs),
             "precision": near / lethal if lethal > 0 else math.nan,
             "precision_tall": tall / lethal if lethal > 0 else math.nan,
             "recall": found / n if n else math.nan,
+            "recall_strict": strict / n if n else math.nan,
             "lethal_m2_per_snapshot": lethal / max(1, sum(r.snapshots for r in rs)),
             "on_vegetation": veg / lethal if lethal > 0 else math.nan,
             "obstacles_near_path": n,
             "obstacles_detected": found,
+            "obstacles_detected_strict": strict,
             "map_insert_ms": float(np.mean([r.map_insert_ms for r in rs])),
             "map_layers_ms": float(np.mean([r.map_layers_ms for r in rs])),
         }
@@ -276,15 +288,16 @@ def _report(results: Sequence[RunResult], summary: dict[str, dict[str, float]], 
         "docs/constraint_map.md.",
         "",
         "| group | runs | precision | precision (tall) | recall (found / near path) "
-        "| lethal m² per snapshot | on vegetation | insert ms | layers ms |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| recall, nearest snapshot | lethal m² per snapshot | on vegetation | insert ms "
+        "| layers ms |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, s in summary.items():
         lines.append(
             f"| {name} | {s['runs']} | {s['precision']:.3f} | {s['precision_tall']:.3f} "
             f"| {s['recall']:.3f} "
             f"({s['obstacles_detected']}/{s['obstacles_near_path']}) "
-            f"| {s['lethal_m2_per_snapshot']:.2f} | {s['on_vegetation']:.3f} "
+            f"| {s['recall_strict']:.3f} | {s['lethal_m2_per_snapshot']:.2f} | {s['on_vegetation']:.3f} "
             f"| {s['map_insert_ms']:.2f} | {s['map_layers_ms']:.2f} |"
         )
     lines += [

@@ -103,7 +103,7 @@ class GridMapConfig:
     solid_min_points: int = 3
     constraint: str = "evidence"
     ray_stride: int = 4
-    ray_end_skip_m: float = 0.15
+    ray_end_skip_m: float = 0.05
     ray_top_margin_m: float = 0.05
     permeable_fraction: float = 0.01
     permeable_radius_m: float = 0.1
