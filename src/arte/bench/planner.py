@@ -158,8 +158,8 @@ def table2_maps_first_solve(
     `maps_dir/*.npz` of a Table II store, from its start to its goal, against the grid
     optimum on the same field. Maps where the grid finds no path (the end-of-run map may wall
     the start in) or the start or goal is invalid are left out."""
+    from arte.core.costmap import load_costmap, to_odom
     from arte.core.errors import InputError
-    from arte.experiments.table2 import load_costmap, to_odom
 
     _warm_up()
     out = []

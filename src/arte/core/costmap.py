@@ -5,6 +5,8 @@ it, and neither needs the other."""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,3 +121,39 @@ class Costmap:
         cost = (np.where(unknown | lethal, 0, occ) / OCC_FREE_MAX).astype(np.float32)
         cost[lethal] = 1.0
         return cls(spec, cost, unknown.astype(np.float32), lethal, unknown)
+
+
+def costmap_arrays(prefix: str, cm: Costmap) -> dict[str, np.ndarray]:
+    """`cm` as named arrays for an `.npz` holding several costmaps (a Table II run's
+    `maps/<key>.npz`: "final" and "planner"): `<prefix>_cost`, `_uncertainty` (float16),
+    `_lethal`, `_unknown` (bool), `_grid` (resolution, rows, cols, origin x, origin y)."""
+    return {
+        f"{prefix}_cost": cm.cost.astype(np.float16),
+        f"{prefix}_uncertainty": cm.uncertainty.astype(np.float16),
+        f"{prefix}_lethal": cm.lethal,
+        f"{prefix}_unknown": cm.unknown,
+        f"{prefix}_grid": np.array(
+            [cm.spec.resolution_m, *cm.spec.shape, *cm.spec.origin_xy], np.float64
+        ),
+    }
+
+
+def load_costmap(z: Mapping[str, np.ndarray], prefix: str) -> Costmap:
+    """The costmap `prefix` of arrays `costmap_arrays` wrote (an opened `.npz` or a dict)."""
+    res, rows, cols, x0, y0 = (float(v) for v in z[f"{prefix}_grid"])
+    spec = GridSpec(res, (int(rows), int(cols)), (x0, y0))
+    return Costmap(
+        spec,
+        z[f"{prefix}_cost"].astype(np.float32),
+        z[f"{prefix}_uncertainty"].astype(np.float32),
+        z[f"{prefix}_lethal"].astype(bool),
+        z[f"{prefix}_unknown"].astype(bool),
+    )
+
+
+def to_odom(xy: npt.ArrayLike, odom_to_world: npt.ArrayLike) -> np.ndarray:
+    """(N, 2) world points into the odometry frame of (x, y, yaw) `odom_to_world`."""
+    x, y, yaw = (float(v) for v in np.asarray(odom_to_world).reshape(3))
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = np.asarray(xy, np.float64).reshape(-1, 2) - (x, y)
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])

@@ -63,6 +63,7 @@ from typing import Any
 
 import numpy as np
 
+from arte.core.costmap import costmap_arrays, load_costmap
 from arte.core.errors import ConfigError, InputError
 from arte.core.io import atomic_write, atomic_write_text
 from arte.core.limits import (
@@ -317,34 +318,6 @@ def model_accuracy(arte: Any, data: Any, bins: Any) -> dict[str, Any]:
     }
 
 
-def _costmap_arrays(prefix: str, cm: Any) -> dict[str, np.ndarray]:
-    return {
-        f"{prefix}_cost": cm.cost.astype(np.float16),
-        f"{prefix}_uncertainty": cm.uncertainty.astype(np.float16),
-        f"{prefix}_lethal": cm.lethal,
-        f"{prefix}_unknown": cm.unknown,
-        f"{prefix}_grid": np.array(
-            [cm.spec.resolution_m, *cm.spec.shape, *cm.spec.origin_xy], np.float64
-        ),
-    }
-
-
-def load_costmap(z: Mapping[str, np.ndarray], prefix: str) -> Any:
-    """The costmap `prefix` ("final" or "planner") of a run's `maps/<key>.npz`."""
-    from arte.core.costmap import Costmap
-    from arte.core.types import GridSpec
-
-    res, rows, cols, x0, y0 = (float(v) for v in z[f"{prefix}_grid"])
-    spec = GridSpec(res, (int(rows), int(cols)), (x0, y0))
-    return Costmap(
-        spec,
-        z[f"{prefix}_cost"].astype(np.float32),
-        z[f"{prefix}_uncertainty"].astype(np.float32),
-        z[f"{prefix}_lethal"].astype(bool),
-        z[f"{prefix}_unknown"].astype(bool),
-    )
-
-
 def run_table2(
     spec: Table2Spec, progress: Callable[[str, float, float], None] | None = None
 ) -> Result:
@@ -462,8 +435,8 @@ def run_table2(
     if spec.out_dir is not None:
         o2w = res.odom_to_world
         arrays = {
-            **_costmap_arrays("final", final),
-            **_costmap_arrays("planner", res.costmap),
+            **costmap_arrays("final", final),
+            **costmap_arrays("planner", res.costmap),
             "true_xy": res.true_xy,
             "odom_xy": res.odom_xy,
             "odom_to_world": np.array([o2w.position[0], o2w.position[1], o2w.yaw_rad]),
@@ -778,14 +751,6 @@ def _paired_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
 def _constant(text: str) -> Callable[[object], str]:
     """A cell label that names a row whatever its cell."""
     return lambda _cell: text
-
-
-def to_odom(xy: np.ndarray, odom_to_world: np.ndarray) -> np.ndarray:
-    """(N, 2) world points into the odometry frame of (x, y, yaw) `odom_to_world`."""
-    x, y, yaw = (float(v) for v in odom_to_world)
-    c, s = math.cos(yaw), math.sin(yaw)
-    d = np.asarray(xy, np.float64).reshape(-1, 2) - (x, y)
-    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
 
 
 FIG5_OBSTACLE_HEIGHT_M = 0.25
