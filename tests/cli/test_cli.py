@@ -55,7 +55,10 @@ def test_bench_mapping_json() -> None:
     res = runner.invoke(app, ["bench", "mapping", "--points", "20000", "--runs", "2", "--json"])
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)
-    for key in ("points_per_s", "reference_points_per_s", "ratio", "layers_ms"):
+    for key in (
+        "points_per_s", "reference_points_per_s", "ratio", "layers_ms", "scan_insert_ms",
+        "scan_insert_height_ms",
+    ):  # fmt: skip
         assert out[key] > 0, key
     assert out["ratio"] == out["points_per_s"] / out["reference_points_per_s"]
 

@@ -224,3 +224,20 @@ def test_bad_inputs_and_settings_raise() -> None:
         GridMapConfig(permeable_fraction=0.0)
     with pytest.raises(ConfigError, match="ray_stride"):
         GridMapConfig(ray_stride=0)
+
+
+@pytest.mark.parametrize("radius", [0, 1, 2, 5])
+def test_permeability_window_equals_box_sums(radius: int) -> None:
+    """The kernel's running sums against summed-area-table box sums, NaN counts as 0."""
+    from arte.mapping import _kernels
+    from arte.mapping.gridmap import box_sum
+
+    rng = np.random.default_rng(radius)
+    for shape in ((7, 9), (40, 50), (3, 2)):
+        passes = ((rng.random(shape) < 0.1) * 4.0).astype(np.float32)
+        count = rng.integers(0, 40, shape).astype(np.float32)
+        count[0, 0] = np.nan
+        out = np.empty(shape, bool)
+        _kernels.permeable(passes, count, radius, 0.05, out)
+        bp, bc = box_sum(passes, radius), box_sum(count, radius)
+        assert np.array_equal(out, (bp > 0) & (bp >= 0.05 * (bp + bc))), shape

@@ -206,9 +206,9 @@ def measure_run(
             d = np.hypot(xy[:, 0] - rock.x, xy[:, 1] - rock.y)  # type: ignore[attr-defined]
             return bool(xy.size) and bool((d <= 1.2 * rock.radius_m + res).any())  # type: ignore[attr-defined]
 
-        window = [s for s in np.flatnonzero(gap <= recall_window_m)] or [nearest]
+        window = [int(s) for s in np.flatnonzero(gap <= recall_window_m)] or [nearest]
         n_strict += lethal_on(nearest)
-        if any(lethal_on(int(s)) for s in window):
+        if any(lethal_on(s) for s in window):
             n_found += 1
         else:
             missed.append(

@@ -984,3 +984,59 @@ def mark_footprint(
                 ev[EV_NEAR, si, sj] = 0.0
                 n += 1
     return n
+
+
+@numba.njit(cache=True, nogil=True)
+def permeable(
+    passes: np.ndarray, count: np.ndarray, r: int, fraction: float, out: np.ndarray
+) -> None:
+    """out[i, j] = the window of half-side r around (i, j) holds passes, at least `fraction` of
+    passes + returns (cells beyond the edge count 0; NaN counts 0). Separable running sums:
+    O(1) a cell, float64 (exact for counts)."""
+    h, w = passes.shape
+    rows_p = np.zeros((h, w), dtype=np.float64)
+    rows_c = np.zeros((h, w), dtype=np.float64)
+    for i in range(h):
+        sp = 0.0
+        sc = 0.0
+        # running window [j - r, j + r] along the row
+        for j in range(min(r, w)):
+            vp = passes[i, j]
+            vc = count[i, j]
+            sp += vp if vp == vp else 0.0
+            sc += vc if vc == vc else 0.0
+        for j in range(w):
+            a = j + r
+            if a < w:
+                vp = passes[i, a]
+                vc = count[i, a]
+                sp += vp if vp == vp else 0.0
+                sc += vc if vc == vc else 0.0
+            b = j - r - 1
+            if b >= 0:
+                vp = passes[i, b]
+                vc = count[i, b]
+                sp -= vp if vp == vp else 0.0
+                sc -= vc if vc == vc else 0.0
+            rows_p[i, j] = sp
+            rows_c[i, j] = sc
+    col_p = np.zeros(w, dtype=np.float64)
+    col_c = np.zeros(w, dtype=np.float64)
+    for i in range(min(r, h)):
+        for j in range(w):
+            col_p[j] += rows_p[i, j]
+            col_c[j] += rows_c[i, j]
+    for i in range(h):
+        a = i + r
+        if a < h:
+            for j in range(w):
+                col_p[j] += rows_p[a, j]
+                col_c[j] += rows_c[a, j]
+        b = i - r - 1
+        if b >= 0:
+            for j in range(w):
+                col_p[j] -= rows_p[b, j]
+                col_c[j] -= rows_c[b, j]
+        for j in range(w):
+            p = col_p[j]
+            out[i, j] = p > 0.5 and p >= fraction * (p + col_c[j])

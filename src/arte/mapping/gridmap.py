@@ -595,10 +595,13 @@ def constraint_mask(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.
     if config.constraint == "height":
         return tall
     with np.errstate(invalid="ignore", divide="ignore"):
-        k = config.permeable_radius_cells
-        passes = box_sum(layers.pass_through, k)
-        permeable = (passes > 0) & (
-            passes >= config.permeable_fraction * (passes + box_sum(layers.count, k))
+        permeable = np.empty(layers.spec.shape, np.bool_)
+        k.permeable(
+            np.ascontiguousarray(layers.pass_through),
+            np.ascontiguousarray(layers.count),
+            config.permeable_radius_cells,
+            config.permeable_fraction,
+            permeable,
         )
         near = layers.near_returns
         confirmed = (near >= config.confirm_min_returns) | (
