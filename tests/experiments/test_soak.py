@@ -88,12 +88,17 @@ def test_a_short_soak_reports_and_writes(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_ten_minutes_keep_memory_flat_and_samples_steady() -> None:
-    """Issue 9's soak target, on 10 simulated minutes of ERU (BENCHMARKS.md has the 60)."""
+    """Issue 9's soak target, on 10 simulated minutes of ERU (BENCHMARKS.md has the 90; the
+    1 MiB/h verdict needs the 20-minute warm-up and 70 minutes after it)."""
     res = soak("env2", minutes=10.0, method="eru", every_s=60.0, warmup_min=5.0)
     after = [r for r in res.rows if r.sim_min >= 5.0]
-    assert max(r.rss_mb for r in after) - after[0].rss_mb <= 2.0
+    table = [(r.sim_min, r.rss_mb, r.heap_in_use_mb, r.samples_per_s) for r in res.rows]
+    assert res.complete and res.warmup_min == 5.0 and len(after) == 6, table
+    # rows scatter by about +-1.5 MiB with the moment of the last heap trim (Arte.HEAP_TRIM_EVERY)
+    assert max(r.rss_mb for r in after) - min(r.rss_mb for r in after) <= 4.0, table
+    assert max(r.heap_in_use_mb for r in after) - after[0].heap_in_use_mb <= 3.0, table
     rates = [r.samples_per_s for r in after]
-    assert min(rates) >= 0.6 * max(rates)
+    assert min(rates) >= 0.6 * max(rates), table
 
 
 def test_t975_matches_students_t_without_scipy_in_the_run() -> None:
