@@ -241,7 +241,7 @@ def _buffer(data: object) -> np.ndarray:
             return np.frombuffer(view.cast("B") if view.ndim else view.tobytes(), np.uint8)
         # strided or Fortran-ordered: one copy, in the buffer's logical order
         return np.frombuffer(view.tobytes(), np.uint8)
-    except (ValueError, TypeError, BufferError, NotImplementedError) as e:
+    except (ValueError, TypeError, BufferError) as e:
         raise PointCloud2Error(f"data is not a readable byte buffer ({e})", "bad_data") from None
 
 
