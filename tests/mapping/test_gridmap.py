@@ -64,8 +64,9 @@ def test_tilted_plane_seen_by_a_lidar(rng: np.random.Generator) -> None:
 
 
 def test_roughness_is_the_std_of_z_per_cell() -> None:
-    """Each cell gets z = c +- s_ij (equal counts): its std is exactly s_ij."""
-    cfg = GridMapConfig(size_m=1.0, resolution_m=0.1)
+    """Each cell gets z = c +- s_ij (equal counts): its std is exactly s_ij (the cell rule's
+    roughness channel)."""
+    cfg = GridMapConfig(size_m=1.0, resolution_m=0.1, cn="cell")
     gmap = GridMap(cfg)
     spec = gmap.spec
     s = np.arange(100, dtype=np.float64).reshape(10, 10) * 0.001

@@ -32,8 +32,9 @@ if TYPE_CHECKING:
     from arte.pipeline.config import ArteConfig
     from arte.supervision.generator import Sample
 
-CACHE_VERSION = 2
-"""Bump when the sample generation changes in a way the environment's parameters do not show."""
+CACHE_VERSION = 3
+"""Bump when the sample generation changes in a way the environment's parameters and the map
+and supervision settings do not show."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,22 +63,23 @@ def _key(env: str, condition: str, seed: int, samples: int) -> str:
     from arte.sim.envs import get_env
 
     params = repr(get_env(env).terrain_params(condition))
-    sup = repr(ArteConfig().supervision)
-    h = hashlib.sha1(f"{CACHE_VERSION}|{params}|{sup}".encode()).hexdigest()[:12]
+    cfg = ArteConfig()
+    sup = repr(cfg.supervision)
+    h = hashlib.sha1(f"{CACHE_VERSION}|{params}|{sup}|{cfg.map!r}".encode()).hexdigest()[:12]
     return f"{env}-{condition}-s{seed}-n{samples}-{h}"
 
 
 def cache_key(env: str, condition: str, seed: int, samples: int) -> str:
     """The file stem of a cached set of `env` / `condition` / `seed` with `samples` samples: it
-    holds a hash of the environment's parameters and the supervision settings, so a changed
-    simulator or label collects anew (other per-world caches, e.g. the probe's truth, reuse it)."""
+    holds a hash of the environment's parameters, the map's and the supervision settings, so a
+    changed simulator, C_n or label collects anew (other per-world caches, e.g. the probe's truth, reuse it)."""
     return _key(env, condition, seed, samples)
 
 
 def cache_path(cache_dir: str | Path, env: str, condition: str, seed: int, samples: int) -> Path:
     """The cache file of one sample set: `<cache_dir>/<env>-<condition>-s<seed>-n<samples>-<hash>.npz`,
-    the hash over the environment's parameters and the supervision config (a change of either
-    names another file)."""
+    the hash over the environment's parameters and the map and supervision configs (a change of
+    any names another file)."""
     return Path(cache_dir) / f"{_key(env, condition, seed, samples)}.npz"
 
 

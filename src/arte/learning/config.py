@@ -33,6 +33,9 @@ class OCLConfig:
         eru_lambda: λ of the ERU loss L = CE + λ·exp(σ/τ)·‖θ‖². λ = 0 makes ERU equal MIR.
         eru_tau: τ of the ERU loss (temperature of the entropy, in nats).
         max_batch: largest incoming batch `observe` accepts (guards against passing a dataset).
+        iterations: optimiser steps per incoming batch, each on the batch and a fresh memory
+            batch (Mai et al.'s repeated iterations; the memory takes the batch once, after
+            the last step). 1: the paper's one step.
         channels_last: keep the model and image batches `(B, C, H, W)` in torch's channels-last
             memory format. Off by default: oneDNN's CPU convolutions crash (abort or segfault
             in `backward`) on channels-last tensors whose spatial size reaches 1 × 1, which the
@@ -43,7 +46,7 @@ class OCLConfig:
     Limits (docs/settings.md): lr in (0, 100]; memory_capacity in [0, 10**7] (0: no memory,
     which only FineTune accepts; the learners that replay refuse it); memory_batch in
     [1, 10**5]; mir_subsample in [memory_batch, 10**6]; max_batch in [1, 10**6]; eru_lambda
-    in [0, 10**6]; eru_tau in (0, 10**6].
+    in [0, 10**6]; eru_tau in (0, 10**6]; iterations in [1, 1000].
     """
 
     lr: float = 0.1
@@ -54,6 +57,7 @@ class OCLConfig:
     eru_tau: float = 2.0
     max_batch: int = 4096
     channels_last: bool = False
+    iterations: int = 1
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lr) and self.lr > 0):
@@ -78,6 +82,7 @@ class OCLConfig:
         check_int(owner, "memory_batch", self.memory_batch, 1, 10**5)
         check_int(owner, "mir_subsample", self.mir_subsample, 1, 10**6)
         check_int(owner, "max_batch", self.max_batch, 1, 10**6)
+        check_int(owner, "iterations", self.iterations, 1, 1000)
         check_number(owner, "eru_lambda", self.eru_lambda, lo=0, hi=1e6)
         check_number(owner, "eru_tau", self.eru_tau, lo=0, lo_open=True, hi=1e6)
 

@@ -108,6 +108,9 @@ class Learner(abc.ABC):
     """
 
     name: ClassVar[str] = "learner"
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {}
+    """Config fields added after states were first saved, with the value that reads a state
+    without them as it behaved (compared by `_validate_state`)."""
 
     def __init__(
         self,
@@ -268,7 +271,10 @@ class Learner(abc.ABC):
             raise CheckpointError(
                 f"state is of learner {state.get('learner')!r}, this learner is {self.name!r}"
             )
-        if state.get("config") != self._config_dict():
+        config = state.get("config")
+        if isinstance(config, Mapping):  # settings added later read as their old behaviour
+            config = {**self.ADDED_SETTINGS, **config}
+        if config != self._config_dict():
             raise CheckpointError(
                 f"state has config {state.get('config')!r}, this learner has {self._config_dict()!r}"
             )
@@ -337,6 +343,7 @@ class OnlineLearner(Learner):
     """Base of the streaming learners (FineTune, ER, MIR, ERU): one step per incoming batch."""
 
     uses_memory: ClassVar[bool] = True
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"iterations": 1}
 
     def __init__(
         self,
@@ -404,9 +411,16 @@ class OnlineLearner(Learner):
         return 0.0
 
     def observe(self, x: torch.Tensor, y: torch.Tensor) -> StepStats:
-        """One online step on an incoming batch `x` `(B, *example_shape)`, `y` `(B,)`."""
+        """Online step(s) on an incoming batch `x` `(B, *example_shape)`, `y` `(B,)`:
+        `OCLConfig.iterations` optimiser steps, each with a fresh memory batch, then the
+        memory takes the batch once. The stats are the last step's."""
         xt, yt = self.check_xy(x, y)
         self.model.train()
+        for _ in range(self.config.iterations - 1):
+            self._step(xt, yt)
+        return self._step(xt, yt, store=True)
+
+    def _step(self, xt: torch.Tensor, yt: torch.Tensor, store: bool = False) -> StepStats:
         self.optimizer.zero_grad(set_to_none=True)
         logits = self.model(xt)
         ce_new = F.cross_entropy(logits, yt)
@@ -427,8 +441,9 @@ class OnlineLearner(Learner):
         entropy = ent_sum / (xt.shape[0] + n_mem)
         penalty = self._penalty(entropy)
         self.optimizer.step()
-        n_stored = self.memory.update(xt, yt) if self.uses_memory else 0
-        self.step_count += 1
+        n_stored = self.memory.update(xt, yt) if self.uses_memory and store else 0
+        if store:
+            self.step_count += 1
         return StepStats(
             step=self.step_count,
             loss=ce + penalty,

@@ -12,6 +12,7 @@ from arte.mapping.gridmap import (
     constraint_mask,
     height_above_ground,
     nature_cost,
+    plane_fit,
 )
 
 __all__ = [
@@ -22,5 +23,6 @@ __all__ = [
     "MapLayers",
     "constraint_mask",
     "height_above_ground",
+    "plane_fit",
     "nature_cost",
 ]

@@ -1040,3 +1040,107 @@ def permeable(
         for j in range(w):
             p = col_p[j]
             out[i, j] = p > 0.5 and p >= fraction * (p + col_c[j])
+
+
+# Plane fit over a window of the elevation layer (GridMapConfig.cn == "planefit").
+PF_MOMENTS = 10  # w, u, v, e, uu, uv, vv, ue, ve, ee (u = column, v = row, in cells)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pf_row(elevation: np.ndarray, i: int, z_ref: float, r: int, out: np.ndarray) -> None:
+    """out (10, W): the plane-fit moments of row i summed along the row over [j - r, j + r]."""
+    w = elevation.shape[1]
+    for m in range(PF_MOMENTS):
+        for j in range(w):
+            out[m, j] = 0.0
+    v = float(i)
+    for j in range(w):
+        e = elevation[i, j]
+        if math.isnan(e):
+            continue
+        e = e - z_ref
+        u = float(j)
+        lo = max(0, j - r)
+        hi = min(w, j + r + 1)
+        q = (1.0, u, v, e, u * u, u * v, v * v, u * e, v * e, e * e)
+        for m in range(PF_MOMENTS):
+            qm = q[m]
+            om = out[m]
+            for t in range(lo, hi):
+                om[t] += qm
+
+
+@numba.njit(cache=True, nogil=True, parallel=True, fastmath={"contract"})
+def plane_fit(
+    elevation: np.ndarray,
+    z_ref: float,
+    r: int,
+    min_cells: int,
+    res: float,
+    slope_out: np.ndarray,
+    rough_out: np.ndarray,
+    blocks: int,
+) -> None:
+    """A least-squares plane through the known cells of each (2r+1)² window of the elevation.
+
+    For every known cell, the plane e = a u + b v + c is fitted to the elevations of the known
+    cells within r cells (u, v: the cells' centres), as grid_map's normal and roughness filters
+    do: `slope_out` is the angle of its normal from vertical, atan(|(a, b)| / res), radians;
+    `rough_out` the RMS of the residuals about it (n / (n - 3) corrected), metres. NaN where
+    the cell is unknown, fewer than `min_cells` (>= 3) window cells are known, or they lie on a
+    line. Rows are split into `blocks` bands in parallel; each keeps the row-summed moments of
+    its window's 2r + 1 rows in a ring and a running column sum (nothing of the map's size is
+    allocated).
+    """
+    h, w = elevation.shape
+    band = (h + blocks - 1) // blocks
+    k = 2 * r + 1
+    for b in numba.prange(blocks):
+        b0 = b * band
+        b1 = min(h, b0 + band)
+        if b0 >= b1:
+            continue
+        ring = np.zeros((k, PF_MOMENTS, w), dtype=np.float64)
+        col = np.zeros((PF_MOMENTS, w), dtype=np.float64)
+        for t in range(max(0, b0 - r), min(h, b0 + r)):  # rows b0 - r .. b0 + r - 1
+            _pf_row(elevation, t, z_ref, r, ring[t % k])
+            col += ring[t % k]
+        for i in range(b0, b1):
+            top = i + r
+            if top < h:
+                _pf_row(elevation, top, z_ref, r, ring[top % k])
+                for m in range(PF_MOMENTS):
+                    for j in range(w):
+                        col[m, j] += ring[top % k, m, j]
+            for j in range(w):
+                slope_out[i, j] = np.nan
+                rough_out[i, j] = np.nan
+                if math.isnan(elevation[i, j]):
+                    continue
+                n = col[0, j]
+                if n < min_cells or n < 3.0:
+                    continue
+                inv = 1.0 / n
+                mu = col[1, j] * inv
+                mv = col[2, j] * inv
+                me = col[3, j] * inv
+                cuu = col[4, j] * inv - mu * mu
+                cuv = col[5, j] * inv - mu * mv
+                cvv = col[6, j] * inv - mv * mv
+                cue = col[7, j] * inv - mu * me
+                cve = col[8, j] * inv - mv * me
+                cee = col[9, j] * inv - me * me
+                det = cuu * cvv - cuv * cuv
+                tr = cuu + cvv
+                if not (det > 1e-3 * tr * tr):  # the cells lie (close to) on a line
+                    continue
+                a = (cvv * cue - cuv * cve) / det
+                bb = (cuu * cve - cuv * cue) / det
+                var = (cee - a * cue - bb * cve) * n / (n - 3.0) if n > 3.0 else 0.0
+                slope_out[i, j] = np.float32(math.atan(math.sqrt(a * a + bb * bb) / res))
+                rough_out[i, j] = np.float32(math.sqrt(var) if var > 0.0 else 0.0)
+            low = i - r
+            if low >= 0:
+                for m in range(PF_MOMENTS):
+                    for j in range(w):
+                        col[m, j] -= ring[low % k, m, j]

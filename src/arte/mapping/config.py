@@ -8,15 +8,20 @@ from dataclasses import dataclass
 from arte.core.errors import ConfigError
 from arte.core.limits import MAX_LENGTH_M, MAX_MEMORY_BYTES, check_int, check_memory, check_number
 
-GRID_BYTES_PER_CELL = 2 * 10 * 8 + 4 + 1 + 1 + 5 * 4 + 6 * 4 + 1 + 4 * 4 + 8 + 3 * 4 + 1
+GRID_BYTES_PER_CELL = 2 * 10 * 8 + 4 + 1 + 1 + 5 * 4 + 8 * 4 + 1 + 4 * 4 + 8 + 3 * 4 + 1
 """Memory of one grid map cell: the point moments and the ground window's moments (10
 float64 each), the highest z (float32), two uint8 flags, five stored float32 layers, and the
-logical copy `layers()` hands out (six float32 layers and the known mask); the constraint
+logical copy `layers()` hands out (eight float32 layers, the plane fit's two among them, and
+the known mask); the constraint
 evidence (four float32 counters, the last scan's id as int64) and its logical copy (three
 float32 layers and the traversed mask)."""
 
 CONSTRAINT_RULES = ("evidence", "height")
 """`GridMapConfig.constraint`: the evidence rule (default) or the height rule."""
+
+CN_RULES = ("planefit", "cell")
+"""`GridMapConfig.cn`: slope and roughness of C_n from plane fits over wheel-scale windows of
+the elevation (default), or from the points of one cell (the cell's z spread, a 3 x 3 PCA)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,7 +42,19 @@ class GridMapConfig:
             On a plane tilted by theta the erosion reads tan(theta) * ground_radius_m as height:
             the default radius keeps that below h_max_m / 3 up to about 30 degrees.
         slope_max_rad: slope at which the slope cost saturates at 1; radians.
-        r_max_m: roughness (std of z in a cell) at which the roughness cost saturates at 1; metres.
+        r_max_m: roughness at which the roughness cost saturates at 1; metres.
+        cn: how C_n's slope and roughness are computed (`CN_RULES`). "planefit" (default): a
+            least-squares plane through the elevations of the known cells in a square window
+            around each cell, as grid_map's surface-normal and roughness filters do: the
+            slope is its normal's angle from vertical, the roughness the RMS of the
+            elevations about it. "cell": the previous channels, a 3 x 3 PCA normal of the
+            points and the std of z inside one 5 cm cell (the latter measures the LiDAR's
+            range noise more than the ground: docs/arte.md, "What can be learned").
+        slope_window_m: side of the plane-fit window of the slope channel; metres (the odd
+            number of cells nearest to it, at least 3).
+        roughness_window_m: side of the plane-fit window of the roughness channel; metres.
+        plane_min_known: the fewest known cells, as a fraction of a plane-fit window, for a
+            fit (fewer: no slope or roughness, the channel is 0 and the cell counts as known).
         lethal_height_m: height above local ground beyond which a cell is lethal in the
             constraint map (paper Sec. IV-D); metres. Husky's ground clearance is 0.13 m and its
             wheels climb about 0.2 m, so 0.25 m stops it in front of what it cannot cross.
@@ -100,6 +117,10 @@ class GridMapConfig:
     h_max_m: float = 0.4
     slope_max_rad: float = math.radians(35.0)
     r_max_m: float = 0.05
+    cn: str = "planefit"
+    slope_window_m: float = 0.25
+    roughness_window_m: float = 0.25
+    plane_min_known: float = 0.5
     lethal_height_m: float = 0.25
     solid_max_roughness_m: float = 0.04
     solid_max_slope_rad: float = math.radians(75.0)
@@ -153,6 +174,12 @@ class GridMapConfig:
                 f"GridMapConfig.constraint must be one of {CONSTRAINT_RULES}, got "
                 f"{self.constraint!r}"
             )
+        if self.cn not in CN_RULES:
+            raise ConfigError(f"GridMapConfig.cn must be one of {CN_RULES}, got {self.cn!r}")
+        for name in ("slope_window_m", "roughness_window_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"GridMapConfig.{name} must be a finite number > 0, got {v!r}")
         if self.min_points_slope < 3:
             raise ConfigError(
                 f"GridMapConfig.min_points_slope must be >= 3 (a plane needs 3 points), "
@@ -190,6 +217,9 @@ class GridMapConfig:
         check_number(owner, "solid_max_slope_rad", self.solid_max_slope_rad, lo=0,
                      lo_open=True, hi=math.pi / 2, inf_ok=True)  # fmt: skip
         check_int(owner, "min_points_slope", self.min_points_slope, 3, 10**6)
+        for name in ("slope_window_m", "roughness_window_m"):
+            check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=10.0, unit="m")
+        check_number(owner, "plane_min_known", self.plane_min_known, lo=0, lo_open=True, hi=1.0)
         check_int(owner, "solid_min_points", self.solid_min_points, 1, 10**6)
         check_int(owner, "ray_stride", self.ray_stride, 1, 10**6)
         check_number(owner, "ray_end_skip_m", self.ray_end_skip_m, lo=0, hi=1000.0)
@@ -216,6 +246,16 @@ class GridMapConfig:
     def permeable_radius_cells(self) -> int:
         """Half-side of the permeability window in cells."""
         return int(round(self.permeable_radius_m / self.resolution_m))
+
+    def plane_fit_radius(self, window_m: float) -> int:
+        """Half-side in cells of a plane-fit window of side `window_m`: the window is the odd
+        number of cells nearest to it, at least 3 (0.25 m: 5 cells at 0.05 m, 3 at 0.1 m)."""
+        return max(1, int(math.floor((window_m / self.resolution_m - 1.0) / 2.0 + 0.5)))
+
+    def plane_fit_min_cells(self, window_m: float) -> int:
+        """The fewest known cells of a plane-fit window of side `window_m` (at least 3)."""
+        side = 2 * self.plane_fit_radius(window_m) + 1
+        return max(3, int(math.ceil(self.plane_min_known * side * side)))
 
     @property
     def ground_radius_cells(self) -> int:

@@ -21,7 +21,16 @@ from arte.core.types import F32, FIXED_FRAMES, GridSpec, PointCloud, Pose, latti
 from arte.mapping import _kernels as k
 from arte.mapping.config import GridMapConfig
 
-LAYER_NAMES = ("elevation", "slope", "roughness", "count", "max_height", "height")
+LAYER_NAMES = (
+    "elevation",
+    "slope",
+    "roughness",
+    "count",
+    "max_height",
+    "height",
+    "surface_slope",
+    "surface_roughness",
+)
 """Float32 layers that `layers()` returns (plus the boolean `known` mask)."""
 
 EVIDENCE_NAMES = ("pass_through", "near_returns", "scans")
@@ -72,6 +81,11 @@ class MapLayers:
         max_height: highest z seen in the cell, metres.
         height: elevation above the local ground estimate (lowest elevation within
             `ground_radius_m`), metres, >= 0.
+        surface_slope: angle from vertical of the normal of a least-squares plane through the
+            elevations of the known cells in the `slope_window_m` window (NaN where too few
+            are known; all NaN with `cn="cell"`), radians.
+        surface_roughness: RMS of the elevations about the plane of the `roughness_window_m`
+            window, metres (the same NaN rules).
         known: bool mask of cells with at least one point.
         pass_through: rays that crossed the cell's column below its highest return (each
             traced ray counts `ray_stride`); free-space evidence.
@@ -88,6 +102,8 @@ class MapLayers:
     count: F32
     max_height: F32
     height: F32
+    surface_slope: F32
+    surface_roughness: F32
     known: npt.NDArray[np.bool_]
     pass_through: F32
     near_returns: F32
@@ -508,6 +524,7 @@ class GridMap:
         count = logical["count"]
         known = count > 0
         height = height_above_ground(elevation, self.config.ground_radius_cells)
+        surface_slope, surface_rough = surface_layers(elevation, self.config, self._z_ref)
         ev = {}
         for name, q in zip(EVIDENCE_NAMES, (k.EV_PASS, k.EV_NEAR, k.EV_SCANS), strict=True):
             ev[name] = np.empty((self._spec.shape), np.float32)
@@ -523,13 +540,15 @@ class GridMap:
             count,
             logical["max_height"],
             height,
+            surface_slope,
+            surface_rough,
             known,
             ev["pass_through"],
             ev["near_returns"],
             ev["scans"],
             traversed,
         )
-        for layer in (*logical.values(), height, *ev.values()):
+        for layer in (*logical.values(), height, surface_slope, surface_rough, *ev.values()):
             layer.flags.writeable = False
         known.flags.writeable = False
         traversed.flags.writeable = False
@@ -539,7 +558,9 @@ class GridMap:
     def nature_cost(self, layers: MapLayers | None = None) -> F32:
         """C_n: (3, H, W) float32 in [0, 1], channels (height, slope, roughness).
 
-        height / h_max_m, slope / slope_max_rad, roughness / r_max_m, each clipped to [0, 1].
+        height / h_max_m, slope / slope_max_rad, roughness / r_max_m, each clipped to [0, 1];
+        slope and roughness are the plane fit's (`surface_slope`, `surface_roughness`) with
+        `cn="planefit"` (default), the cell's (`slope`, `roughness`) with `cn="cell"`.
         Cells with no data (and slopes that cannot be fitted) are 0; read `layers().known`.
         """
         return nature_cost(layers or self.layers(), self.config)
@@ -547,6 +568,42 @@ class GridMap:
     def constraint_mask(self, layers: MapLayers | None = None) -> npt.NDArray[np.bool_]:
         """(H, W) bool lethal mask (`GridMapConfig.constraint`'s rule; see `constraint_mask`)."""
         return constraint_mask(layers or self.layers(), self.config)
+
+
+def plane_fit(
+    elevation: F32, radius_cells: int, min_cells: int, resolution_m: float, z_ref: float = 0.0
+) -> tuple[F32, F32]:
+    """(slope, roughness), (H, W) float32: a least-squares plane through the known cells'
+    elevations in the (2r+1)² window around each known cell; its normal's angle from vertical
+    (radians) and the RMS of the elevations about it (metres, n / (n - 3) corrected). NaN
+    where the cell is unknown, fewer than `min_cells` window cells are known, or they lie on a
+    line. `z_ref` (a height near the map's) keeps the moments precise at any altitude."""
+    e = np.ascontiguousarray(elevation, dtype=np.float32)
+    slope = np.empty_like(e)
+    rough = np.empty_like(e)
+    k.plane_fit(
+        e, float(z_ref), int(radius_cells), int(min_cells), float(resolution_m), slope, rough,
+        max(1, min(numba.get_num_threads(), e.shape[0])),
+    )  # fmt: skip
+    return slope, rough
+
+
+def surface_layers(elevation: F32, config: GridMapConfig, z_ref: float = 0.0) -> tuple[F32, F32]:
+    """`MapLayers.surface_slope` and `surface_roughness` of `elevation` under `config` (one fit
+    when both windows are equal; all NaN with `cn="cell"`)."""
+    if config.cn != "planefit":
+        nan = np.full(elevation.shape, np.nan, np.float32)
+        return nan, nan.copy()
+    res = config.resolution_m
+    sw, rw = config.slope_window_m, config.roughness_window_m
+    slope, rough = plane_fit(
+        elevation, config.plane_fit_radius(sw), config.plane_fit_min_cells(sw), res, z_ref
+    )
+    if config.plane_fit_radius(rw) != config.plane_fit_radius(sw):
+        _, rough = plane_fit(
+            elevation, config.plane_fit_radius(rw), config.plane_fit_min_cells(rw), res, z_ref
+        )
+    return slope, rough
 
 
 def height_above_ground(elevation: F32, radius_cells: int) -> F32:
@@ -565,10 +622,11 @@ def nature_cost(layers: MapLayers, config: GridMapConfig) -> F32:
     """C_n of `layers` as (3, H, W) float32 in [0, 1] (see `GridMap.nature_cost`)."""
     h, w = layers.spec.shape
     out = np.empty((3, h, w), np.float32)
+    plane = config.cn == "planefit"
     k.nature_cost(
         layers.height,
-        layers.slope,
-        layers.roughness,
+        layers.surface_slope if plane else layers.slope,
+        layers.surface_roughness if plane else layers.roughness,
         1.0 / config.h_max_m,
         1.0 / config.slope_max_rad,
         1.0 / config.r_max_m,

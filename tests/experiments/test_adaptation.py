@@ -1,0 +1,89 @@
+"""`arte experiment adaptation` on synthetic sample sets whose felt cost follows another C_n
+channel after the change: an online learner re-ranks, the reference learns it, Off does not."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from arte.core.errors import ConfigError
+from arte.experiments.adaptation import AdaptSpec, run_one, run_study
+from arte.experiments.learnability import cache_path
+
+N = 160
+
+
+def _write_set(cache, env: str, cond: str, seed: int) -> None:
+    rng = np.random.default_rng(1000 * seed + (cond == "online"))
+    patches = np.zeros((N, 3, 10, 10), np.float32)
+    level = rng.uniform(0, 1, (N, 3)).astype(np.float32)
+    patches += level[:, :, None, None] * rng.uniform(0.7, 1.0, (N, 3, 10, 10)).astype(np.float32)
+    # offline the wheels feel the height channel, online the roughness channel
+    feel = level[:, 0] if cond == "offline" else level[:, 2]
+    costs = feel + rng.normal(0, 0.05, N)
+    xy = np.cumsum(np.full((N, 2), 0.25), axis=0)
+    np.savez_compressed(
+        cache_path(cache, env, cond, seed, N), patches=patches, costs=costs, xy=xy
+    )
+
+
+@pytest.fixture
+def cache(tmp_path):
+    for seed in (0, 1):
+        for cond in ("offline", "online"):
+            _write_set(tmp_path, "env1", cond, seed)
+    return tmp_path
+
+
+def test_an_online_learner_re_ranks_and_the_reference_learns_the_change(cache) -> None:
+    common = {"counts": (0, 50, 150), "samples": N, "cache": str(cache)}
+    eru = run_one(AdaptSpec("env1", 0, "eru", iterations=5, lr=0.1, **common))
+    ref = run_one(AdaptSpec("env1", 0, "reference", **common))
+    rows = {r["n"]: r for r in eru["rows"]}
+    # the Off model ranks the old world's places, not the new one's
+    assert rows[0]["offline"] > 0.6 and abs(rows[0]["online"]) < 0.3
+    assert rows[150]["online"] > rows[0]["online"] + 0.3
+    refs = {r["n"]: r for r in ref["rows"]}
+    assert np.isnan(refs[0]["online"]) and refs[150]["online"] > 0.7
+
+
+def test_the_study_writes_its_report_and_resumes(cache, tmp_path) -> None:
+    out = tmp_path / "out"
+    specs = [
+        AdaptSpec("env1", 0, m, counts=(0, 50), samples=N, cache=str(cache))
+        for m in ("ft", "reference")
+    ]
+    first = run_study(specs, out, progress=False)
+    assert set(first) == {s.key() for s in specs}
+    md = (out / "adaptation.md").read_text()
+    assert "## env1: online tour (adaptation)" in md and "| FT |" in md
+    assert (out / "adaptation.png").stat().st_size > 1000
+    summary = json.loads((out / "adaptation.json").read_text())["summary"]
+    assert summary["env1"]["ft"]["n"] == [0, 50]
+    stamp = (out / "runs" / f"{specs[0].key()}.json").stat().st_mtime_ns
+    run_study(specs, out, progress=False)  # resumes: nothing recomputed
+    assert (out / "runs" / f"{specs[0].key()}.json").stat().st_mtime_ns == stamp
+
+
+@pytest.mark.parametrize(
+    "bad", [{"method": "sgd"}, {"counts": (50, 0)}, {"counts": (0, 9999)}, {"iterations": 0}]
+)
+def test_bad_specs_are_refused(bad) -> None:
+    kw = {"env": "env1", "seed": 0, "method": "eru", **bad}
+    with pytest.raises(ConfigError):
+        AdaptSpec(**kw)
+
+
+def test_cli_refuses_counts_beyond_the_tour_with_exit_2(tmp_path) -> None:
+    from arte.cli.main import app
+
+    res = CliRunner().invoke(
+        app,
+        ["experiment", "adaptation", "--envs", "env1", "--seeds", "0", "--methods", "ft",
+         "--counts", "0,5000", "--out", str(tmp_path / "o"), "--cache", str(tmp_path / "c")],
+    )  # fmt: skip
+    assert res.exit_code == 2
+    assert "counts" in res.output

@@ -1,0 +1,36 @@
+"""OCLConfig.iterations: repeated steps per incoming batch (Mai et al.)."""
+
+from __future__ import annotations
+
+import torch
+
+
+
+def test_iterations_take_several_steps_per_batch_and_store_it_once() -> None:
+    """OCLConfig.iterations: k optimiser steps on one incoming batch, the memory takes it once;
+    a state saved without the setting loads as iterations=1."""
+    from arte.learning import make_learner
+    from arte.learning.config import OCLConfig
+    from arte.learning.models import RTEModel
+
+    torch.manual_seed(0)
+    x = torch.rand(10, 3, 10, 10)
+    y = torch.randint(0, 4, (10,))
+    one = make_learner("er", RTEModel(num_classes=4), (3, 10, 10), 4, OCLConfig(lr=0.05), 0)
+    three = make_learner(
+        "er", RTEModel(num_classes=4), (3, 10, 10), 4, OCLConfig(lr=0.05, iterations=3), 0
+    )
+    three.model.load_state_dict(one.model.state_dict())
+    w0 = [p.detach().clone() for p in one.model.parameters()]
+    one.observe(x, y)
+    three.observe(x, y)
+    assert len(one.memory) == len(three.memory) == 10
+    assert one.step_count == three.step_count == 1
+    move1 = sum(float((p - q).norm()) for p, q in zip(one.model.parameters(), w0, strict=True))
+    move3 = sum(float((p - q).norm()) for p, q in zip(three.model.parameters(), w0, strict=True))
+    assert move3 > 2.0 * move1 > 0
+    state = one.state_dict()
+    del state["config"]["iterations"]
+    fresh = make_learner("er", RTEModel(num_classes=4), (3, 10, 10), 4, OCLConfig(lr=0.05), 0)
+    fresh.load_state_dict(state)
+    assert fresh.step_count == 1
