@@ -145,9 +145,9 @@ def collect(env: str, condition: str, seed: int, samples: int, out_dir: Path) ->
                 rec["yaw"].append(s.yaw_rad)
                 rec["speed"].append(s.speed_mps)
                 rec["truth"].append(true_surface(world.terrain, wxy))
-            if o.done or arte.samples_seen >= samples:
+            if o.done or arte.samples_seen >= samples or o.time_s > 1500.0:
                 break
-        if arte.samples_seen >= samples:
+        if arte.samples_seen >= samples or o.time_s > 1500.0:
             break
         path = list(reversed(path))
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -254,7 +254,28 @@ def gbr(xtr, ytr, xte, yte) -> float:
     return spearman(mdl.predict(xte[okt]), yte[okt])
 
 
-def score(d: Path, train: list[int], test: int, envs: list[str]) -> None:
+def off_model(mtr, ytr, mte, yte) -> float:
+    """The Off model (WheelPatchNet, train_offline's default fit) on 3-channel mosaics."""
+    import torch
+
+    from arte.experiments.scoring import spearman
+    from arte.pipeline.arte import make_model, train_offline
+    from arte.pipeline.config import ArteConfig
+    from arte.supervision.generator import Sample
+
+    cfg = ArteConfig()
+    off = train_offline([Sample(p, float(c), 0.0, 0.0, 0.0, 0.0, 1.0, 1.0)
+                         for p, c in zip(mtr, ytr, strict=True)], cfg)  # fmt: skip
+    model = make_model(cfg)
+    model.load_state_dict(off.model_state)
+    model.eval()
+    with torch.no_grad():
+        probs = torch.softmax(model(torch.from_numpy(mte)), 1).numpy()
+    return spearman(off.bins.expected_cost(probs), yte)
+
+
+def score(d: Path, train: list[int], test: int, envs: list[str], off: bool = False,
+          only: str = "", label25: bool = True) -> None:
     from arte.experiments.scoring import spearman
 
     conds = ("offline", "online")
@@ -311,6 +332,24 @@ def score(d: Path, train: list[int], test: int, envs: list[str]) -> None:
         "h+pf2+count": (["height", "pf2_slope", "pf2_rough", "count"], 5),
         "h+pf2+veg": (["height", "pf2_slope", "pf2_rough", "veg"], 5),
     }
+    if only:
+        sets = {k: v for k, v in sets.items() if k in only.split(";")}
+    if off:
+        print(f"\n## Off model vs reference, offline condition, train {train}, test {test}")
+        for name, spec in sets.items():
+            if spec is None or len(spec[0]) != 3:
+                continue
+            cells = []
+            for e in envs:
+                tr = [data[(e, "offline", s)] for s in train]
+                te = data[(e, "offline", test)]
+                mtr = np.concatenate([mosaic(z, spec[0], spec[1], NORM, *spec[2:]) for z in tr])
+                mte = mosaic(te, spec[0], spec[1], NORM, *spec[2:])
+                ytr = np.concatenate([z["cost"] for z in tr])
+                ref = gbr(features(mtr), ytr, features(mte), te["cost"])
+                om = off_model(mtr, ytr, mte, te["cost"]) if mtr.shape[-1] == 10 else math.nan
+                cells.append(f"{om:.2f} / {ref:.2f}")
+            print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
     print(f"\n## reference Spearman, train seeds {train}, test seed {test}; label 0.5 m / 0.25 m")
     print("| features | " + " | ".join(f"{e} {c}" for e in envs for c in conds) + " | mean |")
     for name, spec in sets.items():
@@ -327,7 +366,10 @@ def score(d: Path, train: list[int], test: int, envs: list[str]) -> None:
                 xtr = np.concatenate([f(z) for z in tr])
                 xte = f(te)
                 row50.append(gbr(xtr, np.concatenate([z["cost"] for z in tr]), xte, te["cost"]))
-                row25.append(gbr(xtr, np.concatenate([z["cost25"] for z in tr]), xte, te["cost25"]))
+                row25.append(
+                    gbr(xtr, np.concatenate([z["cost25"] for z in tr]), xte, te["cost25"])
+                    if label25 else math.nan
+                )
         cells = " | ".join(f"{a:.2f} / {b:.2f}" for a, b in zip(row50, row25))
         print(f"| {name} | {cells} | {np.mean(row50):.3f} / {np.mean(row25):.3f} |", flush=True)
 
@@ -346,11 +388,15 @@ def main(argv: list[str]) -> None:
     sc.add_argument("--train", default="0,1")
     sc.add_argument("--test", type=int, default=2)
     sc.add_argument("--envs", default="env1,env2,env3")
+    sc.add_argument("--off", action="store_true")
+    sc.add_argument("--only", default="")
+    sc.add_argument("--no-label25", action="store_true")
     a = ap.parse_args(argv)
     if a.cmd == "collect":
         collect(a.env, a.condition, a.seed, a.samples, a.out)
     else:
-        score(a.dir, [int(x) for x in a.train.split(",")], a.test, a.envs.split(","))
+        score(a.dir, [int(x) for x in a.train.split(",")], a.test, a.envs.split(","), a.off,
+              a.only, not a.no_label25)
 
 
 if __name__ == "__main__":

@@ -25,9 +25,7 @@ def _write_set(cache, env: str, cond: str, seed: int) -> None:
     feel = level[:, 0] if cond == "offline" else level[:, 2]
     costs = feel + rng.normal(0, 0.05, N)
     xy = np.cumsum(np.full((N, 2), 0.25), axis=0)
-    np.savez_compressed(
-        cache_path(cache, env, cond, seed, N), patches=patches, costs=costs, xy=xy
-    )
+    np.savez_compressed(cache_path(cache, env, cond, seed, N), patches=patches, costs=costs, xy=xy)
 
 
 @pytest.fixture

@@ -1,7 +1,8 @@
-"""The simulator's learnability and shift targets (issue 8), as slow tests.
+"""The simulator's learnability and shift targets (issues 8 and 22), as slow tests.
 
 Within each env x condition, trained on seeds 0-1 and tested on seed 2, a gradient-boosted
-reference on the patches reaches Spearman >= 0.6 with C_r; and the shift is real: the reference
+reference on the patches reaches Spearman >= 0.6 with C_r (>= 0.45 in env2's online condition,
+whose change, softness and fines, a LiDAR cannot see: issue 22); and the shift is real: the reference
 trained offline and scored online is at least 0.3 below one trained online, in each env. The Off
 model held out within the offline condition reaches 0.9 x the reference. `arte sim
 learnability` prints the same figures. Samples are cached in runs/cache (ARTE_CACHE overrides).
@@ -43,7 +44,8 @@ def rows(sets):  # type: ignore[no-untyped-def]
 @pytest.mark.parametrize("condition", ["offline", "online"])
 def test_what_feels_different_looks_different(rows, env: str, condition: str) -> None:  # type: ignore[no-untyped-def]
     row = next(r for r in rows if r["env"] == env and r["condition"] == condition)
-    assert row["spearman"] >= 0.6, row
+    target = 0.45 if (env, condition) == ("env2", "online") else 0.6
+    assert row["spearman"] >= target, row
 
 
 @pytest.mark.parametrize("env", ENVS)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import torch
 
 
-
 def test_iterations_take_several_steps_per_batch_and_store_it_once() -> None:
     """OCLConfig.iterations: k optimiser steps on one incoming batch, the memory takes it once;
     a state saved without the setting loads as iterations=1."""

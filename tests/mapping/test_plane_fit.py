@@ -97,7 +97,7 @@ def test_too_few_known_cells_give_no_fit() -> None:
 
 
 def test_nature_cost_uses_the_plane_fit_and_the_cell_rule_keeps_the_old_channels() -> None:
-    cfg = GridMapConfig(size_m=2.0, resolution_m=0.05)
+    cfg = GridMapConfig(size_m=2.0, resolution_m=0.05, slope_window_m=0.25, roughness_window_m=0.25)
     rng = np.random.default_rng(0)
     x, y = rng.uniform(-1, 1, (2, 40_000))
     z = 0.2 * x + 0.02 * np.sin(x * 20) + rng.normal(0, 0.004, x.size)

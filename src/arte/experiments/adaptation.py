@@ -78,7 +78,9 @@ class AdaptSpec:
                 f"counts must be ascending, distinct, in [0, samples={self.samples}], got {c}"
             )
         if self.iterations < 1 or self.seed < 0:
-            raise ConfigError(f"need iterations >= 1 and seed >= 0, got {self.iterations}, {self.seed}")
+            raise ConfigError(
+                f"need iterations >= 1 and seed >= 0, got {self.iterations}, {self.seed}"
+            )
 
     def key(self) -> str:
         lr = "d" if self.lr is None else f"{self.lr:g}"
@@ -105,7 +107,8 @@ def _ocl_config(spec: AdaptSpec) -> Any:
         lr=base.lr if spec.lr is None else spec.lr,
         memory_batch=base.memory_batch if spec.memory_batch is None else spec.memory_batch,
         mir_subsample=max(
-            base.mir_subsample, base.memory_batch if spec.memory_batch is None else spec.memory_batch
+            base.mir_subsample,
+            base.memory_batch if spec.memory_batch is None else spec.memory_batch,
         ),
         iterations=spec.iterations,
     )
@@ -163,7 +166,7 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
         batch = cfg.max_online_batch
 
         def score(n: int) -> dict[str, Any]:
-            row = {"n": n}
+            row: dict[str, Any] = {"n": n}
             for cond, t in test.items():
                 probs = learner.predict_proba(torch.from_numpy(t.patches.astype(np.float32)))
                 row[cond] = spearman(off.bins.expected_cost(probs.numpy()), t.costs)
@@ -265,7 +268,9 @@ def _cell(c: Sequence[float]) -> str:
     mean, sd, k = c
     if not math.isfinite(mean):
         return "–"
-    return f"{mean:.2f}" + (f" ± {sd:.2f}" if math.isfinite(sd) else "") + (f" (n={k})" if k else "")
+    return (
+        f"{mean:.2f}" + (f" ± {sd:.2f}" if math.isfinite(sd) else "") + (f" (n={k})" if k else "")
+    )
 
 
 def render(results: dict[str, dict[str, Any]], command: str = "") -> str:
@@ -279,7 +284,7 @@ def render(results: dict[str, dict[str, Any]], command: str = "") -> str:
         "and is scored on seed s + 1's tours (places never seen): Spearman of the expected cost "
         "with C_r on the online tour (adaptation) and the offline tour (forgetting); mean ± sd "
         "over data seeds. The reference is gradient boosting trained on the same first n online "
-        "samples. docs/arte.md, \"Adaptation\".",
+        'samples. docs/arte.md, "Adaptation".',
     ]
     for env, methods in s.items():
         counts = next(iter(methods.values()))["n"]

@@ -278,7 +278,12 @@ class _SeenMap:
         scans = self._arte.scans
         res = self._arte.process(*args, **kwargs)
         if self._arte.scans > scans and self._arte.last_scan_map is not None:
-            self._gmap.insert(self._arte.last_scan_map)
+            # the loop's own evidence: the scan's origin (rays) and the body's footprint, so the
+            # map of everything seen judges a tall cell as the loop's map does
+            pose = self._arte._pose
+            if pose is not None:
+                self._gmap.mark_traversed(pose, self._arte.robot)
+            self._gmap.insert(self._arte.last_scan_map, origin=self._arte.last_scan_origin)
         return res
 
     def __getattr__(self, name: str) -> Any:

@@ -23,6 +23,6 @@ __all__ = [
     "MapLayers",
     "constraint_mask",
     "height_above_ground",
-    "plane_fit",
     "nature_cost",
+    "plane_fit",
 ]
