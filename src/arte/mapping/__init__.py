@@ -12,6 +12,7 @@ from arte.mapping.gridmap import (
     constraint_mask,
     height_above_ground,
     nature_cost,
+    plane_fit,
 )
 
 __all__ = [
@@ -23,4 +24,5 @@ __all__ = [
     "constraint_mask",
     "height_above_ground",
     "nature_cost",
+    "plane_fit",
 ]
