@@ -25,8 +25,12 @@ def test_iterations_take_several_steps_per_batch_and_store_it_once() -> None:
     three.observe(x, y)
     assert len(one.memory) == len(three.memory) == 10
     assert one.step_count == three.step_count == 1
-    move1 = sum(float((p - q).norm()) for p, q in zip(one.model.parameters(), w0, strict=True))
-    move3 = sum(float((p - q).norm()) for p, q in zip(three.model.parameters(), w0, strict=True))
+    move1 = sum(
+        float((p.detach() - q).norm()) for p, q in zip(one.model.parameters(), w0, strict=True)
+    )
+    move3 = sum(
+        float((p.detach() - q).norm()) for p, q in zip(three.model.parameters(), w0, strict=True)
+    )
     assert move3 > 2.0 * move1 > 0
     state = one.state_dict()
     del state["config"]["iterations"]

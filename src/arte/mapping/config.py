@@ -100,7 +100,7 @@ class GridMapConfig:
             covered a cell, that make a driven-over cell lethal again (strong new evidence).
 
     Limits (docs/settings.md): the layers of `cells`² cells (`GRID_BYTES_PER_CELL` each) must
-    fit in `arte.core.limits.MAX_MEMORY_BYTES` (4 GiB: 4161 cells a side, 208.1 m at 0.05 m);
+    fit in `arte.core.limits.MAX_MEMORY_BYTES` (4 GiB: 4096 cells a side, 204.8 m at 0.05 m);
     resolution at most 10 m; the z bands, heights and the ground radius at most 1 km;
     slopes at most pi/2 (or inf where allowed); point counts at most 10**6; the evidence
     settings: strides and counts 1 to 10**6, `permeable_fraction` in (0, 1],
