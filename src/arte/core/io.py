@@ -3,6 +3,7 @@ reader of torch files (archive integrity checked, `weights_only`, one-line error
 
 from __future__ import annotations
 
+import math
 import os
 import pickle
 import tempfile
@@ -106,3 +107,15 @@ def read_torch_file(path: str | os.PathLike[str], what: str) -> Any:
         raise CheckpointError(f"{p}: not a readable {what} ({first})") from exc
     except Exception as exc:
         raise CheckpointError(f"{p}: not a readable {what} ({type(exc).__name__})") from exc
+
+
+def json_safe(value: Any) -> Any:
+    """`value` with every NaN or infinite float written as None (strict JSON), through dicts,
+    lists and tuples; the one home of that rule for the studies' reports."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    return value

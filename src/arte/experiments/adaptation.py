@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.errors import ConfigError, InputError
-from arte.core.io import atomic_write_text
+from arte.core.io import atomic_write_text, json_safe
 from arte.experiments.sweep import ResultStore, check_key
 from arte.experiments.sweep import run_sweep as run_specs
 
@@ -335,16 +335,6 @@ def figure(results: dict[str, dict[str, Any]], path: str | Path) -> Path | None:
     return p
 
 
-def _no_nan(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _no_nan(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_no_nan(v) for v in value]
-    return value
-
-
 def write_report(results: dict[str, dict[str, Any]], out_dir: str | Path, command: str) -> Path:
     """adaptation.md, adaptation.json and adaptation.png in `out_dir`; returns the Markdown."""
     out = Path(out_dir)
@@ -352,7 +342,7 @@ def write_report(results: dict[str, dict[str, Any]], out_dir: str | Path, comman
     atomic_write_text(md, render(results, command))
     atomic_write_text(
         out / "adaptation.json",
-        json.dumps(_no_nan({"command": command, "summary": summarize(results)}), indent=1),
+        json.dumps(json_safe({"command": command, "summary": summarize(results)}), indent=1),
     )
     figure(results, out / "adaptation.png")
     return md

@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.errors import ConfigError, InputError
-from arte.core.io import atomic_write_text
+from arte.core.io import atomic_write_text, json_safe
 from arte.experiments.learnability import cache_path, load_set
 from arte.experiments.ocl.runner import forgetting, metric_rows, paired_differences, paired_lines
 from arte.experiments.scoring import spearman
@@ -851,17 +851,6 @@ def render_report(results: dict[str, dict[str, Any]], command: str = "") -> str:
     return "\n".join(lines)
 
 
-def _no_nan(value: Any) -> Any:
-    """`value` with every NaN float written as None (strict JSON)."""
-    if isinstance(value, float) and math.isnan(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _no_nan(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_no_nan(v) for v in value]
-    return value
-
-
 def write_terrain_report(
     results: dict[str, dict[str, Any]], out: str | os.PathLike[str], command: str = ""
 ) -> Path:
@@ -879,7 +868,7 @@ def write_terrain_report(
         "summary": summarize(results),
         "runs": [results[e.key()] for e in _entries(results)],
     }
-    atomic_write_text(folder / "terrain_ocl.json", json.dumps(_no_nan(payload), indent=1))
+    atomic_write_text(folder / "terrain_ocl.json", json.dumps(json_safe(payload), indent=1))
     accuracy_figure(results, folder / "terrain_ocl.png")
     return md
 
