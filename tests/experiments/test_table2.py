@@ -175,3 +175,29 @@ def test_the_cli_refuses_an_unknown_method_before_any_run(tmp_path: Path) -> Non
     res = CliRunner().invoke(app, [*args, "--cache", str(tmp_path / "c")])
     assert res.exit_code == 2 and "sgd" in res.output
     assert not (tmp_path / "o" / "runs").exists()
+
+
+def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
+    tmp_path: Path,
+) -> None:
+    specs = study_specs(4, ["env1"], ["mean", "off", "eru", "oracle"], places=PLACES)
+    # Off 4, Mean 3.5, ARTE 3, Oracle 2 in every trial: ARTE gets 1 of the Oracle's 2 over Off
+    z = {"mean": 3.5, "off": 4.0, "eru": 3.0, "oracle": 2.0}
+    results = {}
+    for s in specs:
+        rec = _record(s, z[s.method] + 0.1 * s.trial)
+        band = "north" if s.method == "oracle" or (s.method == "eru" and s.trial < 3) else "direct"
+        rec["route"] = {"band": band, "median_y_m": 10.0 if band == "north" else 0.0}
+        results[s.key()] = rec
+    paths = write_table2(results, tmp_path, specs)
+    md = paths["md"].read_text()
+    assert "| Metric | Mean | Off | ARTE | Oracle |" in md
+    assert "| env1 | direct 4 | direct 4 | direct 1, north 3 | north 4 |" in md
+    assert "ARTE's route differs from Off's in 3 of 4 trials" in md
+    assert "Oracle gain over Off +2.000, ARTE's +1.000: share 0.50 (n=4)" in md
+    assert "Oracle gain over Mean +1.500, ARTE's +0.500: share 0.33 (n=4)" in md
+    doc = json.loads(paths["json"].read_text())
+    assert doc["routes"]["env1"]["arte_off_routes_differ"] == [3, 4]
+    assert math.isclose(doc["routes"]["env1"]["oracle_gain_over_off"]["share"], 0.5)
+    # the Oracle is a method of the study, not of the loop
+    assert Table2Spec("env1", "oracle", 0).key() == "env1-oracle-t0"

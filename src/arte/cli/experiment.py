@@ -30,7 +30,10 @@ def _csv(value: str, name: str) -> list[str]:
 def table2(
     trials: int = typer.Option(5, min=1, help="Trials 0..trials-1 (the seed of each run)."),
     envs: str = typer.Option("env1,env2,env3", help="Environments, comma separated."),
-    methods: str = typer.Option("mean,off,ft,er,mir,eru", help="Methods, comma separated."),
+    methods: str = typer.Option(
+        "mean,off,ft,er,mir,eru,oracle",
+        help="Methods, comma separated (oracle: the true felt cost's costmap, the bound).",
+    ),
     out: Path = typer.Option(
         Path("results/table2"), help="Folder: runs/<key>.json, maps/, table2.md/.json, Fig. 5."
     ),

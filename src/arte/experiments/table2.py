@@ -84,7 +84,14 @@ SET_SIZE = 500
 """Samples of every cached tour (offline and online) the runs read their data from."""
 PMI_METRICS = ("max", "top1", "top5")
 PMI_LABELS = {"max": "PMI-Max", "top1": "PMI-abs-Top1%", "top5": "PMI-abs-Top5%"}
-LABELS = {"mean": "Mean", "off": "Off", "ft": "FT", "er": "ER", "mir": "MIR", "eru": "ARTE"}
+LABELS = {
+    "mean": "Mean", "off": "Off", "ft": "FT", "er": "ER", "mir": "MIR", "eru": "ARTE",
+    "oracle": "Oracle",
+}  # fmt: skip
+ORACLE = "oracle"
+"""The bound: the same planner and tracker on the simulator's true felt cost
+(`arte.experiments.oracle`); not a method of `Arte`."""
+STUDY_METHODS = (*METHODS, ORACLE)
 NEW = "eru"
 """The method the paired differences put first (ARTE = ERU)."""
 
@@ -100,7 +107,7 @@ class Table2Spec:
 
     Attributes:
         env: env1, env2 or env3.
-        method: mean, off, ft, er, mir or eru.
+        method: mean, off, ft, er, mir, eru, or oracle (the true felt cost's costmap).
         trial: the seed of the run (worlds, sensors, models, planner, tracker).
         offline_samples: the Off model's samples (first of the cached offline tour, <= set_size).
         online_samples: samples learned before the drive (first of the cached online tour).
@@ -132,8 +139,10 @@ class Table2Spec:
         from arte.sim.envs import get_env
 
         get_env(self.env)
-        if self.method not in METHODS:
-            raise ConfigError(f"unknown method {self.method!r}; choose from {', '.join(METHODS)}")
+        if self.method not in STUDY_METHODS:
+            raise ConfigError(
+                f"unknown method {self.method!r}; choose from {', '.join(STUDY_METHODS)}"
+            )
         if self.trial < 0:
             raise ConfigError(f"trial must be >= 0, got {self.trial}")
         n = self.set_size
@@ -290,6 +299,24 @@ class _SeenMap:
         return getattr(self._arte, name)
 
 
+ROUTE_BAND_Y_M = 5.0
+"""A drive's route is the band its middle stretch (|x| <= 10 m, world) keeps to: `north`
+(median y > 5 m), `south` (< -5 m) or `direct` (the centre band; envs.py's three routes lie
+10 m apart)."""
+
+
+def route_band(true_xy: Any) -> dict[str, Any]:
+    """{"band": north | direct | south | none, "median_y_m": ...} of a (N, 2) world trajectory
+    (none: it never reached the middle stretch)."""
+    xy = np.asarray(true_xy, np.float64).reshape(-1, 2)
+    mid = xy[np.abs(xy[:, 0]) <= 10.0] if xy.size else xy
+    if not mid.size:
+        return {"band": "none", "median_y_m": None}
+    y = float(np.median(mid[:, 1]))
+    band = "north" if y > ROUTE_BAND_Y_M else "south" if y < -ROUTE_BAND_Y_M else "direct"
+    return {"band": band, "median_y_m": round(y, 3)}
+
+
 def model_accuracy(arte: Any, data: Any, bins: Any) -> dict[str, Any]:
     """The model's C_r class accuracy, the MAE of its expected cost (class / (K - 1)) against
     the samples' class levels and its Spearman with the felt cost, on a `SampleSet` (classes
@@ -349,7 +376,8 @@ def run_table2(
 
     env, seed, method = spec.env, spec.trial, spec.method
     world = make_world(env, "online", seed)
-    cfg = replace(ArteConfig(method=method, seed=seed), robot=robot_geometry(world))
+    loop_method = "mean" if method == ORACLE else method
+    cfg = replace(ArteConfig(method=loop_method, seed=seed), robot=robot_geometry(world))
     configure_threads(cfg)
     off = cached_offline_model(
         env, seed, cfg, samples=spec.set_size, cache_dir=spec.cache_dir, first=spec.offline_samples
@@ -378,7 +406,13 @@ def run_table2(
             xy=sets[(env, "offline", seed)].xy[: spec.offline_samples],
         ),
     }
-    arte = Arte(cfg, off if method != "mean" else None)
+    arte = Arte(cfg, off if loop_method != "mean" else None)
+    oracle = None
+    if method == ORACLE:
+        from arte.experiments.oracle import OracleArte, cached_oracle
+
+        truth_classes = cached_oracle(env, seed, cfg, spec.cache_dir)
+        oracle = OracleArte(arte, truth_classes, off.bins, world)
     lap("setup")
 
     # 2. the online data, replayed one sample per cycle (the live loop's batching)
@@ -390,7 +424,10 @@ def run_table2(
             if progress is not None and (i + 1) % 10 == 0:
                 progress("online", i + 1, len(replay))
     steps_before = arte.step_count
-    acc_before = {k: model_accuracy(arte, s, off.bins) for k, s in eval_sets.items()}
+    acc_before = (
+        {k: model_accuracy(arte, s, off.bins) for k, s in eval_sets.items()}
+        if oracle is None else {}
+    )  # fmt: skip
     lap("online")
 
     # 3. start to goal, learning on
@@ -398,7 +435,8 @@ def run_table2(
     try:
         drive_progress = None if progress is None else lambda t, T: progress("drive", t, T)
         res = navigate(
-            world, _SeenMap(arte, gmap), NavigateConfig(max_time_s=spec.max_time_s), seed=seed,
+            world, _SeenMap(oracle or arte, gmap), NavigateConfig(max_time_s=spec.max_time_s),
+            seed=seed,
             progress=drive_progress,
         )  # fmt: skip
     finally:
@@ -410,6 +448,8 @@ def run_table2(
     cn, known, lethal = gmap.nature_cost(lay), lay.known, gmap.constraint_mask(lay)
     if arte.model is None:
         final = mean_costmap(cn, known, lethal, lay.spec, cfg.costmap)
+        if oracle is not None:
+            final = oracle.oracle_costmap(final)
     else:
         final = model_costmap(arte.model, cn, known, lethal, lay.spec, cfg.costmap)
     places, strata, truth = cached_truth(env, seed, spec.places, cfg, spec.cache_dir)
@@ -433,7 +473,10 @@ def run_table2(
     lap("score")
 
     # 5. the model's accuracy on samples it never learned from (and on those it did)
-    acc_after = {k: model_accuracy(arte, s, off.bins) for k, s in eval_sets.items()}
+    acc_after = (
+        {k: model_accuracy(arte, s, off.bins) for k, s in eval_sets.items()}
+        if oracle is None else {}
+    )  # fmt: skip
 
     # 6. Fig. 5's data
     maps = None
@@ -465,6 +508,7 @@ def run_table2(
         "time_s": res.time_s,
         "path_length_m": res.path_length_m,
         "goal_distance_m": res.goal_distance_m,
+        "route": route_band(res.true_xy),
         "pmi": res.pmi,
         "learning_steps_before_drive": steps_before,
         "learning_steps": int(arte.step_count),
@@ -597,7 +641,7 @@ class _Study:
         self.results = {s.key(): results[s.key()] for s in self.specs if s.key() in results}
         self.failures = dict(failures or {})
         self.envs = list(dict.fromkeys(s.env for s in self.specs))
-        order = {m: k for k, m in enumerate(METHODS)}
+        order = {m: k for k, m in enumerate(STUDY_METHODS)}
         self.methods = sorted(dict.fromkeys(s.method for s in self.specs), key=order.__getitem__)
         self.trials = sorted({s.trial for s in self.specs})
         self.by_cell: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
@@ -712,6 +756,76 @@ def _costmap_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
                 f"{_iv(planner.spearman)} | {_iv(planner.mae)} | "
                 f"{final.n} ({final.n_lethal_truth}/{final.n_lethal_pred}, {final.n_unknown}) |"
             )
+    return lines, doc
+
+
+def _band(record: Mapping[str, Any]) -> str:
+    r = record.get("route")
+    return str(r.get("band", "none")) if isinstance(r, Mapping) else "none"
+
+
+def _route_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
+    """Which band each method drove (per env), in how many trials ARTE's band differs from
+    Off's, and how much of the Oracle's PMI-abs-Top5% gain over Off and Mean ARTE achieves."""
+    if not study.results:
+        return [], {}
+    lines = [
+        "## Routes and the Oracle",
+        "",
+        "Route: the band a drive keeps to over |x| <= 10 m (north, direct = the road, south). "
+        "Oracle: the same planner and tracker on the simulator's true felt cost per terrain "
+        "class (`arte.experiments.oracle`): the bound of a learned costmap. ARTE's share of the "
+        "Oracle's gain: (baseline − ARTE) / (baseline − Oracle) of the mean PMI-abs-Top5% z "
+        "over the trials all three finished (1: as good as the Oracle, 0: no better than the "
+        "baseline; undefined where the Oracle gains nothing).",
+        "",
+        "| env | " + " | ".join(label(m) for m in study.methods) + " |",
+        "|---|" + "---|" * len(study.methods),
+    ]
+    doc: dict[str, Any] = {}
+    top5 = Metric("top5", ("pmi", "top5", "z"))
+    for env in study.envs:
+        cells = []
+        for m in study.methods:
+            c = Counter(_band(r) for r in study.by_cell.get((env, m), []))
+            cells.append(", ".join(f"{k} {v}" for k, v in sorted(c.items())) or "—")
+            doc.setdefault(env, {}).setdefault("bands", {})[label(m)] = dict(c)
+        lines.append(f"| {env} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for env in study.envs:
+        by_trial: dict[str, dict[int, Mapping[str, Any]]] = {}
+        for s in study.specs:
+            r = study.results.get(s.key())
+            if r is not None and s.env == env:
+                by_trial.setdefault(s.method, {})[s.trial] = r
+        bits = []
+        if NEW in by_trial and "off" in by_trial:
+            both = sorted(set(by_trial[NEW]) & set(by_trial["off"]))
+            differ = sum(_band(by_trial[NEW][t]) != _band(by_trial["off"][t]) for t in both)
+            bits.append(f"ARTE's route differs from Off's in {differ} of {len(both)} trials")
+            doc[env]["arte_off_routes_differ"] = [differ, len(both)]
+        for base in ("off", "mean"):
+            if not all(m in by_trial for m in (NEW, base, ORACLE)):
+                continue
+            ts = sorted(set(by_trial[NEW]) & set(by_trial[base]) & set(by_trial[ORACLE]))
+            v = {m: np.array([_value(by_trial[m][t], top5) for t in ts]) for m in
+                 (NEW, base, ORACLE)}  # fmt: skip
+            ok = np.isfinite(v[NEW]) & np.isfinite(v[base]) & np.isfinite(v[ORACLE])
+            if not ok.any():
+                continue
+            gain = float(np.mean(v[base][ok] - v[ORACLE][ok]))
+            got = float(np.mean(v[base][ok] - v[NEW][ok]))
+            share = got / gain if gain > 0 else math.nan
+            doc[env][f"oracle_gain_over_{base}"] = {"oracle": gain, "arte": got, "share": share,
+                                                  "n": int(ok.sum())}  # fmt: skip
+            share_txt = f"{share:.2f}" if math.isfinite(share) else "undefined"
+            bits.append(
+                f"Oracle gain over {label(base)} {gain:+.3f}, ARTE's {got:+.3f}: share "
+                f"{share_txt} (n={int(ok.sum())})"
+            )
+        if bits:
+            lines.append(f"- {env}: " + "; ".join(bits) + ".")
+    lines.append("")
     return lines, doc
 
 
@@ -901,6 +1015,8 @@ def write_table2(
     ]
     for env in study.envs:
         lines += [f"### {env}", "", *_metric_table(study, env, ACCURACY_ROWS), ""]
+    route_lines, route_doc = _route_lines(study)
+    lines += route_lines
     paired, paired_doc = _paired_lines(study)
     if paired:
         lines += [
@@ -963,6 +1079,7 @@ def write_table2(
         "costmap": {"pooled": cm_doc, "per_trial": cell_doc(COSTMAP_ROWS)},
         "accuracy": cell_doc(ACCURACY_ROWS),
         "paired_differences": paired_doc,
+        "routes": route_doc,
         "runs": [study.results[s.key()] for s in study.specs if s.key() in study.results],
     }
     js = atomic_write_text(d / "table2.json", json.dumps(_clean(doc), indent=1))
@@ -1046,12 +1163,15 @@ def iter_records(out: str | os.PathLike[str]) -> Iterator[Result]:
 
 __all__ = [
     "ENVS",
+    "ORACLE",
     "RESULT_VERSION",
+    "STUDY_METHODS",
     "Table2Spec",
     "cached_truth",
     "load_costmap",
     "model_accuracy",
     "prepare_cache",
+    "route_band",
     "run_study",
     "run_table2",
     "store",
