@@ -132,9 +132,7 @@ def probe_classes(world: Any, config: Any, seed: int, per_class: int = PER_CLASS
     terrain = world.terrain
     classes = terrain_classes(terrain)
     heading = world.odom_origin.yaw_rad + config.costmap.headings_rad[0]
-    places = _probe_places(
-        terrain, classes, heading, config.supervision.window_m, seed, per_class
-    )
+    places = _probe_places(terrain, classes, heading, config.supervision.window_m, seed, per_class)
     ids = np.array(sorted(places), np.int32)
     probes = np.full((ids.size, per_class), np.nan)
     for i, cid in enumerate(ids):
