@@ -188,12 +188,16 @@ def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
         rec = _record(s, z[s.method] + 0.1 * s.trial)
         band = "north" if s.method == "oracle" or (s.method == "eru" and s.trial < 3) else "direct"
         rec["route"] = {"band": band, "median_y_m": 10.0 if band == "north" else 0.0}
+        road = {"mean": 0.5, "off": 0.5, "eru": 0.7, "oracle": 0.9}[s.method]
+        rec["band_costs"] = {"planner": {"direct": road, "north": 0.4, "south": None}}
         results[s.key()] = rec
     paths = write_table2(results, tmp_path, specs)
     md = paths["md"].read_text()
     assert "| Metric | Mean | Off | ARTE | Oracle |" in md
     assert "| env1 | direct 4 | direct 4 | direct 1, north 3 | north 4 |" in md
     assert "ARTE's route differs from Off's in 3 of 4 trials" in md
+    # road minus detour cost of each method's planner map (the south band unseen)
+    assert "| env1 | +0.100 (+0.000) | +0.100 (+0.000) | +0.300 (+0.000) | +0.500 (+0.000) |" in md
     assert "Oracle gain over Off +2.000, ARTE's +1.000: share 0.50 (n=4)" in md
     assert "Oracle gain over Mean +1.500, ARTE's +0.500: share 0.33 (n=4)" in md
     doc = json.loads(paths["json"].read_text())

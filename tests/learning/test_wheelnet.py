@@ -7,10 +7,11 @@ from arte.core import ConfigError, InputError
 from arte.learning.wheelnet import WheelPatchNet
 
 
+@pytest.mark.parametrize("wheel", ["pooled", "conv"])
 @pytest.mark.parametrize("stride", [5, 1])
-def test_dense_equals_forward_on_every_patch(stride: int) -> None:
+def test_dense_equals_forward_on_every_patch(stride: int, wheel: str) -> None:
     torch.manual_seed(1)
-    model = WheelPatchNet(num_classes=4, width=8).eval()
+    model = WheelPatchNet(num_classes=4, width=8, wheel=wheel).eval()
     x = torch.randn(2, 3, 33, 41)
     with torch.no_grad():
         d = model.dense(x, stride)
@@ -34,7 +35,27 @@ def test_quadrants_are_seen_separately() -> None:
             assert not torch.allclose(model(x), y0)
 
 
+def test_the_pooled_wheel_feels_a_step_wherever_it_lies_in_the_patch() -> None:
+    """Max- and mean-pooled cell features: a one-cell step moved within a wheel patch gives
+    the same output; the linear "conv" embedding tells the positions apart."""
+    torch.manual_seed(4)
+    outs = {}
+    for wheel in ("pooled", "conv"):
+        model = WheelPatchNet(num_classes=3, width=8, wheel=wheel).eval()
+        ys = []
+        for r, c in [(0, 0), (2, 3), (4, 4)]:
+            x = torch.zeros(1, 3, 10, 10)
+            x[0, :, r, c] = 1.0
+            with torch.no_grad():
+                ys.append(model(x))
+        outs[wheel] = ys
+    assert all(torch.allclose(y, outs["pooled"][0], atol=1e-6) for y in outs["pooled"])
+    assert not torch.allclose(outs["conv"][0], outs["conv"][1])
+
+
 def test_validation() -> None:
+    with pytest.raises(ConfigError):
+        WheelPatchNet(wheel="mlp")
     with pytest.raises(ConfigError):
         WheelPatchNet(patch_size=9)
     with pytest.raises(InputError, match=r"expected \(B, 3, 10, 10\)"):

@@ -40,6 +40,9 @@ def adaptation(
     iterations: int = typer.Option(1, min=1, max=1000, help="Optimiser steps per batch."),
     lr: float | None = typer.Option(None, min=1e-6, help="Online SGD rate (default: the loop's)."),
     memory_batch: int | None = typer.Option(None, min=1, help="Replayed examples per step."),
+    label_sigma: float | None = typer.Option(
+        None, min=0.0, help="Online loss's ordinal spread in classes (0: cross-entropy)."
+    ),
     samples: int = typer.Option(500, min=50, help="Samples of each cached tour."),
     out: Path = typer.Option(Path("results/adaptation"), help="Folder: runs/, the report."),
     cache: Path = typer.Option(Path("runs/cache"), help="Cache of the sample sets."),
@@ -56,7 +59,8 @@ def adaptation(
         specs = adaptation_specs(
             _csv(envs), _ints(seeds, "--seeds"), _csv(methods),
             counts=tuple(_ints(counts, "--counts")), iterations=iterations, lr=lr,
-            memory_batch=memory_batch, samples=samples, cache=str(cache),
+            memory_batch=memory_batch, label_sigma=label_sigma, samples=samples,
+            cache=str(cache),
         )  # fmt: skip
         cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
         results = run_study(specs, out, workers, cmd)

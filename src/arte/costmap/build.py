@@ -52,7 +52,9 @@ class FootprintModel(Protocol):
     `embed(x, stride)`: (B, C_in, H, W) -> (B, C, H', W'), the wheel embedding of the N/2 x N/2
     window with top-left (i * stride, j * stride). `combine(e)`: (B, 4 C, h, w), the four wheel
     embeddings concatenated in the mosaic's quadrant order (FL, FR, RL, RR) -> (B, K, h, w)
-    logits.
+    logits. A model may also have `prepare(x)` (per-cell features, shape-preserving) and
+    `embed_prepared(p, stride)` (`embed` from them): the costmap then prepares the map once
+    for all the wheel phases.
     """
 
     patch_size: int
@@ -300,6 +302,14 @@ def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> l
     s, (hc, wc) = lay.stride, lay.cspec.shape
     xp = lay.pad_map(x)
     half = lay.half
+    # per-cell features once for every phase (a model without `prepare` embeds from C_n)
+    prepare = getattr(model, "prepare", None)
+    embed_prepared = getattr(model, "embed_prepared", None)
+    if callable(prepare) and callable(embed_prepared):
+        xp = prepare(xp)
+        embed = embed_prepared
+    else:
+        embed = model.embed
     # which embedding rows / cols each phase must cover (every wheel using it takes a window)
     need: dict[tuple[int, int], list[int]] = {}
     for starts in lay.starts:
@@ -313,7 +323,7 @@ def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> l
         r_a, c_a = pr + s * lo_r, pc + s * lo_c
         win = xp[:, :, r_a : r_a + s * (hi_r - lo_r + hc - 1) + half,
                  c_a : c_a + s * (hi_c - lo_c + wc - 1) + half]  # fmt: skip
-        phases[(pr, pc)] = (model.embed(win, s), lo_r, lo_c)
+        phases[(pr, pc)] = (embed(win, s), lo_r, lo_c)
     out = []
     for starts in lay.starts:
         parts = []

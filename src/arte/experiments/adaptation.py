@@ -6,7 +6,8 @@ Per environment and data seed s (docs/arte.md, "Adaptation"):
 - each online learner (FT, ER, MIR, ERU) starts from it and learns seed s's online tour in
   stream order, in the loop's batches (`ArteConfig.max_online_batch`, 10), `iterations`
   optimiser steps per batch (Mai et al.'s repeated iterations);
-- after each count of samples in `counts` (0, 50, 100, 200, 500; 0 is the Off model) it is
+- after each count of samples in `counts` (0, 50, 100, 200, 500; 0 is the Off model; a tour
+  that got stuck holds fewer, and a count above its size feeds it whole: `fed`) it is
   scored on seed s + 1's tours, places it never saw: the Spearman of its expected cost with C_r
   on the online tour (*adaptation*) and on the offline tour (*forgetting*);
 - the reference (`method="reference"`, the gradient-boosted regressor of
@@ -30,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from arte.core.errors import ConfigError, InputError
+from arte.core.errors import ConfigError
 from arte.core.io import atomic_write_text, json_safe
 from arte.experiments.sweep import ResultStore, check_key
 from arte.experiments.sweep import run_sweep as run_specs
@@ -53,6 +54,8 @@ class AdaptSpec:
         iterations: optimiser steps per incoming batch.
         lr: SGD rate of the online learner (None: `ArteConfig().ocl.lr`).
         memory_batch: examples replayed per step (None: `ArteConfig().ocl.memory_batch`).
+        label_sigma: the online loss's ordinal spread in classes (None: the loop's
+            `ArteConfig().ocl.label_sigma`; 0: cross-entropy).
         samples: samples of each cached tour.
         cache: folder of the cached sample sets (not part of the identity).
         threads: torch threads (not part of the identity).
@@ -65,6 +68,7 @@ class AdaptSpec:
     iterations: int = 1
     lr: float | None = None
     memory_batch: int | None = None
+    label_sigma: float | None = None
     samples: int = 500
     cache: str = "runs/cache"
     threads: int = 1
@@ -85,8 +89,9 @@ class AdaptSpec:
     def key(self) -> str:
         lr = "d" if self.lr is None else f"{self.lr:g}"
         mb = "d" if self.memory_batch is None else str(self.memory_batch)
+        sg = "" if self.label_sigma is None else f"-ls{self.label_sigma:g}"
         return check_key(
-            f"{self.env}-{self.method}-s{self.seed}-it{self.iterations}-lr{lr}-mb{mb}"
+            f"{self.env}-{self.method}-s{self.seed}-it{self.iterations}-lr{lr}-mb{mb}{sg}"
             f"-n{self.samples}"
         )
 
@@ -111,6 +116,7 @@ def _ocl_config(spec: AdaptSpec) -> Any:
             base.memory_batch if spec.memory_batch is None else spec.memory_batch,
         ),
         iterations=spec.iterations,
+        label_sigma=base.label_sigma if spec.label_sigma is None else spec.label_sigma,
     )
 
 
@@ -133,22 +139,19 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
     train_off = sets[(spec.env, "offline", spec.seed)]
     stream = sets[(spec.env, "online", spec.seed)]
     test = {c: sets[(spec.env, c, spec.seed + 1)] for c in ("online", "offline")}
-    if stream.costs.size < spec.counts[-1]:
-        raise InputError(
-            f"{spec.env} online seed {spec.seed} has {stream.costs.size} samples, fewer than "
-            f"the largest count {spec.counts[-1]}"
-        )
+    size = int(stream.costs.size)  # a tour that got stuck gives fewer: counts above it use all
     cfg = ArteConfig(seed=spec.seed)
     rows: list[dict[str, Any]] = []
     if spec.method == "reference":
         for n in spec.counts:
-            row: dict[str, Any] = {"n": n}
+            row: dict[str, Any] = {"n": n, "fed": min(n, size)}
             for cond, t in test.items():
                 if n < 20:
                     row[cond] = math.nan
                     continue
+                m = min(n, size)
                 r = fit_reference(
-                    stream.patches[:n], stream.costs[:n], t.patches, t.costs, seed=spec.seed
+                    stream.patches[:m], stream.costs[:m], t.patches, t.costs, seed=spec.seed
                 )
                 row[cond] = r.spearman
             rows.append(row)
@@ -166,7 +169,7 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
         batch = cfg.max_online_batch
 
         def score(n: int) -> dict[str, Any]:
-            row: dict[str, Any] = {"n": n}
+            row: dict[str, Any] = {"n": n, "fed": fed}
             for cond, t in test.items():
                 probs = learner.predict_proba(torch.from_numpy(t.patches.astype(np.float32)))
                 row[cond] = spearman(off.bins.expected_cost(probs.numpy()), t.costs)
@@ -174,8 +177,8 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
 
         fed = 0
         for n in spec.counts:
-            while fed < n:
-                k = min(batch, n - fed)
+            while fed < min(n, size):
+                k = min(batch, min(n, size) - fed)
                 learner.observe(x_all[fed : fed + k], y_all[fed : fed + k])
                 fed += k
             rows.append(score(n))

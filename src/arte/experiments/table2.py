@@ -305,6 +305,29 @@ ROUTE_BAND_Y_M = 5.0
 10 m apart)."""
 
 
+BAND_RECTS = {
+    "north": (-13.0, 8.5, 13.0, 11.5),
+    "direct": (-13.0, -1.5, 13.0, 1.5),
+    "south": (-13.0, -11.5, 13.0, -8.5),
+}
+"""World (x0, y0, x1, y1) of each route's straight middle stretch, 3 m wide (envs.py)."""
+
+
+def band_costs(cm: Any, odom_to_world: Any) -> dict[str, float | None]:
+    """Mean cost of costmap `cm` (odometry frame) over the known, non-lethal cells of each
+    band of `BAND_RECTS` (None where it knows none): where the routes differ, what each
+    costmap says they cost."""
+    gx, gy = cm.spec.cell_centers()
+    w = odom_to_world.transform_points(np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)]))
+    ok = (~cm.unknown & ~cm.lethal).ravel()
+    cost = cm.cost.ravel()
+    out: dict[str, float | None] = {}
+    for band, (x0, y0, x1, y1) in BAND_RECTS.items():
+        m = ok & (w[:, 0] >= x0) & (w[:, 0] <= x1) & (w[:, 1] >= y0) & (w[:, 1] <= y1)
+        out[band] = round(float(cost[m].mean()), 4) if m.any() else None
+    return out
+
+
 def route_band(true_xy: Any) -> dict[str, Any]:
     """{"band": north | direct | south | none, "median_y_m": ...} of a (N, 2) world trajectory
     (none: it never reached the middle stretch)."""
@@ -509,6 +532,10 @@ def run_table2(
         "path_length_m": res.path_length_m,
         "goal_distance_m": res.goal_distance_m,
         "route": route_band(res.true_xy),
+        "band_costs": {
+            "final": band_costs(final, res.odom_to_world),
+            "planner": band_costs(res.costmap, res.odom_to_world),
+        },
         "pmi": res.pmi,
         "learning_steps_before_drive": steps_before,
         "learning_steps": int(arte.step_count),
@@ -790,6 +817,29 @@ def _route_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
             c = Counter(_band(r) for r in study.by_cell.get((env, m), []))
             cells.append(", ".join(f"{k} {v}" for k, v in sorted(c.items())) or "—")
             doc.setdefault(env, {}).setdefault("bands", {})[label(m)] = dict(c)
+        lines.append(f"| {env} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "What each costmap says the routes cost: the mean cost of the planner's final map over "
+        "the road's middle stretch (|x| <= 13 m, |y| <= 1.5 m) minus that over the two detour "
+        "bands (y = ±10 m), mean (std) over trials; > 0: the road looks costlier, a reason to "
+        "detour.",
+        "",
+        "| env | " + " | ".join(label(m) for m in study.methods) + " |",
+        "|---|" + "---|" * len(study.methods),
+    ]
+    for env in study.envs:
+        cells = []
+        for m in study.methods:
+            gaps = []
+            for r in study.by_cell.get((env, m), []):
+                bc = r.get("band_costs", {}).get("planner", {})
+                road, det = bc.get("direct"), [bc.get(b) for b in ("north", "south")]
+                det = [d for d in det if d is not None]
+                if road is not None and det:
+                    gaps.append(float(road) - float(np.mean(det)))
+            cells.append(_mean_std(gaps, "+.3f", len(study.by_cell.get((env, m), []))))
+            doc.setdefault(env, {}).setdefault("road_minus_detour", {})[label(m)] = gaps
         lines.append(f"| {env} | " + " | ".join(cells) + " |")
     lines.append("")
     for env in study.envs:
@@ -1167,6 +1217,7 @@ __all__ = [
     "RESULT_VERSION",
     "STUDY_METHODS",
     "Table2Spec",
+    "band_costs",
     "cached_truth",
     "load_costmap",
     "model_accuracy",

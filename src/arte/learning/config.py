@@ -36,6 +36,10 @@ class OCLConfig:
         iterations: optimiser steps per incoming batch, each on the batch and a fresh memory
             batch (Mai et al.'s repeated iterations; the memory takes the batch once, after
             the last step). 1: the paper's one step.
+        label_sigma: 0: the loss is cross-entropy against the class (the paper's, and the image
+            benchmarks'). > 0, for ordered classes such as C_r's bins: cross-entropy against a
+            discrete Gaussian of this many classes' standard deviation around the true class
+            (`losses.class_loss`), used by the step and by MIR's interference scores alike.
         channels_last: keep the model and image batches `(B, C, H, W)` in torch's channels-last
             memory format. Off by default: oneDNN's CPU convolutions crash (abort or segfault
             in `backward`) on channels-last tensors whose spatial size reaches 1 × 1, which the
@@ -46,7 +50,7 @@ class OCLConfig:
     Limits (docs/settings.md): lr in (0, 100]; memory_capacity in [0, 10**7] (0: no memory,
     which only FineTune accepts; the learners that replay refuse it); memory_batch in
     [1, 10**5]; mir_subsample in [memory_batch, 10**6]; max_batch in [1, 10**6]; eru_lambda
-    in [0, 10**6]; eru_tau in (0, 10**6]; iterations in [1, 1000].
+    in [0, 10**6]; eru_tau in (0, 10**6]; iterations in [1, 1000]; label_sigma in [0, 1000].
     """
 
     lr: float = 0.1
@@ -58,6 +62,7 @@ class OCLConfig:
     max_batch: int = 4096
     channels_last: bool = False
     iterations: int = 1
+    label_sigma: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lr) and self.lr > 0):
@@ -83,6 +88,7 @@ class OCLConfig:
         check_int(owner, "mir_subsample", self.mir_subsample, 1, 10**6)
         check_int(owner, "max_batch", self.max_batch, 1, 10**6)
         check_int(owner, "iterations", self.iterations, 1, 1000)
+        check_number(owner, "label_sigma", self.label_sigma, lo=0, hi=1000.0)
         check_number(owner, "eru_lambda", self.eru_lambda, lo=0, hi=1e6)
         check_number(owner, "eru_tau", self.eru_tau, lo=0, lo_open=True, hi=1e6)
 
@@ -100,9 +106,11 @@ class OfflineConfig:
         weight_decay: L2 weight decay of the offline fit.
         optimizer: "sgd" (the paper's) or "adam" (Kingma & Ba; per-parameter step sizes, which
             suit C_n's small, sparse inputs). The offline fit runs once, before the robot drives.
+        label_sigma: as in OCLConfig (0: plain cross-entropy).
 
     Limits (docs/settings.md): lr in (0, 100]; epochs in [1, 10**5]; batch_size in
-    [1, 10**6]; momentum in [0, 1); weight_decay finite in [0, 10**3].
+    [1, 10**6]; momentum in [0, 1); weight_decay finite in [0, 10**3]; label_sigma in
+    [0, 1000].
     """
 
     lr: float = 0.1
@@ -112,6 +120,7 @@ class OfflineConfig:
     momentum: float = 0.0
     weight_decay: float = 0.0
     optimizer: str = "sgd"
+    label_sigma: float = 0.0
 
     def __post_init__(self) -> None:
         if self.optimizer not in ("sgd", "adam"):
@@ -133,3 +142,4 @@ class OfflineConfig:
         check_int(owner, "batch_size", self.batch_size, 1, 10**6)
         check_number(owner, "momentum", self.momentum, lo=0, hi=1.0)
         check_number(owner, "weight_decay", self.weight_decay, lo=0, hi=1e3)
+        check_number(owner, "label_sigma", self.label_sigma, lo=0, hi=1000.0)

@@ -35,6 +35,7 @@ from torch import nn
 
 from arte.core.errors import CheckpointError, ConfigError, InputError
 from arte.learning.config import OCLConfig, OfflineConfig
+from arte.learning.losses import class_loss
 from arte.learning.memory import ReservoirMemory
 from arte.learning.records import StepStats
 from arte.learning.retrieval import mir_scores, mir_select
@@ -343,7 +344,7 @@ class OnlineLearner(Learner):
     """Base of the streaming learners (FineTune, ER, MIR, ERU): one step per incoming batch."""
 
     uses_memory: ClassVar[bool] = True
-    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"iterations": 1}
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"iterations": 1, "label_sigma": 0.0}
 
     def __init__(
         self,
@@ -423,7 +424,7 @@ class OnlineLearner(Learner):
     def _step(self, xt: torch.Tensor, yt: torch.Tensor, store: bool = False) -> StepStats:
         self.optimizer.zero_grad(set_to_none=True)
         logits = self.model(xt)
-        ce_new = F.cross_entropy(logits, yt)
+        ce_new = class_loss(logits, yt, self.config.label_sigma)
         ce_new.backward()
         ce = float(ce_new.detach())
         ent_sum = float(mean_entropy(logits.detach())) * xt.shape[0]
@@ -434,7 +435,7 @@ class OnlineLearner(Learner):
             if n_mem > 0:
                 mx, my = self.to_model(mx), my.to(self.device)
                 mem_logits = self.model(mx)
-                ce_mem = F.cross_entropy(mem_logits, my)
+                ce_mem = class_loss(mem_logits, my, self.config.label_sigma)
                 ce_mem.backward()
                 ce += float(ce_mem.detach())
                 ent_sum += float(mean_entropy(mem_logits.detach())) * n_mem
@@ -481,7 +482,10 @@ class MIR(OnlineLearner):
         sx, sy = self.memory.sample(self.config.mir_subsample)
         if sx.shape[0] <= self.config.memory_batch:
             return sx, sy
-        scores = mir_scores(self.model, self.config.lr, self.to_model(sx), sy.to(self.device))
+        scores = mir_scores(
+            self.model, self.config.lr, self.to_model(sx), sy.to(self.device),
+            self.config.label_sigma,
+        )  # fmt: skip
         keep = mir_select(scores, self.config.memory_batch).cpu()
         return sx[keep], sy[keep]
 
@@ -541,6 +545,8 @@ class Offline(Learner):
     calls). The pipeline's off mode fits once on the offline data and never observes online.
     """
 
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"label_sigma": 0.0}
+
     name = "off"
 
     def __init__(
@@ -583,7 +589,7 @@ class Offline(Learner):
         self.model.train()
         self.optimizer.zero_grad(set_to_none=True)
         logits = self.model(xt)
-        loss = F.cross_entropy(logits, yt)
+        loss = class_loss(logits, yt, self.config.label_sigma)
         loss.backward()
         self.optimizer.step()
         self.step_count += 1

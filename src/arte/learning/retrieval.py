@@ -11,9 +11,10 @@ subsample with its own statistics, as Mai et al.'s implementation does.
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 from torch.func import functional_call
+
+from arte.learning.losses import class_loss
 
 
 def _buffer_copies(model: nn.Module) -> dict[str, torch.Tensor]:
@@ -32,8 +33,11 @@ def virtual_parameters(model: nn.Module, lr: float) -> dict[str, torch.Tensor]:
     return out
 
 
-def mir_scores(model: nn.Module, lr: float, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    """Interference score c(m_i) = l(Ψ_θv(x_i), y_i) - l(Ψ_θ(x_i), y_i) of each example.
+def mir_scores(
+    model: nn.Module, lr: float, x: torch.Tensor, y: torch.Tensor, label_sigma: float = 0.0
+) -> torch.Tensor:
+    """Interference score c(m_i) = l(Ψ_θv(x_i), y_i) - l(Ψ_θ(x_i), y_i) of each example, l the
+    learners' loss (`losses.class_loss` with `label_sigma`).
 
     Needs the gradient of the incoming batch in `param.grad` (the virtual step follows it).
     `x` `(n, ...)`, `y` `(n,)` int64 -> scores `(n,)` float32. The model is left untouched.
@@ -43,8 +47,8 @@ def mir_scores(model: nn.Module, lr: float, x: torch.Tensor, y: torch.Tensor) ->
     with torch.inference_mode():
         pre = functional_call(model, {**params, **_buffer_copies(model)}, (x,))
         post = functional_call(model, {**virtual, **_buffer_copies(model)}, (x,))
-        loss_pre = F.cross_entropy(pre, y, reduction="none")
-        loss_post = F.cross_entropy(post, y, reduction="none")
+        loss_pre = class_loss(pre, y, label_sigma, reduction="none")
+        loss_post = class_loss(post, y, label_sigma, reduction="none")
     return loss_post - loss_pre
 
 

@@ -95,7 +95,10 @@ def _seeded(seed: int) -> Iterator[None]:
 def make_model(config: ArteConfig) -> WheelPatchNet:
     """A freshly initialised Π_θ for `config` (same seed, same weights)."""
     with _seeded(config.seed):
-        return WheelPatchNet(config.num_classes, 3, config.patch_cells, config.model_width)
+        return WheelPatchNet(
+            config.num_classes, 3, config.patch_cells, config.model_width, config.model_wheel,
+            config.model_width,
+        )  # fmt: skip
 
 
 def samples_to_tensors(

@@ -22,6 +22,7 @@ from arte.costmap.build import CostmapConfig
 from arte.learning.config import OCLConfig, OfflineConfig
 from arte.learning.learners import ONLINE_LEARNERS
 from arte.learning.memory import memory_bytes
+from arte.learning.wheelnet import WHEEL_EMBEDDINGS
 from arte.mapping.config import GridMapConfig
 from arte.supervision.generator import SupervisionConfig
 
@@ -38,7 +39,11 @@ class ArteConfig:
     Attributes:
         method: one of METHODS.
         num_classes: K, classes of C_r.
-        model_width: channels of a wheel-patch embedding of Π_θ (WheelPatchNet).
+        model_width: channels of Π_θ (WheelPatchNet's `width` and, pooled, `cell_width`).
+        model_wheel: how Π_θ embeds a wheel patch: "pooled" (per-cell features, their max and
+            mean over the patch; the default, chosen held out by seed: docs/arte.md, "A model
+            that learns what the reference learns") or "conv" (the first design: one
+            convolution over the patch).
         max_online_batch: most new samples in one learning step (Mai et al.'s batch 10).
         min_online_batch: new samples that must be waiting before a learning step runs; 10
             (one step per 2.5 m of travel at the default spacing) gives steps of Mai et al.'s
@@ -99,6 +104,7 @@ class ArteConfig:
     method: str = "eru"
     num_classes: int = 10
     model_width: int = 32
+    model_wheel: str = "pooled"
     max_online_batch: int = 10
     min_online_batch: int = 10
     self_filter_margin_m: float = 0.1
@@ -120,7 +126,12 @@ class ArteConfig:
     )
     offline: OfflineConfig = field(
         default_factory=lambda: OfflineConfig(
-            lr=1e-3, epochs=30, batch_size=32, channels_last=False, optimizer="adam"
+            lr=1e-3,
+            epochs=30,
+            batch_size=32,
+            channels_last=False,
+            optimizer="adam",
+            label_sigma=1.0,
         )
     )
 
@@ -164,6 +175,10 @@ class ArteConfig:
                 raise ConfigError(f"ArteConfig.{name} must be a finite number > 0, got {v!r}")
         if self.torch_threads < 1:
             raise ConfigError(f"torch_threads must be >= 1, got {self.torch_threads}")
+        if self.model_wheel not in WHEEL_EMBEDDINGS:
+            raise ConfigError(
+                f"model_wheel must be one of {WHEEL_EMBEDDINGS}, got {self.model_wheel!r}"
+            )
         self._check_bounds()
 
     def _check_bounds(self) -> None:
@@ -218,14 +233,18 @@ class ArteConfig:
     @property
     def costmap_bytes(self) -> int:
         """About the memory of the costmap's dense pass (`costmap.build.model_costmap`'s fast
-        path): a `model_width`-channel float32 embedding of the padded map per wheel phase
-        (at most 4 per heading, at most stride² in all), plus the padded 3-layer input."""
+        path): a float32 wheel embedding of the padded map per wheel phase (at most 4 per
+        heading, at most stride² in all; `model_width` channels, twice that pooled), plus the
+        padded 3-layer input and, pooled, the `model_width` per-cell features."""
         m, n = self.map.cells, self.patch_cells
         s = self.costmap.stride_cells(self.map.resolution_m)
         phases = min(s * s, 4 * len(self.costmap.headings_rad))
         side = m + n  # the map padded by a patch
-        embed = phases * self.model_width * (side // s + 1) ** 2 * 4
-        return int(embed + 3 * side * side * 4)
+        pooled = self.model_wheel == "pooled"
+        channels = 2 * self.model_width if pooled else self.model_width
+        embed = phases * channels * (side // s + 1) ** 2 * 4
+        cells = self.model_width * side * side * 4 if pooled else 0
+        return int(embed + 3 * side * side * 4 + cells)
 
     @property
     def patch_cells(self) -> int:
