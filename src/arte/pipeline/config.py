@@ -87,11 +87,17 @@ class ArteConfig:
             spread over the held-out online samples fell from 0.15 to 0.02-0.04); 0.03 gave FT,
             ER and ERU each its best held-out online Spearman (0.06 / 0.09 / 0.05, Off 0.035),
             at the price of forgetting (offline Spearman 0.05, Off 0.18; 0.003 forgets least
-            and adapts least). It is also the rate the image benchmark chose.
-        offline: the Off model: Adam lr 1e-3, 30 epochs, batch 32. Chosen held out by seed
-            within the offline condition of env1-3 (docs/arte.md): it reaches 0.66 / 0.77 /
-            0.97 x the gradient-boosted reference's Spearman where the paper's plain SGD (lr 0.2,
-            60 epochs, batch 10) reached 0.17 / 0.64 / 0.71 x, in a third of the time.
+            and adapts least). It is also the rate the image benchmark chose. The ordinal loss
+            (label_sigma 1 class) and one step per batch were chosen with the plane-fit C_n
+            and the pooled model by `arte experiment adaptation` on data seeds 0 and 1 (scored
+            on 1 and 2; runs/adapt_sel of issue 22): against 5 steps a batch, lr 0.1 and the
+            plain cross-entropy it gave the best mean held-out online Spearman (0.22) and
+            forgot least (docs/arte.md, "Adaptation").
+        offline: the Off model: Adam lr 1e-3, 30 epochs, batch 32, the ordinal loss
+            (label_sigma 1 class). Adam was chosen held out by seed within the offline
+            condition of env1-3 (docs/arte.md); the ordinal loss with the pooled wheel
+            embedding (issue 22, `scripts/off_model.py`): held out on seed 4, 0.99 / 0.98 /
+            0.80 x the gradient-boosted reference's Spearman in env1 / env2 / env3.
 
     Limits (docs/settings.md): num_classes in [2, 1000]; model_width in [1, 4096]; online
     batches in [1, 10**5]; self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
@@ -122,7 +128,9 @@ class ArteConfig:
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     ocl: OCLConfig = field(
-        default_factory=lambda: OCLConfig(lr=0.03, memory_capacity=500, channels_last=False)
+        default_factory=lambda: OCLConfig(
+            lr=0.03, memory_capacity=500, channels_last=False, label_sigma=1.0
+        )
     )
     offline: OfflineConfig = field(
         default_factory=lambda: OfflineConfig(
