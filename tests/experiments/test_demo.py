@@ -36,11 +36,17 @@ def test_demo_drives_off_and_arte_and_writes_its_report(tmp_path: Path) -> None:
         for which in ("final", "planner"):
             cm = run["costmap"][which]
             assert cm["n"] + cm["n_unknown"] == 10  # every place scored or counted
-    assert (out / "fig5_env2.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "fig5_env1.png").read_bytes()[:4] == b"\x89PNG"
     md = (out / "report.md").read_text()
     assert "| PMI-abs-Top5% z |" in md and "| Off | final model" in md and "[" in md
+    # the story: do the routes and the PMI differ, with each ride's interval
+    assert "**Do the routes differ?**" in md and "| band driven" in md
+    for run in (off, eru):
+        est, lo, hi = run["pmi_interval"]["top5_z"]
+        assert lo <= est <= hi and math.isclose(est, run["pmi"]["top5"]["z"], rel_tol=1e-9)
+    assert "**Does the PMI differ?**" in md
     # the run records are the study's (runs/<key>.json), its report beside the demo's
-    assert len(list((out / "runs").glob("env2-*-t0-*.json"))) == 2
+    assert len(list((out / "runs").glob("env1-*-t0-*.json"))) == 2
     assert "Runs finished: 2 of 2" in (out / "table2.md").read_text()
 
 

@@ -137,3 +137,25 @@ def test_rows_follow_the_papers_table() -> None:
     rows = pmi_scores(_log(2.0, z=lambda t: np.sin(20 * t))).rows()
     assert [r[0] for r in rows[::4]] == ["PMI-Max", "PMI-abs-Top1%", "PMI-abs-Top5%"]
     assert [r[1] for r in rows[:4]] == ["z", "roll", "pitch", "yaw"]
+
+
+def test_the_interval_of_one_ride_is_narrow_when_it_is_even_and_wide_when_a_few_shocks_decide() -> (
+    None
+):
+    from arte.metrics.pmi import pmi_interval
+
+    even = _log(40.0, z=lambda t: 1.0 * np.sin(2 * math.pi * 2.0 * t))
+    est, lo, hi = pmi_interval(even, n_boot=200)
+    assert est == pytest.approx(pmi_scores(even).scores["top5"]["z"], rel=1e-12)
+    assert lo <= est * 1.001 and hi >= est * 0.999 and hi - lo < 0.02 * est
+
+    def bursts(t: np.ndarray) -> np.ndarray:  # two 2 s bursts in a 40 s ride of light vibration
+        loud = ((t > 10) & (t < 12)) | ((t > 30) & (t < 32))
+        return np.where(loud, 4.0, 0.3) * np.sin(2 * math.pi * 2.0 * t)
+
+    est2, lo2, hi2 = pmi_interval(_log(40.0, z=bursts), n_boot=200)
+    assert lo2 <= est2 <= hi2 and hi2 - lo2 > 0.3 * est2  # it rests on two stretches
+    with pytest.raises(InputError):
+        pmi_interval(even, component="surge")
+    with pytest.raises(InputError):
+        pmi_interval(even, level=1.0)

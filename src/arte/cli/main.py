@@ -57,7 +57,7 @@ def main(
 @app.command()
 def demo(
     out: Path = typer.Option(Path("runs/demo"), help="Folder the pictures and the report go to."),
-    env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
+    env: str = typer.Option("env1", help="Simulated environment (env1, env2, env3)."),
     samples: int = typer.Option(
         250, min=20, help="Samples of each tour: the Off model's, and ARTE's online ones."
     ),
@@ -71,7 +71,8 @@ def demo(
     ),
     scans: int = typer.Option(12, min=1, max=200, help="Scans of the --mapping-only demo."),
 ) -> None:
-    """Off and ARTE each drive env2 from start to goal; report PMI, costmaps vs truth, Fig. 5."""
+    """Off and ARTE each drive env1 after the rain from start to goal; report whether their
+    routes and PMI differ (with intervals), the costmaps against the truth, and Fig. 5."""
     writable_dir(out)
     if not mapping_only:
         writable_dir(cache, "--cache")

@@ -1,4 +1,7 @@
-"""The main demo (`make demo`): in env2, the Off model and ARTE each drive from start to goal.
+"""The main demo (`make demo`): in env1 after the rain, the Off model and ARTE each drive from
+start to goal. The rain washed the fines out of env1's gravel road: it looks as before to the
+LiDAR but now feels the worst, so a robot that has learned this should leave the road for a
+detour band, and one that has not should not.
 
 It is one trial of the Table II study (`arte.experiments.table2`, docs/table2.md), short:
 
@@ -11,11 +14,13 @@ It is one trial of the Table II study (`arte.experiments.table2`, docs/table2.md
    ERU, one sample per cycle as the live loop does;
 3. both drive env2's online world from its start to its goal at the same time (one process
    each): RRTx plans on the costmap the method makes, MPPI tracks, ARTE keeps learning;
-4. the report (`report.md`, `report.json`) has the PMI table (the paper's Table II for one
-   env and one trial), the drive's success, time and path length, the costmaps against the
-   probe's truth with bootstrap 95 % intervals, and `fig5_<env>.png`: the trajectories on
-   the final costmaps with the constraint map; `env_offline.png` and `env_online.png` draw
-   the two conditions.
+4. the report (`report.md`, `report.json`) answers whether the routes and the PMI differ: the
+   band each drive took and what each planner map says the road costs against the detours;
+   the PMI table (the paper's Table II for one env and one trial) with a block-bootstrap 95 %
+   interval of PMI-abs-Top5% z per drive (`metrics.pmi.pmi_interval`); the drive's success,
+   time and path length; the costmaps against the probe's truth with bootstrap 95 %
+   intervals; and `fig5_<env>.png`: the trajectories on the final costmaps with the
+   constraint map; `env_offline.png` and `env_online.png` draw the two conditions.
 
 The run records are those of the study (`runs/<key>.json`, `maps/`), so `arte experiment
 table2 --out <out>` can extend them, and `table2.md` is written beside the report.
@@ -79,7 +84,7 @@ def _drive(spec: Any, events: Any) -> dict[str, Any]:
 
 def run_demo(
     out_dir: str | Path,
-    env: str = "env2",
+    env: str = "env1",
     samples: int = 250,
     max_time_s: float = 90.0,
     places: int = 60,
@@ -215,6 +220,9 @@ def _report(
             "samples_learned_driving": r["samples_learned_driving"],
             "learning_steps": r["learning_steps"],
             "pmi": r["pmi"],
+            "pmi_interval": r.get("pmi_interval", {}),
+            "route": r.get("route", {}),
+            "band_costs": r.get("band_costs", {}),
             "costmap": {
                 k: {
                     x: cm[k][x]
@@ -242,6 +250,35 @@ def _report(
         "figure": f"fig5_{s0.env}.png",
         "command": command,
     }
+
+
+def _route_lines(runs: Mapping[str, Any], ms: Sequence[str]) -> list[str]:
+    """The routes: the band each drive kept to and what its planner map says they cost."""
+    bands = [str(runs[m]["route"].get("band", "—")) for m in ms]
+    lines = [
+        "## The routes",
+        "",
+        "| | " + " | ".join(runs[m]["label"] for m in ms) + " |",
+        "|---|" + "---|" * len(ms),
+        "| band driven (over abs(x) <= 10 m) | " + " | ".join(bands) + " |",
+    ]
+    for band, name in (
+        ("direct", "the road"),
+        ("north", "north detour"),
+        ("south", "south detour"),
+    ):
+        cells = [_f(runs[m]["band_costs"].get("planner", {}).get(band), ".2f") for m in ms]
+        lines.append(f"| planner map's mean cost on {name} | " + " | ".join(cells) + " |")
+    differ = len(set(bands)) > 1
+    lines += [
+        "",
+        f"**Do the routes differ?** {'Yes' if differ else 'No'}: "
+        + ", ".join(f"{runs[m]['label']} drove {b}" for m, b in zip(ms, bands, strict=True))
+        + ". The planner leaves the road when its map makes the road cost more than 1.34 "
+        "times a band, plus a margin of 12.4 m / w (docs/planning.md, 'Choosing w').",
+        "",
+    ]
+    return lines
 
 
 def _markdown(r: Mapping[str, Any]) -> str:
@@ -282,6 +319,7 @@ def _markdown(r: Mapping[str, Any]) -> str:
         )
         + " |",
         "",
+        *_route_lines(runs, ms),
         "## PMI over the drive (the paper's Table II; lower is better)",
         "",
         head,
@@ -291,6 +329,24 @@ def _markdown(r: Mapping[str, Any]) -> str:
         for c in COMPONENTS:
             cells = [_f(runs[m]["pmi"].get(metric, {}).get(c), ".3f") for m in ms]
             lines.append(f"| {PMI_LABELS[metric]} {c} | " + " | ".join(cells) + " |")
+    ivs = [runs[m]["pmi_interval"].get("top5_z") for m in ms]
+    lines.append(
+        "| PMI-abs-Top5% z, 95 % interval | "
+        + " | ".join(f"[{iv[1]:.3f}, {iv[2]:.3f}]" if iv else "—" for iv in ivs)
+        + " |"
+    )
+    if len(ms) == 2 and all(ivs):
+        a, b = ivs
+        assert a is not None and b is not None
+        apart = a[2] < b[1] or b[2] < a[1]
+        lines += [
+            "",
+            f"**Does the PMI differ?** {runs[ms[1]]['label']} − {runs[ms[0]]['label']} on "
+            f"PMI-abs-Top5% z: {b[0] - a[0]:+.3f}; the two rides' intervals "
+            + ("do not overlap." if apart else "overlap: one ride each cannot tell them apart.")
+            + " The interval is a moving-block bootstrap over each ride (5 s blocks); the "
+            "study over trials is `arte experiment table2`.",
+        ]
     lines += [
         "",
         "PMI covers the whole drive, a timeout included: compare it with the ending above.",

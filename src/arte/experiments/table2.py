@@ -519,6 +519,12 @@ def run_table2(
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(path, lambda f: np.savez_compressed(f, **arrays))  # type: ignore[arg-type]
     lap("accuracy+maps")
+    from arte.metrics.pmi import pmi_interval
+
+    try:
+        top5 = list(pmi_interval(res.imu, seed=seed))
+    except InputError:  # a drive too short to score
+        top5 = None
     walls["total"] = round(time.perf_counter() - t_start, 2)
     return _clean({
         "env": env,
@@ -537,6 +543,7 @@ def run_table2(
             "planner": band_costs(res.costmap, res.odom_to_world),
         },
         "pmi": res.pmi,
+        "pmi_interval": {"top5_z": top5},
         "learning_steps_before_drive": steps_before,
         "learning_steps": int(arte.step_count),
         "samples_learned_driving": res.samples,

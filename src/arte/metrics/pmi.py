@@ -264,3 +264,47 @@ def pmi_scores(imu: ImuBatch, config: PMIConfig | None = None) -> PMIScores:
         scores[_percent_key(n)] = {c: pmi_top(sig[c].signal, sig[c].jerk, n, w) for c in COMPONENTS}
     t = imu.stamps_s
     return PMIScores(scores, float(t[-1] - t[0]), int(len(t)), w)
+
+
+def pmi_interval(
+    imu: ImuBatch,
+    config: PMIConfig | None = None,
+    percent: float = 5.0,
+    component: str = "z",
+    block_s: float = 5.0,
+    n_boot: int = 1000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float, float]:
+    """(estimate, low, high): PMI-abs-Top `percent` % of one component with a moving-block
+    bootstrap interval over the ride.
+
+    The filtered signal and jerk are cut into blocks of `block_s` seconds (the IMU's median
+    period sets the length in samples); as many blocks as cover the ride are drawn with
+    replacement, and the PMI of each resample is taken; the interval holds the central `level`
+    of them. Blocks keep the shocks' own correlation (a bump lasts a few tenths of a second),
+    so one ride's interval says how much its PMI rests on a few stretches. It is not a test
+    across worlds: trials do that.
+    """
+    cfg = config or PMIConfig()
+    if component not in COMPONENTS:
+        raise InputError(f"component must be one of {COMPONENTS}, got {component!r}")
+    if not (0 < level < 1) or n_boot < 1 or not block_s > 0:
+        raise InputError(
+            f"need 0 < level < 1, n_boot >= 1, block_s > 0; got {level}, {n_boot}, {block_s}"
+        )
+    sig = component_signals(imu, cfg)[component]
+    w = cfg.weights
+    est = pmi_top(sig.signal, sig.jerk, percent, w)
+    dt = float(np.median(np.diff(np.asarray(imu.stamps_s, np.float64))))
+    n = sig.signal.size
+    b = max(1, min(n, int(round(block_s / dt))))
+    k = int(np.ceil(n / b))
+    starts = np.arange(0, n - b + 1)
+    rng = np.random.default_rng(seed)
+    vals = np.empty(n_boot)
+    for i in range(n_boot):
+        idx = (rng.choice(starts, size=k)[:, None] + np.arange(b)[None, :]).ravel()[:n]
+        vals[i] = pmi_top(sig.signal[idx], sig.jerk[idx], percent, w)
+    lo, hi = np.quantile(vals, [(1 - level) / 2, (1 + level) / 2])
+    return float(est), float(lo), float(hi)
