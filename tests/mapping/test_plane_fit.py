@@ -12,6 +12,9 @@ from hypothesis import strategies as st
 
 from arte.core.errors import ConfigError
 from arte.mapping import GridMap, GridMapConfig, plane_fit
+from arte.mapping import _kernels as k
+from arte.mapping import gridmap as gridmap_module
+from arte.mapping.synthetic import sample_surface
 
 
 def _reference(e: np.ndarray, r: int, min_cells: int, res: float) -> tuple[np.ndarray, np.ndarray]:
@@ -142,3 +145,105 @@ def test_a_window_is_the_nearest_odd_cell_count(window: float, res: float, cells
 def test_bad_plane_fit_settings_are_refused_by_name(bad: dict[str, object]) -> None:
     with pytest.raises(ConfigError, match=next(iter(bad))):
         GridMapConfig(**bad)  # type: ignore[arg-type]
+
+
+def _bumpy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return 0.1 * np.sin(3 * x) * np.cos(2 * y) + 0.05 * x + 0.02 * np.sin(40 * x * y)
+
+
+_CONFIGS = {
+    "default": GridMapConfig(size_m=2.0),
+    # three known cells suffice: sparse and collinear windows are refused or fitted
+    "sparse": GridMapConfig(size_m=2.0, plane_min_known=0.01),
+    "coarse": GridMapConfig(size_m=3.0, resolution_m=0.1, slope_window_m=0.5),
+    "two_windows": GridMapConfig(size_m=2.0, roughness_window_m=0.45),
+}
+
+
+def _assert_same_fit(a, b) -> None:  # type: ignore[no-untyped-def]
+    """Equal plane-fit layers within float32 rounding; NaN in the same cells."""
+    np.testing.assert_allclose(a.surface_slope, b.surface_slope, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(a.surface_roughness, b.surface_roughness, rtol=1e-4, atol=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    config=st.sampled_from(sorted(_CONFIGS)),
+    steps=st.lists(
+        st.tuples(
+            st.floats(-0.9, 0.9),  # move, metres (some cross the storage seam)
+            st.floats(-0.9, 0.9),
+            st.integers(0, 2**31 - 1),  # seed of the points inserted after the move
+            st.sampled_from(["insert", "insert", "insert", "jump", "clear", "still"]),
+        ),
+        min_size=1,
+        max_size=8,
+    ),
+)
+def test_incremental_plane_fit_equals_the_whole_map_fit(
+    config: str, steps: list[tuple[float, float, int, str]]
+) -> None:
+    """After any sequence of inserts, moves (within the map and beyond it) and clears, the
+    plane fit `layers()` redoes around the changed cells equals the fit of the whole map
+    (`layers(refresh=True)`, a map restored from the same state, and `plane_fit` of the
+    elevation), NaN where it is NaN."""
+    cfg = _CONFIGS[config]
+    gmap = GridMap(cfg)
+    rng = np.random.default_rng(0)
+    half = cfg.size_m / 2
+    gmap.insert(sample_surface(_bumpy, 2000, (-half, half, -half, half), rng, 0.005))
+    gmap.layers()  # the first call fits the whole map; later ones what changed
+    cx = cy = 0.0
+    for dx, dy, seed, kind in steps:
+        rng = np.random.default_rng(seed)
+        cx, cy = cx + (10 * dx if kind == "jump" else dx), cy + dy
+        gmap.move_to((cx, cy))
+        if kind == "clear":
+            gmap.clear()
+        if kind != "still":
+            lo_x, lo_y = rng.uniform(-half, half - 0.4, 2)
+            n = int(rng.integers(0, 600))
+            patch = (cx + lo_x, cx + lo_x + rng.uniform(0.05, 0.8), cy + lo_y, cy + lo_y + 0.4)
+            gmap.insert(sample_surface(_bumpy, n, patch, rng, 0.01))
+        inc = gmap.layers()
+        twin = GridMap(cfg)
+        twin.load_state_dict(gmap.state_dict())
+        whole = twin.layers()
+        assert np.array_equal(inc.elevation, whole.elevation, equal_nan=True)
+        _assert_same_fit(inc, whole)
+        slope, _ = plane_fit(
+            inc.elevation,
+            cfg.plane_fit_radius(cfg.slope_window_m),
+            cfg.plane_fit_min_cells(cfg.slope_window_m),
+            cfg.resolution_m,
+            z_ref=0.0,
+        )
+        np.testing.assert_allclose(inc.surface_slope, slope, rtol=1e-5, atol=1e-6)
+        assert not (np.isfinite(inc.surface_slope) & ~inc.known).any()
+    _assert_same_fit(gmap.layers(), gmap.layers(refresh=True))
+
+
+def test_the_plane_fit_is_redone_only_near_what_changed() -> None:
+    """One new cell redoes the fits of its (2r+1)² window, not the map's."""
+    cfg = GridMapConfig(size_m=2.0)
+    gmap = GridMap(cfg)
+    rng = np.random.default_rng(1)
+    gmap.insert(sample_surface(_bumpy, 20_000, (-1, 1, -1, 1), rng, 0.005))
+    gmap.layers()
+    gmap.insert(np.array([[0.012, 0.012, 0.3]], np.float32))  # one cell, far off the surface
+    fits = []
+    orig = k.plane_fit_update
+
+    def spy(*args):  # type: ignore[no-untyped-def]
+        fits.append(orig(*args))
+        return fits[-1]
+
+    k_mod = gridmap_module.k
+    k_mod.plane_fit_update = spy
+    try:
+        lay = gmap.layers()
+    finally:
+        k_mod.plane_fit_update = orig
+    assert fits == [25]
+    whole = gmap.layers(refresh=True)
+    _assert_same_fit(lay, whole)

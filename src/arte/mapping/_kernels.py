@@ -1044,30 +1044,87 @@ def permeable(
 
 # Plane fit over a window of the elevation layer (GridMapConfig.cn == "planefit").
 PF_MOMENTS = 10  # w, u, v, e, uu, uv, vv, ue, ve, ee (u = column, v = row, in cells)
+PF_ROW = 6  # n, su, suu, se, sue, see: a cell's row segment [j - r, j + r], u relative to j
+PF_COLLINEAR = 1e-3
+"""Windows whose cells' det / trace^2 of the (u, v) covariance is below this lie (close to) on a
+line and define no plane."""
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pf_solve(
+    n: float,
+    su: float,
+    sv: float,
+    se: float,
+    suu: float,
+    suv: float,
+    svv: float,
+    sue: float,
+    sve: float,
+    see: float,
+    min_cells: int,
+    res: float,
+) -> tuple[float, float]:
+    """(slope, roughness) of the least-squares plane of a window's moments; NaN if none.
+
+    Works on n^2 times the covariances (g = n * s_xy - s_x * s_y). With integer cell
+    coordinates the (u, v) part is integer arithmetic, exact in float64 in any coordinate
+    frame, so whether a window is refused (too few cells, collinear) never depends on rounding:
+    every kernel that sums the same cells refuses the same windows.
+    """
+    if n < min_cells or n < 3.0:
+        return math.nan, math.nan
+    guu = n * suu - su * su
+    guv = n * suv - su * sv
+    gvv = n * svv - sv * sv
+    det = guu * gvv - guv * guv
+    tr = guu + gvv
+    if not (det > PF_COLLINEAR * tr * tr):  # the cells lie (close to) on a line
+        return math.nan, math.nan
+    gue = n * sue - su * se
+    gve = n * sve - sv * se
+    gee = n * see - se * se
+    a = (gvv * gue - guv * gve) / det
+    b = (guu * gve - guv * gue) / det
+    var = (gee - a * gue - b * gve) / (n * (n - 3.0)) if n > 3.0 else 0.0
+    return math.atan(math.sqrt(a * a + b * b) / res), (math.sqrt(var) if var > 0.0 else 0.0)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _pf_row(elevation: np.ndarray, i: int, z_ref: float, r: int, out: np.ndarray) -> None:
-    """out (10, W): the plane-fit moments of row i summed along the row over [j - r, j + r]."""
+    """out (10, W): the plane-fit moments of row i summed along the row over [j - r, j + r]
+    (running sums: a cell enters at j + r and leaves after j - r; no allocation)."""
     w = elevation.shape[1]
-    for m in range(PF_MOMENTS):
-        for j in range(w):
-            out[m, j] = 0.0
     v = float(i)
-    for j in range(w):
-        e = elevation[i, j]
-        if math.isnan(e):
-            continue
-        e = e - z_ref
-        u = float(j)
-        lo = max(0, j - r)
-        hi = min(w, j + r + 1)
-        q = (1.0, u, v, e, u * u, u * v, v * v, u * e, v * e, e * e)
-        for m in range(PF_MOMENTS):
-            qm = q[m]
-            om = out[m]
-            for t in range(lo, hi):
-                om[t] += qm
+    n = su = se = suu = sue = see = 0.0
+    for t in range(-r, w):
+        for side in range(2):
+            a = t + r if side == 0 else t - r - 1  # enters, leaves
+            if a < 0 or a >= w:
+                continue
+            e = elevation[i, a]
+            if math.isnan(e):
+                continue
+            sg = 1.0 if side == 0 else -1.0
+            x = e - z_ref
+            u = float(a)
+            n += sg
+            su += sg * u
+            se += sg * x
+            suu += sg * u * u
+            sue += sg * u * x
+            see += sg * x * x
+        if t >= 0:
+            out[0, t] = n
+            out[1, t] = su
+            out[2, t] = v * n
+            out[3, t] = se
+            out[4, t] = suu
+            out[5, t] = v * su
+            out[6, t] = v * v * n
+            out[7, t] = sue
+            out[8, t] = v * se
+            out[9, t] = see
 
 
 @numba.njit(cache=True, nogil=True, parallel=True, fastmath={"contract"})
@@ -1088,9 +1145,10 @@ def plane_fit(
     do: `slope_out` is the angle of its normal from vertical, atan(|(a, b)| / res), radians;
     `rough_out` the RMS of the residuals about it (n / (n - 3) corrected), metres. NaN where
     the cell is unknown, fewer than `min_cells` (>= 3) window cells are known, or they lie on a
-    line. Rows are split into `blocks` bands in parallel; each keeps the row-summed moments of
-    its window's 2r + 1 rows in a ring and a running column sum (nothing of the map's size is
-    allocated).
+    line (`_pf_solve`). Rows are split into `blocks` bands in parallel; each keeps the
+    row-summed moments of its window's 2r + 1 rows in a ring and a running column sum (nothing
+    of the map's size is allocated). The whole-map form of `plane_fit_update`, which
+    `GridMap.layers` uses.
     """
     h, w = elevation.shape
     band = (h + blocks - 1) // blocks
@@ -1113,34 +1171,195 @@ def plane_fit(
                     for j in range(w):
                         col[m, j] += ring[top % k, m, j]
             for j in range(w):
-                slope_out[i, j] = np.nan
-                rough_out[i, j] = np.nan
-                if math.isnan(elevation[i, j]):
-                    continue
-                n = col[0, j]
-                if n < min_cells or n < 3.0:
-                    continue
-                inv = 1.0 / n
-                mu = col[1, j] * inv
-                mv = col[2, j] * inv
-                me = col[3, j] * inv
-                cuu = col[4, j] * inv - mu * mu
-                cuv = col[5, j] * inv - mu * mv
-                cvv = col[6, j] * inv - mv * mv
-                cue = col[7, j] * inv - mu * me
-                cve = col[8, j] * inv - mv * me
-                cee = col[9, j] * inv - me * me
-                det = cuu * cvv - cuv * cuv
-                tr = cuu + cvv
-                if not (det > 1e-3 * tr * tr):  # the cells lie (close to) on a line
-                    continue
-                a = (cvv * cue - cuv * cve) / det
-                bb = (cuu * cve - cuv * cue) / det
-                var = (cee - a * cue - bb * cve) * n / (n - 3.0) if n > 3.0 else 0.0
-                slope_out[i, j] = np.float32(math.atan(math.sqrt(a * a + bb * bb) / res))
-                rough_out[i, j] = np.float32(math.sqrt(var) if var > 0.0 else 0.0)
+                sl = math.nan
+                ro = math.nan
+                if not math.isnan(elevation[i, j]):
+                    sl, ro = _pf_solve(
+                        col[0, j], col[1, j], col[2, j], col[3, j], col[4, j], col[5, j],
+                        col[6, j], col[7, j], col[8, j], col[9, j], min_cells, res,
+                    )  # fmt: skip
+                slope_out[i, j] = np.float32(sl)
+                rough_out[i, j] = np.float32(ro)
             low = i - r
             if low >= 0:
                 for m in range(PF_MOMENTS):
                     for j in range(w):
                         col[m, j] -= ring[low % k, m, j]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pf_segment(
+    elevation: np.ndarray, sr: int, sc: int, c0: int, z_ref: float, r: int, rows: np.ndarray
+) -> None:
+    """rows[sr, sc] = the PF_ROW sums of storage cell (sr, sc)'s row segment [j - r, j + r]
+    (j its logical column; clipped at the logical edges, wrapping in storage)."""
+    w = elevation.shape[1]
+    j = sc - c0
+    j = j + w if j < 0 else j
+    lo = max(-r, -j)
+    hi = min(r, w - 1 - j)
+    n = 0.0
+    su = 0.0
+    suu = 0.0
+    se = 0.0
+    sue = 0.0
+    see = 0.0
+    for d in range(lo, hi + 1):
+        c = sc + d
+        c = c - w if c >= w else (c + w if c < 0 else c)
+        e = elevation[sr, c]
+        if math.isnan(e):
+            continue
+        x = e - z_ref
+        u = float(d)
+        n += 1.0
+        su += u
+        suu += u * u
+        se += x
+        sue += u * x
+        see += x * x
+    rows[sr, sc, 0] = n
+    rows[sr, sc, 1] = su
+    rows[sr, sc, 2] = suu
+    rows[sr, sc, 3] = se
+    rows[sr, sc, 4] = sue
+    rows[sr, sc, 5] = see
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pf_cell(
+    elevation: np.ndarray,
+    sr: int,
+    sc: int,
+    r0: int,
+    z_ref: float,
+    r: int,
+    min_cells: int,
+    res: float,
+    rows: np.ndarray,
+    slope: np.ndarray,
+    rough: np.ndarray,
+) -> None:
+    """The fit of storage cell (sr, sc) from the row segments of its logical column (clipped at
+    the logical edges, wrapping in storage) into slope and rough."""
+    if math.isnan(elevation[sr, sc]):
+        slope[sr, sc] = np.nan
+        rough[sr, sc] = np.nan
+        return
+    h = elevation.shape[0]
+    i = sr - r0
+    i = i + h if i < 0 else i
+    lo = max(-r, -i)
+    hi = min(r, h - 1 - i)
+    n = 0.0
+    su = 0.0
+    sv = 0.0
+    se = 0.0
+    suu = 0.0
+    suv = 0.0
+    svv = 0.0
+    sue = 0.0
+    sve = 0.0
+    see = 0.0
+    for d in range(lo, hi + 1):
+        rr = sr + d
+        rr = rr - h if rr >= h else (rr + h if rr < 0 else rr)
+        v = float(d)
+        q0 = rows[rr, sc, 0]
+        q1 = rows[rr, sc, 1]
+        q3 = rows[rr, sc, 3]
+        n += q0
+        su += q1
+        sv += v * q0
+        se += q3
+        suu += rows[rr, sc, 2]
+        suv += v * q1
+        svv += v * v * q0
+        sue += rows[rr, sc, 4]
+        sve += v * q3
+        see += rows[rr, sc, 5]
+    sl, ro = _pf_solve(n, su, sv, se, suu, suv, svv, sue, sve, see, min_cells, res)
+    slope[sr, sc] = np.float32(sl)
+    rough[sr, sc] = np.float32(ro)
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def plane_fit_update(
+    elevation: np.ndarray,
+    changed: np.ndarray,
+    rowmask: np.ndarray,
+    fitmask: np.ndarray,
+    r0: int,
+    c0: int,
+    z_ref: float,
+    r: int,
+    min_cells: int,
+    res: float,
+    rows: np.ndarray,
+    slope: np.ndarray,
+    rough: np.ndarray,
+    whole: bool,
+) -> int:
+    """`plane_fit` of the storage-order elevation (H, W), brought up to date where it changed.
+
+    `changed` (H, W) uint8 flags the storage cells whose elevation (or known state) changed
+    since the last call; it is read, not cleared. A cell's fit depends on the cells within r
+    of it, so the fits redone are those of the flagged cells dilated by r in storage, wrapping:
+    a superset of the windows under the old and the new offset after a roll (the cells a roll
+    clears are flagged, and the logical seam only moves across them). Each redone cell sums
+    its window in its logical frame, clipped at the map's logical edges, in two steps:
+    `rows` (H, W, PF_ROW) float64 keeps every cell's row segment [j - r, j + r] (u relative to
+    the cell, so the sums are exact integers where they count cells), redone where a flagged
+    cell lies within r along the row; the fit then sums the 2r + 1 segments of its column.
+    `rowmask` and `fitmask` are scratch (H, W) uint8 masks, zero on entry and on exit. `whole`
+    redoes every cell (the first call, after a clear or a jump). `slope` and `rough` (H, W)
+    float32, storage order, as `plane_fit`'s outputs. Returns the fits redone (known cells).
+    """
+    h, w = elevation.shape
+    if whole:
+        for sr in range(h):
+            for sc in range(w):
+                _pf_segment(elevation, sr, sc, c0, z_ref, r, rows)
+        done = 0
+        for sr in range(h):
+            for sc in range(w):
+                _pf_cell(elevation, sr, sc, r0, z_ref, r, min_cells, res, rows, slope, rough)
+                done += 0 if math.isnan(elevation[sr, sc]) else 1
+        return done
+    # Dilate along the rows, then down the columns; the rows with a flag are noted so that
+    # only they are scanned, in storage order (which keeps `rows` in cache).
+    rowany = np.zeros(h, dtype=np.uint8)
+    for sr in range(h):
+        for sc in range(w):
+            if changed[sr, sc] == 0:
+                continue
+            rowany[sr] = 1
+            for d in range(-r, r + 1):
+                c = sc + d
+                c = c - w if c >= w else (c + w if c < 0 else c)
+                rowmask[sr, c] = 1
+    fitany = np.zeros(h, dtype=np.uint8)
+    for sr in range(h):
+        if rowany[sr] == 0:
+            continue
+        for sc in range(w):
+            if rowmask[sr, sc] == 0:
+                continue
+            rowmask[sr, sc] = 0
+            _pf_segment(elevation, sr, sc, c0, z_ref, r, rows)
+            for d in range(-r, r + 1):
+                rr = sr + d
+                rr = rr - h if rr >= h else (rr + h if rr < 0 else rr)
+                fitmask[rr, sc] = 1
+                fitany[rr] = 1
+    done = 0
+    for sr in range(h):
+        if fitany[sr] == 0:
+            continue
+        for sc in range(w):
+            if fitmask[sr, sc] == 0:
+                continue
+            fitmask[sr, sc] = 0
+            _pf_cell(elevation, sr, sc, r0, z_ref, r, min_cells, res, rows, slope, rough)
+            done += 0 if math.isnan(elevation[sr, sc]) else 1
+    return done

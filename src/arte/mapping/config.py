@@ -8,11 +8,14 @@ from dataclasses import dataclass
 from arte.core.errors import ConfigError
 from arte.core.limits import MAX_LENGTH_M, MAX_MEMORY_BYTES, check_int, check_memory, check_number
 
-GRID_BYTES_PER_CELL = 2 * 10 * 8 + 4 + 1 + 1 + 5 * 4 + 8 * 4 + 1 + 4 * 4 + 8 + 3 * 4 + 1
+GRID_BYTES_PER_CELL = (
+    2 * 10 * 8 + 4 + 1 + 1 + 5 * 4 + 8 * 4 + 1 + 4 * 4 + 8 + 3 * 4 + 1 + 6 * 8 + 2 * 4 + 2
+)
 """Memory of one grid map cell: the point moments and the ground window's moments (10
 float64 each), the highest z (float32), two uint8 flags, five stored float32 layers, and the
 logical copy `layers()` hands out (eight float32 layers, the plane fit's two among them, and
-the known mask); the constraint
+the known mask); the plane fit's stored state (six float64 row sums, two float32 layers, two
+uint8 flags; one window: a roughness window other than the slope's is fitted whole); the constraint
 evidence (four float32 counters, the last scan's id as int64) and its logical copy (three
 float32 layers and the traversed mask)."""
 

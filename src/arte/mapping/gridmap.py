@@ -152,6 +152,16 @@ class GridMap:
             name: np.full((n, n), np.nan, dtype=np.float32)
             for name in ("elevation", "slope", "roughness", "count", "max_height")
         }
+        # The plane fit (storage order): its two layers, each cell's row segment sums, the
+        # cells whose elevation changed since the last fit, and a scratch mask (`_near` is the
+        # other; both kernels leave their scratch masks zero).
+        self._surf = {
+            name: np.full((n, n), np.nan, dtype=np.float32)
+            for name in ("surface_slope", "surface_roughness")
+        }
+        self._pf_rows = np.zeros((n, n, k.PF_ROW), dtype=np.float64)
+        self._pf_changed = np.zeros((n, n), dtype=np.uint8)
+        self._pf_fit = np.zeros((n, n), dtype=np.uint8)
         # Constraint evidence (storage order): counters and the id of the last scan per cell.
         self._ev = np.zeros((k.EV_LAYERS, n, n), dtype=np.float32)
         self._last = np.full((n, n), -1, dtype=np.int64)
@@ -477,7 +487,10 @@ class GridMap:
         st = self._store
         res = self._spec.resolution_m
         logical: dict[str, F32] = {}
-        if refresh or self._all_dirty:
+        whole = refresh or self._all_dirty
+        if not whole and self.config.cn == "planefit":  # cells whose elevation may change
+            np.bitwise_or(self._pf_changed, self._dirty, out=self._pf_changed)
+        if whole:
             h, w = self._spec.shape
             logical = {name: np.empty((h, w), np.float32) for name in st}
             k.compute_layers(
@@ -524,7 +537,7 @@ class GridMap:
         count = logical["count"]
         known = count > 0
         height = height_above_ground(elevation, self.config.ground_radius_cells)
-        surface_slope, surface_rough = surface_layers(elevation, self.config, self._z_ref)
+        surface_slope, surface_rough = self._surface_layers(elevation, whole)
         ev = {}
         for name, q in zip(EVIDENCE_NAMES, (k.EV_PASS, k.EV_NEAR, k.EV_SCANS), strict=True):
             ev[name] = np.empty((self._spec.shape), np.float32)
@@ -554,6 +567,35 @@ class GridMap:
         traversed.flags.writeable = False
         self._layers = out
         return out
+
+    def _surface_layers(self, elevation: F32, whole: bool) -> tuple[F32, F32]:
+        """`surface_layers` of the map, the fits redone only around the cells whose elevation
+        changed since the last call (`plane_fit_update`), all of them if `whole`. A roughness
+        window other than the slope's is fitted over the whole map (`plane_fit`)."""
+        cfg = self.config
+        if cfg.cn != "planefit":
+            return surface_layers(elevation, cfg, self._z_ref)
+        h, w = self._spec.shape
+        sw, rw = cfg.slope_window_m, cfg.roughness_window_m
+        slope_st, rough_st = self._surf["surface_slope"], self._surf["surface_roughness"]
+        k.plane_fit_update(
+            self._store["elevation"], self._pf_changed, self._near, self._pf_fit,
+            self._r0, self._c0, self._z_ref, cfg.plane_fit_radius(sw),
+            cfg.plane_fit_min_cells(sw), self._spec.resolution_m, self._pf_rows,
+            slope_st, rough_st, whole,
+        )  # fmt: skip
+        self._pf_changed.fill(0)
+        slope = np.empty((h, w), np.float32)
+        k.to_logical(slope_st, self._r0, self._c0, slope)
+        if cfg.plane_fit_radius(rw) != cfg.plane_fit_radius(sw):
+            _, rough = plane_fit(
+                elevation, cfg.plane_fit_radius(rw), cfg.plane_fit_min_cells(rw),
+                self._spec.resolution_m, self._z_ref,
+            )  # fmt: skip
+        else:
+            rough = np.empty((h, w), np.float32)
+            k.to_logical(rough_st, self._r0, self._c0, rough)
+        return slope, rough
 
     def nature_cost(self, layers: MapLayers | None = None) -> F32:
         """C_n: (3, H, W) float32 in [0, 1], channels (height, slope, roughness).
