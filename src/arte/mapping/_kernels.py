@@ -1050,44 +1050,49 @@ PF_COLLINEAR = 1e-3
 line and define no plane."""
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy")
 def _pf_solve(
-    n: float,
-    su: float,
-    sv: float,
-    se: float,
-    suu: float,
-    suv: float,
-    svv: float,
-    sue: float,
-    sve: float,
-    see: float,
-    min_cells: int,
-    res: float,
-) -> tuple[float, float]:
-    """(slope, roughness) of the least-squares plane of a window's moments; NaN if none.
+    q: np.ndarray, m: int, min_cells: int, res: float, slope: np.ndarray, rough: np.ndarray
+) -> None:
+    """slope[t], rough[t] (t < m): the least-squares plane of the window moments q[:, t]
+    (PF_MOMENTS, >= m); NaN where there is none.
 
     Works on n^2 times the covariances (g = n * s_xy - s_x * s_y). With integer cell
     coordinates the (u, v) part is integer arithmetic, exact in float64 in any coordinate
-    frame, so whether a window is refused (too few cells, collinear) never depends on rounding:
-    every kernel that sums the same cells refuses the same windows.
+    frame, so whether a window is refused (fewer than `min_cells` or 3 cells, or collinear:
+    det < PF_COLLINEAR trace^2) never depends on rounding: every kernel that sums the same
+    cells refuses the same windows. Branch-free (selects only, atan by the polynomial of
+    `slope_from_covariance`, |error| < 1e-5 rad) so that LLVM vectorises the loop.
     """
-    if n < min_cells or n < 3.0:
-        return math.nan, math.nan
-    guu = n * suu - su * su
-    guv = n * suv - su * sv
-    gvv = n * svv - sv * sv
-    det = guu * gvv - guv * guv
-    tr = guu + gvv
-    if not (det > PF_COLLINEAR * tr * tr):  # the cells lie (close to) on a line
-        return math.nan, math.nan
-    gue = n * sue - su * se
-    gve = n * sve - sv * se
-    gee = n * see - se * se
-    a = (gvv * gue - guv * gve) / det
-    b = (guu * gve - guv * gue) / det
-    var = (gee - a * gue - b * gve) / (n * (n - 3.0)) if n > 3.0 else 0.0
-    return math.atan(math.sqrt(a * a + b * b) / res), (math.sqrt(var) if var > 0.0 else 0.0)
+    inv_res = 1.0 / res
+    for t in range(m):
+        n = q[0, t]
+        su = q[1, t]
+        sv = q[2, t]
+        se = q[3, t]
+        guu = n * q[4, t] - su * su
+        guv = n * q[5, t] - su * sv
+        gvv = n * q[6, t] - sv * sv
+        gue = n * q[7, t] - su * se
+        gve = n * q[8, t] - sv * se
+        gee = n * q[9, t] - se * se
+        det = guu * gvv - guv * guv
+        tr = guu + gvv
+        ok = (n >= min_cells) & (n >= 3.0) & (det > PF_COLLINEAR * tr * tr)
+        inv = 1.0 / (det if ok else 1.0)
+        a = (gvv * gue - guv * gve) * inv
+        b = (guu * gve - guv * gue) * inv
+        den = n * (n - 3.0)
+        var = (gee - a * gue - b * gve) / (den if den > 0.0 else 1.0)
+        var = var if (n > 3.0) & (var > 0.0) else 0.0
+        g = math.sqrt(a * a + b * b) * inv_res  # tan of the slope
+        big = g > 1.0
+        x = 1.0 / g if big else g
+        x2 = x * x
+        at = x * (_AT1 + x2 * (_AT3 + x2 * (_AT5 + x2 * (_AT7 + x2 * (_AT9 + x2 * _AT11)))))
+        at = 0.5 * math.pi - at if big else at
+        slope[t] = at if ok else math.nan
+        rough[t] = math.sqrt(var) if ok else math.nan
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -1160,6 +1165,8 @@ def plane_fit(
             continue
         ring = np.zeros((k, PF_MOMENTS, w), dtype=np.float64)
         col = np.zeros((PF_MOMENTS, w), dtype=np.float64)
+        sl = np.empty(w, dtype=np.float64)
+        ro = np.empty(w, dtype=np.float64)
         for t in range(max(0, b0 - r), min(h, b0 + r)):  # rows b0 - r .. b0 + r - 1
             _pf_row(elevation, t, z_ref, r, ring[t % k])
             col += ring[t % k]
@@ -1170,16 +1177,11 @@ def plane_fit(
                 for m in range(PF_MOMENTS):
                     for j in range(w):
                         col[m, j] += ring[top % k, m, j]
+            _pf_solve(col, w, min_cells, res, sl, ro)
             for j in range(w):
-                sl = math.nan
-                ro = math.nan
-                if not math.isnan(elevation[i, j]):
-                    sl, ro = _pf_solve(
-                        col[0, j], col[1, j], col[2, j], col[3, j], col[4, j], col[5, j],
-                        col[6, j], col[7, j], col[8, j], col[9, j], min_cells, res,
-                    )  # fmt: skip
-                slope_out[i, j] = np.float32(sl)
-                rough_out[i, j] = np.float32(ro)
+                unknown = math.isnan(elevation[i, j])
+                slope_out[i, j] = np.float32(np.nan) if unknown else np.float32(sl[j])
+                rough_out[i, j] = np.float32(np.nan) if unknown else np.float32(ro[j])
             low = i - r
             if low >= 0:
                 for m in range(PF_MOMENTS):
@@ -1208,13 +1210,13 @@ def _pf_segment(
         c = sc + d
         c = c - w if c >= w else (c + w if c < 0 else c)
         e = elevation[sr, c]
-        if math.isnan(e):
-            continue
-        x = e - z_ref
+        known = not math.isnan(e)  # selects, not a branch: known cells come in no order
+        one = 1.0 if known else 0.0
+        x = (e - z_ref) if known else 0.0
         u = float(d)
-        n += 1.0
-        su += u
-        suu += u * u
+        n += one
+        su += one * u
+        suu += one * u * u
         se += x
         sue += u * x
         see += x * x
@@ -1227,26 +1229,10 @@ def _pf_segment(
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _pf_cell(
-    elevation: np.ndarray,
-    sr: int,
-    sc: int,
-    r0: int,
-    z_ref: float,
-    r: int,
-    min_cells: int,
-    res: float,
-    rows: np.ndarray,
-    slope: np.ndarray,
-    rough: np.ndarray,
-) -> None:
-    """The fit of storage cell (sr, sc) from the row segments of its logical column (clipped at
-    the logical edges, wrapping in storage) into slope and rough."""
-    if math.isnan(elevation[sr, sc]):
-        slope[sr, sc] = np.nan
-        rough[sr, sc] = np.nan
-        return
-    h = elevation.shape[0]
+def _pf_gather(sr: int, sc: int, r0: int, r: int, rows: np.ndarray, q: np.ndarray, t: int) -> None:
+    """q[:, t] = the window moments of storage cell (sr, sc): the row segments of its logical
+    column (clipped at the logical edges, wrapping in storage), v relative to the cell."""
+    h = rows.shape[0]
     i = sr - r0
     i = i + h if i < 0 else i
     lo = max(-r, -i)
@@ -1278,9 +1264,57 @@ def _pf_cell(
         sue += rows[rr, sc, 4]
         sve += v * q3
         see += rows[rr, sc, 5]
-    sl, ro = _pf_solve(n, su, sv, se, suu, suv, svv, sue, sve, see, min_cells, res)
-    slope[sr, sc] = np.float32(sl)
-    rough[sr, sc] = np.float32(ro)
+    q[0, t] = n
+    q[1, t] = su
+    q[2, t] = sv
+    q[3, t] = se
+    q[4, t] = suu
+    q[5, t] = suv
+    q[6, t] = svv
+    q[7, t] = sue
+    q[8, t] = sve
+    q[9, t] = see
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pf_fit_row(
+    elevation: np.ndarray,
+    sr: int,
+    r0: int,
+    r: int,
+    min_cells: int,
+    res: float,
+    rows: np.ndarray,
+    fitmask: np.ndarray,
+    every: bool,
+    q: np.ndarray,
+    idx: np.ndarray,
+    sl: np.ndarray,
+    ro: np.ndarray,
+    slope: np.ndarray,
+    rough: np.ndarray,
+) -> int:
+    """The fits of storage row sr's flagged cells (all if `every`; flags cleared): the known
+    ones gathered into q, solved together (`_pf_solve`), scattered back. Returns them."""
+    w = elevation.shape[1]
+    m = 0
+    for sc in range(w):
+        if not every:
+            if fitmask[sr, sc] == 0:
+                continue
+            fitmask[sr, sc] = 0
+        if math.isnan(elevation[sr, sc]):
+            slope[sr, sc] = np.nan
+            rough[sr, sc] = np.nan
+            continue
+        _pf_gather(sr, sc, r0, r, rows, q, m)
+        idx[m] = sc
+        m += 1
+    _pf_solve(q, m, min_cells, res, sl, ro)
+    for t in range(m):
+        slope[sr, idx[t]] = np.float32(sl[t])
+        rough[sr, idx[t]] = np.float32(ro[t])
+    return m
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract"})
@@ -1316,15 +1350,20 @@ def plane_fit_update(
     float32, storage order, as `plane_fit`'s outputs. Returns the fits redone (known cells).
     """
     h, w = elevation.shape
+    q = np.empty((PF_MOMENTS, w), dtype=np.float64)  # one row's window moments
+    idx = np.empty(w, dtype=np.int64)
+    sl = np.empty(w, dtype=np.float64)
+    ro = np.empty(w, dtype=np.float64)
     if whole:
         for sr in range(h):
             for sc in range(w):
                 _pf_segment(elevation, sr, sc, c0, z_ref, r, rows)
         done = 0
         for sr in range(h):
-            for sc in range(w):
-                _pf_cell(elevation, sr, sc, r0, z_ref, r, min_cells, res, rows, slope, rough)
-                done += 0 if math.isnan(elevation[sr, sc]) else 1
+            done += _pf_fit_row(
+                elevation, sr, r0, r, min_cells, res, rows, fitmask, True, q, idx, sl, ro,
+                slope, rough,
+            )  # fmt: skip
         return done
     # Dilate along the rows, then down the columns; the rows with a flag are noted so that
     # only they are scanned, in storage order (which keeps `rows` in cache).
@@ -1354,12 +1393,9 @@ def plane_fit_update(
                 fitany[rr] = 1
     done = 0
     for sr in range(h):
-        if fitany[sr] == 0:
-            continue
-        for sc in range(w):
-            if fitmask[sr, sc] == 0:
-                continue
-            fitmask[sr, sc] = 0
-            _pf_cell(elevation, sr, sc, r0, z_ref, r, min_cells, res, rows, slope, rough)
-            done += 0 if math.isnan(elevation[sr, sc]) else 1
+        if fitany[sr] != 0:
+            done += _pf_fit_row(
+                elevation, sr, r0, r, min_cells, res, rows, fitmask, False, q, idx, sl, ro,
+                slope, rough,
+            )  # fmt: skip
     return done
