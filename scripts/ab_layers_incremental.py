@@ -76,7 +76,9 @@ for c in range(cycles + 5):
         out[name] = lay
     a, b = out["whole"], out["incremental"]
     assert np.array_equal(np.isnan(a.surface_slope), np.isnan(b.surface_slope))
-    np.testing.assert_allclose(b.surface_slope, a.surface_slope, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        b.surface_slope, a.surface_slope, rtol=0, atol=2e-5
+    )  # atan polynomial
     np.testing.assert_allclose(b.surface_roughness, a.surface_roughness, rtol=1e-4, atol=1e-6)
     diff = np.abs(b.surface_slope - a.surface_slope)
     worst = max(worst, float(np.max(diff[np.isfinite(diff)], initial=0.0)))
