@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 from arte.core.errors import ConfigError
 from arte.mapping import GridMap, GridMapConfig, plane_fit
 from arte.mapping import _kernels as k
-from arte.mapping import gridmap as gridmap_module
 from arte.mapping.synthetic import sample_surface
 
 
@@ -223,7 +222,7 @@ def test_incremental_plane_fit_equals_the_whole_map_fit(
     _assert_same_fit(gmap.layers(), gmap.layers(refresh=True))
 
 
-def test_the_plane_fit_is_redone_only_near_what_changed() -> None:
+def test_the_plane_fit_is_redone_only_near_what_changed(monkeypatch: pytest.MonkeyPatch) -> None:
     """One new cell redoes the fits of its (2r+1)² window, not the map's."""
     cfg = GridMapConfig(size_m=2.0)
     gmap = GridMap(cfg)
@@ -232,18 +231,13 @@ def test_the_plane_fit_is_redone_only_near_what_changed() -> None:
     gmap.layers()
     gmap.insert(np.array([[0.012, 0.012, 0.3]], np.float32))  # one cell, far off the surface
     fits = []
-    orig = k.plane_fit_update
+    update = k.plane_fit_update
 
     def spy(*args):  # type: ignore[no-untyped-def]
-        fits.append(orig(*args))
+        fits.append(update(*args))
         return fits[-1]
 
-    k_mod = gridmap_module.k
-    k_mod.plane_fit_update = spy
-    try:
-        lay = gmap.layers()
-    finally:
-        k_mod.plane_fit_update = orig
+    monkeypatch.setattr(k, "plane_fit_update", spy)
+    lay = gmap.layers()
     assert fits == [25]
-    whole = gmap.layers(refresh=True)
-    _assert_same_fit(lay, whole)
+    _assert_same_fit(lay, gmap.layers(refresh=True))

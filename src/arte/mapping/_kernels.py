@@ -1059,9 +1059,10 @@ def _pf_solve(
 
     Works on n^2 times the covariances (g = n * s_xy - s_x * s_y). With integer cell
     coordinates the (u, v) part is integer arithmetic, exact in float64 in any coordinate
-    frame, so whether a window is refused (fewer than `min_cells` or 3 cells, or collinear:
-    det < PF_COLLINEAR trace^2) never depends on rounding: every kernel that sums the same
-    cells refuses the same windows. Branch-free (selects only, atan by the polynomial of
+    frame (for windows up to 21 cells a side; wider ones hold too many cells to come near the
+    collinear threshold), so whether a window is refused (fewer than `min_cells` or 3 cells,
+    or collinear: det < PF_COLLINEAR trace^2) does not depend on rounding: the kernels that
+    sum the same cells refuse the same windows. Branch-free (selects only, atan by the polynomial of
     `slope_from_covariance`, |error| < 1e-5 rad) so that LLVM vectorises the loop.
     """
     inv_res = 1.0 / res

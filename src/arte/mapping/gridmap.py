@@ -479,8 +479,10 @@ class GridMap:
     def layers(self, refresh: bool = False) -> MapLayers:
         """All layers now (cached until the next insert or move; `refresh` recomputes all).
 
-        Only the cells whose points changed since the last call (and their neighbours' slopes)
-        are recomputed; `refresh` recomputes every cell. The arrays are read-only copies.
+        Only the cells whose points changed since the last call (and their neighbours' slopes,
+        and the plane fits whose window holds one) are recomputed; `refresh` recomputes every
+        cell (the height above ground is always the whole map's). The arrays are read-only
+        copies.
         """
         if self._layers is not None and not refresh:
             return self._layers
