@@ -15,9 +15,9 @@ GRID_BYTES_PER_CELL = (
 float64 each), the highest z (float32), two uint8 flags, five stored float32 layers, and the
 logical copy `layers()` hands out (eight float32 layers, the plane fit's two among them, and
 the known mask); the plane fit's stored state (six float64 row sums, two float32 layers, two
-uint8 flags; one window: a roughness window other than the slope's is fitted whole); the constraint
-evidence (four float32 counters, the last scan's id as int64) and its logical copy (three
-float32 layers and the traversed mask)."""
+uint8 flags; for one window: a roughness window other than the slope's is fitted whole); the
+constraint evidence (four float32 counters, the last scan's id as int64) and its logical copy
+(three float32 layers and the traversed mask)."""
 
 CONSTRAINT_RULES = ("evidence", "height")
 """`GridMapConfig.constraint`: the evidence rule (default) or the height rule."""
@@ -103,7 +103,7 @@ class GridMapConfig:
             covered a cell, that make a driven-over cell lethal again (strong new evidence).
 
     Limits (docs/settings.md): the layers of `cells`² cells (`GRID_BYTES_PER_CELL` each) must
-    fit in `arte.core.limits.MAX_MEMORY_BYTES` (4 GiB: 4096 cells a side, 204.8 m at 0.05 m);
+    fit in `arte.core.limits.MAX_MEMORY_BYTES` (4 GiB: 3698 cells a side, 184.9 m at 0.05 m);
     resolution at most 10 m; the z bands, heights and the ground radius at most 1 km;
     slopes at most pi/2 (or inf where allowed); point counts at most 10**6; the evidence
     settings: strides and counts 1 to 10**6, `permeable_fraction` in (0, 1],
