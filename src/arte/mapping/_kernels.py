@@ -1044,30 +1044,93 @@ def permeable(
 
 # Plane fit over a window of the elevation layer (GridMapConfig.cn == "planefit").
 PF_MOMENTS = 10  # w, u, v, e, uu, uv, vv, ue, ve, ee (u = column, v = row, in cells)
+PF_ROW = 6  # n, su, suu, se, sue, see: a cell's row segment [j - r, j + r], u relative to j
+PF_COLLINEAR = 1e-3
+"""Windows whose cells' det / trace^2 of the (u, v) covariance is below this lie (close to) on a
+line and define no plane."""
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy")
+def _pf_solve(
+    q: np.ndarray, m: int, min_cells: int, res: float, slope: np.ndarray, rough: np.ndarray
+) -> None:
+    """slope[t], rough[t] (t < m): the least-squares plane of the window moments q[:, t]
+    (PF_MOMENTS, >= m); NaN where there is none.
+
+    Works on n^2 times the covariances (g = n * s_xy - s_x * s_y). With integer cell
+    coordinates the (u, v) part is integer arithmetic, exact in float64 in any coordinate
+    frame (for windows up to 21 cells a side; wider ones hold too many cells to come near the
+    collinear threshold), so whether a window is refused (fewer than `min_cells` or 3 cells,
+    or collinear: det < PF_COLLINEAR trace^2) does not depend on rounding: the kernels that
+    sum the same cells refuse the same windows. Branch-free (selects only, atan by the polynomial of
+    `slope_from_covariance`, |error| < 1e-5 rad) so that LLVM vectorises the loop.
+    """
+    inv_res = 1.0 / res
+    for t in range(m):
+        n = q[0, t]
+        su = q[1, t]
+        sv = q[2, t]
+        se = q[3, t]
+        guu = n * q[4, t] - su * su
+        guv = n * q[5, t] - su * sv
+        gvv = n * q[6, t] - sv * sv
+        gue = n * q[7, t] - su * se
+        gve = n * q[8, t] - sv * se
+        gee = n * q[9, t] - se * se
+        det = guu * gvv - guv * guv
+        tr = guu + gvv
+        ok = (n >= min_cells) & (n >= 3.0) & (det > PF_COLLINEAR * tr * tr)
+        inv = 1.0 / (det if ok else 1.0)
+        a = (gvv * gue - guv * gve) * inv
+        b = (guu * gve - guv * gue) * inv
+        den = n * (n - 3.0)
+        var = (gee - a * gue - b * gve) / (den if den > 0.0 else 1.0)
+        var = var if (n > 3.0) & (var > 0.0) else 0.0
+        g = math.sqrt(a * a + b * b) * inv_res  # tan of the slope
+        big = g > 1.0
+        x = 1.0 / g if big else g
+        x2 = x * x
+        at = x * (_AT1 + x2 * (_AT3 + x2 * (_AT5 + x2 * (_AT7 + x2 * (_AT9 + x2 * _AT11)))))
+        at = 0.5 * math.pi - at if big else at
+        slope[t] = at if ok else math.nan
+        rough[t] = math.sqrt(var) if ok else math.nan
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _pf_row(elevation: np.ndarray, i: int, z_ref: float, r: int, out: np.ndarray) -> None:
-    """out (10, W): the plane-fit moments of row i summed along the row over [j - r, j + r]."""
+    """out (10, W): the plane-fit moments of row i summed along the row over [j - r, j + r]
+    (running sums: a cell enters at j + r and leaves after j - r; no allocation)."""
     w = elevation.shape[1]
-    for m in range(PF_MOMENTS):
-        for j in range(w):
-            out[m, j] = 0.0
     v = float(i)
-    for j in range(w):
-        e = elevation[i, j]
-        if math.isnan(e):
-            continue
-        e = e - z_ref
-        u = float(j)
-        lo = max(0, j - r)
-        hi = min(w, j + r + 1)
-        q = (1.0, u, v, e, u * u, u * v, v * v, u * e, v * e, e * e)
-        for m in range(PF_MOMENTS):
-            qm = q[m]
-            om = out[m]
-            for t in range(lo, hi):
-                om[t] += qm
+    n = su = se = suu = sue = see = 0.0
+    for t in range(-r, w):
+        for side in range(2):
+            a = t + r if side == 0 else t - r - 1  # enters, leaves
+            if a < 0 or a >= w:
+                continue
+            e = elevation[i, a]
+            if math.isnan(e):
+                continue
+            sg = 1.0 if side == 0 else -1.0
+            x = e - z_ref
+            u = float(a)
+            n += sg
+            su += sg * u
+            se += sg * x
+            suu += sg * u * u
+            sue += sg * u * x
+            see += sg * x * x
+        if t >= 0:
+            out[0, t] = n
+            out[1, t] = su
+            out[2, t] = v * n
+            out[3, t] = se
+            out[4, t] = suu
+            out[5, t] = v * su
+            out[6, t] = v * v * n
+            out[7, t] = sue
+            out[8, t] = v * se
+            out[9, t] = see
 
 
 @numba.njit(cache=True, nogil=True, parallel=True, fastmath={"contract"})
@@ -1088,9 +1151,10 @@ def plane_fit(
     do: `slope_out` is the angle of its normal from vertical, atan(|(a, b)| / res), radians;
     `rough_out` the RMS of the residuals about it (n / (n - 3) corrected), metres. NaN where
     the cell is unknown, fewer than `min_cells` (>= 3) window cells are known, or they lie on a
-    line. Rows are split into `blocks` bands in parallel; each keeps the row-summed moments of
-    its window's 2r + 1 rows in a ring and a running column sum (nothing of the map's size is
-    allocated).
+    line (`_pf_solve`). Rows are split into `blocks` bands in parallel; each keeps the
+    row-summed moments of its window's 2r + 1 rows in a ring and a running column sum (nothing
+    of the map's size is allocated). The whole-map form of `plane_fit_update`, which
+    `GridMap.layers` uses.
     """
     h, w = elevation.shape
     band = (h + blocks - 1) // blocks
@@ -1102,6 +1166,8 @@ def plane_fit(
             continue
         ring = np.zeros((k, PF_MOMENTS, w), dtype=np.float64)
         col = np.zeros((PF_MOMENTS, w), dtype=np.float64)
+        sl = np.empty(w, dtype=np.float64)
+        ro = np.empty(w, dtype=np.float64)
         for t in range(max(0, b0 - r), min(h, b0 + r)):  # rows b0 - r .. b0 + r - 1
             _pf_row(elevation, t, z_ref, r, ring[t % k])
             col += ring[t % k]
@@ -1112,35 +1178,225 @@ def plane_fit(
                 for m in range(PF_MOMENTS):
                     for j in range(w):
                         col[m, j] += ring[top % k, m, j]
+            _pf_solve(col, w, min_cells, res, sl, ro)
             for j in range(w):
-                slope_out[i, j] = np.nan
-                rough_out[i, j] = np.nan
-                if math.isnan(elevation[i, j]):
-                    continue
-                n = col[0, j]
-                if n < min_cells or n < 3.0:
-                    continue
-                inv = 1.0 / n
-                mu = col[1, j] * inv
-                mv = col[2, j] * inv
-                me = col[3, j] * inv
-                cuu = col[4, j] * inv - mu * mu
-                cuv = col[5, j] * inv - mu * mv
-                cvv = col[6, j] * inv - mv * mv
-                cue = col[7, j] * inv - mu * me
-                cve = col[8, j] * inv - mv * me
-                cee = col[9, j] * inv - me * me
-                det = cuu * cvv - cuv * cuv
-                tr = cuu + cvv
-                if not (det > 1e-3 * tr * tr):  # the cells lie (close to) on a line
-                    continue
-                a = (cvv * cue - cuv * cve) / det
-                bb = (cuu * cve - cuv * cue) / det
-                var = (cee - a * cue - bb * cve) * n / (n - 3.0) if n > 3.0 else 0.0
-                slope_out[i, j] = np.float32(math.atan(math.sqrt(a * a + bb * bb) / res))
-                rough_out[i, j] = np.float32(math.sqrt(var) if var > 0.0 else 0.0)
+                unknown = math.isnan(elevation[i, j])
+                slope_out[i, j] = np.float32(np.nan) if unknown else np.float32(sl[j])
+                rough_out[i, j] = np.float32(np.nan) if unknown else np.float32(ro[j])
             low = i - r
             if low >= 0:
                 for m in range(PF_MOMENTS):
                     for j in range(w):
                         col[m, j] -= ring[low % k, m, j]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pf_segment(
+    elevation: np.ndarray, sr: int, sc: int, c0: int, z_ref: float, r: int, rows: np.ndarray
+) -> None:
+    """rows[sr, sc] = the PF_ROW sums of storage cell (sr, sc)'s row segment [j - r, j + r]
+    (j its logical column; clipped at the logical edges, wrapping in storage)."""
+    w = elevation.shape[1]
+    j = sc - c0
+    j = j + w if j < 0 else j
+    lo = max(-r, -j)
+    hi = min(r, w - 1 - j)
+    n = 0.0
+    su = 0.0
+    suu = 0.0
+    se = 0.0
+    sue = 0.0
+    see = 0.0
+    for d in range(lo, hi + 1):
+        c = sc + d
+        c = c - w if c >= w else (c + w if c < 0 else c)
+        e = elevation[sr, c]
+        known = not math.isnan(e)  # selects, not a branch: known cells come in no order
+        one = 1.0 if known else 0.0
+        x = (e - z_ref) if known else 0.0
+        u = float(d)
+        n += one
+        su += one * u
+        suu += one * u * u
+        se += x
+        sue += u * x
+        see += x * x
+    rows[sr, sc, 0] = n
+    rows[sr, sc, 1] = su
+    rows[sr, sc, 2] = suu
+    rows[sr, sc, 3] = se
+    rows[sr, sc, 4] = sue
+    rows[sr, sc, 5] = see
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pf_gather(sr: int, sc: int, r0: int, r: int, rows: np.ndarray, q: np.ndarray, t: int) -> None:
+    """q[:, t] = the window moments of storage cell (sr, sc): the row segments of its logical
+    column (clipped at the logical edges, wrapping in storage), v relative to the cell."""
+    h = rows.shape[0]
+    i = sr - r0
+    i = i + h if i < 0 else i
+    lo = max(-r, -i)
+    hi = min(r, h - 1 - i)
+    n = 0.0
+    su = 0.0
+    sv = 0.0
+    se = 0.0
+    suu = 0.0
+    suv = 0.0
+    svv = 0.0
+    sue = 0.0
+    sve = 0.0
+    see = 0.0
+    for d in range(lo, hi + 1):
+        rr = sr + d
+        rr = rr - h if rr >= h else (rr + h if rr < 0 else rr)
+        v = float(d)
+        q0 = rows[rr, sc, 0]
+        q1 = rows[rr, sc, 1]
+        q3 = rows[rr, sc, 3]
+        n += q0
+        su += q1
+        sv += v * q0
+        se += q3
+        suu += rows[rr, sc, 2]
+        suv += v * q1
+        svv += v * v * q0
+        sue += rows[rr, sc, 4]
+        sve += v * q3
+        see += rows[rr, sc, 5]
+    q[0, t] = n
+    q[1, t] = su
+    q[2, t] = sv
+    q[3, t] = se
+    q[4, t] = suu
+    q[5, t] = suv
+    q[6, t] = svv
+    q[7, t] = sue
+    q[8, t] = sve
+    q[9, t] = see
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pf_fit_row(
+    elevation: np.ndarray,
+    sr: int,
+    r0: int,
+    r: int,
+    min_cells: int,
+    res: float,
+    rows: np.ndarray,
+    fitmask: np.ndarray,
+    every: bool,
+    q: np.ndarray,
+    idx: np.ndarray,
+    sl: np.ndarray,
+    ro: np.ndarray,
+    slope: np.ndarray,
+    rough: np.ndarray,
+) -> int:
+    """The fits of storage row sr's flagged cells (all if `every`; flags cleared): the known
+    ones gathered into q, solved together (`_pf_solve`), scattered back. Returns them."""
+    w = elevation.shape[1]
+    m = 0
+    for sc in range(w):
+        if not every:
+            if fitmask[sr, sc] == 0:
+                continue
+            fitmask[sr, sc] = 0
+        if math.isnan(elevation[sr, sc]):
+            slope[sr, sc] = np.nan
+            rough[sr, sc] = np.nan
+            continue
+        _pf_gather(sr, sc, r0, r, rows, q, m)
+        idx[m] = sc
+        m += 1
+    _pf_solve(q, m, min_cells, res, sl, ro)
+    for t in range(m):
+        slope[sr, idx[t]] = np.float32(sl[t])
+        rough[sr, idx[t]] = np.float32(ro[t])
+    return m
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def plane_fit_update(
+    elevation: np.ndarray,
+    changed: np.ndarray,
+    rowmask: np.ndarray,
+    fitmask: np.ndarray,
+    r0: int,
+    c0: int,
+    z_ref: float,
+    r: int,
+    min_cells: int,
+    res: float,
+    rows: np.ndarray,
+    slope: np.ndarray,
+    rough: np.ndarray,
+    whole: bool,
+) -> int:
+    """`plane_fit` of the storage-order elevation (H, W), brought up to date where it changed.
+
+    `changed` (H, W) uint8 flags the storage cells whose elevation (or known state) changed
+    since the last call; it is read, not cleared. A cell's fit depends on the cells within r
+    of it, so the fits redone are those of the flagged cells dilated by r in storage, wrapping:
+    a superset of the windows under the old and the new offset after a roll (the cells a roll
+    clears are flagged, and the logical seam only moves across them). Each redone cell sums
+    its window in its logical frame, clipped at the map's logical edges, in two steps:
+    `rows` (H, W, PF_ROW) float64 keeps every cell's row segment [j - r, j + r] (u relative to
+    the cell, so the sums are exact integers where they count cells), redone where a flagged
+    cell lies within r along the row; the fit then sums the 2r + 1 segments of its column.
+    `rowmask` and `fitmask` are scratch (H, W) uint8 masks, zero on entry and on exit. `whole`
+    redoes every cell (the first call, after a clear or a jump). `slope` and `rough` (H, W)
+    float32, storage order, as `plane_fit`'s outputs. Returns the fits redone (known cells).
+    """
+    h, w = elevation.shape
+    q = np.empty((PF_MOMENTS, w), dtype=np.float64)  # one row's window moments
+    idx = np.empty(w, dtype=np.int64)
+    sl = np.empty(w, dtype=np.float64)
+    ro = np.empty(w, dtype=np.float64)
+    if whole:
+        for sr in range(h):
+            for sc in range(w):
+                _pf_segment(elevation, sr, sc, c0, z_ref, r, rows)
+        done = 0
+        for sr in range(h):
+            done += _pf_fit_row(
+                elevation, sr, r0, r, min_cells, res, rows, fitmask, True, q, idx, sl, ro,
+                slope, rough,
+            )  # fmt: skip
+        return done
+    # Dilate along the rows, then down the columns; the rows with a flag are noted so that
+    # only they are scanned, in storage order (which keeps `rows` in cache).
+    rowany = np.zeros(h, dtype=np.uint8)
+    for sr in range(h):
+        for sc in range(w):
+            if changed[sr, sc] == 0:
+                continue
+            rowany[sr] = 1
+            for d in range(-r, r + 1):
+                c = sc + d
+                c = c - w if c >= w else (c + w if c < 0 else c)
+                rowmask[sr, c] = 1
+    fitany = np.zeros(h, dtype=np.uint8)
+    for sr in range(h):
+        if rowany[sr] == 0:
+            continue
+        for sc in range(w):
+            if rowmask[sr, sc] == 0:
+                continue
+            rowmask[sr, sc] = 0
+            _pf_segment(elevation, sr, sc, c0, z_ref, r, rows)
+            for d in range(-r, r + 1):
+                rr = sr + d
+                rr = rr - h if rr >= h else (rr + h if rr < 0 else rr)
+                fitmask[rr, sc] = 1
+                fitany[rr] = 1
+    done = 0
+    for sr in range(h):
+        if fitany[sr] != 0:
+            done += _pf_fit_row(
+                elevation, sr, r0, r, min_cells, res, rows, fitmask, False, q, idx, sl, ro,
+                slope, rough,
+            )  # fmt: skip
+    return done
