@@ -104,7 +104,11 @@ def run(variant, xtr, ytr, xte, yte_cost, bins, seed):
     k = bins.k
     torch.manual_seed(seed)
     width = 64 if "wide" in variant else 32
-    if "pool1s" in variant:
+    if "pool1s8" in variant:
+        net = Pool(k, 8, kernel=1, single=True)
+    elif "pool1s16" in variant:
+        net = Pool(k, 16, kernel=1, single=True)
+    elif "pool1s" in variant:
         net = Pool(k, width, kernel=1, single=True)
     elif "pool1n" in variant:
         net = Pool(k, width, kernel=1, cell=16)
