@@ -62,3 +62,18 @@ def test_validation() -> None:
         WheelPatchNet()(torch.zeros(1, 3, 8, 8))
     with pytest.raises(InputError, match="smaller than the patch"):
         WheelPatchNet().dense(torch.zeros(1, 3, 8, 8))
+
+
+@pytest.mark.parametrize("stride", [5, 2, 1])
+def test_the_costmap_s_map_pass_equals_the_torch_embedding(stride: int) -> None:
+    """`embed_map` (one numba pass without autograd) gives `embed`'s values on odd-sized
+    maps, for every stride; with autograd it is `embed` itself."""
+    torch.manual_seed(3)
+    model = WheelPatchNet(num_classes=4, width=8, cell_width=6).eval()
+    x = torch.rand(1, 3, 23, 31) - 0.2  # some features below zero: the relu matters
+    with torch.no_grad():
+        fast, ref = model.embed_map(x, stride), model.embed(x, stride)
+    assert fast.shape == ref.shape == (1, 12, (23 - 5) // stride + 1, (31 - 5) // stride + 1)
+    torch.testing.assert_close(fast, ref, atol=1e-5, rtol=1e-5)
+    y = model.embed_map(x, 5)
+    assert y.requires_grad  # the training path: torch's, differentiable

@@ -302,10 +302,14 @@ def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> l
     s, (hc, wc) = lay.stride, lay.cspec.shape
     xp = lay.pad_map(x)
     half = lay.half
-    # per-cell features once for every phase (a model without `prepare` embeds from C_n)
+    # a model's own map pass (`embed_map`) where it has one; else per-cell features once for
+    # every phase (`prepare`); else `embed` from C_n
+    embed_map = getattr(model, "embed_map", None)
     prepare = getattr(model, "prepare", None)
     embed_prepared = getattr(model, "embed_prepared", None)
-    if callable(prepare) and callable(embed_prepared):
+    if callable(embed_map):
+        embed = embed_map
+    elif callable(prepare) and callable(embed_prepared):
         xp = prepare(xp)
         embed = embed_prepared
     else:

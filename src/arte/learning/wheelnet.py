@@ -22,6 +22,7 @@ cell is (i * s, j * s).
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -116,6 +117,27 @@ class WheelPatchNet(nn.Module):
         conv = self.wheel_conv
         e = torch.relu_(torch.nn.functional.conv2d(p, conv.weight, conv.bias, stride=stride))
         return torch.relu_(self.wheel_proj(e))
+
+    def embed_map(self, x: torch.Tensor, stride: int) -> torch.Tensor:
+        """`embed` for a costmap: the same values; without autograd, the pooled embedding of
+        one map runs as one numba pass (`_wheel_kernels.pooled_wheels`) instead of torch's
+        per-cell layer and two poolings."""
+        if self.wheel_embedding != "pooled" or torch.is_grad_enabled() or x.shape[0] != 1:
+            return self.embed(x, stride)
+        from arte.learning._wheel_kernels import pooled_wheels
+
+        lin = self.cell[0]
+        assert isinstance(lin, nn.Conv2d)
+        xs = np.ascontiguousarray(x[0].detach().numpy(), np.float32)
+        w = self.wheel
+        _, h, wd = xs.shape
+        ho, wo = (h - w) // stride + 1, (wd - w) // stride + 1
+        out = np.empty((self.embed_channels, max(ho, 0), max(wo, 0)), np.float32)
+        if ho > 0 and wo > 0:
+            weight = np.ascontiguousarray(lin.weight.detach().numpy()[:, :, 0, 0].T, np.float32)
+            bias = np.ascontiguousarray(lin.bias.detach().numpy(), np.float32)  # type: ignore[union-attr]
+            pooled_wheels(xs, weight, bias, w, stride, out)
+        return torch.from_numpy(out)[None]
 
     def embed(self, x: torch.Tensor, stride: int) -> torch.Tensor:
         """Wheel embeddings over a map: (B, C_in, H, W) -> (B, E, H', W'), output (i, j)
