@@ -14,7 +14,8 @@ ROWS = (
     ("table2", "PMI-abs-Top5% z", "PMI-abs-Top5% z", ".1f"),
     ("table2", "PMI-abs-Top5% roll", "PMI-abs-Top5% roll", ".2f"),
     ("navigation", "success (runs that reached the goal)", "reached the goal", ".2f"),
-    ("costmap", "", "costmap Spearman vs probe [95 % CI]", ".2f"),
+    ("costmap", "final", "final costmap Spearman vs probe [95 % CI]", ".2f"),
+    ("costmap", "planner", "planner costmap Spearman vs probe [95 % CI]", ".2f"),
 )
 
 
@@ -26,14 +27,17 @@ def cell(v: dict[str, object] | None, fmt: str) -> str:
     return s + (f" ({format(float(std), fmt)})" if std is not None else "")  # type: ignore[arg-type]
 
 
-IDS = {"Mean": "mean", "Off": "off", "FT": "ft", "ER": "er", "MIR": "mir", "ARTE": "eru"}
+IDS = {
+    "Mean": "mean", "Off": "off", "FT": "ft", "ER": "er", "MIR": "mir", "ARTE": "eru",
+    "Oracle": "oracle",
+}  # fmt: skip
 
 
-def interval(v: dict[str, dict[str, dict[str, float]]] | None, fmt: str) -> str:
-    """The pooled final costmap's Spearman and its 95 % interval."""
-    if not v or v["final"]["spearman"]["estimate"] is None:
+def interval(v: dict[str, dict[str, dict[str, float]]] | None, fmt: str, which: str) -> str:
+    """The pooled costmap's (`which`: final or planner) Spearman and its 95 % interval."""
+    if not v or which not in v or v[which]["spearman"]["estimate"] is None:
         return "—"
-    sp = v["final"]["spearman"]
+    sp = v[which]["spearman"]
     return f"{sp['estimate']:{fmt}} [{sp['low']:{fmt}}, {sp['high']:{fmt}}]"
 
 
@@ -47,7 +51,7 @@ def main(path: str) -> None:
         for section, key, name, fmt in ROWS:
             if section == "costmap":
                 pooled = d["costmap"]["pooled"]
-                cells = [interval(pooled.get(f"{env}/{IDS[m]}"), fmt) for m in methods]
+                cells = [interval(pooled.get(f"{env}/{IDS[m]}"), fmt, key) for m in methods]
             else:
                 row = d[section].get(env, {}).get(key) or {}
                 cells = [cell(row.get(m), fmt) for m in methods]

@@ -194,7 +194,7 @@ def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
     paths = write_table2(results, tmp_path, specs)
     md = paths["md"].read_text()
     assert "| Metric | Mean | Off | ARTE | Oracle |" in md
-    assert "| env1 | direct 4 | direct 4 | direct 1, north 3 | north 4 |" in md
+    assert "| env1 | road 4 | road 4 | north 3, road 1 | north 4 |" in md
     assert "ARTE's route differs from Off's in 3 of 4 trials" in md
     # road minus detour cost of each method's planner map (the south band unseen)
     assert "| env1 | +0.100 (+0.000) | +0.100 (+0.000) | +0.300 (+0.000) | +0.500 (+0.000) |" in md

@@ -299,10 +299,24 @@ class _SeenMap:
         return getattr(self._arte, name)
 
 
-ROUTE_BAND_Y_M = 5.0
-"""A drive's route is the band its middle stretch (|x| <= 10 m, world) keeps to: `north`
-(median y > 5 m), `south` (< -5 m) or `direct` (the centre band; envs.py's three routes lie
-10 m apart)."""
+ROUTE_BANDS = (
+    ("north", 7.0, math.inf),
+    ("north of the road", 3.0, 7.0),
+    ("road", -3.0, 3.0),
+    ("south of the road", -7.0, -3.0),
+    ("south", -math.inf, -7.0),
+)
+"""A drive's route is where its middle stretch (|x| <= 10 m, world) keeps to, by the median y:
+the road's band (|y| <= 3 m, envs.py's centre band), the detour bands (|y| >= 7 m, around
+y = ±10 m), or the ground between them, beside the road."""
+
+
+def band_of(median_y_m: float) -> str:
+    """The `ROUTE_BANDS` name of a median y."""
+    for name, lo, hi in ROUTE_BANDS:
+        if lo <= median_y_m <= hi:
+            return name
+    return "none"
 
 
 BAND_RECTS = {
@@ -329,15 +343,14 @@ def band_costs(cm: Any, odom_to_world: Any) -> dict[str, float | None]:
 
 
 def route_band(true_xy: Any) -> dict[str, Any]:
-    """{"band": north | direct | south | none, "median_y_m": ...} of a (N, 2) world trajectory
+    """{"band": a `ROUTE_BANDS` name or none, "median_y_m": ...} of a (N, 2) world trajectory
     (none: it never reached the middle stretch)."""
     xy = np.asarray(true_xy, np.float64).reshape(-1, 2)
     mid = xy[np.abs(xy[:, 0]) <= 10.0] if xy.size else xy
     if not mid.size:
         return {"band": "none", "median_y_m": None}
     y = float(np.median(mid[:, 1]))
-    band = "north" if y > ROUTE_BAND_Y_M else "south" if y < -ROUTE_BAND_Y_M else "direct"
-    return {"band": band, "median_y_m": round(y, 3)}
+    return {"band": band_of(y), "median_y_m": round(y, 3)}
 
 
 def model_accuracy(arte: Any, data: Any, bins: Any) -> dict[str, Any]:
@@ -795,7 +808,10 @@ def _costmap_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
 
 def _band(record: Mapping[str, Any]) -> str:
     r = record.get("route")
-    return str(r.get("band", "none")) if isinstance(r, Mapping) else "none"
+    if not isinstance(r, Mapping):
+        return "none"
+    y = r.get("median_y_m")
+    return band_of(float(y)) if isinstance(y, (int, float)) else str(r.get("band", "none"))
 
 
 def _route_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
@@ -806,7 +822,8 @@ def _route_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
     lines = [
         "## Routes and the Oracle",
         "",
-        "Route: the band a drive keeps to over |x| <= 10 m (north, direct = the road, south). "
+        "Route: where a drive keeps to over |x| <= 10 m, by its median y: the road (|y| <= 3 "
+        "m), beside it (3-7 m), or a detour band (north, south; |y| >= 7 m). "
         "Oracle: the same planner and tracker on the simulator's true felt cost per terrain "
         "class (`arte.experiments.oracle`): the bound of a learned costmap. ARTE's share of the "
         "Oracle's gain: (baseline − ARTE) / (baseline − Oracle) of the mean PMI-abs-Top5% z "
