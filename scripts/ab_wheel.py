@@ -10,8 +10,8 @@ import time
 import numpy as np
 import torch
 
-from arte.costmap.build import model_costmap
 from arte.core.types import GridSpec
+from arte.costmap.build import model_costmap
 from arte.learning import make_learner
 from arte.pipeline.arte import make_model
 from arte.pipeline.config import ArteConfig
@@ -36,7 +36,7 @@ for wheel in ("pooled", "conv"):
         learner.observe(x[i : i + 10], y[i : i + 10])  # a full memory, as in the loop
     setups[wheel] = (cfg, model, learner, x, y)
     times[wheel] = {"costmap": [], "eru_step": []}
-for r in range(reps):
+for _r in range(reps):
     for wheel, (cfg, model, learner, x, y) in setups.items():
         t0 = time.perf_counter()
         with torch.no_grad():
@@ -49,8 +49,14 @@ for r in range(reps):
 for wheel, t in times.items():
     print(
         wheel,
-        " ".join(f"{k} p50 {np.median(v):.2f} ms p95 {np.percentile(v, 95):.2f} ms" for k, v in t.items()),
+        " ".join(
+            f"{k} p50 {np.median(v):.2f} ms p95 {np.percentile(v, 95):.2f} ms" for k, v in t.items()
+        ),
     )
 p, c = times["pooled"], times["conv"]
-print("pooled / conv, p50: costmap %.2f, ERU step %.2f" % (
-    np.median(p["costmap"]) / np.median(c["costmap"]), np.median(p["eru_step"]) / np.median(c["eru_step"])))
+print(
+    "pooled / conv, p50: costmap {:.2f}, ERU step {:.2f}".format(
+        np.median(p["costmap"]) / np.median(c["costmap"]),
+        np.median(p["eru_step"]) / np.median(c["eru_step"]),
+    )
+)

@@ -38,9 +38,13 @@ def main(env: str, seeds: list[int]) -> None:
             cs, ps = np.concatenate(costs), np.concatenate(means)
             if cs.size >= 15:
                 h, sl, ro = ps.mean(axis=0)
-                print(f"| {name} | {cs.size} | {np.median(cs):.2f} | {h:.3f} / {sl:.3f} / {ro:.3f} |")
+                print(
+                    f"| {name} | {cs.size} | {np.median(cs):.2f} | {h:.3f} / {sl:.3f} / {ro:.3f} |"
+                )
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "env1",
-         [int(v) for v in (sys.argv[2] if len(sys.argv) > 2 else "0,1,2").split(",")])
+    main(
+        sys.argv[1] if len(sys.argv) > 1 else "env1",
+        [int(v) for v in (sys.argv[2] if len(sys.argv) > 2 else "0,1,2").split(",")],
+    )

@@ -41,9 +41,15 @@ class Base(nn.Module):
         super().__init__()
         w = n // 2
         self.f = nn.Sequential(
-            nn.Conv2d(3, width, w, stride=w), nn.ReLU(), nn.Conv2d(width, width, 1), nn.ReLU(),
-            nn.Conv2d(width, 2 * width, 2), nn.ReLU(), nn.Conv2d(2 * width, 2 * width, 1),
-            nn.ReLU(), nn.Conv2d(2 * width, k, 1),
+            nn.Conv2d(3, width, w, stride=w),
+            nn.ReLU(),
+            nn.Conv2d(width, width, 1),
+            nn.ReLU(),
+            nn.Conv2d(width, 2 * width, 2),
+            nn.ReLU(),
+            nn.Conv2d(2 * width, 2 * width, 1),
+            nn.ReLU(),
+            nn.Conv2d(2 * width, k, 1),
         )
 
     def forward(self, x):
@@ -58,14 +64,18 @@ class Pool(nn.Module):
         self.w = n // 2
         cw = cell or width
         self.cell = (
-            nn.Sequential(nn.Conv2d(3, cw, kernel), nn.ReLU()) if single else
-            nn.Sequential(nn.Conv2d(3, cw, kernel), nn.ReLU(), nn.Conv2d(cw, cw, 1), nn.ReLU())
+            nn.Sequential(nn.Conv2d(3, cw, kernel), nn.ReLU())
+            if single
+            else nn.Sequential(nn.Conv2d(3, cw, kernel), nn.ReLU(), nn.Conv2d(cw, cw, 1), nn.ReLU())
         )
         self.proj = nn.Sequential(nn.Conv2d(2 * cw, width, 1), nn.ReLU()) if cell else nn.Identity()
         width = width // 2 if cell else width
         self.head = nn.Sequential(
-            nn.Conv2d(2 * width, 2 * width, 2), nn.ReLU(), nn.Conv2d(2 * width, 2 * width, 1),
-            nn.ReLU(), nn.Conv2d(2 * width, k, 1),
+            nn.Conv2d(2 * width, 2 * width, 2),
+            nn.ReLU(),
+            nn.Conv2d(2 * width, 2 * width, 1),
+            nn.ReLU(),
+            nn.Conv2d(2 * width, k, 1),
         )
 
     def wheel(self, x):  # (B, 3, 5, 5) -> (B, 2w, 1, 1)
@@ -74,7 +84,11 @@ class Pool(nn.Module):
 
     def forward(self, x):
         w = self.w
-        q = [self.wheel(x[:, :, r * w : (r + 1) * w, c * w : (c + 1) * w]) for r in (0, 1) for c in (0, 1)]
+        q = [
+            self.wheel(x[:, :, r * w : (r + 1) * w, c * w : (c + 1) * w])
+            for r in (0, 1)
+            for c in (0, 1)
+        ]
         top = torch.cat([q[0], q[1]], 3)
         bot = torch.cat([q[2], q[3]], 3)
         return self.head(torch.cat([top, bot], 2)).flatten(1)
@@ -157,12 +171,17 @@ def main() -> None:
             row = [f"{env} {a.cond} {tr}->{te} ref {ref:.3f}"]
             for v in variants:
                 t0 = time.perf_counter()
-                vals = [run(v, xtr, s_tr.costs, xte, s_te.costs, bins, tr * 100 + r) for r in range(a.repeats)]
+                vals = [
+                    run(v, xtr, s_tr.costs, xte, s_te.costs, bins, tr * 100 + r)
+                    for r in range(a.repeats)
+                ]
                 m = float(np.mean(vals))
                 ratios[v].append(m / ref)
                 row.append(f"{v} {m:.3f} ({m / ref:.2f}x, {time.perf_counter() - t0:.0f}s)")
             print(" | ".join(row), flush=True)
-    print("mean ratio to the reference:", {v: round(float(np.mean(r)), 3) for v, r in ratios.items()})
+    print(
+        "mean ratio to the reference:", {v: round(float(np.mean(r)), 3) for v, r in ratios.items()}
+    )
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ def test_a_route_is_the_band_its_middle_stretch_keeps_to() -> None:
     direct = np.column_stack([x, 0.3 * np.sin(x)])
     north = np.column_stack([x, np.where(np.abs(x) < 13, 10.0, 0.0)])
     assert route_band(direct)["band"] == "road"
-    assert route_band(direct + [0.0, 4.0])["band"] == "north of the road"
+    assert route_band(direct + np.array([0.0, 4.0]))["band"] == "north of the road"  # 4 m aside
     assert route_band(north) == {"band": "north", "median_y_m": 10.0}
     assert route_band(-north)["band"] == "south"
     assert route_band(np.column_stack([np.linspace(-18, -12, 20), np.zeros(20)]))["band"] == "none"

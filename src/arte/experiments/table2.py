@@ -869,9 +869,9 @@ def _route_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
     for env in study.envs:
         by_trial: dict[str, dict[int, Mapping[str, Any]]] = {}
         for s in study.specs:
-            r = study.results.get(s.key())
-            if r is not None and s.env == env:
-                by_trial.setdefault(s.method, {})[s.trial] = r
+            rec = study.results.get(s.key())
+            if rec is not None and s.env == env:
+                by_trial.setdefault(s.method, {})[s.trial] = rec
         bits = []
         if NEW in by_trial and "off" in by_trial:
             both = sorted(set(by_trial[NEW]) & set(by_trial["off"]))

@@ -99,7 +99,7 @@ class WheelPatchNet(nn.Module):
         """Per-cell features of a map, (B, C_in, H, W) -> (B, C', H, W) (the identity for
         "conv"): what `embed_prepared` pools. A map's costmap computes it once for all the
         wheel phases."""
-        return self.cell(x)  # type: ignore[no-any-return]
+        return self.cell(x)
 
     def embed_prepared(self, p: torch.Tensor, stride: int) -> torch.Tensor:
         """Wheel embeddings from `prepare`'s features: (B, C', H, W) -> (B, E, H', W'),
@@ -126,6 +126,7 @@ class WheelPatchNet(nn.Module):
             return self.embed(x, stride)
         from arte.learning._wheel_kernels import pooled_wheels
 
+        assert isinstance(self.cell, nn.Sequential)
         lin = self.cell[0]
         assert isinstance(lin, nn.Conv2d)
         xs = np.ascontiguousarray(x[0].detach().numpy(), np.float32)
@@ -151,7 +152,7 @@ class WheelPatchNet(nn.Module):
         w = self.pair.weight  # (2C, C, 2, 2)
         w_cat = torch.cat([w[:, :, 0, 0], w[:, :, 0, 1], w[:, :, 1, 0], w[:, :, 1, 1]], dim=1)
         z = torch.relu_(torch.nn.functional.conv2d(e, w_cat[:, :, None, None], self.pair.bias))
-        return self.head(z)  # type: ignore[no-any-return]
+        return self.head(z)
 
     def dense(self, x: torch.Tensor, stride: int | None = None) -> torch.Tensor:
         """Per-patch logits over a map: (B, C, H, W) -> (B, K, H', W').
@@ -172,7 +173,7 @@ class WheelPatchNet(nn.Module):
         # the four wheels of the patch at (i, j) are the embeddings k = N/2 / s apart
         k = self.wheel // s
         z = torch.relu(torch.nn.functional.conv2d(e, self.pair.weight, self.pair.bias, dilation=k))
-        return self.head(z)[:, :, : (h - n) // s + 1, : (w - n) // s + 1]  # type: ignore[no-any-return]
+        return self.head(z)[:, :, : (h - n) // s + 1, : (w - n) // s + 1]
 
 
 __all__ = ["WHEEL_EMBEDDINGS", "WheelPatchNet"]
