@@ -90,7 +90,7 @@ class ArteConfig:
             and adapts least). It is also the rate the image benchmark chose. The ordinal loss
             (label_sigma 1 class) and one step per batch were chosen with the plane-fit C_n
             and the pooled model by `arte experiment adaptation` on data seeds 0 and 1 (scored
-            on 1 and 2; runs/adapt_sel of issue 22): of 1 or 5 steps a batch, lr 0.03 or
+            on 1 and 2; results/adaptation_select of issue 22): of 1 or 5 steps a batch, lr 0.03 or
             0.1, ordinal or plain loss, the eight settings gave mean held-out online Spearman
             0.15-0.24 and offline 0.12-0.26, within the noise of six sets (about ± 0.04);
             these defaults (0.22 / 0.24) were fixed before the last setting (5 steps, lr 0.1,
