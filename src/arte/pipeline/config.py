@@ -20,16 +20,12 @@ from arte.core.limits import (
 from arte.core.robot import RobotGeometry
 from arte.costmap.build import CostmapConfig
 from arte.learning.config import OCLConfig, OfflineConfig
-from arte.learning.learners import ONLINE_LEARNERS
 from arte.learning.memory import memory_bytes
 from arte.learning.wheelnet import WHEEL_EMBEDDINGS
 from arte.mapping.config import GridMapConfig
+from arte.pipeline.methods import LEARNING_METHODS, METHODS
 from arte.supervision.generator import SupervisionConfig
 
-LEARNING_METHODS = tuple(ONLINE_LEARNERS)  # ft, er, mir, eru
-METHODS = ("mean", "off", *LEARNING_METHODS)
-"""The costmap methods of the paper (Table I): Mean (rule-based), Off (offline model, frozen),
-FT (fine-tuning), and the memory-based online learners ER, MIR and ERU (= ARTE)."""
 
 
 @dataclass(frozen=True, slots=True)
