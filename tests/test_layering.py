@@ -1,4 +1,11 @@
-"""The layering of DESIGN.md: imports point down only."""
+"""The layering of docs/design.md: every package sits on a declared floor, and imports point to
+lower floors only.
+
+An allow-list: a package (or top-level module) of `arte` that is not in `FLOORS` fails until its
+floor is declared here, so a new package is checked from its first commit. Two packages on one
+floor never import each other (`planning` reads `core.Costmap`, never `costmap`'s builders; `sim`
+produces what `io` produces without importing it).
+"""
 
 from __future__ import annotations
 
@@ -9,87 +16,41 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "arte"
 
-# the applications on top: no library layer imports them
-_APPS = {"ros", "experiments", "cli", "bench"}
-
-# package -> arte packages it must not import
-FORBIDDEN = {
-    "core": {
-        "mapping",
-        "costmap",
-        "learning",
-        "supervision",
-        "planning",
-        "metrics",
-        "sim",
-        "io",
-        "pipeline",
-        "ros",
-        "experiments",
-        "cli",
-        "bench",
-        "viz",
-    },
-    "mapping": {
-        "costmap",
-        "learning",
-        "supervision",
-        "planning",
-        "sim",
-        "pipeline",
-        "ros",
-        "experiments",
-        "cli",
-        "bench",
-        "viz",
-    },
-    "learning": {
-        "mapping",
-        "costmap",
-        "supervision",
-        "sim",
-        "pipeline",
-        "ros",
-        "experiments",
-        "cli",
-    },
-    "sim": {
-        "mapping",
-        "costmap",
-        "learning",
-        "supervision",
-        "planning",
-        "pipeline",
-        "ros",
-        "experiments",
-        "cli",
-        "io",
-        "bench",
-        "viz",
-    },
-    "supervision": {
-        "mapping",
-        "costmap",
-        "learning",
-        "sim",
-        "pipeline",
-        "ros",
-        "experiments",
-        "cli",
-    },
-    "costmap": {"pipeline", "ros", "experiments", "cli", "sim", "planning"},
-    "pipeline": {"experiments", "cli", "ros", "sim", "bench"},
-    # the planning layer sits beside `costmap`: it reads `core.Costmap`, never the builders
-    "planning": _APPS | {"costmap", "learning", "supervision", "mapping", "sim", "pipeline"},
-    # the PMI metrics read an IMU log (core types) and nothing else
-    "metrics": _APPS
-    | {"mapping", "costmap", "learning", "supervision", "planning", "sim", "pipeline"},
-    "io": {"sim", "ros", "experiments", "cli", "bench"},
-    "ros": {"sim", "experiments", "cli", "bench"},
-    # speed benchmarks measure the components; the studies (Table III included) are experiments
-    "bench": {"experiments", "cli", "ros"},
-    "experiments": {"cli", "ros"},
+FLOORS: dict[str, int] = {
+    # the types, errors and helpers everything shares
+    "core": 0,
+    # the components: each needs only core
+    "mapping": 1,
+    "supervision": 1,
+    "learning": 1,
+    "metrics": 1,
+    "sim": 1,
+    "io": 1,
+    "viz": 1,
+    # dense inference of Π_θ (reads supervision's patch layout) and the planner/tracker
+    "costmap": 2,
+    "planning": 2,
+    # the ARTE loop (Algorithm 1) assembled from the components
+    "pipeline": 3,
+    # the applications: the ROS node, the studies, the speed benchmarks
+    "ros": 4,
+    "experiments": 4,
+    "bench": 4,
+    # thin commands on top
+    "cli": 5,
 }
+"""Each package's floor: it may import packages of lower floors only."""
+
+
+def _packages() -> set[str]:
+    out = {p.name for p in SRC.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    out |= {p.stem for p in SRC.glob("*.py") if p.stem != "__init__"}
+    return out
+
+
+def _files(package: str) -> list[Path]:
+    root = SRC / package
+    return sorted(root.rglob("*.py")) if root.is_dir() else [SRC / f"{package}.py"]
 
 
 def _arte_imports(path: Path) -> set[str]:
@@ -109,14 +70,24 @@ def _arte_imports(path: Path) -> set[str]:
     return out
 
 
-@pytest.mark.parametrize("package", sorted(FORBIDDEN))
+def test_every_package_has_a_floor() -> None:
+    undeclared = _packages() - set(FLOORS)
+    assert not undeclared, f"declare the floor of {sorted(undeclared)} in FLOORS"
+    assert not set(FLOORS) - _packages(), "FLOORS names a package that is gone"
+
+
+def _upward(imports: set[str], package: str) -> set[str]:
+    """The imported packages that are not on a lower floor than `package` (undeclared ones
+    included)."""
+    floor = FLOORS[package]
+    return {p for p in imports - {package} if FLOORS.get(p, floor) >= floor}
+
+
+@pytest.mark.parametrize("package", sorted(FLOORS))
 def test_imports_point_down(package: str) -> None:
-    root = SRC / package
-    if not root.exists():
-        pytest.skip(f"arte.{package} does not exist yet")
-    for py in root.rglob("*.py"):
-        bad = _arte_imports(py) & FORBIDDEN[package]
-        assert not bad, f"{py.relative_to(SRC)} imports arte.{sorted(bad)}"
+    for py in _files(package):
+        up = _upward(_arte_imports(py), package)
+        assert not up, f"{py.relative_to(SRC)} (floor {FLOORS[package]}) imports arte.{sorted(up)}"
 
 
 def test_torch_stays_out_of_mapping_and_core() -> None:
@@ -152,3 +123,17 @@ def test_the_sweep_engine_is_generic() -> None:
     code = "import sys, arte.experiments.sweep; print('torch' in sys.modules, 'ray' in sys.modules)"
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.strip() == "False False"
+
+
+def test_the_check_sees_an_upward_import(tmp_path: Path) -> None:
+    """The rule itself: an import of a higher floor, a same-floor neighbour or an undeclared
+    package is caught, inside a function too; an import of a lower floor is not."""
+    py = tmp_path / "m.py"
+    py.write_text(
+        "import arte.core.errors\n"
+        "def f():\n    from arte.pipeline import Arte\n    import arte.sim.world\n"
+        "    from arte.newpkg import x\n"
+    )
+    found = _arte_imports(py)
+    assert found == {"core", "pipeline", "sim", "newpkg"}
+    assert _upward(found, "mapping") == {"pipeline", "sim", "newpkg"}
