@@ -2,7 +2,8 @@
 
 The reference, measured in the same process on the same compiled model, is bare `mj_step`
 throughput without sensors, tyre model or Python around it; the ratio beside the absolute
-figure is what stays comparable on a shared, noisy machine (DESIGN.md).
+figure is what stays comparable on a shared, noisy machine (docs/design.md, "Tests and
+benchmarks").
 """
 
 from __future__ import annotations
