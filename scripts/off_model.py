@@ -18,9 +18,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from arte.experiments.learnability import collect_sets
+from arte.experiments.data.samples import collect_sets
+from arte.experiments.data.stats import spearman
 from arte.experiments.reference import fit_reference
-from arte.experiments.scoring import spearman
 from arte.supervision.cost import CostBins
 
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from arte.core.errors import ConfigError
 from arte.experiments.adaptation import AdaptSpec, run_one, run_study
-from arte.experiments.learnability import cache_path
+from arte.experiments.data.samples import cache_path
 
 N = 160
 

@@ -25,7 +25,8 @@ import pytest
 pytest.importorskip("mujoco")
 pytest.importorskip("sklearn")
 
-from arte.experiments.learnability import collect_sets, learnability_table, off_fit
+from arte.experiments.data.samples import collect_sets
+from arte.experiments.learnability import learnability_table, off_fit
 
 ENVS = ("env1", "env2", "env3")
 pytestmark = pytest.mark.slow

@@ -12,17 +12,8 @@ import pytest
 from scipy.stats import spearmanr
 
 from arte.core.errors import InputError
-from arte.experiments.scoring import (
-    Interval,
-    PlaceScore,
-    Stat,
-    bootstrap,
-    mae,
-    score,
-    spearman,
-    to_scored,
-    write_report,
-)
+from arte.experiments.data.scoring import PlaceScore, score, to_scored, write_report
+from arte.experiments.data.stats import Interval, Stat, bootstrap, mae, spearman
 
 RHO = 0.7
 TRUE_SPEARMAN = 6.0 / math.pi * math.asin(RHO / 2.0)  # ≈ 0.683

@@ -12,7 +12,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from arte.core.errors import ConfigError
-from arte.experiments.sweep import NewerRecordError, ResultStore, Spec, SweepError, run_sweep
+from arte.experiments.sweep import (
+    NewerRecordError,
+    ResultStore,
+    Spec,
+    Standing,
+    SweepError,
+    run_study,
+    run_sweep,
+)
 from tests.conftest import require_or_skip
 
 
@@ -359,3 +367,64 @@ def test_a_result_that_cannot_be_stored_is_a_failed_run(tmp_path):
     retry = Counting()
     res, _ = _sweep(specs, retry, store)  # retried next time, as any failed run
     assert retry.calls == ["toy-1", "toy-2", "toy-3"] and len(res) == 5
+
+
+# ---- the Study protocol ----------------------------------------------------------------------
+class ToyStudy:
+    """A study of `Toy` specs whose report is the list of `Standing`s it was given."""
+
+    def __init__(self, root: Any) -> None:
+        self.root = root
+        self.reports: list[Standing] = []
+
+    def store(self) -> ResultStore:
+        return ResultStore(self.root / "runs")
+
+    def run_fn(self) -> Any:
+        return square
+
+    def label(self, spec: Toy, record: dict[str, Any]) -> str:
+        return f"{spec.key()}: {record['value']}"
+
+    def write_report(self, standing: Standing) -> None:
+        self.reports.append(standing)
+
+
+def test_a_study_reports_before_any_run_after_each_and_with_its_failures(tmp_path):
+    study = ToyStudy(tmp_path)
+    specs = [Toy(1, "boom"), Toy(2, "boom"), Toy(3, "boom")]
+    with pytest.raises(SweepError):
+        run_study(study, specs, progress=False, report=lambda msg: None)
+    first, *during, last = study.reports
+    assert first.results == {} and first.not_run == ["toy-1", "toy-2", "toy-3"]
+    assert [sorted(s.results) for s in during] == [["toy-1"], ["toy-1", "toy-3"]]
+    assert sorted(last.results) == ["toy-1", "toy-3"] and list(last.failed) == ["toy-2"]
+    assert last.missing_doc() == {
+        "total_runs": 3,
+        "finished_runs": 2,
+        "failed": {"toy-2": last.failures["toy-2"]},
+        "not_run": [],
+    }
+    assert last.missing_lines()[0] == "## Runs without a result"
+    assert last.missing_lines()[2] == "- toy-2: failed: RuntimeError: run 2 blew up"
+    # the next study resumes: only toy-2 (now another run, that does not fail) goes again, and
+    # the first report says it is not run yet
+    again = ToyStudy(tmp_path)
+    res = run_study(again, [Toy(1, "boom"), Toy(2), Toy(3, "boom")], progress=False, report=print)
+    assert again.reports[0].not_run == ["toy-2"]
+    assert again.reports[0].missing_lines()[2] == "- toy-2: not run yet"
+    assert len(again.reports) == 2 and sorted(res) == ["toy-1", "toy-2", "toy-3"]
+
+
+def test_a_study_refuses_bad_workers_before_its_first_report(tmp_path):
+    study = ToyStudy(tmp_path)
+    with pytest.raises(ConfigError, match="workers"):
+        run_study(study, [Toy(1)], workers=0, progress=False)
+    assert study.reports == []
+
+
+def test_a_finished_study_returns_every_stored_result(tmp_path):
+    study = ToyStudy(tmp_path)
+    res = run_study(study, [Toy(1), Toy(2)], progress=False, report=lambda msg: None)
+    assert {k: r["value"] for k, r in res.items()} == {"toy-1": 1, "toy-2": 4}
+    assert study.reports[-1].missing_lines() == [] and study.reports[-1].failed == {}

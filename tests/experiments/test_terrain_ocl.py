@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 from arte.cli.experiment_terrain import register
 from arte.core.errors import ConfigError, InputError
 from arte.experiments import terrain_ocl as tocl
-from arte.experiments.learnability import cache_path
+from arte.experiments.data.samples import cache_path
 from arte.experiments.terrain_ocl import (
     TASKS,
     TerrainSpec,

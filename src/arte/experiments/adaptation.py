@@ -124,9 +124,9 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
     """One run (see the module docstring); returns the JSON-able result."""
     import torch
 
-    from arte.experiments.learnability import collect_sets
+    from arte.experiments.data.samples import collect_sets
+    from arte.experiments.data.stats import spearman
     from arte.experiments.reference import fit_reference
-    from arte.experiments.scoring import spearman
     from arte.learning import make_learner
     from arte.pipeline.arte import make_model, train_offline
     from arte.pipeline.config import ArteConfig

@@ -260,8 +260,8 @@ def run_case(
 ) -> CaseResult:
     """Everything of one env and seed (the module docstring's steps 1-5 but the pooling)."""
     from arte.costmap.build import mean_costmap, model_costmap
+    from arte.experiments.data.samples import collect_sets
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
-    from arte.experiments.learnability import collect_sets
     from arte.pipeline.arte import Arte, configure_threads, make_model, train_offline
     from arte.pipeline.config import ArteConfig
     from arte.sim import make_world
@@ -384,7 +384,7 @@ def score_cases(
 ) -> list[Any]:
     """PlaceScores per method and env (all seeds of it) and pooled. `constraint=False` scores
     the cost layer alone (the model's estimate), ignoring the constraint map's lethal cells."""
-    from arte.experiments.scoring import POOLED, score
+    from arte.experiments.data.scoring import POOLED, score
 
     out = []
     for method in config.methods:
@@ -416,7 +416,7 @@ def evaluate(
     command: str = "",
 ) -> dict[str, Any]:
     """Run every (env, seed) case, score, and write scores.md / .json / .png and cases.json."""
-    from arte.experiments.scoring import write_report
+    from arte.experiments.data.scoring import write_report
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

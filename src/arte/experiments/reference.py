@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.errors import ConfigError, InputError
-from arte.experiments.scoring import spearman
+from arte.experiments.data.stats import spearman
 
 MIN_TRAIN = 20
 MIN_TEST = 10

@@ -29,7 +29,15 @@ them). Ray is optional and imported only then.
 Errors: a run that raises, or whose result cannot be stored (not a dict, not JSON-able, a
 write that fails), does not stop the sweep. Its error is reported at once, nothing is stored
 for it (the next sweep retries it), the other runs go on, and at the end `run_sweep` raises
-`SweepError` naming every failed key and its error, after every successful result is stored. `KeyboardInterrupt` stops the sweep at once (the stored results stay).
+`SweepError` naming every failed key and its error, after every successful result is stored.
+`KeyboardInterrupt` stops the sweep at once (the stored results stay).
+
+A study on the engine is a `Study`: its store, its run function, a progress tag and a report.
+`run_study` is the glue every study shares: it writes the report from what is stored before
+any run, rewrites it after each new result, and when some runs failed writes it once more with
+their errors before it raises `SweepError`; the report sees where the runs stand as a
+`Standing`, whose `missing_lines` and `missing_doc` every study puts in its report, so that
+every study reports a failed or not yet run run the same way.
 """
 
 from __future__ import annotations
@@ -68,6 +76,7 @@ class Spec(Protocol):
 
 
 S = TypeVar("S", bound=Spec)
+S_contra = TypeVar("S_contra", bound=Spec, contravariant=True)
 
 
 class SweepError(ArteError):
@@ -335,6 +344,18 @@ def _bar(total: int, done: int, enabled: bool) -> Any:
     return _RichBar()
 
 
+def _check_sweep(specs: Sequence[Spec], workers: int) -> None:
+    """ConfigError for bad `workers` or a duplicate or unsafe key."""
+    if workers < 1:
+        raise ConfigError(f"workers must be >= 1, got {workers}")
+    seen: set[str] = set()
+    for spec in specs:
+        key = check_key(spec.key())
+        if key in seen:
+            raise ConfigError(f"two runs of the sweep share the key {key!r}")
+        seen.add(key)
+
+
 def run_sweep(
     specs: Sequence[S],
     run_fn: Callable[[S], Result],
@@ -368,14 +389,7 @@ def run_sweep(
         SweepError: after the sweep, if some runs failed (the others are stored). A run whose
             result cannot be stored (not JSON-able, a failed write) is one of them.
     """
-    if workers < 1:
-        raise ConfigError(f"workers must be >= 1, got {workers}")
-    seen: set[str] = set()
-    for spec in specs:
-        key = check_key(spec.key())
-        if key in seen:
-            raise ConfigError(f"two runs of the sweep share the key {key!r}")
-        seen.add(key)
+    _check_sweep(specs, workers)
     if report is None:
         from rich.console import Console
 
@@ -430,12 +444,120 @@ def run_sweep(
     return {spec.key(): results[spec.key()] for spec in specs if spec.key() in results}
 
 
+@dataclass(frozen=True, slots=True)
+class Standing:
+    """Where a study's requested runs stand, for its report.
+
+    Attributes:
+        keys: the requested runs' keys, in the study's order.
+        results: the stored results by key (those of `keys` that finished).
+        failures: the error text by key of the runs that failed in this sweep.
+    """
+
+    keys: tuple[str, ...]
+    results: dict[str, Result]
+    failures: dict[str, str]
+
+    @property
+    def missing(self) -> list[str]:
+        """The requested runs without a stored result, in order."""
+        return [k for k in self.keys if k not in self.results]
+
+    @property
+    def failed(self) -> dict[str, str]:
+        """The error of each run that failed and has no stored result."""
+        return {k: self.failures[k] for k in self.missing if k in self.failures}
+
+    @property
+    def not_run(self) -> list[str]:
+        """The requested runs neither stored nor failed (not run yet)."""
+        return [k for k in self.missing if k not in self.failures]
+
+    def missing_lines(self) -> list[str]:
+        """The report's Markdown section on the runs without a result (none: no lines): one
+        bullet each, `failed: <the error's last line>` or `not run yet`."""
+        if not self.missing:
+            return []
+        lines = ["## Runs without a result", ""]
+        for key in self.missing:
+            err = self.failures.get(key)
+            last = err.strip().splitlines()[-1] if err and err.strip() else ""
+            lines.append(f"- {key}: " + (f"failed: {last}" if err is not None else "not run yet"))
+        lines.append("")
+        return lines
+
+    def missing_doc(self) -> dict[str, Any]:
+        """The report's JSON fields on the runs: total, finished, failed (key -> error) and
+        not run (keys)."""
+        return {
+            "total_runs": len(self.keys),
+            "finished_runs": sum(1 for k in self.keys if k in self.results),
+            "failed": self.failed,
+            "not_run": self.not_run,
+        }
+
+
+class Study(Protocol[S_contra]):
+    """A study on the sweep engine, as `run_study` drives it."""
+
+    def store(self) -> ResultStore:
+        """Where the study's run records are read (resume) and written."""
+        ...
+
+    def run_fn(self) -> Callable[[S_contra], Result]:
+        """The function that does one run: a module-level function (it is pickled to Ray)."""
+        ...
+
+    def label(self, spec: S_contra, record: Result) -> str:
+        """The progress bar's tag after the run of `spec` stored `record`."""
+        ...
+
+    def write_report(self, standing: Standing) -> None:
+        """Rewrite the study's report from where its runs stand."""
+        ...
+
+
+def run_study(
+    study: Study[S],
+    specs: Sequence[S],
+    workers: int = 1,
+    ray_address: str | None = None,
+    progress: bool = True,
+    report: Callable[[str], None] | None = None,
+) -> dict[str, Result]:
+    """Run `specs` of `study` on the engine (`run_sweep`, whose arguments these are), with its
+    report written before any run, after every new result, and, when some runs failed, once
+    more with their errors before `SweepError` is raised. Returns every stored result by key.
+    ConfigError (bad `workers`, a duplicate or unsafe key) before the first report."""
+    _check_sweep(specs, workers)
+    keys = tuple(s.key() for s in specs)
+    store = study.store()
+    results = store.finished(specs)
+    study.write_report(Standing(keys, dict(results), {}))
+
+    def done(spec: S, record: Result) -> None:
+        results[spec.key()] = record
+        study.write_report(Standing(keys, dict(results), {}))
+
+    try:
+        return run_sweep(
+            specs, study.run_fn(), store, workers=workers, ray_address=ray_address,
+            progress=progress, on_result=done, label=study.label, report=report,
+        )  # fmt: skip
+    except SweepError as exc:
+        study.write_report(Standing(keys, dict(results), exc.failures))
+        raise
+
+
 __all__ = [
     "Lookup",
     "NewerRecordError",
     "ResultStore",
     "Spec",
+    "Standing",
+    "Study",
     "SweepError",
     "check_key",
+    "run_study",
     "run_sweep",
 ]

@@ -6,7 +6,7 @@ three environments in driving order
 
     env1-offline, env1-online, env2-offline, env2-online, env3-offline, env3-online
 
-each one cached sample set (`arte.experiments.learnability`: 500 {C_n patch, C_r} samples of
+each one cached sample set (`arte.experiments.data.samples`: 500 {C_n patch, C_r} samples of
 the roaming tour, in the order the robot collected them). Labels are the C_r classes.
 
 Protocol (docs/learning.md, "Table III on the terrain stream", says why):
@@ -62,9 +62,9 @@ import numpy as np
 
 from arte.core.errors import ConfigError, InputError
 from arte.core.io import atomic_write_text, json_safe
-from arte.experiments.learnability import cache_path, load_set
+from arte.experiments.data.samples import cache_path, load_set
+from arte.experiments.data.stats import spearman
 from arte.experiments.ocl.runner import forgetting, metric_rows, paired_differences, paired_lines
-from arte.experiments.scoring import spearman
 from arte.experiments.sweep import ResultStore
 from arte.experiments.sweep import run_sweep as run_specs
 from arte.learning.learners import ONLINE_LEARNERS

@@ -33,6 +33,7 @@ import numpy as np
 from arte.core.errors import ConfigError, DatasetError
 from arte.core.io import atomic_write_text
 from arte.core.limits import check_int, check_number, check_seed, check_threads
+from arte.experiments.data.stats import paired_table, pooled_lines
 from arte.experiments.ocl.datasets import (
     Core50NI,
     LabelledImages,
@@ -41,7 +42,6 @@ from arte.experiments.ocl.datasets import (
     load_mnist5k,
 )
 from arte.experiments.ocl.stream import DomainIncrementalStream, build_stream, stream_from_core50
-from arte.experiments.paired import paired_table, pooled_lines
 from arte.experiments.sweep import ResultStore
 from arte.experiments.sweep import run_sweep as run_specs
 from arte.learning.config import MAX_MEMORY_CAPACITY

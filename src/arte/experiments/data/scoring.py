@@ -13,196 +13,25 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-import numpy.typing as npt
-from scipy.stats import rankdata
 
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
+from arte.experiments.data.records import to_json
+from arte.experiments.data.stats import Interval, bootstrap, mae, spearman
 from arte.viz import save_figure
-
-Stat = Callable[[np.ndarray, np.ndarray], float]
-"""stat(pred, truth) -> float, on (M,) arrays."""
 
 POOLED = "pooled"
 """The group name of a pooled score; `write_report` puts it last."""
-
-_BATCH_ELEMENTS = 2_000_000
-"""Bootstrap indices drawn and evaluated per chunk: bounds the memory to tens of MB."""
-
-
-# --------------------------------------------------------------------------------------------
-# statistics
-
-
-def _finite_pairs(a: npt.ArrayLike, b: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    x = np.asarray(a, dtype=np.float64).ravel()
-    y = np.asarray(b, dtype=np.float64).ravel()
-    if x.shape != y.shape:
-        raise InputError(f"the two sides must have the same length, got {x.size} and {y.size}")
-    ok = np.isfinite(x) & np.isfinite(y)
-    return x[ok], y[ok]
-
-
-def spearman(a: npt.ArrayLike, b: npt.ArrayLike) -> float:
-    """Spearman rank correlation of (N,) `a` and `b`, average ranks for ties.
-
-    Pairs where either side is not finite are ignored; NaN if fewer than 3 pairs remain or if
-    either side is constant.
-    """
-    x, y = _finite_pairs(a, b)
-    if x.size < 3 or np.all(x == x[0]) or np.all(y == y[0]):
-        return math.nan
-    rx = rankdata(x) - (x.size + 1) / 2.0
-    ry = rankdata(y) - (y.size + 1) / 2.0
-    den = math.sqrt(float(rx @ rx) * float(ry @ ry))
-    return float(np.clip(float(rx @ ry) / den, -1.0, 1.0))
-
-
-def mae(a: npt.ArrayLike, b: npt.ArrayLike) -> float:
-    """Mean absolute error of (N,) `a` vs `b` over the finite pairs; NaN if there are none."""
-    x, y = _finite_pairs(a, b)
-    if x.size == 0:
-        return math.nan
-    return float(np.mean(np.abs(x - y)))
-
-
-def _ranks_batch(codes: np.ndarray, n_unique: int) -> np.ndarray:
-    """Average ranks (1-based) along each row of (B, M) `codes`, integer codes of sorted values."""
-    b = codes.shape[0]
-    flat = codes + (np.arange(b)[:, None] * n_unique)
-    counts = np.bincount(flat.ravel(), minlength=b * n_unique).reshape(b, n_unique)
-    below = np.cumsum(counts, axis=1) - counts
-    avg = below + (counts + 1) / 2.0
-    return np.take_along_axis(avg, codes, axis=1)
-
-
-def _spearman_batch(x: np.ndarray, y: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """`spearman(x[i], y[i])` for each row i of (B, M) `idx`, at once: (B,)."""
-    ux, cx = np.unique(x, return_inverse=True)
-    uy, cy = np.unique(y, return_inverse=True)
-    kx, ky = cx.ravel()[idx], cy.ravel()[idx]
-    m = idx.shape[1]
-    rx = _ranks_batch(kx, ux.size) - (m + 1) / 2.0
-    ry = _ranks_batch(ky, uy.size) - (m + 1) / 2.0
-    num = np.einsum("ij,ij->i", rx, ry)
-    den = np.sqrt(np.einsum("ij,ij->i", rx, rx) * np.einsum("ij,ij->i", ry, ry))
-    constant = (kx.min(axis=1) == kx.max(axis=1)) | (ky.min(axis=1) == ky.max(axis=1))
-    out = np.full(idx.shape[0], np.nan)
-    ok = ~constant & (m >= 3)
-    out[ok] = np.clip(num[ok] / den[ok], -1.0, 1.0)
-    return out
-
-
-def _mae_batch(x: np.ndarray, y: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    return np.abs(x - y)[idx].mean(axis=1)
-
-
-_BATCHED: dict[Stat, Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]] = {
-    spearman: _spearman_batch,
-    mae: _mae_batch,
-}
-
-
-class Interval(NamedTuple):
-    """A point estimate and its bootstrap interval."""
-
-    estimate: float
-    low: float
-    high: float
-
-
-def _resample_chunks(
-    strata: list[np.ndarray], n: int, n_boot: int, rng: np.random.Generator
-) -> list[np.ndarray]:
-    """(b, n) index arrays, `n_boot` rows in all, each row resampled within every stratum."""
-    per_chunk = max(1, _BATCH_ELEMENTS // max(n, 1))
-    chunks = []
-    done = 0
-    while done < n_boot:
-        b = min(per_chunk, n_boot - done)
-        cols = [
-            members[rng.integers(0, members.size, size=(b, members.size))] for members in strata
-        ]
-        chunks.append(np.concatenate(cols, axis=1))
-        done += b
-    return chunks
-
-
-def bootstrap(
-    stat: Stat,
-    pred: np.ndarray,
-    truth: np.ndarray,
-    groups: np.ndarray | None = None,
-    n_boot: int = 2000,
-    level: float = 0.95,
-    seed: int = 0,
-) -> Interval:
-    """Percentile bootstrap of `stat(pred, truth)` over the places.
-
-    Args:
-        stat: a function of two (M,) arrays; `spearman` and `mae` are evaluated vectorised.
-        pred, truth: (N,) values. Pairs where either is not finite are dropped first (so every
-            resample has the same size).
-        groups: optional (N,) labels: the resampling is stratified, each group is resampled
-            with replacement within itself and keeps its size.
-        n_boot: resamples.
-        level: the interval's coverage, in (0, 1).
-        seed: seeds the `numpy.random.Generator` that draws the resamples.
-
-    Resamples where the stat is NaN are skipped; if more than half are NaN the interval is
-    (estimate, nan, nan).
-    """
-    p = np.asarray(pred, dtype=np.float64)
-    t = np.asarray(truth, dtype=np.float64)
-    if p.ndim != 1 or p.shape != t.shape:
-        raise InputError(f"pred and truth must be (N,) of one length, got {p.shape} and {t.shape}")
-    if isinstance(n_boot, bool) or not isinstance(n_boot, int | np.integer) or n_boot < 1:
-        raise InputError(f"n_boot must be a positive integer, got {n_boot!r}")
-    if not 0.0 < level < 1.0:
-        raise InputError(f"level must lie in (0, 1), got {level}")
-    ok = np.isfinite(p) & np.isfinite(t)
-    g: np.ndarray | None = None
-    if groups is not None:
-        g = np.asarray(groups)
-        if g.shape != p.shape:
-            raise InputError(f"groups must have shape {p.shape}, got {g.shape}")
-        g = g[ok]
-    p, t = p[ok], t[ok]
-    n = p.size
-    estimate = float(stat(p, t))
-    if n == 0:
-        return Interval(estimate, math.nan, math.nan)
-    if g is None:
-        strata = [np.arange(n)]
-    else:
-        _, codes = np.unique(g, return_inverse=True)
-        codes = codes.ravel()
-        strata = [np.flatnonzero(codes == k) for k in range(int(codes.max()) + 1)]
-    rng = np.random.default_rng(seed)
-    batched = _BATCHED.get(stat)
-    values: list[np.ndarray] = []
-    for idx in _resample_chunks(strata, n, int(n_boot), rng):
-        if batched is not None:
-            values.append(batched(p, t, idx))
-        else:
-            values.append(np.array([stat(p[row], t[row]) for row in idx], dtype=np.float64))
-    boot = np.concatenate(values)
-    good = boot[~np.isnan(boot)]
-    if good.size * 2 < boot.size:
-        return Interval(estimate, math.nan, math.nan)
-    tail = (1.0 - level) / 2.0 * 100.0
-    low, high = np.percentile(good, [tail, 100.0 - tail])
-    return Interval(estimate, float(low), float(high))
 
 
 # --------------------------------------------------------------------------------------------
@@ -256,13 +85,8 @@ def to_scored(
     return pred, truth
 
 
-def _nan_to_none(v: float) -> float | None:
-    return None if math.isnan(v) else float(v)
-
-
-def _interval_json(iv: Interval) -> dict[str, float | None]:
-    return {"estimate": _nan_to_none(iv.estimate), "low": _nan_to_none(iv.low),
-            "high": _nan_to_none(iv.high)}  # fmt: skip
+def _interval_json(iv: Interval) -> Any:
+    return to_json({"estimate": iv.estimate, "low": iv.low, "high": iv.high})
 
 
 @dataclass(frozen=True)
@@ -288,7 +112,7 @@ class PlaceScore:
     mae: Interval
 
     def to_json(self) -> dict[str, Any]:
-        """Plain JSON types; NaN written as None."""
+        """Plain JSON types, through the records codec (NaN written as None)."""
         return {
             "method": self.method,
             "group": self.group,
@@ -346,17 +170,13 @@ def score(
 # the report
 
 
-def _fmt(iv: Interval) -> str:
+def format_interval(iv: Interval) -> str:
+    """'0.42 [0.31, 0.55]' (two decimals; 'n/a' where undefined), as the reports print it."""
     if math.isnan(iv.estimate):
         return "n/a"
     if math.isnan(iv.low) or math.isnan(iv.high):
         return f"{iv.estimate:.2f} [n/a]"
     return f"{iv.estimate:.2f} [{iv.low:.2f}, {iv.high:.2f}]"
-
-
-def format_interval(iv: Interval) -> str:
-    """'0.42 [0.31, 0.55]' (two decimals; 'n/a' where undefined), as the reports print it."""
-    return _fmt(iv)
 
 
 def _md_cell(text: str) -> str:
@@ -404,8 +224,8 @@ def _markdown(
                 row += ["–", "–", "–"]
             else:
                 row += [
-                    _fmt(s.spearman),
-                    _fmt(s.mae),
+                    format_interval(s.spearman),
+                    format_interval(s.mae),
                     f"{s.n} ({s.n_lethal_truth}/{s.n_lethal_pred}, {s.n_unknown})",
                 ]
         lines.append("| " + " | ".join(_md_cell(c) for c in row) + " |")

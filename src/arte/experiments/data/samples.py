@@ -1,0 +1,186 @@
+"""The sample-set cache the studies share: self-supervised samples of an environment,
+condition and seed, as a robot gets them, collected once and read from disk after.
+
+The samples are what a robot gets (odometry-frame patches, IMU-felt cost) from the scripted
+roaming tour of `drive.collect_offline`; they are cached under a key that includes the
+environment's parameters and the map and supervision settings, so a change of the simulator
+collects anew. `cached_offline_model` trains the Off model of a world on its cached offline
+tour.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from arte.core.errors import InputError
+from arte.core.world import World
+
+if TYPE_CHECKING:
+    from arte.pipeline.arte import OfflineModel
+    from arte.pipeline.config import ArteConfig
+    from arte.supervision.generator import Sample
+
+CACHE_VERSION = 3
+"""Bump when the sample generation changes in a way the environment's parameters and the map
+and supervision settings do not show."""
+
+
+@dataclass(frozen=True, slots=True)
+class SampleSet:
+    """Samples of one env / condition / seed: (B, 3, N, N) patches, (B,) costs, (B, 2) odom xy."""
+
+    env: str
+    condition: str
+    seed: int
+    patches: np.ndarray
+    costs: np.ndarray
+    xy: np.ndarray
+
+    def to_samples(self) -> list[Sample]:
+        """The set as `Sample`s (patch, cost and odometry position; the rest neutral)."""
+        from arte.supervision.generator import Sample
+
+        return [
+            Sample(p, float(c), 0.0, float(xy[0]), float(xy[1]), 0.0, 1.0, 1.0)
+            for p, c, xy in zip(self.patches, self.costs, self.xy, strict=True)
+        ]
+
+
+def cache_key(env: str, condition: str, seed: int, samples: int) -> str:
+    """The file stem of a cached set of `env` / `condition` / `seed` with `samples` samples: it
+    holds a hash of the environment's parameters, the map's and the supervision settings, so a
+    changed simulator, C_n or label collects anew (other per-world caches, e.g. the probe's
+    truth, reuse it)."""
+    from arte.pipeline.config import ArteConfig
+    from arte.sim.envs import get_env
+
+    params = repr(get_env(env).terrain_params(condition))
+    cfg = ArteConfig()
+    sup = repr(cfg.supervision)
+    h = hashlib.sha1(f"{CACHE_VERSION}|{params}|{sup}|{cfg.map!r}".encode()).hexdigest()[:12]
+    return f"{env}-{condition}-s{seed}-n{samples}-{h}"
+
+
+def cache_path(cache_dir: str | Path, env: str, condition: str, seed: int, samples: int) -> Path:
+    """The cache file of one sample set: `<cache_dir>/<env>-<condition>-s<seed>-n<samples>-<hash>.npz`,
+    the hash over the environment's parameters and the map and supervision configs (a change of
+    any names another file)."""
+    return Path(cache_dir) / f"{cache_key(env, condition, seed, samples)}.npz"
+
+
+def load_set(path: str | Path, env: str, condition: str, seed: int) -> SampleSet:
+    """Read one cache file (`patches`, `costs`, `xy`, in stream order); InputError naming it if
+    it is missing or not a sample set."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"sample set {p} is missing")
+    try:
+        with np.load(p) as z:
+            return SampleSet(env, condition, seed, z["patches"], z["costs"], z["xy"])
+    except (OSError, KeyError, ValueError) as exc:
+        raise InputError(f"{p}: not a sample set ({exc})") from exc
+
+
+def collect_one(args: tuple[str, str, int, int, str]) -> str:
+    """Collect one set, `(env, condition, seed, samples, path)`, and write it to `path`
+    (atomically); returns `path`. One tuple, so that a process pool can map it."""
+    env, condition, seed, samples, path = args
+    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, collect_offline
+    from arte.sim import make_world
+
+    world: World = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+    data, _ = collect_offline(world, samples, seed)
+    if not data:
+        raise InputError(f"no samples collected in {env}/{condition} seed {seed}")
+    # a name of its own: two processes collecting the same set (Ray workers of a sweep) each
+    # write their own file; the identical results replace one another atomically
+    tmp = Path(f"{path}.{os.getpid()}.tmp.npz")
+    np.savez_compressed(
+        tmp,
+        patches=np.stack([s.patch for s in data]).astype(np.float32),
+        costs=np.array([s.cost for s in data], np.float64),
+        xy=np.array([[s.x, s.y] for s in data], np.float64),
+    )
+    tmp.replace(path)
+    return path
+
+
+def collect_sets(
+    envs: Sequence[str],
+    conditions: Sequence[str],
+    seeds: Sequence[int],
+    samples: int,
+    cache_dir: str | Path,
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[tuple[str, str, int], SampleSet]:
+    """Samples of every env x condition x seed (collected in `workers` processes, cached)."""
+    cache = Path(cache_dir)
+    cache.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for env in envs:
+        for cond in conditions:
+            for seed in seeds:
+                path = cache_path(cache, env, cond, seed, samples)
+                jobs.append((env, cond, int(seed), samples, str(path)))
+    todo = [j for j in jobs if not Path(j[4]).exists()]
+    done = len(jobs) - len(todo)
+    if progress is not None:
+        progress(done, len(jobs))
+    if todo:
+        if workers > 1:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                for _ in pool.map(collect_one, todo):
+                    done += 1
+                    if progress is not None:
+                        progress(done, len(jobs))
+        else:
+            for j in todo:
+                collect_one(j)
+                done += 1
+                if progress is not None:
+                    progress(done, len(jobs))
+    out = {}
+    for env, cond, seed, _, file in jobs:
+        out[(env, cond, seed)] = load_set(file, env, cond, seed)
+    return out
+
+
+def cached_offline_model(
+    env: str,
+    seed: int,
+    config: ArteConfig,
+    samples: int = 500,
+    cache_dir: str | Path = "runs/cache",
+    first: int | None = None,
+) -> OfflineModel:
+    """The Off model of `env` / `seed`: trained with `config` on the offline tour's samples
+    (collected once, then read from the cache); `first` trains on only the first that many of
+    them (quick checks that reuse the cached set)."""
+    from arte.pipeline.arte import train_offline
+
+    sets = collect_sets([env], ["offline"], [seed], samples, cache_dir)
+    data = sets[(env, "offline", seed)].to_samples()
+    return train_offline(data if first is None else data[:first], config)
+
+
+__all__ = [
+    "CACHE_VERSION",
+    "SampleSet",
+    "cache_key",
+    "cache_path",
+    "cached_offline_model",
+    "collect_one",
+    "collect_sets",
+    "load_set",
+]
