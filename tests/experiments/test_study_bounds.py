@@ -7,7 +7,7 @@ import pytest
 
 from arte.core.errors import ConfigError
 from arte.experiments.evaluate import EvalConfig
-from arte.experiments.ocl.runner import RunSpec
+from arte.experiments.ocl.spec import RunSpec
 from arte.experiments.table2 import Table2Spec
 
 BAD = [

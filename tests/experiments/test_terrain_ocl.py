@@ -14,8 +14,10 @@ from arte.cli.experiment_terrain import register
 from arte.core.errors import ConfigError, InputError
 from arte.experiments import terrain_ocl as tocl
 from arte.experiments.data.samples import cache_path
+from arte.experiments.sweep import SweepError
 from arte.experiments.terrain_ocl import (
     TASKS,
+    TerrainRun,
     TerrainSpec,
     block_split,
     load_tasks,
@@ -25,6 +27,7 @@ from arte.experiments.terrain_ocl import (
     terrain_specs,
     write_terrain_report,
 )
+from arte.experiments.terrain_ocl import run as tocl_run
 from arte.supervision.cost import CostBins
 from tests._fixtures import _one_thread  # noqa: F401  (an autouse fixture)
 
@@ -163,13 +166,13 @@ def test_report_layout_and_paired_differences(tmp_path: Path) -> None:
 
 def test_study_resumes_through_the_store(cache: Path, tmp_path: Path, monkeypatch) -> None:
     calls: list[str] = []
-    real = tocl.run_one
+    real = tocl_run.run_one
 
     def counting(spec: TerrainSpec) -> dict:
         calls.append(spec.key())
         return real(spec)
 
-    monkeypatch.setattr(tocl, "run_one", counting)
+    monkeypatch.setattr(tocl_run, "run_one", counting)
     specs = terrain_specs(["er", "eru"], 1, ["random"], references=False, cache=str(cache))
     run_study(specs[:1], tmp_path, progress=False)
     assert calls == [specs[0].key()]
@@ -211,3 +214,35 @@ def test_cli_runs_the_references_and_a_learner(cache: Path, tmp_path: Path) -> N
     text = (out / "terrain_ocl.md").read_text()
     assert "| MIR | " in text and "| joint |" in text and "| gbdt |" in text
     assert len(list((out / "runs").glob("*.json"))) == 3
+
+
+def test_typed_records_give_back_the_stored_json(cache: Path) -> None:
+    for spec in (
+        TerrainSpec("eru", 0, "off", cache=str(cache)),
+        TerrainSpec("gbdt", 0, "none", cache=str(cache)),
+    ):
+        res = json.loads(json.dumps(run_one(spec)))  # as the store reads it back
+        run = TerrainRun.from_json({"version": 1, "key": spec.key(), **res})
+        assert run.online == (spec.method == "eru")
+        assert json.dumps(run.to_json()) == json.dumps(res)  # the same fields, order, values
+    with pytest.raises(InputError, match="no field 'tasks'"):
+        TerrainRun.from_json({"task_accuracy": [], "task_within1": [], "task_spearman": [],
+                              "final_accuracy": 0, "final_within1": 0, "final_spearman": 0})  # fmt: skip
+
+
+def test_a_failed_run_is_in_the_report(cache: Path, tmp_path: Path, monkeypatch) -> None:
+    real = tocl_run.run_one
+
+    def failing(spec: TerrainSpec) -> dict:
+        if spec.method == "eru":
+            raise RuntimeError("no luck")
+        return real(spec)
+
+    monkeypatch.setattr(tocl_run, "run_one", failing)
+    specs = terrain_specs(["er", "eru"], 1, ["random"], references=False, cache=str(cache))
+    with pytest.raises(SweepError):
+        run_study(specs, tmp_path, progress=False, report=lambda msg: None)
+    md = (tmp_path / "terrain_ocl.md").read_text()
+    assert f"- {specs[1].key()}: failed: RuntimeError: no luck" in md
+    doc = json.loads((tmp_path / "terrain_ocl.json").read_text())
+    assert list(doc["failed"]) == [specs[1].key()] and doc["finished_runs"] == 1

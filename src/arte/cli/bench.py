@@ -153,7 +153,7 @@ def ocl(
     """Table III: domain-incremental OCL, final accuracy mean (std) over seeds. Resumable.
 
     The study is `arte.experiments.ocl` on the sweep engine (`arte.experiments.sweep`)."""
-    from arte.experiments.ocl.runner import run_sweep, sweep_specs
+    from arte.experiments.ocl import run_sweep, sweep_specs
 
     writable_dir(out)
 
@@ -189,8 +189,7 @@ def ocl_tune(
 ) -> None:
     """Choose lr (ER, MIR) then ERU's λ, τ on the first two tasks only; prints the scores."""
     writable_dir(out)
-    from arte.experiments.ocl import tuning
-    from arte.experiments.ocl.runner import run_sweep
+    from arte.experiments.ocl import run_sweep, tuning
 
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     stage1 = tuning.lr_specs(dataset)

@@ -21,10 +21,9 @@ Runs are specs on the sweep engine (`run_study`): resumable, one JSON record per
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,9 +31,11 @@ from typing import Any
 import numpy as np
 
 from arte.core.errors import ConfigError
-from arte.core.io import atomic_write_text, json_safe
-from arte.experiments.sweep import ResultStore, check_key
-from arte.experiments.sweep import run_sweep as run_specs
+from arte.core.io import atomic_write_text
+from arte.experiments.data.records import dumps
+from arte.experiments.data.stats import summary
+from arte.experiments.sweep import Result, ResultStore, Standing, check_key
+from arte.experiments.sweep import run_study as run_on_engine
 
 RESULT_VERSION = 1
 METHODS = ("ft", "er", "mir", "eru", "reference")
@@ -212,41 +213,48 @@ def adaptation_specs(
     return out
 
 
+@dataclass(frozen=True, slots=True)
+class AdaptationStudy:
+    """The adaptation study on the sweep engine (`arte.experiments.sweep.Study`): its store
+    (`<out>/runs/`) and report in `out`, `command` written into the report."""
+
+    out: Path
+    command: str = ""
+
+    def store(self) -> ResultStore:
+        """`<out>/runs/<key>.json`."""
+        return ResultStore(self.out / "runs", version=RESULT_VERSION)
+
+    def run_fn(self) -> Any:
+        """`run_one`, looked up when the sweep starts."""
+        return run_one
+
+    def label(self, spec: AdaptSpec, record: Result) -> str:
+        """'<key>: online <Spearman>, offline <Spearman>' at the last count."""
+        last = record["rows"][-1]
+        return f"{spec.key()}: online {last['online']:.2f}, offline {last['offline']:.2f}"
+
+    def write_report(self, standing: Standing) -> None:
+        """Rewrite adaptation.md / .json / .png."""
+        write_report(standing.results, self.out, self.command, standing)
+
+
 def run_study(
     specs: Sequence[AdaptSpec],
     out_dir: str | Path,
     workers: int = 1,
     command: str = "",
     progress: bool = True,
-) -> dict[str, dict[str, Any]]:
+    report: Callable[[str], None] | None = None,
+) -> dict[str, Result]:
     """Run the specs not yet stored under `out_dir`, rewriting the report after each; returns
-    every stored result by key. Raises `SweepError` at the end if some runs failed."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    store = ResultStore(out / "runs", version=RESULT_VERSION)
-    results = store.finished(specs)
-
-    def done(spec: AdaptSpec, res: dict[str, Any]) -> None:
-        results[spec.key()] = res
-        write_report(results, out, command)
-
-    final = run_specs(
-        specs,
-        run_one,
-        store,
-        workers=workers,
-        progress=progress,
-        on_result=done,
-        label=lambda spec, res: (
-            f"{spec.key()}: online {res['rows'][-1]['online']:.2f}, "
-            f"offline {res['rows'][-1]['offline']:.2f}"
-        ),
-    )
-    write_report(final, out, command)
-    return final
+    every stored result by key. `report` takes the engine's messages (default: stderr). Raises
+    `SweepError` at the end if some runs failed (the report lists them)."""
+    study = AdaptationStudy(Path(out_dir), command)
+    return run_on_engine(study, specs, workers, progress=progress, report=report)
 
 
-def summarize(results: dict[str, dict[str, Any]]) -> dict[str, Any]:
+def summarize(results: dict[str, Result]) -> dict[str, Any]:
     """{env: {method: {"n": [...], "online": [[mean, sd, k], ...], "offline": [...]}}}."""
     by: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in results.values():
@@ -258,10 +266,8 @@ def summarize(results: dict[str, dict[str, Any]]) -> dict[str, Any]:
         for cond in ("online", "offline"):
             cells = []
             for i, _ in enumerate(counts):
-                v = np.array([r["rows"][i][cond] for r in runs if i < len(r["rows"])], float)
-                v = v[np.isfinite(v)]
-                sd = float(v.std(ddof=1)) if v.size > 1 else math.nan
-                cells.append([float(v.mean()) if v.size else math.nan, sd, int(v.size)])
+                cell = summary([r["rows"][i][cond] for r in runs if i < len(r["rows"])])
+                cells.append([cell["mean"], cell["std"], cell["n"]])
             entry[cond] = cells
         out.setdefault(env, {})[method] = entry
     return out
@@ -276,7 +282,9 @@ def _cell(c: Sequence[float]) -> str:
     )
 
 
-def render(results: dict[str, dict[str, Any]], command: str = "") -> str:
+def render(results: dict[str, Result], command: str = "", standing: Standing | None = None) -> str:
+    """adaptation.md: per env, the held-out Spearman against n on the online and the offline
+    tour, mean ± sd over the data seeds; then the requested runs without a result."""
     s = summarize(results)
     lines = [
         "# Adaptation: held-out Spearman after n online samples",
@@ -299,10 +307,12 @@ def render(results: dict[str, dict[str, Any]], command: str = "") -> str:
                 if m in methods:
                     cells = " | ".join(_cell(c) for c in methods[m][cond])
                     lines.append(f"| {LABELS[m]} | {cells} |")
+    if standing is not None and standing.missing:
+        lines += ["", *standing.missing_lines()]
     return "\n".join(lines) + "\n"
 
 
-def figure(results: dict[str, dict[str, Any]], path: str | Path) -> Path | None:
+def figure(results: dict[str, Result], path: str | Path) -> Path | None:
     """adaptation.png: per env, held-out Spearman against n, online (solid) and offline
     (dashed), one colour per method."""
     if not results:
@@ -338,14 +348,20 @@ def figure(results: dict[str, dict[str, Any]], path: str | Path) -> Path | None:
     return p
 
 
-def write_report(results: dict[str, dict[str, Any]], out_dir: str | Path, command: str) -> Path:
-    """adaptation.md, adaptation.json and adaptation.png in `out_dir`; returns the Markdown."""
+def write_report(
+    results: dict[str, Result],
+    out_dir: str | Path,
+    command: str,
+    standing: Standing | None = None,
+) -> Path:
+    """adaptation.md, adaptation.json and adaptation.png in `out_dir`; returns the Markdown.
+    `standing` (default: these results, nothing failed) lists the runs without a result."""
+    standing = standing or Standing(tuple(results), results, {})
     out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     md = out / "adaptation.md"
-    atomic_write_text(md, render(results, command))
-    atomic_write_text(
-        out / "adaptation.json",
-        json.dumps(json_safe({"command": command, "summary": summarize(results)}), indent=1),
-    )
+    atomic_write_text(md, render(results, command, standing))
+    doc = {"command": command, **standing.missing_doc(), "summary": summarize(results)}
+    atomic_write_text(out / "adaptation.json", dumps(doc))
     figure(results, out / "adaptation.png")
     return md

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from arte.experiments.ocl.runner import run_sweep, sweep_specs
+from arte.experiments.ocl import run_sweep, sweep_specs
 from tests.conftest import require_or_skip
 
 

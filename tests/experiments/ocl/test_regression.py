@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from arte.experiments.ocl.runner import RunSpec, run_one, run_sweep
+from arte.experiments.ocl import RunSpec, run_one, run_sweep
 
 SMALL = {"max_tasks": 3, "nf": 4, "train_per_task": 100, "test_per_task": 50}
 SPECS = [

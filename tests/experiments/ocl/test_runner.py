@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-import arte.experiments.ocl.runner as runner
+import arte.experiments.ocl.report as report
+import arte.experiments.ocl.run as run
 from arte.cli.main import app
-from arte.core.errors import ConfigError
+from arte.core.errors import ConfigError, InputError
+from arte.experiments.ocl import OclRun, RunSpec, run_one, run_sweep, sweep_specs
 from arte.experiments.ocl.datasets import LabelledImages
-from arte.experiments.ocl.runner import RunSpec, forgetting, run_one, run_sweep, sweep_specs
+from arte.experiments.ocl.run import forgetting, store
 from arte.experiments.ocl.stream import build_stream
 
 QUICK = {"max_tasks": 2, "nf": 4, "train_per_task": 20, "test_per_task": 20}
@@ -79,13 +81,13 @@ def test_run_one_writes_its_result(tmp_path):
 def test_sweep_resumes_and_tabulates(tmp_path, monkeypatch):
     specs = sweep_specs("mnist5k", ["noise"], [20], ["er", "mir"], 2, **QUICK)
     calls = []
-    real = runner.run_one
+    real = run.run_one
 
     def counting(spec, out=None):
         calls.append(spec.key())
         return real(spec, out)
 
-    monkeypatch.setattr(runner, "run_one", counting)
+    monkeypatch.setattr(run, "run_one", counting)
     results = run_sweep(specs, tmp_path, workers=1, command="arte bench ocl ...", progress=False)
     assert len(results) == 4 and len(calls) == 4
     victim = specs[3]
@@ -110,7 +112,7 @@ def test_sweep_resumes_and_tabulates(tmp_path, monkeypatch):
 def test_partial_table_shows_seeds_per_cell(tmp_path):
     specs = sweep_specs("mnist5k", ["noise"], [20], ["er"], 2, **QUICK)
     run_sweep(specs[:1], tmp_path, workers=1, progress=False)
-    table = runner.render_table(specs, runner.finished(tmp_path, specs), "cmd")
+    table = report.render_table(specs, store(tmp_path).finished(specs), "cmd")
     assert "Runs finished: 1 of 2" in table and "(n=1)" in table
 
 
@@ -147,8 +149,17 @@ def test_paired_differences_match_by_seed():
         for s in specs
         if (s.method, s.seed) in acc
     }
-    lines = "\n".join(runner.paired_lines(specs, results))
+    lines = "\n".join(report.paired_lines(specs, results))
     # seeds 0 and 1 are paired (+10, -10 points); seed 2 has no ERU run and is left out
     assert "| noise 20 | +0.00 n=2 |" in lines
     assert "over all 2 pairs: +0.00 points (standard error 10.00)" in lines
     assert "higher in 1, lower in 1, equal in 0" in lines
+
+
+def test_the_typed_record_gives_back_the_stored_json(tmp_path):
+    spec = RunSpec("mnist5k", "noise", 20, "er", 0, **QUICK)
+    res = run_one(spec, tmp_path)
+    stored = json.loads((tmp_path / "runs" / f"{spec.key()}.json").read_text())
+    assert json.dumps(OclRun.from_json(stored).to_json()) == json.dumps(stored) == json.dumps(res)
+    with pytest.raises(InputError, match="no field"):
+        OclRun.from_json({"version": 1})

@@ -1,7 +1,9 @@
 """The domain-incremental image benchmark of the paper's Table III (after Mai et al. 2022).
 
 Datasets (`datasets`), corruptions (`corruption`), streams of 10 tasks of rising corruption
-(`stream`) and the sweep runner (`runner`) behind `arte bench ocl`.
+(`stream`), and the study behind `arte bench ocl`: its runs (`spec`), one run and the sweep
+(`run`), their typed records (`records`) and the report (`report`); `tuning` picks the
+hyperparameters.
 """
 
 from arte.experiments.ocl.corruption import CORRUPTIONS, corrupt, severity
@@ -12,7 +14,9 @@ from arte.experiments.ocl.datasets import (
     load_mini_imagenet,
     load_mnist5k,
 )
-from arte.experiments.ocl.runner import RunSpec, run_one, run_sweep, sweep_specs
+from arte.experiments.ocl.records import OclRun
+from arte.experiments.ocl.run import run_one, run_sweep
+from arte.experiments.ocl.spec import RunSpec, sweep_specs
 from arte.experiments.ocl.stream import DomainIncrementalStream, Task, build_stream
 
 __all__ = [
@@ -20,6 +24,7 @@ __all__ = [
     "Core50NI",
     "DomainIncrementalStream",
     "LabelledImages",
+    "OclRun",
     "RunSpec",
     "Task",
     "build_stream",

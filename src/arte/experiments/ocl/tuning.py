@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from arte.experiments.ocl.corruption import CORRUPTIONS
-from arte.experiments.ocl.runner import RunSpec
+from arte.experiments.ocl.spec import RunSpec
 
 LR_GRID = (0.03, 0.1, 0.3)
 LAMBDA_GRID = (1e-5, 1e-4, 1e-3, 1e-2)
