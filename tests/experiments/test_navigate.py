@@ -11,8 +11,10 @@ import pytest
 
 pytest.importorskip("mujoco")
 
+from arte.core.costmap import Costmap
+from arte.core.world import StepOutput
 from arte.experiments.navigate import NavigateConfig, navigate, write_navigation
-from arte.pipeline import Arte, ArteConfig
+from arte.pipeline import Arte, ArteConfig, CycleResult
 from arte.sim import Rock, SimWorld
 from tests.sim.conftest import flat_world
 
@@ -71,3 +73,31 @@ def test_a_timeout_ends_cleanly_and_says_so() -> None:
     res = navigate(world, arte, replace(NavigateConfig(), max_time_s=3.0), seed=0)
     arte.close()
     assert not res.success and res.reason == "timeout" and "out of time" in res.message
+
+
+def test_observers_see_every_cycle_and_the_planner_fuses_the_local_costmap_given() -> None:
+    world = flat_world(rocks=(ROCK,))
+    world.goal = (2.0, 0.0)
+    arte = Arte(ArteConfig(method="mean", robot=world.robot.geometry()))
+    seen: list[tuple[float, bool]] = []
+    given: list[Costmap] = []
+
+    def observe(step: StepOutput, res: CycleResult, loop: Arte) -> None:
+        assert loop is arte
+        seen.append((step.time_s, res.costmap_updated))
+
+    def local(cm: Costmap) -> Costmap:
+        assert cm is arte.costmap
+        given.append(cm)
+        return replace(cm, cost=np.full_like(cm.cost, 0.25))
+
+    res = navigate(
+        world, arte, replace(NavigateConfig(), max_time_s=2.0), seed=0,
+        on_cycle=[observe, lambda *_: None], local_costmap=local,
+    )  # fmt: skip
+    arte.close()
+    # one call a control period, in order; the transform took every new local costmap
+    assert len(seen) == len(res.odom_xy) and [t for t, _ in seen] == sorted(t for t, _ in seen)
+    assert len(given) == sum(u for _, u in seen) > 0
+    known = ~res.costmap.unknown & ~res.costmap.lethal
+    assert known.any() and np.all(res.costmap.cost[known] == np.float32(0.25))

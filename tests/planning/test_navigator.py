@@ -14,7 +14,7 @@ from arte.core import Costmap, GridSpec
 from arte.core.errors import ConfigError
 from arte.core.robot import RobotGeometry
 from arte.planning import GlobalCostmap, GlobalMapConfig, MPPIConfig, PlannerConfig
-from arte.planning.navigator import LoopConfig, Navigator, RecoveryConfig
+from arte.planning.navigator import LoopConfig, Navigator, NavigatorCounts, RecoveryConfig
 
 ROBOT = RobotGeometry()
 SMALL = MPPIConfig(samples=400, horizon=40, threads=1)
@@ -144,6 +144,13 @@ def test_with_no_path_it_backs_up_and_spins_within_its_budget() -> None:
     assert states[:, 2].max() == pytest.approx(math.pi / 2, abs=0.1)
     assert states[-1, 2] == pytest.approx(0.0, abs=0.1)
     assert 4 * 1.5 <= rec["time_s"] <= 4 * 2.2
+    # the counts a run's summary takes: a copy, the navigator's own counters unchanged by it
+    counts = nav.counts()
+    assert (counts.replans, counts.no_path) == (nav.replans, nav.no_path) and counts.replans > 0
+    assert counts.robot_on_invalid == nav.robot_on_invalid and counts.recovery == rec
+    counts.recovery["backups"] = 99
+    assert nav.recovery["backups"] == 2
+    assert NavigatorCounts().recovery == {} and NavigatorCounts().replans == 0
 
 
 def test_it_does_not_back_into_a_lethal_cell() -> None:

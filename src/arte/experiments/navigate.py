@@ -40,7 +40,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -52,12 +52,17 @@ from arte.core.errors import ConfigError, InputError
 from arte.core.io import atomic_write_text
 from arte.core.stats import RunningStats
 from arte.core.types import ImuBatch, Pose
-from arte.core.world import World
+from arte.core.world import StepOutput, World
+from arte.experiments.data.samples import cached_offline_model
+from arte.experiments.drive import robot_geometry
 from arte.metrics.pmi import PMIConfig, pmi_scores
+from arte.pipeline.arte import Arte, CycleResult, configure_threads, load_offline
+from arte.pipeline.config import ArteConfig
+from arte.pipeline.methods import method as method_of
 from arte.planning.field import PlannerConfig
 from arte.planning.global_map import GlobalCostmap, GlobalMapConfig
 from arte.planning.mppi import MPPIConfig
-from arte.planning.navigator import LoopConfig, Navigator, RecoveryConfig
+from arte.planning.navigator import LoopConfig, Navigator, NavigatorCounts, RecoveryConfig
 
 if TYPE_CHECKING:
     from arte.io.rerun_log import RerunLog
@@ -66,6 +71,16 @@ STAGES = ("arte", "fuse", "replan", "track", "cycle")
 RERUN_COSTMAP_PERIOD_S = 1.0
 """Least simulated time between two costmaps in a Rerun log (a 20 Hz costmap would make a
 few-minute run a gigabyte file)."""
+
+OnCycle = Callable[[StepOutput, CycleResult, Arte], object]
+"""An observer of the loop (`navigate`'s `on_cycle`), called after each control period with
+the simulator's step, what `Arte.process` did with it, and the loop: what a study needs to
+see of a drive beside the summary (Table II's map of everything seen) without wrapping the
+loop. It must not change the loop."""
+
+LocalCostmap = Callable[[Costmap], Costmap]
+"""The costmap the planner fuses in place of the loop's new local costmap (`navigate`'s
+`local_costmap`; the Oracle's true cost, `arte.experiments.oracle`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -232,15 +247,19 @@ def _odom_xy_yaw(pose: Pose) -> tuple[float, float, float]:
 
 def navigate(
     world: World,
-    arte: Any,
+    arte: Arte,
     config: NavigateConfig | None = None,
     seed: int = 0,
     progress: Callable[[float, float], None] | None = None,
     rerun: RerunLog | None = None,
+    on_cycle: Sequence[OnCycle] = (),
+    local_costmap: LocalCostmap | None = None,
 ) -> NavigationResult:
-    """Drive `world`'s robot from its start to its goal with `arte` (an `Arte`) making the
-    costmap, RRTx planning and MPPI tracking (see the module docstring); `rerun` logs the
-    run (the caller opens and closes it)."""
+    """Drive `world`'s robot from its start to its goal with `arte` making the costmap, RRTx
+    planning and MPPI tracking (see the module docstring); `rerun` logs the run (the caller
+    opens and closes it). Every observer of `on_cycle` is called after each control period,
+    in order; `local_costmap` (default: none) gives the costmap fused into the planner's map
+    in place of each new local costmap of `arte` (the Rerun log keeps `arte`'s own)."""
     cfg = config or NavigateConfig()
     robot = world.robot.geometry()
     extrinsic = world.lidar_extrinsic
@@ -260,7 +279,7 @@ def navigate(
         np.column_stack([bound_world, np.zeros(len(bound_world))])
     )[:, :2]
     loop = cfg.loop(tuple((float(px), float(py)) for px, py in bound_odom))
-    navs: list[Navigator] = []  # the navigator, once the first costmap came
+    nav: Navigator | None = None  # once the first costmap came; until then `gmap` fuses
     odom = Pose.from_xyz_rpy(0.0, 0.0, 0.0)
     reason: str | None = None
     t_sim = 0.0
@@ -293,10 +312,11 @@ def navigate(
         t1 = time.perf_counter()
         stats["arte"].add((t1 - t0) * 1e3)
         if res.costmap_updated and arte.costmap is not None:
-            if navs:
-                navs[0].fuse(arte.costmap)
+            local = arte.costmap if local_costmap is None else local_costmap(arte.costmap)
+            if nav is not None:
+                nav.fuse(local)
             else:
-                gmap.fuse(arte.costmap)
+                gmap.fuse(local)
             stats["fuse"].add((time.perf_counter() - t1) * 1e3)
         if len(out.imu):
             imu_t.append(out.imu.stamps_s)
@@ -310,6 +330,8 @@ def navigate(
             reason = out.reason
         if rerun is not None:
             log_cycle(rerun, out, res, cmd)
+        for observer in on_cycle:
+            observer(out, res, arte)
 
     # 1. wait for the first costmap
     t_start = world.time_s
@@ -318,7 +340,6 @@ def navigate(
         if world.time_s - t_start > cfg.settle_s + 5.0:
             raise InputError("no costmap after 5 s standing still: is the LiDAR on?")
     nav = Navigator(gmap, goal, robot, loop, seed=seed)
-    navs.append(nav)
     cmd = (0.0, 0.0)
     while reason is None:
         now = world.time_s
@@ -334,8 +355,9 @@ def navigate(
         stats["cycle"].add((time.perf_counter() - c0) * 1e3)
         if progress is not None:
             progress(world.time_s - t_start, cfg.max_time_s)
-    if navs:
-        stats["replan"], stats["track"] = navs[0].stats["replan"], navs[0].stats["track"]
+    if nav is not None:
+        stats["replan"], stats["track"] = nav.stats["replan"], nav.stats["track"]
+    counts = nav.counts() if nav is not None else NavigatorCounts()
     assert reason is not None
     txy = np.asarray(true_xy, np.float64)
     imu = (
@@ -368,10 +390,10 @@ def navigate(
         goal_distance_m=float(math.hypot(txy[-1, 0] - gx, txy[-1, 1] - gy)),
         samples=int(arte.samples_seen),
         learning_steps=int(arte.step_count),
-        replans=navs[0].replans if navs else 0,
-        no_path_cycles=navs[0].no_path if navs else 0,
-        robot_on_invalid=navs[0].robot_on_invalid if navs else 0,
-        recovery=dict(navs[0].recovery) if navs else {},
+        replans=counts.replans,
+        no_path_cycles=counts.no_path,
+        robot_on_invalid=counts.robot_on_invalid,
+        recovery=counts.recovery,
         boundary_xy=[(float(px), float(py)) for px, py in bound_world],
         pmi=pmi,
         timings_ms=timings,
@@ -412,17 +434,13 @@ def run_navigation(
     """`navigate` in a registered environment: builds the world and ARTE (the Off model from
     `offline`, or trained on the cached offline tour of the same env and seed); `rerun` as in
     `navigate`."""
-    from arte.experiments.drive import robot_geometry
-    from arte.experiments.learnability import cached_offline_model
-    from arte.pipeline.arte import Arte, configure_threads, load_offline
-    from arte.pipeline.config import ArteConfig
-    from arte.sim import make_world
+    from arte.sim import make_world  # the simulator (MuJoCo): only to build a world
 
     world = make_world(env, condition, seed)
     acfg = replace(ArteConfig(method=method, seed=seed), robot=robot_geometry(world))
     configure_threads(acfg)
     off = None
-    if method != "mean":
+    if method_of(method).needs_offline:
         off = (
             load_offline(offline)
             if offline is not None

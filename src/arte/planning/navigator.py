@@ -111,6 +111,24 @@ class LoopConfig:
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
 
 
+@dataclass(frozen=True, slots=True)
+class NavigatorCounts:
+    """What a navigator counted over a run (all zero before it ran).
+
+    Attributes:
+        replans: replans done.
+        no_path: track decisions without an RRTx path.
+        robot_on_invalid: track decisions with the robot on an invalid cell even after
+            clearing its footprint.
+        recovery: the recovery's counts (`Navigator.recovery`'s keys).
+    """
+
+    replans: int = 0
+    no_path: int = 0
+    robot_on_invalid: int = 0
+    recovery: dict[str, Any] = field(default_factory=dict)
+
+
 class Navigator:
     """Plans, tracks and recovers on a global costmap (the module docstring).
 
@@ -195,6 +213,12 @@ class Navigator:
     def path(self) -> np.ndarray:
         """The planner's path now ((0, 2) if none)."""
         return self.planner.path()
+
+    def counts(self) -> NavigatorCounts:
+        """A copy of the counters so far (the run's summary takes them at the end)."""
+        return NavigatorCounts(
+            self.replans, self.no_path, self.robot_on_invalid, dict(self.recovery)
+        )
 
     # -- the loop -------------------------------------------------------------------------
 
