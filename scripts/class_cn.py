@@ -11,8 +11,8 @@ import sys
 
 import numpy as np
 
-from arte.experiments.learnability import collect_sets
-from arte.experiments.oracle import class_name, terrain_classes
+from arte.experiments.data.samples import collect_sets
+from arte.experiments.data.truth import class_name, terrain_classes
 from arte.sim import make_world
 
 

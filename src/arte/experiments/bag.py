@@ -7,7 +7,8 @@ Writes into the output folder:
 - `dataset.npz`: every self-supervised sample (patch (P, 3, N, N) float32, C_r, stamp, x, y,
   yaw, speed, known fraction);
 - `costmaps/costmap_<stamp>.npz` and `.png` every `snapshot_every_s` of bag time and at the
-  end (cost, uncertainty, lethal, unknown, origin, resolution);
+  end (the costmap file format of `arte.experiments.data.costmaps`: cost, uncertainty,
+  lethal, unknown, grid; and the stamp);
 - `state.pt`: the learned state (`Arte.save`, map included), to resume or to run the node from;
 - `summary.json`: `status` ("running" while it runs, then "complete" or "partial"), `reason`
   (why a partial run stopped), `damage` (where a damaged bag broke, how to repair it),
@@ -43,12 +44,14 @@ from arte.core.costmap import Costmap
 from arte.core.errors import ArteError, InputError
 from arte.core.io import atomic_write_bytes
 from arte.core.types import Pose
+from arte.experiments.data.costmaps import write_costmaps
 from arte.io.bags import BagError, ReadReport, bag_info, iter_messages
 from arte.io.feed import MessageFeeder, Topics
 from arte.io.rerun_log import RerunLog
 from arte.io.salvage import BagDamage
 from arte.io.stream import Cycle, StreamConfig
 from arte.pipeline import Arte, ArteConfig, CycleResult, OfflineModel, configure_threads
+from arte.pipeline.methods import method as method_of
 from arte.supervision.generator import Sample
 
 EXIT_OK = 0
@@ -239,7 +242,7 @@ class BagProcessor:
         self.wanted = [t for t in self.by_topic if t in present]
         self.total = sum(present[t].count for t in self.wanted)
         configure_threads(config)
-        arte = Arte(config, offline if config.method != "mean" else None)
+        arte = Arte(config, offline if method_of(config.method).needs_offline else None)
         self.feeder = MessageFeeder(base_frame, stream or StreamConfig())
         self.run = BagRun(str(path), topics, config.method, arte=arte, feeder=self.feeder)
         self.snapshot_every_s = snapshot_every_s
@@ -370,24 +373,14 @@ def write_dataset(samples: list[Sample], path: Path) -> Path:
 def write_costmap(
     cm: Costmap, stamp_s: float, folder: Path, trajectory: np.ndarray | None
 ) -> list[Path]:
-    """One snapshot as npz and PNG."""
-    import io
-
+    """One snapshot as npz (the costmap file format of `data.costmaps`, at full precision,
+    with its `stamp_s`) and PNG."""
     from arte.experiments.figures import costmap_figure
 
     name = f"costmap_{stamp_s:010.2f}".replace(".", "_")
-    buf = io.BytesIO()
-    np.savez_compressed(
-        buf,
-        cost=cm.cost,
-        uncertainty=cm.uncertainty,
-        lethal=cm.lethal,
-        unknown=cm.unknown,
-        origin_xy=np.asarray(cm.spec.origin_xy),
-        resolution_m=np.asarray(cm.spec.resolution_m),
-        stamp_s=np.asarray(stamp_s),
+    npz = write_costmaps(
+        folder / f"{name}.npz", {"": cm}, precision=np.float32, stamp_s=np.asarray(stamp_s)
     )
-    npz = atomic_write_bytes(folder / f"{name}.npz", buf.getvalue())
     png = costmap_figure(cm, folder / f"{name}.png", f"costmap at {stamp_s:.1f} s", trajectory)
     return [npz, png]
 

@@ -38,6 +38,7 @@ import numpy as np
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
 from arte.core.world import World
+from arte.pipeline.methods import method as method_of
 
 
 def rss_mb() -> float:
@@ -209,7 +210,7 @@ def soak(
     """Drive `minutes` of simulated time (see the module docstring); with `out`, rewrite the
     tables there after every row (`write_soak_tables`)."""
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
-    from arte.experiments.learnability import cached_offline_model
+    from arte.experiments.data.samples import cached_offline_model
     from arte.pipeline.arte import Arte, configure_threads
     from arte.pipeline.config import ArteConfig
     from arte.sim import make_world
@@ -227,7 +228,7 @@ def soak(
     cfg = replace(base, robot=geo)
     configure_threads(cfg)
     off = None
-    if method != "mean":
+    if method_of(method).needs_offline:
         off = cached_offline_model(env, seed, cfg, offline_samples, cache_dir)
     arte = Arte(cfg, off)
     result = SoakResult(env, method, minutes, warmup_min, max_growth_mb_per_h, command=command)

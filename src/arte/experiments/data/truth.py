@@ -1,0 +1,240 @@
+"""The probe's truth: the felt cost of a world's terrain, measured in the simulator, cached per
+world beside the sample sets.
+
+Two kinds, for two uses, from the same probe (`evaluate.probe_truth`: the label's window and
+measure, driven in a copy of the world):
+
+- **at places** (`cached_truth`): the felt cost at `places` places of the online world chosen
+  from the seed alone (`evaluate.choose_places`, stratified by route); what a costmap is scored
+  against (Table II's step 4, the demo). Cached as `truth-<set key>.npz` (places, strata, truth).
+- **per terrain class** (`cached_oracle`): a terrain *class* is a (ground type, vegetation type)
+  pair of the generator (`Terrain.ground`, `Terrain.vegetation`), the unit the offline and
+  online worlds change by (docs/sim.md). Each class present in `MISSION_AREA` is probed at
+  `per_class` places drawn from the seed, where the class holds over the whole crossing and no
+  rock lies on it; its felt cost is the median of its finite probes (+inf: never crossed).
+  What the Oracle's costmap paints (`arte.experiments.oracle`). Cached as
+  `oracle<ORACLE_VERSION>-<set key>.npz` (ids, felt, probes, names; the class of every node
+  comes from the world, which is built either way).
+
+The cache key (`data.samples.cache_key`) holds the environment's parameters and the
+supervision settings, so a changed world or label is probed again, never read stale. Ground
+truth never feeds a learner: it scores, and it is the Oracle's bound.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+import numpy.typing as npt
+
+from arte.core.io import atomic_write
+from arte.experiments.data.samples import cache_key
+from arte.experiments.drive import ROAM_GOAL_RADIUS_M
+from arte.experiments.evaluate import choose_places, probe_truth
+from arte.pipeline.config import ArteConfig
+
+ORACLE_VERSION = 1
+"""The version of the class-truth cache files (in their names: a new probe, new files)."""
+MISSION_AREA = (-20.0, -14.0, 20.0, 14.0)
+"""(x0, y0, x1, y1), world metres: the start and goal pads, the three bands and the gaps."""
+PER_CLASS = 16
+"""Probes per class: about 100 per world (30 s), a class's value to a few per cent."""
+MIN_NODES = 200
+"""Classes with fewer nodes in the mission area (a few stray cells) are not probed; their
+cells take the median of the probed classes."""
+
+T = TypeVar("T")
+
+
+def _cached(
+    path: Path,
+    read: Callable[[Any], T],
+    make: Callable[[], T],
+    arrays: Callable[[T], dict[str, np.ndarray]],
+) -> T:
+    """`read` of the npz at `path` if it is there; else `make`, written there (atomically) as
+    `arrays` of it, and returned."""
+    if path.is_file():
+        with np.load(path) as z:
+            return read(z)
+    value = make()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda f: np.savez_compressed(f, **arrays(value)))  # type: ignore[arg-type]
+    return value
+
+
+def _online_world(env: str, seed: int) -> Any:
+    """The online world of `env` / `seed` the probes drive in (the roaming tour's goal radius,
+    as the sample sets' worlds; the simulator is imported only here: MuJoCo is heavy)."""
+    from arte.sim import make_world
+
+    return make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+
+
+# ---------------------------------------------------------------------------------------------
+# at places
+
+
+def cached_truth(
+    env: str, seed: int, places: int, config: ArteConfig, cache_dir: str | Path
+) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """(places (N, 2) world, strata, felt cost (N,)) of the online world of `env` / `seed`
+    (the module docstring); the world is built only when the cache lacks them."""
+    path = Path(cache_dir) / f"truth-{cache_key(env, 'online', seed, places)}.npz"
+
+    def make() -> tuple[np.ndarray, list[str], np.ndarray]:
+        world = _online_world(env, seed)
+        xy, strata = choose_places(world.routes, places, seed)
+        return xy, strata, probe_truth(world, xy, config)
+
+    return _cached(
+        path,
+        lambda z: (z["places"], [str(s) for s in z["strata"]], z["truth"]),
+        make,
+        lambda v: {"places": v[0], "strata": np.array(v[1]), "truth": v[2]},
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# per terrain class
+
+
+@dataclass(frozen=True, slots=True)
+class OracleTruth:
+    """The felt cost of every terrain class of one world.
+
+    Attributes:
+        classes: (rows, cols) int32 class id of every terrain node (ground * 64 + vegetation + 1).
+        ids: (C,) int32 the probed classes.
+        felt: (C,) float64 median felt cost of each probed class (+inf: never crossed).
+        probes: (C, per_class) float64 every probe (NaN unmeasured, +inf not crossable).
+        names: (C,) "ground/vegetation" of each class.
+    """
+
+    classes: npt.NDArray[np.int32]
+    ids: npt.NDArray[np.int32]
+    felt: npt.NDArray[np.float64]
+    probes: npt.NDArray[np.float64]
+    names: tuple[str, ...]
+
+    def class_felt(self) -> dict[int, float]:
+        """{class id: felt cost}, the unprobed classes at the median of the probed ones."""
+        fin = self.felt[np.isfinite(self.felt)]
+        fill = float(np.median(fin)) if fin.size else 0.0
+        out = {int(i): float(v) for i, v in zip(self.ids, self.felt, strict=True)}
+        for i in np.unique(self.classes):
+            out.setdefault(int(i), fill)
+        return out
+
+
+def terrain_classes(terrain: Any) -> npt.NDArray[np.int32]:
+    """(rows, cols) class id of every node: ground * 64 + vegetation + 1 (vegetation -1: none)."""
+    return terrain.ground.astype(np.int32) * 64 + terrain.vegetation.astype(np.int32) + 1
+
+
+def class_name(terrain: Any, cid: int) -> str:
+    """ "ground/vegetation" of class `cid` ("-": no vegetation)."""
+    g, v = divmod(int(cid), 64)
+    veg = terrain.params.vegetations[v - 1].name if v > 0 else "-"
+    return f"{terrain.params.grounds[g].name}/{veg}"
+
+
+def _probe_places(
+    terrain: Any,
+    classes: npt.NDArray[np.int32],
+    heading: float,
+    length_m: float,
+    seed: int,
+    per_class: int,
+) -> dict[int, npt.NDArray[np.float64]]:
+    """{class id: (k, 2) world places}: nodes of the mission area whose crossing (the stretch
+    of `length_m` along `heading`, the robot's width across) stays in their class, off rocks."""
+    gx, gy = terrain.spec.cell_centers()
+    x0, y0, x1, y1 = MISSION_AREA
+    inside = (gx >= x0) & (gx <= x1) & (gy >= y0) & (gy <= y1)
+    rng = np.random.default_rng([int(seed), 4242])
+    c, s = np.cos(heading), np.sin(heading)
+    out: dict[int, npt.NDArray[np.float64]] = {}
+    for cid in np.unique(classes[inside]):
+        rows, cols = np.nonzero(inside & (classes == cid))
+        if rows.size < MIN_NODES:
+            continue
+        order = rng.permutation(rows.size)
+        chosen: list[tuple[float, float]] = []
+        for k in order[: 50 * per_class]:
+            px, py = float(gx[rows[k], cols[k]]), float(gy[rows[k], cols[k]])
+            along = np.linspace(-length_m / 2 - 0.3, length_m / 2 + 0.3, 9)
+            across = np.linspace(-0.35, 0.35, 5)
+            a, b = np.meshgrid(along, across)
+            qx, qy = px + a * c - b * s, py + a * s + b * c
+            r, q = terrain.nearest_index(qx.ravel(), qy.ravel())
+            if np.all(classes[r, q] == cid) and np.all(terrain.rock_height_m[r, q] < 0.03):
+                chosen.append((px, py))
+                if len(chosen) == per_class:
+                    break
+        if chosen:
+            out[int(cid)] = np.asarray(chosen)
+    return out
+
+
+def probe_classes(
+    world: Any, config: ArteConfig, seed: int, per_class: int = PER_CLASS
+) -> OracleTruth:
+    """Probe every class of `world`'s mission area at `per_class` places (the module
+    docstring); `config` is the trial's `ArteConfig` (the label's window and measure, the
+    costmap's heading)."""
+    terrain = world.terrain
+    classes = terrain_classes(terrain)
+    heading = world.odom_origin.yaw_rad + config.costmap.headings_rad[0]
+    places = _probe_places(terrain, classes, heading, config.supervision.window_m, seed, per_class)
+    ids = np.array(sorted(places), np.int32)
+    probes = np.full((ids.size, per_class), np.nan)
+    for i, cid in enumerate(ids):
+        v = probe_truth(world, places[int(cid)], config)
+        probes[i, : v.size] = v
+    felt = np.full(ids.size, np.inf)
+    for i in range(ids.size):
+        row = probes[i][~np.isnan(probes[i])]
+        if row.size:
+            felt[i] = float(np.median(row))  # inf probes count: a class often stuck is high
+    names = tuple(class_name(terrain, int(c)) for c in ids)
+    return OracleTruth(classes, ids, felt, probes, names)
+
+
+def cached_oracle(
+    env: str, seed: int, config: ArteConfig, cache_dir: str | Path, per_class: int = PER_CLASS
+) -> OracleTruth:
+    """`probe_classes` of the online world of `env` / `seed`, cached (the module docstring).
+    The file's name holds `PER_CLASS`, not `per_class` (as it has since the first files): give
+    another `per_class` only with a cache folder of its own."""
+    name = f"oracle{ORACLE_VERSION}-{cache_key(env, 'online', seed, PER_CLASS)}.npz"
+    world = _online_world(env, seed)
+    return _cached(
+        Path(cache_dir) / name,
+        lambda z: OracleTruth(
+            terrain_classes(world.terrain),
+            z["ids"],
+            z["felt"],
+            z["probes"],
+            tuple(str(s) for s in z["names"]),
+        ),
+        lambda: probe_classes(world, config, seed, per_class),
+        lambda t: {"ids": t.ids, "felt": t.felt, "probes": t.probes, "names": np.array(t.names)},
+    )
+
+
+__all__ = [
+    "MISSION_AREA",
+    "ORACLE_VERSION",
+    "PER_CLASS",
+    "OracleTruth",
+    "cached_oracle",
+    "cached_truth",
+    "class_name",
+    "probe_classes",
+    "terrain_classes",
+]
