@@ -57,9 +57,9 @@ def main() -> None:
 
         def row(arte: Arte, method: str, lr: float | None) -> dict[str, object]:
             on, of = model_accuracy(arte, h_on, off.bins), model_accuracy(arte, h_off, off.bins)
-            r = {"env": env, "method": method, "lr": lr, "online_spearman": on["spearman"],
-                 "online_mae": on["mae"], "offline_spearman": of["spearman"],
-                 "offline_mae": of["mae"], "online_spread": spread(arte, h_on, off.bins)}
+            r = {"env": env, "method": method, "lr": lr, "online_spearman": on.spearman,
+                 "online_mae": on.mae, "offline_spearman": of.spearman,
+                 "offline_mae": of.mae, "online_spread": spread(arte, h_on, off.bins)}
             print(r, flush=True)
             return r
 

@@ -140,8 +140,8 @@ def test_panels_without_a_transform_say_odom_and_mixed_frames_are_refused(tmp_pa
 def test_fig5_from_stored_maps_shows_both_costmaps_of_off_and_arte_in_the_world_frame(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ):
-    from arte.core.costmap import costmap_arrays
     from arte.experiments import figures
+    from arte.experiments.data.costmaps import write_costmaps
     from arte.experiments.table2 import study_specs, write_table2
     from tests.experiments.test_table2 import PLACES, _record
 
@@ -151,10 +151,9 @@ def test_fig5_from_stored_maps_shows_both_costmaps_of_off_and_arte_in_the_world_
     for s in specs:
         rec = _record(s, 3.0)
         rec["maps"] = f"maps/{s.key()}.npz"
-        np.savez_compressed(
+        write_costmaps(
             tmp_path / rec["maps"],
-            **costmap_arrays("final", _costmap()),
-            **costmap_arrays("planner", _costmap(origin=(-6.0, -6.0))),
+            {"final": _costmap(), "planner": _costmap(origin=(-6.0, -6.0))},
             true_xy=np.array([[10.0, 10.0], [12.0, 11.0]]),
             odom_xy=np.zeros((2, 2)),
             odom_to_world=np.array([10.0, 10.0, 0.1]),

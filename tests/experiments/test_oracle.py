@@ -1,4 +1,5 @@
-"""The Oracle costmap: terrain classes probed in the real simulator, then read off a costmap."""
+"""The Oracle costmap: terrain classes probed in the real simulator, then read off a costmap;
+the route a drive took."""
 
 from __future__ import annotations
 
@@ -8,26 +9,27 @@ import pytest
 from arte.core.costmap import Costmap
 from arte.core.types import GridSpec
 from arte.experiments.table2 import route_band
+from arte.experiments.table2.records import Route
 
 
 def test_a_route_is_the_band_its_middle_stretch_keeps_to() -> None:
     x = np.linspace(-18, 18, 200)
     direct = np.column_stack([x, 0.3 * np.sin(x)])
     north = np.column_stack([x, np.where(np.abs(x) < 13, 10.0, 0.0)])
-    assert route_band(direct)["band"] == "road"
-    assert route_band(direct + np.array([0.0, 4.0]))["band"] == "north of the road"  # 4 m aside
-    assert route_band(north) == {"band": "north", "median_y_m": 10.0}
-    assert route_band(-north)["band"] == "south"
-    assert route_band(np.column_stack([np.linspace(-18, -12, 20), np.zeros(20)]))["band"] == "none"
+    assert route_band(direct).band == "road"
+    assert route_band(direct + np.array([0.0, 4.0])).band == "north of the road"  # 4 m aside
+    assert route_band(north) == Route("north", 10.0)
+    assert route_band(-north).band == "south"
+    assert route_band(np.column_stack([np.linspace(-18, -12, 20), np.zeros(20)])).band == "none"
 
 
 @pytest.mark.sim
 @pytest.mark.timeout(300)
 def test_the_oracle_probes_each_class_and_paints_its_felt_cost_on_the_costmap() -> None:
     pytest.importorskip("mujoco")
+    from arte.experiments.data.truth import probe_classes, terrain_classes
     from arte.experiments.drive import robot_geometry
-    from arte.experiments.oracle import OracleArte, probe_classes, terrain_classes
-    from arte.pipeline.arte import Arte
+    from arte.experiments.oracle import OracleCost
     from arte.pipeline.config import ArteConfig
     from arte.sim import make_world
     from arte.supervision.cost import CostBins
@@ -52,10 +54,7 @@ def test_the_oracle_probes_each_class_and_paints_its_felt_cost_on_the_costmap() 
         np.ones(spec.shape, bool),
     )  # fmt: skip
 
-    arte = Arte(cfg)
-    oracle = OracleArte(arte, truth, bins, world)
-    assert oracle.costmap is None and oracle.config.method == "mean"  # no scan yet
-    cm = oracle.oracle_costmap(base)
+    cm = OracleCost(truth, bins, world).costmap(base)
     assert not cm.unknown.any() and cm.lethal[5, 5] and cm.lethal.sum() == 1
     # every cell holds its terrain class's felt cost on the bins' class scale
     gx, gy = spec.cell_centers()

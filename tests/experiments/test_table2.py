@@ -4,20 +4,33 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from arte.core.errors import ConfigError
+from arte.core.errors import ConfigError, InputError
+from arte.experiments.data.scoring import PlaceScore
+from arte.experiments.data.stats import Interval
 from arte.experiments.table2 import (
     RESULT_VERSION,
+    StoredRun,
+    Table2Run,
     Table2Spec,
     run_study,
     store,
     study_specs,
     write_table2,
+)
+from arte.experiments.table2.records import (
+    CostmapRecord,
+    CostmapScore,
+    ModelAccuracy,
+    PmiInterval,
+    Route,
+    Timing,
 )
 from arte.metrics.pmi import COMPONENTS
 from tests.conftest import require_or_skip
@@ -26,7 +39,7 @@ PLACES = 10
 
 
 def _record(spec: Table2Spec, z_top5: float, success: bool = True) -> dict[str, Any]:
-    """A stored run record of the shape `run_table2` returns, with chosen numbers."""
+    """A stored run record as `run_table2` and the store write it, with chosen numbers."""
     rng = np.random.default_rng(spec.trial * 31 + len(spec.method))
     pmi = {
         m: {c: z_top5 * f for c in COMPONENTS}
@@ -34,30 +47,62 @@ def _record(spec: Table2Spec, z_top5: float, success: bool = True) -> dict[str, 
     }
     truth = np.linspace(0, 1, PLACES)
     pred = np.clip(truth + rng.normal(0, 0.2, PLACES), 0, 1)
-    side = {
-        "spearman": {"estimate": 0.5, "low": 0.1, "high": 0.8},
-        "mae": {"estimate": 0.2, "low": 0.1, "high": 0.3},
-        "pred": pred.tolist(),
-        "pred_lethal": [False] * PLACES,
-    }
-    acc = {"accuracy": 0.3, "mae": 0.2, "spearman": 0.4, "n": 500}
-    return {
-        "version": RESULT_VERSION,
-        "key": spec.key(),
-        "spec": spec.identity(),
-        "env": spec.env,
-        "method": spec.method,
-        "trial": spec.trial,
-        "success": success,
-        "reason": "goal" if success else "timeout",
-        "time_s": 60.0 + spec.trial,
-        "path_length_m": 40.0,
-        "pmi": pmi,
-        "costmap": {"truth_level": truth.tolist(), "final": side, "planner": side},
-        "accuracy": {"after_run": {"online_heldout": acc, "offline_heldout": acc}},
-        "maps": None,
-        "wall_s": {"total": 100.0},
-    }
+    score = PlaceScore(
+        spec.method, spec.env, PLACES, 0, 0, 0, Interval(0.5, 0.1, 0.8), Interval(0.2, 0.1, 0.3)
+    )
+    side = CostmapScore(score, tuple(pred.tolist()), (False,) * PLACES)
+    acc = ModelAccuracy(0.3, 0.2, 0.4, 500)
+    run = Table2Run(
+        env=spec.env,
+        method=spec.method,
+        trial=spec.trial,
+        holdout_seed=spec.holdout_seed,
+        success=success,
+        reason="goal" if success else "timeout",
+        message="reached the goal" if success else "out of time before the goal",
+        time_s=60.0 + spec.trial,
+        path_length_m=40.0,
+        goal_distance_m=0.5,
+        route=Route("road", 0.0),
+        band_costs={"final": {}, "planner": {}},
+        pmi=pmi,
+        pmi_interval=PmiInterval((z_top5, z_top5 - 1.0, z_top5 + 1.0)),
+        learning_steps_before_drive=50,
+        learning_steps=60,
+        samples_learned_driving=100,
+        replans=80,
+        no_path_cycles=0,
+        costmap=CostmapRecord(
+            tuple(truth.tolist()), tuple(truth.tolist()), ("road",) * PLACES, 0, side, side
+        ),
+        accuracy={"after_run": {"online_heldout": acc, "offline_heldout": acc}},
+        maps=None,
+        wall_s={"total": 100.0},
+        timings_ms={"cycle": Timing(10.0, 20.0, 400)},
+        host="test",
+        torch="test",
+    )
+    return StoredRun(RESULT_VERSION, spec.key(), spec, run).to_json()
+
+
+def test_a_stored_record_reads_back_to_the_same_json_and_a_bad_one_is_named() -> None:
+    spec = Table2Spec("env1", "eru", 2, places=PLACES)
+    rec = _record(spec, 3.0)
+    assert StoredRun.from_json(json.loads(json.dumps(rec))).to_json() == rec
+    assert list(rec)[:3] == ["version", "key", "spec"] and rec["spec"] == spec.identity()
+    # a record written before the PMI interval was recorded reads, and writes none
+    old = {k: v for k, v in rec.items() if k != "pmi_interval"}
+    assert StoredRun.from_json(old).to_json() == old
+    # NaN and infinities in the codec's form come back as numbers
+    rec["costmap"]["truth_raw"][0] = "inf"
+    rec["pmi"]["top5"]["z"] = None
+    back = StoredRun.from_json(rec)
+    assert back.run.costmap.truth_raw[0] == math.inf and math.isnan(back.run.pmi["top5"]["z"])
+    with pytest.raises(InputError, match=re.escape("env1-eru-t2-p10.costmap.final: no 'pred'")):
+        del rec["costmap"]["final"]["pred"]
+        StoredRun.from_json(rec)
+    with pytest.raises(InputError, match=re.escape("learning_steps: '5' is not an integer")):
+        StoredRun.from_json({**old, "learning_steps": "5"})
 
 
 def test_the_spec_names_its_settings_and_refuses_bad_ones() -> None:

@@ -97,12 +97,8 @@ def learnability(
 
     from rich.progress import Progress
 
-    from arte.experiments.learnability import (
-        collect_sets,
-        learnability_table,
-        off_fit,
-        write_learnability,
-    )
+    from arte.experiments.data.samples import collect_sets
+    from arte.experiments.learnability import learnability_table, off_fit, write_learnability
 
     try:
         env_list = [e.strip() for e in env.split(",") if e.strip()]

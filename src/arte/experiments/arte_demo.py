@@ -41,6 +41,19 @@ from typing import Any
 
 from arte.core.errors import ConfigError
 from arte.core.io import atomic_write_text
+from arte.experiments.data.samples import cache_path, collect_one
+from arte.experiments.data.truth import cached_truth
+from arte.experiments.drive import robot_geometry
+from arte.experiments.table2 import (
+    PMI_LABELS,
+    PMI_METRICS,
+    Table2Spec,
+    run_table2,
+    store,
+    write_table2,
+)
+from arte.metrics.pmi import COMPONENTS
+from arte.pipeline.config import ArteConfig
 
 Progress = Callable[[str, float, float], None]
 """progress(stage, done, total)"""
@@ -57,25 +70,14 @@ class DemoResult:
     report: dict[str, Any]
 
 
-def _tour(args: tuple[str, str, int, int, str]) -> str:
-    from arte.experiments.learnability import _collect_one
-
-    return _collect_one(args)
-
-
 def _truth(env: str, seed: int, places: int, cache_dir: str) -> int:
-    from arte.experiments.drive import robot_geometry
-    from arte.experiments.table2 import cached_truth
-    from arte.pipeline.config import ArteConfig
-    from arte.sim import make_world
+    from arte.sim import make_world  # the simulator (MuJoCo): only to build a world
 
     cfg = ArteConfig(robot=robot_geometry(make_world(env, "online", seed)))
     return len(cached_truth(env, seed, places, cfg, cache_dir)[2])
 
 
-def _drive(spec: Any, events: Any) -> dict[str, Any]:
-    from arte.experiments.table2 import run_table2
-
+def _drive(spec: Table2Spec, events: Any) -> dict[str, Any]:
     def progress(stage: str, done: float, total: float) -> None:
         events.put((spec.method, stage, done, total))
 
@@ -98,9 +100,6 @@ def run_demo(
     """Run the demo (see the module docstring); returns the report. `samples`: the size of
     each tour (the Off model's samples and ARTE's online samples); `workers`: processes (the
     tours and the drives run in parallel when 2 or more)."""
-    from arte.experiments.learnability import cache_path
-    from arte.experiments.table2 import Table2Spec, store, write_table2
-
     if workers < 1:
         raise ConfigError(f"workers must be >= 1, got {workers}")
     out = Path(out_dir)
@@ -136,7 +135,7 @@ def run_demo(
     ]
     todo = [t for t in tours if not Path(t[4]).is_file()]
     with ProcessPoolExecutor(min(workers, 3), mp_context=ctx) as pool:
-        jobs: list[Future[Any]] = [pool.submit(_tour, t) for t in todo]
+        jobs: list[Future[Any]] = [pool.submit(collect_one, t) for t in todo]
         jobs.append(pool.submit(_truth, env, seed, places, str(cache)))
         _wait(jobs, lambda k: say("tours and truth", k, len(jobs)))
     walls["tours_and_truth"] = time.perf_counter() - t_start
@@ -282,8 +281,6 @@ def _route_lines(runs: Mapping[str, Any], ms: Sequence[str]) -> list[str]:
 
 
 def _markdown(r: Mapping[str, Any]) -> str:
-    from arte.experiments.table2 import COMPONENTS, PMI_LABELS, PMI_METRICS
-
     runs = r["runs"]
     ms = list(runs)
     head = "| | " + " | ".join(runs[m]["label"] for m in ms) + " |"

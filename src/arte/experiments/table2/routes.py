@@ -1,0 +1,73 @@
+"""Which route a drive took and what each costmap says the routes cost (the envs' bands)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from arte.core.costmap import Costmap
+from arte.core.types import Pose
+from arte.experiments.table2.records import Route
+
+ROUTE_BANDS = (
+    ("north", 7.0, math.inf),
+    ("north of the road", 3.0, 7.0),
+    ("road", -3.0, 3.0),
+    ("south of the road", -7.0, -3.0),
+    ("south", -math.inf, -7.0),
+)
+"""A drive's route is where its middle stretch (|x| <= 10 m, world) keeps to, by the median y:
+the road's band (|y| <= 3 m, envs.py's centre band), the detour bands (|y| >= 7 m, around
+y = ±10 m), or the ground between them, beside the road."""
+
+BAND_RECTS = {
+    "north": (-13.0, 8.5, 13.0, 11.5),
+    "direct": (-13.0, -1.5, 13.0, 1.5),
+    "south": (-13.0, -11.5, 13.0, -8.5),
+}
+"""World (x0, y0, x1, y1) of each route's straight middle stretch, 3 m wide (envs.py)."""
+
+
+def band_of(median_y_m: float) -> str:
+    """The `ROUTE_BANDS` name of a median y."""
+    for name, lo, hi in ROUTE_BANDS:
+        if lo <= median_y_m <= hi:
+            return name
+    return "none"
+
+
+def band_costs(cm: Costmap, odom_to_world: Pose) -> dict[str, float | None]:
+    """Mean cost of costmap `cm` (odometry frame) over the known, non-lethal cells of each
+    band of `BAND_RECTS` (None where it knows none): where the routes differ, what each
+    costmap says they cost."""
+    gx, gy = cm.spec.cell_centers()
+    w = odom_to_world.transform_points(np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)]))
+    ok = (~cm.unknown & ~cm.lethal).ravel()
+    cost = cm.cost.ravel()
+    out: dict[str, float | None] = {}
+    for band, (x0, y0, x1, y1) in BAND_RECTS.items():
+        m = ok & (w[:, 0] >= x0) & (w[:, 0] <= x1) & (w[:, 1] >= y0) & (w[:, 1] <= y1)
+        out[band] = round(float(cost[m].mean()), 4) if m.any() else None
+    return out
+
+
+def route_band(true_xy: npt.ArrayLike) -> Route:
+    """The route of a (N, 2) world trajectory: its band and median y over the middle stretch
+    (band "none", no median: it never reached the middle stretch)."""
+    xy = np.asarray(true_xy, np.float64).reshape(-1, 2)
+    mid = xy[np.abs(xy[:, 0]) <= 10.0] if xy.size else xy
+    if not mid.size:
+        return Route("none", None)
+    y = float(np.median(mid[:, 1]))
+    return Route(band_of(y), round(y, 3))
+
+
+def band(route: Route) -> str:
+    """The `ROUTE_BANDS` name of a stored route (recomputed from its median y: records written
+    before the bands had their present names keep their numbers)."""
+    return band_of(route.median_y_m) if route.median_y_m is not None else route.band
+
+
+__all__ = ["BAND_RECTS", "ROUTE_BANDS", "band", "band_costs", "band_of", "route_band"]
