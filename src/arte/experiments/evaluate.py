@@ -28,7 +28,6 @@ Protocol, per environment and seed:
 from __future__ import annotations
 
 import json
-import math
 import multiprocessing
 import time
 from collections.abc import Callable, Sequence
@@ -43,7 +42,9 @@ import numpy as np
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
 from arte.core.limits import check_seed, check_study_sizes, check_threads
-from arte.pipeline.config import LEARNING_METHODS, METHODS
+from arte.experiments.data.records import numbers, to_json
+from arte.pipeline.methods import METHODS
+from arte.pipeline.methods import method as method_of
 
 STRATA = ("north", "north gap", "centre", "south gap", "south")
 _BANDS = {"north": 10.0, "centre": 0.0, "south": -10.0}  # the bands' centre lines (y)
@@ -190,10 +191,6 @@ def read_places(cm: Any, odom_places: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return pred, lethal
 
 
-def _num(v: float) -> float | str | None:
-    return float(v) if math.isfinite(v) else ("inf" if v > 0 else None)
-
-
 @dataclass(slots=True)
 class CaseResult:
     """One (env, seed): the places, their truth and every method's prediction there."""
@@ -217,17 +214,16 @@ class CaseResult:
     timings_s: dict[str, float] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
-        def clean(a: np.ndarray) -> list[float | None]:
-            return [None if not math.isfinite(float(v)) else float(v) for v in a]
-
+        """The case without its costmaps and pictures, numbers through the records codec
+        (NaN: null, +inf: "inf")."""
         return {
             "env": self.env,
             "seed": self.seed,
             "places": self.places.tolist(),
             "strata": self.strata,
-            "truth_raw": [_num(v) for v in self.truth_raw],
-            "truth_level": [_num(v) for v in self.truth_level],
-            "pred": {m: clean(p) for m, p in self.pred.items()},
+            "truth_raw": to_json(self.truth_raw),
+            "truth_level": to_json(self.truth_level),
+            "pred": {m: to_json(p) for m, p in self.pred.items()},
             "pred_lethal": {m: p.astype(bool).tolist() for m, p in self.pred_lethal.items()},
             "samples_online": self.samples_online,
             "timings_s": self.timings_s,
@@ -236,16 +232,10 @@ class CaseResult:
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> CaseResult:
         """What `to_json` wrote (for scoring; no costmaps)."""
-
-        def arr(v: list[Any]) -> np.ndarray:
-            return np.array(
-                [np.inf if x == "inf" else (np.nan if x is None else float(x)) for x in v]
-            )
-
         return cls(
             d["env"], int(d["seed"]), np.asarray(d["places"], float), list(d["strata"]),
-            arr(d["truth_raw"]), arr(d["truth_level"]),
-            pred={m: arr(v) for m, v in d["pred"].items()},
+            numbers(d["truth_raw"]), numbers(d["truth_level"]),
+            pred={m: numbers(v) for m, v in d["pred"].items()},
             pred_lethal={m: np.asarray(v, bool) for m, v in d["pred_lethal"].items()},
             samples_online=int(d["samples_online"]),
         )  # fmt: skip
@@ -346,12 +336,12 @@ def run_case(
     for method in config.methods:
         say(f"{env} s{seed}: {method}", 0, 1)
         cfg = replace(base, method=method)
-        if method == "mean":
+        if not method_of(method).needs_offline:
             cm = mean_costmap(cn, known, lethal, lay.spec, cfg.costmap)
         else:
             model = make_model(cfg)
             model.load_state_dict(off.model_state)
-            if method in LEARNING_METHODS:
+            if method_of(method).learns:
                 learner = Arte(cfg, off)
                 for new in per_cycle:
                     if new:
