@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.errors import ConfigError, InputError
+from arte.experiments.data.records import to_json
 from arte.experiments.data.stats import spearman
 
 MIN_TRAIN = 20
@@ -63,18 +64,14 @@ class ReferenceResult:
     spearman_train: float
 
     def to_json(self) -> dict[str, Any]:
-        """Plain JSON types; NaN written as None."""
-
-        def f(v: float) -> float | None:
-            return None if np.isnan(v) else float(v)
-
-        return {
-            "spearman": f(self.spearman),
-            "r2": f(self.r2),
-            "n_train": int(self.n_train),
-            "n_test": int(self.n_test),
-            "spearman_train": f(self.spearman_train),
-        }
+        """Plain JSON types, through the records codec (NaN written as None)."""
+        return to_json({
+            "spearman": self.spearman,
+            "r2": self.r2,
+            "n_train": self.n_train,
+            "n_test": self.n_test,
+            "spearman_train": self.spearman_train,
+        })  # fmt: skip
 
 
 def _costs(y: np.ndarray, n: int, name: str) -> np.ndarray:
