@@ -250,3 +250,13 @@ def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
     assert math.isclose(doc["routes"]["env1"]["oracle_gain_over_off"]["share"], 0.5)
     # the Oracle is a method of the study, not of the loop
     assert Table2Spec("env1", "oracle", 0).key() == "env1-oracle-t0"
+
+
+def test_the_records_of_the_v22_study_read_back_byte_for_byte() -> None:
+    root = Path(__file__).resolve().parents[2] / "results"
+    files = sorted(root.glob("table2_v22*/runs/*.json"))
+    if not files:
+        pytest.skip("results/table2_v22 is not in this checkout")
+    for f in files[::5]:  # every fifth: each env and method (all 150 were checked once)
+        text = f.read_text(encoding="utf-8")
+        assert json.dumps(StoredRun.from_json(json.loads(text)).to_json(), indent=1) == text, f
