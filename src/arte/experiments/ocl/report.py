@@ -13,16 +13,16 @@ import numpy as np
 
 from arte.core.io import atomic_write_text
 from arte.experiments.data.records import dumps
-from arte.experiments.data.stats import differences, paired_table, pooled_lines
+from arte.experiments.data.stats import differences, finite, paired_table, pooled_lines
 from arte.experiments.ocl.spec import RunSpec
 from arte.experiments.sweep import Result, Standing
 
 
 def _cell(values: list[float]) -> str:
-    """'mean (std) n=k' of the fractions `values` in %, '(n=1)' for one, '—' for none."""
-    if not values:
+    """'mean (std) n=k' of the finite fractions `values` in %, '(n=1)' for one, '—' for none."""
+    pct = finite(values, 100.0)
+    if not pct.size:
         return "—"
-    pct = 100.0 * np.asarray(values, dtype=np.float64)
     if len(pct) == 1:
         return f"{pct[0]:.2f} (n=1)"
     return f"{pct.mean():.2f} ({pct.std(ddof=1):.2f}) n={len(pct)}"
