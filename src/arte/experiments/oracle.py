@@ -21,7 +21,7 @@ costmap. Ground truth never feeds a learner: the Oracle is a row of the study, n
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from arte.core.costmap import Costmap
 from arte.experiments.data.truth import OracleTruth
 from arte.experiments.evaluate import truth_levels
 from arte.supervision.cost import CostBins
+
+if TYPE_CHECKING:
+    from arte.sim.world import SimWorld
 
 
 class OracleCost:
@@ -42,7 +45,7 @@ class OracleCost:
             uses them; the loop never sees either.
     """
 
-    def __init__(self, truth: OracleTruth, bins: CostBins, world: Any) -> None:
+    def __init__(self, truth: OracleTruth, bins: CostBins, world: SimWorld) -> None:
         self._terrain = world.terrain
         self._world = world
         felt = truth.class_felt()

@@ -26,7 +26,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -36,6 +36,10 @@ from arte.experiments.data.samples import cache_key
 from arte.experiments.drive import ROAM_GOAL_RADIUS_M
 from arte.experiments.evaluate import choose_places, probe_truth
 from arte.pipeline.config import ArteConfig
+
+if TYPE_CHECKING:
+    from arte.sim.terrain import Terrain
+    from arte.sim.world import SimWorld
 
 ORACLE_VERSION = 1
 """The version of the class-truth cache files (in their names: a new probe, new files)."""
@@ -67,7 +71,7 @@ def _cached(
     return value
 
 
-def _online_world(env: str, seed: int) -> Any:
+def _online_world(env: str, seed: int) -> SimWorld:
     """The online world of `env` / `seed` the probes drive in (the roaming tour's goal radius,
     as the sample sets' worlds; the simulator is imported only here: MuJoCo is heavy)."""
     from arte.sim import make_world
@@ -131,12 +135,12 @@ class OracleTruth:
         return out
 
 
-def terrain_classes(terrain: Any) -> npt.NDArray[np.int32]:
+def terrain_classes(terrain: Terrain) -> npt.NDArray[np.int32]:
     """(rows, cols) class id of every node: ground * 64 + vegetation + 1 (vegetation -1: none)."""
     return terrain.ground.astype(np.int32) * 64 + terrain.vegetation.astype(np.int32) + 1
 
 
-def class_name(terrain: Any, cid: int) -> str:
+def class_name(terrain: Terrain, cid: int) -> str:
     """ "ground/vegetation" of class `cid` ("-": no vegetation)."""
     g, v = divmod(int(cid), 64)
     veg = terrain.params.vegetations[v - 1].name if v > 0 else "-"
@@ -144,7 +148,7 @@ def class_name(terrain: Any, cid: int) -> str:
 
 
 def _probe_places(
-    terrain: Any,
+    terrain: Terrain,
     classes: npt.NDArray[np.int32],
     heading: float,
     length_m: float,
@@ -182,7 +186,7 @@ def _probe_places(
 
 
 def probe_classes(
-    world: Any, config: ArteConfig, seed: int, per_class: int = PER_CLASS
+    world: SimWorld, config: ArteConfig, seed: int, per_class: int = PER_CLASS
 ) -> OracleTruth:
     """Probe every class of `world`'s mission area at `per_class` places (the module
     docstring); `config` is the trial's `ArteConfig` (the label's window and measure, the
