@@ -225,7 +225,7 @@ class AdaptationStudy:
         """`<out>/runs/<key>.json`."""
         return ResultStore(self.out / "runs", version=RESULT_VERSION)
 
-    def run_fn(self) -> Any:
+    def run_fn(self) -> Callable[[AdaptSpec], Result]:
         """`run_one`, looked up when the sweep starts."""
         return run_one
 

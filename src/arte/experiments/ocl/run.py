@@ -23,10 +23,9 @@ import math
 import os
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -180,7 +179,7 @@ class OclStudy:
         """`<out>/runs/<key>.json`."""
         return store(self.out)
 
-    def run_fn(self) -> Any:
+    def run_fn(self) -> Callable[[RunSpec], Result]:
         """`run_one`, looked up when the sweep starts."""
         return run_one
 

@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -374,7 +374,7 @@ class TerrainStudy:
         """`<out>/runs/<key>.json`."""
         return store(self.out)
 
-    def run_fn(self) -> Any:
+    def run_fn(self) -> Callable[[TerrainSpec], Result]:
         """`run_one`, looked up when the sweep starts."""
         return run_one
 
