@@ -101,3 +101,23 @@ def test_observers_see_every_cycle_and_the_planner_fuses_the_local_costmap_given
     assert len(given) == sum(u for _, u in seen) > 0
     known = ~res.costmap.unknown & ~res.costmap.lethal
     assert known.any() and np.all(res.costmap.cost[known] == np.float32(0.25))
+
+
+def test_the_seen_map_observer_takes_every_scan_the_loop_placed() -> None:
+    from arte.experiments.evaluate import world_grid_map
+    from arte.experiments.table2 import seen_map_observer
+
+    world = flat_world(rocks=(ROCK,))
+    world.goal = (2.0, 0.0)
+    arte = Arte(ArteConfig(method="mean", robot=world.robot.geometry()))
+    gmap = world_grid_map(world)
+    assert not gmap.layers().known.any()
+    res = navigate(
+        world, arte, replace(NavigateConfig(), max_time_s=2.0), seed=0,
+        on_cycle=[seen_map_observer(arte, gmap)],
+    )  # fmt: skip
+    arte.close()
+    assert arte.scans > 0 and not res.success
+    # the map of everything seen knows at least as many cells as the loop's own (rolling) map
+    seen, own = gmap.layers().known, arte.map.layers().known
+    assert seen.sum() >= own.sum() > 0
