@@ -38,6 +38,10 @@ import numpy as np
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
 from arte.core.world import World
+from arte.experiments.data.samples import cached_offline_model
+from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
+from arte.pipeline.arte import Arte, configure_threads
+from arte.pipeline.config import ArteConfig
 from arte.pipeline.methods import method as method_of
 
 
@@ -209,11 +213,7 @@ def soak(
 ) -> SoakResult:
     """Drive `minutes` of simulated time (see the module docstring); with `out`, rewrite the
     tables there after every row (`write_soak_tables`)."""
-    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
-    from arte.experiments.data.samples import cached_offline_model
-    from arte.pipeline.arte import Arte, configure_threads
-    from arte.pipeline.config import ArteConfig
-    from arte.sim import make_world
+    from arte.sim import make_world  # the simulator (MuJoCo): only to build a world
 
     if not minutes > 0 or not every_s > 0:
         raise InputError(f"need minutes > 0 and every_s > 0, got {minutes}, {every_s}")
