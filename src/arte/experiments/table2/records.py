@@ -287,8 +287,8 @@ class Table2Run:
             `routes.BAND_RECTS` (None: it knew none of the band).
         pmi: by PMI metric (max, top1, top5), by component (z, roll, pitch, yaw): the drive's
             PMI ({}: a drive too short to score).
-        pmi_interval: the block-bootstrap interval of PMI-abs-Top5% z (`metrics.pmi
-            .pmi_interval`; None: too short a drive); `absent` in records written before it.
+        pmi_interval: the block-bootstrap interval of PMI-abs-Top5% z (`PmiInterval`;
+            `absent` in the records written before it was recorded).
         learning_steps_before_drive, learning_steps: the learner's steps after the online
             replay and at the end.
         samples_learned_driving, replans, no_path_cycles: the drive's counts.

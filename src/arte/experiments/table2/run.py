@@ -113,7 +113,7 @@ def run_table2(
     """One run of the study (the package docstring's steps 1-6): its `Table2Run` as JSON, the
     engine's run function. `progress(stage, done, total)` hears of the online replay (samples)
     and the drive (simulated seconds)."""
-    from arte.sim import make_world  # the simulator (MuJoCo) is optional for a report
+    from arte.sim import make_world  # MuJoCo is optional: imported where a run needs it
 
     t_start = time.perf_counter()
     walls: dict[str, float] = {}
