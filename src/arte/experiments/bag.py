@@ -26,11 +26,13 @@ samples, 4 partial, 130/143 interrupted.
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import logging
 import shutil
 import signal
 import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -355,8 +357,6 @@ def process_bag(
 
 def write_dataset(samples: list[Sample], path: Path) -> Path:
     """The self-supervised samples as one npz (see the module docstring)."""
-    import io
-
     if samples:
         patches = np.stack([s.patch for s in samples]).astype(np.float32)
     else:
@@ -518,8 +518,6 @@ def collapsed_warnings(keep: int = 3, stream: Any = None) -> Iterator[Counter[st
 def sigterm_as_interrupt() -> Iterator[None]:
     """SIGTERM raises KeyboardInterrupt("SIGTERM") in the block (main thread only), so a
     terminated run unwinds and saves like Ctrl-C."""
-    import threading
-
     if threading.current_thread() is not threading.main_thread():
         yield
         return

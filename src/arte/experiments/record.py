@@ -23,8 +23,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from arte.core.errors import InputError
+from arte.core.io import atomic_write_bytes
+from arte.core.settings import to_mapping
 from arte.core.types import ImuBatch, Pose
 from arte.core.world import World
 from arte.experiments.drive import ROAM_GOAL_RADIUS_M, PurePursuit, roam_path
@@ -62,11 +65,6 @@ def settings_path(bag: str | Path) -> Path:
 
 def write_settings(bag: str | Path, world: World) -> Path:
     """Write the robot's geometry beside the bag (see `RecordResult.settings`)."""
-    import yaml
-
-    from arte.core.io import atomic_write_bytes
-    from arte.core.settings import to_mapping
-
     text = (
         "# ARTE settings for this recording (arte bag process --config / arte ros node --config):\n"
         "# the simulated robot's geometry; the other settings keep their defaults.\n"
