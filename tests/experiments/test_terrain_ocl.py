@@ -17,6 +17,8 @@ from arte.experiments.data.samples import cache_path
 from arte.experiments.sweep import SweepError
 from arte.experiments.terrain_ocl import (
     TASKS,
+    OnlineScores,
+    ReferenceScores,
     TerrainRun,
     TerrainSpec,
     block_split,
@@ -116,28 +118,24 @@ def test_spec_identity_and_keys() -> None:
 
 
 def _fake(method: str, seed: int, init: str, acc: float, forg: float = 0.0) -> dict:
+    """A stored record of a run with accuracy `acc` on every task and forgetting `forg`."""
     spec = TerrainSpec(method, seed, init)
-    mat = np.full((6, 6), acc).tolist()
-    r = {
-        "key": spec.key(),
-        "spec": spec.identity(),
-        "tasks": [f"{e}-{c}" for e, c in TASKS],
-        "majority_accuracy": [0.1] * 6,
-        "final_accuracy": acc,
-        "final_within1": acc,
-        "final_spearman": 0.1,
-        "task_accuracy": [acc] * 6,
-        "task_spearman": [0.1] * 6,
-    }
+    six = (acc,) * 6
+    scores: OnlineScores | ReferenceScores
     if spec.online:
-        r |= {
-            "accuracy_matrix": mat,
-            "forgetting": forg,
-            "samples_per_s": 100.0,
-            "mean_penalty": 0.01,
-            "mean_ce": 3.0,
-        }
-    return r
+        mat = (six,) * 6
+        scores = OnlineScores(
+            mat, mat, acc, acc, ((0.1,) * 6,) * 6, 0.1, forg, six, (0.1,) * 6, steps=10,
+            samples_per_s=100.0, train_s=1.0, mean_loss_per_task=(1.0,) * 5, mean_ce=3.0,
+            mean_penalty=0.01, mean_entropy=1.0, online_tasks=(1, 2, 3, 4, 5),
+        )  # fmt: skip
+    else:
+        scores = ReferenceScores(six, six, (0.1,) * 6, acc, acc, 0.1)
+    run = TerrainRun(
+        tuple(f"{e}-{c}" for e, c in TASKS), seed % 3, 4, (72,) * 6, (12,) * 6, (8,) * 6,
+        tuple(np.linspace(0.1, 0.9, 9)), (0.1,) * 6, scores, 1.0, 1, "host", "torch",
+    )  # fmt: skip
+    return {"version": 1, "key": spec.key(), "spec": spec.identity(), **run.to_json()}
 
 
 def test_report_layout_and_paired_differences(tmp_path: Path) -> None:

@@ -17,6 +17,7 @@ from arte.experiments.data.records import dumps
 from arte.experiments.data.stats import paired_summary, summary
 from arte.experiments.ocl.report import metric_rows, paired_differences, paired_lines
 from arte.experiments.sweep import Result, Standing
+from arte.experiments.terrain_ocl.records import OnlineScores, TerrainRun
 from arte.experiments.terrain_ocl.spec import (
     INIT_LABELS,
     INITS,
@@ -32,23 +33,36 @@ PERCENT = 100.0
 
 @dataclass(frozen=True, slots=True)
 class _Entry:
-    """A stored run as the report helpers see it (they need key(), method, seed, init)."""
+    """A stored run as the report sees it: what the report helpers need of its spec (key(),
+    method, seed, init) and its typed record."""
 
     key_: str
     method: str
     seed: int
     init: str
+    run: TerrainRun
 
     def key(self) -> str:
         return self.key_
 
+    @property
+    def online(self) -> OnlineScores:
+        """The scores of an online learner's run."""
+        assert isinstance(self.run.scores, OnlineScores), self.key_
+        return self.run.scores
+
 
 def _entries(results: dict[str, Result]) -> list[_Entry]:
+    """The stored runs in the report's order: init, method (online learners, then the
+    references), seed."""
     order = {m: i for i, m in enumerate((*METHODS, *REFERENCES))}
-    ents = [
-        _Entry(k, r["spec"]["method"], int(r["spec"]["seed"]), r["spec"]["init"])
-        for k, r in results.items()
-    ]
+
+    def entry(key: str, record: Result) -> _Entry:
+        spec = record["spec"]
+        run = TerrainRun.from_json(record)
+        return _Entry(key, spec["method"], int(spec["seed"]), spec["init"], run)
+
+    ents = [entry(k, r) for k, r in results.items()]
     return sorted(ents, key=lambda e: (INITS.index(e.init) if e.init in INITS else 9,
                                        order.get(e.method, 99), e.seed))  # fmt: skip
 
@@ -57,9 +71,9 @@ def _init_label(e: Any) -> str:
     return INIT_LABELS.get(e.init, e.init)
 
 
-def _task_means(runs: Sequence[Result], field: str, scale: float = PERCENT) -> list[float]:
-    """Per task, the mean over `runs` of `field` (a list per run) × `scale`."""
-    return [summary(v, scale)["mean"] for v in zip(*(r[field] for r in runs), strict=True)]
+def _task_means(per_run: Sequence[Sequence[float]], scale: float = PERCENT) -> list[float]:
+    """Per task, the mean over the runs of their per-task values × `scale`."""
+    return [summary(v, scale)["mean"] for v in zip(*per_run, strict=True)]
 
 
 def summarize(results: dict[str, Result]) -> dict[str, Any]:
@@ -75,18 +89,19 @@ def summarize(results: dict[str, Result]) -> dict[str, Any]:
             continue
         per: dict[str, Any] = {}
         for m in dict.fromkeys(e.method for e in sub):
-            rs = [results[e.key()] for e in sub if e.method == m]
+            sc = [e.online for e in sub if e.method == m]
             per[m] = {
-                metric: summary([r[metric] for r in rs], PERCENT)
-                for metric in ("final_accuracy", "forgetting", "final_within1")
+                "final_accuracy": summary([s.final_accuracy for s in sc], PERCENT),
+                "forgetting": summary([s.forgetting for s in sc], PERCENT),
+                "final_within1": summary([s.final_within1 for s in sc], PERCENT),
+                "task_accuracy": _task_means([s.task_accuracy for s in sc]),
+                "task_spearman": _task_means([s.task_spearman for s in sc], 1.0),
+                "final_spearman": summary([s.final_spearman for s in sc]),
+                "samples_per_s": float(np.mean([s.samples_per_s for s in sc])),
+                "mean_penalty": float(np.mean([s.mean_penalty for s in sc])),
+                "mean_ce": float(np.mean([s.mean_ce for s in sc])),
+                "seeds": sorted(e.seed for e in sub if e.method == m),
             }
-            per[m]["task_accuracy"] = _task_means(rs, "task_accuracy")
-            per[m]["task_spearman"] = _task_means(rs, "task_spearman", 1.0)
-            per[m]["final_spearman"] = summary([r["final_spearman"] for r in rs])
-            per[m]["samples_per_s"] = float(np.mean([r["samples_per_s"] for r in rs]))
-            per[m]["mean_penalty"] = float(np.mean([r["mean_penalty"] for r in rs]))
-            per[m]["mean_ce"] = float(np.mean([r["mean_ce"] for r in rs]))
-            per[m]["seeds"] = sorted(e.seed for e in sub if e.method == m)
         out["methods"][init] = per
         paired: dict[str, Any] = {}
         for metric in ("final_accuracy", "forgetting"):
@@ -95,23 +110,23 @@ def summarize(results: dict[str, Result]) -> dict[str, Any]:
             for other, by_cell in diffs.items():
                 paired[metric][other] = paired_summary([v for vs in by_cell.values() for v in vs])
         out["paired"][init] = paired
-    majority: dict[int, dict[str, Any]] = {}  # the same for every run of a seed
+    majority: dict[int, tuple[float, ...]] = {}  # the same for every run of a seed
     for e in ents:
-        majority.setdefault(e.seed, {"task_accuracy": results[e.key()]["majority_accuracy"]})
+        majority.setdefault(e.seed, e.run.majority_accuracy)
     for ref in (*REFERENCES, "majority"):
-        if ref == "majority":
-            rs = list(majority.values())
-        else:
-            rs = [results[e.key()] for e in ents if e.method == ref]
-        if not rs:
+        refs = [e.run.scores for e in ents if e.method == ref]
+        accs = list(majority.values()) if ref == "majority" else [r.task_accuracy for r in refs]
+        if not accs:
             continue
         out["references"][ref] = {
-            "final_accuracy": summary([float(np.mean(r["task_accuracy"])) for r in rs], PERCENT),
-            "task_accuracy": _task_means(rs, "task_accuracy"),
+            "final_accuracy": summary([float(np.mean(a)) for a in accs], PERCENT),
+            "task_accuracy": _task_means(accs),
         }
         if ref != "majority":
-            out["references"][ref]["final_spearman"] = summary([r["final_spearman"] for r in rs])
-            out["references"][ref]["task_spearman"] = _task_means(rs, "task_spearman", 1.0)
+            out["references"][ref]["final_spearman"] = summary([r.final_spearman for r in refs])
+            out["references"][ref]["task_spearman"] = _task_means(
+                [r.task_spearman for r in refs], 1.0
+            )
     return out
 
 
@@ -135,15 +150,14 @@ def accuracy_figure(results: dict[str, Result], path: str | Path) -> Path | None
         return None
     inits = [i for i in INITS if any(e.init == i for e in ents)]
     methods = [m for m in METHODS if any(e.method == m for e in ents)]
-    names = results[ents[0].key()]["tasks"]
+    names = ents[0].run.tasks
     short = [_task_short(n) for n in names]
     fig, axes = plt.subplots(
         len(inits), len(methods), figsize=(2.9 * len(methods), 2.9 * len(inits)), squeeze=False
     )
     mats = {
         (i, m): np.mean(
-            [results[e.key()]["accuracy_matrix"] for e in ents if (e.init, e.method) == (i, m)],
-            axis=0,
+            [e.online.accuracy_matrix for e in ents if (e.init, e.method) == (i, m)], axis=0
         )
         * 100.0
         for i in inits
@@ -209,8 +223,7 @@ def render_report(
     online = [e for e in ents if e.method in METHODS]
     summ = summarize(results)
     seeds = sorted({e.seed for e in ents})
-    any_run = results[ents[0].key()] if ents else None
-    names = any_run["tasks"] if any_run else [task_name(e, c) for e, c in TASKS]
+    names = list(ents[0].run.tasks) if ents else [task_name(e, c) for e, c in TASKS]
     rates = {float(results[e.key()]["spec"].get("lr", 0.1)) for e in online}
     lr_txt = " / ".join(f"{v:g}" for v in sorted(rates)) or "—"
     lines = [
