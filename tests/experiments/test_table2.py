@@ -90,9 +90,11 @@ def test_a_stored_record_reads_back_to_the_same_json_and_a_bad_one_is_named() ->
     rec = _record(spec, 3.0)
     assert StoredRun.from_json(json.loads(json.dumps(rec))).to_json() == rec
     assert list(rec)[:3] == ["version", "key", "spec"] and rec["spec"] == spec.identity()
-    # a record written before the PMI interval was recorded reads, and writes none
-    old = {k: v for k, v in rec.items() if k != "pmi_interval"}
-    assert StoredRun.from_json(old).to_json() == old
+    # a record written before routes, band costs and the PMI interval were recorded reads,
+    # and writes none of them
+    old = {k: v for k, v in rec.items() if k not in ("route", "band_costs", "pmi_interval")}
+    back = StoredRun.from_json(old)
+    assert back.to_json() == old and back.run.route is None and back.run.pmi_interval is None
     # NaN and infinities in the codec's form come back as numbers
     rec["costmap"]["truth_raw"][0] = "inf"
     rec["pmi"]["top5"]["z"] = None
@@ -252,11 +254,13 @@ def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
     assert Table2Spec("env1", "oracle", 0).key() == "env1-oracle-t0"
 
 
-def test_the_records_of_the_v22_study_read_back_byte_for_byte() -> None:
+def test_the_stored_records_of_the_studies_read_back_byte_for_byte() -> None:
     root = Path(__file__).resolve().parents[2] / "results"
-    files = sorted(root.glob("table2_v22*/runs/*.json"))
+    files = sorted(root.glob("table2*/runs/*.json"))
     if not files:
-        pytest.skip("results/table2_v22 is not in this checkout")
-    for f in files[::5]:  # every fifth: each env and method (all 150 were checked once)
+        pytest.skip("results/table2* are not in this checkout")
+    for f in files[::8]:  # each env and method of each study (all 240 were checked once)
         text = f.read_text(encoding="utf-8")
+        if json.loads(text)["version"] != RESULT_VERSION:
+            continue  # the store reads only its version's (results/table2_check: version 1)
         assert json.dumps(StoredRun.from_json(json.loads(text)).to_json(), indent=1) == text, f

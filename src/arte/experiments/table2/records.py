@@ -4,8 +4,10 @@
 engine's store writes it with its envelope (`version`, `key`, `spec`) in front, which
 `StoredRun` reads back. `to_json` gives the JSON the study has always written, key for key and
 in the same order, through the data layer's codec (NaN -> null, ±inf -> "inf"/"-inf"); every
-`from_json` reads the records in results/table2_v22 (the ones written before `pmi_interval`
-existed included) and refuses a record that is not one (InputError naming the field).
+`from_json` reads every record the study has written (results/table2_v22; and the earlier ones
+of results/table2, without the fields added since: `route` and `band_costs` (issue 22),
+`pmi_interval`; those are None and written back absent) and refuses a record that is not one
+(InputError naming the field).
 """
 
 from __future__ import annotations
@@ -265,11 +267,9 @@ class PmiInterval:
     Attributes:
         top5_z: (estimate, low, high) as `metrics.pmi.pmi_interval` gives it, or None (a drive
             too short to score).
-        absent: the record was written before the interval was recorded (it writes none).
     """
 
     top5_z: tuple[float, ...] | None
-    absent: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -282,13 +282,14 @@ class Table2Run:
         success, reason, message: how the drive ended (`navigate.NavigationResult`).
         time_s, path_length_m, goal_distance_m: the drive's simulated time, driven length
             (truth) and distance left to the goal.
-        route: where the drive's middle stretch kept to.
+        route: where the drive's middle stretch kept to (None: a record from before routes).
         band_costs: by costmap ("final", "planner"), the mean cost over each band of
-            `routes.BAND_RECTS` (None: it knew none of the band).
+            `routes.BAND_RECTS` (a band's None: it knew none of the band; None: a record from
+            before band costs).
         pmi: by PMI metric (max, top1, top5), by component (z, roll, pitch, yaw): the drive's
             PMI ({}: a drive too short to score).
-        pmi_interval: the block-bootstrap interval of PMI-abs-Top5% z (`PmiInterval`;
-            `absent` in the records written before it was recorded).
+        pmi_interval: the block-bootstrap interval of PMI-abs-Top5% z (None: a record from
+            before it was recorded).
         learning_steps_before_drive, learning_steps: the learner's steps after the online
             replay and at the end.
         samples_learned_driving, replans, no_path_cycles: the drive's counts.
@@ -311,10 +312,10 @@ class Table2Run:
     time_s: float
     path_length_m: float
     goal_distance_m: float
-    route: Route
-    band_costs: dict[str, dict[str, float | None]]
+    route: Route | None
+    band_costs: dict[str, dict[str, float | None]] | None
     pmi: dict[str, dict[str, float]]
-    pmi_interval: PmiInterval
+    pmi_interval: PmiInterval | None
     learning_steps_before_drive: int
     learning_steps: int
     samples_learned_driving: int
@@ -341,11 +342,13 @@ class Table2Run:
             "time_s": self.time_s,
             "path_length_m": self.path_length_m,
             "goal_distance_m": self.goal_distance_m,
-            "route": self.route.to_json(),
-            "band_costs": self.band_costs,
-            "pmi": self.pmi,
         }
-        if not self.pmi_interval.absent:
+        if self.route is not None:
+            d["route"] = self.route.to_json()
+        if self.band_costs is not None:
+            d["band_costs"] = self.band_costs
+        d["pmi"] = self.pmi
+        if self.pmi_interval is not None:
             d["pmi_interval"] = {"top5_z": self.pmi_interval.top5_z}
         d.update({
             "learning_steps_before_drive": self.learning_steps_before_drive,
@@ -377,13 +380,12 @@ class Table2Run:
         maps = _field(d, "maps", where)
         if maps is not None and not isinstance(maps, str):
             raise InputError(f"{where}.maps: {maps!r} is not a path")
+        interval = None
         if "pmi_interval" in d:
             top5 = _field(_field(d, "pmi_interval", where), "top5_z", f"{where}.pmi_interval")
             interval = PmiInterval(
                 None if top5 is None else _nums(top5, f"{where}.pmi_interval.top5_z")
             )
-        else:
-            interval = PmiInterval(None, absent=True)
         return cls(
             env=_str(d, "env", where),
             method=_str(d, "method", where),
@@ -395,8 +397,12 @@ class Table2Run:
             time_s=_num(d, "time_s", where),
             path_length_m=_num(d, "path_length_m", where),
             goal_distance_m=_num(d, "goal_distance_m", where),
-            route=Route.from_json(_field(d, "route", where), f"{where}.route"),
-            band_costs=_each(_field(d, "band_costs", where), f"{where}.band_costs", _band_costs),
+            route=Route.from_json(d["route"], f"{where}.route") if "route" in d else None,
+            band_costs=(
+                _each(d["band_costs"], f"{where}.band_costs", _band_costs)
+                if "band_costs" in d
+                else None
+            ),
             pmi=_each(_field(d, "pmi", where), f"{where}.pmi", _pmi),
             pmi_interval=interval,
             learning_steps_before_drive=_int(d, "learning_steps_before_drive", where),

@@ -278,7 +278,7 @@ def _route_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
         for m in study.methods:
             gaps = []
             for r in study.by_cell.get((env, m), []):
-                bc = r.band_costs.get("planner", {})
+                bc = (r.band_costs or {}).get("planner", {})
                 road = bc.get("direct")
                 det = [d for d in (bc.get("north"), bc.get("south")) if d is not None]
                 if road is not None and det:

@@ -64,9 +64,12 @@ def route_band(true_xy: npt.ArrayLike) -> Route:
     return Route(band_of(y), round(y, 3))
 
 
-def band(route: Route) -> str:
+def band(route: Route | None) -> str:
     """The `ROUTE_BANDS` name of a stored route (recomputed from its median y: records written
-    before the bands had their present names keep their numbers)."""
+    before the bands had their present names keep their numbers); "none" for a record from
+    before routes."""
+    if route is None:
+        return "none"
     return band_of(route.median_y_m) if route.median_y_m is not None else route.band
 
 
