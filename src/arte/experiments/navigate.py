@@ -28,6 +28,11 @@ learner's loss and the command; whenever the local costmap was refreshed, but at
 `RERUN_COSTMAP_PERIOD_S` of simulated time, its cost and uncertainty layers; and the planner's
 path at every replan. Without one the loop is the same as before (one `is None` test a cycle).
 
+A study sees the drive through observers (`on_cycle`: after each control period, the step,
+what `Arte.process` did, and the loop; Table II's map of everything seen) and may give the
+costmap fused in place of ARTE's (`local_costmap`: the Oracle's true cost), without wrapping
+the loop.
+
 `write_navigation` writes `summary.json` (success, reason, time, path length, PMI table,
 samples learned, replans, recovery counts, the boundary, per-stage timings), the IMU log (`imu.npz`), the trajectories
 (`trajectory.npz`: truth in the world frame, odometry) and `trajectory.png` (the trajectory on
