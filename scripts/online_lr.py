@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from arte.experiments.data.samples import cached_offline_model, collect_sets
 from arte.experiments.drive import robot_geometry
-from arte.experiments.learnability import cached_offline_model, collect_sets
 from arte.experiments.table2 import model_accuracy
 from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
@@ -57,9 +57,9 @@ def main() -> None:
 
         def row(arte: Arte, method: str, lr: float | None) -> dict[str, object]:
             on, of = model_accuracy(arte, h_on, off.bins), model_accuracy(arte, h_off, off.bins)
-            r = {"env": env, "method": method, "lr": lr, "online_spearman": on["spearman"],
-                 "online_mae": on["mae"], "offline_spearman": of["spearman"],
-                 "offline_mae": of["mae"], "online_spread": spread(arte, h_on, off.bins)}
+            r = {"env": env, "method": method, "lr": lr, "online_spearman": on.spearman,
+                 "online_mae": on.mae, "offline_spearman": of.spearman,
+                 "offline_mae": of.mae, "online_spread": spread(arte, h_on, off.bins)}
             print(r, flush=True)
             return r
 

@@ -13,9 +13,13 @@ from typer.testing import CliRunner
 from arte.cli.experiment_terrain import register
 from arte.core.errors import ConfigError, InputError
 from arte.experiments import terrain_ocl as tocl
-from arte.experiments.learnability import cache_path
+from arte.experiments.data.samples import cache_path
+from arte.experiments.sweep import SweepError
 from arte.experiments.terrain_ocl import (
     TASKS,
+    OnlineScores,
+    ReferenceScores,
+    TerrainRun,
     TerrainSpec,
     block_split,
     load_tasks,
@@ -25,6 +29,7 @@ from arte.experiments.terrain_ocl import (
     terrain_specs,
     write_terrain_report,
 )
+from arte.experiments.terrain_ocl import run as tocl_run
 from arte.supervision.cost import CostBins
 from tests._fixtures import _one_thread  # noqa: F401  (an autouse fixture)
 
@@ -113,28 +118,24 @@ def test_spec_identity_and_keys() -> None:
 
 
 def _fake(method: str, seed: int, init: str, acc: float, forg: float = 0.0) -> dict:
+    """A stored record of a run with accuracy `acc` on every task and forgetting `forg`."""
     spec = TerrainSpec(method, seed, init)
-    mat = np.full((6, 6), acc).tolist()
-    r = {
-        "key": spec.key(),
-        "spec": spec.identity(),
-        "tasks": [f"{e}-{c}" for e, c in TASKS],
-        "majority_accuracy": [0.1] * 6,
-        "final_accuracy": acc,
-        "final_within1": acc,
-        "final_spearman": 0.1,
-        "task_accuracy": [acc] * 6,
-        "task_spearman": [0.1] * 6,
-    }
+    six = (acc,) * 6
+    scores: OnlineScores | ReferenceScores
     if spec.online:
-        r |= {
-            "accuracy_matrix": mat,
-            "forgetting": forg,
-            "samples_per_s": 100.0,
-            "mean_penalty": 0.01,
-            "mean_ce": 3.0,
-        }
-    return r
+        mat = (six,) * 6
+        scores = OnlineScores(
+            mat, mat, acc, acc, ((0.1,) * 6,) * 6, 0.1, forg, six, (0.1,) * 6, steps=10,
+            samples_per_s=100.0, train_s=1.0, mean_loss_per_task=(1.0,) * 5, mean_ce=3.0,
+            mean_penalty=0.01, mean_entropy=1.0, online_tasks=(1, 2, 3, 4, 5),
+        )  # fmt: skip
+    else:
+        scores = ReferenceScores(six, six, (0.1,) * 6, acc, acc, 0.1)
+    run = TerrainRun(
+        tuple(f"{e}-{c}" for e, c in TASKS), seed % 3, 4, (72,) * 6, (12,) * 6, (8,) * 6,
+        tuple(np.linspace(0.1, 0.9, 9)), (0.1,) * 6, scores, 1.0, 1, "host", "torch",
+    )  # fmt: skip
+    return {"version": 1, "key": spec.key(), "spec": spec.identity(), **run.to_json()}
 
 
 def test_report_layout_and_paired_differences(tmp_path: Path) -> None:
@@ -163,13 +164,13 @@ def test_report_layout_and_paired_differences(tmp_path: Path) -> None:
 
 def test_study_resumes_through_the_store(cache: Path, tmp_path: Path, monkeypatch) -> None:
     calls: list[str] = []
-    real = tocl.run_one
+    real = tocl_run.run_one
 
     def counting(spec: TerrainSpec) -> dict:
         calls.append(spec.key())
         return real(spec)
 
-    monkeypatch.setattr(tocl, "run_one", counting)
+    monkeypatch.setattr(tocl_run, "run_one", counting)
     specs = terrain_specs(["er", "eru"], 1, ["random"], references=False, cache=str(cache))
     run_study(specs[:1], tmp_path, progress=False)
     assert calls == [specs[0].key()]
@@ -211,3 +212,35 @@ def test_cli_runs_the_references_and_a_learner(cache: Path, tmp_path: Path) -> N
     text = (out / "terrain_ocl.md").read_text()
     assert "| MIR | " in text and "| joint |" in text and "| gbdt |" in text
     assert len(list((out / "runs").glob("*.json"))) == 3
+
+
+def test_typed_records_give_back_the_stored_json(cache: Path) -> None:
+    for spec in (
+        TerrainSpec("eru", 0, "off", cache=str(cache)),
+        TerrainSpec("gbdt", 0, "none", cache=str(cache)),
+    ):
+        res = json.loads(json.dumps(run_one(spec)))  # as the store reads it back
+        run = TerrainRun.from_json({"version": 1, "key": spec.key(), **res})
+        assert run.online == (spec.method == "eru")
+        assert json.dumps(run.to_json()) == json.dumps(res)  # the same fields, order, values
+    with pytest.raises(InputError, match="no field 'tasks'"):
+        TerrainRun.from_json({"task_accuracy": [], "task_within1": [], "task_spearman": [],
+                              "final_accuracy": 0, "final_within1": 0, "final_spearman": 0})  # fmt: skip
+
+
+def test_a_failed_run_is_in_the_report(cache: Path, tmp_path: Path, monkeypatch) -> None:
+    real = tocl_run.run_one
+
+    def failing(spec: TerrainSpec) -> dict:
+        if spec.method == "eru":
+            raise RuntimeError("no luck")
+        return real(spec)
+
+    monkeypatch.setattr(tocl_run, "run_one", failing)
+    specs = terrain_specs(["er", "eru"], 1, ["random"], references=False, cache=str(cache))
+    with pytest.raises(SweepError):
+        run_study(specs, tmp_path, progress=False, report=lambda msg: None)
+    md = (tmp_path / "terrain_ocl.md").read_text()
+    assert f"- {specs[1].key()}: failed: RuntimeError: no luck" in md
+    doc = json.loads((tmp_path / "terrain_ocl.json").read_text())
+    assert list(doc["failed"]) == [specs[1].key()] and doc["finished_runs"] == 1
