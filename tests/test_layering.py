@@ -137,3 +137,22 @@ def test_the_check_sees_an_upward_import(tmp_path: Path) -> None:
     found = _arte_imports(py)
     assert found == {"core", "pipeline", "sim", "newpkg"}
     assert _upward(found, "mapping") == {"pipeline", "sim", "newpkg"}
+
+
+def test_the_studies_data_layer_imports_no_study() -> None:
+    """`experiments/data/` (sample sets, probe truth, records, statistics, costmap files) is
+    what the studies share: of `arte.experiments` it may import only itself and the
+    simulator drives that collect its data (`drive`), never a study."""
+    allowed = {"data", "drive"}
+    for py in (SRC / "experiments" / "data").rglob("*.py"):
+        tree = ast.parse(py.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            for parts in (n.split(".") for n in names):
+                if parts[:2] == ["arte", "experiments"] and len(parts) > 2:
+                    assert parts[2] in allowed, f"{py.relative_to(SRC)} imports {'.'.join(parts)}"

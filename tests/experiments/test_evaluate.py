@@ -13,8 +13,9 @@ import torch
 
 pytest.importorskip("mujoco")
 
+from arte.experiments.data.truth import STRATA, choose_places
 from arte.experiments.drive import drive, robot_geometry
-from arte.experiments.evaluate import STRATA, EvalConfig, choose_places, evaluate
+from arte.experiments.evaluate import EvalConfig, evaluate
 from arte.pipeline import Arte, ArteConfig
 from arte.pipeline.arte import train_offline
 from arte.sim import ENVIRONMENTS, Rock

@@ -33,7 +33,6 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -43,12 +42,15 @@ from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
 from arte.core.limits import check_seed, check_study_sizes, check_threads
 from arte.experiments.data.records import numbers, to_json
+from arte.experiments.data.truth import (
+    choose_places,
+    probe_truth,
+    read_places,
+    truth_levels,
+    world_grid_map,
+)
 from arte.pipeline.methods import METHODS
 from arte.pipeline.methods import method as method_of
-
-STRATA = ("north", "north gap", "centre", "south gap", "south")
-_BANDS = {"north": 10.0, "centre": 0.0, "south": -10.0}  # the bands' centre lines (y)
-_GAPS = {"north gap": (3.5, 6.5), "south gap": (-6.5, -3.5)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,103 +94,6 @@ class EvalConfig:
 
         for e in self.envs:
             get_env(e)
-
-
-def choose_places(
-    routes: dict[str, tuple[tuple[float, float], ...]], n: int, seed: int
-) -> tuple[np.ndarray, list[str]]:
-    """(n, 2) world places and their strata (see the module docstring), from the seed alone."""
-    rng = np.random.default_rng([seed, 8128])
-    per = n // len(STRATA)
-    pts: list[tuple[float, float]] = []
-    labels: list[str] = []
-    for stratum in STRATA:
-        for k in range(per):
-            x = float(rng.uniform(-12.0, 12.0))
-            if stratum in _GAPS:
-                y = float(rng.uniform(*_GAPS[stratum]))
-            else:
-                y0 = _BANDS[stratum]
-                on = k < per // 2
-                off = (
-                    float(rng.uniform(-0.6, 0.6))
-                    if on
-                    else float(rng.choice([-1, 1]) * rng.uniform(1.5, 3.0))
-                )
-                y = y0 + off
-            pts.append((x, y))
-            labels.append(stratum)
-    del routes  # the bands are the routes' straight parts (envs.py): x in [-13, 13]
-    return np.asarray(pts), labels
-
-
-def probe_truth(
-    world: Any,
-    places: np.ndarray,
-    config: Any,
-    progress: Callable[[int, int], None] | None = None,
-) -> np.ndarray:
-    """(N,) felt cost at (N, 2) world `places`, probed in a copy of `world` (the module
-    docstring's step 2): the robot crosses each place along the costmap's heading convention
-    (`config`, an `ArteConfig`: its first heading, mapped to the world) and C_r is measured over
-    the label's window with the label's own measure. A crossing with too few IMU samples in the
-    window (the robot bounced off a stone and crossed fast or sideways) is probed again over
-    1 m; still unmeasured: NaN (left out of every method's score alike). +inf: not crossable."""
-    from arte.sim.probe import ProbeConfig, felt_cost_map
-    from arte.supervision.cost import felt_cost
-
-    heading_world = world.odom_origin.yaw_rad + config.costmap.headings_rad[0]
-    measure = partial(felt_cost, config=config.supervision.felt)
-    truth = felt_cost_map(
-        world,
-        places=places,
-        yaw_rad=heading_world,
-        config=ProbeConfig(length_m=config.supervision.window_m),
-        measure=measure,
-        progress=progress,
-    ).astype(np.float64)
-    bad = np.flatnonzero(np.isnan(truth))
-    if bad.size:
-        truth[bad] = felt_cost_map(
-            world, places=places[bad], yaw_rad=heading_world,
-            config=ProbeConfig(length_m=1.0), measure=measure,
-        ).astype(np.float64)  # fmt: skip
-    return truth
-
-
-def truth_levels(truth: np.ndarray, bins: Any) -> np.ndarray:
-    """The probe's felt cost on the class scale of `bins` (class / (K - 1)); +inf (not
-    crossable) and NaN (unmeasured) kept."""
-    level = np.where(np.isnan(truth), np.nan, np.inf)
-    fin = np.isfinite(truth)
-    level[fin] = bins.classify(truth[fin]) / (bins.k - 1)
-    return level
-
-
-def world_grid_map(world: Any) -> Any:
-    """An empty `GridMap` in the odometry frame that covers the whole of `world` (with a 2 m
-    margin): the map of everything seen, for scoring a model over every place."""
-    from arte.mapping.config import GridMapConfig
-    from arte.mapping.gridmap import GridMap
-
-    center = world.odom_origin.inverse().transform_points(np.zeros((1, 3)))[0]
-    hx, hy = world.terrain.half_extent_m
-    return GridMap(
-        GridMapConfig(size_m=2 * max(hx, hy) + 4.0), center_xy=(float(center[0]), float(center[1]))
-    )
-
-
-def read_places(cm: Any, odom_places: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(cost, lethal) of costmap `cm` at (N, 2) odometry-frame places: cost NaN where the
-    costmap does not know the place or it lies outside, lethal False outside."""
-    rc = cm.spec.world_to_index(odom_places)
-    inside = cm.spec.contains(rc)
-    pred = np.full(len(odom_places), np.nan)
-    lethal = np.zeros(len(odom_places), bool)
-    r, c = rc[inside, 0], rc[inside, 1]
-    pred[inside] = np.where(cm.unknown[r, c], np.nan, cm.cost[r, c])
-    lethal[inside] = cm.lethal[r, c]
-    return pred, lethal
 
 
 @dataclass(slots=True)

@@ -26,8 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from arte.core.costmap import Costmap
-from arte.experiments.data.truth import OracleTruth
-from arte.experiments.evaluate import truth_levels
+from arte.experiments.data.truth import OracleTruth, truth_levels
 from arte.supervision.cost import CostBins
 
 if TYPE_CHECKING:

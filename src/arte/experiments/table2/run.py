@@ -22,9 +22,14 @@ from arte.experiments.data.costmaps import write_costmaps
 from arte.experiments.data.samples import SampleSet, cached_offline_model, collect_sets
 from arte.experiments.data.scoring import score
 from arte.experiments.data.stats import spearman
-from arte.experiments.data.truth import cached_oracle, cached_truth
+from arte.experiments.data.truth import (
+    cached_oracle,
+    cached_truth,
+    read_places,
+    truth_levels,
+    world_grid_map,
+)
 from arte.experiments.drive import robot_geometry
-from arte.experiments.evaluate import read_places, truth_levels, world_grid_map
 from arte.experiments.navigate import NavigateConfig, OnCycle, navigate
 from arte.experiments.oracle import OracleCost
 from arte.experiments.sweep import Result, ResultStore, Standing
