@@ -9,7 +9,6 @@ one trained online.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ import numpy as np
 
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
+from arte.experiments.data.records import dumps, number
 from arte.experiments.data.samples import SampleSet
 
 
@@ -93,21 +93,25 @@ def write_learnability(rows: list[dict[str, Any]], out_dir: str | Path, command:
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        # the reference's records hold None where a score is NaN (the records codec)
+        num = {
+            k: number(r[k])
+            for k in ("spearman", "r2", "spearman_train", "shift", "vs_reference")
+            if k in r
+        }
         extra = (
-            f"{r['shift']:.2f}"
-            if "shift" in r
-            else (f"{r['vs_reference']:.2f} x" if "vs_reference" in r else "")
+            f"{num['shift']:.2f}"
+            if "shift" in num
+            else (f"{num['vs_reference']:.2f} x" if "vs_reference" in num else "")
         )
-        r2 = f"{r['r2']:.2f}" if np.isfinite(r["r2"]) else ""
+        r2 = f"{num['r2']:.2f}" if np.isfinite(num["r2"]) else ""
         lines.append(
-            f"| {r['env']} | {r['condition']} | {r['spearman']:.2f} | {r2} | "
-            f"{r['spearman_train']:.2f} | {r['n_train']} | {r['n_test']} | {extra} |"
+            f"| {r['env']} | {r['condition']} | {num['spearman']:.2f} | {r2} | "
+            f"{num['spearman_train']:.2f} | {r['n_train']} | {r['n_test']} | {extra} |"
         )
     md = out / "learnability.md"
     atomic_write_text(md, "\n".join(lines) + "\n")
-    atomic_write_text(
-        out / "learnability.json", json.dumps({"command": command, "rows": rows}, indent=1)
-    )
+    atomic_write_text(out / "learnability.json", dumps({"command": command, "rows": rows}))
     return md
 
 
