@@ -39,16 +39,16 @@ def _saved_map(path, yaw: float) -> None:
     import numpy as np
 
     from arte.bench.planner import synthetic_costmap
-    from arte.core.costmap import costmap_arrays
+    from arte.core.costmap import write_costmaps
 
     cm = synthetic_costmap(seed=2, cells=200, resolution_m=0.1)  # 20 m, centred on 0
     o2w = np.array([5.0, -3.0, yaw])
     c, s = math.cos(yaw), math.sin(yaw)
     ends_odom = np.array([[-8.5, -8.5], [8.5, 8.5]])
     ends_world = ends_odom @ np.array([[c, s], [-s, c]]) + o2w[:2]
-    np.savez_compressed(
+    write_costmaps(
         path,
-        **costmap_arrays("planner", cm),
+        {"planner": cm},
         odom_to_world=o2w,
         start_xy=ends_world[0],
         goal_xy=ends_world[1],

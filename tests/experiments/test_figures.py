@@ -140,8 +140,8 @@ def test_panels_without_a_transform_say_odom_and_mixed_frames_are_refused(tmp_pa
 def test_fig5_from_stored_maps_shows_both_costmaps_of_off_and_arte_in_the_world_frame(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ):
+    from arte.core.costmap import write_costmaps
     from arte.experiments import figures
-    from arte.experiments.data.costmaps import write_costmaps
     from arte.experiments.table2 import study_specs, write_table2
     from tests.experiments.test_table2 import PLACES, _record
 

@@ -158,7 +158,7 @@ def table2_maps_first_solve(
     `maps_dir/*.npz` of a Table II store, from its start to its goal, against the grid
     optimum on the same field. Maps where the grid finds no path (the end-of-run map may wall
     the start in) or the start or goal is invalid are left out."""
-    from arte.core.costmap import load_costmap, to_odom
+    from arte.core.costmap import read_costmap, to_odom
     from arte.core.errors import InputError
 
     _warm_up()
@@ -167,7 +167,7 @@ def table2_maps_first_solve(
         with np.load(f) as z:
             if "planner_cost" not in z:
                 continue
-            cm = load_costmap(z, "planner")
+            cm = read_costmap(z, "planner")
             ends = to_odom(np.stack([z["start_xy"], z["goal_xy"]]), z["odom_to_world"])
         s = (float(ends[0, 0]), float(ends[0, 1]))
         g = (float(ends[1, 0]), float(ends[1, 1]))

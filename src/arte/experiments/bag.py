@@ -7,7 +7,7 @@ Writes into the output folder:
 - `dataset.npz`: every self-supervised sample (patch (P, 3, N, N) float32, C_r, stamp, x, y,
   yaw, speed, known fraction);
 - `costmaps/costmap_<stamp>.npz` and `.png` every `snapshot_every_s` of bag time and at the
-  end (the costmap file format of `arte.experiments.data.costmaps`: cost, uncertainty,
+  end (the costmap file format of `arte.core.costmap`: cost, uncertainty,
   lethal, unknown, grid; and the stamp);
 - `state.pt`: the learned state (`Arte.save`, map included), to resume or to run the node from;
 - `summary.json`: `status` ("running" while it runs, then "complete" or "partial"), `reason`
@@ -42,11 +42,10 @@ from typing import Any
 
 import numpy as np
 
-from arte.core.costmap import Costmap
+from arte.core.costmap import Costmap, write_costmaps
 from arte.core.errors import ArteError, InputError
 from arte.core.io import atomic_write_bytes
 from arte.core.types import Pose
-from arte.experiments.data.costmaps import write_costmaps
 from arte.io.bags import BagError, ReadReport, bag_info, iter_messages
 from arte.io.feed import MessageFeeder, Topics
 from arte.io.rerun_log import RerunLog

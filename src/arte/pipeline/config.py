@@ -27,7 +27,6 @@ from arte.pipeline.methods import LEARNING_METHODS, METHODS
 from arte.supervision.generator import SupervisionConfig
 
 
-
 @dataclass(frozen=True, slots=True)
 class ArteConfig:
     """Everything the ARTE loop needs.

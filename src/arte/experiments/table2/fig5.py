@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arte.experiments.data.costmaps import has_costmap, read_costmap
+from arte.core.costmap import has_costmap, read_costmap
 from arte.experiments.figures import MapPanel, costmap_panels
 from arte.experiments.table2.records import StoredRun
 from arte.experiments.table2.spec import NEW, Table2Spec, label

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from arte.core.costmap import write_costmaps
 from arte.core.errors import InputError
 from arte.costmap.build import mean_costmap, model_costmap
 from arte.experiments import sweep
-from arte.experiments.data.costmaps import write_costmaps
 from arte.experiments.data.samples import SampleSet, cached_offline_model, collect_sets
 from arte.experiments.data.scoring import score
 from arte.experiments.data.stats import spearman

@@ -8,10 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arte.core.costmap import Costmap
+from arte.core.costmap import Costmap, has_costmap, read_costmap, write_costmaps
 from arte.core.errors import InputError
 from arte.core.types import GridSpec
-from arte.experiments.data.costmaps import has_costmap, read_costmap, write_costmaps
 
 
 def _costmap(origin: tuple[float, float] = (-1.0, 2.0)) -> Costmap:
