@@ -1,8 +1,10 @@
-"""Atomic file writes (a temporary file in the same folder, fsync, then rename) and the one
-reader of torch files (archive integrity checked, `weights_only`, one-line errors)."""
+"""Atomic file writes (a temporary file in the same folder, fsync, then rename), the one
+reader of torch files (archive integrity checked, `weights_only`, one-line errors), and the one
+envelope of ARTE's torch files (`write_envelope` / `read_envelope`)."""
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import pickle
@@ -12,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from arte.core.errors import CheckpointError
+from arte.core.errors import CheckpointError, InputError
 
 
 def _pid_alive(pid: int) -> bool:
@@ -107,6 +109,47 @@ def read_torch_file(path: str | os.PathLike[str], what: str) -> Any:
         raise CheckpointError(f"{p}: not a readable {what} ({first})") from exc
     except Exception as exc:
         raise CheckpointError(f"{p}: not a readable {what} ({type(exc).__name__})") from exc
+
+
+ENVELOPE_VERSION = 1
+"""The `format_version` every ARTE torch file is written with (and the only one read)."""
+
+
+def write_envelope(
+    path: str | os.PathLike[str],
+    fmt: str,
+    payload: dict[str, Any],
+    version: int = ENVELOPE_VERSION,
+) -> Path:
+    """Write `{"format": fmt, "format_version": version, **payload}` with `torch.save` to
+    `path` atomically: the one envelope of the learner checkpoints, the ARTE states and the Off
+    models, which tells one kind of file from another and a file from a later version."""
+    import torch  # core needs torch only here
+
+    if "format" in payload or "format_version" in payload:
+        raise InputError("an envelope's payload may not hold 'format' or 'format_version'")
+    buf = io.BytesIO()
+    torch.save({"format": fmt, "format_version": version, **payload}, buf)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def read_envelope(
+    path: str | os.PathLike[str], fmt: str, what: str, version: int = ENVELOPE_VERSION
+) -> dict[str, Any]:
+    """The payload of `write_envelope`'s file (without "format" and "format_version").
+
+    CheckpointError naming the file if it cannot be read (`read_torch_file`), is not a
+    `what` (no format `fmt`), or is of another format version; the payload itself is the
+    caller's to check."""
+    p = Path(path)
+    obj = read_torch_file(p, what)
+    if not isinstance(obj, dict) or obj.get("format") != fmt:
+        raise CheckpointError(f"{p}: not an {what} (no format {fmt!r})")
+    if obj.get("format_version") != version:
+        raise CheckpointError(
+            f"{p}: {what} format version {obj.get('format_version')!r}, this ARTE reads {version}"
+        )
+    return {k: v for k, v in obj.items() if k not in ("format", "format_version")}
 
 
 def json_safe(value: Any) -> Any:
