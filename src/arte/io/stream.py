@@ -36,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from arte.core.errors import ConfigError
+from arte.core.poses import PoseBuffer
 from arte.core.types import FIXED_FRAMES, ImuBatch, PointCloud, Pose
 
 MAX_PENDING_SCANS = 1000
@@ -132,7 +133,7 @@ class FrameTree:
     def __init__(self, keep: int = 64) -> None:
         self.keep = keep
         self._static: dict[str, tuple[str, Pose]] = {}  # child -> (parent, parent_T_child)
-        self._dynamic: dict[str, tuple[str, list[float], list[Pose]]] = {}
+        self._dynamic: dict[str, tuple[str, PoseBuffer]] = {}
 
     def add(self, parent: str, child: str, pose: Pose, static: bool) -> None:
         """Record parent_T_child (a tf message's transform)."""
@@ -145,14 +146,9 @@ class FrameTree:
             return  # a static edge wins: tf gives a child one parent
         entry = self._dynamic.get(child)
         if entry is None or entry[0] != parent:
-            entry = (parent, [], [])
+            entry = (parent, PoseBuffer(keep=self.keep))
             self._dynamic[child] = entry
-        _, stamps, poses = entry
-        i = bisect.bisect_right(stamps, pose.stamp_s)
-        stamps.insert(i, pose.stamp_s)
-        poses.insert(i, pose)
-        if len(stamps) > self.keep:
-            del stamps[0], poses[0]
+        entry[1].add(pose)
 
     def clear_dynamic(self) -> None:
         """Forget the dynamic edges (after a clock jump their stamps mean nothing)."""
@@ -164,9 +160,10 @@ class FrameTree:
         entry = self._dynamic.get(child)
         if entry is None:
             return None
-        parent, stamps, poses = entry
-        i = bisect.bisect_right(stamps, stamp_s)
-        return parent, poses[max(i - 1, 0)]
+        parent, poses = entry
+        pose = poses.latest_at(stamp_s)
+        assert pose is not None  # an edge holds at least the pose that made it
+        return parent, pose
 
     def _chain(self, frame: str, stamp_s: float) -> list[tuple[str, Pose]]:
         """[(frame, identity), (parent, parent_T_frame), ...] up to the root (root_T_frame
@@ -228,8 +225,7 @@ class CycleAssembler:
         self._reset()
 
     def _reset(self) -> None:
-        self._pose_t: list[float] = []
-        self._poses: list[Pose] = []
+        self._poses = PoseBuffer()
         self._imu_t: list[float] = []
         self._imu_rows: list[tuple[np.ndarray, np.ndarray]] = []
         self._scan_t: list[float] = []
@@ -267,9 +263,7 @@ class CycleAssembler:
         t = pose.stamp_s
         self._check_clock("pose", t)
         self._note("pose", t)
-        i = bisect.bisect_right(self._pose_t, t)
-        self._pose_t.insert(i, t)
-        self._poses.insert(i, pose)
+        self._poses.add(pose)
         self._advance()
 
     def push_imu(self, batch: ImuBatch) -> None:
@@ -316,11 +310,11 @@ class CycleAssembler:
         out = []
         while self._scans:
             t = self._scan_t[0]
-            j = bisect.bisect_left(self._pose_t, t)
-            end = self._pose_t[j] if j < len(self._pose_t) else t
-            out.append(self._emit(end, with_scan=True))
+            end = self._poses.first_stamp_from(t)
+            out.append(self._emit(t if end is None else end, with_scan=True))
         if self._poses or self._imu_t:
-            end = max(self._pose_t[-1:] + self._imu_t[-1:])
+            last = self._poses.last
+            end = max(([last.stamp_s] if last is not None else []) + self._imu_t[-1:])
             out.append(self._emit(end, with_scan=False))
         return out
 
@@ -329,8 +323,7 @@ class CycleAssembler:
         newest = max(self.latest.values()) if self.latest else -math.inf
         while self._scans:
             t = self._scan_t[0]
-            j = bisect.bisect_left(self._pose_t, t)
-            end = self._pose_t[j] if j < len(self._pose_t) else None
+            end = self._poses.first_stamp_from(t)
             # an IMU never seen yet counts from the first stamp of any stream
             imu_t = self.latest.get("imu", self._first_s)
             if end is not None:
@@ -350,7 +343,8 @@ class CycleAssembler:
             reached = min(self.latest[k] for k in ("pose", "imu") if k in self.latest)
             start = self.cutoff_s
             if start is None:
-                start = min(self._pose_t[:1] + self._imu_t[:1])
+                first = self._poses.first
+                start = min(([first.stamp_s] if first is not None else []) + self._imu_t[:1])
             if reached - start >= cfg.idle_cycle_s:
                 self.counts["idle_cycle"] += 1
                 self._ready.append(self._emit(start + cfg.idle_cycle_s, with_scan=False))
@@ -358,9 +352,8 @@ class CycleAssembler:
 
     def _bound(self, newest: float) -> None:
         horizon = newest - self.config.max_pending_s
-        k = bisect.bisect_left(self._pose_t, horizon)
+        k = self._poses.drop_before(horizon)
         if k:
-            del self._pose_t[:k], self._poses[:k]
             self.counts["overflow_pose"] += k
         k = bisect.bisect_left(self._imu_t, horizon)
         if k:
@@ -368,9 +361,7 @@ class CycleAssembler:
             self.counts["overflow_imu"] += k
 
     def _emit(self, end: float, with_scan: bool) -> Cycle:
-        k = bisect.bisect_right(self._pose_t, end)
-        poses = self._poses[:k]
-        del self._pose_t[:k], self._poses[:k]
+        poses = self._poses.pop_through(end)
         k = bisect.bisect_right(self._imu_t, end)
         imu = None
         if k:
