@@ -57,6 +57,7 @@ from arte.core.limits import (
     check_threads,
 )
 from arte.core.robot import RobotGeometry
+from arte.core.threads import set_threads
 from arte.planning.field import CostField
 
 
@@ -272,8 +273,7 @@ class MPPITracker:
                 f"limit ({v_max})"
             )
         self.limits = ((float(config.min_speed_mps), float(v_max)), (-float(w_max), float(w_max)))
-        if config.threads is not None and torch.get_num_threads() != config.threads:
-            torch.set_num_threads(config.threads)
+        set_threads(torch_threads=config.threads)  # the one thread policy; None: leave it
         self._seed = int(seed)
         self._gen = torch.Generator().manual_seed(self._seed)
         k, t = config.samples, config.horizon
