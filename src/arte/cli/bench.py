@@ -138,7 +138,9 @@ def ocl(
     workers: int = typer.Option(1, min=1, help="Ray CPUs (local cluster); 1: in-process."),
     ray_address: str | None = typer.Option(None, help="Join this Ray cluster instead."),
     device: str = typer.Option("cpu", help="torch device of each run (cpu or cuda)."),
-    lr: float = typer.Option(0.03, help="SGD learning rate (tuned: docs/learning.md)."),
+    lr: float | None = typer.Option(
+        None, help="SGD learning rate [default: IMAGE_BENCHMARK_LR, 0.03, tuned: docs/learning.md]."
+    ),
     eru_lambda: float = typer.Option(1e-4, help="ERU λ (tuned: docs/learning.md)."),
     eru_tau: float = typer.Option(2.0, help="ERU τ (tuned: docs/learning.md)."),
     max_tasks: int | None = typer.Option(None, min=1, max=10, help="Only the first tasks."),
@@ -154,6 +156,7 @@ def ocl(
 
     The study is `arte.experiments.ocl` on the sweep engine (`arte.experiments.sweep`)."""
     from arte.experiments.ocl.runner import run_sweep, sweep_specs
+    from arte.learning.config import IMAGE_BENCHMARK_LR
 
     writable_dir(out)
 
@@ -163,7 +166,7 @@ def ocl(
         [int(m) for m in _csv(memory)],
         _csv(methods),
         seeds,
-        lr=lr,
+        lr=IMAGE_BENCHMARK_LR if lr is None else lr,
         eru_lambda=eru_lambda,
         eru_tau=eru_tau,
         max_tasks=max_tasks,

@@ -1,10 +1,12 @@
-"""Configuration of the learners: frozen dataclasses with documented defaults.
+"""Configuration of the learners: frozen dataclasses with documented defaults, and the named
+online learning rates.
 
 Defaults follow Mai et al. (2022), "Online Continual Learning in Image Classification: An
-Empirical Survey": plain SGD, learning rate 0.1, incoming batch 10, memory batch 10, MIR scoring
-a random subsample of 50 memory examples. λ = 1e-4 and τ = 2 of ERU were chosen on the first
-two tasks of MNIST-5k (docs/learning.md); the paper gives no values. The image benchmark runs
-with the learning rate tuned there, 0.03.
+Empirical Survey": plain SGD, learning rate `SURVEY_LR`, incoming batch 10, memory batch 10, MIR
+scoring a random subsample of 50 memory examples. λ = 1e-4 and τ = 2 of ERU were chosen on the
+first two tasks of MNIST-5k (docs/learning.md); the paper gives no values. The image benchmark
+runs with the rate tuned there (`IMAGE_BENCHMARK_LR`), the ARTE loop with its own held-out
+choice (`ONLINE_LR`).
 """
 
 from __future__ import annotations
@@ -14,6 +16,21 @@ from dataclasses import dataclass
 
 from arte.core.errors import ConfigError
 from arte.core.limits import check_int, check_number
+
+SURVEY_LR = 0.1
+"""Mai et al.'s SGD learning rate, tuned there for image models learned from scratch: the
+default of `OCLConfig` (a learner built without a rate) and of the terrain study, which keeps
+the rate its runs were made with."""
+
+ONLINE_LR = 0.03
+"""The ARTE loop's online SGD rate (`ArteConfig.ocl`), chosen held out by seed for learners
+that start from the Off model: at `SURVEY_LR` their predictions flattened within 50 steps
+(`scripts/online_lr.py`; docs/table2.md has the measurements)."""
+
+IMAGE_BENCHMARK_LR = 0.03
+"""The SGD rate of the image benchmark (`arte bench ocl`, Table III), tuned for ER, MIR and ERU
+on the first two tasks of MNIST-5k (docs/learning.md). A choice of its own: that it equals
+`ONLINE_LR` is a coincidence, and either may change without the other."""
 
 MAX_MEMORY_CAPACITY = 10_000_000
 """Most examples a replay memory may hold (its bytes are checked where the example shape is
@@ -26,7 +43,8 @@ class OCLConfig:
 
     Attributes:
         lr: SGD learning rate (no momentum, no weight decay), also the step size of MIR's
-            virtual update. Mai et al. use 0.1.
+            virtual update. Default `SURVEY_LR` (Mai et al.'s); the loop runs `ONLINE_LR`, the
+            image benchmark `IMAGE_BENCHMARK_LR`.
         memory_capacity: reservoir memory size in examples (unused by FineTune).
         memory_batch: examples retrieved from memory per step (Mai et al.: 10); MIR's top k.
         mir_subsample: random memory examples MIR scores per step (Mai et al.: 50).
@@ -53,7 +71,7 @@ class OCLConfig:
     in [0, 10**6]; eru_tau in (0, 10**6]; iterations in [1, 1000]; label_sigma in [0, 1000].
     """
 
-    lr: float = 0.1
+    lr: float = SURVEY_LR
     memory_capacity: int = 1000
     memory_batch: int = 10
     mir_subsample: int = 50
