@@ -162,7 +162,10 @@ def test_the_free_heap_is_released_every_trim_period(monkeypatch) -> None:  # ty
         arte.process(pose=Pose((0.01 * i, 0.0, 0.0), stamp_s=0.1 * i))
     assert arte.cycles == 10 and arte.heap_trims == len(calls) == 2
     monkeypatch.undo()
-    assert mod.release_free_heap() is (mod._MALLOC_TRIM is not None)  # glibc: trims; else no-op
+    import arte.core.heap as heap
+
+    assert mod.release_free_heap is heap.release_free_heap
+    assert heap.release_free_heap() is (heap._MALLOC_TRIM is not None)  # glibc: trims; else no-op
 
 
 def test_threads_are_set_only_when_asked(offline) -> None:  # type: ignore[no-untyped-def]

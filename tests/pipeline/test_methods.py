@@ -18,6 +18,7 @@ def test_the_registry_is_the_papers_table_one() -> None:
         m = REGISTRY[name]
         assert m.needs_offline and m.learns and m.learner == name
     assert method("eru").label == "ARTE"
+    assert [m for m in METHODS if method(m).replays] == ["er", "mir", "eru"]
 
 
 @pytest.mark.parametrize("bad", ["oracle", "", "ERU", None])

@@ -1,18 +1,23 @@
-"""The ARTE loop (Algorithm 1) and its modes: mean, off, ft, er, mir, eru."""
+"""The ARTE loop (Algorithm 1) and its modes: mean, off, ft, er, mir, eru.
 
-from arte.pipeline.arte import (
-    STAGES,
-    Arte,
-    CycleResult,
+Homes: the loop in `pipeline.arte`, the Off model in `pipeline.offline`, the state file and its
+validation in `pipeline.state`, the methods in `pipeline.methods`, the config in
+`pipeline.config`.
+"""
+
+from arte.pipeline.arte import STAGES, Arte, CycleResult, configure_threads
+from arte.pipeline.config import ArteConfig
+from arte.pipeline.methods import LEARNING_METHODS, METHODS, Method, method
+from arte.pipeline.offline import (
     OfflineModel,
-    configure_threads,
+    check_bins,
+    check_model_state,
     load_offline,
     make_model,
     samples_to_tensors,
     save_offline,
     train_offline,
 )
-from arte.pipeline.config import LEARNING_METHODS, METHODS, ArteConfig
 
 __all__ = [
     "LEARNING_METHODS",
@@ -21,10 +26,14 @@ __all__ = [
     "Arte",
     "ArteConfig",
     "CycleResult",
+    "Method",
     "OfflineModel",
+    "check_bins",
+    "check_model_state",
     "configure_threads",
     "load_offline",
     "make_model",
+    "method",
     "samples_to_tensors",
     "save_offline",
     "train_offline",

@@ -9,40 +9,57 @@ from any source (the simulator, a bag, a ROS node) and runs one cycle:
 4. if enough arrived, one learning step: retrieve from memory (MIR for mir/eru), step (ERU loss
    for eru), update the reservoir;
 5. the costmap is refreshed from the current C_n and model.
+
+The Off model lives in `pipeline.offline`, the state's format and validation in
+`pipeline.state`, the methods in `pipeline.methods`.
 """
 
 from __future__ import annotations
 
-import bisect
-import contextlib
-import ctypes
-import ctypes.util
 import logging
 import math
 import os
 import time
 from collections import Counter, deque
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import numba
 import numpy as np
 import torch
 
 from arte.core.costmap import Costmap
 from arte.core.errors import CheckpointError, ConfigError, InputError
+from arte.core.heap import release_free_heap
+from arte.core.poses import PoseBuffer
 from arte.core.stats import RunningStats
-from arte.core.types import FIXED_FRAMES, MAX_COORD_M, ImuBatch, PointCloud, Pose, interpolate_pose
+from arte.core.threads import set_threads
+from arte.core.types import FIXED_FRAMES, MAX_COORD_M, ImuBatch, PointCloud, Pose
 from arte.costmap.build import mean_costmap, model_costmap
-from arte.learning.learners import Offline, OnlineLearner, make_learner
+from arte.learning.learners import OnlineLearner, make_learner
 from arte.learning.records import StepStats
 from arte.learning.wheelnet import WheelPatchNet
 from arte.mapping.gridmap import GridMap
-from arte.pipeline.config import LEARNING_METHODS, ArteConfig
-from arte.pipeline.state import read_offline, read_state, write_offline, write_state
+from arte.pipeline.config import ArteConfig
+from arte.pipeline.methods import method
+from arte.pipeline.offline import (
+    OfflineModel,
+    check_bins,
+    check_model_state,
+    load_offline,
+    make_model,
+    samples_to_tensors,
+    save_offline,
+    train_offline,
+)
+from arte.pipeline.state import (
+    check_state,
+    map_to_tensors,
+    pending_to_tensors,
+    read_state,
+    write_state,
+)
 from arte.supervision.cost import CostBins
 from arte.supervision.generator import Sample, SampleGenerator
 from arte.supervision.patches import MapSnapshot
@@ -68,69 +85,6 @@ class CycleResult(NamedTuple):
     timings_ms: dict[str, float]
 
 
-@dataclass(frozen=True, slots=True)
-class OfflineModel:
-    """The Off model: bins fitted on the offline costs and the trained weights.
-
-    Attributes:
-        bins: C_r classes.
-        model_state: WheelPatchNet state dict.
-        losses: mean training loss per epoch.
-        samples: how many offline samples trained it.
-    """
-
-    bins: CostBins
-    model_state: dict[str, torch.Tensor]
-    losses: tuple[float, ...]
-    samples: int
-
-
-@contextlib.contextmanager
-def _seeded(seed: int) -> Iterator[None]:
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(seed)
-        yield
-
-
-def make_model(config: ArteConfig) -> WheelPatchNet:
-    """A freshly initialised Π_θ for `config` (same seed, same weights)."""
-    with _seeded(config.seed):
-        return WheelPatchNet(
-            config.num_classes, 3, config.patch_cells, config.model_width, config.model_wheel,
-            config.model_width,
-        )  # fmt: skip
-
-
-def samples_to_tensors(
-    samples: Sequence[Sample], bins: CostBins
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, 3, N, N) float32 patches and (B,) int64 classes of `samples`."""
-    if not samples:
-        raise InputError("no samples")
-    x = torch.from_numpy(np.stack([s.patch for s in samples]).astype(np.float32))
-    y = torch.from_numpy(bins.classify([s.cost for s in samples]))
-    return x, y
-
-
-def train_offline(
-    samples: Sequence[Sample],
-    config: ArteConfig | None = None,
-    progress: Callable[[int, int], None] | None = None,
-) -> OfflineModel:
-    """Fit the C_r bins on the offline costs and train the Off model (epochs of SGD)."""
-    cfg = config or ArteConfig()
-    if len(samples) < cfg.num_classes:
-        raise InputError(f"need at least {cfg.num_classes} offline samples, got {len(samples)}")
-    bins = CostBins.fit([s.cost for s in samples], cfg.num_classes)
-    x, y = samples_to_tensors(samples, bins)
-    model = make_model(cfg)
-    n = cfg.patch_cells
-    learner = Offline(model, (3, n, n), cfg.num_classes, cfg.offline, seed=cfg.seed)
-    losses = learner.fit(x, y, progress=progress)
-    state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-    return OfflineModel(bins, state, tuple(losses), len(samples))
-
-
 def configure_threads(config: ArteConfig) -> None:
     """Set torch's intra-op threads (`torch_threads`, process-wide) and numba's threads
     (`map_threads`; numba's setting is per calling thread) for the loop. An explicit call (the
@@ -139,101 +93,7 @@ def configure_threads(config: ArteConfig) -> None:
     Call it on the thread that runs `Arte.process`: in another thread numba uses every core,
     and its parallel reductions round differently. The costmap's dense pass switches to
     `costmap_threads` and back by itself."""
-    torch.set_num_threads(config.torch_threads)
-    numba.set_num_threads(min(config.map_threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
-
-
-def check_bins(bins: CostBins, config: ArteConfig) -> None:
-    """ConfigError unless `bins` has `config.num_classes` classes."""
-    if bins.k != config.num_classes:
-        raise ConfigError(
-            f"C_r bins have {bins.k} classes ({len(bins.edges)} edges); this ARTE has "
-            f"num_classes={config.num_classes}"
-        )
-
-
-def check_model_state(state: object, config: ArteConfig) -> None:
-    """ConfigError unless `state` has exactly the tensors (names, shapes, dtypes) of
-    `make_model(config)`, all finite."""
-    if not isinstance(state, Mapping):
-        raise ConfigError(f"model state must be a mapping, got {type(state).__name__}")
-    own = make_model(config).state_dict()
-    if set(state) != set(own):
-        raise ConfigError(
-            f"model state has tensors {sorted(set(state) ^ set(own))} that this model "
-            f"(model_width={config.model_width}) does not, or lacks them"
-        )
-    for k, v in own.items():
-        w = state[k]
-        if not isinstance(w, torch.Tensor) or w.shape != v.shape or w.dtype != v.dtype:
-            got = tuple(w.shape) if isinstance(w, torch.Tensor) else type(w).__name__
-            raise ConfigError(
-                f"model tensor {k!r} is {got}, this model (model_width={config.model_width}, "
-                f"num_classes={config.num_classes}) has {tuple(v.shape)}"
-            )
-        if w.is_floating_point() and not bool(torch.isfinite(w).all()):
-            raise ConfigError(f"model tensor {k!r} holds NaN or inf")
-
-
-def save_offline(model: OfflineModel, path: str | os.PathLike[str]) -> Path:
-    """Write an Off model (bins, weights, training losses) to `path` atomically."""
-    return write_offline(
-        path,
-        {
-            "bins": list(model.bins.edges),
-            "model": model.model_state,
-            "losses": list(model.losses),
-            "samples": model.samples,
-        },
-    )
-
-
-def load_offline(path: str | os.PathLike[str]) -> OfflineModel:
-    """Read `save_offline`'s file; CheckpointError naming the file if it is not one. (Its fit
-    to a config is checked when an `Arte` takes it.)"""
-    obj = read_offline(path)
-    try:
-        model = obj["model"]
-        if not isinstance(model, Mapping) or not all(
-            isinstance(v, torch.Tensor) for v in model.values()
-        ):
-            raise CheckpointError("its model is not a mapping of tensors")
-        return OfflineModel(
-            CostBins(tuple(float(e) for e in obj["bins"])),
-            dict(model),
-            tuple(float(v) for v in obj["losses"]),
-            int(obj["samples"]),
-        )
-    except Exception as exc:
-        raise CheckpointError(f"{path}: malformed Off model ({exc})") from exc
-
-
-def _find_malloc_trim() -> Callable[[int], int] | None:
-    try:
-        fn = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
-    except (OSError, AttributeError):  # not glibc
-        return None
-    fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
-    return fn
-
-
-_MALLOC_TRIM = _find_malloc_trim()
-
-
-def release_free_heap() -> bool:
-    """Give the C heap's free pages back to the system (glibc's `malloc_trim(0)`: every arena,
-    not only the top); False where there is no glibc (nothing done).
-
-    Without it the main arena grows by a megabyte now and then while the heap in use stays
-    flat: fragmentation, not a leak (a 90-minute soak: RSS +4.6 MiB per simulated hour after
-    20 minutes, the `[heap]` mapping +2.2 MiB in 19 minutes, C heap in use flat). A likely
-    cause: the loop's transient map arrays (up to about 2 MiB each, every cycle) come from the
-    heap once glibc's dynamic mmap threshold has risen above them.
-    """
-    if _MALLOC_TRIM is None:
-        return False
-    _MALLOC_TRIM(0)
-    return True
+    set_threads(torch_threads=config.torch_threads, numba_threads=config.map_threads)
 
 
 def _placeable(p: Pose) -> bool:
@@ -244,15 +104,6 @@ def _placeable(p: Pose) -> bool:
     return math.isfinite(p.stamp_s) and all(
         math.isfinite(v) and abs(v) <= MAX_COORD_M for v in (x, y, z)
     )
-
-
-def _map_to_tensors(gmap: GridMap) -> dict[str, Any]:
-    return {
-        k: torch.from_numpy(v)
-        if isinstance(v, np.ndarray)
-        else (list(v) if isinstance(v, tuple) else v)
-        for k, v in gmap.state_dict().items()
-    }
 
 
 class Arte:
@@ -285,7 +136,8 @@ class Arte:
     ) -> None:
         self.config = config or ArteConfig()
         cfg = self.config
-        if cfg.method != "mean" and offline is None:
+        kind = method(cfg.method)
+        if kind.needs_offline and offline is None:
             raise ConfigError(f"method {cfg.method!r} needs the Off model (train_offline)")
         # One robot (ArteConfig.robot): the costmap scores the generator's training footprint.
         self.robot = cfg.robot
@@ -298,14 +150,14 @@ class Arte:
         self.map: GridMap | None = None
         self.model: WheelPatchNet | None = None
         self.learner: OnlineLearner | None = None
-        if cfg.method != "mean":
+        if kind.needs_offline:
             assert offline is not None
             self.model = make_model(cfg)
             self.model.load_state_dict(offline.model_state)
-            if cfg.method in LEARNING_METHODS:
+            if kind.learner is not None:
                 n = cfg.patch_cells
                 self.learner = make_learner(
-                    cfg.method, self.model, (3, n, n), cfg.num_classes, cfg.ocl, seed=cfg.seed
+                    kind.learner, self.model, (3, n, n), cfg.num_classes, cfg.ocl, seed=cfg.seed
                 )
             else:
                 self.model.eval()
@@ -335,7 +187,7 @@ class Arte:
         self.last_scan_map: PointCloud | None = None
         self.last_scan_origin: tuple[float, float, float] | None = None
         """The LiDAR's position (odom frame) at the last placed scan: its rays' origin."""
-        self._recent_poses: deque[Pose] = deque(maxlen=self.POSES_KEPT)
+        self._recent_poses = PoseBuffer(keep=self.POSES_KEPT)
         self.time_resets: Counter[str] = Counter()
         """Clock steps ("clock") and pose jumps ("pose") that reset the pairing."""
         self.dropped: Counter[str] = Counter()
@@ -384,7 +236,7 @@ class Arte:
             if kind is not None:
                 self._reset_time(kind, p)
             self.generator.add_pose(p)
-            self._add_recent_pose(p)
+            self._recent_poses.add(p)
             if self._pose is None or p.stamp_s >= self._pose.stamp_s:
                 self._pose = p
         if imu is not None and len(imu):
@@ -505,33 +357,10 @@ class Arte:
         if executor is not None:
             executor.shutdown(wait=False)
 
-    def _add_recent_pose(self, p: Pose) -> None:
-        """Keep the last poses, sorted by stamp, to place scans by interpolation (TF's job)."""
-        buf = self._recent_poses
-        if not buf or p.stamp_s > buf[-1].stamp_s:
-            buf.append(p)
-            return
-        items = sorted([*buf, p], key=lambda q: q.stamp_s)
-        buf.clear()
-        buf.extend(items[-buf.maxlen :] if buf.maxlen else items)
-
     def pose_at(self, stamp_s: float) -> Pose | None:
         """The odometry pose at `stamp_s`, interpolated between the kept poses (the nearest
-        end pose outside them, if within `max_extrapolation_s`); None if there is none."""
-        buf = self._recent_poses
-        if not buf:
-            return None
-        limit = self.config.max_scan_pose_gap_s
-        if stamp_s <= buf[0].stamp_s:
-            return buf[0] if buf[0].stamp_s - stamp_s <= limit else None
-        if stamp_s >= buf[-1].stamp_s:
-            return buf[-1] if stamp_s - buf[-1].stamp_s <= limit else None
-        stamps = [q.stamp_s for q in buf]
-        i = bisect.bisect_right(stamps, stamp_s)
-        a, b = buf[i - 1], buf[i]
-        if b.stamp_s - a.stamp_s > 2 * limit:
-            return None
-        return interpolate_pose(a, b, stamp_s)
+        end pose outside them, if within `max_scan_pose_gap_s`); None if there is none."""
+        return self._recent_poses.at(stamp_s, self.config.max_scan_pose_gap_s)
 
     def scan_to_map(self, scan: PointCloud, extrinsic: Pose | None = None) -> PointCloud | None:
         """Points of a scan in the map's (odometry) frame, returns from the robot's own body
@@ -625,7 +454,6 @@ class Arte:
         """The whole state as tensors and plain values: method, C_r bins, learner (model,
         optimizer, memory, counters, RNG states) or model, the loop's counters, the samples
         not yet learned from, and the map's moments if `include_map`."""
-        pending = self._queue
         return {
             "method": self.config.method,
             "num_classes": self.config.num_classes,
@@ -641,92 +469,26 @@ class Arte:
                 "scans": self.scans,
                 "step_count": self.step_count,
             },
-            "pending": {
-                "patch": torch.from_numpy(np.stack([s.patch for s in pending]))
-                if pending
-                else torch.zeros(0),
-                "meta": torch.tensor(
-                    [
-                        [s.cost, s.stamp_s, s.x, s.y, s.yaw_rad, s.speed_mps, s.known_fraction]
-                        for s in pending
-                    ],
-                    dtype=torch.float64,
-                ).reshape(-1, 7),
-            },
-            "map": _map_to_tensors(self.map) if include_map and self.map is not None else None,
+            "pending": pending_to_tensors(self._queue),
+            "map": map_to_tensors(self.map) if include_map and self.map is not None else None,
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore `state_dict()`'s output. Everything is validated first (keys, shapes,
         dtypes, finite values, bins against the classes, memory labels in range, the config);
         on any mismatch CheckpointError is raised and nothing has changed."""
-        if not isinstance(state, Mapping):
-            raise CheckpointError(f"state must be a mapping, got {type(state).__name__}")
-        cfg = self.config
-        if state.get("method") != cfg.method or state.get("num_classes") != cfg.num_classes:
-            raise CheckpointError(
-                f"state is for method {state.get('method')!r} with {state.get('num_classes')} "
-                f"classes; this ARTE runs {cfg.method!r} with {cfg.num_classes}"
-            )
-        try:
-            bins = None
-            if state.get("bins") is not None:
-                bins = CostBins(tuple(float(e) for e in state["bins"]))
-                check_bins(bins, cfg)
-            pend = state["pending"]
-            meta, patches = pend["meta"], pend["patch"]
-            n = self.config.patch_cells
-            if isinstance(meta, torch.Tensor) and meta.numel() == 0:
-                meta = meta.reshape(0, 7)
-            if not isinstance(meta, torch.Tensor) or meta.ndim != 2 or meta.shape[1] != 7:
-                raise CheckpointError("pending samples: meta is not a (P, 7) tensor")
-            if meta.shape[0] and (
-                not isinstance(patches, torch.Tensor)
-                or tuple(patches.shape) != (meta.shape[0], 3, n, n)
-                or not bool(torch.isfinite(patches).all())
-                or not bool(torch.isfinite(meta[:, 0]).all())
-            ):
-                raise CheckpointError(f"pending samples: patches are not finite (P, 3, {n}, {n})")
-            pending = [
-                Sample(patches[i].numpy().astype(np.float32), *(float(v) for v in meta[i].tolist()))
-                for i in range(meta.shape[0])
-            ]
-            counters = state["counters"]
-            samples_seen, scans = int(counters["samples_seen"]), int(counters["scans"])
-            step_count = int(counters.get("step_count", 0))
-            if min(samples_seen, scans, step_count) < 0:
-                raise CheckpointError(f"negative counters {dict(counters)}")
-            probe: GridMap | None = None
-            if state.get("map") is not None:
-                probe = GridMap(cfg.map)
-                probe.load_state_dict(
-                    {
-                        k: v.numpy() if isinstance(v, torch.Tensor) else v
-                        for k, v in state["map"].items()
-                    }
-                )
-            if self.learner is not None:
-                if not isinstance(state.get("learner"), Mapping):
-                    raise CheckpointError("state has no learner")
-                self.learner.check_state(state["learner"])
-            elif self.model is not None:
-                check_model_state(state.get("model"), cfg)
-        except CheckpointError:
-            raise
-        except InputError as exc:
-            raise CheckpointError(str(exc)) from exc
-        except Exception as exc:
-            raise CheckpointError(f"malformed ARTE state ({type(exc).__name__}: {exc})") from exc
+        checked = check_state(state, self.config, self.learner, self.model)
         # Everything fits: apply (the learner's own loader still rolls back on failure).
         if self.learner is not None:
             self.learner.load_state_dict(state["learner"])
         elif self.model is not None:
             self.model.load_state_dict(state["model"])
-        self.bins = bins
-        self._queue = pending
-        self.samples_seen, self.scans, self.step_count = samples_seen, scans, step_count
-        if probe is not None:
-            self.map = probe
+        self.bins = checked.bins
+        self._queue = checked.pending
+        self.samples_seen, self.scans = checked.samples_seen, checked.scans
+        self.step_count = checked.step_count
+        if checked.map is not None:
+            self.map = checked.map
         self._dirty = True
 
     def save(self, path: str | os.PathLike[str], include_map: bool = False) -> Path:
@@ -780,3 +542,20 @@ class Arte:
         """The q-th percentile of each stage's wall time so far (every cycle, from a streaming
         histogram, within 0.5 %), milliseconds."""
         return {k: v.quantile(q) for k, v in self.timings.items() if v.count}
+
+
+__all__ = [
+    "STAGES",
+    "Arte",
+    "CycleResult",
+    "OfflineModel",
+    "check_bins",
+    "check_model_state",
+    "configure_threads",
+    "load_offline",
+    "make_model",
+    "release_free_heap",
+    "samples_to_tensors",
+    "save_offline",
+    "train_offline",
+]

@@ -19,13 +19,12 @@ from arte.core.limits import (
 )
 from arte.core.robot import RobotGeometry
 from arte.costmap.build import CostmapConfig
-from arte.learning.config import OCLConfig, OfflineConfig
+from arte.learning.config import ONLINE_LR, OCLConfig, OfflineConfig
 from arte.learning.memory import memory_bytes
 from arte.learning.wheelnet import WHEEL_EMBEDDINGS
 from arte.mapping.config import GridMapConfig
-from arte.pipeline.methods import LEARNING_METHODS, METHODS
+from arte.pipeline.methods import LEARNING_METHODS, METHODS, method
 from arte.supervision.generator import SupervisionConfig
-
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,44 +57,36 @@ class ArteConfig:
         torch_threads: torch intra-op threads of the loop (1: the loop is small-batch work;
             more threads cost more in synchronisation than they win).
         map_threads: numba threads of the map kernels (1: on a LiDAR map, most cells empty,
-            the layer kernel takes 2.6 ms on one thread and more on two, where a thread waits
-            for the other; a dense map gains from 2).
+            a second thread mostly waits for the first; a dense map gains from 2. Measured:
+            docs/arte.md, "Why the loop's defaults").
         costmap_threads: torch intra-op threads of the costmap's dense pass alone (one
             convolution pass over the whole map, large enough to share between cores; the loop
             goes back to `torch_threads` after it).
         parallel_learning: run the learning step on a second thread while the map takes the
             scan (the two touch disjoint data; results are identical, only the timing changes).
-            Off by default: with the second core busy (measured beside the Table III sweep) it
-            gave no gain, the step itself slowing from 5 to 8-12 ms; on a robot with a free
-            core it overlaps the step with the map update.
+            Off by default: with the second core busy it gains nothing and slows the step
+            (docs/arte.md, "Why the loop's defaults"); on a robot with a free core it overlaps
+            the step with the map update.
         seed: seed of the model initialisation and of the learner's random draws.
         robot: the robot's geometry (wheels, LiDAR mount, body box): the one the sample
             generator cuts patches with, the costmap scores, and the self-filter removes. The
             components' own `robot` fields are set from it (a component geometry set while
             this one is the default is refused: set this one).
         map, supervision, costmap: the components' configs.
-        ocl: the online learners: SGD lr 0.03, memory 500 (the paper's 500 online samples fit
-            whole), memory batch 10, MIR subsample 50, ERU lambda 1e-4, tau 2. The rate was
-            chosen held out by seed (`scripts/online_lr.py`, results/online_lr): each learner
-            replays seed 0's 500 online samples from seed 0's Off model and is scored on seed
-            1's online and offline samples in env1-3. Mai et al.'s 0.1 (tuned for image models
-            learned from scratch) flattened the Off model's predictions within 50 steps (their
-            spread over the held-out online samples fell from 0.15 to 0.02-0.04); 0.03 gave FT,
-            ER and ERU each its best held-out online Spearman (0.06 / 0.09 / 0.05, Off 0.035),
-            at the price of forgetting (offline Spearman 0.05, Off 0.18; 0.003 forgets least
-            and adapts least). It is also the rate the image benchmark chose. The ordinal loss
-            (label_sigma 1 class) and one step per batch were chosen with the plane-fit C_n
-            and the pooled model by `arte experiment adaptation` on data seeds 0 and 1 (scored
-            on 1 and 2; results/adaptation_select of issue 22): of 1 or 5 steps a batch, lr 0.03 or
-            0.1, ordinal or plain loss, the eight settings gave mean held-out online Spearman
-            0.15-0.24 and offline 0.12-0.26, within the noise of six sets (about ± 0.04);
-            these defaults (0.22 / 0.24) were fixed before the last setting (5 steps, lr 0.1,
-            plain: 0.24 / 0.26) had finished, and were kept (docs/arte.md, "Adaptation").
+        ocl: the online learners: SGD at `learning.config.ONLINE_LR`, memory 500 (the
+            paper's 500 online samples fit whole), memory batch 10, MIR subsample 50, ERU
+            lambda 1e-4, tau 2. The rate was chosen held out by seed (`scripts/online_lr.py`;
+            docs/table2.md): Mai et al.'s `SURVEY_LR`, tuned for image models learned from
+            scratch, flattens the Off model's predictions, a smaller rate forgets less and
+            adapts less. The ordinal loss (label_sigma 1 class) and one step per batch were
+            chosen with the plane-fit C_n and the pooled model by `arte experiment
+            adaptation` (docs/arte.md, "Adaptation": the settings it compared lie within the
+            noise of one another).
         offline: the Off model: Adam lr 1e-3, 30 epochs, batch 32, the ordinal loss
             (label_sigma 1 class). Adam was chosen held out by seed within the offline
-            condition of env1-3 (docs/arte.md); the ordinal loss with the pooled wheel
-            embedding (issue 22, `scripts/off_model.py`): held out on seed 4, 0.99 / 0.98 /
-            0.80 x the gradient-boosted reference's Spearman in env1 / env2 / env3.
+            condition of env1-3, the ordinal loss with the pooled wheel embedding
+            (`scripts/off_model.py`; docs/arte.md, "What can be learned" and "Why the loop's
+            defaults").
 
     Limits (docs/settings.md): num_classes in [2, 1000]; model_width in [1, 4096]; online
     batches in [1, 10**5]; self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
@@ -127,7 +118,7 @@ class ArteConfig:
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     ocl: OCLConfig = field(
         default_factory=lambda: OCLConfig(
-            lr=0.03, memory_capacity=500, channels_last=False, label_sigma=1.0
+            lr=ONLINE_LR, memory_capacity=500, channels_last=False, label_sigma=1.0
         )
     )
     offline: OfflineConfig = field(
@@ -210,7 +201,7 @@ class ArteConfig:
                 f"{self.ocl.max_batch}, the largest batch a learner accepts"
             )
         n = self.patch_cells
-        if self.method in LEARNING_METHODS and self.method != "ft":
+        if method(self.method).replays:
             if self.ocl.memory_capacity < 1:
                 raise ConfigError(
                     f"ArteConfig.ocl.memory_capacity={self.ocl.memory_capacity}: method "
@@ -256,3 +247,6 @@ class ArteConfig:
     def patch_cells(self) -> int:
         """N, the model's patch side in map cells (`costmap.patch_m` at `map.resolution_m`)."""
         return self.costmap.patch_cells(self.map.resolution_m)
+
+
+__all__ = ["LEARNING_METHODS", "METHODS", "ArteConfig"]

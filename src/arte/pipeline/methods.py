@@ -25,6 +25,8 @@ class Method:
         learns: Π_θ learns online while the robot drives (FT, ER, MIR, ERU).
         learner: the online learner's name in `arte.learning.learners.ONLINE_LEARNERS`, or
             None when the method does not learn.
+        replays: its learner keeps a replay memory (ER, MIR, ERU; the learner's
+            `uses_memory`), so `OCLConfig.memory_capacity` must be at least 1.
     """
 
     name: str
@@ -32,6 +34,7 @@ class Method:
     needs_offline: bool
     learns: bool
     learner: str | None = None
+    replays: bool = False
 
 
 def _registry() -> dict[str, Method]:
@@ -40,8 +43,11 @@ def _registry() -> dict[str, Method]:
         "mean": Method("mean", "Mean", needs_offline=False, learns=False),
         "off": Method("off", "Off", needs_offline=True, learns=False),
     }
-    for name in ONLINE_LEARNERS:
-        out[name] = Method(name, labels.get(name, name.upper()), True, True, learner=name)
+    for name, cls in ONLINE_LEARNERS.items():
+        out[name] = Method(
+            name, labels.get(name, name.upper()), True, True, learner=name,
+            replays=cls.uses_memory,
+        )  # fmt: skip
     return out
 
 
