@@ -21,6 +21,7 @@ import torch.nn.functional as F
 
 from arte.learning import OCLConfig, ReducedResNet18, make_learner
 from arte.learning.learners import ONLINE_LEARNERS
+from arte.pipeline.methods import method
 
 METHODS = tuple(ONLINE_LEARNERS)  # ft, er, mir, eru
 
@@ -98,7 +99,7 @@ def run(steps: int = 20, threads: int = 1, warmup: int = 3, seed: int = 0) -> Le
         steppers: dict[str, Callable[[torch.Tensor, torch.Tensor], object]] = {}
         for m in METHODS:
             lrn = make_learner(m, copy.deepcopy(base), (3, 32, 32), 10, config, seed=seed)
-            if m != "ft":
+            if method(m).replays:
                 lrn.memory.update(mem_x, mem_y)
             steppers[m] = lrn.observe
         steppers["reference"] = _reference_er(

@@ -106,6 +106,7 @@ def process(
     from arte.core.settings import from_mapping
     from arte.experiments.bag import prepare_out, rerun_logger, run_bag
     from arte.pipeline import load_offline
+    from arte.pipeline import method as method_info
     from arte.ros.node import NodeSettings
 
     log = None
@@ -119,14 +120,15 @@ def process(
         )
         cfg = settings.arte if method is None else replace(settings.arte, method=method)
         off_path = offline or (Path(settings.offline) if settings.offline else None)
-        if cfg.method != "mean" and off_path is None:
+        needs_offline = method_info(cfg.method).needs_offline
+        if needs_offline and off_path is None:
             from arte.core.errors import InputError
 
             raise InputError(
                 f"--method {cfg.method} needs the Off model: --offline FILE (arte offline --out), "
                 f"or --method mean"
             )
-        off = load_offline(off_path) if cfg.method != "mean" and off_path else None
+        off = load_offline(off_path) if needs_offline and off_path else None
         if rerun is not None:
             from arte.io.rerun_log import RerunLog
 

@@ -207,6 +207,7 @@ def run(
 
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
     from arte.pipeline import Arte, ArteConfig, configure_threads, load_offline
+    from arte.pipeline import method as method_info
     from arte.sim import make_world
 
     if state is not None:
@@ -217,7 +218,7 @@ def run(
     base = ArteConfig(method=method, seed=seed)
     cfg = replace(base, robot=geo)
     configure_threads(cfg)
-    arte = Arte(cfg, model if method != "mean" else None)
+    arte = Arte(cfg, model if method_info(method).needs_offline else None)
     with Progress(console=console) as bar:
         task = bar.add_task(f"{env}/{condition} {method}", total=samples)
         log = drive(

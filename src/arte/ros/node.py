@@ -34,7 +34,7 @@ from arte.core.limits import MAX_DURATION_S, check_int, check_number
 from arte.core.settings import to_mapping
 from arte.io.feed import KINDS, MessageFeeder, Topics, counts_of
 from arte.io.stream import Cycle, StreamConfig
-from arte.pipeline import Arte, ArteConfig, configure_threads, load_offline
+from arte.pipeline import Arte, ArteConfig, configure_threads, load_offline, method
 from arte.ros._rospy import ros_module
 
 log = logging.getLogger("arte.ros")
@@ -131,13 +131,14 @@ class ArteNode:
         self.settings = s = settings
         self.rospy = ros_module("rospy")
         cfg = s.arte
-        if cfg.method != "mean" and not s.offline:
+        needs_offline = method(cfg.method).needs_offline
+        if needs_offline and not s.offline:
             raise ConfigError(
                 f"method {cfg.method!r} needs the Off model: set ~offline to the file "
                 f"`arte offline --out` wrote (or ~arte/method to mean)"
             )
         configure_threads(cfg)
-        offline = load_offline(s.offline) if cfg.method != "mean" else None
+        offline = load_offline(s.offline) if needs_offline else None
         self.arte = Arte(cfg, offline)
         self.resumed = False
         if s.state and s.resume and Path(s.state).exists():
