@@ -51,9 +51,9 @@ class StreamConfig:
         scan_wait_s: most stamp time a scan waits, behind the newest stream, for its odometry
             and IMU.
         idle_cycle_s: with no scan for this long (stamp time), a cycle without a scan runs.
-            Both are well above the topics' arrival jitter: live, under load, a 256 kB cloud
-            was seen arriving 0.4 s after the IMU and odometry of its time (with 0.5 s here, 2
-            idle cycles in a 12 s run made the live cycles differ from the bag's).
+            Both are well above the topics' arrival jitter, so that the live node cuts the
+            same cycles as the bag (a large cloud arrives late under load: docs/arte.md, "Why
+            the loop's defaults").
         max_clock_jump_s: a stamp this far before or after its stream's latest is a clock
             jump.
         max_pending_s: poses and IMU samples older than this behind the newest stamp are

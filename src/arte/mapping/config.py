@@ -63,18 +63,18 @@ class GridMapConfig:
             wheels climb about 0.2 m, so 0.25 m stops it in front of what it cannot cross.
         solid_max_roughness_m: a tall cell is lethal only if it looks solid: the std of z in the
             cell at most this (metres). LiDAR returns from grass and bushes scatter through the
-            canopy (median std 0.10 m in the simulator's vegetation), a rock's or a wall's lie on
-            its surface (median 0.01 m). `math.inf` gives the paper's height-only rule.
+            canopy, a rock's or a wall's lie on its surface (the spreads measured in the
+            simulator: docs/arte.md, "Why the loop's defaults"). `math.inf` gives the paper's
+            height-only rule.
         solid_max_slope_rad: and its 3 x 3 PCA normal at most this far from vertical (radians):
-            points scattered in a canopy give a near-horizontal normal (median 86 degrees), a
-            rock's dome 35 degrees (90 % below 66). `math.inf` switches the test off.
+            points scattered in a canopy give a near-horizontal normal, a rock's dome a steep
+            but not horizontal one. `math.inf` switches the test off.
         solid_min_points: and at least this many returns, enough to judge its spread: a cell
             with one or two returns has a roughness of 0 whatever it is, so far cells at the
-            edge of the view (a 16-beam LiDAR puts one or two returns in a 5 cm cell at 8-10 m)
-            read as solid. In env3's shrubs that fringe closed a wall across the map ahead of
-            the start, RRTx found no path and every method drove out of the world backwards
-            (results/table2, first runs). A cell gathers returns as the robot comes closer,
-            and the planner replans every 0.5 s; 1 gives the old rule.
+            edge of the view (where a 16-beam LiDAR puts one or two returns in a cell) read as
+            solid, and such a fringe can close a wall across the map ahead of the robot
+            (docs/arte.md, "Why the loop's defaults"). A cell gathers returns as the robot comes
+            closer, and the planner replans every 0.5 s; 1 gives the old rule.
         constraint: which rule makes a cell lethal. "height" is the height rule above (tall
             and solid-looking: with the solid tests at inf and `solid_min_points` 1, the
             paper's Sec. IV-D rule). "evidence" (default) also asks the rays and the robot

@@ -121,8 +121,8 @@ class Arte:
     """Odometry poses kept to place scans (about 5 s at 50 Hz)."""
     STEPS_KEPT = 256
     """Latest learning steps kept in `steps` (`step_count` counts them all): 16 minutes of
-    steps at the loop's 2.7 samples/s. (4096 took 4 hours to fill: the 60-minute soak read the
-    filling ring, about 6 Python blocks a step, as 1.3 MiB/h of growth.)"""
+    steps at the loop's 2.7 samples/s; a ring that takes hours to fill reads as memory growth in
+    a soak (docs/arte.md, "Why the loop's defaults")."""
     TIMINGS_KEPT = 1024
     """Latest wall times kept per stage (`timings[stage].recent`); the quantiles cover all."""
     HEAP_TRIM_EVERY = 600
