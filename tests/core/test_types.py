@@ -56,7 +56,7 @@ def test_gridspec_index_round_trip(rng: np.random.Generator) -> None:
     assert np.abs(back - xy).max() <= 0.025 + 1e-9
     assert not spec.contains(spec.world_to_index(np.array([[10.01, 0.0]]))).any()
     with pytest.raises(InputError):
-        GridSpec(0.0)
+        GridSpec(0.0, (400, 400), (-10.0, -10.0))
     c = GridSpec.centered((3.02, -1.0), 20.0, 0.05)
     assert c.shape == (400, 400)
     assert c.center_xy == pytest.approx((3.0, -1.0), abs=0.05)

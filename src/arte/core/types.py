@@ -7,7 +7,7 @@ Arrays are float32 for points and maps; timestamps are float64 seconds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -315,15 +315,18 @@ class CellIndex(NamedTuple):
 class GridSpec:
     """Geometry of a square-celled grid in the world frame.
 
+    Every field is given: a grid's geometry comes from whoever owns the grid (the map's from
+    `GridMapConfig`, the global map's from `GlobalMapConfig`), never from a default here.
+
     Attributes:
         resolution_m: cell side in metres.
         shape: (rows, cols); rows follow +y, cols follow +x.
         origin_xy: world (x, y) of the corner of cell (0, 0) (its lowest x and y), metres.
     """
 
-    resolution_m: float = 0.05
-    shape: tuple[int, int] = (400, 400)
-    origin_xy: tuple[float, float] = field(default=(-10.0, -10.0))
+    resolution_m: float
+    shape: tuple[int, int]
+    origin_xy: tuple[float, float]
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.resolution_m) and self.resolution_m > 0):
