@@ -52,7 +52,9 @@ def test_defaults_are_the_papers_footprint_at_5_cm() -> None:
 def test_arte_config_refuses_a_patch_that_does_not_fit_the_map() -> None:
     with pytest.raises(ConfigError, match=r"patch_m = 0.5 m is 5 cells of 0.1 m"):
         ArteConfig(map=GridMapConfig(resolution_m=0.1))
-    with pytest.raises(ConfigError, match="must score the patch the model learns"):
+    with pytest.raises(
+        ConfigError, match=r"supervision\.patch_m is set but ArteConfig\.costmap\.patch_m"
+    ):
         ArteConfig(supervision=SupervisionConfig(patch_m=0.4))
 
 

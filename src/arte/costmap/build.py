@@ -72,11 +72,14 @@ class CostmapConfig:
         stride_m: side of a costmap cell (0.25 m = one wheel patch); a whole number of map
             cells (`stride_cells(resolution)`: 5 at 0.05 m).
         patch_m: side of the model's patch (0.5 m: two wheel patches); an even number N of
-            map cells (`patch_cells(resolution)`: 10 at 0.05 m), N/2 per wheel patch.
+            map cells (`patch_cells(resolution)`: 10 at 0.05 m), N/2 per wheel patch. The one
+            setting of the patch: `ArteConfig` sets `supervision.patch_m` from it.
         min_known_fraction: cells whose wheel patches are less observed are unknown.
         headings_rad: robot headings (map frame) the footprint is evaluated at; the cost is the
             mean over them. Default one heading, the map's x axis: measured in docs/arte.md
             (the terrain's feel is nearly isotropic, and each heading costs one more pass).
+        robot: the robot whose footprint is scored; in the loop a copy of `ArteConfig.robot`,
+            set from it.
     """
 
     stride_m: float = 0.25

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
+from typing import Any, ClassVar
 
 from arte.core.errors import ConfigError
 from arte.core.limits import (
@@ -68,11 +69,13 @@ class ArteConfig:
             (docs/arte.md, "Why the loop's defaults"); on a robot with a free core it overlaps
             the step with the map update.
         seed: seed of the model initialisation and of the learner's random draws.
-        robot: the robot's geometry (wheels, LiDAR mount, body box): the one the sample
-            generator cuts patches with, the costmap scores, and the self-filter removes. The
-            components' own `robot` fields are set from it (a component geometry set while
-            this one is the default is refused: set this one).
-        map, supervision, costmap: the components' configs.
+        robot: the robot's geometry (wheels, LiDAR mount, body box), its one setting: the
+            sample generator cuts patches with it, the costmap scores it and the self-filter
+            removes it.
+        map, supervision, costmap: the components' configs. The map's `resolution_m` is the
+            one map resolution: the patch and stride lengths are whole cells of it. The
+            model's patch side is one setting, `costmap.patch_m` (N = `patch_cells`): the
+            generator cuts it and the costmap scores it.
         ocl: the online learners: SGD at `learning.config.ONLINE_LR`, memory 500 (the
             paper's 500 online samples fit whole), memory batch 10, MIR subsample 50, ERU
             lambda 1e-4, tau 2. The rate was chosen held out by seed (`scripts/online_lr.py`;
@@ -87,6 +90,11 @@ class ArteConfig:
             condition of env1-3, the ordinal loss with the pooled wheel embedding
             (`scripts/off_model.py`; docs/arte.md, "What can be learned" and "Why the loop's
             defaults").
+
+    One setting per fact (`SHARED_SETTINGS`): the components' copies of the robot and of the
+    patch (`supervision.robot`, `costmap.robot`, `supervision.patch_m`) are set from their one
+    home when the config is built; a copy set while its home is the default is ambiguous and
+    refused (set the home).
 
     Limits (docs/settings.md): num_classes in [2, 1000]; model_width in [1, 4096]; online
     batches in [1, 10**5]; self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
@@ -132,18 +140,17 @@ class ArteConfig:
         )
     )
 
+    SHARED_SETTINGS: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("supervision.robot", "robot"),
+        ("costmap.robot", "robot"),
+        ("supervision.patch_m", "costmap.patch_m"),
+    )
+    """(copy, home): component fields that hold a fact set once, on its home. The components
+    keep the copy because each is built from its own config (and the sample-set cache keys on
+    the supervision config as it is)."""
+
     def __post_init__(self) -> None:
-        default = RobotGeometry()
-        for name in ("supervision", "costmap"):
-            sub = getattr(self, name)
-            if sub.robot == self.robot:
-                continue
-            if self.robot == default:  # only a component's geometry was set: ambiguous
-                raise ConfigError(
-                    f"ArteConfig.{name}.robot is set but ArteConfig.robot is the default: one "
-                    f"robot geometry, set ArteConfig.robot"
-                )
-            object.__setattr__(self, name, replace(sub, robot=self.robot))
+        self._share_settings()
         if self.method not in METHODS:
             raise ConfigError(f"unknown method {self.method!r}; choose one of {list(METHODS)}")
         if self.num_classes < 2:
@@ -153,13 +160,7 @@ class ArteConfig:
                 f"need 1 <= min_online_batch <= max_online_batch, got "
                 f"{self.min_online_batch}, {self.max_online_batch}"
             )
-        if not math.isclose(self.supervision.patch_m, self.costmap.patch_m, abs_tol=1e-9):
-            raise ConfigError(
-                f"supervision.patch_m {self.supervision.patch_m:g} != costmap.patch_m "
-                f"{self.costmap.patch_m:g}: the costmap must score the patch the model learns"
-            )
         res = self.map.resolution_m  # the lengths must be whole cells of this map
-        self.supervision.patch_cells(res)
         self.costmap.patch_cells(res)
         self.costmap.stride_cells(res)
         if self.map_threads < 1:
@@ -177,6 +178,20 @@ class ArteConfig:
                 f"model_wheel must be one of {WHEEL_EMBEDDINGS}, got {self.model_wheel!r}"
             )
         self._check_bounds()
+
+    def _share_settings(self) -> None:
+        """Set each copy of `SHARED_SETTINGS` from its home (see the class docstring)."""
+        for copy, home in self.SHARED_SETTINGS:
+            value = _get(self, home)
+            if _get(self, copy) == value:
+                continue
+            if value == _field_default(home):
+                raise ConfigError(
+                    f"ArteConfig.{copy} is set but ArteConfig.{home} is the default: the fact "
+                    f"has one setting, set ArteConfig.{home}"
+                )
+            part, name = copy.split(".")
+            object.__setattr__(self, part, replace(getattr(self, part), **{name: value}))
 
     def _check_bounds(self) -> None:
         """The Limits of the class docstring; memory estimated before anything is allocated."""
@@ -247,6 +262,25 @@ class ArteConfig:
     def patch_cells(self) -> int:
         """N, the model's patch side in map cells (`costmap.patch_m` at `map.resolution_m`)."""
         return self.costmap.patch_cells(self.map.resolution_m)
+
+
+def _get(obj: object, path: str) -> object:
+    """The value at a dotted path of fields ("costmap.patch_m")."""
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _field_default(path: str) -> object:
+    """The default of `ArteConfig`'s field at a dotted path (its own default, not a built
+    config's: no `__post_init__` runs)."""
+    head, _, rest = path.partition(".")
+    f = next(f for f in fields(ArteConfig) if f.name == head)
+    value: object = f.default
+    if value is MISSING:
+        factory: Any = f.default_factory
+        value = factory()
+    return _get(value, rest) if rest else value
 
 
 __all__ = ["LEARNING_METHODS", "METHODS", "ArteConfig"]

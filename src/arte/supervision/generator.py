@@ -65,7 +65,8 @@ class SupervisionConfig:
 
     Attributes:
         patch_m: side of the patch (two wheel patches); an even number N of map cells
-            (`patch_cells(resolution)`: 10 at 0.05 m), N/2 per wheel patch.
+            (`patch_cells(resolution)`: 10 at 0.05 m), N/2 per wheel patch. In the loop a copy
+            of the model's patch, `ArteConfig.costmap.patch_m`, set from it.
         spacing_m: travel between consecutive samples (one wheel patch: 0.25 m).
         window_m: travel over which C_r is measured: the wheels cross a 0.5 m patch.
         min_speed_mps: windows slower than this are dropped (standing still).
@@ -85,6 +86,8 @@ class SupervisionConfig:
             `max_pose_jump_m + max_speed_mps * dt` is a pose jump (an odometry reset or a
             glitch): it adds no travel, and a window that holds it is dropped ("pose_jump").
             The defaults are `ArteConfig`'s.
+        robot: the robot whose wheels place the patches; in the loop a copy of
+            `ArteConfig.robot`, set from it.
 
     Every field is checked (ConfigError naming it): lengths and times finite and > 0 (rates,
     speeds, fractions >= 0), sizes bounded (`snapshots_kept` 1..1000: each holds a C_n map).
