@@ -198,3 +198,59 @@ def test_one_robot_geometry() -> None:
     base = ArteConfig()
     with pytest.raises(ConfigError, match=r"set ArteConfig\.robot"):
         replace(base, supervision=replace(base.supervision, robot=geo))
+
+
+def test_the_patch_is_one_setting_on_the_costmap() -> None:
+    from arte.costmap import CostmapConfig
+    from arte.mapping.config import GridMapConfig
+    from arte.supervision.generator import SupervisionConfig
+
+    cfg = ArteConfig(
+        map=GridMapConfig(resolution_m=0.1), costmap=CostmapConfig(patch_m=0.4, stride_m=0.2)
+    )
+    assert cfg.supervision.patch_m == 0.4 and cfg.patch_cells == 4  # the generator cuts it
+    # the old way, both set and equal, still reads (settings files that set both)
+    both = ArteConfig(
+        supervision=SupervisionConfig(patch_m=0.4), costmap=CostmapConfig(patch_m=0.4)
+    )
+    assert both.supervision.patch_m == both.costmap.patch_m == 0.4
+    with pytest.raises(ConfigError, match=r"set ArteConfig\.costmap\.patch_m"):
+        ArteConfig(supervision=SupervisionConfig(patch_m=0.4))
+    default = ArteConfig()
+    assert default.supervision.patch_m == default.costmap.patch_m == 0.5
+    assert default.supervision == SupervisionConfig()  # the sample-set cache keys on its repr
+
+
+def test_predict_cost_is_the_mean_rule_or_the_models_expected_cost(offline) -> None:  # type: ignore[no-untyped-def]
+    from arte.pipeline.offline import class_probabilities, make_model, predict_cost
+
+    rng = np.random.default_rng(0)
+    p = rng.uniform(0, 1, (4, 3, 10, 10)).astype(np.float32)
+    assert np.allclose(predict_cost(None, None, p), p.mean(axis=(1, 2, 3)))
+    arte = Arte(ArteConfig(method="off"), offline)
+    model = arte.model
+    assert model is not None and not model.training
+    model.train()  # its mode comes back as it was
+    probs = class_probabilities(model, p)
+    assert probs.shape == (4, 10) and model.training
+    assert np.allclose(arte.predict_cost(p), offline.bins.expected_cost(probs))
+    with pytest.raises(InputError, match="bins"):
+        predict_cost(make_model(ArteConfig()), None, p)
+    with pytest.raises(InputError, match="shape"):
+        predict_cost(None, None, p[0])
+
+
+def test_check_state_decodes_a_fitting_state_and_changes_nothing(offline) -> None:  # type: ignore[no-untyped-def]
+    from arte.pipeline.state import check_state
+
+    a = Arte(ArteConfig(method="er"), offline)
+    _feed(a, 1, 2)
+    state = a.state_dict(include_map=True)
+    got = check_state(state, a.config, a.learner, a.model)
+    assert got.samples_seen == a.samples_seen and got.scans == a.scans
+    assert len(got.pending) == a.pending_samples and got.bins == a.bins
+    assert got.map is None and a.map is None  # no scan yet: no map to rebuild
+    with pytest.raises(CheckpointError, match="method 'er'"):
+        check_state(state, ArteConfig(method="eru"), None, None)
+    with pytest.raises(CheckpointError, match="mapping"):
+        check_state([1, 2], a.config, a.learner, a.model)

@@ -49,6 +49,7 @@ from arte.pipeline.offline import (
     check_model_state,
     load_offline,
     make_model,
+    predict_cost,
     samples_to_tensors,
     save_offline,
     train_offline,
@@ -522,21 +523,8 @@ class Arte:
 
     def predict_cost(self, patches: np.ndarray) -> np.ndarray:
         """Expected cost in [0, 1] of (B, 3, N, N) patches under the current model (or the Mean
-        rule)."""
-        p = np.asarray(patches, dtype=np.float32)
-        if p.ndim != 4 or p.shape[1] != 3:
-            raise InputError(f"patches must have shape (B, 3, N, N), got {p.shape}")
-        if self.model is None:
-            return p.mean(axis=(1, 2, 3))
-        assert self.bins is not None
-        was = self.model.training
-        self.model.eval()
-        try:
-            with torch.no_grad():
-                probs = torch.softmax(self.model(torch.from_numpy(p)), dim=1).numpy()
-        finally:
-            self.model.train(was)
-        return self.bins.expected_cost(probs)
+        rule); see `pipeline.offline.predict_cost`."""
+        return predict_cost(self.model, self.bins, patches)
 
     def stage_percentiles(self, q: float = 95.0) -> dict[str, float]:
         """The q-th percentile of each stage's wall time so far (every cycle, from a streaming

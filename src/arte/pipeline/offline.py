@@ -95,6 +95,40 @@ def train_offline(
     return OfflineModel(bins, state, tuple(losses), len(samples))
 
 
+def mean_rule_cost(patches: np.ndarray) -> np.ndarray:
+    """The Mean method's cost of (B, 3, N, N) patches: the equal-weight mean of the three C_n
+    channels over each patch, in [0, 1] (the paper's rule-based baseline)."""
+    return np.asarray(patches, dtype=np.float32).mean(axis=(1, 2, 3))
+
+
+def class_probabilities(model: torch.nn.Module, patches: np.ndarray) -> np.ndarray:
+    """(B, K) C_r class probabilities of Π_θ for (B, 3, N, N) float32 patches, in eval mode
+    and without gradients; the model's train/eval mode is restored after."""
+    was = model.training
+    model.eval()
+    try:
+        with torch.no_grad():
+            return torch.softmax(model(torch.from_numpy(patches)), dim=1).numpy()
+    finally:
+        model.train(was)
+
+
+def predict_cost(
+    model: torch.nn.Module | None, bins: CostBins | None, patches: np.ndarray
+) -> np.ndarray:
+    """Expected cost in [0, 1] of (B, 3, N, N) patches under `model` and `bins`
+    (`bins.expected_cost` of `class_probabilities`), or under the Mean rule when `model` is
+    None. InputError for patches of another shape."""
+    p = np.asarray(patches, dtype=np.float32)
+    if p.ndim != 4 or p.shape[1] != 3:
+        raise InputError(f"patches must have shape (B, 3, N, N), got {p.shape}")
+    if model is None:
+        return mean_rule_cost(p)
+    if bins is None:
+        raise InputError("a model's cost needs its C_r bins")
+    return bins.expected_cost(class_probabilities(model, p))
+
+
 def check_bins(bins: CostBins, config: ArteConfig) -> None:
     """ConfigError unless `bins` has `config.num_classes` classes."""
     if bins.k != config.num_classes:
@@ -175,8 +209,11 @@ __all__ = [
     "OfflineModel",
     "check_bins",
     "check_model_state",
+    "class_probabilities",
     "load_offline",
     "make_model",
+    "mean_rule_cost",
+    "predict_cost",
     "read_offline",
     "samples_to_tensors",
     "save_offline",
