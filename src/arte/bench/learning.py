@@ -103,10 +103,10 @@ def run(steps: int = 20, threads: int = 1, warmup: int = 3, seed: int = 0) -> Le
                 lrn.memory.update(mem_x, mem_y)
             steppers[m] = lrn.observe
         steppers["reference"] = _reference_er(
-            copy.deepcopy(base), 0.1, mem_x.clone(), mem_y.clone()
+            copy.deepcopy(base), config.lr, mem_x.clone(), mem_y.clone()
         )
         steppers["reference_cl"] = _reference_er(
-            copy.deepcopy(base), 0.1, mem_x.clone(), mem_y.clone(), channels_last=True
+            copy.deepcopy(base), config.lr, mem_x.clone(), mem_y.clone(), channels_last=True
         )
         times: dict[str, list[float]] = {k: [] for k in steppers}
         for i, (x, y) in enumerate(data):  # interleaved: every method sees the same load
