@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
+from typing import Any, ClassVar
 
 from arte.core.errors import ConfigError
 from arte.core.limits import (
@@ -19,11 +20,11 @@ from arte.core.limits import (
 )
 from arte.core.robot import RobotGeometry
 from arte.costmap.build import CostmapConfig
-from arte.learning.config import OCLConfig, OfflineConfig
+from arte.learning.config import ONLINE_LR, OCLConfig, OfflineConfig
 from arte.learning.memory import memory_bytes
 from arte.learning.wheelnet import WHEEL_EMBEDDINGS
 from arte.mapping.config import GridMapConfig
-from arte.pipeline.methods import LEARNING_METHODS, METHODS
+from arte.pipeline.methods import LEARNING_METHODS, METHODS, method
 from arte.supervision.generator import SupervisionConfig
 
 
@@ -57,44 +58,43 @@ class ArteConfig:
         torch_threads: torch intra-op threads of the loop (1: the loop is small-batch work;
             more threads cost more in synchronisation than they win).
         map_threads: numba threads of the map kernels (1: on a LiDAR map, most cells empty,
-            the layer kernel takes 2.6 ms on one thread and more on two, where a thread waits
-            for the other; a dense map gains from 2).
+            a second thread mostly waits for the first; a dense map gains from 2. Measured:
+            docs/arte.md, "Why the loop's defaults").
         costmap_threads: torch intra-op threads of the costmap's dense pass alone (one
             convolution pass over the whole map, large enough to share between cores; the loop
             goes back to `torch_threads` after it).
         parallel_learning: run the learning step on a second thread while the map takes the
             scan (the two touch disjoint data; results are identical, only the timing changes).
-            Off by default: with the second core busy (measured beside the Table III sweep) it
-            gave no gain, the step itself slowing from 5 to 8-12 ms; on a robot with a free
-            core it overlaps the step with the map update.
+            Off by default: with the second core busy it gains nothing and slows the step
+            (docs/arte.md, "Why the loop's defaults"); on a robot with a free core it overlaps
+            the step with the map update.
         seed: seed of the model initialisation and of the learner's random draws.
-        robot: the robot's geometry (wheels, LiDAR mount, body box): the one the sample
-            generator cuts patches with, the costmap scores, and the self-filter removes. The
-            components' own `robot` fields are set from it (a component geometry set while
-            this one is the default is refused: set this one).
-        map, supervision, costmap: the components' configs.
-        ocl: the online learners: SGD lr 0.03, memory 500 (the paper's 500 online samples fit
-            whole), memory batch 10, MIR subsample 50, ERU lambda 1e-4, tau 2. The rate was
-            chosen held out by seed (`scripts/online_lr.py`, results/online_lr): each learner
-            replays seed 0's 500 online samples from seed 0's Off model and is scored on seed
-            1's online and offline samples in env1-3. Mai et al.'s 0.1 (tuned for image models
-            learned from scratch) flattened the Off model's predictions within 50 steps (their
-            spread over the held-out online samples fell from 0.15 to 0.02-0.04); 0.03 gave FT,
-            ER and ERU each its best held-out online Spearman (0.06 / 0.09 / 0.05, Off 0.035),
-            at the price of forgetting (offline Spearman 0.05, Off 0.18; 0.003 forgets least
-            and adapts least). It is also the rate the image benchmark chose. The ordinal loss
-            (label_sigma 1 class) and one step per batch were chosen with the plane-fit C_n
-            and the pooled model by `arte experiment adaptation` on data seeds 0 and 1 (scored
-            on 1 and 2; results/adaptation_select of issue 22): of 1 or 5 steps a batch, lr 0.03 or
-            0.1, ordinal or plain loss, the eight settings gave mean held-out online Spearman
-            0.15-0.24 and offline 0.12-0.26, within the noise of six sets (about ± 0.04);
-            these defaults (0.22 / 0.24) were fixed before the last setting (5 steps, lr 0.1,
-            plain: 0.24 / 0.26) had finished, and were kept (docs/arte.md, "Adaptation").
+        robot: the robot's geometry (wheels, LiDAR mount, body box), its one setting: the
+            sample generator cuts patches with it, the costmap scores it and the self-filter
+            removes it.
+        map, supervision, costmap: the components' configs. The map's `resolution_m` is the
+            one map resolution: the patch and stride lengths are whole cells of it. The
+            model's patch side is one setting, `costmap.patch_m` (N = `patch_cells`): the
+            generator cuts it and the costmap scores it.
+        ocl: the online learners: SGD at `learning.config.ONLINE_LR`, memory 500 (the
+            paper's 500 online samples fit whole), memory batch 10, MIR subsample 50, ERU
+            lambda 1e-4, tau 2. The rate was chosen held out by seed (`scripts/online_lr.py`;
+            docs/table2.md): Mai et al.'s `SURVEY_LR`, tuned for image models learned from
+            scratch, flattens the Off model's predictions, a smaller rate forgets less and
+            adapts less. The ordinal loss (label_sigma 1 class) and one step per batch were
+            chosen with the plane-fit C_n and the pooled model by `arte experiment
+            adaptation` (docs/arte.md, "Adaptation": the settings it compared lie within the
+            noise of one another).
         offline: the Off model: Adam lr 1e-3, 30 epochs, batch 32, the ordinal loss
             (label_sigma 1 class). Adam was chosen held out by seed within the offline
-            condition of env1-3 (docs/arte.md); the ordinal loss with the pooled wheel
-            embedding (issue 22, `scripts/off_model.py`): held out on seed 4, 0.99 / 0.98 /
-            0.80 x the gradient-boosted reference's Spearman in env1 / env2 / env3.
+            condition of env1-3, the ordinal loss with the pooled wheel embedding
+            (`scripts/off_model.py`; docs/arte.md, "What can be learned" and "Why the loop's
+            defaults").
+
+    One setting per fact (`SHARED_SETTINGS`): the components' copies of the robot and of the
+    patch (`supervision.robot`, `costmap.robot`, `supervision.patch_m`) are set from their one
+    home when the config is built; a copy set while its home is the default is ambiguous and
+    refused (set the home).
 
     Limits (docs/settings.md): num_classes in [2, 1000]; model_width in [1, 4096]; online
     batches in [1, 10**5]; self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
@@ -126,7 +126,7 @@ class ArteConfig:
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     ocl: OCLConfig = field(
         default_factory=lambda: OCLConfig(
-            lr=0.03, memory_capacity=500, channels_last=False, label_sigma=1.0
+            lr=ONLINE_LR, memory_capacity=500, channels_last=False, label_sigma=1.0
         )
     )
     offline: OfflineConfig = field(
@@ -140,18 +140,17 @@ class ArteConfig:
         )
     )
 
+    SHARED_SETTINGS: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("supervision.robot", "robot"),
+        ("costmap.robot", "robot"),
+        ("supervision.patch_m", "costmap.patch_m"),
+    )
+    """(copy, home): component fields that hold a fact set once, on its home. The components
+    keep the copy because each is built from its own config (and the sample-set cache keys on
+    the supervision config as it is)."""
+
     def __post_init__(self) -> None:
-        default = RobotGeometry()
-        for name in ("supervision", "costmap"):
-            sub = getattr(self, name)
-            if sub.robot == self.robot:
-                continue
-            if self.robot == default:  # only a component's geometry was set: ambiguous
-                raise ConfigError(
-                    f"ArteConfig.{name}.robot is set but ArteConfig.robot is the default: one "
-                    f"robot geometry, set ArteConfig.robot"
-                )
-            object.__setattr__(self, name, replace(sub, robot=self.robot))
+        self._share_settings()
         if self.method not in METHODS:
             raise ConfigError(f"unknown method {self.method!r}; choose one of {list(METHODS)}")
         if self.num_classes < 2:
@@ -161,13 +160,7 @@ class ArteConfig:
                 f"need 1 <= min_online_batch <= max_online_batch, got "
                 f"{self.min_online_batch}, {self.max_online_batch}"
             )
-        if not math.isclose(self.supervision.patch_m, self.costmap.patch_m, abs_tol=1e-9):
-            raise ConfigError(
-                f"supervision.patch_m {self.supervision.patch_m:g} != costmap.patch_m "
-                f"{self.costmap.patch_m:g}: the costmap must score the patch the model learns"
-            )
         res = self.map.resolution_m  # the lengths must be whole cells of this map
-        self.supervision.patch_cells(res)
         self.costmap.patch_cells(res)
         self.costmap.stride_cells(res)
         if self.map_threads < 1:
@@ -185,6 +178,20 @@ class ArteConfig:
                 f"model_wheel must be one of {WHEEL_EMBEDDINGS}, got {self.model_wheel!r}"
             )
         self._check_bounds()
+
+    def _share_settings(self) -> None:
+        """Set each copy of `SHARED_SETTINGS` from its home (see the class docstring)."""
+        for copy, home in self.SHARED_SETTINGS:
+            value = _get(self, home)
+            if _get(self, copy) == value:
+                continue
+            if value == _field_default(home):
+                raise ConfigError(
+                    f"ArteConfig.{copy} is set but ArteConfig.{home} is the default: the fact "
+                    f"has one setting, set ArteConfig.{home}"
+                )
+            part, name = copy.split(".")
+            object.__setattr__(self, part, replace(getattr(self, part), **{name: value}))
 
     def _check_bounds(self) -> None:
         """The Limits of the class docstring; memory estimated before anything is allocated."""
@@ -209,7 +216,7 @@ class ArteConfig:
                 f"{self.ocl.max_batch}, the largest batch a learner accepts"
             )
         n = self.patch_cells
-        if self.method in LEARNING_METHODS and self.method != "ft":
+        if method(self.method).replays:
             if self.ocl.memory_capacity < 1:
                 raise ConfigError(
                     f"ArteConfig.ocl.memory_capacity={self.ocl.memory_capacity}: method "
@@ -255,3 +262,25 @@ class ArteConfig:
     def patch_cells(self) -> int:
         """N, the model's patch side in map cells (`costmap.patch_m` at `map.resolution_m`)."""
         return self.costmap.patch_cells(self.map.resolution_m)
+
+
+def _get(obj: object, path: str) -> object:
+    """The value at a dotted path of fields ("costmap.patch_m")."""
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _field_default(path: str) -> object:
+    """The default of `ArteConfig`'s field at a dotted path (its own default, not a built
+    config's: no `__post_init__` runs)."""
+    head, _, rest = path.partition(".")
+    f = next(f for f in fields(ArteConfig) if f.name == head)
+    value: object = f.default
+    if value is MISSING:
+        factory: Any = f.default_factory
+        value = factory()
+    return _get(value, rest) if rest else value
+
+
+__all__ = ["LEARNING_METHODS", "METHODS", "ArteConfig"]
