@@ -13,8 +13,8 @@ import torch
 from arte.core.types import GridSpec
 from arte.costmap.build import model_costmap
 from arte.learning import make_learner
-from arte.pipeline.arte import make_model
 from arte.pipeline.config import ArteConfig
+from arte.pipeline.offline import make_model
 
 reps = int(sys.argv[1]) if len(sys.argv) > 1 else 30
 torch.set_num_threads(1)

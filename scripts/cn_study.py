@@ -259,7 +259,7 @@ def off_model(mtr, ytr, mte, yte) -> float:
     import torch
 
     from arte.experiments.data.stats import spearman
-    from arte.pipeline.arte import make_model, train_offline
+    from arte.pipeline.offline import make_model, train_offline
     from arte.pipeline.config import ArteConfig
     from arte.supervision.generator import Sample
 

@@ -36,13 +36,16 @@ def terrain_ocl(
         True, "--references/--no-references", help="Also run the joint and gbdt references."
     ),
     eru_lambda: float = typer.Option(1e-4, help="ERU λ (ArteConfig.ocl's)."),
-    lr: float = typer.Option(
-        0.1, min=1e-6, help="SGD lr of the online learners (ArteConfig.ocl's is 0.03)."
+    lr: float | None = typer.Option(
+        None,
+        min=1e-6,
+        help="SGD lr of the online learners (default: learning.config.SURVEY_LR, Mai et al.'s 0.1).",
     ),
 ) -> None:
     """ERU on its own ground: the six terrain tasks (env1-3 × offline/online) as a Table III
     stream; accuracy, forgetting, paired differences by seed. Resumable."""
     from arte.experiments.terrain_ocl import run_study, terrain_specs
+    from arte.learning.config import SURVEY_LR
 
     writable_dir(out)
     specs = terrain_specs(
@@ -51,7 +54,7 @@ def terrain_ocl(
         _csv(inits),
         references=references,
         eru_lambda=eru_lambda,
-        lr=lr,
+        lr=SURVEY_LR if lr is None else lr,
         cache=str(cache),
     )
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])

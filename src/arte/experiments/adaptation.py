@@ -32,6 +32,7 @@ import numpy as np
 
 from arte.core.errors import ConfigError
 from arte.core.io import atomic_write_text
+from arte.core.threads import set_threads
 from arte.experiments.data.records import dumps
 from arte.experiments.data.stats import summary
 from arte.experiments.sweep import Result, ResultStore, Standing, check_key
@@ -129,10 +130,10 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
     from arte.experiments.data.stats import spearman
     from arte.experiments.reference import fit_reference
     from arte.learning import make_learner
-    from arte.pipeline.arte import make_model, train_offline
     from arte.pipeline.config import ArteConfig
+    from arte.pipeline.offline import make_model, train_offline
 
-    torch.set_num_threads(spec.threads)
+    set_threads(torch_threads=spec.threads)
     t0 = time.perf_counter()
     sets = collect_sets(
         [spec.env], ("offline", "online"), [spec.seed, spec.seed + 1], spec.samples, spec.cache

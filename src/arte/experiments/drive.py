@@ -11,8 +11,9 @@ import numpy as np
 from arte.core.robot import RobotGeometry
 from arte.core.types import PointCloud, Pose
 from arte.core.world import World
-from arte.pipeline.arte import Arte, OfflineModel, configure_threads, train_offline
+from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
+from arte.pipeline.offline import OfflineModel, train_offline
 from arte.supervision.generator import Sample
 
 XY = tuple[float, float]

@@ -157,8 +157,9 @@ def run_case(
     from arte.costmap.build import mean_costmap, model_costmap
     from arte.experiments.data.samples import collect_sets
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
-    from arte.pipeline.arte import Arte, configure_threads, make_model, train_offline
+    from arte.pipeline.arte import Arte, configure_threads
     from arte.pipeline.config import ArteConfig
+    from arte.pipeline.offline import make_model, train_offline
     from arte.sim import make_world
     from arte.supervision.generator import Sample
 

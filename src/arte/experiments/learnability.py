@@ -125,8 +125,9 @@ def off_fit(
     other seeds' offline samples, Spearman of its expected cost with C_r on the test seed's, and
     on its own training data."""
     from arte.experiments.data.stats import spearman
-    from arte.pipeline.arte import configure_threads, make_model, train_offline
+    from arte.pipeline.arte import configure_threads
     from arte.pipeline.config import ArteConfig
+    from arte.pipeline.offline import make_model, train_offline
     from arte.supervision.generator import Sample
 
     cfg = config or ArteConfig()

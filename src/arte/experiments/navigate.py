@@ -61,9 +61,10 @@ from arte.core.world import StepOutput, World
 from arte.experiments.data.samples import cached_offline_model
 from arte.experiments.drive import robot_geometry
 from arte.metrics.pmi import PMIConfig, pmi_scores
-from arte.pipeline.arte import Arte, CycleResult, configure_threads, load_offline
+from arte.pipeline.arte import Arte, CycleResult, configure_threads
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.methods import method as method_of
+from arte.pipeline.offline import load_offline
 from arte.planning.field import PlannerConfig
 from arte.planning.global_map import GlobalCostmap, GlobalMapConfig
 from arte.planning.mppi import MPPIConfig

@@ -25,8 +25,8 @@ from arte.core.errors import InputError
 from arte.core.world import World
 
 if TYPE_CHECKING:
-    from arte.pipeline.arte import OfflineModel
     from arte.pipeline.config import ArteConfig
+    from arte.pipeline.offline import OfflineModel
     from arte.supervision.generator import Sample
 
 CACHE_VERSION = 3
@@ -167,7 +167,7 @@ def cached_offline_model(
     """The Off model of `env` / `seed`: trained with `config` on the offline tour's samples
     (collected once, then read from the cache); `first` trains on only the first that many of
     them (quick checks that reuse the cached set)."""
-    from arte.pipeline.arte import train_offline
+    from arte.pipeline.offline import train_offline
 
     sets = collect_sets([env], ["offline"], [seed], samples, cache_dir)
     data = sets[(env, "offline", seed)].to_samples()

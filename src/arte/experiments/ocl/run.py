@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from arte.core.errors import ConfigError
+from arte.core.threads import set_threads
 from arte.experiments.ocl.datasets import (
     Core50NI,
     LabelledImages,
@@ -103,7 +104,7 @@ def run_one(spec: RunSpec, out_dir: str | os.PathLike[str] | None = None) -> Res
 
     from arte.learning import OCLConfig, ReducedResNet18, make_learner
 
-    torch.set_num_threads(spec.threads)
+    set_threads(torch_threads=spec.threads)
     stream = load_stream(spec)
     config = OCLConfig(
         lr=spec.lr,

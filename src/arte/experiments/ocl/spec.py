@@ -10,7 +10,7 @@ from typing import Any
 
 from arte.core.errors import ConfigError
 from arte.core.limits import check_int, check_number, check_seed, check_threads
-from arte.learning.config import MAX_MEMORY_CAPACITY
+from arte.learning.config import IMAGE_BENCHMARK_LR, MAX_MEMORY_CAPACITY
 from arte.learning.learners import ONLINE_LEARNERS
 
 RESULT_VERSION = 1
@@ -50,7 +50,7 @@ class RunSpec:
     memory: int
     method: str
     seed: int
-    lr: float = 0.03
+    lr: float = IMAGE_BENCHMARK_LR
     eru_lambda: float = 1e-4
     eru_tau: float = 2.0
     max_tasks: int | None = None

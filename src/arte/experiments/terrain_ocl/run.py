@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from arte.core.errors import ConfigError, InputError
+from arte.core.threads import set_threads
 from arte.experiments.data.samples import cache_path, load_set
 from arte.experiments.data.stats import finite_mean, spearman
 from arte.experiments.ocl.run import forgetting
@@ -150,12 +151,12 @@ def run_record(spec: TerrainSpec) -> TerrainRun:
     starts from the Off model (its bins are the study's), else here."""
     import torch
 
-    from arte.pipeline.arte import train_offline
     from arte.pipeline.config import ArteConfig
+    from arte.pipeline.offline import train_offline
     from arte.supervision.cost import CostBins
     from arte.supervision.generator import Sample
 
-    torch.set_num_threads(spec.threads)
+    set_threads(torch_threads=spec.threads)
     t_start = time.perf_counter()
     tasks = load_tasks(spec)
     cfg = ArteConfig(seed=spec.seed, num_classes=NUM_CLASSES)
@@ -177,7 +178,7 @@ def run_record(spec: TerrainSpec) -> TerrainRun:
         scores = _joint(spec, cfg, tasks, y_train, y_test, bins)
     else:
         from arte.learning import make_learner
-        from arte.pipeline.arte import make_model
+        from arte.pipeline.offline import make_model
 
         model = make_model(cfg)
         first = 0
@@ -272,7 +273,7 @@ def _joint(
     import torch
 
     from arte.learning.learners import Offline
-    from arte.pipeline.arte import make_model
+    from arte.pipeline.offline import make_model
 
     model = make_model(cfg)
     n = cfg.patch_cells

@@ -11,6 +11,7 @@ from typing import Any
 
 from arte.core.errors import ConfigError
 from arte.experiments.data.samples import cache_path
+from arte.learning.config import SURVEY_LR
 from arte.learning.learners import ONLINE_LEARNERS
 
 RESULT_VERSION = 1
@@ -55,7 +56,7 @@ class TerrainSpec:
     method: str
     seed: int
     init: str = "off"
-    lr: float = 0.1
+    lr: float = SURVEY_LR
     memory: int = 500
     eru_lambda: float = 1e-4
     eru_tau: float = 2.0
