@@ -5,7 +5,6 @@ envelope of ARTE's torch files (`write_envelope` / `read_envelope`)."""
 from __future__ import annotations
 
 import io
-import math
 import os
 import pickle
 import tempfile
@@ -150,15 +149,3 @@ def read_envelope(
             f"{p}: {what} format version {obj.get('format_version')!r}, this ARTE reads {version}"
         )
     return {k: v for k, v in obj.items() if k not in ("format", "format_version")}
-
-
-def json_safe(value: Any) -> Any:
-    """`value` with every NaN or infinite float written as None (strict JSON), through dicts,
-    lists and tuples; the one home of that rule for the studies' reports."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
-    return value

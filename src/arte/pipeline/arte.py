@@ -507,6 +507,11 @@ class Arte:
 
     # -- outputs ----------------------------------------------------------------------------
     @property
+    def pose(self) -> Pose | None:
+        """The latest odometry pose the loop took (None before the first, and after a reset)."""
+        return self._pose
+
+    @property
     def costmap(self) -> Costmap | None:
         """The latest costmap (None before the first scan)."""
         return self._costmap

@@ -98,7 +98,7 @@ def seen_map_observer(arte: Arte, gmap: GridMap) -> OnCycle:
     def observe(_step: object, _res: object, loop: Arte) -> None:
         nonlocal scans
         if loop.scans > scans and loop.last_scan_map is not None:
-            pose = loop._pose  # the loop's latest pose (Arte keeps no public one)
+            pose = loop.pose
             if pose is not None:
                 gmap.mark_traversed(pose, loop.robot)
             gmap.insert(loop.last_scan_map, origin=loop.last_scan_origin)
