@@ -127,7 +127,7 @@ def off_fit(
     from arte.experiments.data.stats import spearman
     from arte.pipeline.arte import configure_threads
     from arte.pipeline.config import ArteConfig
-    from arte.pipeline.offline import make_model, train_offline
+    from arte.pipeline.offline import make_model, predict_cost, train_offline
     from arte.supervision.generator import Sample
 
     cfg = config or ArteConfig()
@@ -144,16 +144,8 @@ def off_fit(
     model = make_model(cfg)
     model.load_state_dict(off.model_state)
     model.eval()
-
-    def predict(p: np.ndarray) -> np.ndarray:
-        import torch
-
-        with torch.no_grad():
-            probs = torch.softmax(model(torch.from_numpy(p.astype(np.float32))), dim=1).numpy()
-        return off.bins.expected_cost(probs)
-
     return {
-        "spearman": spearman(predict(test.patches), test.costs),
-        "spearman_train": spearman(predict(x), y),
+        "spearman": spearman(predict_cost(model, off.bins, test.patches), test.costs),
+        "spearman_train": spearman(predict_cost(model, off.bins, x), y),
         "final_loss": float(off.losses[-1]),
     }

@@ -49,22 +49,8 @@ from arte.metrics.pmi import pmi_interval
 from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.methods import method as method_of
+from arte.pipeline.offline import class_probabilities
 from arte.supervision.cost import CostBins
-
-
-def _most_probable_class(arte: Arte, patches: np.ndarray) -> np.ndarray:
-    """(B,) the class of highest probability under the loop's model (eval mode, no gradients;
-    `Arte.predict_cost` gives the expected cost only)."""
-    model = arte.model
-    assert model is not None
-    was = model.training
-    model.eval()
-    try:
-        with torch.no_grad():
-            probs = torch.softmax(model(torch.from_numpy(patches)), dim=1).numpy()
-    finally:
-        model.train(was)
-    return probs.argmax(axis=1)
 
 
 def model_accuracy(arte: Arte, data: SampleSet, bins: CostBins) -> ModelAccuracy:
@@ -79,7 +65,7 @@ def model_accuracy(arte: Arte, data: SampleSet, bins: CostBins) -> ModelAccuracy
     if arte.model is None:
         pred_cls = np.clip(np.rint(level * (k - 1)), 0, k - 1).astype(np.int64)
     else:
-        pred_cls = _most_probable_class(arte, patches)
+        pred_cls = class_probabilities(arte.model, patches).argmax(axis=1)
     return ModelAccuracy(
         accuracy=float(np.mean(pred_cls == true_cls)),
         mae=float(np.mean(np.abs(level - true_cls / (k - 1)))),
