@@ -497,6 +497,19 @@ class Standing:
         }
 
 
+def command_lines(command: str, what: str = "the study") -> list[str]:
+    """The Markdown block that ends every study's report: the command that made it, which
+    re-run completes or resumes `what` (finished runs are skipped)."""
+    return [
+        f"Command (re-run it to complete or resume {what}; finished runs are skipped):",
+        "",
+        "```sh",
+        command or "(not recorded)",
+        "```",
+        "",
+    ]
+
+
 class Study(Protocol[S_contra]):
     """A study on the sweep engine, as `run_study` drives it."""
 
@@ -558,6 +571,7 @@ __all__ = [
     "Study",
     "SweepError",
     "check_key",
+    "command_lines",
     "run_study",
     "run_sweep",
 ]

@@ -15,7 +15,7 @@ from arte.core.io import atomic_write_text
 from arte.experiments.data.records import dumps
 from arte.experiments.data.stats import differences, finite, paired_table, pooled_lines
 from arte.experiments.ocl.spec import RunSpec
-from arte.experiments.sweep import Result, Standing
+from arte.experiments.sweep import Result, Standing, command_lines
 
 
 def _cell(values: list[float]) -> str:
@@ -95,15 +95,7 @@ def render_table(
         lines += [f"- {m.upper()}: {np.mean(v):.1f}" for m, v in sps.items()]
     if standing is not None and standing.missing:
         lines += ["", *standing.missing_lines()]
-    lines += [
-        "",
-        "Command (re-run it to complete or resume the sweep; finished runs are skipped):",
-        "",
-        "```sh",
-        command,
-        "```",
-        "",
-    ]
+    lines += ["", *command_lines(command, "the sweep")]
     return "\n".join(lines)
 
 

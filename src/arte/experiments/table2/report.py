@@ -19,7 +19,7 @@ from arte.core.io import atomic_write_text
 from arte.experiments.data.records import to_json
 from arte.experiments.data.scoring import PlaceScore, format_interval, score
 from arte.experiments.data.stats import finite, mean_std, paired_table, pooled_lines, summary
-from arte.experiments.sweep import Standing
+from arte.experiments.sweep import Standing, command_lines
 from arte.experiments.table2.fig5 import fig5
 from arte.experiments.table2.records import Table2Run, stored_runs
 from arte.experiments.table2.routes import band
@@ -459,14 +459,7 @@ def write_table2(
             f"({len(arr)} runs, one CPU each).",
             "",
         ]
-    lines += [
-        "Command (re-run it to complete or resume the study; finished runs are skipped):",
-        "",
-        "```sh",
-        command or "(not recorded)",
-        "```",
-        "",
-    ]
+    lines += command_lines(command)
     figs = fig5(study.envs, study.trials, study.specs, study.results, d)
     if figs:
         lines += ["Fig. 5: " + ", ".join(f"[{p.name}]({p.name})" for p in figs), ""]

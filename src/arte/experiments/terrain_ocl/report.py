@@ -16,7 +16,7 @@ from arte.core.io import atomic_write_text
 from arte.experiments.data.records import dumps
 from arte.experiments.data.stats import paired_summary, summary
 from arte.experiments.ocl.report import metric_rows, paired_differences, paired_lines
-from arte.experiments.sweep import Result, Standing
+from arte.experiments.sweep import Result, Standing, command_lines
 from arte.experiments.terrain_ocl.records import OnlineScores, TerrainRun
 from arte.experiments.terrain_ocl.spec import (
     INIT_LABELS,
@@ -305,15 +305,7 @@ def render_report(
         ]
     if standing is not None and standing.missing:
         lines += ["", *standing.missing_lines()]
-    lines += [
-        "",
-        "Command (re-run it to complete or resume; finished runs are skipped):",
-        "",
-        "```sh",
-        command,
-        "```",
-        "",
-    ]
+    lines += ["", *command_lines(command)]
     return "\n".join(lines)
 
 
