@@ -5,8 +5,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-import numpy as np
-
 
 def time_runs(fn: Callable[[], object], runs: int, warmup: int = 1) -> list[float]:
     """Wall-clock seconds of `runs` calls of `fn` after `warmup` untimed calls."""
@@ -18,8 +16,3 @@ def time_runs(fn: Callable[[], object], runs: int, warmup: int = 1) -> list[floa
         fn()
         out.append(time.perf_counter() - t0)
     return out
-
-
-def percentile_ms(seconds: list[float], q: float) -> float:
-    """The q-th percentile of `seconds`, in milliseconds."""
-    return float(np.percentile(np.asarray(seconds) * 1e3, q))

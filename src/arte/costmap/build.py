@@ -125,16 +125,6 @@ def costmap_spec(spec: GridSpec, config: CostmapConfig) -> GridSpec:
     return GridSpec(spec.resolution_m * s, (h // s, w // s), spec.origin_xy)
 
 
-def costmap_centers_index(spec: GridSpec, config: CostmapConfig) -> npt.NDArray[np.int64]:
-    """(Hc, Wc, 2) map (row, col) of the robot centre of every costmap cell."""
-    cs = costmap_spec(spec, config)
-    s = config.stride_cells(spec.resolution_m)
-    r = np.arange(cs.shape[0]) * s + s // 2
-    c = np.arange(cs.shape[1]) * s + s // 2
-    rr, cc = np.meshgrid(r, c, indexing="ij")
-    return np.stack([rr, cc], axis=-1).astype(np.int64)
-
-
 def wheel_offsets_cells(
     robot: RobotGeometry, heading_rad: float, resolution_m: float
 ) -> npt.NDArray[np.int64]:

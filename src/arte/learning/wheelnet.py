@@ -82,11 +82,6 @@ class WheelPatchNet(nn.Module):
             nn.Conv2d(2 * width, 2 * width, 1), nn.ReLU(), nn.Conv2d(2 * width, num_classes, 1)
         )
 
-    @property
-    def native_stride(self) -> int:
-        """Output stride of one dense pass, in cells (N/2)."""
-        return self.wheel
-
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits of patches: (B, C, N, N) -> (B, K)."""
         n = self.patch_size
