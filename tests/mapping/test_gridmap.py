@@ -475,3 +475,45 @@ def test_solid_thresholds_are_validated(bad: float) -> None:
         GridMapConfig(solid_max_roughness_m=bad)
     with pytest.raises(ConfigError, match="solid_max_slope_rad"):
         GridMapConfig(solid_max_slope_rad=bad)
+
+
+def _kernel_insert(gmap: GridMap, pts: np.ndarray) -> None:
+    """`insert_points` alone on `gmap`'s storage (no constraint evidence, no scan count)."""
+    from arte.mapping import _kernels as k
+
+    s = gmap.spec
+    k.insert_points(
+        pts, s.origin_xy[0], s.origin_xy[1], s.resolution_m, gmap._z_ref, -0.5, 1.0,
+        gmap._r0, gmap._c0, gmap._acc, gmap._zmax, gmap._dirty, gmap._counts,
+    )  # fmt: skip
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), shift=st.tuples(st.floats(-3, 3), st.floats(-3, 3)))
+def test_a_large_cloud_is_inserted_as_its_points_one_by_one(
+    seed: int, shift: tuple[float, float]
+) -> None:
+    """The banded insert of a large cloud (`BUCKET_MIN_POINTS` or more, in random order, on a
+    rolled map, with dropped points of every kind) gives the same moments, maxima, dirty flags
+    and counts, to the bit, as the same points inserted in order in small pieces."""
+    from arte.mapping import _kernels as k
+
+    rng = np.random.default_rng(seed)
+    cfg = GridMapConfig(size_m=4.0, resolution_m=0.05)
+    n = k.BUCKET_MIN_POINTS + int(rng.integers(0, 5000))
+    pts = rng.uniform(-2.5, 2.5, (n, 3)).astype(np.float32)
+    pts[:, 2] = rng.normal(0.2, 0.5, n)  # some beyond [-0.5, 1.0]
+    pts[rng.integers(0, n, 50), int(rng.integers(0, 3))] = np.nan
+    maps = [GridMap(cfg), GridMap(cfg)]
+    for g in maps:
+        g.move_to(shift)
+    _kernel_insert(maps[0], pts)
+    for i in range(0, n, 1000):
+        _kernel_insert(maps[1], pts[i : i + 1000])
+    a, b = maps
+    assert a._counts.tolist() == b._counts.tolist()
+    assert int(a._counts[k.STAT_NONFINITE]) > 0 and int(a._counts[k.STAT_OUTSIDE]) > 0
+    assert int(a._counts[k.STAT_OUT_OF_BAND]) > 0
+    assert np.array_equal(a._acc, b._acc)
+    assert np.array_equal(a._zmax, b._zmax)
+    assert np.array_equal(a._dirty, b._dirty)

@@ -31,6 +31,73 @@ crossing a neighbourhood) define no plane: their slope is NaN."""
 STAT_INSERTED, STAT_NONFINITE, STAT_OUTSIDE, STAT_OUT_OF_BAND = 0, 1, 2, 3
 
 
+BUCKET_MIN_POINTS = 32_768
+"""Clouds of at least this many points are inserted in bands of storage rows (`insert_points`):
+a large cloud in arbitrary order (a merged cloud, a bag's map) would otherwise miss the cache
+on every point, where one scan (a LiDAR ring, ~10^4 points in sweep order) does not."""
+
+BAND_ROWS = 8
+"""Storage rows per band of the bucketed insert: 8 rows of a 400-cell-wide map are 256 KiB of
+moments, which stay in a core's L2 cache while their points are accumulated."""
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _point_cell(
+    x: float, y: float, z: float, ox: float, oy: float, inv: float, z_lo: float, z_hi: float,
+    h: int, w: int, r0: int, c0: int,
+) -> int:  # fmt: skip
+    """Storage cell (si * W + sj) of a point, or -1 not finite, -2 out of [z_lo, z_hi], -3
+    outside the grid (the order `insert_points` tests them in)."""
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        return -1
+    if z < z_lo or z > z_hi:
+        return -2
+    fx = (x - ox) * inv
+    fy = (y - oy) * inv
+    if fx < 0.0 or fy < 0.0 or fx >= w or fy >= h:
+        return -3
+    si = int(fy) + r0
+    if si >= h:
+        si -= h
+    sj = int(fx) + c0
+    if sj >= w:
+        sj -= w
+    return si * w + sj
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _accumulate(
+    x: float, y: float, z: float, ox: float, oy: float, inv: float, res: float, z_ref: float,
+    cell: int, acc: np.ndarray, zmax: np.ndarray, dirty: np.ndarray,
+) -> None:  # fmt: skip
+    """Add one kept point to the moments, height maximum and dirty flag of its storage `cell`."""
+    w = zmax.shape[1]
+    fx = (x - ox) * inv
+    fy = (y - oy) * inv
+    j = int(fx)
+    i = int(fy)
+    dx = (fx - j - 0.5) * res
+    dy = (fy - i - 0.5) * res
+    dz = z - z_ref
+    si = cell // w
+    sj = cell - si * w
+    a = acc[si, sj]
+    a[0] += 1.0
+    a[1] += dx
+    a[2] += dy
+    a[3] += dz
+    a[4] += dx * dx
+    a[5] += dx * dy
+    a[6] += dx * dz
+    a[7] += dy * dy
+    a[8] += dy * dz
+    a[9] += dz * dz
+    zf = np.float32(z)
+    if zf > zmax[si, sj]:
+        zmax[si, sj] = zf
+    dirty[si, sj] = 1
+
+
 @numba.njit(cache=True, nogil=True, fastmath=False)
 def insert_points(
     pts: np.ndarray,
@@ -52,59 +119,67 @@ def insert_points(
     Points that are not finite, fall outside the grid, or have z outside [z_lo, z_hi] are counted
     in `stats` and skipped. `ox, oy` is the logical origin, `r0, c0` the storage offset. Every
     storage cell that receives a point is flagged in `dirty` (H, W) uint8 for `update_layers`.
+
+    A cloud of `BUCKET_MIN_POINTS` or more is first sorted, stably, into bands of `BAND_ROWS`
+    storage rows, then accumulated band by band: each cell still adds its points in the
+    cloud's order, so the moments are the same to the bit, without a cache miss per point.
     """
     h, w = zmax.shape
     inv = 1.0 / res
+    n = pts.shape[0]
+    cells = np.empty(n, np.int32)
+    n_bands = (h + BAND_ROWS - 1) // BAND_ROWS
+    starts = np.zeros(n_bands + 1, np.int64)
     n_in = 0
     n_nan = 0
     n_out = 0
     n_band = 0
-    for k in range(pts.shape[0]):
+    for k in range(n):
         x = np.float64(pts[k, 0])
         y = np.float64(pts[k, 1])
         z = np.float64(pts[k, 2])
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        cell = _point_cell(x, y, z, ox, oy, inv, z_lo, z_hi, h, w, r0, c0)
+        cells[k] = cell
+        if cell >= 0:
+            n_in += 1
+            starts[cell // w // BAND_ROWS + 1] += 1
+        elif cell == -1:
             n_nan += 1
-            continue
-        if z < z_lo or z > z_hi:
+        elif cell == -2:
             n_band += 1
-            continue
-        fx = (x - ox) * inv
-        fy = (y - oy) * inv
-        if fx < 0.0 or fy < 0.0 or fx >= w or fy >= h:
+        else:
             n_out += 1
-            continue
-        j = int(fx)
-        i = int(fy)
-        dx = (fx - j - 0.5) * res
-        dy = (fy - i - 0.5) * res
-        dz = z - z_ref
-        si = i + r0
-        if si >= h:
-            si -= h
-        sj = j + c0
-        if sj >= w:
-            sj -= w
-        a = acc[si, sj]
-        a[0] += 1.0
-        a[1] += dx
-        a[2] += dy
-        a[3] += dz
-        a[4] += dx * dx
-        a[5] += dx * dy
-        a[6] += dx * dz
-        a[7] += dy * dy
-        a[8] += dy * dz
-        a[9] += dz * dz
-        zf = np.float32(z)
-        if zf > zmax[si, sj]:
-            zmax[si, sj] = zf
-        dirty[si, sj] = 1
-        n_in += 1
     stats[STAT_INSERTED] += n_in
     stats[STAT_NONFINITE] += n_nan
     stats[STAT_OUTSIDE] += n_out
     stats[STAT_OUT_OF_BAND] += n_band
+    if n < BUCKET_MIN_POINTS:
+        for k in range(n):
+            if cells[k] >= 0:
+                x = np.float64(pts[k, 0])
+                y = np.float64(pts[k, 1])
+                z = np.float64(pts[k, 2])
+                _accumulate(x, y, z, ox, oy, inv, res, z_ref, cells[k], acc, zmax, dirty)
+        return
+    for b in range(n_bands):
+        starts[b + 1] += starts[b]
+    fill = starts[:-1].copy()
+    sorted_pts = np.empty((n_in, 3), np.float32)
+    sorted_cells = np.empty(n_in, np.int32)
+    for k in range(n):  # a stable counting sort by band
+        cell = cells[k]
+        if cell >= 0:
+            m = fill[cell // w // BAND_ROWS]
+            sorted_pts[m, 0] = pts[k, 0]
+            sorted_pts[m, 1] = pts[k, 1]
+            sorted_pts[m, 2] = pts[k, 2]
+            sorted_cells[m] = cell
+            fill[cell // w // BAND_ROWS] = m + 1
+    for m in range(n_in):
+        x = np.float64(sorted_pts[m, 0])
+        y = np.float64(sorted_pts[m, 1])
+        z = np.float64(sorted_pts[m, 2])
+        _accumulate(x, y, z, ox, oy, inv, res, z_ref, sorted_cells[m], acc, zmax, dirty)
 
 
 MIN_SPREAD_M2 = 1e-8
