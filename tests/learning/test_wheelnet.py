@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from arte.core import ConfigError, InputError
 from arte.learning.wheelnet import WheelPatchNet
@@ -64,16 +66,65 @@ def test_validation() -> None:
         WheelPatchNet().dense(torch.zeros(1, 3, 8, 8))
 
 
+def _blanked(seed: int, shape: tuple[int, int], blank: float) -> torch.Tensor:
+    """A (1, 3, H, W) map, some features below zero (the relu matters), a `blank` fraction
+    of its cells all zero (unobserved: the kernel's shortcut), in blocks and scattered."""
+    g = torch.Generator().manual_seed(seed)
+    x = torch.rand(1, 3, *shape, generator=g) - 0.2
+    x[:, :, : shape[0] // 3] = 0.0  # a band of whole blank windows
+    x[:, :, torch.rand(shape, generator=g) < blank] = 0.0
+    x[0, 1, 5, 7] = 0.0  # a cell with one zero channel only
+    return x
+
+
 @pytest.mark.parametrize("stride", [5, 2, 1])
 def test_the_costmap_s_map_pass_equals_the_torch_embedding(stride: int) -> None:
-    """`embed_map` (one numba pass without autograd) gives `embed`'s values on odd-sized
-    maps, for every stride; with autograd it is `embed` itself."""
+    """`embed_windows` (one numba pass without autograd) gives `embed`'s values on every
+    window grid of odd-sized, partly blank maps, for every stride; with autograd it is
+    `embed` itself."""
     torch.manual_seed(3)
     model = WheelPatchNet(num_classes=4, width=8, cell_width=6).eval()
-    x = torch.rand(1, 3, 23, 31) - 0.2  # some features below zero: the relu matters
+    x = _blanked(0, (23, 31), 0.3)
+    grids = [(0, 0, (23 - 5) // stride + 1, (31 - 5) // stride + 1), (3, 2, 2, 3), (1, 4, 1, 1)]
     with torch.no_grad():
-        fast, ref = model.embed_map(x, stride), model.embed(x, stride)
-    assert fast.shape == ref.shape == (1, 12, (23 - 5) // stride + 1, (31 - 5) // stride + 1)
-    torch.testing.assert_close(fast, ref, atol=1e-5, rtol=1e-5)
-    y = model.embed_map(x, 5)
+        fast = model.embed_windows(x, stride, grids)
+        for e, (r, c, rows, cols) in zip(fast, grids, strict=True):
+            ref = model.embed(x[:, :, r:, c:], stride)[:, :, :rows, :cols]
+            assert e.shape == ref.shape == (1, 12, rows, cols)
+            torch.testing.assert_close(e, ref, atol=1e-5, rtol=1e-5)
+    y = model.embed_windows(x, 5, [(0, 0, 1, 1)])[0]
     assert y.requires_grad  # the training path: torch's, differentiable
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**16),
+    stride=st.sampled_from([1, 2, 3, 5]),
+    blank=st.floats(0.0, 1.0),
+    offsets=st.lists(st.tuples(st.integers(0, 4), st.integers(0, 4)), min_size=1, max_size=3),
+)
+def test_window_grids_together_equal_each_alone_to_the_bit(
+    seed: int, stride: int, blank: float, offsets: list[tuple[int, int]]
+) -> None:
+    """Several grids in one pass (each cell's features once, blank windows folded lazily)
+    give each grid's values alone, to the bit, and a window the same bits wherever it sits
+    in its grid."""
+    torch.manual_seed(seed)
+    model = WheelPatchNet(num_classes=3, width=4, cell_width=8).eval()
+    x = _blanked(seed, (26, 29), blank)
+    grids = [(r, c, (26 - 5 - r) // stride + 1, (29 - 5 - c) // stride + 1) for r, c in offsets]
+    with torch.no_grad():
+        together = model.embed_windows(x, stride, grids)
+        for e, g in zip(together, grids, strict=True):
+            assert torch.equal(e, model.embed_windows(x, stride, [g])[0])
+        r, c, rows, cols = grids[0]
+        last = model.embed_windows(x, stride, [(r + stride * (rows - 1), c, 1, cols)])[0]
+        assert torch.equal(together[0][:, :, -1:], last)
+
+
+def test_window_grids_outside_the_map_are_refused() -> None:
+    model = WheelPatchNet().eval()
+    with torch.no_grad(), pytest.raises(InputError, match="leaves the map"):
+        model.embed_windows(torch.zeros(1, 3, 12, 12), 5, [(0, 0, 2, 3)])
+    with pytest.raises(InputError, match=r"expected \(1, 3, H, W\)"):
+        model.embed_windows(torch.zeros(2, 3, 12, 12), 5, [(0, 0, 1, 1)])

@@ -13,10 +13,12 @@ the map's origin. A wheel at offset (dx, dy) (rotated by h) sits in map cell
 (r + floor(0.5 + dy / res), c + floor(0.5 + dx / res)): what `GridSpec.world_to_index` gives at
 that pose, so the costmap and the sample generator cut the same cells.
 
-Fast path (`WheelPatchNet`): the wheel embedding is computed once per needed phase of the
-stride (a strided convolution over the zero-padded map), the four embeddings of a cell are
-gathered at the wheel offsets, and the 2 x 2 combination runs as one 1 x 1 convolution over
-their concatenation: for one heading about as much work as one dense pass of the network.
+Fast path (`WheelPatchNet`): the wheel embedding is computed for every needed phase of the
+stride in one pass over the zero-padded map (`WheelPatchNet.embed_windows`: each cell's
+features once; unobserved cells, all zero, cost almost nothing), the four embeddings of a
+cell are gathered at the wheel offsets, and the 2 x 2 combination runs as one 1 x 1
+convolution over their concatenation: for one heading about as much work as one dense pass of
+the network.
 Any other model gets the plain path: every mosaic cut and classified in batches (the reference
 of the tests and of `arte bench cycle`).
 
@@ -52,9 +54,10 @@ class FootprintModel(Protocol):
     `embed(x, stride)`: (B, C_in, H, W) -> (B, C, H', W'), the wheel embedding of the N/2 x N/2
     window with top-left (i * stride, j * stride). `combine(e)`: (B, 4 C, h, w), the four wheel
     embeddings concatenated in the mosaic's quadrant order (FL, FR, RL, RR) -> (B, K, h, w)
-    logits. A model may also have `prepare(x)` (per-cell features, shape-preserving) and
-    `embed_prepared(p, stride)` (`embed` from them): the costmap then prepares the map once
-    for all the wheel phases.
+    logits. A model may also have `embed_windows(x, stride, grids)` (`embed` of several window
+    grids of one map in one pass: `WheelPatchNet.embed_windows`), or else `prepare(x)`
+    (per-cell features, shape-preserving) and `embed_prepared(p, stride)` (`embed` from
+    them): the costmap then embeds the map once for all the wheel phases.
     """
 
     patch_size: int
@@ -292,18 +295,6 @@ def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> l
     s, (hc, wc) = lay.stride, lay.cspec.shape
     xp = lay.pad_map(x)
     half = lay.half
-    # a model's own map pass (`embed_map`) where it has one; else per-cell features once for
-    # every phase (`prepare`); else `embed` from C_n
-    embed_map = getattr(model, "embed_map", None)
-    prepare = getattr(model, "prepare", None)
-    embed_prepared = getattr(model, "embed_prepared", None)
-    if callable(embed_map):
-        embed = embed_map
-    elif callable(prepare) and callable(embed_prepared):
-        xp = prepare(xp)
-        embed = embed_prepared
-    else:
-        embed = model.embed
     # which embedding rows / cols each phase must cover (every wheel using it takes a window)
     need: dict[tuple[int, int], list[int]] = {}
     for starts in lay.starts:
@@ -312,12 +303,28 @@ def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> l
             kr, kc = int(r0) // s, int(c0) // s
             lo_r, lo_c, hi_r, hi_c = need.get(key, [kr, kc, kr, kc])
             need[key] = [min(lo_r, kr), min(lo_c, kc), max(hi_r, kr), max(hi_c, kc)]
-    phases = {}
-    for (pr, pc), (lo_r, lo_c, hi_r, hi_c) in need.items():
-        r_a, c_a = pr + s * lo_r, pc + s * lo_c
-        win = xp[:, :, r_a : r_a + s * (hi_r - lo_r + hc - 1) + half,
-                 c_a : c_a + s * (hi_c - lo_c + wc - 1) + half]  # fmt: skip
-        phases[(pr, pc)] = (embed(win, s), lo_r, lo_c)
+    # per phase, the grid of wheel windows: top-left (row, col) in the padded map and size
+    grids = {
+        (pr, pc): (pr + s * lo_r, pc + s * lo_c, hi_r - lo_r + hc, hi_c - lo_c + wc)
+        for (pr, pc), (lo_r, lo_c, hi_r, hi_c) in need.items()
+    }
+    # a model's own pass over all the phases (`embed_windows`) where it has one; else
+    # per-cell features once for every phase (`prepare`); else `embed` from C_n
+    embed_windows = getattr(model, "embed_windows", None)
+    if callable(embed_windows):
+        embedded = embed_windows(xp, s, list(grids.values()))
+    else:
+        prepare = getattr(model, "prepare", None)
+        embed_prepared = getattr(model, "embed_prepared", None)
+        embed = model.embed
+        if callable(prepare) and callable(embed_prepared):
+            xp = prepare(xp)
+            embed = embed_prepared
+        embedded = [
+            embed(xp[:, :, r : r + s * (rows - 1) + half, c : c + s * (cols - 1) + half], s)
+            for r, c, rows, cols in grids.values()
+        ]
+    phases = {key: (e, need[key][0], need[key][1]) for key, e in zip(grids, embedded, strict=True)}
     out = []
     for starts in lay.starts:
         parts = []

@@ -17,10 +17,13 @@ Applied to a whole map it is fully convolutional: the per-cell features are comp
 (`prepare`), the wheel embeddings at the costmap's stride s are a pooling (or strided
 convolution) of them, and the four wheels of every patch are embeddings N/2 / s apart (a
 dilated 2 x 2 convolution). Output (i, j) is exactly the model on the patch whose top-left
-cell is (i * s, j * s).
+cell is (i * s, j * s). For a costmap, `embed_windows` embeds all the wheel phases it needs in
+one numba pass over the map (without autograd).
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -113,27 +116,56 @@ class WheelPatchNet(nn.Module):
         e = torch.relu_(torch.nn.functional.conv2d(p, conv.weight, conv.bias, stride=stride))
         return torch.relu_(self.wheel_proj(e))
 
-    def embed_map(self, x: torch.Tensor, stride: int) -> torch.Tensor:
-        """`embed` for a costmap: the same values; without autograd, the pooled embedding of
-        one map runs as one numba pass (`_wheel_kernels.pooled_wheels`) instead of torch's
-        per-cell layer and two poolings."""
-        if self.wheel_embedding != "pooled" or torch.is_grad_enabled() or x.shape[0] != 1:
-            return self.embed(x, stride)
-        from arte.learning._wheel_kernels import pooled_wheels
+    def embed_windows(
+        self, x: torch.Tensor, stride: int, windows: Sequence[tuple[int, int, int, int]]
+    ) -> list[torch.Tensor]:
+        """`embed` of several window grids of one map, for a costmap's wheel phases.
+
+        For each (row, col, rows, cols) of `windows`, the (1, E, rows, cols) wheel embeddings
+        of the N/2 x N/2 windows of `x` (1, C_in, H, W) with top-left (row + i * stride,
+        col + j * stride): `embed(x[..., row:, col:], stride)[..., :rows, :cols]`. Without
+        autograd the "pooled" embedding runs as one numba pass over the map
+        (`_wheel_kernels.pooled_windows`: each cell's features once, for all the grids), with
+        the same values; otherwise torch's `embed` per grid.
+        """
+        w = self.wheel
+        if x.ndim != 4 or x.shape[0] != 1 or x.shape[1] != self.in_channels:
+            raise InputError(f"expected (1, {self.in_channels}, H, W), got {tuple(x.shape)}")
+        _, _, h, wd = x.shape
+        for row, col, rows, cols in windows:
+            if (
+                min(row, col) < 0
+                or min(rows, cols) < 1
+                or stride < 1
+                or (row + stride * (rows - 1) + w > h or col + stride * (cols - 1) + w > wd)
+            ):
+                raise InputError(
+                    f"window grid {(row, col, rows, cols)} at stride {stride} leaves the map "
+                    f"{(h, wd)} (windows of {w} cells)"
+                )
+        if self.wheel_embedding != "pooled" or torch.is_grad_enabled():
+            return [
+                self.embed(
+                    x[:, :, r : r + stride * (n - 1) + w, c : c + stride * (m - 1) + w], stride
+                )
+                for r, c, n, m in windows
+            ]
+        from arte.learning._wheel_kernels import pooled_windows
 
         assert isinstance(self.cell, nn.Sequential)
         lin = self.cell[0]
         assert isinstance(lin, nn.Conv2d)
         xs = np.ascontiguousarray(x[0].detach().numpy(), np.float32)
-        w = self.wheel
-        _, h, wd = xs.shape
-        ho, wo = (h - w) // stride + 1, (wd - w) // stride + 1
-        out = np.empty((self.embed_channels, max(ho, 0), max(wo, 0)), np.float32)
-        if ho > 0 and wo > 0:
-            weight = np.ascontiguousarray(lin.weight.detach().numpy()[:, :, 0, 0].T, np.float32)
-            bias = np.ascontiguousarray(lin.bias.detach().numpy(), np.float32)  # type: ignore[union-attr]
-            pooled_wheels(xs, weight, bias, w, stride, out)
-        return torch.from_numpy(out)[None]
+        grid = np.asarray(windows, np.int64).reshape(-1, 4)
+        out = np.empty(
+            (len(grid), self.embed_channels, int(grid[:, 2].max()), int(grid[:, 3].max())),
+            np.float32,
+        )
+        weight = np.ascontiguousarray(lin.weight.detach().numpy()[:, :, 0, 0].T, np.float32)
+        bias = np.ascontiguousarray(lin.bias.detach().numpy(), np.float32)  # type: ignore[union-attr]
+        pooled_windows(xs, weight, bias, w, stride, grid, out)
+        t = torch.from_numpy(out)
+        return [t[p : p + 1, :, :rows, :cols] for p, (_, _, rows, cols) in enumerate(windows)]
 
     def embed(self, x: torch.Tensor, stride: int) -> torch.Tensor:
         """Wheel embeddings over a map: (B, C_in, H, W) -> (B, E, H', W'), output (i, j)
