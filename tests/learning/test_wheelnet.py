@@ -124,6 +124,8 @@ def test_window_grids_together_equal_each_alone_to_the_bit(
 
 def test_window_grids_outside_the_map_are_refused() -> None:
     model = WheelPatchNet().eval()
+    with torch.no_grad():
+        assert model.embed_windows(torch.zeros(1, 3, 12, 12), 5, []) == []
     with torch.no_grad(), pytest.raises(InputError, match="leaves the map"):
         model.embed_windows(torch.zeros(1, 3, 12, 12), 5, [(0, 0, 2, 3)])
     with pytest.raises(InputError, match=r"expected \(1, 3, H, W\)"):

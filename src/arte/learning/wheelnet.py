@@ -143,6 +143,8 @@ class WheelPatchNet(nn.Module):
                     f"window grid {(row, col, rows, cols)} at stride {stride} leaves the map "
                     f"{(h, wd)} (windows of {w} cells)"
                 )
+        if not windows:
+            return []
         if self.wheel_embedding != "pooled" or torch.is_grad_enabled():
             return [
                 self.embed(
