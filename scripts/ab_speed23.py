@@ -74,6 +74,7 @@ else:  # the bits both trees must share
                              ("headings3", CostmapConfig(headings_rad=(0.0, 0.7, 2.0)))):
                 c = model_costmap(model, cn, lay.known, lethal, g.spec, cc)
                 out[f"costmap_{name}_{k}"] = sha(c.cost, c.uncertainty, c.lethal, c.unknown)
+    out["drive_map"] = sha(g._acc, g._zmax, g._ev, g._last, np.array([g.rays_walked]))
 print(json.dumps(out))
 """
 

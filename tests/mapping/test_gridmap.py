@@ -478,13 +478,15 @@ def test_solid_thresholds_are_validated(bad: float) -> None:
 
 
 def _kernel_insert(gmap: GridMap, pts: np.ndarray) -> None:
-    """`insert_points` alone on `gmap`'s storage (no constraint evidence, no scan count)."""
+    """`insert_points` alone on `gmap`'s storage: the moments and the returns' evidence of
+    one scan (id 7, sensor at (0.3, -0.2, 0.5)), no rays."""
     from arte.mapping import _kernels as k
 
     s = gmap.spec
     k.insert_points(
         pts, s.origin_xy[0], s.origin_xy[1], s.resolution_m, gmap._z_ref, -0.5, 1.0,
         gmap._r0, gmap._c0, gmap._acc, gmap._zmax, gmap._dirty, gmap._counts,
+        True, np.array([0.3, -0.2, 0.5]), True, 1.5, 7, gmap._ev, gmap._last,
     )  # fmt: skip
 
 
@@ -494,8 +496,9 @@ def test_a_large_cloud_is_inserted_as_its_points_one_by_one(
     seed: int, shift: tuple[float, float]
 ) -> None:
     """The banded insert of a large cloud (`BUCKET_MIN_POINTS` or more, in random order, on a
-    rolled map, with dropped points of every kind) gives the same moments, maxima, dirty flags
-    and counts, to the bit, as the same points inserted in order in small pieces."""
+    rolled map, with dropped points of every kind) gives the same moments, maxima, dirty flags,
+    returns' evidence and counts, to the bit, as the same points inserted in order in small
+    pieces."""
     from arte.mapping import _kernels as k
 
     rng = np.random.default_rng(seed)
@@ -517,3 +520,5 @@ def test_a_large_cloud_is_inserted_as_its_points_one_by_one(
     assert np.array_equal(a._acc, b._acc)
     assert np.array_equal(a._zmax, b._zmax)
     assert np.array_equal(a._dirty, b._dirty)
+    assert np.array_equal(a._ev, b._ev) and np.array_equal(a._last, b._last)
+    assert 0 < a._ev[1].sum() < a._counts[k.STAT_INSERTED]  # some returns are far

@@ -42,12 +42,12 @@ moments, which stay in a core's L2 cache while their points are accumulated."""
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _point_cell(
+def _point_row(
     x: float, y: float, z: float, ox: float, oy: float, inv: float, z_lo: float, z_hi: float,
-    h: int, w: int, r0: int, c0: int,
+    h: int, w: int, r0: int,
 ) -> int:  # fmt: skip
-    """Storage cell (si * W + sj) of a point, or -1 not finite, -2 out of [z_lo, z_hi], -3
-    outside the grid (the order `insert_points` tests them in)."""
+    """Storage row of a point's cell, or -1 not finite, -2 out of [z_lo, z_hi], -3 outside the
+    grid (the order `insert_points` tests them in)."""
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         return -1
     if z < z_lo or z > z_hi:
@@ -59,19 +59,19 @@ def _point_cell(
     si = int(fy) + r0
     if si >= h:
         si -= h
-    sj = int(fx) + c0
-    if sj >= w:
-        sj -= w
-    return si * w + sj
+    return si
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _accumulate(
     x: float, y: float, z: float, ox: float, oy: float, inv: float, res: float, z_ref: float,
-    cell: int, acc: np.ndarray, zmax: np.ndarray, dirty: np.ndarray,
+    r0: int, c0: int, acc: np.ndarray, zmax: np.ndarray, dirty: np.ndarray, returns: bool,
+    sensor: np.ndarray, has_sensor: bool, r2: float, scan_id: int, ev: np.ndarray,
+    last: np.ndarray,
 ) -> None:  # fmt: skip
-    """Add one kept point to the moments, height maximum and dirty flag of its storage `cell`."""
-    w = zmax.shape[1]
+    """Add one kept point to the moments, height maximum and dirty flag of its cell, and with
+    `returns` to its cell's near returns and scans (`insert_points`)."""
+    h, w = zmax.shape
     fx = (x - ox) * inv
     fy = (y - oy) * inv
     j = int(fx)
@@ -79,8 +79,12 @@ def _accumulate(
     dx = (fx - j - 0.5) * res
     dy = (fy - i - 0.5) * res
     dz = z - z_ref
-    si = cell // w
-    sj = cell - si * w
+    si = i + r0
+    if si >= h:
+        si -= h
+    sj = j + c0
+    if sj >= w:
+        sj -= w
     a = acc[si, sj]
     a[0] += 1.0
     a[1] += dx
@@ -96,6 +100,15 @@ def _accumulate(
     if zf > zmax[si, sj]:
         zmax[si, sj] = zf
     dirty[si, sj] = 1
+    if returns:
+        ex = x - sensor[0]
+        ey = y - sensor[1]
+        ez = z - sensor[2]
+        if not has_sensor or ex * ex + ey * ey + ez * ez <= r2:
+            ev[EV_NEAR, si, sj] += 1.0
+        if last[si, sj] != scan_id:
+            last[si, sj] = scan_id
+            ev[EV_SCANS, si, sj] += 1.0
 
 
 @numba.njit(cache=True, nogil=True, fastmath=False)
@@ -113,6 +126,13 @@ def insert_points(
     zmax: np.ndarray,
     dirty: np.ndarray,
     stats: np.ndarray,
+    returns: bool,
+    sensor: np.ndarray,
+    has_sensor: bool,
+    confirm_range: float,
+    scan_id: int,
+    ev: np.ndarray,
+    last: np.ndarray,
 ) -> None:
     """Accumulate (N, 3) float32 world points into `acc` (H, W, 10) and `zmax` (H, W).
 
@@ -120,14 +140,20 @@ def insert_points(
     in `stats` and skipped. `ox, oy` is the logical origin, `r0, c0` the storage offset. Every
     storage cell that receives a point is flagged in `dirty` (H, W) uint8 for `update_layers`.
 
+    With `returns` (the constraint evidence, scan `scan_id`), each kept point's cell also counts
+    one near return in `ev` if the point lies within `confirm_range` of `sensor` (every return
+    does when `has_sensor` is False: its range is unknown), and the scan once (`last` holds the
+    id of the last scan counted); `walk_rays` adds the rays' passes.
+
     A cloud of `BUCKET_MIN_POINTS` or more is first sorted, stably, into bands of `BAND_ROWS`
     storage rows, then accumulated band by band: each cell still adds its points in the
     cloud's order, so the moments are the same to the bit, without a cache miss per point.
     """
     h, w = zmax.shape
     inv = 1.0 / res
+    r2 = confirm_range * confirm_range
     n = pts.shape[0]
-    cells = np.empty(n, np.int32)
+    rows = np.empty(n, np.int32)
     n_bands = (h + BAND_ROWS - 1) // BAND_ROWS
     starts = np.zeros(n_bands + 1, np.int64)
     n_in = 0
@@ -138,14 +164,14 @@ def insert_points(
         x = np.float64(pts[k, 0])
         y = np.float64(pts[k, 1])
         z = np.float64(pts[k, 2])
-        cell = _point_cell(x, y, z, ox, oy, inv, z_lo, z_hi, h, w, r0, c0)
-        cells[k] = cell
-        if cell >= 0:
+        si = _point_row(x, y, z, ox, oy, inv, z_lo, z_hi, h, w, r0)
+        rows[k] = si
+        if si >= 0:
             n_in += 1
-            starts[cell // w // BAND_ROWS + 1] += 1
-        elif cell == -1:
+            starts[si // BAND_ROWS + 1] += 1
+        elif si == -1:
             n_nan += 1
-        elif cell == -2:
+        elif si == -2:
             n_band += 1
         else:
             n_out += 1
@@ -155,31 +181,36 @@ def insert_points(
     stats[STAT_OUT_OF_BAND] += n_band
     if n < BUCKET_MIN_POINTS:
         for k in range(n):
-            if cells[k] >= 0:
+            if rows[k] >= 0:
                 x = np.float64(pts[k, 0])
                 y = np.float64(pts[k, 1])
                 z = np.float64(pts[k, 2])
-                _accumulate(x, y, z, ox, oy, inv, res, z_ref, cells[k], acc, zmax, dirty)
+                _accumulate(
+                    x, y, z, ox, oy, inv, res, z_ref, r0, c0, acc, zmax, dirty,
+                    returns, sensor, has_sensor, r2, scan_id, ev, last,
+                )  # fmt: skip
         return
     for b in range(n_bands):
         starts[b + 1] += starts[b]
     fill = starts[:-1].copy()
     sorted_pts = np.empty((n_in, 3), np.float32)
-    sorted_cells = np.empty(n_in, np.int32)
     for k in range(n):  # a stable counting sort by band
-        cell = cells[k]
-        if cell >= 0:
-            m = fill[cell // w // BAND_ROWS]
+        si = rows[k]
+        if si >= 0:
+            b = si // BAND_ROWS
+            m = fill[b]
             sorted_pts[m, 0] = pts[k, 0]
             sorted_pts[m, 1] = pts[k, 1]
             sorted_pts[m, 2] = pts[k, 2]
-            sorted_cells[m] = cell
-            fill[cell // w // BAND_ROWS] = m + 1
+            fill[b] = m + 1
     for m in range(n_in):
         x = np.float64(sorted_pts[m, 0])
         y = np.float64(sorted_pts[m, 1])
         z = np.float64(sorted_pts[m, 2])
-        _accumulate(x, y, z, ox, oy, inv, res, z_ref, sorted_cells[m], acc, zmax, dirty)
+        _accumulate(
+            x, y, z, ox, oy, inv, res, z_ref, r0, c0, acc, zmax, dirty,
+            returns, sensor, has_sensor, r2, scan_id, ev, last,
+        )  # fmt: skip
 
 
 MIN_SPREAD_M2 = 1e-8
@@ -883,7 +914,7 @@ def _storage(i: int, j: int, r0: int, c0: int, h: int, w: int) -> tuple[int, int
 
 
 @numba.njit(cache=True, nogil=True, fastmath=False)
-def insert_evidence(
+def walk_rays(
     pts: np.ndarray,
     ox: float,
     oy: float,
@@ -893,32 +924,26 @@ def insert_evidence(
     r0: int,
     c0: int,
     sensor: np.ndarray,
-    has_sensor: bool,
-    confirm_range: float,
-    scan_id: int,
     stride: int,
     end_skip: float,
     top_margin: float,
     zmax: np.ndarray,
     ev: np.ndarray,
-    last: np.ndarray,
 ) -> int:
-    """The constraint evidence of one scan (after `insert_points` took its points).
+    """The free-space evidence of one scan taken at `sensor` (after `insert_points` took its
+    points and counted its returns).
 
-    For each point `insert_points` keeps (finite, inside, within [z_lo, z_hi]): its cell counts
-    one near return if it lies within `confirm_range` of `sensor` (every return does when
-    `has_sensor` is False: its range is unknown), and the scan once (`last` holds the id of the
-    last scan counted). With a sensor origin, every `stride`-th kept point's ray is walked cell by
-    cell (a 2-D DDA, Amanatides & Woo) from the sensor to `end_skip` metres before the return,
-    clipped to the map: each cell with returns (`zmax` finite) that the ray crosses at least
-    `top_margin` below its highest return gains `stride` passes. Returns the rays walked.
+    Of the points `insert_points` keeps (finite, inside, within [z_lo, z_hi]), every
+    `stride`-th kept point's ray is walked cell by cell (a 2-D DDA, Amanatides & Woo) from the
+    sensor to `end_skip` metres before the return, clipped to the map: each cell with returns
+    (`zmax` finite) that the ray crosses at least `top_margin` below its highest return gains
+    `stride` passes. Returns the rays walked.
     """
     h, w = zmax.shape
     inv = 1.0 / res
     sx = sensor[0]
     sy = sensor[1]
     sz = sensor[2]
-    r2 = confirm_range * confirm_range
     kept = 0
     walked = 0
     for k in range(pts.shape[0]):
@@ -933,17 +958,11 @@ def insert_evidence(
         fy = (y - oy) * inv
         if fx < 0.0 or fy < 0.0 or fx >= w or fy >= h:
             continue
-        si, sj = _storage(int(fy), int(fx), r0, c0, h, w)
         ex = x - sx
         ey = y - sy
         ez = z - sz
-        if not has_sensor or ex * ex + ey * ey + ez * ez <= r2:
-            ev[EV_NEAR, si, sj] += 1.0
-        if last[si, sj] != scan_id:
-            last[si, sj] = scan_id
-            ev[EV_SCANS, si, sj] += 1.0
         kept += 1
-        if not has_sensor or (kept - 1) % stride != 0:
+        if (kept - 1) % stride != 0:
             continue
         length = math.sqrt(ex * ex + ey * ey)
         if length <= end_skip or length <= 0.0:

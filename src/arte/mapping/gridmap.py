@@ -299,44 +299,24 @@ class GridMap:
             pts = np.ascontiguousarray(pts)
         rz = self._robot_z if robot_z is None else float(robot_z)
         before = int(self._counts[k.STAT_INSERTED])
-        k.insert_points(
-            pts,
-            self._spec.origin_xy[0],
-            self._spec.origin_xy[1],
-            self._spec.resolution_m,
-            self._z_ref,
-            rz - self.config.z_below_robot_m,
-            rz + self.config.z_above_robot_m,
-            self._r0,
-            self._c0,
-            self._acc,
-            self._zmax,
-            self._dirty,
-            self._counts,
-        )
         cfg = self.config
-        if cfg.constraint == "evidence":
+        evidence = cfg.constraint == "evidence"  # each call is one scan for the evidence
+        if evidence:
             self._scan_id += 1
-            self.rays_walked += k.insert_evidence(
-                pts,
-                self._spec.origin_xy[0],
-                self._spec.origin_xy[1],
-                self._spec.resolution_m,
-                rz - cfg.z_below_robot_m,
-                rz + cfg.z_above_robot_m,
-                self._r0,
-                self._c0,
-                sensor,
-                origin is not None,
-                cfg.confirm_range_m,
-                self._scan_id,
-                cfg.ray_stride,
-                cfg.ray_end_skip_m,
-                cfg.ray_top_margin_m,
-                self._zmax,
-                self._ev,
-                self._last,
-            )
+        z_lo, z_hi = rz - cfg.z_below_robot_m, rz + cfg.z_above_robot_m
+        ox, oy = self._spec.origin_xy
+        res = self._spec.resolution_m
+        k.insert_points(
+            pts, ox, oy, res, self._z_ref, z_lo, z_hi, self._r0, self._c0,
+            self._acc, self._zmax, self._dirty, self._counts,
+            evidence, sensor, origin is not None, cfg.confirm_range_m, self._scan_id,
+            self._ev, self._last,
+        )  # fmt: skip
+        if evidence and origin is not None:
+            self.rays_walked += k.walk_rays(
+                pts, ox, oy, res, z_lo, z_hi, self._r0, self._c0, sensor, cfg.ray_stride,
+                cfg.ray_end_skip_m, cfg.ray_top_margin_m, self._zmax, self._ev,
+            )  # fmt: skip
         self._layers = None
         return int(self._counts[k.STAT_INSERTED]) - before
 
