@@ -62,55 +62,6 @@ def _point_row(
     return si
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _accumulate(
-    x: float, y: float, z: float, ox: float, oy: float, inv: float, res: float, z_ref: float,
-    r0: int, c0: int, acc: np.ndarray, zmax: np.ndarray, dirty: np.ndarray, returns: bool,
-    sensor: np.ndarray, has_sensor: bool, r2: float, scan_id: int, ev: np.ndarray,
-    last: np.ndarray,
-) -> None:  # fmt: skip
-    """Add one kept point to the moments, height maximum and dirty flag of its cell, and with
-    `returns` to its cell's near returns and scans (`insert_points`)."""
-    h, w = zmax.shape
-    fx = (x - ox) * inv
-    fy = (y - oy) * inv
-    j = int(fx)
-    i = int(fy)
-    dx = (fx - j - 0.5) * res
-    dy = (fy - i - 0.5) * res
-    dz = z - z_ref
-    si = i + r0
-    if si >= h:
-        si -= h
-    sj = j + c0
-    if sj >= w:
-        sj -= w
-    a = acc[si, sj]
-    a[0] += 1.0
-    a[1] += dx
-    a[2] += dy
-    a[3] += dz
-    a[4] += dx * dx
-    a[5] += dx * dy
-    a[6] += dx * dz
-    a[7] += dy * dy
-    a[8] += dy * dz
-    a[9] += dz * dz
-    zf = np.float32(z)
-    if zf > zmax[si, sj]:
-        zmax[si, sj] = zf
-    dirty[si, sj] = 1
-    if returns:
-        ex = x - sensor[0]
-        ey = y - sensor[1]
-        ez = z - sensor[2]
-        if not has_sensor or ex * ex + ey * ey + ez * ez <= r2:
-            ev[EV_NEAR, si, sj] += 1.0
-        if last[si, sj] != scan_id:
-            last[si, sj] = scan_id
-            ev[EV_SCANS, si, sj] += 1.0
-
-
 @numba.njit(cache=True, nogil=True, fastmath=False)
 def insert_points(
     pts: np.ndarray,
@@ -179,38 +130,66 @@ def insert_points(
     stats[STAT_NONFINITE] += n_nan
     stats[STAT_OUTSIDE] += n_out
     stats[STAT_OUT_OF_BAND] += n_band
-    if n < BUCKET_MIN_POINTS:
-        for k in range(n):
-            if rows[k] >= 0:
-                x = np.float64(pts[k, 0])
-                y = np.float64(pts[k, 1])
-                z = np.float64(pts[k, 2])
-                _accumulate(
-                    x, y, z, ox, oy, inv, res, z_ref, r0, c0, acc, zmax, dirty,
-                    returns, sensor, has_sensor, r2, scan_id, ev, last,
-                )  # fmt: skip
-        return
-    for b in range(n_bands):
-        starts[b + 1] += starts[b]
-    fill = starts[:-1].copy()
-    sorted_pts = np.empty((n_in, 3), np.float32)
-    for k in range(n):  # a stable counting sort by band
-        si = rows[k]
-        if si >= 0:
-            b = si // BAND_ROWS
-            m = fill[b]
-            sorted_pts[m, 0] = pts[k, 0]
-            sorted_pts[m, 1] = pts[k, 1]
-            sorted_pts[m, 2] = pts[k, 2]
-            fill[b] = m + 1
-    for m in range(n_in):
-        x = np.float64(sorted_pts[m, 0])
-        y = np.float64(sorted_pts[m, 1])
-        z = np.float64(sorted_pts[m, 2])
-        _accumulate(
-            x, y, z, ox, oy, inv, res, z_ref, r0, c0, acc, zmax, dirty,
-            returns, sensor, has_sensor, r2, scan_id, ev, last,
-        )  # fmt: skip
+    # the points to accumulate, and their storage rows (< 0: dropped)
+    src, src_rows = pts, rows
+    if n >= BUCKET_MIN_POINTS:
+        for b in range(n_bands):
+            starts[b + 1] += starts[b]
+        fill = starts[:-1].copy()
+        src = np.empty((n_in, 3), np.float32)
+        src_rows = np.empty(n_in, np.int32)
+        for k in range(n):  # a stable counting sort by band
+            si = rows[k]
+            if si >= 0:
+                b = si // BAND_ROWS
+                m = fill[b]
+                src[m, 0] = pts[k, 0]
+                src[m, 1] = pts[k, 1]
+                src[m, 2] = pts[k, 2]
+                src_rows[m] = si
+                fill[b] = m + 1
+    sx, sy, sz = sensor[0], sensor[1], sensor[2]
+    for m in range(src.shape[0]):
+        si = src_rows[m]
+        if si < 0:
+            continue
+        x = np.float64(src[m, 0])
+        y = np.float64(src[m, 1])
+        z = np.float64(src[m, 2])
+        fx = (x - ox) * inv
+        fy = (y - oy) * inv
+        j = int(fx)
+        i = int(fy)
+        dx = (fx - j - 0.5) * res
+        dy = (fy - i - 0.5) * res
+        dz = z - z_ref
+        sj = j + c0
+        if sj >= w:
+            sj -= w
+        a = acc[si, sj]
+        a[0] += 1.0
+        a[1] += dx
+        a[2] += dy
+        a[3] += dz
+        a[4] += dx * dx
+        a[5] += dx * dy
+        a[6] += dx * dz
+        a[7] += dy * dy
+        a[8] += dy * dz
+        a[9] += dz * dz
+        zf = np.float32(z)
+        if zf > zmax[si, sj]:
+            zmax[si, sj] = zf
+        dirty[si, sj] = 1
+        if returns:  # the constraint evidence's near returns and scans
+            ex = x - sx
+            ey = y - sy
+            ez = z - sz
+            if not has_sensor or ex * ex + ey * ey + ez * ez <= r2:
+                ev[EV_NEAR, si, sj] += 1.0
+            if last[si, sj] != scan_id:
+                last[si, sj] = scan_id
+                ev[EV_SCANS, si, sj] += 1.0
 
 
 MIN_SPREAD_M2 = 1e-8
