@@ -31,6 +31,37 @@ crossing a neighbourhood) define no plane: their slope is NaN."""
 STAT_INSERTED, STAT_NONFINITE, STAT_OUTSIDE, STAT_OUT_OF_BAND = 0, 1, 2, 3
 
 
+BUCKET_MIN_POINTS = 32_768
+"""Clouds of at least this many points are inserted in bands of storage rows (`insert_points`):
+a large cloud in arbitrary order (a merged cloud, a bag's map) would otherwise miss the cache
+on every point, where one scan (a LiDAR ring, ~10^4 points in sweep order) does not."""
+
+BAND_ROWS = 8
+"""Storage rows per band of the bucketed insert: 8 rows of a 400-cell-wide map are 256 KiB of
+moments, which stay in a core's L2 cache while their points are accumulated."""
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _point_row(
+    x: float, y: float, z: float, ox: float, oy: float, inv: float, z_lo: float, z_hi: float,
+    h: int, w: int, r0: int,
+) -> int:  # fmt: skip
+    """Storage row of a point's cell, or -1 not finite, -2 out of [z_lo, z_hi], -3 outside the
+    grid (the order `insert_points` tests them in)."""
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        return -1
+    if z < z_lo or z > z_hi:
+        return -2
+    fx = (x - ox) * inv
+    fy = (y - oy) * inv
+    if fx < 0.0 or fy < 0.0 or fx >= w or fy >= h:
+        return -3
+    si = int(fy) + r0
+    if si >= h:
+        si -= h
+    return si
+
+
 @numba.njit(cache=True, nogil=True, fastmath=False)
 def insert_points(
     pts: np.ndarray,
@@ -46,42 +77,92 @@ def insert_points(
     zmax: np.ndarray,
     dirty: np.ndarray,
     stats: np.ndarray,
+    returns: bool,
+    sensor: np.ndarray,
+    has_sensor: bool,
+    confirm_range: float,
+    scan_id: int,
+    ev: np.ndarray,
+    last: np.ndarray,
 ) -> None:
     """Accumulate (N, 3) float32 world points into `acc` (H, W, 10) and `zmax` (H, W).
 
     Points that are not finite, fall outside the grid, or have z outside [z_lo, z_hi] are counted
     in `stats` and skipped. `ox, oy` is the logical origin, `r0, c0` the storage offset. Every
     storage cell that receives a point is flagged in `dirty` (H, W) uint8 for `update_layers`.
+
+    With `returns` (the constraint evidence, scan `scan_id`), each kept point's cell also counts
+    one near return in `ev` if the point lies within `confirm_range` of `sensor` (every return
+    does when `has_sensor` is False: its range is unknown), and the scan once (`last` holds the
+    id of the last scan counted); `walk_rays` adds the rays' passes.
+
+    A cloud of `BUCKET_MIN_POINTS` or more is first sorted, stably, into bands of `BAND_ROWS`
+    storage rows, then accumulated band by band: each cell still adds its points in the
+    cloud's order, so the moments are the same to the bit, without a cache miss per point.
     """
     h, w = zmax.shape
     inv = 1.0 / res
+    r2 = confirm_range * confirm_range
+    n = pts.shape[0]
+    rows = np.empty(n, np.int32)
+    n_bands = (h + BAND_ROWS - 1) // BAND_ROWS
+    starts = np.zeros(n_bands + 1, np.int64)
     n_in = 0
     n_nan = 0
     n_out = 0
     n_band = 0
-    for k in range(pts.shape[0]):
+    for k in range(n):
         x = np.float64(pts[k, 0])
         y = np.float64(pts[k, 1])
         z = np.float64(pts[k, 2])
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        si = _point_row(x, y, z, ox, oy, inv, z_lo, z_hi, h, w, r0)
+        rows[k] = si
+        if si >= 0:
+            n_in += 1
+            starts[si // BAND_ROWS + 1] += 1
+        elif si == -1:
             n_nan += 1
-            continue
-        if z < z_lo or z > z_hi:
+        elif si == -2:
             n_band += 1
+        else:
+            n_out += 1
+    stats[STAT_INSERTED] += n_in
+    stats[STAT_NONFINITE] += n_nan
+    stats[STAT_OUTSIDE] += n_out
+    stats[STAT_OUT_OF_BAND] += n_band
+    # the points to accumulate, and their storage rows (< 0: dropped)
+    src, src_rows = pts, rows
+    if n >= BUCKET_MIN_POINTS:
+        for b in range(n_bands):
+            starts[b + 1] += starts[b]
+        fill = starts[:-1].copy()
+        src = np.empty((n_in, 3), np.float32)
+        src_rows = np.empty(n_in, np.int32)
+        for k in range(n):  # a stable counting sort by band
+            si = rows[k]
+            if si >= 0:
+                b = si // BAND_ROWS
+                m = fill[b]
+                src[m, 0] = pts[k, 0]
+                src[m, 1] = pts[k, 1]
+                src[m, 2] = pts[k, 2]
+                src_rows[m] = si
+                fill[b] = m + 1
+    sx, sy, sz = sensor[0], sensor[1], sensor[2]
+    for m in range(src.shape[0]):
+        si = src_rows[m]
+        if si < 0:
             continue
+        x = np.float64(src[m, 0])
+        y = np.float64(src[m, 1])
+        z = np.float64(src[m, 2])
         fx = (x - ox) * inv
         fy = (y - oy) * inv
-        if fx < 0.0 or fy < 0.0 or fx >= w or fy >= h:
-            n_out += 1
-            continue
         j = int(fx)
         i = int(fy)
         dx = (fx - j - 0.5) * res
         dy = (fy - i - 0.5) * res
         dz = z - z_ref
-        si = i + r0
-        if si >= h:
-            si -= h
         sj = j + c0
         if sj >= w:
             sj -= w
@@ -100,11 +181,15 @@ def insert_points(
         if zf > zmax[si, sj]:
             zmax[si, sj] = zf
         dirty[si, sj] = 1
-        n_in += 1
-    stats[STAT_INSERTED] += n_in
-    stats[STAT_NONFINITE] += n_nan
-    stats[STAT_OUTSIDE] += n_out
-    stats[STAT_OUT_OF_BAND] += n_band
+        if returns:  # the constraint evidence's near returns and scans
+            ex = x - sx
+            ey = y - sy
+            ez = z - sz
+            if not has_sensor or ex * ex + ey * ey + ez * ez <= r2:
+                ev[EV_NEAR, si, sj] += 1.0
+            if last[si, sj] != scan_id:
+                last[si, sj] = scan_id
+                ev[EV_SCANS, si, sj] += 1.0
 
 
 MIN_SPREAD_M2 = 1e-8
@@ -808,7 +893,7 @@ def _storage(i: int, j: int, r0: int, c0: int, h: int, w: int) -> tuple[int, int
 
 
 @numba.njit(cache=True, nogil=True, fastmath=False)
-def insert_evidence(
+def walk_rays(
     pts: np.ndarray,
     ox: float,
     oy: float,
@@ -818,32 +903,26 @@ def insert_evidence(
     r0: int,
     c0: int,
     sensor: np.ndarray,
-    has_sensor: bool,
-    confirm_range: float,
-    scan_id: int,
     stride: int,
     end_skip: float,
     top_margin: float,
     zmax: np.ndarray,
     ev: np.ndarray,
-    last: np.ndarray,
 ) -> int:
-    """The constraint evidence of one scan (after `insert_points` took its points).
+    """The free-space evidence of one scan taken at `sensor` (after `insert_points` took its
+    points and counted its returns).
 
-    For each point `insert_points` keeps (finite, inside, within [z_lo, z_hi]): its cell counts
-    one near return if it lies within `confirm_range` of `sensor` (every return does when
-    `has_sensor` is False: its range is unknown), and the scan once (`last` holds the id of the
-    last scan counted). With a sensor origin, every `stride`-th kept point's ray is walked cell by
-    cell (a 2-D DDA, Amanatides & Woo) from the sensor to `end_skip` metres before the return,
-    clipped to the map: each cell with returns (`zmax` finite) that the ray crosses at least
-    `top_margin` below its highest return gains `stride` passes. Returns the rays walked.
+    Of the points `insert_points` keeps (finite, inside, within [z_lo, z_hi]), every
+    `stride`-th kept point's ray is walked cell by cell (a 2-D DDA, Amanatides & Woo) from the
+    sensor to `end_skip` metres before the return, clipped to the map: each cell with returns
+    (`zmax` finite) that the ray crosses at least `top_margin` below its highest return gains
+    `stride` passes. Returns the rays walked.
     """
     h, w = zmax.shape
     inv = 1.0 / res
     sx = sensor[0]
     sy = sensor[1]
     sz = sensor[2]
-    r2 = confirm_range * confirm_range
     kept = 0
     walked = 0
     for k in range(pts.shape[0]):
@@ -858,17 +937,11 @@ def insert_evidence(
         fy = (y - oy) * inv
         if fx < 0.0 or fy < 0.0 or fx >= w or fy >= h:
             continue
-        si, sj = _storage(int(fy), int(fx), r0, c0, h, w)
         ex = x - sx
         ey = y - sy
         ez = z - sz
-        if not has_sensor or ex * ex + ey * ey + ez * ez <= r2:
-            ev[EV_NEAR, si, sj] += 1.0
-        if last[si, sj] != scan_id:
-            last[si, sj] = scan_id
-            ev[EV_SCANS, si, sj] += 1.0
         kept += 1
-        if not has_sensor or (kept - 1) % stride != 0:
+        if (kept - 1) % stride != 0:
             continue
         length = math.sqrt(ex * ex + ey * ey)
         if length <= end_skip or length <= 0.0:
