@@ -39,7 +39,7 @@ else:  # the bits both trees must share
     from arte.costmap.build import CostmapConfig, model_costmap
     from arte.mapping import GridMap, GridMapConfig
     from arte.mapping.synthetic import DemoTerrain, LidarModel, sample_surface
-    from arte.pipeline.arte import make_model
+    from arte.pipeline import make_model  # in both trees (its home moved in issue 23)
     from arte.pipeline.config import ArteConfig
 
     def sha(*arrays):

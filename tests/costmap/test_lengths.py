@@ -11,7 +11,7 @@ from arte.costmap.build import CostmapConfig, costmap_spec, model_costmap
 from arte.learning.wheelnet import WheelPatchNet
 from arte.mapping.config import GridMapConfig
 from arte.pipeline import ArteConfig
-from arte.pipeline.arte import make_model
+from arte.pipeline.offline import make_model
 from arte.supervision.generator import SupervisionConfig
 
 

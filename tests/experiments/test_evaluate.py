@@ -17,7 +17,7 @@ from arte.experiments.data.truth import STRATA, choose_places
 from arte.experiments.drive import drive, robot_geometry
 from arte.experiments.evaluate import EvalConfig, evaluate
 from arte.pipeline import Arte, ArteConfig
-from arte.pipeline.arte import train_offline
+from arte.pipeline.offline import train_offline
 from arte.sim import ENVIRONMENTS, Rock
 
 from ..sim.conftest import flat_world

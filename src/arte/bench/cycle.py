@@ -25,8 +25,9 @@ from arte.core.types import ImuBatch, PointCloud, Pose
 from arte.costmap.build import CostmapConfig, model_costmap
 from arte.mapping.config import GridMapConfig
 from arte.mapping.synthetic import DemoTerrain, LidarModel, scan_heightfield
-from arte.pipeline.arte import Arte, configure_threads, train_offline
+from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
+from arte.pipeline.offline import train_offline
 from arte.supervision.generator import Sample
 
 SPEED_MPS = 1.0

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from arte.core.threads import torch_threads
 from arte.learning import OCLConfig, ReducedResNet18, make_learner
 from arte.learning.learners import ONLINE_LEARNERS
 from arte.pipeline.methods import method
@@ -83,9 +84,7 @@ def _reference_er(
 
 def run(steps: int = 20, threads: int = 1, warmup: int = 3, seed: int = 0) -> LearningBenchResult:
     """Time `steps` steps of each method and of the reference (medians)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
+    with torch_threads(threads):
         torch.manual_seed(seed)
         base = ReducedResNet18(10, in_channels=3, nf=20)
         g = torch.Generator().manual_seed(seed)
@@ -116,8 +115,6 @@ def run(steps: int = 20, threads: int = 1, warmup: int = 3, seed: int = 0) -> Le
                 if i >= warmup:
                     times[k].append(time.perf_counter() - t0)
         med = {k: float(np.median(v)) * 1e3 for k, v in times.items()}
-    finally:
-        torch.set_num_threads(before)
     ref = med.pop("reference")
     ref_cl = med.pop("reference_cl")
     sps = {k: 10.0 / (v / 1e3) for k, v in med.items()}

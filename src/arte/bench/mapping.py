@@ -10,6 +10,7 @@ import numba
 import numpy as np
 
 from arte.bench.timing import time_runs
+from arte.core.threads import set_threads
 from arte.core.types import F32, GridSpec, Pose
 from arte.mapping import GridMap, GridMapConfig
 from arte.mapping.synthetic import DemoTerrain, LidarModel, sample_surface, scan_heightfield
@@ -80,7 +81,7 @@ def run(points: int = 1_000_000, runs: int = 5, seed: int = 0) -> MappingBenchRe
 
     threads = numba.get_num_threads()
     layers_s = time_runs(layers, max(runs, 10))
-    numba.set_num_threads(1)
+    set_threads(numba_threads=1)
     try:
         layers_1 = time_runs(layers, max(runs, 10))
         # The loop's case: one 16 x 1024 scan arrives, only what it touched is recomputed.
@@ -108,7 +109,7 @@ def run(points: int = 1_000_000, runs: int = 5, seed: int = 0) -> MappingBenchRe
             if i:
                 insert_height_s.append(time.perf_counter() - t0)
     finally:
-        numba.set_num_threads(threads)
+        set_threads(numba_threads=threads)
     pps = points / float(np.median(insert_s))
     ref = points / float(np.median(ref_s))
     return MappingBenchResult(

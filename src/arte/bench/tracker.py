@@ -27,6 +27,7 @@ import torch.nn.functional as F
 
 from arte.core.costmap import Costmap
 from arte.core.robot import RobotGeometry
+from arte.core.threads import set_threads, torch_threads
 from arte.core.types import GridSpec
 from arte.planning.mppi import MPPIConfig, MPPITracker
 
@@ -162,8 +163,9 @@ def _pytorch_mppi_command(
 def run_one(
     samples: int, horizon: int, threads: int, commands: int, reference: bool, seed: int = 0
 ) -> TrackerBench:
-    """Time `commands` commands of ours (and of pytorch_mppi with `reference`)."""
-    torch.set_num_threads(threads)
+    """Time `commands` commands of ours (and of pytorch_mppi with `reference`), torch on
+    `threads` threads (left so: `run` puts the caller's count back)."""
+    set_threads(torch_threads=threads)
     costmap, path, start = scene(seed)
     cfg = MPPIConfig(samples=samples, horizon=horizon, threads=threads)
     robot = RobotGeometry()
@@ -215,14 +217,11 @@ def run(commands: int = 100, one_thread: bool = True) -> dict[str, object]:
     """2000 x 56 on 2 threads (and 1 with `one_thread`), ours and pytorch_mppi; 1000 x 30 for
     the design doc's figure. Returns one JSON-able dict; its top level describes 2000 x 56 on 2
     threads."""
-    before = torch.get_num_threads()
-    try:
+    with torch_threads(torch.get_num_threads()):  # the caller's count, back after the runs
         rows = [run_one(2000, 56, 2, commands, True)]
         if one_thread:
             rows.append(run_one(2000, 56, 1, commands, True))
         rows.append(run_one(1000, 30, 2, commands, True))
-    finally:
-        torch.set_num_threads(before)
     main = rows[0]
     return {
         **asdict(main),

@@ -34,7 +34,7 @@ from arte.core.errors import CheckpointError, ConfigError, InputError
 from arte.core.heap import release_free_heap
 from arte.core.poses import PoseBuffer
 from arte.core.stats import RunningStats
-from arte.core.threads import set_threads
+from arte.core.threads import set_threads, torch_threads
 from arte.core.types import FIXED_FRAMES, MAX_COORD_M, ImuBatch, PointCloud, Pose
 from arte.costmap.build import mean_costmap, model_costmap
 from arte.learning.learners import OnlineLearner, make_learner
@@ -47,12 +47,9 @@ from arte.pipeline.offline import (
     OfflineModel,
     check_bins,
     check_model_state,
-    load_offline,
     make_model,
     predict_cost,
     samples_to_tensors,
-    save_offline,
-    train_offline,
 )
 from arte.pipeline.state import (
     check_state,
@@ -431,16 +428,10 @@ class Arte:
                 self._cn, self._known, self._lethal, spec, self._costmap_cfg
             )
         else:
-            threads = torch.get_num_threads()
-            if self.config.costmap_threads != threads:
-                torch.set_num_threads(self.config.costmap_threads)
-            try:
+            with torch_threads(self.config.costmap_threads):
                 self._costmap = model_costmap(
                     self.model, self._cn, self._known, self._lethal, spec, self._costmap_cfg
                 )
-            finally:
-                if self.config.costmap_threads != threads:
-                    torch.set_num_threads(threads)
         self._dirty = False
 
     def add_samples(self, samples: Sequence[Sample]) -> None:
@@ -537,18 +528,4 @@ class Arte:
         return {k: v.quantile(q) for k, v in self.timings.items() if v.count}
 
 
-__all__ = [
-    "STAGES",
-    "Arte",
-    "CycleResult",
-    "OfflineModel",
-    "check_bins",
-    "check_model_state",
-    "configure_threads",
-    "load_offline",
-    "make_model",
-    "release_free_heap",
-    "samples_to_tensors",
-    "save_offline",
-    "train_offline",
-]
+__all__ = ["STAGES", "Arte", "CycleResult", "configure_threads"]
