@@ -27,7 +27,7 @@ import numpy as np
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
 from arte.experiments.data.records import to_json
-from arte.experiments.data.stats import Interval, bootstrap, mae, spearman
+from arte.experiments.data.stats import Interval, bootstrap, kept_groups, mae, spearman
 from arte.viz import save_figure
 
 POOLED = "pooled"
@@ -147,12 +147,7 @@ def score(
     )
     lethal_truth = np.isposinf(np.asarray(truth_cost, dtype=np.float64))
     known = ~np.isnan(pred)
-    g: np.ndarray | None = None
-    if groups is not None:
-        g = np.asarray(groups)
-        if g.shape != pred.shape:
-            raise InputError(f"groups must have shape {pred.shape}, got {g.shape}")
-        g = g[known]
+    g = kept_groups(groups, known)
     p, t = pred[known], truth[known]
     return PlaceScore(
         method=str(method),

@@ -126,6 +126,17 @@ def _resample_chunks(
     return chunks
 
 
+def kept_groups(groups: npt.ArrayLike | None, keep: np.ndarray) -> np.ndarray | None:
+    """The (N,) group labels `groups` of the places that `keep` (an (N,) bool mask) keeps, or
+    None without labels; InputError when the labels are not one per place."""
+    if groups is None:
+        return None
+    g = np.asarray(groups)
+    if g.shape != keep.shape:
+        raise InputError(f"groups must have shape {keep.shape}, got {g.shape}")
+    return g[keep]
+
+
 def bootstrap(
     stat: Stat,
     pred: np.ndarray,
@@ -159,12 +170,7 @@ def bootstrap(
     if not 0.0 < level < 1.0:
         raise InputError(f"level must lie in (0, 1), got {level}")
     ok = np.isfinite(p) & np.isfinite(t)
-    g: np.ndarray | None = None
-    if groups is not None:
-        g = np.asarray(groups)
-        if g.shape != p.shape:
-            raise InputError(f"groups must have shape {p.shape}, got {g.shape}")
-        g = g[ok]
+    g = kept_groups(groups, ok)
     p, t = p[ok], t[ok]
     n = p.size
     estimate = float(stat(p, t))
@@ -344,6 +350,7 @@ __all__ = [
     "differences",
     "finite",
     "finite_mean",
+    "kept_groups",
     "mae",
     "mean_std",
     "paired_summary",
