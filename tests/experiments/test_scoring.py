@@ -214,3 +214,23 @@ def test_write_report_rejects_a_file_as_folder(tmp_path: Path) -> None:
         write_report(_scores()[:1], f, "t")
     with pytest.raises(InputError, match="two scores"):
         write_report(_scores()[:1] * 2, tmp_path / "d", "t")
+
+
+def test_group_labels_must_be_one_per_place() -> None:
+    """Both the bootstrap and `score` refuse group labels that are not one per place, and
+    keep the labels of the places they keep."""
+    import numpy as np
+    import pytest
+
+    from arte.core.errors import InputError
+    from arte.experiments.data.scoring import score
+    from arte.experiments.data.stats import bootstrap, kept_groups, spearman
+
+    p = np.linspace(0.0, 1.0, 8)
+    with pytest.raises(InputError, match="groups must have shape"):
+        bootstrap(spearman, p, p, groups=np.zeros(7))
+    with pytest.raises(InputError, match="groups must have shape"):
+        score("off", "env1", p, np.zeros(8, bool), p, groups=np.zeros(9))
+    keep = np.array([True, False, True, True, False, False, True, True])
+    assert kept_groups(np.arange(8), keep).tolist() == [0, 2, 3, 6, 7]
+    assert kept_groups(None, keep) is None
