@@ -32,7 +32,7 @@ Protocol (docs/learning.md, "Table III on the terrain stream", says why):
   held-out choice of 0.03; `--lr 0.03` runs the loop's rate), memory 500, memory batch 10, MIR
   subsample 50, ERU λ 1e-4, τ 2.
 - After each task every task's test block is scored (the accuracy matrix); reported are the
-  final average accuracy, the forgetting (`ocl.runner.forgetting`) and the share predicted
+  final average accuracy, the forgetting (`ocl.run.forgetting`) and the share predicted
   within one class of the label.
 - References: `joint` trains the same model offline on the union of all six training blocks
   (the Off model's schedule; the upper bound of a stream that could be stored and shuffled);
