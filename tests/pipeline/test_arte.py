@@ -254,3 +254,36 @@ def test_check_state_decodes_a_fitting_state_and_changes_nothing(offline) -> Non
         check_state(state, ArteConfig(method="eru"), None, None)
     with pytest.raises(CheckpointError, match="mapping"):
         check_state([1, 2], a.config, a.learner, a.model)
+
+
+def test_pending_samples_keep_their_far_views_through_a_state(offline, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from arte.pipeline.offline import samples_to_tensors
+    from arte.pipeline.state import check_state
+    from arte.supervision import View
+
+    rng = np.random.default_rng(4)
+    base = mixed(["gravel"], 3, BEFORE, rng)
+    views = [
+        View(rng.uniform(0, 1, s.patch.shape).astype(np.float32), 0.6 + 0.1 * k, 3.5 + k)
+        for k, s in enumerate(base)
+    ]
+    samples = [
+        base[0]._replace(views=(views[0], views[1])),
+        base[1],
+        base[2]._replace(views=(views[2],)),
+    ]
+    a = Arte(ArteConfig(method="er"), offline)
+    a.add_samples(samples)
+    got = check_state(a.state_dict(), a.config, a.learner, a.model).pending
+    assert [len(s.views) for s in got] == [2, 0, 1]
+    assert np.array_equal(got[0].views[1].patch, views[1].patch)
+    assert got[2].views[0].range_m == pytest.approx(views[2].range_m)
+    # the learner sees every view as an example of its sample's class
+    x, y = samples_to_tensors(samples, offline.bins)
+    assert x.shape[0] == 3 + 3 and y[3] == y[0] and y[4] == y[0] and y[5] == y[2]
+    assert samples_to_tensors(samples, offline.bins, views=False)[0].shape[0] == 3
+    # a state whose view belongs to no sample is refused
+    bad = a.state_dict()
+    bad["pending"]["view_meta"][0, 0] = 7.0
+    with pytest.raises(CheckpointError, match="view 0"):
+        check_state(bad, a.config, a.learner, a.model)

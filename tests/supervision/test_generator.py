@@ -206,3 +206,27 @@ def test_patch_comes_from_before_the_robot_arrived() -> None:
     samples = gen.poll()
     assert len(samples) > 10
     assert max(float(s.patch[0].max()) for s in samples) == 0.0
+
+
+def test_samples_carry_their_place_seen_from_range_before() -> None:
+    gen = SampleGenerator()
+    samples = drive(gen, lambda t: 0.8, 16.0)
+    late = [s for s in samples if s.x > 2.0]
+    assert late and all(len(s.views) == 3 for s in late)  # a known map: a view in every band
+    for s in late:
+        for view, (near, far) in zip(s.views, gen.config.view_ranges_m, strict=True):
+            assert near <= view.range_m < far
+            assert view.patch.shape == s.patch.shape and view.known_fraction == 1.0
+    assert gen.stats["views"] >= 3 * len(late)
+    # the views' ranges grow with the band; without bands there are none
+    assert SupervisionConfig(view_ranges_m=()).view_ranges_m == ()
+    plain = drive(SampleGenerator(SupervisionConfig(view_ranges_m=())), lambda t: 0.8, 8.0)
+    assert plain and all(s.views == () for s in plain)
+
+
+@pytest.mark.parametrize(
+    "ranges", [((3.0, 2.0),), ((-1.0, 2.0),), ((1.0,),), ((0.0, float("nan")),), "3-4"]
+)
+def test_bad_view_ranges_are_refused(ranges: object) -> None:
+    with pytest.raises(Exception, match="view_ranges_m"):
+        SupervisionConfig(view_ranges_m=ranges)  # type: ignore[arg-type]

@@ -68,3 +68,32 @@ def test_history_returns_newest_snapshot_far_enough_and_before() -> None:
     snap = hist.lookup((2.1, 0.0), lookback_m=1.0, stamp_s=2.5)
     assert snap is not None and snap.stamp_s == 2.0
     assert hist.lookup((0.0, 0.0), lookback_m=5.0) is None
+
+
+def test_sparse_ring_reaches_further_back_and_lookup_range_finds_the_newest_in_range() -> None:
+    cn, known = _index_map()
+    hist = MapHistory(spacing_m=0.25, keep=4, far_spacing_m=1.0, far_keep=12)
+    for k in range(40):  # 0.25 m apart: 10 m of drive along +x
+        hist.add(MapSnapshot(cn, known, SPEC, (0.25 * k, 0.0), float(k)))
+    # the dense ring holds the last 1 m, the sparse one every metre back to 0 m
+    assert hist.lookup((9.75, 0.0), lookback_m=1.5) is None
+    near = hist.lookup_range((10.0, 0.0), 0.0, 0.6)
+    assert near is not None and near.stamp_s == 39.0
+    far = hist.lookup_range((10.0, 0.0), 6.0, 8.0)
+    assert far is not None and 6.0 <= 10.0 - far.robot_xy[0] < 8.0
+    assert far.robot_xy[0] == pytest.approx(4.0)  # the newest in range: 4 m, 6 m from the place
+    before = hist.lookup_range((10.0, 0.0), 7.5, 9.0, stamp_s=10.0)  # only x <= 2.5
+    assert before is not None and before.stamp_s <= 10.0 and before.robot_xy[0] == 2.0
+    assert hist.lookup_range((10.0, 0.0), 20.0, 30.0) is None
+    assert len(hist) <= 4 + 12  # shared snapshots are counted once
+    with pytest.raises(InputError, match="far_keep"):
+        MapHistory(far_keep=-1)
+
+
+def test_a_history_without_a_sparse_ring_keeps_only_the_dense_one() -> None:
+    cn, known = _index_map()
+    hist = MapHistory(spacing_m=0.25, keep=3)
+    for k in range(10):
+        hist.add(MapSnapshot(cn, known, SPEC, (0.25 * k, 0.0), float(k)))
+    assert len(hist) == 3
+    assert hist.lookup_range((2.25, 0.0), 1.0, 5.0) is None

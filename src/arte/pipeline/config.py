@@ -92,7 +92,9 @@ class ArteConfig:
             defaults").
 
     One setting per fact (`SHARED_SETTINGS`): the components' copies of the robot and of the
-    patch (`supervision.robot`, `costmap.robot`, `supervision.patch_m`) are set from their one
+    patch (`supervision.robot`, `costmap.robot`, `supervision.patch_m`) and the far views'
+    least known share (`supervision.view_min_known_fraction`, the costmap's
+    `min_known_fraction`: a view is kept where the costmap scores the place) are set from their one
     home when the config is built; a copy set while its home is the default is ambiguous and
     refused (set the home).
 
@@ -144,6 +146,7 @@ class ArteConfig:
         ("supervision.robot", "robot"),
         ("costmap.robot", "robot"),
         ("supervision.patch_m", "costmap.patch_m"),
+        ("supervision.view_min_known_fraction", "costmap.min_known_fraction"),
     )
     """(copy, home): component fields that hold a fact set once, on its home. The components
     keep the copy because each is built from its own config (and the sample-set cache keys on

@@ -66,13 +66,21 @@ def make_model(config: ArteConfig) -> WheelPatchNet:
 
 
 def samples_to_tensors(
-    samples: Sequence[Sample], bins: CostBins
+    samples: Sequence[Sample], bins: CostBins, views: bool = True
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, 3, N, N) float32 patches and (B,) int64 classes of `samples`."""
+    """(B + V, 3, N, N) float32 examples and their (B + V,) int64 classes: every sample's own
+    patch, then (with `views`) each of its far views (`Sample.views`) under the sample's
+    class: the wheels' feel labels the place however far it was seen from."""
     if not samples:
         raise InputError("no samples")
-    x = torch.from_numpy(np.stack([s.patch for s in samples]).astype(np.float32))
-    y = torch.from_numpy(bins.classify([s.cost for s in samples]))
+    patches = [s.patch for s in samples]
+    costs = [s.cost for s in samples]
+    if views:
+        for s in samples:
+            patches.extend(v.patch for v in s.views)
+            costs.extend(s.cost for _ in s.views)
+    x = torch.from_numpy(np.stack(patches).astype(np.float32))
+    y = torch.from_numpy(bins.classify(costs))
     return x, y
 
 

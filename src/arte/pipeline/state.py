@@ -25,7 +25,7 @@ from arte.mapping.gridmap import GridMap
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.offline import check_bins, check_model_state
 from arte.supervision.cost import CostBins
-from arte.supervision.generator import Sample
+from arte.supervision.generator import Sample, View
 
 FORMAT = "arte.pipeline.state"
 """The `format` field of an ARTE state file."""
@@ -47,7 +47,10 @@ def read_state(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 def pending_to_tensors(pending: Sequence[Sample]) -> dict[str, torch.Tensor]:
-    """Samples not yet learned from as {"patch": (P, 3, N, N), "meta": (P, 7) float64}."""
+    """Samples not yet learned from as {"patch": (P, 3, N, N), "meta": (P, 7) float64,
+    "view_patch": (V, 3, N, N), "view_meta": (V, 3) float64: owner index, known_fraction,
+    range_m} (their far views, `Sample.views`)."""
+    views = [(i, v) for i, s in enumerate(pending) for v in s.views]
     return {
         "patch": torch.from_numpy(np.stack([s.patch for s in pending]))
         if pending
@@ -59,6 +62,12 @@ def pending_to_tensors(pending: Sequence[Sample]) -> dict[str, torch.Tensor]:
             ],
             dtype=torch.float64,
         ).reshape(-1, _META_FIELDS),
+        "view_patch": torch.from_numpy(np.stack([v.patch for _, v in views]))
+        if views
+        else torch.zeros(0),
+        "view_meta": torch.tensor(
+            [[i, v.known_fraction, v.range_m] for i, v in views], dtype=torch.float64
+        ).reshape(-1, 3),
     }
 
 
@@ -104,10 +113,30 @@ def _pending_from(pend: Mapping[str, Any], n: int) -> list[Sample]:
         or not bool(torch.isfinite(meta[:, 0]).all())
     ):
         raise CheckpointError(f"pending samples: patches are not finite (P, 3, {n}, {n})")
-    return [
-        Sample(patches[i].numpy().astype(np.float32), *(float(v) for v in meta[i].tolist()))
-        for i in range(meta.shape[0])
-    ]
+    views: list[list[View]] = [[] for _ in range(meta.shape[0])]
+    vmeta, vpatch = pend.get("view_meta"), pend.get("view_patch")  # absent: an older state
+    if isinstance(vmeta, torch.Tensor) and vmeta.numel():
+        if (
+            vmeta.ndim != 2
+            or vmeta.shape[1] != 3
+            or not isinstance(vpatch, torch.Tensor)
+            or tuple(vpatch.shape) != (vmeta.shape[0], 3, n, n)
+            or not bool(torch.isfinite(vpatch).all())
+            or not bool(torch.isfinite(vmeta).all())
+        ):
+            raise CheckpointError(f"pending samples: views are not finite (V, 3, {n}, {n})")
+        for k, (owner, known, range_m) in enumerate(vmeta.tolist()):
+            if not (float(owner).is_integer() and 0 <= owner < meta.shape[0]):
+                raise CheckpointError(f"pending samples: view {k} belongs to no sample")
+            views[int(owner)].append(
+                View(vpatch[k].numpy().astype(np.float32), float(known), float(range_m))
+            )
+    out = []
+    for i in range(meta.shape[0]):
+        cost, stamp, x, y, yaw, speed, known = (float(v) for v in meta[i].tolist())
+        patch = patches[i].numpy().astype(np.float32)
+        out.append(Sample(patch, cost, stamp, x, y, yaw, speed, known, tuple(views[i])))
+    return out
 
 
 def check_state(

@@ -9,6 +9,7 @@ from arte.supervision.generator import (
     Sample,
     SampleGenerator,
     SupervisionConfig,
+    View,
 )
 from arte.supervision.patches import MapHistory, MapSnapshot, cut_wheel_patch
 
@@ -21,6 +22,7 @@ __all__ = [
     "Sample",
     "SampleGenerator",
     "SupervisionConfig",
+    "View",
     "cut_wheel_patch",
     "felt_cost",
 ]

@@ -37,6 +37,20 @@ DROP_REASONS = (
 )
 
 
+class View(NamedTuple):
+    """The same place's mosaic as the map showed it with the robot further away.
+
+    Attributes:
+        patch: (3, N, N) float32 wheel-patch mosaic of C_n, cut from an older snapshot.
+        known_fraction: share of its cells that were observed.
+        range_m: how far the robot was from the place when the snapshot was taken.
+    """
+
+    patch: F32
+    known_fraction: float
+    range_m: float
+
+
 class Sample(NamedTuple):
     """One self-supervised pair {C_n, C_r}.
 
@@ -47,6 +61,10 @@ class Sample(NamedTuple):
         x, y, yaw_rad: the pose at the window centre (world frame).
         speed_mps: mean speed over the window.
         known_fraction: share of the patch's cells that were observed.
+        views: the place seen from range before (`SupervisionConfig.view_ranges_m`, one per
+            range band where the map knew enough of it): what the wheels felt is also the
+            label of how the place looked from afar, which is how the costmap sees most of the
+            ground the planner weighs.
     """
 
     patch: F32
@@ -57,6 +75,7 @@ class Sample(NamedTuple):
     yaw_rad: float
     speed_mps: float
     known_fraction: float
+    views: tuple[View, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,6 +100,19 @@ class SupervisionConfig:
         min_known_fraction: patches with fewer observed cells are dropped.
         snapshot_spacing_m: robot travel between kept map snapshots.
         snapshots_kept: how many snapshots are kept.
+        view_ranges_m: range bands [near, far) of the far views: for each, the sample also
+            carries its place's mosaic from the newest snapshot taken with the robot that far
+            from it (`Sample.views`), if the map knew at least `view_min_known_fraction` of it
+            then. () : no views. Default 3-4.5, 4.5-6 and 6-8 m: nearer than 3 m a view adds
+            nothing to the sample's own patch (the LiDAR's blind ring: the map changes little
+            in the last 3 m of the approach), and seen ahead along the path a place beyond 6-8 m
+            is mostly unobserved (median known share 0.85 at 3 m, 0.53 at 5 m, 0.28 at 7 m,
+            0.07 at 9 m on env1's tour; docs/arte.md, "Far views").
+        view_min_known_fraction: the least observed share of a view's mosaic; in the loop a
+            copy of the costmap's `min_known_fraction` (a view is kept where the costmap would
+            score the place), set from it.
+        far_snapshot_spacing_m, far_snapshots_kept: the sparse ring of snapshots the far views
+            are cut from (every 1 m of travel, the newest 12: 12 m back).
         history_s: how much pose / IMU history is kept behind the oldest pending window.
         max_pose_jump_m, max_speed_mps: a step between consecutive poses longer than
             `max_pose_jump_m + max_speed_mps * dt` is a pose jump (an odometry reset or a
@@ -107,6 +139,10 @@ class SupervisionConfig:
     min_known_fraction: float = 0.6
     snapshot_spacing_m: float = 0.25
     snapshots_kept: int = 24
+    view_ranges_m: tuple[tuple[float, float], ...] = ((3.0, 4.5), (4.5, 6.0), (6.0, 8.0))
+    view_min_known_fraction: float = 0.5
+    far_snapshot_spacing_m: float = 1.0
+    far_snapshots_kept: int = 12
     history_s: float = 10.0
     max_pose_jump_m: float = 2.0
     max_speed_mps: float = 5.0
@@ -129,6 +165,8 @@ class SupervisionConfig:
             ("lookback_m", 0.0, True, 1e3),
             ("min_known_fraction", 0.0, True, 1.0),
             ("snapshot_spacing_m", 0.0, False, 1e3),
+            ("view_min_known_fraction", 0.0, True, 1.0),
+            ("far_snapshot_spacing_m", 0.0, False, 1e3),
             ("history_s", 0.0, False, 3600.0),
             ("max_pose_jump_m", 0.0, False, 1e6),
             ("max_speed_mps", 0.0, False, 1e3),
@@ -148,10 +186,28 @@ class SupervisionConfig:
                     f"SupervisionConfig.{name} must be a finite number {side} {low:g} and "
                     f"<= {high:g}, got {v!r}"
                 )
-        n = self.snapshots_kept
-        if not (isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 1000):
+        for name in ("snapshots_kept", "far_snapshots_kept"):
+            n = getattr(self, name)
+            if not (isinstance(n, int) and not isinstance(n, bool) and 0 <= n <= 1000) or (
+                name == "snapshots_kept" and n < 1
+            ):
+                low = 1 if name == "snapshots_kept" else 0
+                raise ConfigError(
+                    f"SupervisionConfig.{name} must be an int in {low}..1000, got {n!r}"
+                )
+        ranges = self.view_ranges_m
+        ok = isinstance(ranges, tuple) and len(ranges) <= 16
+        for r in ranges if ok else ():
+            ok = ok and (
+                isinstance(r, tuple)
+                and len(r) == 2
+                and all(isinstance(v, int | float) and math.isfinite(v) for v in r)
+                and 0 <= r[0] < r[1] <= 1e3
+            )
+        if not ok:
             raise ConfigError(
-                f"SupervisionConfig.snapshots_kept must be an int in 1..1000, got {n!r}"
+                f"SupervisionConfig.view_ranges_m must be at most 16 (near, far) pairs with "
+                f"0 <= near < far <= 1000 m, got {ranges!r}"
             )
 
     def patch_cells(self, resolution_m: float) -> int:
@@ -164,7 +220,11 @@ class SampleGenerator:
 
     def __init__(self, config: SupervisionConfig | None = None) -> None:
         self.config = config or SupervisionConfig()
-        self.history = MapHistory(self.config.snapshot_spacing_m, self.config.snapshots_kept)
+        cfg = self.config
+        far = cfg.far_snapshots_kept if cfg.view_ranges_m else 0
+        self.history = MapHistory(
+            cfg.snapshot_spacing_m, cfg.snapshots_kept, cfg.far_snapshot_spacing_m, far
+        )
         self._pt = np.zeros(0)  # pose stamps, sorted, unique
         self._pxy = np.zeros((0, 2))
         self._pyaw = np.zeros(0)  # unwrapped later
@@ -337,7 +397,29 @@ class SampleGenerator:
         cost = felt_cost(window, cfg.felt)
         if not math.isfinite(cost):
             return None, "bad_cost"
-        return Sample(patch, cost, tc, cx, cy, yc, speed, known), ""
+        views = self._views((cx, cy), wheels, n, t0)
+        return Sample(patch, cost, tc, cx, cy, yc, speed, known, views), ""
+
+    def _views(
+        self, center: tuple[float, float], wheels: np.ndarray, n: int, t0: float
+    ) -> tuple[View, ...]:
+        """The place's mosaic from the newest snapshot in each of `view_ranges_m` taken
+        before the window started, where the map knew enough of it (counted in `stats`)."""
+        cfg = self.config
+        out = []
+        for near, far in cfg.view_ranges_m:
+            snap = self.history.lookup_range(center, near, far, stamp_s=t0)
+            if snap is None:
+                self.stats["view_none"] += 1
+                continue
+            patch, known = cut_wheel_patch(snap.cn, snap.known, snap.spec, wheels, n)
+            if known < cfg.view_min_known_fraction:
+                self.stats["view_unknown"] += 1
+                continue
+            d = math.hypot(snap.robot_xy[0] - center[0], snap.robot_xy[1] - center[1])
+            out.append(View(patch, known, d))
+            self.stats["views"] += 1
+        return tuple(out)
 
     def _trim(self, d: np.ndarray) -> None:
         """Forget poses and IMU older than the next window's start minus `history_s`."""

@@ -95,42 +95,68 @@ def cut_wheel_patch(
 class MapHistory:
     """Snapshots of C_n along the drive, to cut patches from the map as it was before.
 
+    Two rings share the snapshots: a dense one (a snapshot every `spacing_m` of travel, the
+    newest `keep`) for the sample's own patch, cut just before the wheels arrive, and a sparse
+    one (every `far_spacing_m`, the newest `far_keep`) reaching further back, for the views of
+    the same place seen from range (`lookup_range`). A snapshot in both is stored once.
+
     Args:
         spacing_m: a new snapshot is kept when the robot has moved this far since the last one.
         keep: snapshots kept (the oldest is forgotten); with the defaults, 6 m of drive, 12 MB
             for a 400 x 400 map.
+        far_spacing_m: spacing of the sparse ring (0: no sparse ring).
+        far_keep: snapshots of the sparse ring (with 1 m and 12: 12 m of drive, 25 MB more for
+            a 400 x 400 map).
     """
 
-    def __init__(self, spacing_m: float = 0.25, keep: int = 24) -> None:
-        if spacing_m < 0 or keep < 1:
+    def __init__(
+        self, spacing_m: float = 0.25, keep: int = 24, far_spacing_m: float = 0.0, far_keep: int = 0
+    ) -> None:
+        if spacing_m < 0 or keep < 1 or far_spacing_m < 0 or far_keep < 0:
             raise InputError(
-                f"MapHistory needs spacing_m >= 0 and keep >= 1, got {spacing_m}, {keep}"
+                f"MapHistory needs spacing_m >= 0, keep >= 1, far_spacing_m >= 0 and far_keep "
+                f">= 0, got {spacing_m}, {keep}, {far_spacing_m}, {far_keep}"
             )
         self.spacing_m = spacing_m
+        self.far_spacing_m = far_spacing_m
         self._snaps: deque[MapSnapshot] = deque(maxlen=keep)
+        self._far: deque[MapSnapshot] = deque(maxlen=far_keep if far_spacing_m > 0 else 0)
 
     def __len__(self) -> int:
-        return len(self._snaps)
+        """Distinct snapshots held."""
+        return len({id(s) for s in (*self._snaps, *self._far)})
+
+    @staticmethod
+    def _moved(ring: deque[MapSnapshot], robot_xy: tuple[float, float], spacing_m: float) -> bool:
+        if not ring:
+            return True
+        last = ring[-1].robot_xy
+        return math.hypot(robot_xy[0] - last[0], robot_xy[1] - last[1]) >= spacing_m
+
+    def _wants_far(self, robot_xy: tuple[float, float]) -> bool:
+        return self._far.maxlen != 0 and self._moved(self._far, robot_xy, self.far_spacing_m)
 
     def wants(self, robot_xy: tuple[float, float]) -> bool:
         """Whether a snapshot at `robot_xy` would be kept (the robot moved far enough)."""
-        if not self._snaps:
-            return True
-        last = self._snaps[-1].robot_xy
-        return math.hypot(robot_xy[0] - last[0], robot_xy[1] - last[1]) >= self.spacing_m
+        return self._moved(self._snaps, robot_xy, self.spacing_m) or self._wants_far(robot_xy)
 
     def add(self, snapshot: MapSnapshot) -> bool:
-        """Keep `snapshot` if the robot moved `spacing_m` since the last one; returns whether kept."""
-        if not self.wants(snapshot.robot_xy):
-            return False
-        self._snaps.append(snapshot)
-        return True
+        """Keep `snapshot` if the robot moved `spacing_m` since the last one (or
+        `far_spacing_m` since the sparse ring's last); returns whether kept."""
+        kept = False
+        if self._wants_far(snapshot.robot_xy):
+            self._far.append(snapshot)
+            kept = True
+        if self._moved(self._snaps, snapshot.robot_xy, self.spacing_m):
+            self._snaps.append(snapshot)
+            kept = True
+        return kept
 
     def lookup(
         self, center_xy: tuple[float, float], lookback_m: float, stamp_s: float | None = None
     ) -> MapSnapshot | None:
-        """The newest snapshot taken with the robot >= `lookback_m` from `center_xy` (and, if
-        `stamp_s` is given, not after it); None if there is none."""
+        """The newest snapshot of the dense ring taken with the robot >= `lookback_m` from
+        `center_xy` (and, if `stamp_s` is given, not after it); None if there is none."""
         for snap in reversed(self._snaps):
             if stamp_s is not None and snap.stamp_s > stamp_s:
                 continue
@@ -138,3 +164,26 @@ class MapHistory:
             if d >= lookback_m:
                 return snap
         return None
+
+    def lookup_range(
+        self,
+        center_xy: tuple[float, float],
+        near_m: float,
+        far_m: float,
+        stamp_s: float | None = None,
+    ) -> MapSnapshot | None:
+        """The newest snapshot of either ring taken with the robot between `near_m`
+        (inclusive) and `far_m` (exclusive) from `center_xy`, and not after `stamp_s` if given:
+        the place as the LiDAR had seen it from that range. None if there is none."""
+        best: MapSnapshot | None = None
+        for ring in (self._snaps, self._far):
+            for snap in reversed(ring):
+                if stamp_s is not None and snap.stamp_s > stamp_s:
+                    continue
+                if best is not None and snap.stamp_s <= best.stamp_s:
+                    break  # the ring is in time order: nothing newer follows
+                d = math.hypot(snap.robot_xy[0] - center_xy[0], snap.robot_xy[1] - center_xy[1])
+                if near_m <= d < far_m:
+                    best = snap
+                    break
+        return best

@@ -29,14 +29,17 @@ if TYPE_CHECKING:
     from arte.pipeline.offline import OfflineModel
     from arte.supervision.generator import Sample
 
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 """Bump when the sample generation changes in a way the environment's parameters and the map
 and supervision settings do not show."""
 
 
 @dataclass(frozen=True, slots=True)
 class SampleSet:
-    """Samples of one env / condition / seed: (B, 3, N, N) patches, (B,) costs, (B, 2) odom xy."""
+    """Samples of one env / condition / seed: (B, 3, N, N) patches, (B,) costs, (B, 2) odom xy,
+    and their far views (`Sample.views`): (B, R, 3, N, N) patches, (B, R) known fractions
+    (0 where a sample has fewer than R views) and ranges (NaN there), R the most views a
+    sample can have (`SupervisionConfig.view_ranges_m`; 0 for a set without views)."""
 
     env: str
     condition: str
@@ -44,15 +47,46 @@ class SampleSet:
     patches: np.ndarray
     costs: np.ndarray
     xy: np.ndarray
+    view_patches: np.ndarray | None = None
+    view_known: np.ndarray | None = None
+    view_range: np.ndarray | None = None
+
+    def views(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(V, 3, N, N) view patches, (V,) the index of each one's sample and (V,) its range
+        in metres: every view of the set, flat."""
+        n = self.patches.shape[-1]
+        if self.view_patches is None or self.view_known is None or self.view_range is None:
+            return np.zeros((0, 3, n, n), np.float32), np.zeros(0, np.int64), np.zeros(0)
+        b, r = np.nonzero(self.view_known > 0)
+        return self.view_patches[b, r], b.astype(np.int64), self.view_range[b, r]
+
+    def first(self, n: int) -> SampleSet:
+        """The first `n` samples (those a run learned from), with their views."""
+
+        def cut(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[:n]
+
+        return SampleSet(
+            self.env, self.condition, self.seed, self.patches[:n], self.costs[:n],
+            self.xy[:n], cut(self.view_patches), cut(self.view_known), cut(self.view_range),
+        )  # fmt: skip
 
     def to_samples(self) -> list[Sample]:
-        """The set as `Sample`s (patch, cost and odometry position; the rest neutral)."""
-        from arte.supervision.generator import Sample
+        """The set as `Sample`s (patch, cost, odometry position and views; the rest neutral)."""
+        from arte.supervision.generator import Sample, View
 
-        return [
-            Sample(p, float(c), 0.0, float(xy[0]), float(xy[1]), 0.0, 1.0, 1.0)
-            for p, c, xy in zip(self.patches, self.costs, self.xy, strict=True)
-        ]
+        out = []
+        for i, (p, c, xy) in enumerate(zip(self.patches, self.costs, self.xy, strict=True)):
+            views: tuple[View, ...] = ()
+            if self.view_patches is not None and self.view_known is not None:
+                assert self.view_range is not None
+                views = tuple(
+                    View(self.view_patches[i, j], float(k), float(self.view_range[i, j]))
+                    for j, k in enumerate(self.view_known[i])
+                    if k > 0
+                )
+            out.append(Sample(p, float(c), 0.0, float(xy[0]), float(xy[1]), 0.0, 1.0, 1.0, views))
+        return out
 
 
 def cache_key(env: str, condition: str, seed: int, samples: int) -> str:
@@ -85,7 +119,12 @@ def load_set(path: str | Path, env: str, condition: str, seed: int) -> SampleSet
         raise InputError(f"sample set {p} is missing")
     try:
         with np.load(p) as z:
-            return SampleSet(env, condition, seed, z["patches"], z["costs"], z["xy"])
+            views = (
+                (z["view_patches"], z["view_known"], z["view_range"])
+                if "view_patches" in z.files
+                else (None, None, None)
+            )
+            return SampleSet(env, condition, seed, z["patches"], z["costs"], z["xy"], *views)
     except (OSError, KeyError, ValueError) as exc:
         raise InputError(f"{p}: not a sample set ({exc})") from exc
 
@@ -104,11 +143,22 @@ def collect_one(args: tuple[str, str, int, int, str]) -> str:
     # a name of its own: two processes collecting the same set (Ray workers of a sweep) each
     # write their own file; the identical results replace one another atomically
     tmp = Path(f"{path}.{os.getpid()}.tmp.npz")
+    patches = np.stack([s.patch for s in data]).astype(np.float32)
+    r = max([len(s.views) for s in data] + [1])
+    view_patches = np.zeros((len(data), r, *patches.shape[1:]), np.float32)
+    view_known = np.zeros((len(data), r), np.float32)
+    view_range = np.full((len(data), r), np.nan, np.float32)
+    for i, s in enumerate(data):
+        for j, v in enumerate(s.views):
+            view_patches[i, j], view_known[i, j], view_range[i, j] = v
     np.savez_compressed(
         tmp,
-        patches=np.stack([s.patch for s in data]).astype(np.float32),
+        patches=patches,
         costs=np.array([s.cost for s in data], np.float64),
         xy=np.array([[s.x, s.y] for s in data], np.float64),
+        view_patches=view_patches,
+        view_known=view_known,
+        view_range=view_range,
     )
     tmp.replace(path)
     return path
