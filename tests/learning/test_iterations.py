@@ -37,3 +37,33 @@ def test_iterations_take_several_steps_per_batch_and_store_it_once() -> None:
     fresh = make_learner("er", RTEModel(num_classes=4), (3, 10, 10), 4, OCLConfig(lr=0.05), 0)
     fresh.load_state_dict(state)
     assert fresh.step_count == 1
+
+
+def test_rehearse_steps_again_on_a_batch_without_storing_or_counting_it() -> None:
+    """OnlineLearner.rehearse: one more step on a batch observe took (the loop's replay_steps):
+    the model moves, the memory and the batch count do not, and the input is checked."""
+    import pytest
+
+    from arte.core.errors import InputError
+    from arte.learning import make_learner
+    from arte.learning.config import OCLConfig
+    from arte.learning.models import RTEModel
+
+    torch.manual_seed(0)
+    x = torch.rand(10, 3, 10, 10)
+    y = torch.randint(0, 4, (10,))
+    a = make_learner("eru", RTEModel(num_classes=4), (3, 10, 10), 4, OCLConfig(lr=0.05), 0)
+    w0 = [p.detach().clone() for p in a.model.parameters()]
+    a.observe(x, y)
+    w1 = [p.detach().clone() for p in a.model.parameters()]
+    stats = a.rehearse(x, y)
+    assert a.step_count == 1 and len(a.memory) == 10 and a.memory.n_seen == 10
+    assert stats.n_mem == 10 and stats.n_new == 10
+    moved = sum(
+        float((p.detach() - q).norm()) for p, q in zip(a.model.parameters(), w1, strict=True)
+    )
+    assert moved > 0 and all(
+        not torch.equal(p, q) for p, q in zip(w0, w1, strict=True) if p.numel() > 1
+    )
+    with pytest.raises(InputError, match="labels"):
+        a.rehearse(x, torch.full((10,), 9))

@@ -287,3 +287,39 @@ def test_pending_samples_keep_their_far_views_through_a_state(offline, tmp_path:
     bad["pending"]["view_meta"][0, 0] = 7.0
     with pytest.raises(CheckpointError, match="view 0"):
         check_state(bad, a.config, a.learner, a.model)
+
+
+def test_replay_steps_rehearse_the_last_batch_one_a_cycle_and_resume_exactly(  # type: ignore[no-untyped-def]
+    offline, tmp_path: Path
+) -> None:
+    cfg = ArteConfig(method="eru", replay_steps=3)
+    a = Arte(cfg, offline)
+    rng = np.random.default_rng(5)
+    a.add_samples(mixed(["gravel", "rocks"], 5, BEFORE, rng))
+    first = a.process()
+    assert first.step is not None and a.learner.step_count == 1  # type: ignore[union-attr]
+    before = {k: v.clone() for k, v in a.model.state_dict().items()}  # type: ignore[union-attr]
+    rehearsed = a.process()
+    assert rehearsed.step is not None and a.replays == 1
+    assert a.learner.step_count == 1  # type: ignore[union-attr]  # no new batch was learned
+    assert a.learner.memory.n_seen == 10  # type: ignore[union-attr]  # nor offered again
+    assert any(not torch.equal(before[k], v) for k, v in a.model.state_dict().items())  # type: ignore[union-attr]
+    path = a.save(tmp_path / "mid.pt")  # two rehearsals left
+    steps = [a.process().step is not None for _ in range(4)]
+    assert steps == [True, True, False, False] and a.replays == 3 and a.step_count == 4
+    want = {k: v.clone() for k, v in a.model.state_dict().items()}  # type: ignore[union-attr]
+    b = Arte(cfg, offline)
+    b.load(path)
+    for _ in range(4):
+        b.process()
+    got = b.model.state_dict()  # type: ignore[union-attr]
+    assert all(torch.equal(want[k], got[k]) for k in want)
+    # a new batch ends the rehearsal of the last one
+    c = Arte(cfg, offline)
+    c.add_samples(mixed(["gravel"], 10, BEFORE, rng))
+    c.process()
+    c.add_samples(mixed(["rocks"], 10, BEFORE, rng))
+    c.process()
+    assert c.learner.step_count == 2 and c.replays == 0  # type: ignore[union-attr]
+    with pytest.raises(ConfigError, match="replay_steps"):
+        ArteConfig(replay_steps=-1)

@@ -421,6 +421,16 @@ class OnlineLearner(Learner):
             self._step(xt, yt)
         return self._step(xt, yt, store=True)
 
+    def rehearse(self, x: torch.Tensor, y: torch.Tensor) -> StepStats:
+        """One more optimiser step on a batch `observe` already took, with a fresh memory
+        batch (retrieved as `observe` retrieves it); the memory is not offered the batch again
+        and `step_count` (incoming batches) does not change. The loop's replay between
+        arrivals (`ArteConfig.replay_steps`): Mai et al.'s repeated iterations, spread over the
+        cycles in which no new batch arrives."""
+        xt, yt = self.check_xy(x, y)
+        self.model.train()
+        return self._step(xt, yt)
+
     def _step(self, xt: torch.Tensor, yt: torch.Tensor, store: bool = False) -> StepStats:
         self.optimizer.zero_grad(set_to_none=True)
         logits = self.model(xt)

@@ -56,6 +56,7 @@ from arte.pipeline.state import (
     map_to_tensors,
     pending_to_tensors,
     read_state,
+    replay_to_tensors,
     write_state,
 )
 from arte.supervision.cost import CostBins
@@ -165,6 +166,10 @@ class Arte:
             else None
         )
         self._queue: list[Sample] = []
+        self._replay: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._replay_left = 0
+        self.replays = 0
+        """Optimiser steps that rehearsed a batch already learned (`replay_steps`)."""
         self._recent: deque[Sample] = deque(maxlen=self.RECENT_KEPT)
         self._pose: Pose | None = None
         self._cn: np.ndarray | None = None
@@ -259,21 +264,29 @@ class Arte:
         # The learning step and the map update touch disjoint data: with
         # `parallel_learning` the step runs on a second thread (torch and the numba kernels
         # release the GIL) while this one takes the scan; the costmap waits for both.
+        # At most one optimiser step a cycle: a new batch's (`observe`), or else one more on
+        # the last batch while `replay_steps` remain (`rehearse`, a fresh memory batch each).
         step_future: Future[tuple[StepStats, float]] | None = None
         step = None
-        if (
-            learn
-            and self.learner is not None
-            and self.bins is not None
-            and len(self._queue) >= self.config.min_online_batch
-        ):
-            batch = self._queue[: self.config.max_online_batch]
-            self._queue = self._queue[self.config.max_online_batch :]
-            x, y = samples_to_tensors(batch, self.bins)
+        todo: tuple[torch.Tensor, torch.Tensor, bool] | None = None
+        if learn and self.learner is not None and self.bins is not None:
+            if len(self._queue) >= self.config.min_online_batch:
+                batch = self._queue[: self.config.max_online_batch]
+                self._queue = self._queue[self.config.max_online_batch :]
+                x, y = samples_to_tensors(batch, self.bins)
+                todo = (x, y, True)
+                self._replay = (x, y)
+                self._replay_left = self.config.replay_steps
+            elif self._replay is not None and self._replay_left > 0:
+                todo = (*self._replay, False)
+                self._replay_left -= 1
+                if self._replay_left == 0:
+                    self._replay = None
+        if todo is not None:
             if self._executor is not None:
-                step_future = self._executor.submit(self._learn, x, y)
+                step_future = self._executor.submit(self._learn, *todo)
             else:
-                step, times["learning"] = self._learn(x, y)
+                step, times["learning"] = self._learn(*todo)
         if scan is not None:
             self._insert_scan(scan, extrinsic, times)
         if step_future is not None:
@@ -338,10 +351,12 @@ class Arte:
             " and map" if kind == "pose" else " and map history",
         )  # fmt: skip
 
-    def _learn(self, x: torch.Tensor, y: torch.Tensor) -> tuple[StepStats, float]:
+    def _learn(self, x: torch.Tensor, y: torch.Tensor, new: bool) -> tuple[StepStats, float]:
         assert self.learner is not None
         t0 = time.perf_counter()
-        step = self.learner.observe(x, y)
+        step = self.learner.observe(x, y) if new else self.learner.rehearse(x, y)
+        if not new:
+            self.replays += 1
         return step, (time.perf_counter() - t0) * 1e3
 
     def close(self) -> None:
@@ -462,6 +477,7 @@ class Arte:
                 "step_count": self.step_count,
             },
             "pending": pending_to_tensors(self._queue),
+            "replay": replay_to_tensors(self._replay, self._replay_left),
             "map": map_to_tensors(self.map) if include_map and self.map is not None else None,
         }
 
@@ -477,6 +493,10 @@ class Arte:
             self.model.load_state_dict(state["model"])
         self.bins = checked.bins
         self._queue = checked.pending
+        if checked.replay is None:
+            self._replay, self._replay_left = None, 0
+        else:
+            self._replay, self._replay_left = checked.replay[:2], checked.replay[2]
         self.samples_seen, self.scans = checked.samples_seen, checked.scans
         self.step_count = checked.step_count
         if checked.map is not None:

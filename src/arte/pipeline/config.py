@@ -44,6 +44,12 @@ class ArteConfig:
         min_online_batch: new samples that must be waiting before a learning step runs; 10
             (one step per 2.5 m of travel at the default spacing) gives steps of Mai et al.'s
             size; 1 steps on every sample, noisier under C_r's label noise.
+        replay_steps: optimiser steps that rehearse the last batch after the one that learned
+            it, one a cycle in the cycles in which no new batch is waiting (each with a fresh
+            MIR memory batch; `OnlineLearner.rehearse`): the loop collects a batch every few
+            seconds and is idle most of each cycle, so the model takes more steps per sample
+            without a longer cycle (Mai et al.'s repeated iterations, spread out). 0: one step
+            a batch.
         self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
         max_scan_pose_gap_s: a scan is placed with the odometry interpolated at its stamp; with
             no odometry pose within this of the stamp it is dropped (counted).
@@ -99,7 +105,7 @@ class ArteConfig:
     refused (set the home).
 
     Limits (docs/settings.md): num_classes in [2, 1000]; model_width in [1, 4096]; online
-    batches in [1, 10**5]; self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
+    batches in [1, 10**5]; replay_steps in [0, 10**4]; self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
     max_pose_jump_m in (0, 10 km]; max_speed_mps in (0, 100 m/s]; each thread count in
     [1, 256]; seed in [0, 2**63 - 1]. The replay memory of a method that keeps one (er, mir,
     eru: `ocl.memory_capacity` >= 1 patches of 3 x N x N float32) and the costmap's dense
@@ -112,6 +118,7 @@ class ArteConfig:
     model_wheel: str = "pooled"
     max_online_batch: int = 10
     min_online_batch: int = 10
+    replay_steps: int = 0
     self_filter_margin_m: float = 0.1
     max_scan_pose_gap_s: float = 0.2
     max_clock_jump_s: float = 5.0
@@ -203,6 +210,7 @@ class ArteConfig:
         check_int(owner, "model_width", self.model_width, 1, 4096)
         check_int(owner, "max_online_batch", self.max_online_batch, 1, 10**5)
         check_int(owner, "min_online_batch", self.min_online_batch, 1, 10**5)
+        check_int(owner, "replay_steps", self.replay_steps, 0, 10**4)
         check_number(owner, "self_filter_margin_m", self.self_filter_margin_m, lo=0, hi=10.0)
         for name in ("max_scan_pose_gap_s", "max_clock_jump_s"):
             check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=MAX_DURATION_S)
