@@ -24,8 +24,15 @@ def _write_set(cache, env: str, cond: str, seed: int) -> None:
     # offline the wheels feel the height channel, online the roughness channel
     feel = level[:, 0] if cond == "offline" else level[:, 2]
     costs = feel + rng.normal(0, 0.05, N)
-    xy = np.cumsum(np.full((N, 2), 0.25), axis=0)
-    np.savez_compressed(cache_path(cache, env, cond, seed, N), patches=patches, costs=costs, xy=xy)
+    xy = np.cumsum(np.full((N, 2), 0.25), axis=0) - 20.0
+    # one far view a sample: the same place, a sparser look (half its cells unseen)
+    mask = rng.uniform(0, 1, (N, 1, 1, 10, 10)) < 0.5
+    views = (patches[:, None] * mask).astype(np.float32)
+    np.savez_compressed(
+        cache_path(cache, env, cond, seed, N), patches=patches, costs=costs, xy=xy,
+        view_patches=views, view_known=np.full((N, 1), 0.5, np.float32),
+        view_range=np.full((N, 1), 5.0, np.float32),
+    )  # fmt: skip
 
 
 @pytest.fixture
@@ -38,7 +45,7 @@ def cache(tmp_path):
 
 def test_an_online_learner_re_ranks_and_the_reference_learns_the_change(cache) -> None:
     common = {"counts": (0, 50, 150), "samples": N, "cache": str(cache)}
-    eru = run_one(AdaptSpec("env1", 0, "eru", iterations=5, lr=0.1, **common))
+    eru = run_one(AdaptSpec("env1", 0, "eru", **common))
     ref = run_one(AdaptSpec("env1", 0, "reference", **common))
     rows = {r["n"]: r for r in eru["rows"]}
     # the Off model ranks the old world's places, not the new one's
@@ -46,6 +53,23 @@ def test_an_online_learner_re_ranks_and_the_reference_learns_the_change(cache) -
     assert rows[150]["online"] > rows[0]["online"] + 0.3
     refs = {r["n"]: r for r in ref["rows"]}
     assert np.isnan(refs[0]["online"]) and refs[150]["online"] > 0.7
+    # the views (sparser looks at the same places) are scored too, and so are the bands
+    assert rows[150]["views"] > rows[0]["views"] + 0.2
+    assert set(rows[150]["bands"]) == {"south", "beside_south", "road", "beside_north", "north"}
+
+
+def test_the_report_shows_the_contrasts_and_the_targets(cache, tmp_path) -> None:
+    common = {"counts": (0, 100, 150), "samples": N, "cache": str(cache)}
+    specs = [AdaptSpec("env1", 0, m, **common) for m in ("eru", "reference")]
+    run_study(specs, tmp_path / "o", progress=False)
+    md = (tmp_path / "o" / "adaptation.md").read_text()
+    assert "far views" in md and "road − north" in md
+    assert "## Targets (issue 29)" in md and "| env1 |" in md.split("## Targets")[1]
+    assert (
+        AdaptSpec("env1", 0, "eru", replay_steps=3, optimizer="sgd").key().endswith("-sgd-rs3-n500")
+    )
+    with pytest.raises(ConfigError, match="optimizer"):
+        AdaptSpec("env1", 0, "eru", optimizer="lbfgs")
 
 
 def test_the_study_writes_its_report_and_resumes(cache, tmp_path) -> None:

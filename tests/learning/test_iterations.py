@@ -67,3 +67,39 @@ def test_rehearse_steps_again_on_a_batch_without_storing_or_counting_it() -> Non
     )
     with pytest.raises(InputError, match="labels"):
         a.rehearse(x, torch.full((10,), 9))
+
+
+def test_adam_learners_step_checkpoint_and_resume_bit_identically(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """OCLConfig.optimizer="adam": the learner steps with Adam, its state (moments included)
+    round-trips, the resumed learner steps exactly as the uninterrupted one; a state of an
+    SGD learner does not load into an Adam one."""
+    import pytest
+
+    from arte.core.errors import CheckpointError, ConfigError
+    from arte.learning import load_checkpoint, make_learner, save_checkpoint
+    from arte.learning.config import OCLConfig
+    from arte.learning.models import RTEModel
+
+    torch.manual_seed(0)
+    cfg = OCLConfig(lr=1e-3, optimizer="adam")
+    xs = [torch.rand(10, 3, 10, 10) for _ in range(4)]
+    ys = [torch.randint(0, 4, (10,)) for _ in range(4)]
+    a = make_learner("eru", RTEModel(num_classes=4), (3, 10, 10), 4, cfg, 0)
+    assert isinstance(a.optimizer, torch.optim.Adam)
+    for x, y in zip(xs[:2], ys[:2], strict=True):
+        a.observe(x, y)
+    path = save_checkpoint(a, tmp_path / "adam.pt")
+    for x, y in zip(xs[2:], ys[2:], strict=True):
+        a.observe(x, y)
+    b = make_learner("eru", RTEModel(num_classes=4), (3, 10, 10), 4, cfg, 0)
+    load_checkpoint(b, path)
+    for x, y in zip(xs[2:], ys[2:], strict=True):
+        b.observe(x, y)
+    assert all(
+        torch.equal(p, q) for p, q in zip(a.model.parameters(), b.model.parameters(), strict=True)
+    )
+    sgd = make_learner("eru", RTEModel(num_classes=4), (3, 10, 10), 4, OCLConfig(lr=1e-3), 0)
+    with pytest.raises(CheckpointError, match="config"):
+        load_checkpoint(sgd, path)
+    with pytest.raises(ConfigError, match="optimizer"):
+        OCLConfig(optimizer="rmsprop")

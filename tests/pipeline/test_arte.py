@@ -289,10 +289,10 @@ def test_pending_samples_keep_their_far_views_through_a_state(offline, tmp_path:
         check_state(bad, a.config, a.learner, a.model)
 
 
-def test_replay_steps_rehearse_the_last_batch_one_a_cycle_and_resume_exactly(  # type: ignore[no-untyped-def]
+def test_replay_steps_train_on_the_memory_one_step_a_cycle_and_resume_exactly(  # type: ignore[no-untyped-def]
     offline, tmp_path: Path
 ) -> None:
-    cfg = ArteConfig(method="eru", replay_steps=3)
+    cfg = ArteConfig(method="eru", replay_steps=3, replay_batch=6)
     a = Arte(cfg, offline)
     rng = np.random.default_rng(5)
     a.add_samples(mixed(["gravel", "rocks"], 5, BEFORE, rng))
@@ -300,7 +300,7 @@ def test_replay_steps_rehearse_the_last_batch_one_a_cycle_and_resume_exactly(  #
     assert first.step is not None and a.learner.step_count == 1  # type: ignore[union-attr]
     before = {k: v.clone() for k, v in a.model.state_dict().items()}  # type: ignore[union-attr]
     rehearsed = a.process()
-    assert rehearsed.step is not None and a.replays == 1
+    assert rehearsed.step is not None and rehearsed.step.n_new == 6 and a.replays == 1
     assert a.learner.step_count == 1  # type: ignore[union-attr]  # no new batch was learned
     assert a.learner.memory.n_seen == 10  # type: ignore[union-attr]  # nor offered again
     assert any(not torch.equal(before[k], v) for k, v in a.model.state_dict().items())  # type: ignore[union-attr]
@@ -314,7 +314,7 @@ def test_replay_steps_rehearse_the_last_batch_one_a_cycle_and_resume_exactly(  #
         b.process()
     got = b.model.state_dict()  # type: ignore[union-attr]
     assert all(torch.equal(want[k], got[k]) for k in want)
-    # a new batch ends the rehearsal of the last one
+    # a new batch starts the count again; an empty memory has nothing to rehearse
     c = Arte(cfg, offline)
     c.add_samples(mixed(["gravel"], 10, BEFORE, rng))
     c.process()
@@ -323,3 +323,7 @@ def test_replay_steps_rehearse_the_last_batch_one_a_cycle_and_resume_exactly(  #
     assert c.learner.step_count == 2 and c.replays == 0  # type: ignore[union-attr]
     with pytest.raises(ConfigError, match="replay_steps"):
         ArteConfig(replay_steps=-1)
+    bad = a.state_dict()
+    bad["replay"] = {"left": "2"}
+    with pytest.raises(CheckpointError, match="replay"):
+        Arte(cfg, offline).load_state_dict(bad)

@@ -43,6 +43,14 @@ def adaptation(
     label_sigma: float | None = typer.Option(
         None, min=0.0, help="Online loss's ordinal spread in classes (0: cross-entropy)."
     ),
+    optimizer: str | None = typer.Option(None, help="sgd or adam (default: the loop's)."),
+    replay_steps: int | None = typer.Option(
+        None, min=0, max=10_000, help="Memory steps after each batch (default: the loop's)."
+    ),
+    replay_batch: int | None = typer.Option(
+        None, min=1, max=100_000, help="Examples of each memory step (default: the loop's)."
+    ),
+    views: bool = typer.Option(True, "--views/--no-views", help="Learn the far views too."),
     samples: int = typer.Option(500, min=50, help="Samples of each cached tour."),
     out: Path = typer.Option(Path("results/adaptation"), help="Folder: runs/, the report."),
     cache: Path = typer.Option(Path("runs/cache"), help="Cache of the sample sets."),
@@ -59,7 +67,8 @@ def adaptation(
         specs = adaptation_specs(
             _csv(envs), _ints(seeds, "--seeds"), _csv(methods),
             counts=tuple(_ints(counts, "--counts")), iterations=iterations, lr=lr,
-            memory_batch=memory_batch, label_sigma=label_sigma, samples=samples,
+            memory_batch=memory_batch, label_sigma=label_sigma, optimizer=optimizer,
+            replay_steps=replay_steps, replay_batch=replay_batch, views=views, samples=samples,
             cache=str(cache),
         )  # fmt: skip
         cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])

@@ -2,17 +2,22 @@
 
 Per environment and data seed s (docs/arte.md, "Adaptation"):
 
-- the Off model (and its cost bins) is trained on seed s's offline tour (`train_offline`);
-- each online learner (FT, ER, MIR, ERU) starts from it and learns seed s's online tour in
-  stream order, in the loop's batches (`ArteConfig.max_online_batch`, 10), `iterations`
-  optimiser steps per batch (Mai et al.'s repeated iterations);
+- the Off model (and its cost bins) is trained on seed s's offline tour (`train_offline`, the
+  samples' far views included unless `views` is off);
+- each online learner (FT, ER, MIR, ERU) is the loop's own (`Arte`, started from the Off
+  model): it learns seed s's online tour in stream order, fed as the samples arrive driving
+  (`data.samples.replay_stream`: the loop's batches and its replay between arrivals,
+  `ArteConfig.replay_steps`);
 - after each count of samples in `counts` (0, 50, 100, 200, 500; 0 is the Off model; a tour
   that got stuck holds fewer, and a count above its size feeds it whole: `fed`) it is
   scored on seed s + 1's tours, places it never saw: the Spearman of its expected cost with C_r
-  on the online tour (*adaptation*) and on the offline tour (*forgetting*);
+  on the online tour (*adaptation*), on that tour's far views (*views*) and on the offline tour
+  (*forgetting*), and the median expected cost of the online tour's samples and views in each
+  route band (`BANDS`, by the sample's true world position: the simulator's truth, scoring only):
+  what the planner's rule weighs;
 - the reference (`method="reference"`, the gradient-boosted regressor of
-  `arte.experiments.reference`) is trained on the same first n online samples (n >= 20) and
-  scored the same way: what those samples allow.
+  `arte.experiments.reference`) is trained on the same first n online samples (n >= 20, their
+  own patches) and scored the same way: what those samples allow.
 
 Runs are specs on the sweep engine (`run_study`): resumable, one JSON record per run under
 `<out>/runs/`, and adaptation.md / adaptation.json / adaptation.png rewritten after each run.
@@ -38,10 +43,21 @@ from arte.experiments.data.stats import summary
 from arte.experiments.sweep import Result, ResultStore, Standing, check_key
 from arte.experiments.sweep import run_study as run_on_engine
 
-RESULT_VERSION = 1
+RESULT_VERSION = 2
+"""2: the loop's own learner (`Arte`, its replay between arrivals and the far views), the
+band costs; 1: a bare learner, one step a batch."""
 METHODS = ("ft", "er", "mir", "eru", "reference")
 LABELS = {"ft": "FT", "er": "ER", "mir": "MIR", "eru": "ARTE (ERU)", "reference": "reference"}
 DEFAULT_COUNTS = (0, 50, 100, 200, 500)
+BANDS = (
+    ("south", -math.inf, -7.0),
+    ("beside_south", -7.0, -3.0),
+    ("road", -3.0, 3.0),
+    ("beside_north", 3.0, 7.0),
+    ("north", 7.0, math.inf),
+)
+"""Route bands by world y (envs.py: the road |y| <= 3 m, the detour bands |y| >= 7 m around
+y = +-10 m, and the ground beside the road between them)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,10 +70,13 @@ class AdaptSpec:
         method: one of METHODS.
         counts: online samples after which the learner is scored (ascending; 0 = Off).
         iterations: optimiser steps per incoming batch.
-        lr: SGD rate of the online learner (None: `ArteConfig().ocl.lr`).
+        lr: the online learner's rate (None: `ArteConfig().ocl.lr`).
         memory_batch: examples replayed per step (None: `ArteConfig().ocl.memory_batch`).
         label_sigma: the online loss's ordinal spread in classes (None: the loop's
             `ArteConfig().ocl.label_sigma`; 0: cross-entropy).
+        optimizer: "sgd" or "adam" (None: the loop's).
+        replay_steps, replay_batch: the loop's replay between arrivals (None: the loop's).
+        views: learn from the samples' far views too (the loop's default).
         samples: samples of each cached tour.
         cache: folder of the cached sample sets (not part of the identity).
         threads: torch threads (not part of the identity).
@@ -71,6 +90,10 @@ class AdaptSpec:
     lr: float | None = None
     memory_batch: int | None = None
     label_sigma: float | None = None
+    optimizer: str | None = None
+    replay_steps: int | None = None
+    replay_batch: int | None = None
+    views: bool = True
     samples: int = 500
     cache: str = "runs/cache"
     threads: int = 1
@@ -87,14 +110,24 @@ class AdaptSpec:
             raise ConfigError(
                 f"need iterations >= 1 and seed >= 0, got {self.iterations}, {self.seed}"
             )
+        if self.method != "reference":
+            _config(self)  # every setting checked now, not after minutes of collecting
 
     def key(self) -> str:
         lr = "d" if self.lr is None else f"{self.lr:g}"
         mb = "d" if self.memory_batch is None else str(self.memory_batch)
         sg = "" if self.label_sigma is None else f"-ls{self.label_sigma:g}"
+        extra = "".join(
+            (
+                "" if self.optimizer is None else f"-{self.optimizer}",
+                "" if self.replay_steps is None else f"-rs{self.replay_steps}",
+                "" if self.replay_batch is None else f"-rb{self.replay_batch}",
+                "" if self.views else "-noviews",
+            )
+        )
         return check_key(
             f"{self.env}-{self.method}-s{self.seed}-it{self.iterations}-lr{lr}-mb{mb}{sg}"
-            f"-n{self.samples}"
+            f"{extra}-n{self.samples}"
         )
 
     def identity(self) -> dict[str, Any]:
@@ -105,33 +138,56 @@ class AdaptSpec:
         return d
 
 
-def _ocl_config(spec: AdaptSpec) -> Any:
+def _config(spec: AdaptSpec) -> Any:
+    """The loop's `ArteConfig` for a learner run, with the spec's settings."""
     from arte.pipeline.config import ArteConfig
 
-    base = ArteConfig().ocl
+    base = ArteConfig(method=spec.method, seed=spec.seed)
+    ocl = base.ocl
+    mb = ocl.memory_batch if spec.memory_batch is None else spec.memory_batch
+    ocl = dataclasses.replace(
+        ocl,
+        lr=ocl.lr if spec.lr is None else spec.lr,
+        memory_batch=mb,
+        mir_subsample=max(ocl.mir_subsample, mb),
+        iterations=spec.iterations,
+        label_sigma=ocl.label_sigma if spec.label_sigma is None else spec.label_sigma,
+        optimizer=ocl.optimizer if spec.optimizer is None else spec.optimizer,
+    )
     return dataclasses.replace(
         base,
-        lr=base.lr if spec.lr is None else spec.lr,
-        memory_batch=base.memory_batch if spec.memory_batch is None else spec.memory_batch,
-        mir_subsample=max(
-            base.mir_subsample,
-            base.memory_batch if spec.memory_batch is None else spec.memory_batch,
-        ),
-        iterations=spec.iterations,
-        label_sigma=base.label_sigma if spec.label_sigma is None else spec.label_sigma,
+        ocl=ocl,
+        replay_steps=base.replay_steps if spec.replay_steps is None else spec.replay_steps,
+        replay_batch=base.replay_batch if spec.replay_batch is None else spec.replay_batch,
     )
+
+
+def _band_of(env: str, seed: int, odom_xy: np.ndarray) -> np.ndarray:
+    """(B,) index into BANDS of odometry positions of seed `seed`'s online world (-1: none)."""
+    from arte.sim import make_world  # the simulator's truth: scoring only
+
+    world = make_world(env, "online", seed)
+    y = world.odom_origin.transform_points(np.column_stack([odom_xy, np.zeros(len(odom_xy))]))[:, 1]
+    out = np.full(y.shape, -1)
+    for i, (_, lo, hi) in enumerate(BANDS):
+        out[(y >= lo) & (y < hi)] = i
+    return out
+
+
+def _band_medians(cost: np.ndarray, band: np.ndarray) -> dict[str, float]:
+    return {
+        name: float(np.median(cost[band == i])) if (band == i).sum() >= 5 else math.nan
+        for i, (name, _, _) in enumerate(BANDS)
+    }
 
 
 def run_one(spec: AdaptSpec) -> dict[str, Any]:
     """One run (see the module docstring); returns the JSON-able result."""
-    import torch
-
-    from arte.experiments.data.samples import collect_sets
+    from arte.experiments.data.samples import collect_sets, replay_stream
     from arte.experiments.data.stats import spearman
     from arte.experiments.reference import fit_reference
-    from arte.learning import make_learner
-    from arte.pipeline.config import ArteConfig
-    from arte.pipeline.offline import make_model, train_offline
+    from arte.pipeline.arte import Arte
+    from arte.pipeline.offline import train_offline
 
     set_threads(torch_threads=spec.threads)
     t0 = time.perf_counter()
@@ -142,7 +198,8 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
     stream = sets[(spec.env, "online", spec.seed)]
     test = {c: sets[(spec.env, c, spec.seed + 1)] for c in ("online", "offline")}
     size = int(stream.costs.size)  # a tour that got stuck gives fewer: counts above it use all
-    cfg = ArteConfig(seed=spec.seed)
+    band = _band_of(spec.env, spec.seed + 1, test["online"].xy)
+    view_patches, view_owner, _ = test["online"].views()
     rows: list[dict[str, Any]] = []
     if spec.method == "reference":
         for n in spec.counts:
@@ -158,32 +215,34 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
                 row[cond] = r.spearman
             rows.append(row)
     else:
-        off = train_offline(train_off.to_samples(), cfg)
-        model = make_model(cfg)
-        model.load_state_dict(off.model_state)
-        n_cells = stream.patches.shape[-1]
-        learner = make_learner(
-            spec.method, model, (3, n_cells, n_cells), cfg.num_classes, _ocl_config(spec),
-            spec.seed,
-        )  # fmt: skip
-        x_all = torch.from_numpy(np.ascontiguousarray(stream.patches, np.float32))
-        y_all = torch.from_numpy(off.bins.classify(stream.costs).astype(np.int64))
-        batch = cfg.max_online_batch
+        cfg = _config(spec)
+
+        def strip(samples: list[Any]) -> list[Any]:
+            return samples if spec.views else [q._replace(views=()) for q in samples]
+
+        off = train_offline(strip(train_off.to_samples()), dataclasses.replace(cfg, method="off"))
+        arte = Arte(cfg, off)
+        online = strip(stream.to_samples())
 
         def score(n: int) -> dict[str, Any]:
             row: dict[str, Any] = {"n": n, "fed": fed}
             for cond, t in test.items():
-                probs = learner.predict_proba(torch.from_numpy(t.patches.astype(np.float32)))
-                row[cond] = spearman(off.bins.expected_cost(probs.numpy()), t.costs)
+                row[cond] = spearman(arte.predict_cost(t.patches), t.costs)
+            cost = arte.predict_cost(test["online"].patches)
+            row["bands"] = _band_medians(cost, band)
+            if len(view_patches):
+                vcost = arte.predict_cost(view_patches)
+                row["views"] = spearman(vcost, test["online"].costs[view_owner])
+                row["view_bands"] = _band_medians(vcost, band[view_owner])
             return row
 
         fed = 0
         for n in spec.counts:
-            while fed < min(n, size):
-                k = min(batch, min(n, size) - fed)
-                learner.observe(x_all[fed : fed + k], y_all[fed : fed + k])
-                fed += k
+            upto = min(n, size)
+            replay_stream(arte, online[fed:upto])
+            fed = upto
             rows.append(score(n))
+        arte.close()
     return {
         "env": spec.env,
         "seed": spec.seed,
@@ -255,8 +314,34 @@ def run_study(
     return run_on_engine(study, specs, workers, progress=progress, report=report)
 
 
+CONTRASTS = ("north", "south", "beside_north", "beside_south")
+"""The bands the road is compared with: road − band, the median expected cost's difference."""
+
+
+def _value(row: dict[str, Any], what: str) -> float:
+    """A row's figure: a Spearman ("online", "offline", "views") or a contrast
+    ("road-<band>" of the samples' bands, "view:road-<band>" of the views')."""
+    if what.startswith("view:") or what.startswith("road-"):
+        bands = row.get("view_bands" if what.startswith("view:") else "bands") or {}
+        other = what.split("road-", 1)[1]
+        road, b = bands.get("road"), bands.get(other)
+        return math.nan if road is None or b is None else float(road) - float(b)
+    v = row.get(what)
+    return math.nan if v is None else float(v)
+
+
+FIGURES = (
+    "online",
+    "offline",
+    "views",
+    *(f"road-{b}" for b in CONTRASTS),
+    *(f"view:road-{b}" for b in CONTRASTS),
+)
+
+
 def summarize(results: dict[str, Result]) -> dict[str, Any]:
-    """{env: {method: {"n": [...], "online": [[mean, sd, k], ...], "offline": [...]}}}."""
+    """{env: {method: {"n": [...], "seeds": [...], <figure>: [[mean, sd, k], ...]}}} for every
+    figure of `FIGURES` (the Spearmans and the road's contrasts with each band), over seeds."""
     by: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in results.values():
         by.setdefault((r["env"], r["method"]), []).append(r)
@@ -264,13 +349,41 @@ def summarize(results: dict[str, Result]) -> dict[str, Any]:
     for (env, method), runs in sorted(by.items()):
         counts = [row["n"] for row in runs[0]["rows"]]
         entry: dict[str, Any] = {"n": counts, "seeds": sorted(r["seed"] for r in runs)}
-        for cond in ("online", "offline"):
+        for what in FIGURES:
             cells = []
             for i, _ in enumerate(counts):
-                cell = summary([r["rows"][i][cond] for r in runs if i < len(r["rows"])])
+                cell = summary([_value(r["rows"][i], what) for r in runs if i < len(r["rows"])])
                 cells.append([cell["mean"], cell["std"], cell["n"]])
-            entry[cond] = cells
+            entry[what] = cells
         out.setdefault(env, {})[method] = entry
+    return out
+
+
+def targets(s: dict[str, Any], method: str = "eru") -> dict[str, dict[str, float]]:
+    """Per env, issue 29's figures of `method` against the reference and Off (the means over
+    seeds): ratio to the reference's online Spearman after 100 and after 500 samples (or the
+    counts nearest below), the gain over Off after the last count, and the forgetting (Off's
+    offline Spearman minus the learner's after the last count)."""
+    out: dict[str, dict[str, float]] = {}
+    for env, methods in s.items():
+        m, ref = methods.get(method), methods.get("reference")
+        if m is None:
+            continue
+        counts = m["n"]
+
+        def at(entry: dict[str, Any], n: int, what: str) -> float:
+            ks = [i for i, c in enumerate(entry["n"]) if c <= n]
+            return float(entry[what][ks[-1]][0]) if ks else math.nan
+
+        row = {
+            "gain_over_off": at(m, counts[-1], "online") - at(m, 0, "online"),
+            "forgetting": at(m, 0, "offline") - at(m, counts[-1], "offline"),
+        }
+        for n in (100, 500):
+            if ref is not None:
+                r = at(ref, n, "online")
+                row[f"ratio_{n}"] = at(m, n, "online") / r if r and math.isfinite(r) else math.nan
+        out[env] = row
     return out
 
 
@@ -283,31 +396,73 @@ def _cell(c: Sequence[float]) -> str:
     )
 
 
+_TABLES = (
+    ("online", "online tour (adaptation): Spearman"),
+    ("views", "online tour's far views (the place seen from 3-8 m): Spearman"),
+    ("offline", "offline tour (forgetting): Spearman"),
+)
+
+
 def render(results: dict[str, Result], command: str = "", standing: Standing | None = None) -> str:
-    """adaptation.md: per env, the held-out Spearman against n on the online and the offline
-    tour, mean ± sd over the data seeds; then the requested runs without a result."""
+    """adaptation.md: per env, the held-out Spearman against n on the online tour, its far
+    views and the offline tour, the road's contrast with the other bands, mean ± sd over the
+    data seeds, and issue 29's target figures; then the requested runs without a result."""
     s = summarize(results)
     lines = [
         "# Adaptation: held-out Spearman after n online samples",
         "",
         f"`{command}`" if command else "",
         "",
-        "Each learner starts from seed s's Off model, learns seed s's online tour in stream order "
-        "and is scored on seed s + 1's tours (places never seen): Spearman of the expected cost "
-        "with C_r on the online tour (adaptation) and the offline tour (forgetting); mean ± sd "
-        "over data seeds. The reference is gradient boosting trained on the same first n online "
-        'samples. docs/arte.md, "Adaptation".',
+        "Each learner is the loop's own (`Arte`, its replay between arrivals and the far views), "
+        "started from seed s's Off model; it learns seed s's online tour in stream order, fed as "
+        "the samples arrive driving, and is scored on seed s + 1's tours (places never seen): "
+        "Spearman of the expected cost with C_r on the online tour (adaptation), on its far "
+        "views and on the offline tour (forgetting); mean ± sd over data seeds. The reference is "
+        "gradient boosting trained on the same first n online samples. The road's contrast is "
+        "the median expected cost (class scale) of the held-out online samples on the road minus "
+        'that in another band (bands by the true world position). docs/arte.md, "Adaptation".',
     ]
     for env, methods in s.items():
         counts = next(iter(methods.values()))["n"]
-        for cond, what in (("online", "adaptation"), ("offline", "forgetting")):
-            lines += ["", f"## {env}: {cond} tour ({what})", ""]
+        for what, title in _TABLES:
+            lines += ["", f"## {env}: {title}", ""]
             lines.append("| method | " + " | ".join(f"n={n}" for n in counts) + " |")
             lines.append("|---|" + "---|" * len(counts))
             for m in METHODS:
-                if m in methods:
-                    cells = " | ".join(_cell(c) for c in methods[m][cond])
+                if m in methods and any(math.isfinite(c[0]) for c in methods[m][what]):
+                    cells = " | ".join(_cell(c) for c in methods[m][what])
                     lines.append(f"| {LABELS[m]} | {cells} |")
+        lines += ["", f"## {env}: the road's contrast with each band (samples / far views)", ""]
+        lines.append("| method | band | " + " | ".join(f"n={n}" for n in counts) + " |")
+        lines.append("|---|---|" + "---|" * len(counts))
+        for m in METHODS:
+            if m not in methods or m == "reference":
+                continue
+            for b in CONTRASTS:
+                cells = " | ".join(
+                    f"{_cell(a)} / {_cell(v).split(' (')[0]}"
+                    for a, v in zip(methods[m][f"road-{b}"], methods[m][f"view:road-{b}"],
+                                    strict=True)
+                )  # fmt: skip
+                lines.append(f"| {LABELS[m]} | road − {b.replace('_', ' ')} | {cells} |")
+    tg = targets(s)
+    if tg:
+        lines += [
+            "",
+            "## Targets (issue 29): ARTE (ERU) against the reference and Off",
+            "",
+            "Ratio of ERU's held-out online Spearman to the reference's on the same samples "
+            "(targets ≥ 0.8 after 100, ≥ 0.9 after 500), its gain over Off after the last count "
+            "(env1: ≥ 0.2) and its forgetting (Off's offline Spearman minus ERU's: ≤ 0.1).",
+            "",
+            "| env | ratio after 100 | ratio after 500 | gain over Off | forgetting |",
+            "|---|---|---|---|---|",
+        ]
+        for env, t in tg.items():
+            lines.append(
+                f"| {env} | {t.get('ratio_100', math.nan):.2f} | {t.get('ratio_500', math.nan):.2f}"
+                f" | {t['gain_over_off']:+.2f} | {t['forgetting']:+.2f} |"
+            )
     if standing is not None and standing.missing:
         lines += ["", *standing.missing_lines()]
     return "\n".join(lines) + "\n"

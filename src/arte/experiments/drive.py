@@ -108,6 +108,7 @@ def drive(
     on_scan: Callable[[PointCloud], object] | None = None,
     on_cycle: Callable[[list[Sample]], object] | None = None,
     record: bool = True,
+    costmap: bool = True,
 ) -> DriveLog:
     """Follow `path` in `world`, feeding ARTE every control period; stop at the path's end,
     at `max_samples` samples, at `max_time_s` simulated seconds, or when the episode ends.
@@ -117,7 +118,8 @@ def drive(
     base -> LiDAR extrinsic. `on_scan` gets every scan as ARTE placed it (odom frame,
     self-filtered), e.g. for a global map; `on_cycle` the samples of every cycle (often none),
     to replay the stream into other learners with the live loop's batching. `record=False`
-    keeps nothing per cycle in the log (hours-long runs: only its reason and time)."""
+    keeps nothing per cycle in the log (hours-long runs: only its reason and time);
+    `costmap=False` skips the costmap's refresh (a tour that only collects samples)."""
     log = DriveLog()
     follower = PurePursuit(path, speed_mps)
     out = None
@@ -133,7 +135,12 @@ def drive(
         before = arte.samples_seen
         scans_before = arte.scans
         res = arte.process(
-            pose=out.odom_poses, imu=out.imu, scan=out.scan, extrinsic=extrinsic, learn=learn
+            pose=out.odom_poses,
+            imu=out.imu,
+            scan=out.scan,
+            extrinsic=extrinsic,
+            learn=learn,
+            refresh_costmap=costmap,
         )
         if record:
             log.poses.append(out.true_pose)
@@ -201,7 +208,9 @@ def collect_offline(
     path = roam_path(world)
     out: list[Sample] = []
     for _ in range(4):  # tour again (the other way) until enough samples
-        log = drive(world, arte, path, max_samples=samples, learn=False, progress=progress)
+        log = drive(
+            world, arte, path, max_samples=samples, learn=False, progress=progress, costmap=False
+        )
         out.extend(log.samples)
         if len(out) >= samples or log.reason not in ("path_end",):
             break

@@ -22,10 +22,13 @@ SURVEY_LR = 0.1
 default of `OCLConfig` (a learner built without a rate) and of the terrain study, which keeps
 the rate its runs were made with."""
 
-ONLINE_LR = 0.03
-"""The ARTE loop's online SGD rate (`ArteConfig.ocl`), chosen held out by seed for learners
-that start from the Off model: at `SURVEY_LR` their predictions flattened within 50 steps
-(`scripts/online_lr.py`; docs/table2.md has the measurements)."""
+ONLINE_LR = 1e-3
+"""The ARTE loop's online rate (`ArteConfig.ocl`: Adam, as the Off model is trained), chosen
+held out by seed on env1-3's tours for learners that start from the Off model and replay their
+memory between arrivals (`scripts/adapt_lab.py`; docs/arte.md, "Adaptation"): plain SGD at
+0.03, the rate before, moved the model too little in the samples it gets (held-out Spearman
+0.46 against Adam's 0.63 with the same replay), and at `SURVEY_LR` flattened its predictions
+(`scripts/online_lr.py`)."""
 
 IMAGE_BENCHMARK_LR = 0.03
 """The SGD rate of the image benchmark (`arte bench ocl`, Table III), tuned for ER, MIR and ERU
@@ -58,6 +61,11 @@ class OCLConfig:
             benchmarks'). > 0, for ordered classes such as C_r's bins: cross-entropy against a
             discrete Gaussian of this many classes' standard deviation around the true class
             (`losses.class_loss`), used by the step and by MIR's interference scores alike.
+        optimizer: "sgd" (plain SGD at `lr`: Mai et al.'s, and the image benchmark's) or
+            "adam" (Kingma & Ba at `lr`, per-parameter step sizes; the ARTE loop's, chosen held
+            out by seed: docs/arte.md, "Adaptation"). MIR's virtual step is an SGD step of
+            `lr` either way: its ranking of the memory is, to first order, the gradients'
+            alignment, whatever the step's size.
         channels_last: keep the model and image batches `(B, C, H, W)` in torch's channels-last
             memory format. Off by default: oneDNN's CPU convolutions crash (abort or segfault
             in `backward`) on channels-last tensors whose spatial size reaches 1 × 1, which the
@@ -81,8 +89,11 @@ class OCLConfig:
     channels_last: bool = False
     iterations: int = 1
     label_sigma: float = 0.0
+    optimizer: str = "sgd"
 
     def __post_init__(self) -> None:
+        if self.optimizer not in ("sgd", "adam"):
+            raise ConfigError(f"optimizer must be 'sgd' or 'adam', got {self.optimizer!r}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ConfigError(f"lr must be a positive finite number, got {self.lr}")
         if self.memory_capacity < 0:

@@ -1,7 +1,7 @@
 """Online continual learners behind one interface: FineTune, ER, MIR, ERU, and Offline.
 
 Every learner owns a model (any `nn.Module` from `(B, *example_shape)` float32 to `(B, K)`
-logits), a plain SGD optimizer, a `torch.Generator` seeded from `seed` (all of its random draws
+logits), an optimizer (plain SGD, or Adam: `OCLConfig.optimizer`), a `torch.Generator` seeded from `seed` (all of its random draws
 come from it: same seed, same model init outside, same stream -> same run), and, for the
 memory-based ones, a `ReservoirMemory`.
 
@@ -326,9 +326,13 @@ class Learner(abc.ABC):
     def _apply_state(self, state: Mapping[str, Any]) -> None:
         probe = torch.Generator()
         probe.set_state(state["generator"])  # fails before anything is changed
-        opt_probe = torch.optim.SGD(
-            [p.detach().clone().requires_grad_() for p in self.optimizer.param_groups[0]["params"]],
-            lr=1.0,
+        probe_params = [
+            p.detach().clone().requires_grad_() for p in self.optimizer.param_groups[0]["params"]
+        ]
+        opt_probe: torch.optim.Optimizer = (
+            torch.optim.Adam(probe_params, lr=1.0)
+            if isinstance(self.optimizer, torch.optim.Adam)
+            else torch.optim.SGD(probe_params, lr=1.0)
         )
         opt_probe.load_state_dict(copy.deepcopy(state["optimizer"]))
         with torch.no_grad():
@@ -344,7 +348,11 @@ class OnlineLearner(Learner):
     """Base of the streaming learners (FineTune, ER, MIR, ERU): one step per incoming batch."""
 
     uses_memory: ClassVar[bool] = True
-    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"iterations": 1, "label_sigma": 0.0}
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {
+        "iterations": 1,
+        "label_sigma": 0.0,
+        "optimizer": "sgd",
+    }
 
     def __init__(
         self,
@@ -374,6 +382,8 @@ class OnlineLearner(Learner):
             )
         self.memory = ReservoirMemory(capacity, self.example_shape, generator=self.generator)
         self._params = [p for p in self.model.parameters() if p.requires_grad]
+        if self.config.optimizer == "adam":
+            self.optimizer = torch.optim.Adam(self._params, lr=self.config.lr)
 
     def _config_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self.config)
@@ -422,11 +432,11 @@ class OnlineLearner(Learner):
         return self._step(xt, yt, store=True)
 
     def rehearse(self, x: torch.Tensor, y: torch.Tensor) -> StepStats:
-        """One more optimiser step on a batch `observe` already took, with a fresh memory
-        batch (retrieved as `observe` retrieves it); the memory is not offered the batch again
-        and `step_count` (incoming batches) does not change. The loop's replay between
-        arrivals (`ArteConfig.replay_steps`): Mai et al.'s repeated iterations, spread over the
-        cycles in which no new batch arrives."""
+        """One optimiser step on a batch that is not new (one drawn from the memory, or one
+        `observe` already took), as `observe`'s step: its loss, a memory batch retrieved as
+        `observe` retrieves it, the regulariser; the memory is not offered the batch and
+        `step_count` (incoming batches) does not change. The loop's replay between arrivals
+        (`ArteConfig.replay_steps`)."""
         xt, yt = self.check_xy(x, y)
         self.model.train()
         return self._step(xt, yt)

@@ -56,7 +56,6 @@ from arte.pipeline.state import (
     map_to_tensors,
     pending_to_tensors,
     read_state,
-    replay_to_tensors,
     write_state,
 )
 from arte.supervision.cost import CostBins
@@ -166,10 +165,9 @@ class Arte:
             else None
         )
         self._queue: list[Sample] = []
-        self._replay: tuple[torch.Tensor, torch.Tensor] | None = None
         self._replay_left = 0
         self.replays = 0
-        """Optimiser steps that rehearsed a batch already learned (`replay_steps`)."""
+        """Optimiser steps on batches of the memory (`replay_steps`)."""
         self._recent: deque[Sample] = deque(maxlen=self.RECENT_KEPT)
         self._pose: Pose | None = None
         self._cn: np.ndarray | None = None
@@ -208,6 +206,7 @@ class Arte:
         scan: PointCloud | None = None,
         extrinsic: Pose | None = None,
         learn: bool = True,
+        refresh_costmap: bool = True,
     ) -> CycleResult:
         """Run one cycle on what arrived since the last call (see the module docstring).
 
@@ -222,6 +221,8 @@ class Arte:
             extrinsic: the base -> LiDAR pose for this scan (a dynamic TF); default the robot
                 geometry's mount (`RobotGeometry.lidar_extrinsic`).
             learn: False skips the learning step (samples still queue).
+            refresh_costmap: False leaves the costmap as it was (a drive that only collects
+                samples needs none; the next cycle that asks refreshes it).
         """
         t_cycle = time.perf_counter()
         times: dict[str, float] = {}
@@ -264,24 +265,24 @@ class Arte:
         # The learning step and the map update touch disjoint data: with
         # `parallel_learning` the step runs on a second thread (torch and the numba kernels
         # release the GIL) while this one takes the scan; the costmap waits for both.
-        # At most one optimiser step a cycle: a new batch's (`observe`), or else one more on
-        # the last batch while `replay_steps` remain (`rehearse`, a fresh memory batch each).
+        # At most one optimiser step a cycle: a new batch's (`observe`), or else, while
+        # `replay_steps` remain after the last batch, one on a batch of the memory
+        # (`rehearse`: MIR retrieval and the ERU loss as for a new batch).
         step_future: Future[tuple[StepStats, float]] | None = None
         step = None
         todo: tuple[torch.Tensor, torch.Tensor, bool] | None = None
-        if learn and self.learner is not None and self.bins is not None:
+        learner = self.learner
+        if learn and learner is not None and self.bins is not None:
             if len(self._queue) >= self.config.min_online_batch:
                 batch = self._queue[: self.config.max_online_batch]
                 self._queue = self._queue[self.config.max_online_batch :]
                 x, y = samples_to_tensors(batch, self.bins)
                 todo = (x, y, True)
-                self._replay = (x, y)
                 self._replay_left = self.config.replay_steps
-            elif self._replay is not None and self._replay_left > 0:
-                todo = (*self._replay, False)
+            elif self._replay_left > 0 and len(learner.memory) > 0:
+                x, y = learner.memory.sample(self.config.replay_batch)
+                todo = (x, y, False)
                 self._replay_left -= 1
-                if self._replay_left == 0:
-                    self._replay = None
         if todo is not None:
             if self._executor is not None:
                 step_future = self._executor.submit(self._learn, *todo)
@@ -296,7 +297,7 @@ class Arte:
             self.step_count += 1
             self._dirty = True
         updated = False
-        if self._dirty and self._cn is not None:
+        if refresh_costmap and self._dirty and self._cn is not None:
             t0 = time.perf_counter()
             self._refresh_costmap()
             updated = True
@@ -477,7 +478,7 @@ class Arte:
                 "step_count": self.step_count,
             },
             "pending": pending_to_tensors(self._queue),
-            "replay": replay_to_tensors(self._replay, self._replay_left),
+            "replay": {"left": self._replay_left},
             "map": map_to_tensors(self.map) if include_map and self.map is not None else None,
         }
 
@@ -493,10 +494,7 @@ class Arte:
             self.model.load_state_dict(state["model"])
         self.bins = checked.bins
         self._queue = checked.pending
-        if checked.replay is None:
-            self._replay, self._replay_left = None, 0
-        else:
-            self._replay, self._replay_left = checked.replay[:2], checked.replay[2]
+        self._replay_left = checked.replay_left
         self.samples_seen, self.scans = checked.samples_seen, checked.scans
         self.step_count = checked.step_count
         if checked.map is not None:

@@ -44,12 +44,19 @@ class ArteConfig:
         min_online_batch: new samples that must be waiting before a learning step runs; 10
             (one step per 2.5 m of travel at the default spacing) gives steps of Mai et al.'s
             size; 1 steps on every sample, noisier under C_r's label noise.
-        replay_steps: optimiser steps that rehearse the last batch after the one that learned
-            it, one a cycle in the cycles in which no new batch is waiting (each with a fresh
-            MIR memory batch; `OnlineLearner.rehearse`): the loop collects a batch every few
-            seconds and is idle most of each cycle, so the model takes more steps per sample
-            without a longer cycle (Mai et al.'s repeated iterations, spread out). 0: one step
-            a batch.
+        replay_steps: optimiser steps on the replay memory after each learned batch, one a
+            cycle in the cycles in which no new batch is waiting: each on `replay_batch`
+            examples drawn from the memory at random as the step's incoming batch, with MIR
+            retrieval and the ERU loss as for a new one (`OnlineLearner.rehearse`). The loop
+            collects a batch every few seconds and is idle most of each cycle, so the model
+            keeps learning what it has stored without a longer cycle (experience replay
+            between arrivals). 0: one step a batch, as the paper. Default 20: driving, a
+            batch of 10 samples arrives every 60 or so cycles (20 Hz, 0.8 m/s, a sample every
+            0.25 m); held out by seed 20 steps of 10 took the online Spearman from 0.59 (one
+            step a batch, Adam) to 0.63 in env1, the ceiling of 30 epochs over the whole set
+            (docs/arte.md, "Adaptation").
+        replay_batch: examples of each of those steps (10: a step costs what a new batch's
+            does; 40 adapted no better).
         self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
         max_scan_pose_gap_s: a scan is placed with the odometry interpolated at its stamp; with
             no odometry pose within this of the stamp it is dropped (counted).
@@ -82,15 +89,13 @@ class ArteConfig:
             one map resolution: the patch and stride lengths are whole cells of it. The
             model's patch side is one setting, `costmap.patch_m` (N = `patch_cells`): the
             generator cuts it and the costmap scores it.
-        ocl: the online learners: SGD at `learning.config.ONLINE_LR`, memory 500 (the
-            paper's 500 online samples fit whole), memory batch 10, MIR subsample 50, ERU
-            lambda 1e-4, tau 2. The rate was chosen held out by seed (`scripts/online_lr.py`;
-            docs/table2.md): Mai et al.'s `SURVEY_LR`, tuned for image models learned from
-            scratch, flattens the Off model's predictions, a smaller rate forgets less and
-            adapts less. The ordinal loss (label_sigma 1 class) and one step per batch were
-            chosen with the plane-fit C_n and the pooled model by `arte experiment
-            adaptation` (docs/arte.md, "Adaptation": the settings it compared lie within the
-            noise of one another).
+        ocl: the online learners: Adam at `learning.config.ONLINE_LR`, memory 500, memory
+            batch 10, MIR subsample 50, ERU lambda 1e-4, tau 2, the ordinal loss (label_sigma
+            1 class). Adam and its rate, with `replay_steps` and `replay_batch`, were chosen
+            held out by seed on seeds 0-4 of env1-3 (`scripts/adapt_lab.py`, `arte experiment
+            adaptation`; docs/arte.md, "Adaptation"): plain SGD at 0.03 (the rate before, and
+            with one step a batch) moved the Off model too little in 500 samples; Mai et al.'s
+            `SURVEY_LR` flattened its predictions.
         offline: the Off model: Adam lr 1e-3, 30 epochs, batch 32, the ordinal loss
             (label_sigma 1 class). Adam was chosen held out by seed within the offline
             condition of env1-3, the ordinal loss with the pooled wheel embedding
@@ -105,7 +110,8 @@ class ArteConfig:
     refused (set the home).
 
     Limits (docs/settings.md): num_classes in [2, 1000]; model_width in [1, 4096]; online
-    batches in [1, 10**5]; replay_steps in [0, 10**4]; self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
+    batches in [1, 10**5]; replay_steps in [0, 10**4]; replay_batch in [1, 10**5];
+    self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
     max_pose_jump_m in (0, 10 km]; max_speed_mps in (0, 100 m/s]; each thread count in
     [1, 256]; seed in [0, 2**63 - 1]. The replay memory of a method that keeps one (er, mir,
     eru: `ocl.memory_capacity` >= 1 patches of 3 x N x N float32) and the costmap's dense
@@ -118,7 +124,8 @@ class ArteConfig:
     model_wheel: str = "pooled"
     max_online_batch: int = 10
     min_online_batch: int = 10
-    replay_steps: int = 0
+    replay_steps: int = 20
+    replay_batch: int = 10
     self_filter_margin_m: float = 0.1
     max_scan_pose_gap_s: float = 0.2
     max_clock_jump_s: float = 5.0
@@ -135,7 +142,11 @@ class ArteConfig:
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     ocl: OCLConfig = field(
         default_factory=lambda: OCLConfig(
-            lr=ONLINE_LR, memory_capacity=500, channels_last=False, label_sigma=1.0
+            lr=ONLINE_LR,
+            memory_capacity=500,
+            channels_last=False,
+            label_sigma=1.0,
+            optimizer="adam",
         )
     )
     offline: OfflineConfig = field(
@@ -211,6 +222,7 @@ class ArteConfig:
         check_int(owner, "max_online_batch", self.max_online_batch, 1, 10**5)
         check_int(owner, "min_online_batch", self.min_online_batch, 1, 10**5)
         check_int(owner, "replay_steps", self.replay_steps, 0, 10**4)
+        check_int(owner, "replay_batch", self.replay_batch, 1, 10**5)
         check_number(owner, "self_filter_margin_m", self.self_filter_margin_m, lo=0, hi=10.0)
         for name in ("max_scan_pose_gap_s", "max_clock_jump_s"):
             check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=MAX_DURATION_S)

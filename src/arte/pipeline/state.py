@@ -98,7 +98,7 @@ class CheckedState(NamedTuple):
     scans: int
     step_count: int
     map: GridMap | None
-    replay: tuple[torch.Tensor, torch.Tensor, int] | None = None
+    replay_left: int = 0
 
 
 def _pending_from(pend: Mapping[str, Any], n: int) -> list[Sample]:
@@ -140,39 +140,15 @@ def _pending_from(pend: Mapping[str, Any], n: int) -> list[Sample]:
     return out
 
 
-def replay_to_tensors(
-    replay: tuple[torch.Tensor, torch.Tensor] | None, left: int
-) -> dict[str, Any] | None:
-    """The batch being rehearsed (`ArteConfig.replay_steps`) and the steps it has left, or
-    None."""
-    if replay is None or left <= 0:
-        return None
-    return {"x": replay[0].clone(), "y": replay[1].clone(), "left": int(left)}
-
-
-def _replay_from(obj: object, n: int, k: int) -> tuple[torch.Tensor, torch.Tensor, int] | None:
-    if obj is None:  # none, or a state from before the replay
-        return None
-    if not isinstance(obj, Mapping):
-        raise CheckpointError("replay batch: not a mapping")
-    x, y, left = obj.get("x"), obj.get("y"), obj.get("left")
-    if (
-        not isinstance(x, torch.Tensor)
-        or not isinstance(y, torch.Tensor)
-        or x.ndim != 4
-        or tuple(x.shape[1:]) != (3, n, n)
-        or x.dtype != torch.float32
-        or y.dtype != torch.int64
-        or tuple(y.shape) != (x.shape[0],)
-        or x.shape[0] < 1
-        or not bool(torch.isfinite(x).all())
-        or int(y.min()) < 0
-        or int(y.max()) >= k
-        or not isinstance(left, int)
-        or left < 1
-    ):
-        raise CheckpointError(f"replay batch: not (B, 3, {n}, {n}) finite examples with labels")
-    return x.clone(), y.clone(), left
+def _replay_from(obj: object) -> int:
+    """The rehearsal steps left (`ArteConfig.replay_steps`) in a state's "replay" entry; 0
+    for a state from before the replay."""
+    if obj is None:
+        return 0
+    left = obj.get("left") if isinstance(obj, Mapping) else None
+    if not isinstance(left, int) or isinstance(left, bool) or not 0 <= left <= 10**4:
+        raise CheckpointError(f"replay: steps left must be an int in [0, 10**4], got {left!r}")
+    return left
 
 
 def check_state(
@@ -198,7 +174,7 @@ def check_state(
             bins = CostBins(tuple(float(e) for e in state["bins"]))
             check_bins(bins, config)
         pending = _pending_from(state["pending"], config.patch_cells)
-        replay = _replay_from(state.get("replay"), config.patch_cells, config.num_classes)
+        replay_left = _replay_from(state.get("replay"))
         counters = state["counters"]
         samples_seen, scans = int(counters["samples_seen"]), int(counters["scans"])
         step_count = int(counters.get("step_count", 0))
@@ -225,7 +201,7 @@ def check_state(
         raise CheckpointError(str(exc)) from exc
     except Exception as exc:
         raise CheckpointError(f"malformed ARTE state ({type(exc).__name__}: {exc})") from exc
-    return CheckedState(bins, pending, samples_seen, scans, step_count, probe, replay)
+    return CheckedState(bins, pending, samples_seen, scans, step_count, probe, replay_left)
 
 
 __all__ = [
@@ -236,6 +212,5 @@ __all__ = [
     "map_to_tensors",
     "pending_to_tensors",
     "read_state",
-    "replay_to_tensors",
     "write_state",
 ]

@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -87,6 +87,30 @@ class SampleSet:
                 )
             out.append(Sample(p, float(c), 0.0, float(xy[0]), float(xy[1]), 0.0, 1.0, 1.0, views))
         return out
+
+
+CYCLES_PER_SAMPLE = 6
+"""Loop cycles per sample when a cached set (which keeps no cycle boundaries) is replayed into
+an `Arte` (`replay_stream`): driving, the loop runs at 20 Hz and a sample arrives every 0.25 m
+of travel at 0.8 m/s, one every 6.25 cycles; the idle cycles are where the loop rehearses its
+memory (`ArteConfig.replay_steps`), so a replay gives a batch the steps it gets driving."""
+
+
+def replay_stream(
+    arte: Any,
+    samples: Sequence[Sample],
+    cycles_per_sample: int = CYCLES_PER_SAMPLE,
+    progress: Callable[[int, int], None] | None = None,
+) -> None:
+    """Feed `samples` to `arte` one at a time, as they arrive driving: each queued, then
+    `cycles_per_sample` cycles (`Arte.process()`, no sensor data): the live loop's batching
+    and its replay between arrivals. `progress(done, total)` every 10 samples."""
+    for i, sample in enumerate(samples):
+        arte.add_samples([sample])
+        for _ in range(cycles_per_sample):
+            arte.process()
+        if progress is not None and (i + 1) % 10 == 0:
+            progress(i + 1, len(samples))
 
 
 def cache_key(env: str, condition: str, seed: int, samples: int) -> str:
@@ -226,6 +250,7 @@ def cached_offline_model(
 
 __all__ = [
     "CACHE_VERSION",
+    "CYCLES_PER_SAMPLE",
     "SampleSet",
     "cache_key",
     "cache_path",
@@ -233,4 +258,5 @@ __all__ = [
     "collect_one",
     "collect_sets",
     "load_set",
+    "replay_stream",
 ]

@@ -19,7 +19,12 @@ from arte.core.costmap import write_costmaps
 from arte.core.errors import InputError
 from arte.costmap.build import mean_costmap, model_costmap
 from arte.experiments import sweep
-from arte.experiments.data.samples import SampleSet, cached_offline_model, collect_sets
+from arte.experiments.data.samples import (
+    SampleSet,
+    cached_offline_model,
+    collect_sets,
+    replay_stream,
+)
 from arte.experiments.data.scoring import score
 from arte.experiments.data.stats import spearman
 from arte.experiments.data.truth import (
@@ -140,14 +145,12 @@ def run_table2(
         oracle = OracleCost(cached_oracle(env, seed, cfg, spec.cache_dir), off.bins, world)
     lap("setup")
 
-    # 2. the online data, replayed one sample per cycle (the live loop's batching)
+    # 2. the online data, replayed as it arrives driving (the live loop's batching and replay)
     if loop.learns:
-        replay = online.to_samples()[: spec.online_samples]
-        for i, sample in enumerate(replay):
-            arte.add_samples([sample])
-            arte.process()
-            if progress is not None and (i + 1) % 10 == 0:
-                progress("online", i + 1, len(replay))
+        replay_stream(
+            arte, online.to_samples()[: spec.online_samples],
+            progress=None if progress is None else lambda d, t: progress("online", d, t),
+        )  # fmt: skip
     steps_before = arte.step_count
 
     def accuracies() -> dict[str, ModelAccuracy]:
