@@ -20,10 +20,10 @@ def test_a_cached_truth_is_read_without_a_world(
     path = tmp_path / f"truth-{cache_key('env1', 'online', 7, 20)}.npz"
     np.savez_compressed(path, places=xy, strata=np.array(["road", "north"]), truth=[0.5, np.inf])
 
-    def no_world(env: str, seed: int) -> None:
+    def no_world(env: str, seed: int, condition: str = "online") -> None:
         raise AssertionError("a cached truth built a world")
 
-    monkeypatch.setattr(truth_mod, "_online_world", no_world)
+    monkeypatch.setattr(truth_mod, "_probe_world", no_world)
     places, strata, felt = cached_truth("env1", 7, 20, ArteConfig(), tmp_path)
     assert np.array_equal(places, xy) and strata == ["road", "north"]
     assert felt[0] == 0.5 and np.isposinf(felt[1])

@@ -3,6 +3,11 @@ the route a drive took."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+from functools import partial
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -66,3 +71,70 @@ def test_the_oracle_probes_each_class_and_paints_its_felt_cost_on_the_costmap() 
     lut = truth.class_felt()
     expect = bins.classify(np.array([lut[int(k)] for k in cls])) / (bins.k - 1)
     np.testing.assert_allclose(cm.cost.ravel(), expect, atol=1e-6)
+
+
+@pytest.mark.sim
+@pytest.mark.timeout(600)  # collects two short tours and probes both conditions (about a minute)
+def test_the_offline_oracle_drives_the_online_world_on_the_offline_condition_s_truth(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pytest.importorskip("mujoco")
+    from arte.experiments.data import truth as truth_mod
+    from arte.experiments.drive import robot_geometry
+    from arte.experiments.oracle import OracleCost
+    from arte.experiments.table2 import Table2Run, Table2Spec, run_table2
+    from arte.experiments.table2 import run as run_mod
+    from arte.experiments.table2.routes import BAND_RECTS
+    from arte.pipeline.config import ArteConfig
+    from arte.sim import make_world
+
+    # short tours (20 samples) of env1 seed 0, collected into the test's own cache on a fresh
+    # machine (seconds), linked from the shared one if there
+    shared = Path(__file__).resolve().parents[2] / "runs" / "cache"
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    for f in shared.glob("env1-o*line-s0-n20-*.npz"):
+        (cache / f.name).symlink_to(f)
+    world = make_world("env1", "online", 0)
+    cfg = replace(ArteConfig(method="mean", seed=0), robot=robot_geometry(world))
+    probe = partial(truth_mod.cached_oracle, per_class=2)  # two probes a class: seconds
+    offline = probe("env1", 0, cfg, cache, condition="offline")
+    online = probe("env1", 0, cfg, cache)
+    # each condition's own file, the condition in its name; the online one's name as always
+    off_file = truth_mod.oracle_cache_path("env1", 0, cache, "offline")
+    assert off_file.is_file() and off_file.name.startswith("oracle1-env1-offline-s0-n16-")
+    on_file = truth_mod.oracle_cache_path("env1", 0, cache)
+    assert on_file.is_file() and on_file.name.startswith("oracle1-env1-online-s0-n16-")
+    # the same layout (the same classes at the same places), other physical parameters: the rain
+    # washes the road's fines out, so its gravel is felt far harsher online than offline
+    np.testing.assert_array_equal(offline.classes, online.classes)
+    felt_off = dict(zip(offline.names, offline.felt, strict=True))
+    felt_on = dict(zip(online.names, online.felt, strict=True))
+    assert np.isfinite(felt_off["gravel/-"]) and felt_on["gravel/-"] > 1.5 * felt_off["gravel/-"]
+
+    used: list[tuple[truth_mod.OracleTruth, Any, str]] = []
+
+    class Spy(OracleCost):
+        def __init__(self, truth: truth_mod.OracleTruth, bins: Any, world: Any) -> None:
+            used.append((truth, bins, world.name))
+            super().__init__(truth, bins, world)
+
+    monkeypatch.setattr(run_mod, "cached_oracle", probe)  # reads the files made above
+    monkeypatch.setattr(run_mod, "OracleCost", Spy)
+    spec = Table2Spec(
+        "env1", "offline-oracle", 0, offline_samples=20, online_samples=20, set_size=20,
+        max_time_s=3.0, places=10, n_boot=50, heldout=False, cache_dir=str(cache),
+    )  # fmt: skip
+    run = Table2Run.from_json(run_table2(spec))
+    # it drove the online world on the offline truth, learning nothing, with no model to score
+    assert len(used) == 1 and used[0][2] == "env1/online"
+    np.testing.assert_array_equal(used[0][0].felt, offline.felt)
+    assert run.method == "offline-oracle" and run.reason == "timeout" and run.learning_steps == 0
+    assert run.accuracy == {"before_drive": {}, "after_run": {}}
+    assert run.pmi["top5"]["z"] > 0 and run.route is not None
+    assert run.band_costs is not None and set(run.band_costs["final"]) == set(BAND_RECTS)
+    # its final costmap holds only the offline truth's class levels (on the trial's bins)
+    level = truth_mod.truth_levels(np.array(list(offline.class_felt().values())), used[0][1])
+    levels = set(np.round(np.where(np.isfinite(level), level, 1.0), 6))
+    pred = np.asarray(run.costmap.final.pred)
+    assert set(np.round(pred[np.isfinite(pred)], 6)) <= levels

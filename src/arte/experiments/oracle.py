@@ -13,20 +13,29 @@ terrain (the road, the detours); a class value carries exactly that, and 16 prob
 would take 1,300 probes per world. What the class value leaves out (the meso-relief's variation
 inside a class, hidden stones) is the part a route choice averages over.
 
+The truth can be of either condition of the world (`cached_oracle(..., condition=...)`): the
+Oracle's is probed in the online world it drives; the Offline Oracle's in the offline world of
+the same env and seed (the same terrain layout and classes, other physical parameters), and it
+drives the online world with it: the best a model that never learns online can do, so that
+Offline Oracle − Oracle is what adapting can win. Either way a cell takes the truth's value of
+the class the driven world has there.
+
 `OracleCost.costmap` is what the closed loop fuses in place of ARTE's local costmap
 (`navigate(..., local_costmap=oracle.costmap)`), and what Table II scores as the Oracle's final
-costmap. Ground truth never feeds a learner: the Oracle is a row of the study, not part of
+costmap. Ground truth never feeds a learner: the Oracles are rows of the study, not part of
 `Arte`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from arte.core.costmap import Costmap
-from arte.experiments.data.truth import OracleTruth, truth_levels
+from arte.core.errors import ConfigError
+from arte.experiments.data.truth import OracleTruth, terrain_classes, truth_levels
 from arte.supervision.cost import CostBins
 
 if TYPE_CHECKING:
@@ -37,9 +46,10 @@ class OracleCost:
     """The Oracle's cost of a costmap's cells.
 
     Args:
-        truth: the world's class felt costs.
+        truth: the class felt costs of the world (the Oracle) or of its offline condition (the
+            Offline Oracle): the same terrain grid.
         bins: the trial's C_r bins (the class scale every method's costmap is on).
-        world: the simulated world: its terrain (the class of a place) and the odometry
+        world: the simulated world driven: its terrain (the class of a place) and the odometry
             frame's pose in it now (`odom_to_world`, with the drift so far), as the scoring
             uses them; the loop never sees either.
     """
@@ -47,6 +57,14 @@ class OracleCost:
     def __init__(self, truth: OracleTruth, bins: CostBins, world: SimWorld) -> None:
         self._terrain = world.terrain
         self._world = world
+        classes = terrain_classes(world.terrain)
+        if classes.shape != truth.classes.shape:
+            raise ConfigError(
+                f"the Oracle's truth covers a {truth.classes.shape} terrain grid, the world "
+                f"{world.name!r} a {classes.shape} one: not the same layout"
+            )
+        # the driven world's classes (a class the truth never saw takes its probed median)
+        truth = dataclasses.replace(truth, classes=classes)
         felt = truth.class_felt()
         ids = np.array(sorted(felt), np.int64)
         levels = truth_levels(np.array([felt[int(i)] for i in ids]), bins)

@@ -12,9 +12,13 @@ measure, driven in a copy of the world):
   online worlds change by (docs/sim.md). Each class present in `MISSION_AREA` is probed at
   `per_class` places drawn from the seed, where the class holds over the whole crossing and no
   rock lies on it; its felt cost is the median of its finite probes (+inf: never crossed).
-  What the Oracle's costmap paints (`arte.experiments.oracle`). Cached as
-  `oracle<ORACLE_VERSION>-<set key>.npz` (ids, felt, probes, names; the class of every node
-  comes from the world, which is built either way).
+  What the Oracle's costmap paints (`arte.experiments.oracle`). Probed in the online world
+  (the Oracle) or in the offline world of the same env and seed (the Offline Oracle: the same
+  terrain layout, only the physical parameters differ). Cached as
+  `oracle<ORACLE_VERSION>-<set key>.npz`, the set key naming the condition
+  (`oracle1-env1-online-s0-n16-<hash>.npz`, `oracle1-env1-offline-s0-n16-<hash>.npz`; ids,
+  felt, probes, names; the class of every node comes from the world, which is built either
+  way).
 
 The cache key (`data.samples.cache_key`) holds the environment's parameters and the
 supervision settings, so a changed world or label is probed again, never read stale. Ground
@@ -176,12 +180,12 @@ def _cached(
     return value
 
 
-def _online_world(env: str, seed: int) -> SimWorld:
-    """The online world of `env` / `seed` the probes drive in (the roaming tour's goal radius,
-    as the sample sets' worlds; the simulator is imported only here: MuJoCo is heavy)."""
+def _probe_world(env: str, seed: int, condition: str = "online") -> SimWorld:
+    """The world of `env` / `condition` / `seed` the probes drive in (the roaming tour's goal
+    radius, as the sample sets' worlds; the simulator is imported only here: MuJoCo is heavy)."""
     from arte.sim import make_world
 
-    return make_world(env, "online", seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
+    return make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -196,7 +200,7 @@ def cached_truth(
     path = Path(cache_dir) / f"truth-{cache_key(env, 'online', seed, places)}.npz"
 
     def make() -> tuple[np.ndarray, list[str], np.ndarray]:
-        world = _online_world(env, seed)
+        world = _probe_world(env, seed)
         xy, strata = choose_places(world.routes, places, seed)
         return xy, strata, probe_truth(world, xy, config)
 
@@ -314,16 +318,31 @@ def probe_classes(
     return OracleTruth(classes, ids, felt, probes, names)
 
 
+def oracle_cache_path(
+    env: str, seed: int, cache_dir: str | Path, condition: str = "online"
+) -> Path:
+    """The cache file of `cached_oracle`: `oracle<ORACLE_VERSION>-<set key>.npz`, the set key
+    naming `condition` (the online files keep the names they always had)."""
+    return (
+        Path(cache_dir) / f"oracle{ORACLE_VERSION}-{cache_key(env, condition, seed, PER_CLASS)}.npz"
+    )
+
+
 def cached_oracle(
-    env: str, seed: int, config: ArteConfig, cache_dir: str | Path, per_class: int = PER_CLASS
+    env: str,
+    seed: int,
+    config: ArteConfig,
+    cache_dir: str | Path,
+    per_class: int = PER_CLASS,
+    condition: str = "online",
 ) -> OracleTruth:
-    """`probe_classes` of the online world of `env` / `seed`, cached (the module docstring).
-    The file's name holds `PER_CLASS`, not `per_class` (as it has since the first files): give
-    another `per_class` only with a cache folder of its own."""
-    name = f"oracle{ORACLE_VERSION}-{cache_key(env, 'online', seed, PER_CLASS)}.npz"
-    world = _online_world(env, seed)
+    """`probe_classes` of the `condition` world ("online": the Oracle's; "offline": the
+    Offline Oracle's) of `env` / `seed`, cached (the module docstring). The file's name holds
+    `PER_CLASS`, not `per_class` (as it has since the first files): give another `per_class`
+    only with a cache folder of its own."""
+    world = _probe_world(env, seed, condition)
     return _cached(
-        Path(cache_dir) / name,
+        oracle_cache_path(env, seed, cache_dir, condition),
         lambda z: OracleTruth(
             terrain_classes(world.terrain),
             z["ids"],
@@ -344,6 +363,7 @@ __all__ = [
     "cached_oracle",
     "cached_truth",
     "class_name",
+    "oracle_cache_path",
     "probe_classes",
     "terrain_classes",
 ]

@@ -40,6 +40,12 @@ the report). The protocol follows §V-A:
 6. **Artifacts**: `<out>/maps/<key>.npz`: both costmaps of step 4 (`data.costmaps`'s format), the driven trajectory (truth, world frame; odometry), the odom -> world
    transform at the end, the start and the goal: Fig. 5's data.
 
+The oracle methods (`spec.ORACLES`) are not methods of `Arte`: the loop drives in Mean mode
+with its local costmap replaced by each terrain class's true felt cost (`experiments.oracle`),
+probed in the online world (`oracle`, the bound) or in the offline world of the same env and
+seed (`offline-oracle`: the best a model that never learns online can do; Offline Oracle −
+Oracle is what adapting can win). They learn nothing and have no model accuracy.
+
 The package: `spec` (what a run is: `Table2Spec`, `study_specs`), `records` (what a run
 measured: `Table2Run`, typed, and its JSON), `run` (`run_table2(spec)`, the engine's run
 function; `run_study` runs the specs on the engine, `sweep.run_sweep`: resumable, Ray tasks for
@@ -61,19 +67,24 @@ from arte.experiments.table2.run import (
 )
 from arte.experiments.table2.spec import (
     ENVS,
+    OFFLINE_ORACLE,
     ORACLE,
+    ORACLES,
     PMI_LABELS,
     PMI_METRICS,
     RESULT_VERSION,
     STUDY_METHODS,
     Table2Spec,
+    is_oracle,
     label,
     study_specs,
 )
 
 __all__ = [
     "ENVS",
+    "OFFLINE_ORACLE",
     "ORACLE",
+    "ORACLES",
     "PMI_LABELS",
     "PMI_METRICS",
     "RESULT_VERSION",
@@ -82,6 +93,7 @@ __all__ = [
     "Table2Run",
     "Table2Spec",
     "band_costs",
+    "is_oracle",
     "label",
     "model_accuracy",
     "prepare_cache",

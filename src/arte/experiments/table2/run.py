@@ -43,7 +43,7 @@ from arte.experiments.table2.records import (
 )
 from arte.experiments.table2.report import write_table2
 from arte.experiments.table2.routes import band_costs, route_band
-from arte.experiments.table2.spec import ORACLE, RESULT_VERSION, Table2Spec
+from arte.experiments.table2.spec import ORACLES, RESULT_VERSION, Table2Spec, is_oracle
 from arte.mapping.gridmap import GridMap
 from arte.metrics.pmi import pmi_interval
 from arte.pipeline.arte import Arte, configure_threads
@@ -114,7 +114,7 @@ def run_table2(
 
     env, seed, method = spec.env, spec.trial, spec.method
     world = make_world(env, "online", seed)
-    loop = method_of("mean" if method == ORACLE else method)
+    loop = method_of("mean" if is_oracle(method) else method)
     cfg = replace(ArteConfig(method=loop.name, seed=seed), robot=robot_geometry(world))
     configure_threads(cfg)
     off = cached_offline_model(
@@ -136,8 +136,9 @@ def run_table2(
     }
     arte = Arte(cfg, off if loop.needs_offline else None)
     oracle = None
-    if method == ORACLE:
-        oracle = OracleCost(cached_oracle(env, seed, cfg, spec.cache_dir), off.bins, world)
+    if is_oracle(method):  # the class truth of the online world, or of its offline condition
+        class_truth = cached_oracle(env, seed, cfg, spec.cache_dir, condition=ORACLES[method])
+        oracle = OracleCost(class_truth, off.bins, world)
     lap("setup")
 
     # 2. the online data, replayed one sample per cycle (the live loop's batching)

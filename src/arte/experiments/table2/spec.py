@@ -22,16 +22,31 @@ PMI_METRICS = ("max", "top1", "top5")
 PMI_LABELS = {"max": "PMI-Max", "top1": "PMI-abs-Top1%", "top5": "PMI-abs-Top5%"}
 ORACLE = "oracle"
 """The bound: the same planner and tracker on the simulator's true felt cost
-(`arte.experiments.oracle`); not a method of `Arte`."""
-STUDY_METHODS = (*METHODS, ORACLE)
+(`arte.experiments.oracle`), probed in the online world it drives; not a method of `Arte`."""
+OFFLINE_ORACLE = "offline-oracle"
+"""The Oracle with each class's true felt cost probed in the offline condition of the same env
+and seed, driving the online world: the best a model that never learns online can do (Offline
+Oracle − Oracle is what adapting can win); not a method of `Arte`."""
+ORACLES = {ORACLE: "online", OFFLINE_ORACLE: "offline"}
+"""The oracle methods, and the condition each one's class truth is probed in."""
+STUDY_METHODS = (*METHODS, *ORACLES)
 NEW = "eru"
 """The method the paired differences put first (ARTE = ERU)."""
 
 
+_ORACLE_LABELS = {ORACLE: "Oracle", OFFLINE_ORACLE: "Offline Oracle"}
+
+
+def is_oracle(method: str) -> bool:
+    """Whether `method` is one of `ORACLES`: it drives the loop in Mean mode with its cost
+    replaced by a class truth, learns nothing and has no model to score."""
+    return method in ORACLES
+
+
 def label(method: str) -> str:
     """The method's name in the report (the registry's label; ERU is the paper's ARTE)."""
-    if method == ORACLE:
-        return "Oracle"
+    if method in _ORACLE_LABELS:
+        return _ORACLE_LABELS[method]
     found = REGISTRY.get(method)
     return found.label if found is not None else method
 
@@ -42,7 +57,8 @@ class Table2Spec:
 
     Attributes:
         env: env1, env2 or env3.
-        method: mean, off, ft, er, mir, eru, or oracle (the true felt cost's costmap).
+        method: mean, off, ft, er, mir, eru, oracle (the true felt cost's costmap) or
+            offline-oracle (the offline condition's true felt cost, driving the online world).
         trial: the seed of the run (worlds, sensors, models, planner, tracker).
         offline_samples: the Off model's samples (first of the cached offline tour, <= set_size).
         online_samples: samples learned before the drive (first of the cached online tour).
@@ -151,13 +167,16 @@ def study_specs(
 __all__ = [
     "ENVS",
     "NEW",
+    "OFFLINE_ORACLE",
     "ORACLE",
+    "ORACLES",
     "PMI_LABELS",
     "PMI_METRICS",
     "RESULT_VERSION",
     "SET_SIZE",
     "STUDY_METHODS",
     "Table2Spec",
+    "is_oracle",
     "label",
     "study_specs",
 ]
