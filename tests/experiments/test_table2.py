@@ -19,6 +19,8 @@ from arte.experiments.table2 import (
     StoredRun,
     Table2Run,
     Table2Spec,
+    is_oracle,
+    label,
     run_study,
     store,
     study_specs,
@@ -243,8 +245,13 @@ def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
     assert "| Metric | Mean | Off | ARTE | Oracle |" in md
     assert "| env1 | road 4 | road 4 | north 3, road 1 | north 4 |" in md
     assert "ARTE's route differs from Off's in 3 of 4 trials" in md
-    # road minus detour cost of each method's planner map (the south band unseen)
-    assert "| env1 | +0.100 (+0.000) | +0.100 (+0.000) | +0.300 (+0.000) | +0.500 (+0.000) |" in md
+    # road minus detour cost of each method's planner map (the south band unseen); these
+    # records hold no strips beside the road (written before them): that row says so
+    assert (
+        "| env1 | road − detour | +0.100 (+0.000) | +0.100 (+0.000) | +0.300 (+0.000) | "
+        "+0.500 (+0.000) |" in md
+    )
+    assert "| env1 | road − beside the road | — | — | — | — |" in md
     assert "Oracle gain over Off +2.000, ARTE's +1.000: share 0.50 (n=4)" in md
     assert "Oracle gain over Mean +1.500, ARTE's +0.500: share 0.33 (n=4)" in md
     doc = json.loads(paths["json"].read_text())
@@ -252,6 +259,65 @@ def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
     assert math.isclose(doc["routes"]["env1"]["oracle_gain_over_off"]["share"], 0.5)
     # the Oracle is a method of the study, not of the loop
     assert Table2Spec("env1", "oracle", 0).key() == "env1-oracle-t0"
+
+
+def test_the_report_sets_the_two_oracles_side_by_side_by_trial(tmp_path: Path) -> None:
+    specs = study_specs(3, ["env1", "env2"], ["off", "eru", "oracle", "offline-oracle"],
+                        places=PLACES)  # fmt: skip
+    # Offline Oracle − Oracle: +1.0, +1.5, +0.5 (mean +1.0, standard error 0.5 / sqrt(3))
+    z = {"off": 4.0, "eru": 3.5, "oracle": 2.0, "offline-oracle": 3.0}
+    routes = {"oracle": [5.0, 5.0, 5.0], "offline-oracle": [0.2, -0.4, 4.5]}
+    missing = "env2-offline-oracle-t1-p10"  # env2: one trial has no Offline Oracle yet
+    results = {}
+    for s in specs:
+        if s.key() == missing:
+            continue
+        extra = {0: 0.0, 1: 0.5, 2: -0.5}[s.trial] if s.method == "offline-oracle" else 0.0
+        rec = _record(s, z[s.method] + extra)
+        if s.method in routes:
+            y = routes[s.method][s.trial]
+            rec["route"] = {"band": "old name", "median_y_m": y}  # the band follows the median
+            rec["accuracy"] = {"before_drive": {}, "after_run": {}}  # no model to score
+        planner = {"north": 0.3, "direct": 0.8, "south": 0.5}
+        if s.env == "env1":  # env1's records hold the strips beside the road, env2's do not
+            planner |= {"north of the road": 0.2, "south of the road": 0.4}
+        rec["band_costs"] = {"final": planner, "planner": planner}
+        results[s.key()] = rec
+    paths = write_table2(results, tmp_path, specs)
+    md = paths["md"].read_text()
+    assert "| Metric | Off | ARTE | Oracle | Offline Oracle |" in md
+    # neither Oracle has a model: no accuracy; both are baselines of the paired differences
+    acc = next(ln for ln in md.splitlines() if ln.startswith("| adaptation: online held-out acc"))
+    assert acc.endswith("| — | — |")
+    assert "| ARTE − Off | ARTE − Oracle | ARTE − Offline Oracle |" in md
+    # road − detour: 0.8 − 0.4; road − beside the road: 0.8 − 0.3 in env1, unknown in env2
+    assert "| env1 | road − detour | +0.400 (+0.000) |" in md
+    assert "| env1 | road − beside the road | +0.500 (+0.000) |" in md
+    assert "| env2 | road − beside the road | — | — | — | — |" in md
+    assert "| env1 | road 3 | road 3 | north of the road 3 | north of the road 1, road 2 |" in md
+    # per env: what adapting can win, and in how many trials the Oracles' routes differ
+    assert (
+        "Offline Oracle − Oracle +1.000 ± 0.289 PMI-abs-Top5% z (n=3), what adapting can win; "
+        "the Oracles' routes differ in 2 of 3 trials." in md
+    )
+    assert "Offline Oracle − Oracle +0.750 ± 0.250 PMI-abs-Top5% z (n=2)" in md
+    assert "the Oracles' routes differ in 1 of 2 trials." in md
+    # the table, a row per env and trial
+    assert "| env1 | 0 | north of the road (+5.0 m) | road (+0.2 m) | yes | +1.000 |" in md
+    assert (
+        "| env1 | 2 | north of the road (+5.0 m) | north of the road (+4.5 m) | no | +0.500 |" in md
+    )
+    assert "| env2 | 1 | north of the road (+5.0 m) | — | — | — |" in md
+    doc = json.loads(paths["json"].read_text())
+    pair = doc["routes"]["env1"]["oracles"]
+    assert pair["routes_differ"] == [2, 3] and pair["trials"]["0"]["routes_differ"] is True
+    gap = pair["offline_minus_oracle_top5_z"]
+    assert math.isclose(gap["mean"], 1.0) and math.isclose(gap["se"], 0.5 / math.sqrt(3))
+    assert doc["routes"]["env2"]["road_minus_beside_road"]["Oracle"] == []
+    # the oracle methods of the study: not of the loop; their keys and labels
+    s = Table2Spec("env1", "offline-oracle", 0)
+    assert s.key() == "env1-offline-oracle-t0" and label("offline-oracle") == "Offline Oracle"
+    assert is_oracle("offline-oracle") and is_oracle("oracle") and not is_oracle("mean")
 
 
 def test_the_stored_records_of_the_studies_read_back_byte_for_byte() -> None:

@@ -24,10 +24,19 @@ y = ±10 m), or the ground between them, beside the road."""
 
 BAND_RECTS = {
     "north": (-13.0, 8.5, 13.0, 11.5),
+    "north of the road": (-13.0, 3.5, 13.0, 6.5),
     "direct": (-13.0, -1.5, 13.0, 1.5),
+    "south of the road": (-13.0, -6.5, 13.0, -3.5),
     "south": (-13.0, -11.5, 13.0, -8.5),
 }
-"""World (x0, y0, x1, y1) of each route's straight middle stretch, 3 m wide (envs.py)."""
+"""World (x0, y0, x1, y1) of each route's straight middle stretch, 3 m wide (envs.py): the
+road ("direct"), the detour bands (y = ±10 m), and the strips beside the road (y = ±5 m, 3.5-6.5
+m off its centre line: env1's Oracle drives there, on firm ground). Records written before the
+strips were added have only "north", "direct" and "south"."""
+ROAD = "direct"
+DETOURS = ("north", "south")
+BESIDE_ROAD = ("north of the road", "south of the road")
+"""The `BAND_RECTS` names of the road, the two detour bands and the two strips beside the road."""
 
 
 def band_of(median_y_m: float) -> str:
@@ -73,4 +82,14 @@ def band(route: Route | None) -> str:
     return band_of(route.median_y_m) if route.median_y_m is not None else route.band
 
 
-__all__ = ["BAND_RECTS", "ROUTE_BANDS", "band", "band_costs", "band_of", "route_band"]
+__all__ = [
+    "BAND_RECTS",
+    "BESIDE_ROAD",
+    "DETOURS",
+    "ROAD",
+    "ROUTE_BANDS",
+    "band",
+    "band_costs",
+    "band_of",
+    "route_band",
+]
