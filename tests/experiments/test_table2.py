@@ -215,15 +215,78 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
     assert "Runs finished: 2 of 2" in md and "| Metric | Mean | ARTE |" in md
 
 
-def test_the_cli_refuses_an_unknown_method_before_any_run(tmp_path: Path) -> None:
+def _table2_cli(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *args: str
+) -> tuple[Any, list[Table2Spec]]:
+    """`arte experiment table2 <args>` in-process, the study itself replaced: the result and
+    the specs it would have run."""
     from typer.testing import CliRunner
 
+    import arte.experiments.table2 as table2_pkg
     from arte.cli.main import app
 
-    args = ["experiment", "table2", "--methods", "eru,sgd", "--out", str(tmp_path / "o")]
-    res = CliRunner().invoke(app, [*args, "--cache", str(tmp_path / "c")])
-    assert res.exit_code == 2 and "sgd" in res.output
-    assert not (tmp_path / "o" / "runs").exists()
+    ran: list[Table2Spec] = []
+
+    def fake_run(specs: list[Table2Spec], *_a: object, **_k: object) -> dict[str, Any]:
+        ran.extend(specs)
+        return {}
+
+    monkeypatch.setattr(table2_pkg, "prepare_cache", lambda *_a, **_k: None)
+    monkeypatch.setattr(table2_pkg, "run_study", fake_run)
+    base = ["experiment", "table2", "--out", str(tmp_path / "o"), "--cache", str(tmp_path / "c")]
+    return CliRunner().invoke(app, [*base, *args]), ran
+
+
+def test_the_cli_takes_the_trials_by_seed_or_by_count(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    res, ran = _table2_cli(
+        tmp_path, monkeypatch, "--seeds", "10, 11,12", "--envs", "env1",
+        "--methods", "oracle,offline-oracle",
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert [(s.trial, s.method) for s in ran] == [
+        (t, m) for t in (10, 11, 12) for m in ("oracle", "offline-oracle")
+    ]
+    assert {s.holdout_seed for s in ran} == {11, 12, 13}  # the held-out world stays trial + 1
+    res, ran = _table2_cli(
+        tmp_path, monkeypatch, "--trials", "3", "--envs", "env1", "--methods", "off"
+    )
+    assert res.exit_code == 0 and [s.trial for s in ran] == [0, 1, 2]
+    res, ran = _table2_cli(tmp_path, monkeypatch, "--envs", "env1", "--methods", "off")
+    assert res.exit_code == 0 and [s.trial for s in ran] == [0, 1, 2, 3, 4]  # the default: 5
+    res, ran = _table2_cli(
+        tmp_path, monkeypatch, "--seeds", "4,5", "--allow-reserved-seeds", "--envs", "env1",
+        "--methods", "off",
+    )  # fmt: skip
+    assert res.exit_code == 0 and [s.trial for s in ran] == [4, 5]
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["--seeds", "3,5,9"], "includes seed 5, 9: seeds 5–9 are kept for an independent check"),
+        (["--trials", "7"], "--trials 7 includes seed 5, 6: seeds 5–9 are kept"),
+        (["--trials", "2", "--seeds", "0,1"], "--trials and --seeds exclude each other"),
+        (["--seeds", "1,x"], "--seeds: 'x' is not a seed"),
+        (["--seeds", "-1"], "--seeds: '-1' is not a seed"),
+        (["--seeds", "2,2"], "seed 2 is given twice"),
+        (["--seeds", " , "], "no seed given"),
+        (["--methods", "eru,sgd"], "unknown method 'sgd'"),
+        (["--envs", ""], "--envs needs at least one value"),
+    ],
+)
+def test_the_cli_refuses_bad_trials_and_methods_in_one_line_before_writing_anything(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, args: list[str], match: str
+) -> None:
+    res, ran = _table2_cli(tmp_path, monkeypatch, *args)
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and match in lines[0], res.stderr
+    if "seeds 5–9" in match:  # the rule's line says how to override it
+        assert lines[0].endswith("(--allow-reserved-seeds overrides)")
+    assert not ran and not res.stdout.strip()
+    assert not (tmp_path / "o").exists() and not (tmp_path / "c").exists()
 
 
 def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(

@@ -30,6 +30,10 @@ Oracle − Oracle is what adapting can win); not a method of `Arte`."""
 ORACLES = {ORACLE: "online", OFFLINE_ORACLE: "offline"}
 """The oracle methods, and the condition each one's class truth is probed in."""
 STUDY_METHODS = (*METHODS, *ORACLES)
+RESERVED_SEEDS = range(5, 10)
+"""Seeds the project keeps for an independent check: `arte experiment table2` refuses them as
+trials unless told otherwise (`--allow-reserved-seeds`). A trial's held-out world is seed + 1,
+so trial 4 (in `--trials 5`, as always) holds out seed 5's tours."""
 NEW = "eru"
 """The method the paired differences put first (ARTE = ERU)."""
 
@@ -172,6 +176,7 @@ __all__ = [
     "ORACLES",
     "PMI_LABELS",
     "PMI_METRICS",
+    "RESERVED_SEEDS",
     "RESULT_VERSION",
     "SET_SIZE",
     "STUDY_METHODS",
