@@ -29,7 +29,7 @@ def cell(v: dict[str, object] | None, fmt: str) -> str:
 
 IDS = {
     "Mean": "mean", "Off": "off", "FT": "ft", "ER": "er", "MIR": "mir", "ARTE": "eru",
-    "Oracle": "oracle",
+    "Oracle": "oracle", "Offline Oracle": "offline-oracle",
 }  # fmt: skip
 
 

@@ -284,8 +284,9 @@ class Table2Run:
             (truth) and distance left to the goal.
         route: where the drive's middle stretch kept to (None: a record from before routes).
         band_costs: by costmap ("final", "planner"), the mean cost over each band of
-            `routes.BAND_RECTS` (a band's None: it knew none of the band; None: a record from
-            before band costs).
+            `routes.BAND_RECTS` (a band's None: it knew none of the band; a band absent: a
+            record from before it, the strips beside the road before issue 29; None: a record
+            from before band costs).
         pmi: by PMI metric (max, top1, top5), by component (z, roll, pitch, yaw): the drive's
             PMI ({}: a drive too short to score).
         pmi_interval: the block-bootstrap interval of PMI-abs-Top5% z (None: a record from
@@ -295,7 +296,7 @@ class Table2Run:
         samples_learned_driving, replans, no_path_cycles: the drive's counts.
         costmap: the costmaps against the probe.
         accuracy: {"before_drive", "after_run"}: the model's accuracy on each set (empty for
-            the Oracle).
+            the oracle methods, `spec.ORACLES`: they have no model).
         maps: `maps/<key>.npz` relative to the study's folder, or None (not written).
         wall_s: wall seconds of each stage of the run and "total".
         timings_ms: the drive's per-cycle stage timings.
