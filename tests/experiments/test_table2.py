@@ -19,6 +19,8 @@ from arte.experiments.table2 import (
     StoredRun,
     Table2Run,
     Table2Spec,
+    is_oracle,
+    label,
     run_study,
     store,
     study_specs,
@@ -213,15 +215,78 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
     assert "Runs finished: 2 of 2" in md and "| Metric | Mean | ARTE |" in md
 
 
-def test_the_cli_refuses_an_unknown_method_before_any_run(tmp_path: Path) -> None:
+def _table2_cli(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *args: str
+) -> tuple[Any, list[Table2Spec]]:
+    """`arte experiment table2 <args>` in-process, the study itself replaced: the result and
+    the specs it would have run."""
     from typer.testing import CliRunner
 
+    import arte.experiments.table2 as table2_pkg
     from arte.cli.main import app
 
-    args = ["experiment", "table2", "--methods", "eru,sgd", "--out", str(tmp_path / "o")]
-    res = CliRunner().invoke(app, [*args, "--cache", str(tmp_path / "c")])
-    assert res.exit_code == 2 and "sgd" in res.output
-    assert not (tmp_path / "o" / "runs").exists()
+    ran: list[Table2Spec] = []
+
+    def fake_run(specs: list[Table2Spec], *_a: object, **_k: object) -> dict[str, Any]:
+        ran.extend(specs)
+        return {}
+
+    monkeypatch.setattr(table2_pkg, "prepare_cache", lambda *_a, **_k: None)
+    monkeypatch.setattr(table2_pkg, "run_study", fake_run)
+    base = ["experiment", "table2", "--out", str(tmp_path / "o"), "--cache", str(tmp_path / "c")]
+    return CliRunner().invoke(app, [*base, *args]), ran
+
+
+def test_the_cli_takes_the_trials_by_seed_or_by_count(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    res, ran = _table2_cli(
+        tmp_path, monkeypatch, "--seeds", "10, 11,12", "--envs", "env1",
+        "--methods", "oracle,offline-oracle",
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert [(s.trial, s.method) for s in ran] == [
+        (t, m) for t in (10, 11, 12) for m in ("oracle", "offline-oracle")
+    ]
+    assert {s.holdout_seed for s in ran} == {11, 12, 13}  # the held-out world stays trial + 1
+    res, ran = _table2_cli(
+        tmp_path, monkeypatch, "--trials", "3", "--envs", "env1", "--methods", "off"
+    )
+    assert res.exit_code == 0 and [s.trial for s in ran] == [0, 1, 2]
+    res, ran = _table2_cli(tmp_path, monkeypatch, "--envs", "env1", "--methods", "off")
+    assert res.exit_code == 0 and [s.trial for s in ran] == [0, 1, 2, 3, 4]  # the default: 5
+    res, ran = _table2_cli(
+        tmp_path, monkeypatch, "--seeds", "4,5", "--allow-reserved-seeds", "--envs", "env1",
+        "--methods", "off",
+    )  # fmt: skip
+    assert res.exit_code == 0 and [s.trial for s in ran] == [4, 5]
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["--seeds", "3,5,9"], "includes seed 5, 9: seeds 5–9 are kept for an independent check"),
+        (["--trials", "7"], "--trials 7 includes seed 5, 6: seeds 5–9 are kept"),
+        (["--trials", "2", "--seeds", "0,1"], "--trials and --seeds exclude each other"),
+        (["--seeds", "1,x"], "--seeds: 'x' is not a seed"),
+        (["--seeds", "-1"], "--seeds: '-1' is not a seed"),
+        (["--seeds", "2,2"], "seed 2 is given twice"),
+        (["--seeds", " , "], "no seed given"),
+        (["--methods", "eru,sgd"], "unknown method 'sgd'"),
+        (["--envs", ""], "--envs needs at least one value"),
+    ],
+)
+def test_the_cli_refuses_bad_trials_and_methods_in_one_line_before_writing_anything(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, args: list[str], match: str
+) -> None:
+    res, ran = _table2_cli(tmp_path, monkeypatch, *args)
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and match in lines[0], res.stderr
+    if "seeds 5–9" in match:  # the rule's line says how to override it
+        assert lines[0].endswith("(--allow-reserved-seeds overrides)")
+    assert not ran and not res.stdout.strip()
+    assert not (tmp_path / "o").exists() and not (tmp_path / "c").exists()
 
 
 def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
@@ -243,8 +308,13 @@ def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
     assert "| Metric | Mean | Off | ARTE | Oracle |" in md
     assert "| env1 | road 4 | road 4 | north 3, road 1 | north 4 |" in md
     assert "ARTE's route differs from Off's in 3 of 4 trials" in md
-    # road minus detour cost of each method's planner map (the south band unseen)
-    assert "| env1 | +0.100 (+0.000) | +0.100 (+0.000) | +0.300 (+0.000) | +0.500 (+0.000) |" in md
+    # road minus detour cost of each method's planner map (the south band unseen); these
+    # records hold no strips beside the road (written before them): that row says so
+    assert (
+        "| env1 | road − detour | +0.100 (+0.000) | +0.100 (+0.000) | +0.300 (+0.000) | "
+        "+0.500 (+0.000) |" in md
+    )
+    assert "| env1 | road − beside the road | — | — | — | — |" in md
     assert "Oracle gain over Off +2.000, ARTE's +1.000: share 0.50 (n=4)" in md
     assert "Oracle gain over Mean +1.500, ARTE's +0.500: share 0.33 (n=4)" in md
     doc = json.loads(paths["json"].read_text())
@@ -252,6 +322,65 @@ def test_the_report_counts_route_changes_and_arte_s_share_of_the_oracle_s_gain(
     assert math.isclose(doc["routes"]["env1"]["oracle_gain_over_off"]["share"], 0.5)
     # the Oracle is a method of the study, not of the loop
     assert Table2Spec("env1", "oracle", 0).key() == "env1-oracle-t0"
+
+
+def test_the_report_sets_the_two_oracles_side_by_side_by_trial(tmp_path: Path) -> None:
+    specs = study_specs(3, ["env1", "env2"], ["off", "eru", "oracle", "offline-oracle"],
+                        places=PLACES)  # fmt: skip
+    # Offline Oracle − Oracle: +1.0, +1.5, +0.5 (mean +1.0, standard error 0.5 / sqrt(3))
+    z = {"off": 4.0, "eru": 3.5, "oracle": 2.0, "offline-oracle": 3.0}
+    routes = {"oracle": [5.0, 5.0, 5.0], "offline-oracle": [0.2, -0.4, 4.5]}
+    missing = "env2-offline-oracle-t1-p10"  # env2: one trial has no Offline Oracle yet
+    results = {}
+    for s in specs:
+        if s.key() == missing:
+            continue
+        extra = {0: 0.0, 1: 0.5, 2: -0.5}[s.trial] if s.method == "offline-oracle" else 0.0
+        rec = _record(s, z[s.method] + extra)
+        if s.method in routes:
+            y = routes[s.method][s.trial]
+            rec["route"] = {"band": "old name", "median_y_m": y}  # the band follows the median
+            rec["accuracy"] = {"before_drive": {}, "after_run": {}}  # no model to score
+        planner = {"north": 0.3, "direct": 0.8, "south": 0.5}
+        if s.env == "env1":  # env1's records hold the strips beside the road, env2's do not
+            planner |= {"north of the road": 0.2, "south of the road": 0.4}
+        rec["band_costs"] = {"final": planner, "planner": planner}
+        results[s.key()] = rec
+    paths = write_table2(results, tmp_path, specs)
+    md = paths["md"].read_text()
+    assert "| Metric | Off | ARTE | Oracle | Offline Oracle |" in md
+    # neither Oracle has a model: no accuracy; both are baselines of the paired differences
+    acc = next(ln for ln in md.splitlines() if ln.startswith("| adaptation: online held-out acc"))
+    assert acc.endswith("| — | — |")
+    assert "| ARTE − Off | ARTE − Oracle | ARTE − Offline Oracle |" in md
+    # road − detour: 0.8 − 0.4; road − beside the road: 0.8 − 0.3 in env1, unknown in env2
+    assert "| env1 | road − detour | +0.400 (+0.000) |" in md
+    assert "| env1 | road − beside the road | +0.500 (+0.000) |" in md
+    assert "| env2 | road − beside the road | — | — | — | — |" in md
+    assert "| env1 | road 3 | road 3 | north of the road 3 | north of the road 1, road 2 |" in md
+    # per env: what adapting can win, and in how many trials the Oracles' routes differ
+    assert (
+        "Offline Oracle − Oracle +1.000 ± 0.289 PMI-abs-Top5% z (n=3), what adapting can win; "
+        "the Oracles' routes differ in 2 of 3 trials." in md
+    )
+    assert "Offline Oracle − Oracle +0.750 ± 0.250 PMI-abs-Top5% z (n=2)" in md
+    assert "the Oracles' routes differ in 1 of 2 trials." in md
+    # the table, a row per env and trial
+    assert "| env1 | 0 | north of the road (+5.0 m) | road (+0.2 m) | yes | +1.000 |" in md
+    assert (
+        "| env1 | 2 | north of the road (+5.0 m) | north of the road (+4.5 m) | no | +0.500 |" in md
+    )
+    assert "| env2 | 1 | north of the road (+5.0 m) | — | — | — |" in md
+    doc = json.loads(paths["json"].read_text())
+    pair = doc["routes"]["env1"]["oracles"]
+    assert pair["routes_differ"] == [2, 3] and pair["trials"]["0"]["routes_differ"] is True
+    gap = pair["offline_minus_oracle_top5_z"]
+    assert math.isclose(gap["mean"], 1.0) and math.isclose(gap["se"], 0.5 / math.sqrt(3))
+    assert doc["routes"]["env2"]["road_minus_beside_road"]["Oracle"] == []
+    # the oracle methods of the study: not of the loop; their keys and labels
+    s = Table2Spec("env1", "offline-oracle", 0)
+    assert s.key() == "env1-offline-oracle-t0" and label("offline-oracle") == "Offline Oracle"
+    assert is_oracle("offline-oracle") and is_oracle("oracle") and not is_oracle("mean")
 
 
 def test_the_stored_records_of_the_studies_read_back_byte_for_byte() -> None:
