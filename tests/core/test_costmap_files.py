@@ -60,3 +60,21 @@ def test_a_bag_snapshot_of_the_earlier_format_reads_and_a_stranger_is_refused(
     assert old.spec == cm.spec and np.array_equal(old.cost, cm.cost)
     with pytest.raises(InputError, match="extra arrays"):
         write_costmaps(tmp_path / "x.npz", {"": cm}, cost=np.zeros(1))
+
+
+def test_the_observed_layer_is_checked_and_written_where_a_costmap_has_it(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    a = _costmap()
+    seen = np.linspace(0, 1, a.cost.size, dtype=np.float32).reshape(a.cost.shape)
+    b = replace(a, observed=seen)
+    path = write_costmaps(tmp_path / "o.npz", {"with": b, "without": a})
+    with np.load(path) as z:
+        assert "with_observed" in z and "without_observed" not in z
+        back, plain = read_costmap(z, "with"), read_costmap(z, "without")
+    assert back.observed is not None and plain.observed is None
+    np.testing.assert_allclose(back.observed, seen, atol=1e-3)
+    with pytest.raises(InputError, match="observed"):
+        replace(a, observed=seen * 2)
+    with pytest.raises(InputError, match="observed"):
+        replace(a, observed=seen.astype(np.float64))

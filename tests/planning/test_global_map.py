@@ -1,4 +1,4 @@
-"""The global costmap keeps what the rolling local costmap has seen, latest first."""
+"""The global costmap keeps what the rolling local costmap has seen: its best views, latest first."""
 
 from __future__ import annotations
 
@@ -73,6 +73,33 @@ def test_latest_wins_where_known_and_the_past_stays_elsewhere() -> None:
     assert np.array_equal(after.cost[g2[ku, 0], g2[ku, 1]], before.cost[g2[ku, 0], g2[ku, 1]])
     # the same map again changes nothing
     assert gmap.fuse(second) == 0 and not gmap.changed.any()
+
+
+def test_the_best_observed_view_of_a_cell_wins_and_equal_views_follow_the_latest() -> None:
+    gmap = GlobalCostmap(GlobalMapConfig(size_m=20.0, observed_tolerance=0.05))
+    spec = GridSpec(0.25, (8, 8), (-1.0, -1.0))
+    z = np.zeros((8, 8), np.float32)
+    no = np.zeros((8, 8), bool)
+
+    def local(cost: float, seen: float) -> Costmap:
+        return Costmap(spec, z + cost, z + 0.2, no, no, z + seen)
+
+    gmap.fuse(local(0.7, 0.9))  # seen close: the footprint 90 % observed
+    gmap.fuse(local(0.45, 0.6))  # at the local map's edge: part of the footprint outside it
+    cm = gmap.costmap()
+    inside = ~cm.unknown
+    assert np.allclose(cm.cost[inside], 0.7) and np.allclose(cm.observed[inside], 0.9)  # type: ignore[index]
+    gmap.fuse(local(0.72, 0.87))  # as good a view, within the tolerance: the newer model wins
+    assert np.allclose(gmap.costmap().cost[inside], 0.72)
+    gmap.fuse(local(0.3, 1.0))  # a better view wins
+    assert np.allclose(gmap.costmap().cost[inside], 0.3)
+    gmap.fuse(local(0.9, 0.9))  # now 0.9 is worse than the best by more than the tolerance
+    assert np.allclose(gmap.costmap().cost[inside], 0.3)
+    # a costmap that does not say how well it saw counts as seen whole
+    gmap.fuse(Costmap(spec, z + 0.5, z, no, no))
+    assert np.allclose(gmap.costmap().cost[inside], 0.5)
+    with pytest.raises(ConfigError, match="observed_tolerance"):
+        GlobalMapConfig(observed_tolerance=2.0)
 
 
 def test_maps_off_the_grid_or_bad_input() -> None:

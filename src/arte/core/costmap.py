@@ -34,6 +34,10 @@ class Costmap:
         uncertainty: (H, W) float32 in [0, 1] (normalised predictive entropy; 0 = certain).
         lethal: (H, W) bool, cells the robot must not enter (the constraint map).
         unknown: (H, W) bool, cells with no observation.
+        observed: (H, W) float32 in [0, 1], the share of each cell's footprint the map had
+            observed when the cost was computed (a cell whose wheel patches were seen whole:
+            1), or None where the builder does not say. The global map keeps the best-observed
+            value of a cell (`planning.GlobalCostmap`).
     """
 
     spec: GridSpec
@@ -41,6 +45,7 @@ class Costmap:
     uncertainty: F32
     lethal: npt.NDArray[np.bool_]
     unknown: npt.NDArray[np.bool_]
+    observed: F32 | None = None
 
     def __post_init__(self) -> None:
         shape = self.spec.shape
@@ -60,8 +65,19 @@ class Costmap:
                 raise InputError(
                     f"Costmap.{name} must be a {shape} {np.dtype(dtype).name} array, got {got}"
                 )
-        for name in ("cost", "uncertainty"):
+        if self.observed is not None:
+            obs = self.observed
+            if not isinstance(obs, np.ndarray) or obs.shape != shape or obs.dtype != np.float32:
+                got = (
+                    f"{obs.shape} {obs.dtype}"
+                    if isinstance(obs, np.ndarray)
+                    else type(obs).__name__
+                )
+                raise InputError(f"Costmap.observed must be a {shape} float32 array, got {got}")
+        for name in ("cost", "uncertainty", "observed"):
             arr = getattr(self, name)
+            if arr is None:
+                continue
             finite = np.isfinite(arr)
             if not finite.all() or arr.min(initial=0.0) < 0.0 or arr.max(initial=0.0) > 1.0:
                 raise InputError(
@@ -145,7 +161,8 @@ class Costmap:
 # `origin_xy` and `resolution_m` in place of `grid`), so every old file stays readable.
 
 LAYERS = ("cost", "uncertainty", "lethal", "unknown", "grid")
-"""The arrays of one costmap, in the order they are written."""
+"""The arrays of one costmap, in the order they are written (and `p_observed`, float16, where
+the costmap has its observed shares)."""
 
 
 def _name(prefix: str, layer: str) -> str:
@@ -156,7 +173,7 @@ def costmap_arrays(
     cm: Costmap, prefix: str = "", precision: npt.DTypeLike = np.float16
 ) -> dict[str, np.ndarray]:
     """`cm` as the named arrays of "Costmap files" (above), its float layers as `precision`."""
-    return {
+    out = {
         _name(prefix, "cost"): cm.cost.astype(precision),
         _name(prefix, "uncertainty"): cm.uncertainty.astype(precision),
         _name(prefix, "lethal"): cm.lethal,
@@ -165,6 +182,9 @@ def costmap_arrays(
             [cm.spec.resolution_m, *cm.spec.shape, *cm.spec.origin_xy], np.float64
         ),
     }
+    if cm.observed is not None:
+        out[_name(prefix, "observed")] = cm.observed.astype(precision)
+    return out
 
 
 def write_costmaps(
@@ -201,12 +221,14 @@ def read_costmap(z: Mapping[str, np.ndarray], prefix: str = "") -> Costmap:
             f"no costmap {prefix or '(no prefix)'!r} here; the arrays are "
             f"{', '.join(sorted(z)) or 'none'}"
         )
+    observed = _name(prefix, "observed")
     return Costmap(
         spec,
         z[names["cost"]].astype(np.float32),
         z[names["uncertainty"]].astype(np.float32),
         z[names["lethal"]].astype(bool),
         z[names["unknown"]].astype(bool),
+        np.clip(z[observed].astype(np.float32), 0, 1) if observed in z else None,
     )
 
 

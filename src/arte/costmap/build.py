@@ -24,8 +24,9 @@ of the tests and of `arte bench cycle`).
 
 Cost = E[class] / (K - 1) under the (heading-averaged) softmax; uncertainty = its entropy over
 log K; unknown where the wheel patches' observed fraction is below `min_known_fraction`
-(outside the map counts as unobserved, as in the sample generator); lethal where a constraint
-cell lies under the robot's body rectangle at any of the headings.
+(outside the map counts as unobserved, as in the sample generator), and that fraction is the
+costmap's `observed` layer; lethal where a constraint cell lies under the robot's body
+rectangle at any of the headings.
 """
 
 from __future__ import annotations
@@ -287,10 +288,12 @@ def mean_costmap(
         assert isinstance(num, torch.Tensor) and isinstance(den, torch.Tensor)
         cost += torch.where(den > 0, num / den.clamp_min(1e-9), torch.zeros(()))
     cost_np = (cost / len(lay.starts)).clamp_(0, 1).numpy().astype(np.float32)
-    unknown = (_pooled_known(lay, known) < cfg.min_known_fraction).numpy()
+    observed = _pooled_known(lay, known).clamp_(0, 1).numpy().astype(np.float32)
+    unknown = observed < cfg.min_known_fraction
     return Costmap(
-        lay.cspec, cost_np, unknown.astype(np.float32), _pooled_lethal(lay, lethal), unknown
-    )
+        lay.cspec, cost_np, unknown.astype(np.float32), _pooled_lethal(lay, lethal), unknown,
+        observed,
+    )  # fmt: skip
 
 
 def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> list[torch.Tensor]:
@@ -411,6 +414,9 @@ def model_costmap(
     p = torch.stack([torch.softmax(lg.float(), dim=0) for lg in per_heading]).mean(0).numpy()
     cost = expected_level(p, axis=0)
     ent = normalised_entropy(p, axis=0)
-    unknown = (_pooled_known(lay, known) < cfg.min_known_fraction).numpy()
+    observed = _pooled_known(lay, known).clamp_(0, 1).numpy().astype(np.float32)
+    unknown = observed < cfg.min_known_fraction
     ent = np.where(unknown, np.float32(1.0), ent).astype(np.float32)
-    return Costmap(lay.cspec, cost.astype(np.float32), ent, _pooled_lethal(lay, lethal), unknown)
+    return Costmap(
+        lay.cspec, cost.astype(np.float32), ent, _pooled_lethal(lay, lethal), unknown, observed
+    )

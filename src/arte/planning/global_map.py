@@ -4,11 +4,18 @@ ARTE's costmap covers the local map (20 m around the robot, 0.25 m cells); a rou
 and more. `GlobalCostmap` is a fixed grid in the odometry frame (default 0.1 m cells, 60 m
 square around where the robot started) into which every new local costmap is fused:
 
-- **latest wins where the local costmap knows**: a cell covered by a known local cell takes
-  its cost, uncertainty and lethal flag, so the global map follows the model as it learns
-  (the local costmap is recomputed by the newest model every cycle) and the constraint map as
-  it clears or fills; cells the robot has left keep the prediction of the model of their last
-  visit;
+- **the best-observed value wins where the local costmap knows**: a cell covered by a known
+  local cell takes its cost and uncertainty when that cell's footprint is observed at least as
+  well as the best view of it so far, less `observed_tolerance` (the local costmap's
+  `observed` layer: the share of the footprint's wheel patches the map had seen); among views
+  as good as the best, the latest wins, so the global map follows the model as it learns (the
+  local costmap is recomputed by the newest model every cycle). A worse view changes nothing:
+  the local map is 20 m across and scrolls with the robot, so a cell near its edge has part
+  of its footprint outside it, and its last value before it leaves the map (about 10 m
+  behind the robot) was an empty-patch guess that "latest wins" kept for good (issue 29: env1's
+  road, 0.49 there against 0.68 when first seen close). The lethal flag follows the latest
+  known local cell whatever its view (the constraint map clears and fills as the robot sees);
+  cells the robot has left keep the value of their best view;
 - a local cell that is unknown changes nothing, except that a lethal one still marks its
   cells lethal (an obstacle seen but not yet scored);
 - a cell never covered stays unknown: the planner prices it (`PlannerConfig`'s unknown rule)
@@ -35,9 +42,9 @@ from arte.core.errors import ConfigError, InputError
 from arte.core.limits import MAX_LENGTH_M, MAX_MEMORY_BYTES, check_memory, check_number
 from arte.core.types import GridSpec
 
-GLOBAL_BYTES_PER_CELL = 4 + 4 + 3 * 1 + 2 * 8
-"""Memory of one global map cell: cost and uncertainty (float32), three bool layers, and the
-planner's cost field over it (cost and integrand, float64)."""
+GLOBAL_BYTES_PER_CELL = 4 + 4 + 4 + 3 * 1 + 2 * 8
+"""Memory of one global map cell: cost, uncertainty and best view (float32), three bool layers,
+and the planner's cost field over it (cost and integrand, float64)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +55,9 @@ class GlobalMapConfig:
         resolution_m: cell side (0.1 m: the planner's resolution; finer than the local
             costmap's 0.25 m so that lethal cells and paths are not coarsened twice).
         size_m: side of the square grid (60 m: the longest route, 36 m, with its margins).
+        observed_tolerance: a local cell's cost replaces the global one when its footprint's
+            observed share is at least the best so far minus this (0.05: five points of
+            noise in the share; a footprint leaving the local map loses more).
 
     Limits (docs/settings.md): size_m at most 10 km, resolution_m at most 100 m, and its
     layers plus the planner's float64 cost field (`GLOBAL_BYTES_PER_CELL` a cell) within
@@ -56,8 +66,11 @@ class GlobalMapConfig:
 
     resolution_m: float = 0.1
     size_m: float = 60.0
+    observed_tolerance: float = 0.05
 
     def __post_init__(self) -> None:
+        check_number("GlobalMapConfig", "observed_tolerance", self.observed_tolerance, lo=0,
+                     hi=1.0)  # fmt: skip
         for name in ("resolution_m", "size_m"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -116,6 +129,7 @@ class GlobalCostmap:
         h, w = self.spec.shape
         self._cost = np.zeros((h, w), np.float32)
         self._unc = np.ones((h, w), np.float32)
+        self._observed = np.zeros((h, w), np.float32)
         self._lethal = np.zeros((h, w), np.bool_)
         self._unknown = np.ones((h, w), np.bool_)
         self._traversed = np.zeros((h, w), np.bool_)
@@ -140,13 +154,17 @@ class GlobalCostmap:
         lethal = local.lethal[pick]
         win = np.s_[r0:r1, c0:c1]
         cost, unc = local.cost[pick], local.uncertainty[pick]
+        seen = np.ones(known.shape, np.float32) if local.observed is None else local.observed[pick]
         old_cost, old_unc = self._cost[win], self._unc[win]
         old_lethal, old_unknown = self._lethal[win], self._unknown[win]
+        best = self._observed[win]
+        better = known & (seen >= best - self.config.observed_tolerance)
         write = known | lethal
         new_lethal = np.where(known, lethal, old_lethal | lethal) & ~self._traversed[win]
-        new_cost = np.where(known, cost, old_cost)
-        new_unc = np.where(known, unc, old_unc)
+        new_cost = np.where(better, cost, old_cost)
+        new_unc = np.where(better, unc, old_unc)
         new_unknown = old_unknown & ~known
+        self._observed[win] = np.where(known, np.maximum(best, seen), best)
         diff = write & (
             (new_cost != old_cost)
             | (new_unc != old_unc)
@@ -205,6 +223,7 @@ class GlobalCostmap:
             self._unc.copy(),
             self._lethal.copy(),
             self._unknown.copy(),
+            self._observed.copy(),
         )
 
     @property
