@@ -52,9 +52,9 @@ class ArteConfig:
             keeps learning what it has stored without a longer cycle (experience replay
             between arrivals). 0: one step a batch, as the paper. Default 20: driving, a
             batch of 10 samples arrives every 60 or so cycles (20 Hz, 0.8 m/s, a sample every
-            0.25 m); held out by seed 20 steps of 10 took the online Spearman from 0.59 (one
-            step a batch, Adam) to 0.63 in env1, the ceiling of 30 epochs over the whole set
-            (docs/arte.md, "Adaptation").
+            0.25 m); held out by seed (seeds 0-4) 20 steps of 10 took the online Spearman
+            from 0.59 (one step a batch, Adam) to 0.61-0.63 in env1, the ceiling of 30 epochs
+            over the whole set (0.63; docs/arte.md, "Adaptation").
         replay_batch: examples of each of those steps (10: a step costs what a new batch's
             does; 40 adapted no better).
         self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
