@@ -31,9 +31,12 @@ def _inputs(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _expected(model: torch.nn.Module, patch: np.ndarray, k: int) -> tuple[float, np.ndarray]:
+    """The costmap's readout of the model on one patch (the default: the median class)."""
+    from arte.supervision.cost import median_level
+
     with torch.no_grad():
         p = torch.softmax(model(torch.from_numpy(patch)[None]), dim=1)[0].numpy()
-    return float((p * np.arange(k) / (k - 1)).sum()), p
+    return float(median_level(p)), p
 
 
 @pytest.mark.parametrize("heading", [0.0, math.pi / 2, 0.7, -2.5])
@@ -84,7 +87,13 @@ def test_multi_heading_cost_is_the_mean_of_the_headings_probabilities() -> None:
         patch, _ = cut_wheel_patch(cn, known, SPEC, ROBOT.wheel_positions(pose), 10)
         probs.append(_expected(model, patch, 4)[1])
     p = np.mean(probs, axis=0)
-    assert cm.cost[i, j] == pytest.approx(float((p * np.arange(4) / 3).sum()), abs=1e-5)
+    from arte.supervision.cost import median_level
+
+    assert cm.cost[i, j] == pytest.approx(float(median_level(p)), abs=1e-5)
+    # the first design's readout, E[k], on request
+    cfg = CostmapConfig(headings_rad=headings, readout="expected")
+    expected = model_costmap(model, cn, known, lethal, SPEC, cfg)
+    assert expected.cost[i, j] == pytest.approx(float((p * np.arange(4) / 3).sum()), abs=1e-5)
 
 
 def test_a_model_without_the_fast_path_gets_the_plain_path() -> None:

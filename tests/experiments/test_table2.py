@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from arte.core.errors import ConfigError, InputError
+from arte.experiments.data.samples import CYCLES_PER_SAMPLE
 from arte.experiments.data.scoring import PlaceScore
 from arte.experiments.data.stats import Interval
 from arte.experiments.table2 import (
@@ -35,6 +36,7 @@ from arte.experiments.table2.records import (
     Timing,
 )
 from arte.metrics.pmi import COMPONENTS
+from arte.pipeline.config import ArteConfig
 from tests.conftest import require_or_skip
 
 PLACES = 10
@@ -209,7 +211,10 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
         assert len(rec["costmap"]["final"]["pred"]) == PLACES
         assert (out / rec["maps"]).is_file()
     eru = results["env2-eru-t0-off20-on20-n20-T3-p10-b50"]
-    assert eru["learning_steps_before_drive"] == 2  # 20 samples, steps of 10
+    # 20 samples: two batches of 10, the first's memory steps (ArteConfig.replay_steps) in
+    # the cycles before the second, the second's in the 6 cycles its last sample gets
+    replay = ArteConfig().replay_steps
+    assert eru["learning_steps_before_drive"] == 2 + replay + CYCLES_PER_SAMPLE - 1
     assert any(cache.glob("truth-env2-online-s0-n10-*.npz"))
     md = (out / "table2.md").read_text()
     assert "Runs finished: 2 of 2" in md and "| Metric | Mean | ARTE |" in md

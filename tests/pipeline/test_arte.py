@@ -233,7 +233,8 @@ def test_predict_cost_is_the_mean_rule_or_the_models_expected_cost(offline) -> N
     model.train()  # its mode comes back as it was
     probs = class_probabilities(model, p)
     assert probs.shape == (4, 10) and model.training
-    assert np.allclose(arte.predict_cost(p), offline.bins.expected_cost(probs))
+    assert np.allclose(arte.predict_cost(p), offline.bins.level(probs))
+    assert not np.allclose(offline.bins.level(probs), offline.bins.level(probs, "expected"))
     with pytest.raises(InputError, match="bins"):
         predict_cost(make_model(ArteConfig()), None, p)
     with pytest.raises(InputError, match="shape"):

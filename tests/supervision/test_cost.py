@@ -73,3 +73,33 @@ def test_expected_cost_spans_zero_to_one() -> None:
     assert bins.expected_cost(np.full((2, 2, 4), 0.25)).shape == (2, 2)
     with pytest.raises(InputError, match="4 classes"):
         bins.expected_cost(np.ones((3, 5)))
+
+
+def test_the_median_readout_follows_the_mass_and_agrees_where_it_is_symmetric() -> None:
+    from arte.supervision.cost import READOUTS, median_level, readout_level
+
+    k = 5
+    point = np.eye(k)
+    assert np.allclose(median_level(point), np.arange(k) / (k - 1))  # a sure class is itself
+    flat = np.full(k, 1 / k)
+    assert median_level(flat) == pytest.approx(0.5)  # symmetric: the middle, as E[k]
+    # a flat softmax with a peak: the median sits nearer the peak than the mean does
+    peaked = np.full(k, 0.1)
+    peaked[-1] = 0.6
+    assert median_level(peaked) > float(peaked @ (np.arange(k) / (k - 1)))
+    # moving mass upward never lowers it; it moves continuously with the probabilities
+    rng = np.random.default_rng(0)
+    p = rng.dirichlet(np.ones(k), 200)
+    q = p.copy()
+    q[:, -1] += 0.05
+    q[:, 0] -= np.minimum(q[:, 0], 0.05)
+    q /= q.sum(1, keepdims=True)
+    assert np.all(median_level(q) >= median_level(p) - 1e-6)
+    eps = p + 1e-4 * rng.normal(size=p.shape)
+    eps = np.clip(eps, 0, None) / np.clip(eps, 0, None).sum(1, keepdims=True)
+    assert np.abs(median_level(eps) - median_level(p)).max() < 0.01
+    v = median_level(rng.dirichlet(np.ones(k), (3, 4)))
+    assert v.shape == (3, 4) and v.min() >= 0 and v.max() <= 1
+    assert set(READOUTS) == {"median", "expected"}
+    with pytest.raises(InputError, match="readout"):
+        readout_level(p, "mode")

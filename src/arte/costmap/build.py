@@ -22,7 +22,8 @@ the network.
 Any other model gets the plain path: every mosaic cut and classified in batches (the reference
 of the tests and of `arte bench cycle`).
 
-Cost = E[class] / (K - 1) under the (heading-averaged) softmax; uncertainty = its entropy over
+Cost = the median class / (K - 1) under the (heading-averaged) softmax (`CostmapConfig.readout`;
+"expected": E[class] / (K - 1)); uncertainty = its entropy over
 log K; unknown where the wheel patches' observed fraction is below `min_known_fraction`
 (outside the map counts as unobserved, as in the sample generator), and that fraction is the
 costmap's `observed` layer; lethal where a constraint cell lies under the robot's body
@@ -46,7 +47,7 @@ from arte.core.errors import ConfigError, InputError
 from arte.core.limits import check_number
 from arte.core.robot import RobotGeometry
 from arte.core.types import F32, GridSpec, cells_of
-from arte.supervision.cost import expected_level, normalised_entropy
+from arte.supervision.cost import READOUTS, normalised_entropy, readout_level
 
 
 class FootprintModel(Protocol):
@@ -84,6 +85,14 @@ class CostmapConfig:
             (the terrain's feel is nearly isotropic, and each heading costs one more pass).
         robot: the robot whose footprint is scored; in the loop a copy of `ArteConfig.robot`,
             set from it.
+        readout: how a cell's cost is read from the class probabilities: "median" (the
+            default: the median class, each class spread over its interval; the Bayes estimate
+            of an ordinal class under absolute error) or "expected" (E[k], the first design).
+            Held out, the two rank places alike (Spearman within 0.02) and have the same MAE,
+            but the expected class is pulled toward the middle of the scale by a flat
+            softmax's tails, and the median keeps more of the road's lead on the ground
+            beside it: the planner's road-to-strip ratio rose in 8 of 8 cases, 1.16-2.02 to
+            1.18-2.72 (docs/arte.md, "The readout").
     """
 
     stride_m: float = 0.25
@@ -91,8 +100,13 @@ class CostmapConfig:
     min_known_fraction: float = 0.5
     headings_rad: tuple[float, ...] = (0.0,)
     robot: RobotGeometry = field(default_factory=RobotGeometry)
+    readout: str = "median"
 
     def __post_init__(self) -> None:
+        if self.readout not in READOUTS:
+            raise ConfigError(
+                f"CostmapConfig.readout must be one of {READOUTS}, got {self.readout!r}"
+            )
         for name in ("stride_m", "patch_m"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -412,7 +426,7 @@ def model_costmap(
         if isinstance(model, torch.nn.Module) and was_training:
             model.train()
     p = torch.stack([torch.softmax(lg.float(), dim=0) for lg in per_heading]).mean(0).numpy()
-    cost = expected_level(p, axis=0)
+    cost = readout_level(p, cfg.readout, axis=0)
     ent = normalised_entropy(p, axis=0)
     observed = _pooled_known(lay, known).clamp_(0, 1).numpy().astype(np.float32)
     unknown = observed < cfg.min_known_fraction

@@ -536,9 +536,10 @@ class Arte:
         return len(self._queue)
 
     def predict_cost(self, patches: np.ndarray) -> np.ndarray:
-        """Expected cost in [0, 1] of (B, 3, N, N) patches under the current model (or the Mean
-        rule); see `pipeline.offline.predict_cost`."""
-        return predict_cost(self.model, self.bins, patches)
+        """Cost in [0, 1] of (B, 3, N, N) patches under the current model, read as the costmap
+        reads a cell (`CostmapConfig.readout`), or under the Mean rule; see
+        `pipeline.offline.predict_cost`."""
+        return predict_cost(self.model, self.bins, patches, self.config.costmap.readout)
 
     def stage_percentiles(self, q: float = 95.0) -> dict[str, float]:
         """The q-th percentile of each stage's wall time so far (every cycle, from a streaming

@@ -122,11 +122,15 @@ def class_probabilities(model: torch.nn.Module, patches: np.ndarray) -> np.ndarr
 
 
 def predict_cost(
-    model: torch.nn.Module | None, bins: CostBins | None, patches: np.ndarray
+    model: torch.nn.Module | None,
+    bins: CostBins | None,
+    patches: np.ndarray,
+    readout: str = "median",
 ) -> np.ndarray:
-    """Expected cost in [0, 1] of (B, 3, N, N) patches under `model` and `bins`
-    (`bins.expected_cost` of `class_probabilities`), or under the Mean rule when `model` is
-    None. InputError for patches of another shape."""
+    """Cost in [0, 1] of (B, 3, N, N) patches under `model` and `bins`, read as the costmap
+    reads a cell (`bins.level` of `class_probabilities`, `readout` as
+    `CostmapConfig.readout`), or under the Mean rule when `model` is None. InputError for
+    patches of another shape."""
     p = np.asarray(patches, dtype=np.float32)
     if p.ndim != 4 or p.shape[1] != 3:
         raise InputError(f"patches must have shape (B, 3, N, N), got {p.shape}")
@@ -134,7 +138,7 @@ def predict_cost(
         return mean_rule_cost(p)
     if bins is None:
         raise InputError("a model's cost needs its C_r bins")
-    return bins.expected_cost(class_probabilities(model, p))
+    return bins.level(class_probabilities(model, p), readout)
 
 
 def check_bins(bins: CostBins, config: ArteConfig) -> None:

@@ -77,6 +77,42 @@ def expected_level(probs: np.ndarray, axis: int = -1) -> F32:
     return np.clip(p @ levels, 0.0, 1.0).astype(np.float32)
 
 
+def median_level(probs: np.ndarray, axis: int = -1) -> F32:
+    """The median class / (K - 1) in [0, 1] for class probabilities along `axis`, each class
+    spread uniformly over [k - 1/2, k + 1/2] (so the median moves continuously with the
+    probabilities): k* - 1/2 + (1/2 - P(class < k*)) / p_k*, k* the first class whose
+    cumulative probability reaches 1/2.
+
+    The costmap's readout (`CostmapConfig.readout` "median"): the Bayes estimate of an ordinal
+    class under absolute error, where the expected class is under squared error. A nearly
+    flat softmax's tails pull the expected class toward the middle of the scale whatever the
+    mode; the median follows the mass (docs/arte.md, "The readout")."""
+    p = np.moveaxis(np.asarray(probs, dtype=np.float64), axis, -1)
+    k = p.shape[-1]
+    cdf = np.cumsum(p, axis=-1)
+    total = cdf[..., -1:]
+    half = 0.5 * np.where(total > 0, total, 1.0)
+    first = np.minimum((cdf < half).sum(axis=-1, keepdims=True), k - 1)
+    below = np.where(first > 0, np.take_along_axis(cdf, np.maximum(first - 1, 0), -1), 0.0)
+    pk = np.take_along_axis(p, first, -1)
+    frac = np.where(pk > 0, (half - below) / np.where(pk > 0, pk, 1.0), 0.5)
+    med = first - 0.5 + np.clip(frac, 0.0, 1.0)
+    return np.clip(med[..., 0] / (k - 1), 0.0, 1.0).astype(np.float32)
+
+
+READOUTS = ("median", "expected")
+"""The costmap's readouts of the class probabilities (`CostmapConfig.readout`)."""
+
+
+def readout_level(probs: np.ndarray, readout: str = "median", axis: int = -1) -> F32:
+    """`median_level` or `expected_level` of probabilities along `axis` by name."""
+    if readout == "median":
+        return median_level(probs, axis)
+    if readout == "expected":
+        return expected_level(probs, axis)
+    raise InputError(f"readout must be one of {READOUTS}, got {readout!r}")
+
+
 def normalised_entropy(probs: np.ndarray, axis: int = -1) -> F32:
     """Predictive entropy over log K, in [0, 1], for class probabilities along `axis` (the
     costmap's uncertainty)."""
@@ -152,6 +188,14 @@ class CostBins:
                 f"expected_cost needs {self.k} classes on the last axis, got {p.shape}"
             )
         return expected_level(p, axis=-1)
+
+    def level(self, probs: np.ndarray, readout: str = "median") -> F32:
+        """The costmap's readout of probabilities over the last axis, in [0, 1]: "median"
+        (`median_level`) or "expected" (`expected_cost`)."""
+        p = np.asarray(probs, dtype=np.float32)
+        if p.shape[-1] != self.k:
+            raise InputError(f"level needs {self.k} classes on the last axis, got {p.shape}")
+        return readout_level(p, readout, axis=-1)
 
     def state_dict(self) -> dict[str, list[float]]:
         return {"edges": list(self.edges)}
