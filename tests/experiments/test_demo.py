@@ -41,6 +41,13 @@ def test_demo_drives_off_and_arte_and_writes_its_report(tmp_path: Path) -> None:
     assert "| PMI-abs-Top5% z |" in md and "| Off | final model" in md and "[" in md
     # the story: do the routes and the PMI differ, with each ride's interval
     assert "**Do the routes differ?**" in md and "| band driven" in md
+    # why, from the measurement: each method's band, its map's prices and the functional
+    for run in (off, eru):
+        rc = run["route_costs"]
+        assert {"driven", "road", "optimum", "optimum_band"} <= set(rc)
+        assert rc["driven"] > 0 and rc["road"] > 0
+        assert f"{run['label']} drove " in md
+    assert "∫ (1 + w·c) ds of the driven path" in md and "the optimum keeps to" in md
     for run in (off, eru):
         est, lo, hi = run["pmi_interval"]["top5_z"]
         assert lo <= est <= hi and math.isclose(est, run["pmi"]["top5"]["z"], rel_tol=1e-9)

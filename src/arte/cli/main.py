@@ -59,7 +59,7 @@ def demo(
     out: Path = typer.Option(Path("runs/demo"), help="Folder the pictures and the report go to."),
     env: str = typer.Option("env1", help="Simulated environment (env1, env2, env3)."),
     samples: int = typer.Option(
-        250, min=20, help="Samples of each tour: the Off model's, and ARTE's online ones."
+        500, min=20, help="Samples of each tour: the Off model's, and ARTE's online ones."
     ),
     max_time: float = typer.Option(90.0, min=10.0, help="Simulated seconds a drive may take."),
     places: int = typer.Option(60, min=10, help="Places scored against the probe's truth."),

@@ -5,17 +5,22 @@ detour band, and one that has not should not.
 
 It is one trial of the Table II study (`arte.experiments.table2`, docs/table2.md), short:
 
-1. two scripted tours, one of env2's offline condition and one of its online condition (after
+1. two scripted tours, one of env1's offline condition and one of its online condition (after
    the change), collect the self-supervised samples (C_r felt while the wheels cross the
-   patches the LiDAR saw); the probe measures the felt cost at `places` places chosen before
-   any model ran (the truth, which only scores). The three run in parallel processes and are
-   cached;
+   patches the LiDAR saw, and the far views of the same places); the probe measures the felt
+   cost at `places` places chosen before any model ran (the truth, which only scores). The
+   three run in parallel processes and are cached. 500 samples a tour (the paper's): the tour
+   drives the north detour, the road and the south detour in turn, so the online tour ARTE
+   learns from covers every band the report prices (250 ended on the road);
 2. the Off model learns the offline tour; ARTE starts from it and learns the online tour with
    ERU, one sample per cycle as the live loop does;
-3. both drive env2's online world from its start to its goal at the same time (one process
+3. both drive env1's online world from its start to its goal at the same time (one process
    each): RRTx plans on the costmap the method makes, MPPI tracks, ARTE keeps learning;
 4. the report (`report.md`, `report.json`) answers whether the routes and the PMI differ: the
-   band each drive took and what each planner map says the road costs against the detours;
+   band each drive took and why, from the measurement: what each planner map says the road,
+   the strips beside it and the detours cost, and the planner's functional ∫ (1 + w·c) ds on
+   that map of the driven path, of the road's straight line and of the map's own optimum
+   (`table2.routes.route_costs`);
    the PMI table (the paper's Table II for one env and one trial) with a block-bootstrap 95 %
    interval of PMI-abs-Top5% z per drive (`metrics.pmi.pmi_interval`); the drive's success,
    time and path length; the costmaps against the probe's truth with bootstrap 95 %
@@ -87,7 +92,7 @@ def _drive(spec: Table2Spec, events: Any) -> dict[str, Any]:
 def run_demo(
     out_dir: str | Path,
     env: str = "env1",
-    samples: int = 250,
+    samples: int = 500,
     max_time_s: float = 90.0,
     places: int = 60,
     seed: int = 0,
@@ -163,7 +168,7 @@ def run_demo(
     for cond in ("offline", "online"):
         draw_preview(make_world(env, cond, seed), out / f"env_{cond}.png")
     walls["total"] = time.perf_counter() - t_start
-    report = _report(specs, results, walls, command)
+    report = _report(specs, results, walls, command, out)
     atomic_write_text(out / "report.json", json.dumps(report, indent=2))
     atomic_write_text(out / "report.md", _markdown(report))
     return DemoResult(out, report)
@@ -198,11 +203,29 @@ def _iv(d: Mapping[str, Any]) -> str:
     return f"{_f(d.get('estimate'))} [{_f(d.get('low'))}, {_f(d.get('high'))}]"
 
 
+def _route_costs(out: Path, record: Mapping[str, Any]) -> dict[str, Any]:
+    """`route_costs` of a run's planner map (its `maps/<key>.npz`); {} without one."""
+    import numpy as np
+
+    from arte.core.costmap import read_costmap
+    from arte.core.types import Pose
+    from arte.experiments.table2.routes import route_costs
+
+    maps = record.get("maps")
+    if not maps or not (out / maps).is_file():
+        return {}
+    with np.load(out / maps) as z:
+        x, y, yaw = (float(v) for v in z["odom_to_world"])
+        o2w = Pose.from_xyz_rpy(x, y, 0.0, yaw_rad=yaw)
+        return route_costs(read_costmap(z, "planner"), o2w, z["odom_xy"])
+
+
 def _report(
     specs: Sequence[Any],
     results: Mapping[str, Mapping[str, Any]],
     walls: Mapping[str, float],
     command: str,
+    out: Path | None = None,
 ) -> dict[str, Any]:
     s0 = specs[0]
     by = {s.method: results[s.key()] for s in specs}
@@ -222,6 +245,7 @@ def _report(
             "pmi_interval": r.get("pmi_interval", {}),
             "route": r.get("route", {}),
             "band_costs": r.get("band_costs", {}),
+            "route_costs": _route_costs(out, r) if out is not None else {},
             "costmap": {
                 k: {
                     x: cm[k][x]
@@ -251,8 +275,53 @@ def _report(
     }
 
 
+BAND_LABELS = (
+    ("direct", "the road"),
+    ("north of the road", "the strip north of the road"),
+    ("south of the road", "the strip south of the road"),
+    ("north", "the north detour"),
+    ("south", "the south detour"),
+)
+"""The planner map's bands the report prices (`table2.routes.BAND_RECTS`) and their names."""
+
+
+def _why(label: str, run: Mapping[str, Any]) -> str:
+    """One sentence, from the run's own measurements: the band it drove and what its planner
+    map said of the routes."""
+    band = str(run["route"].get("band", "none"))
+    costs = run["band_costs"].get("planner", {})
+    rc = run.get("route_costs") or {}
+    road = costs.get("direct")
+    others = {n: costs.get(k) for k, n in BAND_LABELS[1:] if costs.get(k) is not None}
+    text = f"{label} drove {band if band != 'road' else 'the road'}."
+    if road is not None and others:
+        cheap, c = min(others.items(), key=lambda kv: kv[1])
+        dearer = "the road dearer" if road > c else "the road no dearer"
+        text += (
+            f" Its planner map prices the road at {road:.2f} against {c:.2f} on {cheap}, the "
+            f"cheapest band beside or around it ({dearer} by {abs(road - c):.2f})."
+        )
+    if rc:
+        opt_band = rc.get("optimum_band", "none")
+        text += (
+            f" On that map the planner's functional ∫ (1 + w·c) ds of the driven path is "
+            f"{_f(rc.get('driven'), '.0f')}, of the road's straight line {_f(rc.get('road'), '.0f')},"
+            f" and the map's own optimum ({_f(rc.get('optimum'), '.0f')}) keeps to {opt_band}: "
+        )
+        driven_band = "road" if band == "road" else band
+        if opt_band == driven_band:
+            text += "the drive took the route its map prefers."
+        else:
+            text += (
+                "by the end the map preferred another route than the one driven (the robot "
+                "chose with what it had seen then)."
+            )
+    return text
+
+
 def _route_lines(runs: Mapping[str, Any], ms: Sequence[str]) -> list[str]:
-    """The routes: the band each drive kept to and what its planner map says they cost."""
+    """The routes: the band each drive kept to, what its planner map says the bands cost, the
+    functional of the paths, and why, from those numbers."""
     bands = [str(runs[m]["route"].get("band", "—")) for m in ms]
     lines = [
         "## The routes",
@@ -261,20 +330,31 @@ def _route_lines(runs: Mapping[str, Any], ms: Sequence[str]) -> list[str]:
         "|---|" + "---|" * len(ms),
         "| band driven (over abs(x) <= 10 m) | " + " | ".join(bands) + " |",
     ]
-    for band, name in (
-        ("direct", "the road"),
-        ("north", "north detour"),
-        ("south", "south detour"),
-    ):
+    for band, name in BAND_LABELS:
         cells = [_f(runs[m]["band_costs"].get("planner", {}).get(band), ".2f") for m in ms]
         lines.append(f"| planner map's mean cost on {name} | " + " | ".join(cells) + " |")
+    for key, name in (
+        ("driven", "the driven path"),
+        ("road", "the road's straight line"),
+        ("optimum", "the map's optimum"),
+    ):
+        cells = [_f((runs[m].get("route_costs") or {}).get(key), ".0f") for m in ms]
+        lines.append(f"| ∫ (1 + w·c) ds of {name} | " + " | ".join(cells) + " |")
+    lines.append(
+        "| the optimum keeps to | "
+        + " | ".join(str((runs[m].get("route_costs") or {}).get("optimum_band", "—")) for m in ms)
+        + " |"
+    )
     differ = len(set(bands)) > 1
     lines += [
         "",
-        f"**Do the routes differ?** {'Yes' if differ else 'No'}: "
-        + ", ".join(f"{runs[m]['label']} drove {b}" for m, b in zip(ms, bands, strict=True))
-        + ". The planner leaves the road when its map makes the road cost more than 1.34 "
-        "times a band, plus a margin of 12.4 m / w (docs/planning.md, 'Choosing w').",
+        f"**Do the routes differ?** {'Yes' if differ else 'No'}. "
+        + " ".join(_why(runs[m]["label"], runs[m]) for m in ms),
+        "",
+        "The functional is the planner's objective on each method's final planner map "
+        "(w = 10, the unknown rule and the inflation: docs/planning.md); the planner chose "
+        "with the map it had at each moment, so a route that ended dearer than the map's "
+        "optimum was the best by an earlier map.",
         "",
     ]
     return lines

@@ -8,6 +8,7 @@ import numpy as np
 import numpy.typing as npt
 
 from arte.core.costmap import Costmap
+from arte.core.errors import InputError
 from arte.core.types import Pose
 from arte.experiments.table2.records import Route
 
@@ -37,6 +38,45 @@ ROAD = "direct"
 DETOURS = ("north", "south")
 BESIDE_ROAD = ("north of the road", "south of the road")
 """The `BAND_RECTS` names of the road, the two detour bands and the two strips beside the road."""
+
+
+ROAD_LINE = ((-18.0, 0.0), (18.0, 0.0))
+"""World polyline of the road from the start to the goal (envs.py's "direct" route, a trail
+that the rock fields keep clear of)."""
+
+
+def route_costs(
+    cm: Costmap, odom_to_world: Pose, driven_odom: npt.ArrayLike | None = None
+) -> dict[str, float | str]:
+    """What a costmap `cm` (odometry frame) says of the routes, by the planner's functional
+    ∫ (1 + w·c) ds (`planning.path_cost`, `PlannerConfig`'s defaults: the unknown rule, the
+    inflation): "driven", the driven path (`driven_odom`, odometry frame); "road", the road's
+    straight line; "optimum", the grid optimum from the road's start to its goal
+    (`planning.grid_path`) and "optimum_band", where that optimum keeps to (`route_band`). inf
+    where a path crosses a lethal or inscribed cell or leaves the map; no optimum: inf, "none"."""
+    from arte.planning.field import CostField, PlannerConfig, path_cost
+    from arte.planning.grid import grid_path
+
+    field = CostField.from_costmap(cm, PlannerConfig())
+    inv = odom_to_world.inverse()
+    road = inv.transform_points(np.column_stack([np.asarray(ROAD_LINE), np.zeros(2)]))[:, :2]
+    out: dict[str, float | str] = {}
+    if driven_odom is not None:
+        d = np.asarray(driven_odom, np.float64).reshape(-1, 2)
+        out["driven"] = path_cost(field, d[:: max(1, len(d) // 400)]) if len(d) >= 2 else math.inf
+    out["road"] = path_cost(field, road)
+    try:
+        best = grid_path(field, (float(road[0, 0]), float(road[0, 1])),
+                         (float(road[1, 0]), float(road[1, 1])))  # fmt: skip
+    except InputError:
+        best = None
+    if best is None or len(best.path) < 2:
+        out["optimum"], out["optimum_band"] = math.inf, "none"
+    else:
+        w = odom_to_world.transform_points(np.column_stack([best.path, np.zeros(len(best.path))]))
+        out["optimum"] = float(best.cost)
+        out["optimum_band"] = route_band(w[:, :2]).band
+    return out
 
 
 def band_of(median_y_m: float) -> str:
