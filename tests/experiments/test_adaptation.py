@@ -109,3 +109,20 @@ def test_cli_refuses_counts_beyond_the_tour_with_exit_2(tmp_path) -> None:
     )  # fmt: skip
     assert res.exit_code == 2
     assert "counts" in res.output
+
+
+def test_a_grid_over_erus_lambda_and_tau_is_reported_by_setting(cache, tmp_path) -> None:
+    from arte.experiments.adaptation import adaptation_specs
+
+    common = {"counts": (0, 100), "samples": N, "cache": str(cache)}
+    specs = []
+    for lam in (1e-4, 1e-1):
+        for s in adaptation_specs(["env1"], [0], ["er", "eru"], eru_lambda=lam, **common):
+            if s not in specs:
+                specs.append(s)
+    assert [s.method for s in specs] == ["er", "eru", "eru"]  # ER once: it ignores λ
+    res = run_study(specs, tmp_path / "o", progress=False)
+    assert {r["eru"]["lambda"] for r in res.values() if "eru" in r} == {1e-4, 1e-1}
+    md = (tmp_path / "o" / "adaptation.md").read_text()
+    assert "ERU λ=0.0001, τ=2" in md and "ERU λ=0.1, τ=2" in md
+    assert "## ERU's λ and τ" in md and "**" in md.split("## ERU's λ and τ")[1]

@@ -23,6 +23,16 @@ def _csv(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
+def _num(text: str, name: str) -> float:
+    try:
+        v = float(text)
+    except ValueError as exc:
+        raise typer.BadParameter(f"{name} must be numbers, comma separated: {text!r}") from exc
+    if not (v == v and abs(v) != float("inf")) or v < 0:
+        raise typer.BadParameter(f"{name} must be finite numbers >= 0, got {text!r}")
+    return v
+
+
 def _ints(text: str, name: str) -> list[int]:
     try:
         return [int(t) for t in _csv(text)]
@@ -50,6 +60,12 @@ def adaptation(
     replay_batch: int | None = typer.Option(
         None, min=1, max=100_000, help="Examples of each memory step (default: the loop's)."
     ),
+    eru_lambda: str | None = typer.Option(
+        None, help="ERU λ, comma separated for a grid (default: the loop's)."
+    ),
+    eru_tau: str | None = typer.Option(
+        None, help="ERU τ, comma separated for a grid (default: the loop's)."
+    ),
     views: bool = typer.Option(True, "--views/--no-views", help="Learn the far views too."),
     samples: int = typer.Option(500, min=50, help="Samples of each cached tour."),
     out: Path = typer.Option(Path("results/adaptation"), help="Folder: runs/, the report."),
@@ -64,13 +80,24 @@ def adaptation(
     try:
         writable_dir(out)
         writable_dir(cache, "--cache")
-        specs = adaptation_specs(
-            _csv(envs), _ints(seeds, "--seeds"), _csv(methods),
-            counts=tuple(_ints(counts, "--counts")), iterations=iterations, lr=lr,
-            memory_batch=memory_batch, label_sigma=label_sigma, optimizer=optimizer,
-            replay_steps=replay_steps, replay_batch=replay_batch, views=views, samples=samples,
-            cache=str(cache),
-        )  # fmt: skip
+        lams = [None] if eru_lambda is None else [_num(v, "--eru-lambda") for v in _csv(eru_lambda)]
+        taus = [None] if eru_tau is None else [_num(v, "--eru-tau") for v in _csv(eru_tau)]
+        if not lams or not taus:
+            raise typer.BadParameter("--eru-lambda and --eru-tau need at least one value")
+        specs = []
+        for lam in lams:
+            for tau in taus:
+                for spec in adaptation_specs(
+                    _csv(envs), _ints(seeds, "--seeds"), _csv(methods),
+                    counts=tuple(_ints(counts, "--counts")), iterations=iterations, lr=lr,
+                    memory_batch=memory_batch, label_sigma=label_sigma, optimizer=optimizer,
+                    replay_steps=replay_steps, replay_batch=replay_batch, views=views,
+                    samples=samples, cache=str(cache),
+                    **({} if lam is None else {"eru_lambda": lam}),
+                    **({} if tau is None else {"eru_tau": tau}),
+                ):  # fmt: skip
+                    if spec not in specs:  # the other methods ignore λ, τ: run them once
+                        specs.append(spec)
         cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
         results = run_study(specs, out, workers, cmd)
     except ArteError as exc:

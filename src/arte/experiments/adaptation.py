@@ -76,6 +76,7 @@ class AdaptSpec:
             `ArteConfig().ocl.label_sigma`; 0: cross-entropy).
         optimizer: "sgd" or "adam" (None: the loop's).
         replay_steps, replay_batch: the loop's replay between arrivals (None: the loop's).
+        eru_lambda, eru_tau: ERU's λ and τ (None: the loop's; the other methods ignore them).
         views: learn from the samples' far views too (the loop's default).
         samples: samples of each cached tour.
         cache: folder of the cached sample sets (not part of the identity).
@@ -93,6 +94,8 @@ class AdaptSpec:
     optimizer: str | None = None
     replay_steps: int | None = None
     replay_batch: int | None = None
+    eru_lambda: float | None = None
+    eru_tau: float | None = None
     views: bool = True
     samples: int = 500
     cache: str = "runs/cache"
@@ -122,6 +125,8 @@ class AdaptSpec:
                 "" if self.optimizer is None else f"-{self.optimizer}",
                 "" if self.replay_steps is None else f"-rs{self.replay_steps}",
                 "" if self.replay_batch is None else f"-rb{self.replay_batch}",
+                "" if self.eru_lambda is None else f"-lam{self.eru_lambda:g}",
+                "" if self.eru_tau is None else f"-tau{self.eru_tau:g}",
                 "" if self.views else "-noviews",
             )
         )
@@ -153,6 +158,8 @@ def _config(spec: AdaptSpec) -> Any:
         iterations=spec.iterations,
         label_sigma=ocl.label_sigma if spec.label_sigma is None else spec.label_sigma,
         optimizer=ocl.optimizer if spec.optimizer is None else spec.optimizer,
+        eru_lambda=ocl.eru_lambda if spec.eru_lambda is None else spec.eru_lambda,
+        eru_tau=ocl.eru_tau if spec.eru_tau is None else spec.eru_tau,
     )
     return dataclasses.replace(
         base,
@@ -248,6 +255,11 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
         "seed": spec.seed,
         "test_seed": spec.seed + 1,
         "method": spec.method,
+        **(
+            {"eru": {"lambda": _config(spec).ocl.eru_lambda, "tau": _config(spec).ocl.eru_tau}}
+            if spec.method == "eru"
+            else {}
+        ),
         "rows": rows,
         "wall_s": time.perf_counter() - t0,
     }
@@ -260,7 +272,8 @@ def adaptation_specs(
     methods: Sequence[str] = METHODS,
     **kw: Any,
 ) -> list[AdaptSpec]:
-    """Every env x seed x method (the reference once per env and seed: it has no settings)."""
+    """Every env x seed x method (the reference once per env and seed: it has no settings;
+    ERU's λ and τ only on ERU's runs)."""
     out = []
     for env in envs:
         for seed in seeds:
@@ -268,6 +281,9 @@ def adaptation_specs(
                 if m == "reference":
                     ref_kw = {k: v for k, v in kw.items() if k in ("counts", "samples", "cache")}
                     out.append(AdaptSpec(env, int(seed), m, **ref_kw))
+                elif m != "eru":
+                    own = {k: v for k, v in kw.items() if k not in ("eru_lambda", "eru_tau")}
+                    out.append(AdaptSpec(env, int(seed), m, **own))
                 else:
                     out.append(AdaptSpec(env, int(seed), m, **kw))
     return out
@@ -339,12 +355,48 @@ FIGURES = (
 )
 
 
+def _arms(results: dict[str, Result]) -> dict[str, str]:
+    """{result key: its arm}: the method, and for ERU its λ and τ when the results hold ERU at
+    more than one setting ("eru λ=0.001 τ=2")."""
+    settings = {
+        (r["eru"]["lambda"], r["eru"]["tau"]) for r in results.values() if "eru" in r
+    }  # fmt: skip
+    out = {}
+    for k, r in results.items():
+        if r["method"] == "eru" and len(settings) > 1 and "eru" in r:
+            out[k] = f"eru λ={r['eru']['lambda']:g} τ={r['eru']['tau']:g}"
+        else:
+            out[k] = r["method"]
+    return out
+
+
+def _order(arms: Sequence[str]) -> list[str]:
+    """Arms in METHODS' order, ERU's settings by λ then τ."""
+
+    def key(a: str) -> tuple[int, float, float]:
+        base = a.split(" ")[0]
+        if " " in a:
+            lam, tau = (float(p.split("=")[1]) for p in a.split(" ")[1:])
+            return (METHODS.index(base), lam, tau)
+        return (METHODS.index(base), -1.0, -1.0)
+
+    return sorted(set(arms), key=key)
+
+
+def _label(arm: str) -> str:
+    if " " in arm:
+        return "ERU " + arm.split(" ", 1)[1].replace(" ", ", ")
+    return LABELS[arm]
+
+
 def summarize(results: dict[str, Result]) -> dict[str, Any]:
-    """{env: {method: {"n": [...], "seeds": [...], <figure>: [[mean, sd, k], ...]}}} for every
-    figure of `FIGURES` (the Spearmans and the road's contrasts with each band), over seeds."""
+    """{env: {arm: {"n": [...], "seeds": [...], <figure>: [[mean, sd, k], ...]}}} for every
+    figure of `FIGURES` (the Spearmans and the road's contrasts with each band), over seeds;
+    an arm is a method, or ERU at one (λ, τ) when the results hold several (`_arms`)."""
+    arms = _arms(results)
     by: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for r in results.values():
-        by.setdefault((r["env"], r["method"]), []).append(r)
+    for k, r in results.items():
+        by.setdefault((r["env"], arms[k]), []).append(r)
     out: dict[str, Any] = {}
     for (env, method), runs in sorted(by.items()):
         counts = [row["n"] for row in runs[0]["rows"]]
@@ -428,15 +480,15 @@ def render(results: dict[str, Result], command: str = "", standing: Standing | N
             lines += ["", f"## {env}: {title}", ""]
             lines.append("| method | " + " | ".join(f"n={n}" for n in counts) + " |")
             lines.append("|---|" + "---|" * len(counts))
-            for m in METHODS:
-                if m in methods and any(math.isfinite(c[0]) for c in methods[m][what]):
+            for m in _order(list(methods)):
+                if any(math.isfinite(c[0]) for c in methods[m][what]):
                     cells = " | ".join(_cell(c) for c in methods[m][what])
-                    lines.append(f"| {LABELS[m]} | {cells} |")
+                    lines.append(f"| {_label(m)} | {cells} |")
         lines += ["", f"## {env}: the road's contrast with each band (samples / far views)", ""]
         lines.append("| method | band | " + " | ".join(f"n={n}" for n in counts) + " |")
         lines.append("|---|---|" + "---|" * len(counts))
-        for m in METHODS:
-            if m not in methods or m == "reference":
+        for m in _order(list(methods)):
+            if m == "reference":
                 continue
             for b in CONTRASTS:
                 cells = " | ".join(
@@ -444,7 +496,32 @@ def render(results: dict[str, Result], command: str = "", standing: Standing | N
                     for a, v in zip(methods[m][f"road-{b}"], methods[m][f"view:road-{b}"],
                                     strict=True)
                 )  # fmt: skip
-                lines.append(f"| {LABELS[m]} | road − {b.replace('_', ' ')} | {cells} |")
+                lines.append(f"| {_label(m)} | road − {b.replace('_', ' ')} | {cells} |")
+    eru_arms = _order([a for methods in s.values() for a in methods if a.startswith("eru ")])
+    if eru_arms:
+        lines += [
+            "",
+            "## ERU's λ and τ: held-out online Spearman after the last count, by setting",
+            "",
+            "Mean over the data seeds per env, then the mean over the envs (the selection "
+            "score); ER and MIR beside it. The best score is bold.",
+            "",
+        ]
+        envs = list(s)
+        arms = [a for a in ("er", "mir") if any(a in s[e] for e in envs)] + eru_arms
+        score = {}
+        for a in arms:
+            per = [s[e][a]["online"][-1][0] for e in envs if a in s[e]]
+            score[a] = float(np.mean(per)) if per else math.nan
+        best = max((a for a in arms if a.startswith("eru ")), key=lambda a: score[a])
+        lines.append("| arm | " + " | ".join(envs) + " | score |")
+        lines.append("|---|" + "---|" * (len(envs) + 1))
+        for a in arms:
+            cells = " | ".join(
+                f"{s[e][a]['online'][-1][0]:.3f}" if a in s[e] else "–" for e in envs
+            )
+            sc = f"**{score[a]:.3f}**" if a == best else f"{score[a]:.3f}"
+            lines.append(f"| {_label(a)} | {cells} | {sc} |")
     tg = targets(s)
     if tg:
         lines += [
@@ -484,14 +561,12 @@ def figure(results: dict[str, Result], path: str | Path) -> Path | None:
     colours = {"ft": "tab:orange", "er": "tab:green", "mir": "tab:purple", "eru": "tab:blue",
                "reference": "black"}  # fmt: skip
     for ax, env in zip(axes[0], envs, strict=True):
-        for m in METHODS:
-            if m not in s[env]:
-                continue
+        for m in _order(list(s[env])):
             e = s[env][m]
             for cond, ls in (("online", "-"), ("offline", "--")):
                 y = [c[0] for c in e[cond]]
-                ax.plot(e["n"], y, ls, color=colours[m], marker="o", ms=3,
-                        label=f"{LABELS[m]} {cond}")  # fmt: skip
+                ax.plot(e["n"], y, ls, color=colours.get(m, "tab:gray"), marker="o", ms=3,
+                        label=f"{_label(m)} {cond}")  # fmt: skip
         ax.set_title(env)
         ax.set_xlabel("online samples learned")
         ax.set_ylabel("held-out Spearman with C_r")
