@@ -9,7 +9,12 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from arte.cli import experiment_adaptation, experiment_constraint, experiment_terrain
+from arte.cli import (
+    experiment_adaptation,
+    experiment_constraint,
+    experiment_search,
+    experiment_terrain,
+)
 from arte.cli.paths import writable_dir
 
 app = typer.Typer(help="The paper's studies", no_args_is_help=True)
@@ -17,6 +22,7 @@ console = Console()
 experiment_terrain.register(app)
 experiment_constraint.register(app)
 experiment_adaptation.register(app)
+experiment_search.register(app)
 
 
 def _csv(value: str, name: str) -> list[str]:
