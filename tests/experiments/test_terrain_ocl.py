@@ -13,7 +13,6 @@ from typer.testing import CliRunner
 from arte.cli.experiment_terrain import register
 from arte.core.errors import ConfigError, InputError
 from arte.experiments import terrain_ocl as tocl
-from arte.experiments.data.samples import cache_path
 from arte.experiments.sweep import SweepError
 from arte.experiments.terrain_ocl import (
     TASKS,
@@ -23,6 +22,7 @@ from arte.experiments.terrain_ocl import (
     TerrainSpec,
     block_split,
     load_tasks,
+    render_report,
     run_one,
     run_study,
     summarize,
@@ -32,24 +32,7 @@ from arte.experiments.terrain_ocl import (
 from arte.experiments.terrain_ocl import run as tocl_run
 from arte.supervision.cost import CostBins
 from tests._fixtures import _one_thread  # noqa: F401  (an autouse fixture)
-
-N = 60  # samples per synthetic set
-
-
-def _write_cache(root: Path, n: int = N, data_seeds: int = 3, samples: int = 500) -> Path:
-    """Six tasks × `data_seeds` sets of `n` samples named as the cache names them. Along a
-    straight route (0.25 m steps); the cost is a task-dependent function of the patch mean."""
-    root.mkdir(parents=True, exist_ok=True)
-    for t, (env, cond) in enumerate(TASKS):
-        for seed in range(data_seeds):
-            rng = np.random.default_rng([t, seed])
-            patches = rng.random((n, 3, 10, 10)).astype(np.float32)
-            costs = 1.0 + (1 + t) * patches.mean(axis=(1, 2, 3)) + 0.1 * rng.random(n)
-            xy = np.stack([0.25 * np.arange(n) + 100.0 * t, np.zeros(n)], axis=1)
-            np.savez_compressed(
-                cache_path(root, env, cond, seed, samples), patches=patches, costs=costs, xy=xy
-            )
-    return root
+from tests.experiments._terrain_cache import N, _write_cache
 
 
 @pytest.fixture(scope="module")
@@ -117,9 +100,10 @@ def test_spec_identity_and_keys() -> None:
         terrain_specs(["sgd"], 1)
 
 
-def _fake(method: str, seed: int, init: str, acc: float, forg: float = 0.0) -> dict:
-    """A stored record of a run with accuracy `acc` on every task and forgetting `forg`."""
-    spec = TerrainSpec(method, seed, init)
+def _fake(method: str, seed: int, init: str, acc: float, forg: float = 0.0, **fields) -> dict:
+    """A stored record of a run with accuracy `acc` on every task and forgetting `forg`
+    (`fields`: the spec's other settings)."""
+    spec = TerrainSpec(method, seed, init, **fields)
     six = (acc,) * 6
     scores: OnlineScores | ReferenceScores
     if spec.online:
@@ -160,6 +144,19 @@ def test_report_layout_and_paired_differences(tmp_path: Path) -> None:
     assert paired["diffs"] == pytest.approx([5.0, -3.0]) and paired["se"] == pytest.approx(4.0)
     assert len(payload["runs"]) == 6 and (tmp_path / "terrain_ocl.png").stat().st_size > 1000
     assert summarize(results)["methods"]["off"]["er"]["final_accuracy"]["n"] == 3
+
+
+def test_report_prints_the_settings_the_runs_used(tmp_path: Path) -> None:
+    at = {"lr": 0.03, "memory": 200}
+    runs = [_fake("er", 0, "off", 0.2, **at), _fake("eru", 0, "off", 0.3, eru_lambda=0.01,
+                                                   eru_tau=8.0, **at)]  # fmt: skip
+    text = write_terrain_report({r["key"]: r for r in runs}, tmp_path).read_text()
+    assert "SGD lr 0.03, memory 200, ERU λ 0.01, τ 8." in text
+    assert "1e-4" not in text and "0.0001" not in text
+    # runs of two λ: both are named; no ERU run: none is
+    runs.append(_fake("eru", 1, "off", 0.3, eru_lambda=0.1, eru_tau=8.0, **at))
+    assert "ERU λ 0.01 / 0.1, τ 8." in render_report({r["key"]: r for r in runs})
+    assert "no ERU run" in render_report({runs[0]["key"]: runs[0]})
 
 
 def test_study_resumes_through_the_store(cache: Path, tmp_path: Path, monkeypatch) -> None:

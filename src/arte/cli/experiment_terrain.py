@@ -35,7 +35,8 @@ def terrain_ocl(
     references: bool = typer.Option(
         True, "--references/--no-references", help="Also run the joint and gbdt references."
     ),
-    eru_lambda: float = typer.Option(1e-4, help="ERU λ (ArteConfig.ocl's)."),
+    eru_lambda: float = typer.Option(1e-4, min=0.0, help="ERU λ (ArteConfig.ocl's)."),
+    eru_tau: float = typer.Option(2.0, min=1e-6, help="ERU τ (ArteConfig.ocl's)."),
     lr: float | None = typer.Option(
         None,
         min=1e-6,
@@ -54,6 +55,7 @@ def terrain_ocl(
         _csv(inits),
         references=references,
         eru_lambda=eru_lambda,
+        eru_tau=eru_tau,
         lr=SURVEY_LR if lr is None else lr,
         cache=str(cache),
     )

@@ -29,8 +29,10 @@ Protocol (docs/learning.md, "Table III on the terrain stream", says why):
 - Online: one pass over each task's training samples in stream order, batches of 10 (the
   loop's min/max_online_batch; a task's last batch may be smaller), one `observe` per batch;
   SGD lr `TerrainSpec.lr` (0.1 by default, Mai et al.'s and ArteConfig.ocl's before its
-  held-out choice of 0.03; `--lr 0.03` runs the loop's rate), memory 500, memory batch 10, MIR
-  subsample 50, ERU λ 1e-4, τ 2.
+  held-out choice of 0.03; `--lr 0.03` runs the loop's rate), memory `TerrainSpec.memory`
+  (500), memory batch 10, MIR subsample 50, ERU's λ and τ `TerrainSpec.eru_lambda` and
+  `eru_tau` (1e-4 and 2 by default; `--eru-lambda`, `--eru-tau`). The report prints the lr,
+  memory, λ and τ its runs were made with, read from their stored specs.
 - After each task every task's test block is scored (the accuracy matrix); reported are the
   final average accuracy, the forgetting (`ocl.run.forgetting`) and the share predicted
   within one class of the label.

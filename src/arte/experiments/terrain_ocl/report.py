@@ -213,6 +213,27 @@ def _task_table(
     return lines
 
 
+def _values(results: dict[str, Result], field: str, methods: Sequence[str]) -> str:
+    """The distinct values of `field` in the specs of the stored runs of `methods`, ' / '
+    between them ('—' for none)."""
+    found = {
+        float(r["spec"][field])
+        for r in results.values()
+        if r["spec"].get("method") in methods and field in r["spec"]
+    }
+    return " / ".join(f"{v:g}" for v in sorted(found)) or "—"
+
+
+def settings_used(results: dict[str, Result]) -> str:
+    """'SGD lr 0.1, memory 500, ERU λ 0.0001, τ 2': the settings the stored runs were made with,
+    read from their specs (several values, ' / ' between them; '—' where no run has one)."""
+    text = f"SGD lr {_values(results, 'lr', METHODS)}, memory {_values(results, 'memory', METHODS)}"
+    if not any(r["spec"].get("method") == "eru" for r in results.values()):
+        return text + ", no ERU run"
+    lam, tau = _values(results, "eru_lambda", ("eru",)), _values(results, "eru_tau", ("eru",))
+    return text + f", ERU λ {lam}, τ {tau}"
+
+
 def render_report(
     results: dict[str, Result], command: str = "", standing: Standing | None = None
 ) -> str:
@@ -224,8 +245,7 @@ def render_report(
     summ = summarize(results)
     seeds = sorted({e.seed for e in ents})
     names = list(ents[0].run.tasks) if ents else [task_name(e, c) for e, c in TASKS]
-    rates = {float(results[e.key()]["spec"].get("lr", 0.1)) for e in online}
-    lr_txt = " / ".join(f"{v:g}" for v in sorted(rates)) or "—"
+    used = settings_used(results)
     lines = [
         "# ERU on its own ground: FT, ER, MIR, ERU on the self-supervised terrain stream",
         "",
@@ -235,7 +255,7 @@ def render_report(
         "test set is one contiguous block of its route (20 %; training samples within 1 m of it "
         "dropped); seeds 0-2 read cache seeds 0-2 and hold out the last block, seeds 3-4 read "
         "cache seeds 0-1 and hold out the block before it. One pass per task in stream-order "
-        f"batches of 10; SGD lr {lr_txt}, memory 500, ERU λ 1e-4, τ 2. *from Off*: the Off model "
+        f"batches of 10; {used}. *from Off*: the Off model "
         "trained on task 0's training block is the start (row 0 of its accuracy matrix), tasks "
         "1-5 are learned online; *random init*: all six online. Protocol and reading: "
         'docs/learning.md, "Table III on the terrain stream".',
@@ -339,6 +359,7 @@ def write_terrain_report(
 __all__ = [
     "accuracy_figure",
     "render_report",
+    "settings_used",
     "summarize",
     "write_terrain_report",
 ]
