@@ -173,7 +173,7 @@ def eru_search(
 
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
-        from arte.experiments.eru_search.select import phase1_runs
+        from arte.experiments.eru_search.selection import phase1_runs
 
         phase1_runs(plan, bench)  # its specs check every field, before anything is written
         writable_dir(folder)

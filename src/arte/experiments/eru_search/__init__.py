@@ -45,14 +45,14 @@ from arte.experiments.eru_search.plan import (
 )
 
 _LAZY = {
-    "Paired": "select",
-    "Planned": "select",
-    "Score": "select",
-    "SearchState": "select",
-    "paired": "select",
-    "scores": "select",
-    "select": "select",
-    "verdict": "select",
+    "Paired": "selection",
+    "Planned": "selection",
+    "Score": "selection",
+    "SearchState": "selection",
+    "paired": "selection",
+    "scores": "selection",
+    "select": "selection",
+    "verdict": "selection",
     "render": "report",
     "write_report": "report",
     "SearchStudy": "study",

@@ -84,6 +84,7 @@ class Table3:
     """Table III on MNIST-5k through `arte.experiments.ocl`.
 
     Attributes:
+        corruptions: the corruptions (Table III's three; fewer only for quick checks).
         selection_memory: memory sizes of phase 1 (1000: see the package docstring).
         confirm_memory: memory sizes of phase 2 (Table III's 100 and 1000).
         lr: SGD rate of every arm (None: `IMAGE_BENCHMARK_LR`, the benchmark's tuned 0.03).
@@ -92,6 +93,7 @@ class Table3:
         device, threads: where each run goes.
     """
 
+    corruptions: tuple[str, ...] = CORRUPTIONS
     selection_memory: tuple[int, ...] = (1000,)
     confirm_memory: tuple[int, ...] = (100, 1000)
     lr: float | None = None
@@ -105,6 +107,13 @@ class Table3:
 
     def __post_init__(self) -> None:
         o = "Table3"
+        if not self.corruptions or len(set(self.corruptions)) != len(self.corruptions):
+            raise ConfigError(
+                f"{o}.corruptions: needs distinct corruptions, got {self.corruptions}"
+            )
+        for c in self.corruptions:
+            if c not in CORRUPTIONS:
+                raise ConfigError(f"{o}.corruptions: unknown {c!r}; choose from {CORRUPTIONS}")
         _memories(self.selection_memory, f"{o}.selection_memory")
         _memories(self.confirm_memory, f"{o}.confirm_memory")
         if self.lr is not None:
@@ -115,10 +124,10 @@ class Table3:
         _optional(o, "test_per_task", self.test_per_task, 10_000_000)
 
     def selection_cells(self) -> list[Cell]:
-        return [Cell(c, m) for c in CORRUPTIONS for m in self.selection_memory]
+        return [Cell(c, m) for c in self.corruptions for m in self.selection_memory]
 
     def confirm_cells(self) -> list[Cell]:
-        return [Cell(c, m) for c in CORRUPTIONS for m in self.confirm_memory]
+        return [Cell(c, m) for c in self.corruptions for m in self.confirm_memory]
 
     def spec(self, arm: Arm, cell: Cell, seed: int) -> Any:
         from arte.experiments.ocl.spec import RunSpec
@@ -163,7 +172,7 @@ class Table3:
             )
         lines = [
             f"Table III on MNIST-5k (`arte bench ocl`'s runs: `RunSpec`, `ocl.run.run_one`): "
-            f"{tasks} of rising corruption (noise, blur, occlusion), Reduced ResNet18 "
+            f"{tasks} of rising corruption ({', '.join(self.corruptions)}), Reduced ResNet18 "
             f"(nf {self.nf}), one pass in batches of 10, memory batch 10, MIR subsample 50, "
             f"plain SGD at lr {lr:g} for every method. Score: the final accuracy over all "
             f"tasks' test sets.{size}"

@@ -17,7 +17,7 @@ from arte.core.io import atomic_write_text
 from arte.experiments.data.records import dumps
 from arte.experiments.eru_search.benchmarks import Benchmark
 from arte.experiments.eru_search.plan import OLD_DEFAULT, RESERVED_SEEDS, SearchPlan
-from arte.experiments.eru_search.select import Paired, Score, SearchState, verdict
+from arte.experiments.eru_search.selection import Paired, Score, SearchState, verdict
 from arte.experiments.sweep import Standing, command_lines
 
 TITLES = {"table3": "Table III (MNIST-5k)", "terrain": "the terrain stream"}
@@ -289,9 +289,11 @@ def write_report(
     out: str | os.PathLike[str],
     command: str = "",
     failures: dict[str, str] | None = None,
+    figure: bool = True,
 ) -> Path:
-    """Rewrite eru_search.md, .json and .png in `out`; returns the Markdown path. `failures`:
-    the error of each run that failed in this sweep (listed with the runs not run yet)."""
+    """Rewrite eru_search.md, .json and (with `figure`) .png in `out`; returns the Markdown
+    path. `failures`: the error of each run that failed in this sweep (listed with the runs not
+    run yet)."""
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     standing = Standing(state.keys, state.results, dict(failures or {}))
@@ -300,8 +302,15 @@ def write_report(
     atomic_write_text(
         folder / "eru_search.json", dumps(payload(plan, bench, state, command, standing))
     )
-    heat_map(plan, state, folder / "eru_search.png")
+    if figure:
+        heat_map(plan, state, folder / "eru_search.png")
     return md
 
 
-__all__ = ["heat_map", "payload", "render", "write_report"]
+def figure_key(state: SearchState) -> tuple[Any, ...]:
+    """What the heat map shows: equal keys draw the same picture."""
+    sel = None if state.selected is None else state.selected.arm
+    return (sel, *((s.arm, s.mean, s.se, s.finished) for s in state.grid))
+
+
+__all__ = ["figure_key", "heat_map", "payload", "render", "write_report"]

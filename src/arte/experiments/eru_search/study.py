@@ -12,8 +12,8 @@ from typing import Any
 
 from arte.experiments.eru_search.benchmarks import Benchmark
 from arte.experiments.eru_search.plan import SearchPlan
-from arte.experiments.eru_search.report import write_report
-from arte.experiments.eru_search.select import SearchState, verdict
+from arte.experiments.eru_search.report import figure_key, write_report
+from arte.experiments.eru_search.selection import SearchState, verdict
 from arte.experiments.sweep import Result, ResultStore, Standing
 from arte.experiments.sweep import run_study as run_on_engine
 
@@ -32,6 +32,7 @@ class SearchStudy:
     say: Say | None = None
     _keys: tuple[str, ...] = field(default=(), repr=False)
     _seen: set[str] = field(default_factory=set, repr=False)
+    _drawn: tuple[Any, ...] = field(default=(), repr=False)
 
     def store(self) -> ResultStore:
         """The benchmark's store in `out`: `<out>/runs/<key>.json`."""
@@ -61,7 +62,12 @@ class SearchStudy:
         """Rewrite eru_search.md / .json / .png from both phases' stored runs (the runs of the
         phase in progress as `standing` has them, its failures listed)."""
         state = self.state(standing.results)
-        write_report(self.plan, self.bench, state, self.out, self.command, standing.failures)
+        drawn = figure_key(state)  # phase 2's runs leave the selection grid as it is
+        figure = drawn != self._drawn or not (self.out / "eru_search.png").is_file()
+        write_report(
+            self.plan, self.bench, state, self.out, self.command, standing.failures, figure
+        )
+        self._drawn = drawn
         if standing.keys != self._keys:  # a phase starts: what is stored is not news
             self._keys, self._seen = standing.keys, set(standing.results)
             return
