@@ -87,6 +87,8 @@ def test_both_phases_the_report_and_resume(calls: list[str], tmp_path: Path) -> 
     first = doc["phase2"]["comparisons"][0]
     assert (first["new"], first["other"], first["n"]) == ("ERU λ=0.01 τ=2", "ER", 6)
     assert first["mean"] == pytest.approx(2.2, abs=0.3) and first["higher"] == 6
+    er = doc["phase2"]["final_accuracy"]["ER"]["noise 100"]
+    assert er["n"] == 3 and er["mean"] == pytest.approx(81.0)  # seeds 10-12: 81, 82, 80 %
     assert drawn == list(range(9))  # before each phase-1 run and after the last; not in phase 2
     # resume: nothing runs again; a lost record is the only run
     calls.clear()

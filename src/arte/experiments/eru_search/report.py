@@ -15,6 +15,7 @@ import numpy as np
 
 from arte.core.io import atomic_write_text
 from arte.experiments.data.records import dumps
+from arte.experiments.data.stats import summary
 from arte.experiments.eru_search.benchmarks import Benchmark
 from arte.experiments.eru_search.plan import OLD_DEFAULT, RESERVED_SEEDS, SearchPlan
 from arte.experiments.eru_search.selection import Paired, Score, SearchState, verdict
@@ -134,12 +135,12 @@ def _selection(plan: SearchPlan, state: SearchState, cells: list[str]) -> list[s
     if sel is None:
         lines.append("Selected: none yet (no setting has all its runs).")
     else:
-        er = by.get(state.grid[0].arm)
+        er, mir = state.grid[0], state.grid[1]  # phase 1's arms: ER, MIR, then the grid
         tail = " (provisional: phase 1 is incomplete)" if not state.phase1_complete else ""
         lines.append(
             f"**Selected: λ = {sel.arm.lam:g}, τ = {sel.arm.tau:g}**, score "
-            f"{_pm(sel.mean, sel.se)} % (ER {_pm(er.mean, er.se) if er else '—'}, MIR "
-            f"{_pm(state.grid[1].mean, state.grid[1].se)}){tail}."
+            f"{_pm(sel.mean, sel.se)} % (ER {_pm(er.mean, er.se)}, MIR {_pm(mir.mean, mir.se)})"
+            f"{tail}."
         )
     lines += ["", "Heat map of the scores: [eru_search.png](eru_search.png).", ""]
     return lines
@@ -180,21 +181,35 @@ def _confirmation(plan: SearchPlan, state: SearchState, cells: list[str]) -> lis
     lines += ["Paired by seed and cell, points (mean ± standard error, n = pairs):", ""]
     lines += _comparison_rows(state, cells)
     lines += ["", *[_pooled(p) for p in state.comparisons], ""]
-    arms = list(dict.fromkeys(p.arm for p in state.phase2))
     lines += ["Final accuracy (%, mean (sample std) over the confirmation seeds):", ""]
     lines += ["| arm | " + " | ".join(cells) + " |", "|---|" + "---|" * len(cells)]
-    for arm in arms:
+    for arm, per in _confirmed(state).items():
         row = []
         for c in cells:
-            v = [
-                100.0 * state.results[p.key()]["final_accuracy"]
-                for p in state.phase2
-                if p.arm == arm and p.cell.label == c and p.key() in state.results
-            ]
-            sd = f" ({np.std(v, ddof=1):.2f})" if len(v) > 1 else ""
-            row.append(f"{np.mean(v):.2f}{sd} n={len(v)}" if v else "—")
-        lines.append(f"| {arm.name} | " + " | ".join(row) + " |")
+            v = per[c]
+            sd = f" ({v['std']:.2f})" if v["n"] > 1 else ""
+            row.append(f"{v['mean']:.2f}{sd} n={v['n']}" if v["n"] else "—")
+        lines.append(f"| {arm} | " + " | ".join(row) + " |")
     return [*lines, ""]
+
+
+def _confirmed(state: SearchState) -> dict[str, dict[str, dict[str, Any]]]:
+    """{arm name: {cell label: summary (mean, std, n) of the final accuracy in %}} of the
+    phase-2 runs that finished."""
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for arm in dict.fromkeys(p.arm for p in state.phase2):
+        out[arm.name] = {
+            c: summary(
+                [
+                    state.results[p.key()]["final_accuracy"]
+                    for p in state.phase2
+                    if p.arm == arm and p.cell.label == c and p.key() in state.results
+                ],
+                100.0,
+            )
+            for c in dict.fromkeys(p.cell.label for p in state.phase2)
+        }
+    return out
 
 
 def render(
@@ -276,6 +291,7 @@ def payload(
             "started": bool(state.phase2),
             "complete": state.phase2_complete,
             "comparisons": [p.to_json() for p in state.comparisons],
+            "final_accuracy": _confirmed(state),
             "verdicts": [verdict(p, seeds) for p in state.comparisons[:2]],
         },
         **standing.missing_doc(),
