@@ -68,6 +68,12 @@ def _status(state: SearchState) -> list[str]:
         n2 = sum(p.key() in state.results for p in state.phase2)
         done = "" if state.phase2_complete else " (incomplete: the verdicts are provisional)"
         lines.append(f"Phase 2 (confirmation): {n2} of {len(state.phase2)} runs finished{done}.")
+    walls = [float(r["wall_s"]) for r in state.results.values() if "wall_s" in r]
+    if walls:
+        lines.append(
+            f"Run time of the finished runs: {sum(walls) / 3600:.1f} h in all, "
+            f"{np.mean(walls) / 60:.1f} min a run on average (one thread each)."
+        )
     return [" ".join(lines), ""]
 
 
