@@ -10,7 +10,12 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
-from arte.cli import experiment_adaptation, experiment_constraint, experiment_terrain
+from arte.cli import (
+    experiment_adaptation,
+    experiment_constraint,
+    experiment_search,
+    experiment_terrain,
+)
 from arte.cli.paths import writable_dir
 
 app = typer.Typer(help="The paper's studies", no_args_is_help=True)
@@ -18,6 +23,7 @@ console = Console()
 experiment_terrain.register(app)
 experiment_constraint.register(app)
 experiment_adaptation.register(app)
+experiment_search.register(app)
 
 
 def _csv(value: str, name: str) -> list[str]:
