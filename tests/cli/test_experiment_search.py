@@ -37,6 +37,8 @@ runner = CliRunner()
         (["--benchmark", "terrain", "--nf", "4"], "--nf is an option of table3"),
         (["--benchmark", "terrain", "--inits", "warm"], "unknown 'warm'"),
         (["--max-tasks", "11"], "--max-tasks: 11 must lie in"),
+        (["--corruptions", "noise,rain"], "unknown 'rain'"),
+        (["--benchmark", "terrain", "--corruptions", "noise"], "--corruptions is an option of"),
     ],
 )
 def test_bad_arguments_exit_2_in_one_line_and_write_nothing(

@@ -126,3 +126,28 @@ def test_a_grid_over_erus_lambda_and_tau_is_reported_by_setting(cache, tmp_path)
     md = (tmp_path / "o" / "adaptation.md").read_text()
     assert "ERU λ=0.0001, τ=2" in md and "ERU λ=0.1, τ=2" in md
     assert "## ERU's λ and τ" in md and "**" in md.split("## ERU's λ and τ")[1]
+    section = md.split("## ERU's λ and τ")[1]
+    assert "| ERU λ=0.1, τ=2 − ER |" in section and "| ERU λ=0.0001, τ=2 − ER |" in section
+
+
+def _fake(env: str, seed: int, method: str, online: float, lam: float = 1e-4) -> dict:
+    rec = {"env": env, "seed": seed, "method": method, "rows": [{"n": 500, "online": online}]}
+    if method == "eru":
+        rec["eru"] = {"lambda": lam, "tau": 2.0}
+    return rec
+
+
+def test_paired_differences_pair_by_env_and_seed_and_skip_the_unpaired() -> None:
+    from arte.experiments.adaptation import paired
+
+    res = {
+        "a": _fake("env1", 10, "eru", 0.6), "b": _fake("env1", 10, "er", 0.5),
+        "c": _fake("env1", 11, "eru", 0.4), "d": _fake("env1", 11, "er", 0.5),
+        "e": _fake("env2", 10, "eru", 0.3), "f": _fake("env2", 10, "er", 0.0),
+        "g": _fake("env2", 11, "eru", 0.9),  # no ER run beside it: not a pair
+    }  # fmt: skip
+    d = paired(res, "eru", "er")
+    assert d["n"] == 3 and d["wins"] == 2 and d["losses"] == 1
+    assert d["mean"] == pytest.approx((0.1 - 0.1 + 0.3) / 3)
+    assert d["se"] == pytest.approx(np.std([0.1, -0.1, 0.3], ddof=1) / np.sqrt(3))
+    assert paired(res, "eru", "mir")["n"] == 0

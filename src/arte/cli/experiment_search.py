@@ -63,10 +63,11 @@ def _benchmark(
     cache: Path | None,
     quick: dict[str, int | None],
     device: str,
+    corruptions: str | None = None,
 ) -> Table3 | Terrain:
     """The benchmark object of `name` from the options (ConfigError for one that does not
     apply to it)."""
-    from arte.experiments.eru_search.benchmarks import INITS, Table3, Terrain
+    from arte.experiments.eru_search.benchmarks import CORRUPTIONS, INITS, Table3, Terrain
     from arte.experiments.eru_search.plan import parse_ints, parse_words
 
     def mems(text: str | None, name: str) -> tuple[int, ...] | None:
@@ -80,11 +81,17 @@ def _benchmark(
             lr=lr, device=device, max_tasks=quick["max_tasks"], nf=quick["nf"] or 20,
             train_per_task=quick["train_per_task"], test_per_task=quick["test_per_task"],
         )  # fmt: skip
+        if corruptions is not None:
+            t3 = dataclasses.replace(
+                t3, corruptions=parse_words(corruptions, "--corruptions", CORRUPTIONS)
+            )
         if (sel := mems(memory, "--memory")) is not None:
             t3 = dataclasses.replace(t3, selection_memory=sel)
         if (conf := mems(confirm_memory, "--confirm-memory")) is not None:
             t3 = dataclasses.replace(t3, confirm_memory=conf)
         return t3
+    if corruptions is not None:
+        raise ConfigError("--corruptions is an option of table3, not terrain")
     for opt, v in quick.items():
         if v is not None:
             raise ConfigError(f"--{opt.replace('_', '-')} is an option of table3, not terrain")
@@ -132,6 +139,9 @@ def eru_search(
     train_per_task: str | None = typer.Option(None, help="table3 quick checks: images/task."),
     test_per_task: str | None = typer.Option(None, help="table3 quick checks: test images/task."),
     device: str = typer.Option("cpu", help="table3: torch device of each run."),
+    corruptions: str | None = typer.Option(
+        None, help="table3: the corruptions searched, comma separated [noise,blur,occlusion]."
+    ),
 ) -> None:
     """ERU's λ and τ searched honestly: a grid with ER and MIR on selection seeds, then the
     selected setting, ER and MIR on confirmation seeds, paired differences and a verdict.
@@ -157,7 +167,7 @@ def eru_search(
         }
         bench = _benchmark(
             benchmark, memory, confirm_memory, _one_float(lr, "--lr"), inits, cache, quick,
-            device,
+            device, corruptions,
         )  # fmt: skip
     except ArteError as exc:
         raise _fail(str(exc)) from None

@@ -389,6 +389,24 @@ def _label(arm: str) -> str:
     return LABELS[arm]
 
 
+def paired(results: dict[str, Result], arm: str, other: str) -> dict[str, float]:
+    """`arm` − `other` in held-out online Spearman after the last count, paired by env and data
+    seed (the same Off model and stream): {"mean", "se", "n", "wins", "losses"}; n = 0 (mean
+    and se nan) when no pair exists."""
+    arms = _arms(results)
+    last: dict[str, dict[tuple[str, int], float]] = {arm: {}, other: {}}
+    for k, r in results.items():
+        if arms[k] in last and r["rows"]:
+            last[arms[k]][(r["env"], int(r["seed"]))] = _value(r["rows"][-1], "online")
+    d = np.array([v - last[other][p] for p, v in last[arm].items() if p in last[other]], np.float64)
+    d = d[np.isfinite(d)]
+    if not d.size:
+        return {"mean": math.nan, "se": math.nan, "n": 0, "wins": 0, "losses": 0}
+    se = float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
+    return {"mean": float(d.mean()), "se": se, "n": int(d.size),
+            "wins": int((d > 0).sum()), "losses": int((d < 0).sum())}  # fmt: skip
+
+
 def summarize(results: dict[str, Result]) -> dict[str, Any]:
     """{env: {arm: {"n": [...], "seeds": [...], <figure>: [[mean, sd, k], ...]}}} for every
     figure of `FIGURES` (the Spearmans and the road's contrasts with each band), over seeds;
@@ -522,6 +540,25 @@ def render(results: dict[str, Result], command: str = "", standing: Standing | N
             )
             sc = f"**{score[a]:.3f}**" if a == best else f"{score[a]:.3f}"
             lines.append(f"| {_label(a)} | {cells} | {sc} |")
+        pairs = [(a, b) for a in ["eru", *eru_arms] for b in ("er", "mir")
+                 if any(a in s[e] for e in envs) and any(b in s[e] for e in envs)]  # fmt: skip
+        if pairs:
+            lines += [
+                "",
+                "Paired by env and data seed (the same Off model and stream), held-out online "
+                "Spearman after the last count; *beats* needs the mean above twice its standard "
+                "error:",
+                "",
+                "| difference | mean ± standard error | pairs | higher / lower |",
+                "|---|---|---|---|",
+            ]
+            for a, b in pairs:
+                d = paired(results, a, b)
+                if d["n"]:
+                    lines.append(
+                        f"| {_label(a)} − {_label(b)} | {d['mean']:+.3f} ± {d['se']:.3f} | "
+                        f"{d['n']} | {d['wins']} / {d['losses']} |"
+                    )
     tg = targets(s)
     if tg:
         lines += [
