@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 from arte.core.errors import ConfigError
 from arte.experiments.adaptation import AdaptSpec, run_one, run_study
 from arte.experiments.data.samples import cache_path
+from arte.pipeline.config import ArteConfig
 
 N = 160
 
@@ -124,10 +125,15 @@ def test_a_grid_over_erus_lambda_and_tau_is_reported_by_setting(cache, tmp_path)
     res = run_study(specs, tmp_path / "o", progress=False)
     assert {r["eru"]["lambda"] for r in res.values() if "eru" in r} == {1e-4, 1e-1}
     md = (tmp_path / "o" / "adaptation.md").read_text()
-    assert "ERU λ=0.0001, τ=2" in md and "ERU λ=0.1, τ=2" in md
+    tau = f"{ArteConfig().ocl.eru_tau:g}"  # the grid's τ: the loop's default
+    assert f"ERU λ=0.0001, τ={tau}" in md and f"ERU λ=0.1, τ={tau}" in md
     assert "## ERU's λ and τ" in md and "**" in md.split("## ERU's λ and τ")[1]
     section = md.split("## ERU's λ and τ")[1]
-    assert "| ERU λ=0.1, τ=2 − ER |" in section and "| ERU λ=0.0001, τ=2 − ER |" in section
+    assert (
+        f"| ERU λ=0.1, τ={tau} − ER |" in section and f"| ERU λ=0.0001, τ={tau} − ER |" in section
+    )
+    # the targets are the loop's default setting's, named as such
+    assert f"ERU at the loop's default setting (ERU λ=0.0001, τ={tau})" in section
 
 
 def _fake(env: str, seed: int, method: str, online: float, lam: float = 1e-4) -> dict:

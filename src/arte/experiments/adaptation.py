@@ -429,6 +429,16 @@ def summarize(results: dict[str, Result]) -> dict[str, Any]:
     return out
 
 
+def default_eru_arm(s: dict[str, Any]) -> str:
+    """The arm of ERU at the loop's default λ and τ: "eru" when the results hold one setting,
+    else its named arm ("eru λ=0.0001 τ=2", `_arms`)."""
+    from arte.pipeline.config import ArteConfig
+
+    ocl = ArteConfig().ocl
+    named = f"eru λ={ocl.eru_lambda:g} τ={ocl.eru_tau:g}"
+    return named if any(named in methods for methods in s.values()) else "eru"
+
+
 def targets(s: dict[str, Any], method: str = "eru") -> dict[str, dict[str, float]]:
     """Per env, issue 29's figures of `method` against the reference and Off (the means over
     seeds): ratio to the reference's online Spearman after 100 and after 500 samples (or the
@@ -559,13 +569,15 @@ def render(results: dict[str, Result], command: str = "", standing: Standing | N
                         f"| {_label(a)} − {_label(b)} | {d['mean']:+.3f} ± {d['se']:.3f} | "
                         f"{d['n']} | {d['wins']} / {d['losses']} |"
                     )
-    tg = targets(s)
+    arm = default_eru_arm(s)
+    tg = targets(s, arm)
     if tg:
         lines += [
             "",
             "## Targets (issue 29): ARTE (ERU) against the reference and Off",
             "",
-            "Ratio of ERU's held-out online Spearman to the reference's on the same samples "
+            ("" if arm == "eru" else f"ERU at the loop's default setting ({_label(arm)}). ")
+            + "Ratio of ERU's held-out online Spearman to the reference's on the same samples "
             "(targets ≥ 0.8 after 100, ≥ 0.9 after 500), its gain over Off after the last count "
             "(env1: ≥ 0.2) and its forgetting (Off's offline Spearman minus ERU's: ≤ 0.1).",
             "",

@@ -90,7 +90,9 @@ class ArteConfig:
             model's patch side is one setting, `costmap.patch_m` (N = `patch_cells`): the
             generator cuts it and the costmap scores it.
         ocl: the online learners: Adam at `learning.config.ONLINE_LR`, memory 500, memory
-            batch 10, MIR subsample 50, ERU lambda 1e-4, tau 2, the ordinal loss (label_sigma
+            batch 10, MIR subsample 50, ERU lambda 1e-4, tau 8 (the search's pick on the loop's
+            learner, `arte experiment adaptation --eru-lambda ... --eru-tau ...` on seeds 0-1
+            of env1-3; docs/learning.md, "Searching λ and τ"), the ordinal loss (label_sigma
             1 class). Adam and its rate, with `replay_steps` and `replay_batch`, were chosen
             held out by seed on seeds 0-4 of env1-3 (`scripts/adapt_lab.py`, `arte experiment
             adaptation`; docs/arte.md, "Adaptation"): plain SGD at 0.03 (the rate before, and
@@ -147,6 +149,7 @@ class ArteConfig:
             channels_last=False,
             label_sigma=1.0,
             optimizer="adam",
+            eru_tau=8.0,
         )
     )
     offline: OfflineConfig = field(
