@@ -141,8 +141,8 @@ def ocl(
     lr: float | None = typer.Option(
         None, help="SGD learning rate [default: IMAGE_BENCHMARK_LR, 0.03, tuned: docs/learning.md]."
     ),
-    eru_lambda: float = typer.Option(1e-4, help="ERU λ (tuned: docs/learning.md)."),
-    eru_tau: float = typer.Option(2.0, help="ERU τ (tuned: docs/learning.md)."),
+    eru_lambda: float = typer.Option(1e-3, help="ERU λ (searched: docs/learning.md)."),
+    eru_tau: float = typer.Option(2.0, help="ERU τ (searched: docs/learning.md)."),
     max_tasks: int | None = typer.Option(None, min=1, max=10, help="Only the first tasks."),
     data_root: Path | None = typer.Option(None, help="Folder of the dataset files."),
     nf: int = typer.Option(20, min=1, help="Reduced ResNet18 width (20; less: quick checks)."),

@@ -30,7 +30,10 @@ class RunSpec:
         method: 'ft', 'er', 'mir' or 'eru'.
         seed: seed of the task split, the stream order, the corruption and the model init.
         lr: SGD learning rate.
-        eru_lambda, eru_tau: ERU's λ and τ (ignored by the other methods).
+        eru_lambda, eru_tau: ERU's λ and τ (ignored by the other methods). λ = 1e-3, τ = 2:
+            the pick of `arte experiment eru-search` on Table III (one selection seed, the
+            noise cell at memory 1000; results/eru_search_table3_noise): it did not beat ER or
+            MIR on seeds 10-12 (docs/learning.md, "Searching λ and τ").
         max_tasks: train/evaluate only the first tasks (None: all 10); the tuning protocol uses 2.
         nf: width of Reduced ResNet18 (20 as in Mai et al.; smaller only for quick checks).
         train_per_task, test_per_task: keep only the first n images of each task (None: all;
@@ -51,7 +54,7 @@ class RunSpec:
     method: str
     seed: int
     lr: float = IMAGE_BENCHMARK_LR
-    eru_lambda: float = 1e-4
+    eru_lambda: float = 1e-3
     eru_tau: float = 2.0
     max_tasks: int | None = None
     nf: int = 20
