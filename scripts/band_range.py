@@ -50,6 +50,11 @@ def band_by_range(z: np.lib.npyio.NpzFile, which: str) -> dict[str, dict[str, fl
     return out
 
 
+def _cells(acc: dict, cell: tuple[str, str, str], ranges: list[str], fmt) -> list[str]:
+    """One table row's cells: `fmt` of each range group's values, "–" where there are none."""
+    return [fmt(v) if (v := acc.get((*cell, r), [])) else "–" for r in ranges]
+
+
 def main(folder: str, env: str) -> None:
     root = Path(folder)
     acc: dict[tuple[str, str, str, str], list[float]] = defaultdict(list)
@@ -71,10 +76,9 @@ def main(folder: str, env: str) -> None:
         print("|---|---|" + "---|" * len(ranges))
         for m in methods:
             for band in BAND_RECTS:
-                cells = []
-                for r in ranges:
-                    v = acc.get((m, which, band, r), [])
-                    cells.append(f"{np.mean(v):.2f} (n={len(v)})" if v else "–")
+                cells = _cells(
+                    acc, (m, which, band), ranges, lambda v: f"{np.mean(v):.2f} (n={len(v)})"
+                )
                 print(f"| {m} | {band} | " + " | ".join(cells) + " |")
         print()
         print("Road (all ranges pooled per run: the mean of its range groups) minus each band, by")
@@ -87,10 +91,9 @@ def main(folder: str, env: str) -> None:
             for band in BAND_RECTS:
                 if band == "direct":
                     continue
-                cells = []
-                for r in ranges:
-                    v = acc.get((m, which, band, r), [])
-                    cells.append(f"{road_all - np.mean(v):+.2f}" if v else "–")
+                cells = _cells(
+                    acc, (m, which, band), ranges, lambda v, ra=road_all: f"{ra - np.mean(v):+.2f}"
+                )
                 print(f"| {m} | road − {band} | " + " | ".join(cells) + " |")
         print()
 
