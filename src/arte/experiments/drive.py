@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -27,11 +28,25 @@ def robot_geometry(world: World) -> RobotGeometry:
     return world.robot.geometry()
 
 
+STILL_M = 0.02
+"""A period in which the base moved less than this (and turned less than `STILL_RAD`) while
+commanded counts as standing still (the recovery's trigger)."""
+STILL_RAD = 0.01
+
+
 @dataclass(slots=True)
 class PurePursuit:
     """Follows a polyline at a constant speed (pure pursuit, lookahead `lookahead_m`).
 
     Turns in place first when the path lies behind the robot (more than `turn_in_place_rad`).
+
+    Given the time (`command(pose, time_s)`), it also recovers as a person driving a tour
+    would: after `recover_after_s` of standing still while commanded (wedged on a stone, wheels
+    spinning in mud; under the simulator's 4 s `stuck` end) it backs up for `backup_s` at
+    `backup_mps`, turning one way then the other on alternate tries, and drives on; after
+    `skip_after` tries on one waypoint, or `max_turn_s` turning in place towards it (the
+    path's next leg lies behind a corner the robot cannot reach), it skips that waypoint.
+    `recoveries` and `skipped` count both.
     """
 
     path: Sequence[XY]
@@ -39,10 +54,67 @@ class PurePursuit:
     lookahead_m: float = 1.2
     goal_tolerance_m: float = 0.6
     turn_in_place_rad: float = 1.2
+    recover_after_s: float = 1.5
+    backup_s: float = 1.5
+    backup_mps: float = 0.4
+    skip_after: int = 3
+    max_turn_s: float = 8.0
+    recoveries: int = 0
+    skipped: int = 0
     _seg: int = field(default=0)
+    _last: tuple[float, float, float, float] | None = field(default=None)
+    _still_s: float = field(default=0.0)
+    _backup_until: float = field(default=-1.0)
+    _tries: int = field(default=0)
+    _turn_s: float = field(default=0.0)
+    _dt: float = field(default=0.0)
 
-    def command(self, pose: Pose) -> tuple[float, float] | None:
-        """(v, omega) towards the path, or None at its end."""
+    @property
+    def segment(self) -> int:
+        """The index of the path segment being followed (its start waypoint)."""
+        return self._seg
+
+    def _skip(self) -> None:
+        self._seg += 1
+        self.skipped += 1
+        self._tries = 0
+        self._turn_s = 0.0
+
+    def _recovery(self, pose: Pose, time_s: float | None) -> tuple[float, float] | None:
+        """The backing-up command while a recovery lasts, else None (and the still-time kept)."""
+        if time_s is None:
+            return None
+        x, y, _ = pose.position
+        yaw = pose.yaw_rad
+        if time_s < self._backup_until:
+            self._last = (time_s, x, y, yaw)
+            turn = 0.5 if self._tries % 2 else -0.5
+            return -self.backup_mps, turn
+        if self._last is not None:
+            dt = time_s - self._last[0]
+            self._dt = dt
+            moved = math.hypot(x - self._last[1], y - self._last[2])
+            turned = abs(math.atan2(math.sin(yaw - self._last[3]), math.cos(yaw - self._last[3])))
+            scale = max(dt / 0.05, 1.0)  # the thresholds are per 50 ms control period
+            still = moved < STILL_M * scale and turned < STILL_RAD * scale
+            self._still_s = self._still_s + dt if still else 0.0
+        self._last = (time_s, x, y, yaw)
+        if self._still_s >= self.recover_after_s:
+            self._still_s = 0.0
+            self.recoveries += 1
+            self._tries += 1
+            if self._tries > self.skip_after and self._seg < len(self.path) - 2:
+                self._skip()
+            self._backup_until = time_s + self.backup_s
+            return -self.backup_mps, (0.5 if self._tries % 2 else -0.5)
+        return None
+
+    def command(self, pose: Pose, time_s: float | None = None) -> tuple[float, float] | None:
+        """(v, omega) towards the path, or None at its end. `time_s` (the pose's time) turns
+        the recovery on (the class docstring)."""
+        backing = self._recovery(pose, time_s)
+        if backing is not None:
+            return backing
         x, y, _ = pose.position
         pts = np.asarray(self.path, np.float64)
         # Advance along the segments while the robot is past their ends (or at their ends).
@@ -54,6 +126,8 @@ class PurePursuit:
             if t < 1.0 and not near_end:
                 break
             self._seg += 1
+            self._tries = 0
+            self._turn_s = 0.0
         last = self._seg >= len(pts) - 2
         if last and math.hypot(pts[-1, 0] - x, pts[-1, 1] - y) < self.goal_tolerance_m:
             return None
@@ -76,6 +150,10 @@ class PurePursuit:
         alpha = math.atan2(target[1] - y, target[0] - x) - yaw
         alpha = math.atan2(math.sin(alpha), math.cos(alpha))
         if abs(alpha) > self.turn_in_place_rad:
+            if time_s is not None:
+                self._turn_s += self._dt
+                if self._turn_s > self.max_turn_s and not last:
+                    self._skip()
             return 0.0, math.copysign(0.8, alpha)
         dist = max(math.hypot(target[0] - x, target[1] - y), 1e-3)
         omega = 2.0 * self.speed_mps * math.sin(alpha) / dist
@@ -94,6 +172,8 @@ class DriveLog:
     entropies: list[float] = field(default_factory=list)
     reason: str | None = None
     sim_time_s: float = 0.0
+    recoveries: int = 0  # the scripted driver's back-ups (PurePursuit)
+    skipped: int = 0  # waypoints it skipped
 
 
 def drive(
@@ -125,12 +205,14 @@ def drive(
     out = None
     pose = world.pose
     extrinsic = world.lidar_extrinsic
+    time_s = world.time_s
     while True:
-        cmd = follower.command(pose)
+        cmd = follower.command(pose, time_s)
         if cmd is None:
             log.reason = "path_end"
             break
         out = world.step(cmd)
+        time_s = out.time_s
         pose = out.true_pose
         before = arte.samples_seen
         scans_before = arte.scans
@@ -169,6 +251,7 @@ def drive(
             log.reason = "time"
             break
     log.sim_time_s = out.time_s if out is not None else 0.0
+    log.recoveries, log.skipped = follower.recoveries, follower.skipped
     return log
 
 
@@ -185,15 +268,84 @@ def roam_path(world: World) -> list[XY]:
     return dedup
 
 
-def collect_offline(
+TOUR_BANDS: dict[str, float] = {"north": 10.0, "direct": 0.0, "south": -10.0}
+"""The bands a tour must drive (their centre lines, y in metres): the routes' straight parts,
+x from -13 to 13 m (envs.py)."""
+DRIVEN_COVERAGE = 0.9
+"""A band counts as driven when the tour's poses covered this share of its x range."""
+
+
+def band_coverage(true_xy: np.ndarray, half_width_m: float = 3.0) -> dict[str, float]:
+    """{band: the share of its stretch x in [-12, 12] (0.5 m bins) the poses passed within
+    `half_width_m` of its centre line}. `true_xy`: (T, 2) world positions (the truth: scoring
+    and the tour's metadata only)."""
+    xy = np.asarray(true_xy, np.float64).reshape(-1, 2)
+    edges = np.arange(-12.0, 12.0 + 1e-9, 0.5)
+    out = {}
+    for name, y0 in TOUR_BANDS.items():
+        near = np.abs(xy[:, 1] - y0) <= half_width_m
+        hit = np.unique(np.digitize(xy[near, 0], edges))
+        out[name] = float(np.sum((hit >= 1) & (hit < edges.size)) / (edges.size - 1))
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class TourReport:
+    """What a scripted tour drove: each band's coverage, whether it was driven, why not.
+
+    Attributes:
+        coverage: {band: share of its stretch driven} (`band_coverage`).
+        missing: {band: why it was not driven}, for every band under `DRIVEN_COVERAGE`:
+            "sample budget reached first" or the drive's end ("stuck at (x, y)", ...).
+        end: the last drive's end reason ("samples", "path_end", "stuck", ...).
+        recoveries: the driver's back-ups; skipped: waypoints it skipped.
+        samples: samples collected.
+    """
+
+    coverage: dict[str, float]
+    missing: dict[str, str]
+    end: str
+    recoveries: int
+    skipped: int
+    samples: int
+
+    @property
+    def complete(self) -> bool:
+        """Every band driven."""
+        return not self.missing
+
+    def to_json(self) -> dict[str, object]:
+        """Plain JSON (the sample set's metadata)."""
+        return {
+            "coverage": dict(self.coverage), "missing": dict(self.missing), "end": self.end,
+            "recoveries": self.recoveries, "skipped": self.skipped, "samples": self.samples,
+        }  # fmt: skip
+
+    @classmethod
+    def from_json(cls, d: dict[str, object]) -> TourReport:
+        """The inverse of `to_json`."""
+        cov = d.get("coverage", {})
+        miss = d.get("missing", {})
+        assert isinstance(cov, dict) and isinstance(miss, dict)
+        return cls(
+            {str(k): float(v) for k, v in cov.items()},
+            {str(k): str(v) for k, v in miss.items()},
+            str(d.get("end", "")),
+            int(d.get("recoveries", 0)),  # type: ignore[call-overload]
+            int(d.get("skipped", 0)),  # type: ignore[call-overload]
+            int(d.get("samples", 0)),  # type: ignore[call-overload]
+        )
+
+
+def collect_tour(
     env: str | World,
     samples: int = 500,
     seed: int = 0,
     config: ArteConfig | None = None,
     progress: Callable[[int], None] | None = None,
-) -> tuple[list[Sample], Arte]:
+) -> tuple[list[Sample], Arte, TourReport]:
     """Roam the offline condition of `env` (a name, or a World to roam as it is) and collect
-    `samples` self-supervised samples."""
+    `samples` self-supervised samples; with the tour's report (which bands it drove)."""
     from arte.sim import make_world
 
     world: World = (
@@ -207,15 +359,105 @@ def collect_offline(
     arte = Arte(cfg)
     path = roam_path(world)
     out: list[Sample] = []
+    xy: list[tuple[float, float]] = []
+    recoveries = skipped = 0
+    end = ""
     for _ in range(4):  # tour again (the other way) until enough samples
         log = drive(
             world, arte, path, max_samples=samples, learn=False, progress=progress, costmap=False
         )
         out.extend(log.samples)
+        xy.extend((p.position[0], p.position[1]) for p in log.poses)
+        recoveries += log.recoveries
+        skipped += log.skipped
+        end = log.reason or ""
         if len(out) >= samples or log.reason not in ("path_end",):
             break
         path = list(reversed(path))
-    return out[:samples], arte
+    coverage = band_coverage(np.asarray(xy))
+    if end == "samples":
+        why = "sample budget reached first"
+    else:
+        at = f" at ({xy[-1][0]:.1f}, {xy[-1][1]:.1f})" if xy else ""
+        why = f"the drive ended: {end}{at}"
+    missing = {b: why for b, c in coverage.items() if c < DRIVEN_COVERAGE}
+    report = TourReport(coverage, missing, end, recoveries, skipped, min(len(out), samples))
+    return out[:samples], arte, report
+
+
+def collect_offline(
+    env: str | World,
+    samples: int = 500,
+    seed: int = 0,
+    config: ArteConfig | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> tuple[list[Sample], Arte]:
+    """Roam the offline condition of `env` (a name, or a World to roam as it is) and collect
+    `samples` self-supervised samples (`collect_tour` without its report)."""
+    data, arte, _ = collect_tour(env, samples, seed, config, progress)
+    return data, arte
+
+
+def tour_check(env: str, condition: str, seed: int, max_time_s: float = 900.0) -> dict[str, Any]:
+    """Drive the collection's tour (`drive.roam_path`, the scripted driver on the true pose)
+    once through with the LiDAR off and no ARTE: the path the collection drives, without
+    collecting. {"end", "coverage", "complete", "recoveries", "skipped", "at"}."""
+    from arte.sim import make_world
+    from arte.sim.config import LidarConfig
+
+    world = make_world(
+        env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M, lidar=LidarConfig(enabled=False)
+    )
+    follower = PurePursuit(roam_path(world))
+    pose, xy, end = world.pose, [], "time"
+    while world.time_s < max_time_s:
+        cmd = follower.command(pose, world.time_s)
+        if cmd is None:
+            end = "path_end"
+            break
+        out = world.step(cmd)
+        pose = out.true_pose
+        xy.append(pose.position[:2])
+        if out.done:
+            end = str(out.reason)
+            break
+    cov = band_coverage(np.asarray(xy))
+    return {
+        "end": end, "coverage": cov, "complete": all(v >= DRIVEN_COVERAGE for v in cov.values()),
+        "recoveries": follower.recoveries, "skipped": follower.skipped,
+        "at": [round(float(v), 2) for v in (xy[-1] if xy else (math.nan, math.nan))],
+    }  # fmt: skip
+
+
+def _tour_job(args: tuple[str, str, int]) -> dict[str, Any]:
+    return {"env": args[0], "condition": args[1], "seed": args[2], **tour_check(*args)}
+
+
+def tour_checks(
+    envs: Sequence[str],
+    seeds: Sequence[int],
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """`tour_check` of every env x condition x seed, in `workers` processes."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = [(e, c, int(s)) for e in envs for c in ("offline", "online") for s in seeds]
+    out: list[dict[str, Any]] = []
+    if workers > 1:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            for r in pool.map(_tour_job, jobs):
+                out.append(r)
+                if progress is not None:
+                    progress(len(out), len(jobs))
+    else:
+        for j in jobs:
+            out.append(_tour_job(j))
+            if progress is not None:
+                progress(len(out), len(jobs))
+    return out
 
 
 def offline_model(

@@ -11,6 +11,7 @@ tour.
 from __future__ import annotations
 
 import hashlib
+import json
 import multiprocessing
 import os
 from collections.abc import Callable, Sequence
@@ -25,11 +26,12 @@ from arte.core.errors import InputError
 from arte.core.world import World
 
 if TYPE_CHECKING:
+    from arte.experiments.drive import TourReport
     from arte.pipeline.config import ArteConfig
     from arte.pipeline.offline import OfflineModel
     from arte.supervision.generator import Sample
 
-CACHE_VERSION = 4
+CACHE_VERSION = 5
 """Bump when the sample generation changes in a way the environment's parameters and the map
 and supervision settings do not show."""
 
@@ -50,6 +52,7 @@ class SampleSet:
     view_patches: np.ndarray | None = None
     view_known: np.ndarray | None = None
     view_range: np.ndarray | None = None
+    tour: TourReport | None = None
 
     def views(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(V, 3, N, N) view patches, (V,) the index of each one's sample and (V,) its range
@@ -69,6 +72,7 @@ class SampleSet:
         return SampleSet(
             self.env, self.condition, self.seed, self.patches[:n], self.costs[:n],
             self.xy[:n], cut(self.view_patches), cut(self.view_known), cut(self.view_range),
+            self.tour,
         )  # fmt: skip
 
     def to_samples(self) -> list[Sample]:
@@ -148,8 +152,15 @@ def load_set(path: str | Path, env: str, condition: str, seed: int) -> SampleSet
                 if "view_patches" in z.files
                 else (None, None, None)
             )
-            return SampleSet(env, condition, seed, z["patches"], z["costs"], z["xy"], *views)
-    except (OSError, KeyError, ValueError) as exc:
+            tour = None
+            if "tour" in z.files:
+                from arte.experiments.drive import TourReport
+
+                tour = TourReport.from_json(json.loads(str(z["tour"])))
+            return SampleSet(
+                env, condition, seed, z["patches"], z["costs"], z["xy"], *views, tour=tour
+            )
+    except (OSError, KeyError, ValueError, AssertionError, TypeError) as exc:
         raise InputError(f"{p}: not a sample set ({exc})") from exc
 
 
@@ -157,11 +168,11 @@ def collect_one(args: tuple[str, str, int, int, str]) -> str:
     """Collect one set, `(env, condition, seed, samples, path)`, and write it to `path`
     (atomically); returns `path`. One tuple, so that a process pool can map it."""
     env, condition, seed, samples, path = args
-    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, collect_offline
+    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, collect_tour
     from arte.sim import make_world
 
     world: World = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
-    data, _ = collect_offline(world, samples, seed)
+    data, _, tour = collect_tour(world, samples, seed)
     if not data:
         raise InputError(f"no samples collected in {env}/{condition} seed {seed}")
     # a name of its own: two processes collecting the same set (Ray workers of a sweep) each
@@ -183,6 +194,7 @@ def collect_one(args: tuple[str, str, int, int, str]) -> str:
         view_patches=view_patches,
         view_known=view_known,
         view_range=view_range,
+        tour=np.array(json.dumps(tour.to_json())),
     )
     tmp.replace(path)
     return path
