@@ -174,3 +174,103 @@ def record(
     for topic, n in sorted(res.counts.items()):
         console.print(f"  {topic:<28} {n:>7,} messages", highlight=False)
     console.print(f"robot settings for `--config`: {res.settings}", highlight=False)
+
+
+def _seed_list(text: str, option: str, allow_reserved: bool) -> list[int]:
+    """Seeds of `text`: comma separated integers or ranges a-b (inclusive), each once; a seed
+    5-9 (kept for an independent check) only with `allow_reserved`. BadParameter otherwise."""
+    from arte.experiments.table2.spec import RESERVED_SEEDS
+
+    out: list[int] = []
+    for item in (v.strip() for v in text.split(",")):
+        if not item:
+            continue
+        lo, _, hi = item.partition("-")
+        if not lo.isdigit() or (hi and not hi.isdigit()):
+            raise typer.BadParameter(f"{option}: {item!r} is not a seed or a range a-b")
+        a, b = int(lo), int(hi or lo)
+        if b < a or b - a > 10_000:
+            raise typer.BadParameter(f"{option}: the range {item!r} is empty or too long")
+        for s in range(a, b + 1):
+            if s in out:
+                raise typer.BadParameter(f"{option}: seed {s} is given twice")
+            out.append(s)
+    if not out:
+        raise typer.BadParameter(f"{option}: no seed given")
+    reserved = sorted(set(out) & set(RESERVED_SEEDS))
+    if reserved and not allow_reserved:
+        raise typer.BadParameter(
+            f"{option}: seeds {reserved} are kept for an independent check (5-9); "
+            "pass --allow-reserved-seeds to use them"
+        )
+    return out
+
+
+@app.command()
+def benchmark(
+    envs: str = typer.Option("env1,env2,env3", help="Environments, comma separated."),
+    seeds: str = typer.Option(
+        "10-14", help="Seeds (comma separated or a-b): tours, probes, drives."
+    ),
+    out: Path = typer.Option(Path("results/benchmark"), help="Folder of benchmark.md/.json/.png."),
+    cache: Path = typer.Option(Path("runs/cache"), help="Cache of the sample sets and the truth."),
+    samples: int = typer.Option(500, min=50, max=100_000, help="Samples a tour."),
+    per_band: int = typer.Option(8, min=2, max=1000, help="Probes a band and seed."),
+    drives: bool = typer.Option(
+        True, help="Drive the Offline Oracle and the Oracle (Table II's runs, into OUT/drives)."
+    ),
+    tour_seeds: str | None = typer.Option(
+        None, help="More seeds whose tour is driven without collecting (e.g. 15-24)."
+    ),
+    workers: int = typer.Option(2, min=1, max=256, help="Processes (tours, probes, drives)."),
+    allow_reserved_seeds: bool = typer.Option(
+        False, "--allow-reserved-seeds", help="Allow seeds 5-9 (kept for an independent check)."
+    ),
+) -> None:
+    """Check the benchmark before any learner: each band's true felt cost offline and online,
+    the route the planner's rule picks from them, the Oracles' drives, whether C_n tells the
+    road from each detour (AUC), whether the band order is learnable, the reference's
+    Spearman, and the tours (docs/sim.md, "The benchmark's check")."""
+    import shlex
+    import sys
+
+    from rich.progress import Progress
+
+    from arte.experiments.benchmark import run_benchmark
+    from arte.experiments.benchmark_report import write_benchmark
+    from arte.experiments.table2.spec import RESERVED_SEEDS
+    from arte.sim.envs import get_env
+
+    seed_list = _seed_list(seeds, "--seeds", allow_reserved_seeds)
+    if len(seed_list) < 2:
+        raise typer.BadParameter("--seeds: the check holds out by seed: give at least two")
+    tours = _seed_list(tour_seeds, "--tour-seeds", allow_reserved_seeds) if tour_seeds else []
+    env_list = [e.strip() for e in envs.split(",") if e.strip()]
+    if not env_list:
+        raise typer.BadParameter("--envs: no environment given")
+    try:
+        for e in env_list:
+            get_env(e)
+        writable_dir(out)
+        writable_dir(cache, "--cache")
+        # the drives' held-out world is seed + 1: never a reserved seed
+        heldout = not any(s + 1 in RESERVED_SEEDS for s in seed_list)
+        with Progress(console=console) as bar:
+            tasks: dict[str, object] = {}
+
+            def progress(stage: str, done: int, total: int) -> None:
+                if stage not in tasks:
+                    tasks[stage] = bar.add_task(stage, total=total)
+                bar.update(tasks[stage], completed=done, total=total)  # type: ignore[arg-type]
+
+            result = run_benchmark(
+                env_list, seed_list, cache, samples, per_band, workers,
+                drives_out=out / "drives" if drives else None, tour_seeds=tours,
+                heldout=heldout, progress=progress,
+            )  # fmt: skip
+        cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+        md = write_benchmark(result, out, cmd)
+    except ArteError as exc:
+        _fail(exc)
+        return
+    console.print(md.read_text(), highlight=False, soft_wrap=True)
