@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from arte.core.types import Pose
-from arte.sim import LidarConfig, SimWorld, make_world
+from arte.sim import LidarConfig, SimWorld
 
 pytestmark = pytest.mark.sim
 
@@ -107,11 +107,48 @@ def _drive(world: SimWorld, steps: int, dig: _Digest, k0: int = 0) -> None:
             break
 
 
+def legacy_env2_online(seed: int) -> SimWorld:
+    """env2's online world as it was when the digests were recorded (before issue 30 redesigned
+    the environments), built from the registry's unchanged types: the fingerprint checks the
+    simulator, not the environments' design."""
+    from arte.sim import envs as E
+    from arte.sim.config import SimConfig
+    from arte.sim.tasks import task_by_name
+    from arte.sim.terrain import Patch, RockField, generate_terrain
+
+    coarse = dataclasses.replace(
+        E.COARSE, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.004,
+        cobble_fill=0.75,
+    )  # fmt: skip
+    soft = dataclasses.replace(E.SOFT, timeconst_s=0.07, micro_roughness_m=0.025)
+    bush = dataclasses.replace(E.BUSH, vibration_npm2=300.0, drag_nspm3=140.0)
+    params = E._base(
+        hill_amplitude_m=0.4,
+        bump_amplitude_m=0.03,
+        base_ground="firm",
+        grounds=(E.FIRM, coarse, soft),
+        vegetations=(E.GRASS, bush),
+        patches=(
+            Patch(E._WORLD, vegetation="bush", coverage=0.35, blob_radius_m=1.5),
+            Patch(E._WORLD, vegetation="grass", coverage=0.2, blob_radius_m=1.5),
+            Patch(E._CENTER, ground="coarse", vegetation=""),
+            Patch(E._NORTH, ground="firm", vegetation="grass", coverage=0.5),
+            Patch(E._SOUTH, ground="soft", vegetation="grass", coverage=0.7),
+            *E._clear_pads(),
+        ),
+        rock_fields=(RockField(E._WORLD, 50), E._trail_stones(80)),
+    )
+    return SimWorld(
+        generate_terrain(params, seed), E._START, E._GOAL, SimConfig(), seed,
+        name="env2/online", routes=dict(E._ROUTES), task=task_by_name("goal"),
+    )  # fmt: skip
+
+
 def drive() -> _Digest:
     """A drive in env2 (vegetation forces, numba caster) with a reset and a fork, and
     of a few scans of the same terrain with the MuJoCo caster."""
     dig = _Digest()
-    world = make_world("env2", "online", seed=7)
+    world = legacy_env2_online(7)
     _drive(world, 150, dig)
     dig.pose("odom", world.odom_origin)
     world.reset(start=(-10.0, 9.0, 0.3))

@@ -8,14 +8,21 @@ routes, so that a costmap that knows the true cost can choose a better one:
 
 Random rock fields keep clear of these routes (trails). Between the offline and the online
 condition only physical parameters change (the geometry from the same seed is the same, apart
-from trampled vegetation being lower); see docs/sim.md for the table of every parameter.
+from env3's trampled trail being lower); see docs/sim.md for the table of every parameter.
 
-- env1: mostly ground. After rain the ground gets harsher: the gravel road's fines are washed
-  out (micro-roughness below the LiDAR's resolution grows) and the mud gets slippery.
-- env2: ground and vegetation. After rain it gets milder: wet fines fill the coarse gravel and
-  soften it, the mud gets softer, and wet, bent bushes shake the robot less.
-- env3: mostly vegetation. Trampled vegetation makes it much milder: lower, broken shrubs with
-  far less drag and vibration, and their hidden stones pressed into the ground.
+The worlds follow three rules (issue 30, checked by `arte sim benchmark`): the change re-ranks
+the routes (offline one band is best by the planner's rule, online another); each band has a
+look of its own that the LiDAR resolves (cobbles, a canopy of its own height and cover, bare
+ground smooth to the eye); and the change is, wherever physics allows, what the LiDAR cannot
+see.
+
+- env1: mostly ground. After rain the graded gravel road, the mildest band dry, loses its
+  fines and becomes the harshest; the field's crust breaks into clods; the soaked mud band
+  rides softer.
+- env2: ground and vegetation. After rain wet fines fill the coarse gravel road, the harshest
+  band dry, and it becomes the mildest; the mud under the south bushes gets deeper ruts.
+- env3: mostly vegetation. Traffic tramples the bramble-choked trail, the harshest band, into
+  the mildest; the detours (a stony glade, leaf litter over roots) stay as they were.
 """
 
 from __future__ import annotations
@@ -78,6 +85,7 @@ BUSH = VegetationType(
     "bush", height_m=0.6, density=0.6, drag_nspm3=200.0, vibration_npm2=700.0,
     hidden_stones_per_m2=0.08, stone_height_m=0.05,
 )  # fmt: skip
+RUSH = VegetationType("rush", height_m=0.5, density=0.35, drag_nspm3=60.0, vibration_npm2=120.0)
 SHRUB = VegetationType(
     "shrub", height_m=0.8, density=0.85, drag_nspm3=350.0, vibration_npm2=1400.0,
     hidden_stones_per_m2=0.08, stone_height_m=0.06,
@@ -132,24 +140,40 @@ def _clear_pads() -> tuple[Patch, ...]:
 
 
 def _env1(rain: bool) -> TerrainParams:
-    # rain washes the fines out of the road: the stones are bare, the gravel rough
+    # the graded gravel road: cobbles in view, its fines bedding them (smooth to ride); rain
+    # washes the fines out (the stones stand bare, the gravel between them rough)
     gravel = dataclasses.replace(
-        GRAVEL, micro_roughness_m=0.03 if rain else 0.003, cobble_fill=0.1 if rain else 0.8
+        GRAVEL, meso_roughness_m=0.005, micro_roughness_m=0.03 if rain else 0.002,
+        cobble_fill=0.1 if rain else 0.9,
+    )  # fmt: skip
+    # the field north of it: firm soil under tussock grass; rain softens the crust to clods
+    firm = dataclasses.replace(FIRM, meso_roughness_m=0.01)
+    firm = dataclasses.replace(firm, micro_roughness_m=0.012) if rain else firm
+    # the mud flat south of it: smooth to the eye (the LiDAR sees the rushes that grow in
+    # it, not the mud); dry, it is baked hard and cracked (cracks of a centimetre or two,
+    # below the LiDAR's resolution); rain soaks it: soft (the wheels sink in and the bumps
+    # are damped) and slippery, and the swelling clay closes the cracks
+    mud = dataclasses.replace(
+        SOFT, name="mud", meso_roughness_m=0.004, timeconst_s=0.03, micro_roughness_m=0.02
     )
-    firm = dataclasses.replace(FIRM, micro_roughness_m=0.008) if rain else FIRM
-    soft = dataclasses.replace(SOFT, friction=0.45) if rain else SOFT
+    mud = (
+        dataclasses.replace(mud, friction=0.5, timeconst_s=0.1, micro_roughness_m=0.01)
+        if rain
+        else mud
+    )
     return _base(
         hill_amplitude_m=0.5,
         bump_amplitude_m=0.04,
         base_ground="firm",
-        grounds=(firm, gravel, soft),
-        vegetations=(GRASS, BUSH),
+        grounds=(firm, gravel, mud),
+        vegetations=(GRASS, BUSH, RUSH),
         patches=(
             Patch(_WORLD, vegetation="grass", coverage=0.15, blob_radius_m=1.5),
             Patch(_WORLD, vegetation="bush", coverage=0.08, blob_radius_m=1.2),
             Patch(_CENTER, ground="gravel", vegetation=""),
-            Patch(_SOUTH, ground="soft"),
-            Patch(_NORTH, vegetation="grass", coverage=0.3, blob_radius_m=1.0),
+            Patch(_SOUTH, ground="mud", vegetation=""),
+            Patch(_SOUTH, vegetation="rush", coverage=0.6, blob_radius_m=0.8),
+            Patch(_NORTH, vegetation="grass", coverage=0.5, blob_radius_m=1.0),
             *_clear_pads(),
         ),
         rock_fields=(RockField(_WORLD, 70), _trail_stones(120)),
@@ -160,27 +184,31 @@ def _env2(rain: bool) -> TerrainParams:
     if rain:
         # wet fines fill the coarse gravel between its stones and soften it
         coarse = dataclasses.replace(
-            COARSE, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.004,
-            cobble_fill=0.75,
+            COARSE, timeconst_s=0.05, solimp_width_m=0.02, micro_roughness_m=0.003,
+            cobble_fill=0.85, meso_roughness_m=0.006,
         )  # fmt: skip
         # the mud softens and the wheels dig ruts that the puddles hide (flat water to a LiDAR)
         soft = dataclasses.replace(SOFT, timeconst_s=0.07, micro_roughness_m=0.025)
-        bush = dataclasses.replace(BUSH, vibration_npm2=300.0, drag_nspm3=140.0)
+        bush = dataclasses.replace(BUSH, vibration_npm2=1100.0, drag_nspm3=160.0)
     else:
-        coarse, soft = COARSE, SOFT
-        bush = dataclasses.replace(BUSH, vibration_npm2=900.0)
+        coarse = dataclasses.replace(COARSE, meso_roughness_m=0.006)
+        soft = SOFT
+        bush = dataclasses.replace(BUSH, vibration_npm2=1600.0)
+    # the north field: firm soil with clods under tussock grass, the same in both conditions
+    firm = dataclasses.replace(FIRM, meso_roughness_m=0.01)
+    tussock = dataclasses.replace(GRASS, name="tussock", vibration_npm2=120.0)
     return _base(
         hill_amplitude_m=0.4,
         bump_amplitude_m=0.03,
         base_ground="firm",
-        grounds=(FIRM, coarse, soft),
-        vegetations=(GRASS, bush),
+        grounds=(firm, coarse, soft),
+        vegetations=(GRASS, bush, tussock),
         patches=(
             Patch(_WORLD, vegetation="bush", coverage=0.35, blob_radius_m=1.5),
             Patch(_WORLD, vegetation="grass", coverage=0.2, blob_radius_m=1.5),
             Patch(_CENTER, ground="coarse", vegetation=""),
-            Patch(_NORTH, ground="firm", vegetation="grass", coverage=0.5),
-            Patch(_SOUTH, ground="soft", vegetation="grass", coverage=0.7),
+            Patch(_NORTH, ground="firm", vegetation="tussock", coverage=0.6, blob_radius_m=1.0),
+            Patch(_SOUTH, ground="soft", vegetation="bush", coverage=0.7),
             *_clear_pads(),
         ),
         rock_fields=(RockField(_WORLD, 50), _trail_stones(80)),
@@ -188,25 +216,42 @@ def _env2(rain: bool) -> TerrainParams:
 
 
 def _env3(trampled: bool) -> TerrainParams:
+    # the trail through the thicket (the centre): brambles, taller and denser than the shrubs
+    # around; traffic tramples the trail (not the thicket or the detours): the stems flattened
+    # and broken, a third as high and as dense, barely shaking the robot, their hidden stones
+    # pressed into the ground
+    bramble = VegetationType(
+        "bramble", height_m=1.0, density=0.95, drag_nspm3=300.0, vibration_npm2=1600.0,
+        hidden_stones_per_m2=0.08, stone_height_m=0.06,
+    )  # fmt: skip
     if trampled:
-        shrub = dataclasses.replace(
-            SHRUB, height_m=0.55, vibration_npm2=250.0, drag_nspm3=120.0, stone_height_m=0.035
-        )
-        bush = dataclasses.replace(BUSH, height_m=0.45, vibration_npm2=200.0, drag_nspm3=100.0)
-    else:
-        shrub, bush = SHRUB, BUSH
+        bramble = dataclasses.replace(
+            bramble, height_m=0.3, density=0.5, vibration_npm2=100.0, drag_nspm3=60.0,
+            stone_height_m=0.03,
+        )  # fmt: skip
+    # the south detour: leaf litter over a mat of roots, which the litter hides from the
+    # LiDAR (smooth to the eye, rough to the wheels)
+    rooty = dataclasses.replace(
+        LITTER, name="rooty", micro_roughness_m=0.012, meso_roughness_m=0.004, timeconst_s=0.03
+    )
+    # the north detour: a stony glade (firm ground, stones in view)
+    stony = dataclasses.replace(
+        FIRM, name="stony", micro_roughness_m=0.012, meso_roughness_m=0.01, cobbles_per_m2=4.0,
+        cobble_height_m=0.04,
+    )  # fmt: skip
     return _base(
         hill_amplitude_m=0.3,
         bump_amplitude_m=0.03,
         base_ground="litter",
-        grounds=(dataclasses.replace(FIRM, micro_roughness_m=0.01), LITTER),
-        vegetations=(GRASS, bush, shrub),
+        grounds=(dataclasses.replace(FIRM, micro_roughness_m=0.01), LITTER, stony, rooty),
+        vegetations=(GRASS, BUSH, SHRUB, bramble),
         patches=(
             Patch(_WORLD, vegetation="shrub", coverage=0.6, blob_radius_m=2.0),
             Patch(_WORLD, vegetation="bush", coverage=0.2, blob_radius_m=1.5),
-            Patch(_CENTER, vegetation="shrub"),
-            Patch(_NORTH, vegetation="bush", coverage=0.8),
-            Patch(_SOUTH, ground="firm", vegetation="grass", coverage=0.8),
+            Patch(_CENTER, vegetation="bramble"),
+            Patch(_NORTH, ground="stony", vegetation=""),
+            # the south detour: an open floor of leaf litter over roots (smooth to the eye)
+            Patch(_SOUTH, ground="rooty", vegetation=""),
             *_clear_pads(),
         ),
         rock_fields=(RockField(_WORLD, 40), _trail_stones(80)),
@@ -216,19 +261,19 @@ def _env3(trampled: bool) -> TerrainParams:
 ENVIRONMENTS: dict[str, EnvDefinition] = {
     "env1": EnvDefinition(
         "env1",
-        "mostly ground (gravel road, firm soil, mud band), little vegetation; rain makes it harsher",
+        "mostly ground (gravel road, firm field, mud flat), little vegetation; rain makes the road harsher",
         _env1(False),
         _env1(True),
     ),
     "env2": EnvDefinition(
         "env2",
-        "ground and vegetation in between; rain makes it milder",
+        "ground and vegetation (coarse gravel road, grass, bushes on mud); rain makes the road milder",
         _env2(False),
         _env2(True),
     ),
     "env3": EnvDefinition(
         "env3",
-        "mostly vegetation (shrubs, bushes, grass); trampling makes it much milder",
+        "mostly vegetation (a bramble trail, a stony glade, leaf litter over roots); trampling makes the trail much milder",
         _env3(False),
         _env3(True),
     ),
