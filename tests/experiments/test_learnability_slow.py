@@ -8,7 +8,7 @@ env. The Off model held out within the offline condition reaches 0.9 x the refer
 learnability --seeds 0,1,2,3,4` prints the same figures. Samples are cached in runs/cache
 (ARTE_CACHE overrides).
 
-Status (2026-12-18, the plane-fit C_n and the pooled, ordinal Π_θ; results/learnability_planefit,
+Status (2026-12-18, the plane-fit C_n and the pooled, ordinal Π_θ; results/archive/learnability_planefit,
 `pytest -m slow tests/experiments/test_learnability_slow.py`): 4 of 12 pass. The reference
 reaches 0.6 in env1 online (0.71) and env2 offline (0.70), not in env1 offline (0.43), env2
 online (0.33), env3 (0.43 / 0.41); the shift is 0.09 / -0.01 / 0.23; the Off model reaches

@@ -390,7 +390,7 @@ def test_the_report_sets_the_two_oracles_side_by_side_by_trial(tmp_path: Path) -
 
 def test_the_stored_records_of_the_studies_read_back_byte_for_byte() -> None:
     root = Path(__file__).resolve().parents[2] / "results"
-    files = sorted(root.glob("table2*/runs/*.json"))
+    files = sorted([*root.glob("table2*/runs/*.json"), *root.glob("archive/table2*/runs/*.json")])
     if not files:
         pytest.skip("results/table2* are not in this checkout")
     for f in files[::8]:  # each env and method of each study (all 240 were checked once)
