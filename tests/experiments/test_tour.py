@@ -68,9 +68,10 @@ def test_a_short_tour_says_which_bands_it_did_not_drive(tmp_path: Path) -> None:
 
     data, _, report = collect_tour("env1", samples=40, seed=0)
     assert len(data) == 40 and report.samples == 40
-    # 40 samples end on the first detour: the road and the south band were not driven, and
-    # the report says it was the sample budget, not the robot
-    assert set(report.missing) == {"direct", "south"}
+    # 40 samples (about 10 m) end before the first band: none was driven, and the report
+    # says it was the sample budget, not the robot
+    assert set(report.missing) == {"north", "direct", "south"}
+    assert report.coverage["north"] < 0.9 and report.end == "samples"
     assert all(w == "sample budget reached first" for w in report.missing.values())
     path = tmp_path / "set.npz"
     collect_one(("env1", "offline", 0, 40, str(path)))

@@ -157,8 +157,9 @@ def load_set(path: str | Path, env: str, condition: str, seed: int) -> SampleSet
                 from arte.experiments.drive import TourReport
 
                 tour = TourReport.from_json(json.loads(str(z["tour"])))
+            vp, vk, vr = views
             return SampleSet(
-                env, condition, seed, z["patches"], z["costs"], z["xy"], *views, tour=tour
+                env, condition, seed, z["patches"], z["costs"], z["xy"], vp, vk, vr, tour
             )
     except (OSError, KeyError, ValueError, AssertionError, TypeError) as exc:
         raise InputError(f"{p}: not a sample set ({exc})") from exc
