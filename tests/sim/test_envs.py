@@ -10,6 +10,7 @@ import pytest
 
 from arte.core.errors import ArteError, ConfigError, InputError
 from arte.sim import CONDITIONS, ENVIRONMENTS, LidarConfig, make_world, reachable
+from arte.sim.envs import get_env
 from arte.sim.terrain import route_clear
 
 pytestmark = pytest.mark.sim
@@ -128,3 +129,14 @@ def test_env3_tramples_the_trail_only() -> None:
     far = lambda t: t.tufts[np.abs(t.tufts[:, 1]) > 4.0]  # noqa: E731
     assert far(off).shape[0] > 0
     np.testing.assert_array_equal(np.sort(far(off), axis=0), np.sort(far(on), axis=0))
+
+
+@pytest.mark.parametrize("env", ["env1", "env2", "env3"])
+def test_the_open_ground_between_the_bands_is_the_same_in_both_conditions(env: str) -> None:
+    # the ground the robot crosses to reach a detour band is the base ground: if the change
+    # reached it, a detour would cost more online for its approach, not for its band
+    definition = get_env(env)
+    off, on = definition.offline, definition.online
+    base = [g.name for g in off.grounds].index(off.base_ground)
+    assert off.grounds[base] == on.grounds[base]
+    assert on.base_ground == off.base_ground

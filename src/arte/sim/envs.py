@@ -85,7 +85,7 @@ BUSH = VegetationType(
     "bush", height_m=0.6, density=0.6, drag_nspm3=200.0, vibration_npm2=700.0,
     hidden_stones_per_m2=0.08, stone_height_m=0.05,
 )  # fmt: skip
-RUSH = VegetationType("rush", height_m=0.5, density=0.35, drag_nspm3=60.0, vibration_npm2=120.0)
+RUSH = VegetationType("rush", height_m=0.8, density=0.6, drag_nspm3=35.0, vibration_npm2=70.0)
 SHRUB = VegetationType(
     "shrub", height_m=0.8, density=0.85, drag_nspm3=350.0, vibration_npm2=1400.0,
     hidden_stones_per_m2=0.08, stone_height_m=0.06,
@@ -146,9 +146,11 @@ def _env1(rain: bool) -> TerrainParams:
         GRAVEL, meso_roughness_m=0.005, micro_roughness_m=0.03 if rain else 0.002,
         cobble_fill=0.1 if rain else 0.9,
     )  # fmt: skip
-    # the field north of it: firm soil under tussock grass; rain softens the crust to clods
+    # the open ground around the bands: firm soil, well drained, the same in both conditions
     firm = dataclasses.replace(FIRM, meso_roughness_m=0.01)
-    firm = dataclasses.replace(firm, micro_roughness_m=0.012) if rain else firm
+    # the field north of the road: ploughed-in soil under grass; rain softens its crust to clods
+    field = dataclasses.replace(firm, name="field")
+    field = dataclasses.replace(field, micro_roughness_m=0.012) if rain else field
     # the mud flat south of it: smooth to the eye (the LiDAR sees the rushes that grow in
     # it, not the mud); dry, it is baked hard and cracked (cracks of a centimetre or two,
     # below the LiDAR's resolution); rain soaks it: soft (the wheels sink in and the bumps
@@ -165,7 +167,7 @@ def _env1(rain: bool) -> TerrainParams:
         hill_amplitude_m=0.5,
         bump_amplitude_m=0.04,
         base_ground="firm",
-        grounds=(firm, gravel, mud),
+        grounds=(firm, gravel, mud, field),
         vegetations=(GRASS, BUSH, RUSH),
         patches=(
             Patch(_WORLD, vegetation="grass", coverage=0.15, blob_radius_m=1.5),
@@ -173,6 +175,7 @@ def _env1(rain: bool) -> TerrainParams:
             Patch(_CENTER, ground="gravel", vegetation=""),
             Patch(_SOUTH, ground="mud", vegetation=""),
             Patch(_SOUTH, vegetation="rush", coverage=0.6, blob_radius_m=0.8),
+            Patch(_NORTH, ground="field"),
             Patch(_NORTH, vegetation="grass", coverage=0.5, blob_radius_m=1.0),
             *_clear_pads(),
         ),
@@ -188,12 +191,12 @@ def _env2(rain: bool) -> TerrainParams:
             cobble_fill=0.85, meso_roughness_m=0.006,
         )  # fmt: skip
         # the mud softens and the wheels dig ruts that the puddles hide (flat water to a LiDAR)
-        soft = dataclasses.replace(SOFT, timeconst_s=0.07, micro_roughness_m=0.025)
-        bush = dataclasses.replace(BUSH, vibration_npm2=1100.0, drag_nspm3=160.0)
+        soft = dataclasses.replace(SOFT, timeconst_s=0.07, micro_roughness_m=0.03)
     else:
         coarse = dataclasses.replace(COARSE, meso_roughness_m=0.006)
         soft = SOFT
-        bush = dataclasses.replace(BUSH, vibration_npm2=1600.0)
+    # the bushes, on the mud and around: stiff-stemmed, the same in both conditions
+    bush = dataclasses.replace(BUSH, vibration_npm2=1600.0)
     # the north field: firm soil with clods under tussock grass, the same in both conditions
     firm = dataclasses.replace(FIRM, meso_roughness_m=0.01)
     tussock = dataclasses.replace(GRASS, name="tussock", vibration_npm2=120.0)
@@ -222,13 +225,15 @@ def _env3(trampled: bool) -> TerrainParams:
     # pressed into the ground
     bramble = VegetationType(
         "bramble", height_m=1.0, density=0.95, drag_nspm3=300.0, vibration_npm2=1600.0,
-        hidden_stones_per_m2=0.08, stone_height_m=0.06,
+        hidden_stones_per_m2=0.4, stone_height_m=0.06,
     )  # fmt: skip
     if trampled:
         bramble = dataclasses.replace(
-            bramble, height_m=0.3, density=0.5, vibration_npm2=100.0, drag_nspm3=60.0,
-            stone_height_m=0.03,
+            bramble, height_m=0.2, density=0.4, vibration_npm2=100.0, drag_nspm3=60.0,
+            stone_height_m=0.02,
         )  # fmt: skip
+    # the trail's own floor: an old track of packed earth under the brambles
+    track = dataclasses.replace(FIRM, name="track", micro_roughness_m=0.003, meso_roughness_m=0.006)
     # the south detour: leaf litter over a mat of roots, which the litter hides from the
     # LiDAR (smooth to the eye, rough to the wheels)
     rooty = dataclasses.replace(
@@ -243,12 +248,12 @@ def _env3(trampled: bool) -> TerrainParams:
         hill_amplitude_m=0.3,
         bump_amplitude_m=0.03,
         base_ground="litter",
-        grounds=(dataclasses.replace(FIRM, micro_roughness_m=0.01), LITTER, stony, rooty),
+        grounds=(dataclasses.replace(FIRM, micro_roughness_m=0.01), LITTER, stony, rooty, track),
         vegetations=(GRASS, BUSH, SHRUB, bramble),
         patches=(
             Patch(_WORLD, vegetation="shrub", coverage=0.6, blob_radius_m=2.0),
             Patch(_WORLD, vegetation="bush", coverage=0.2, blob_radius_m=1.5),
-            Patch(_CENTER, vegetation="bramble"),
+            Patch(_CENTER, ground="track", vegetation="bramble"),
             Patch(_NORTH, ground="stony", vegetation=""),
             # the south detour: an open floor of leaf litter over roots (smooth to the eye)
             Patch(_SOUTH, ground="rooty", vegetation=""),
