@@ -17,7 +17,7 @@ import numbers
 from collections.abc import Sequence
 from typing import Any
 
-from arte.core.errors import ConfigError
+from arte.core.errors import ConfigError, short_repr
 
 MAX_THREADS = 256
 """Most threads (torch, numba) a setting may ask for: far above any machine ARTE runs on."""
@@ -76,7 +76,7 @@ def check_number(
 
     `lo` is inclusive unless `lo_open`; `hi` is inclusive. NaN is always refused, infinity
     unless `inf_ok` (then +inf passes any `hi`)."""
-    where = f"{owner}.{name}={value!r}"
+    where = f"{owner}.{name}={short_repr(value)}"
     if not _is_number(value):
         raise ConfigError(f"{where}: expected a number")
     v = float(value)
@@ -94,7 +94,7 @@ def check_number(
 
 def check_int(owner: str, name: str, value: Any, lo: int, hi: int) -> int:
     """`value` if it is an integer in [lo, hi]; ConfigError naming it otherwise."""
-    where = f"{owner}.{name}={value!r}"
+    where = f"{owner}.{name}={short_repr(value)}"
     if not isinstance(value, numbers.Integral) or isinstance(value, bool):
         raise ConfigError(f"{where}: expected an integer in [{lo}, {hi}]")
     if not lo <= int(value) <= hi:
@@ -116,7 +116,7 @@ def check_vector(
     owner: str, name: str, value: Any, size: int, bound: float, unit: str = "m"
 ) -> tuple[float, ...]:
     """`size` finite numbers each within [-bound, bound] (an offset, a mount point)."""
-    where = f"{owner}.{name}={value!r}"
+    where = f"{owner}.{name}={short_repr(value)}"
     if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != size:
         raise ConfigError(f"{where}: expected {size} numbers")
     for v in value:
