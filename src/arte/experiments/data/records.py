@@ -13,35 +13,90 @@ This is Table II's convention since its first records (results/table2_v22), and 
 `"-inf"`, `"nan"`, and the non-strict `NaN` / `Infinity` literals that Python's `json` writes
 by default (the sweep engine's run records of Table III and terrain-OCL hold those), so every
 old file stays readable.
+
+What cannot be written exactly is refused with one InputError naming where it lies (`$.runs[2]`)
+before any text is made, so no record is ever half-written (`write_record` writes through a
+temporary file and a rename): an integer beyond a float's range (a reader taking JSON numbers as
+doubles, `number` included, would make it inf), nesting deeper than `MAX_DEPTH` containers, a
+container that holds itself (a cycle), two keys that write as one string (`1` and `"1"`), and a
+value of no JSON type.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import sys
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from arte.core.errors import InputError
+from arte.core.errors import InputError, short_repr
+from arte.core.io import atomic_write_text
 
 _SPECIAL = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+MAX_DEPTH = 64
+"""Most levels of containers (mappings, lists, arrays) a record may nest: far above any study's
+record (a handful), and far below Python's recursion limit."""
+
+_FLOAT_MAX = int(sys.float_info.max)
+
+
+def _int(value: int, where: str) -> int:
+    if abs(value) > _FLOAT_MAX:
+        raise InputError(
+            f"{where}: an integer too large for a float ({short_repr(value)}): a reader of JSON "
+            f"numbers as doubles would make it inf"
+        )
+    return value
 
 
 def to_json(value: Any) -> Any:
     """`value` in strict-JSON types: NaN -> None, ±inf -> "inf"/"-inf", numpy to Python,
-    tuples to lists, mapping keys to strings (see the module docstring)."""
-    if isinstance(value, Mapping):
-        return {str(k): to_json(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [to_json(v) for v in value]
+    tuples to lists, mapping keys to strings (see the module docstring). InputError for what
+    cannot be written exactly: an integer beyond a float, nesting deeper than `MAX_DEPTH`, a
+    cycle, keys that collide as strings."""
+    return _to_json(value, "$", 0, {})
+
+
+def _to_json(value: Any, where: str, depth: int, open_: dict[int, str]) -> Any:
+    """`to_json` of `value` found at `where`, `depth` containers down; `open_` maps the
+    containers being converted (the path from the root) to where they lie."""
     if isinstance(value, np.ndarray):
-        return to_json(value.tolist())
+        value = value.tolist()  # numpy values to Python; the array is one level, as its list
+    if isinstance(value, Mapping | list | tuple):
+        if depth >= MAX_DEPTH:
+            raise InputError(f"{where}: nested deeper than {MAX_DEPTH} levels (a record's limit)")
+        if id(value) in open_:
+            raise InputError(f"{where} is a cycle: it holds {open_[id(value)]} itself")
+        open_[id(value)] = where
+        try:
+            if isinstance(value, Mapping):
+                out: dict[str, Any] = {}
+                keys: dict[str, Any] = {}
+                for k, v in value.items():
+                    key = str(k)
+                    if key in keys:
+                        raise InputError(
+                            f"{where}: keys {short_repr(keys[key])} and {short_repr(k)} both "
+                            f"write as {json.dumps(key)}: one value would be lost"
+                        )
+                    keys[key] = k
+                    out[key] = _to_json(v, f"{where}.{key}", depth + 1, open_)
+                return out
+            return [_to_json(v, f"{where}[{i}]", depth + 1, open_) for i, v in enumerate(value)]
+        finally:
+            del open_[id(value)]
     if isinstance(value, np.bool_ | bool):
         return bool(value)
     if isinstance(value, np.integer):
         return int(value)
+    if isinstance(value, int):
+        return _int(value, where)
     if isinstance(value, float | np.floating):
         v = float(value)
         if math.isnan(v):
@@ -53,8 +108,19 @@ def to_json(value: Any) -> Any:
 
 
 def dumps(value: Any, indent: int | None = 1) -> str:
-    """`value` through `to_json` as strict JSON text (the form every study writes to disk)."""
-    return json.dumps(to_json(value), indent=indent, allow_nan=False)
+    """`value` through `to_json` as strict JSON text (the form every study writes to disk);
+    InputError for what cannot be written exactly (see `to_json`) or is of no JSON type."""
+    doc = to_json(value)
+    try:
+        return json.dumps(doc, indent=indent, allow_nan=False)
+    except TypeError as exc:  # a value of no JSON type (to_json leaves those as they are)
+        raise InputError(f"cannot write a record as JSON: {exc}") from None
+
+
+def write_record(path: str | os.PathLike[str], value: Any, indent: int | None = 1) -> Path:
+    """Write `dumps(value, indent)` to `path` atomically: the text is whole before the file is
+    touched, and a temporary file renamed onto `path` leaves the old record or the new one."""
+    return atomic_write_text(path, dumps(value, indent=indent))
 
 
 def number(value: Any) -> float:
@@ -66,9 +132,11 @@ def number(value: Any) -> float:
         try:
             return _SPECIAL[value]
         except KeyError:
-            raise InputError(f"{value!r} is not a number of a record") from None
+            raise InputError(f"{short_repr(value)} is not a number of a record") from None
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise InputError(f"{value!r} is not a number of a record")
+        raise InputError(f"{short_repr(value)} is not a number of a record")
+    if isinstance(value, int) and abs(value) > _FLOAT_MAX:
+        raise InputError(f"{short_repr(value)} is too large for a float (a number of a record)")
     return float(value)
 
 
@@ -77,4 +145,4 @@ def numbers(values: Iterable[Any]) -> np.ndarray:
     return np.array([number(v) for v in values], dtype=np.float64)
 
 
-__all__ = ["dumps", "number", "numbers", "to_json"]
+__all__ = ["MAX_DEPTH", "dumps", "number", "numbers", "to_json", "write_record"]
