@@ -17,7 +17,12 @@ live node give the same cycles, hence the same costmap:
   bag looped, a clock restarted or stepped, a long recording gap): everything pending is flushed
   as cycles and the streams start afresh (counted as "clock_jump");
 - a message stamped before the last cycle's end is late: it goes into the next cycle (counted);
+- a scan stamped as one already taken (a driver that republished it) is dropped, counted as
+  "duplicate_scan";
 - the buffers are bounded (`max_pending_s`, `max_pending_scans`): the oldest is dropped, counted.
+
+`PoseGate` drops an odometry pose that a motion bound rules out (a glitch), and follows a
+relocalisation once `RELOCALISE_AFTER` poses in a row agree on the new place.
 
 `FrameTree` resolves the base -> LiDAR extrinsic from tf messages (static and dynamic edges,
 chains of them), without ROS.
@@ -30,14 +35,14 @@ from __future__ import annotations
 import bisect
 import math
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
 from arte.core.errors import ConfigError
 from arte.core.poses import PoseBuffer
-from arte.core.types import FIXED_FRAMES, ImuBatch, PointCloud, Pose
+from arte.core.types import FIXED_FRAMES, MAX_COORD_M, ImuBatch, PointCloud, Pose
 
 MAX_PENDING_SCANS = 1000
 """Most scans `StreamConfig.max_pending_scans` may hold (a scan can be megabytes)."""
@@ -194,6 +199,79 @@ class FrameTree:
         return None
 
 
+RELOCALISE_AFTER = 5
+"""Odometry poses in a row that `PoseGate` drops, each ruled out by the motion bound from the
+last pose it took but agreeing with the one before it, after which the next such pose is taken:
+the odometry relocalised (its frame moved), it did not glitch. 5 poses are 0.1 s of a 50 Hz
+odometry (RELLIS-3D's, the simulator's): a glitch of up to 5 poses in a row that agree with
+each other is dropped whole, and a real relocalisation costs 0.1 s of poses and one map reset
+(the loop's pose jump), never every pose after it."""
+
+
+@dataclass(slots=True)
+class PoseGate:
+    """Drops odometry poses that the robot cannot have reached: a pose further from the last
+    pose taken than `slack_m + max_speed_mps * dt` (dt the time between them) is an outlier,
+    dropped (`accept` False) and not followed. Without it one glitch at 5e6 m (inside
+    MAX_COORD_M) made the loop reset the map twice, there and back.
+
+    A run of outliers that agree with each other (each within the bound of the one before) is
+    a relocalisation: after `confirm` of them (`RELOCALISE_AFTER`) the next one is taken, and
+    the loop then resets its map once (a pose jump). A pose more than `max_dt_s` from the last
+    one taken is not judged (a clock step: the assembler's and the loop's business), nor is one
+    beyond MAX_COORD_M or not finite (the loop drops those, as "pose_out_of_range").
+
+    The bound is the loop's own (`ArteConfig.max_pose_jump_m` + `max_speed_mps` * dt, by which
+    it calls a step a pose jump), so a pose the gate takes is one the loop follows smoothly.
+
+    Attributes:
+        dropped: poses dropped; relocalised: relocalisations followed.
+    """
+
+    max_speed_mps: float = 5.0
+    slack_m: float = 2.0
+    max_dt_s: float = 5.0
+    confirm: int = RELOCALISE_AFTER
+    dropped: int = 0
+    relocalised: int = 0
+    _last: Pose | None = None
+    _held: list[Pose] = field(default_factory=list)
+
+    def _within(self, a: Pose, b: Pose) -> bool:
+        (x0, y0, z0), (x1, y1, z1) = a.position, b.position
+        step = math.hypot(x1 - x0, y1 - y0, z1 - z0)
+        return step <= self.slack_m + self.max_speed_mps * abs(b.stamp_s - a.stamp_s)
+
+    def reset(self) -> None:
+        """Forget the last pose (a new clock segment: nothing to compare with)."""
+        self._last = None
+        self._held.clear()
+
+    def accept(self, pose: Pose) -> bool:
+        """Whether to take `pose` (False: an outlier, counted in `dropped`)."""
+        if not all(abs(v) <= MAX_COORD_M for v in pose.position):
+            return True  # the loop's own check drops it; it is no reference for the next
+        last = self._last
+        if last is None or abs(pose.stamp_s - last.stamp_s) > self.max_dt_s:
+            self._last = pose
+            self._held.clear()
+            return True
+        if self._within(last, pose):
+            self._last = pose
+            self._held.clear()
+            return True
+        if self._held and not self._within(self._held[-1], pose):
+            self._held.clear()  # the outliers disagree: a glitch, not a new place
+        if len(self._held) >= self.confirm:
+            self._last = pose
+            self._held.clear()
+            self.relocalised += 1
+            return True
+        self._held.append(pose)
+        self.dropped += 1
+        return False
+
+
 _KINDS = ("pose", "imu", "scan")
 
 
@@ -220,7 +298,7 @@ class CycleAssembler:
         self.frames = frames
         self.counts: Counter[str] = Counter()
         """Events: "late_<kind>", "overflow_<kind>", "gap_<kind>", "clock_jump", "scan_without_odom",
-        "scan_without_imu", "no_extrinsic", "idle_cycle"."""
+        "scan_without_imu", "no_extrinsic", "idle_cycle", "duplicate_scan"."""
         self.received: Counter[str] = Counter()
         self._reset()
 
@@ -230,10 +308,19 @@ class CycleAssembler:
         self._imu_rows: list[tuple[np.ndarray, np.ndarray]] = []
         self._scan_t: list[float] = []
         self._scans: list[PointCloud] = []
+        self._scan_taken_s: float | None = None  # the stamp of the last scan emitted
         self.latest: dict[str, float] = {}
         self.cutoff_s: float | None = None
         self._first_s = math.inf
         self._ready: list[Cycle] = []
+
+    def restart(self) -> None:
+        """Start afresh at a new clock segment (flush first: what is pending is dropped): the
+        streams, the dynamic tf edges; counted as a "clock_jump"."""
+        self._reset()
+        if self.frames is not None:
+            self.frames.clear_dynamic()
+        self.counts["clock_jump"] += 1
 
     # -- input --------------------------------------------------------------------------------
     def _check_clock(self, kind: str, stamp_s: float) -> None:
@@ -281,8 +368,11 @@ class CycleAssembler:
         """One LiDAR scan (in its sensor frame, or a fixed frame)."""
         t = scan.stamp_s
         self._check_clock("scan", t)
-        self._note("scan", t)
         i = bisect.bisect_right(self._scan_t, t)
+        if (i and self._scan_t[i - 1] == t) or t == self._scan_taken_s:
+            self.counts["duplicate_scan"] += 1  # the same scan again: one cycle is enough
+            return
+        self._note("scan", t)
         self._scan_t.insert(i, t)
         self._scans.insert(i, scan)
         while len(self._scans) > self.config.max_pending_scans:
@@ -373,6 +463,7 @@ class CycleAssembler:
         if with_scan:
             del self._scan_t[0]
             scan = self._scans.pop(0)
+            self._scan_taken_s = scan.stamp_s
             if self.frames is not None and scan.frame not in FIXED_FRAMES:
                 extrinsic = self.frames.lookup(self.base_frame, scan.frame, scan.stamp_s)
                 if extrinsic is None:

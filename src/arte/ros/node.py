@@ -33,7 +33,7 @@ from arte.core.errors import ConfigError
 from arte.core.limits import MAX_DURATION_S, check_int, check_number
 from arte.core.settings import to_mapping
 from arte.io.feed import KINDS, MessageFeeder, Topics, counts_of
-from arte.io.stream import Cycle, StreamConfig
+from arte.io.stream import Cycle, PoseGate, StreamConfig
 from arte.pipeline import Arte, ArteConfig, configure_threads, load_offline, method
 from arte.ros._rospy import ros_module
 
@@ -144,7 +144,9 @@ class ArteNode:
         if s.state and s.resume and Path(s.state).exists():
             self.arte.load(s.state)  # validated whole before anything changes
             self.resumed = True
-        self.feeder = MessageFeeder(s.base_frame, s.stream)
+        # the odometry gate of `arte bag process` (the loop's motion bound): one path
+        gate = PoseGate(cfg.max_speed_mps, cfg.max_pose_jump_m, cfg.max_clock_jump_s)
+        self.feeder = MessageFeeder(s.base_frame, s.stream, gate=gate)
         self._lock = threading.Lock()  # the queues
         self._wake = threading.Condition(self._lock)
         self._arte_lock = threading.Lock()  # the loop's state (worker vs. the save service)
