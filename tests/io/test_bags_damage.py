@@ -1,4 +1,5 @@
-"""Damaged bags: MCAP chunks written with real CRCs and a flipped bit found on reading; bags
+"""Damaged bags: MCAP chunks written with real CRCs and a flipped bit found on reading (the
+chunk skipped, the rest read); bags
 cut short (ROS1, MCAP, db3, a rosbag2 folder left without metadata.yaml) read up to the cut,
 every message read being one the bag holds; where they broke and how to repair them. And
 StreamConfig's bounds."""
@@ -64,24 +65,51 @@ def test_mcap_chunks_carry_their_crc(bags: dict[str, Path]) -> None:
     assert sum(1 for _ in iter_messages(bags["run.mcap"])) == N
 
 
-def test_a_flipped_bit_in_mcap_is_damage_not_data(bags: dict[str, Path], tmp_path: Path) -> None:
+@pytest.mark.parametrize("which", [0, -1])
+def test_a_flipped_bit_in_mcap_costs_its_chunk_only(
+    bags: dict[str, Path], tmp_path: Path, which: int
+) -> None:
     data = bytearray(bags["run.mcap"].read_bytes())
-    off, size, _, start = _chunks(bytes(data))[1]
+    off, size, _, start = _chunks(bytes(data))[which]
     data[start + size // 2] ^= 0x04
     bad = tmp_path / "flip.mcap"
     bad.write_bytes(bytes(data))
     info = bag_info(bad)
     assert info.damage is not None and "checksum" in info.damage.detail.lower()
     assert info.damage.offset == off and "mcap recover" in info.damage.hint
+    (lost,) = info.damage.skipped
+    assert lost.offset == off and lost.start_ns < lost.end_ns
     with pytest.raises(BagError, match=r"damaged at byte .*mcap recover"):
-        list(iter_messages(bad))
+        list(iter_messages(bad))  # without a report: refused, as any damage
     report = ReadReport()
     got = list(iter_messages(bad, report=report))
-    assert report.damage is not None and 0 < len(got) < N
-    assert report.damage.messages_read == len(got)
-    # what was read is the bag's first messages, exactly
-    times = [m.log_time_ns for m in got]
-    assert times == [round((100.0 + k * 0.005) * 1e9) for k in range(len(got))]
+    assert report.damage is not None and report.damage.skipped == (lost,)
+    assert report.damage.messages_read == len(got) == info.topics[IMU].count
+    assert "1 chunk(s) skipped" in report.damage.describe()
+    # what was read is every message of the bag but those of the chunk skipped, in order
+    stamps = [round((100.0 + k * 0.005) * 1e9) for k in range(N)]
+    assert [m.log_time_ns for m in got] == [
+        t for t in stamps if not lost.start_ns <= t <= lost.end_ns
+    ]
+
+
+def test_a_cut_mcap_with_a_flipped_chunk_reads_past_it_up_to_the_cut(
+    bags: dict[str, Path], tmp_path: Path
+) -> None:
+    data = bytearray(bags["run.mcap"].read_bytes())
+    chunks = _chunks(bytes(data))
+    _, size, _, start = chunks[0]
+    data[start + size // 3] ^= 0x01
+    cut = tmp_path / "cut.mcap"  # no summary, no index: read record by record
+    last = chunks[-1][0]
+    cut.write_bytes(bytes(data[: last + (len(data) - last) // 2]))
+    report = ReadReport()
+    got = list(iter_messages(cut, [IMU], report=report))
+    assert report.salvaged and report.damage is not None
+    (lost,) = report.damage.skipped
+    assert lost.offset == chunks[0][0]
+    assert got and min(m.log_time_ns for m in got) > lost.end_ns  # the chunks between read
+    assert "1 chunk(s) skipped" in report.damage.where()
 
 
 @pytest.mark.parametrize("name", ["run.bag", "run.mcap", "run.db3"])

@@ -18,22 +18,26 @@ fields x, y, z, intensity (float32, little-endian, point_step 16, height 1). MCA
 the CRC-32 of their records (rosbags' writer leaves 0, "not computed"), so a flipped bit is
 found when the bag is read.
 
-Reading, a damaged bag (no index, cut short, a chunk that fails its CRC) is read up to the
-damage (`arte.io.salvage`): `iter_messages(..., report=ReadReport())` yields the messages
-before it and puts where it broke, and how to repair it, in `report.damage`; `bag_info` says
-it in `BagInfo.damage`.
+Reading, a damaged bag (no index, cut short) is read up to the damage (`arte.io.salvage`):
+`iter_messages(..., report=ReadReport())` yields the messages before it and puts where it
+broke, and how to repair it, in `report.damage`; `bag_info` says it in `BagInfo.damage`. An
+MCAP chunk that fails its CRC (or does not decompress or parse) costs that chunk only: it is
+skipped, with the span of log time it held, and the rest of the bag is read.
+`clock_segments` finds where a bag's clock jumped (in file order) and `iter_file_order`
+reads one segment of it.
 """
 
 from __future__ import annotations
 
 import contextlib
+import heapq
 import os
 import shutil
 import struct
 import tempfile
 from binascii import crc32
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Generator, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -52,13 +56,21 @@ from rosbags.interfaces import (
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
-from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_mcap import McapReader, McapWriter, msgsrc
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from arte.core.errors import InputError
 from arte.core.types import ImuBatch, PointCloud, Pose
 from arte.io.pointcloud2 import encode_points
-from arte.io.salvage import HINTS, BagDamage, Salvager
+from arte.io.salvage import (
+    HINTS,
+    BagDamage,
+    ClockJump,
+    ClockSplitter,
+    Salvager,
+    SkippedChunk,
+    damage,
+)
 
 BagFormat = Literal["ros1", "ros2-mcap", "ros2-sqlite3"]
 
@@ -504,6 +516,85 @@ class BagInfo(NamedTuple):
         return sum(t.count for t in self.topics.values())
 
 
+class _GuardedMcapReader(McapReader):
+    """rosbags' MCAP storage reader (0.11) whose chunks are read each in a guard: a chunk that
+    fails its CRC, or does not decompress or parse, is skipped and noted in `skipped` (offset,
+    the span of log time its index gives) instead of ending the read; the other chunks are
+    merged in log-time order as rosbags merges them. Only the indexed path (with a chunk
+    index) is guarded; a file without one is read by `Salvager`, which skips alike."""
+
+    skipped: list[SkippedChunk]
+
+    def messages(
+        self,
+        connections: Any,
+        start: int | None = None,
+        stop: int | None = None,
+    ) -> Generator[tuple[Any, int, bytes], None, None]:
+        if not self.chunks:
+            yield from super().messages(connections, start, stop)
+            return
+        assert self.bio is not None
+        channel_map = {conn.id: conn for conn in connections}
+        sources = [
+            self._guard(
+                chunk,
+                msgsrc(
+                    chunk,
+                    channel_map,
+                    chunk.message_start_time if start is None else start,
+                    chunk.message_end_time + 1 if stop is None else stop,
+                    self.bio,
+                ),
+            )
+            for chunk in self.chunks
+            if (start is None or start < chunk.message_end_time + 1)
+            and (stop is None or chunk.message_start_time < stop)
+            and any(chunk.channel_count.get(cid, 0) for cid in channel_map)
+        ]
+        for timestamp, offset, connection, data in heapq.merge(*sources):
+            if not offset:
+                continue
+            yield connection, timestamp, data
+
+    def _guard(self, chunk: Any, source: Iterator[Any]) -> Iterator[Any]:
+        try:
+            yield from source
+        except Exception as exc:  # this chunk only: the others are read
+            self.skipped.append(
+                SkippedChunk(
+                    int(chunk.chunk_start_offset),
+                    int(chunk.message_start_time),
+                    int(chunk.message_end_time),
+                    f"chunk at byte {chunk.chunk_start_offset:,}: {type(exc).__name__}: {exc}",
+                )
+            )
+
+
+def _guard_mcap(reader: AnyReader) -> list[SkippedChunk]:
+    """Make the MCAP storages of an open AnyReader skip unreadable chunks; the list they note
+    them in."""
+    skipped: list[SkippedChunk] = []
+    for r in reader.readers:
+        storage = getattr(r, "storage", None)
+        storages = list(getattr(storage, "storages", [])) or [storage]
+        for st in storages:
+            if type(st) is McapReader:
+                st.__class__ = _GuardedMcapReader
+                assert isinstance(st, _GuardedMcapReader)
+                st.skipped = skipped
+    return skipped
+
+
+def _skip_damage(p: Path, skipped: list[SkippedChunk], read: int, last: int | None) -> BagDamage:
+    """The damage of a bag read to its end past the MCAP chunks it skipped."""
+    path = _storage_file(p) or p
+    first = min(skipped, key=lambda c: c.offset)
+    detail = f"{len(skipped)} chunk(s) unreadable: {first.detail}"
+    ordered = sorted(skipped, key=lambda c: c.offset)
+    return damage(path, bag_format(p), detail, first.offset, read, last).with_skipped(ordered)
+
+
 def _reader(p: Path) -> AnyReader:
     """An AnyReader for `p` (ROS2 bags fall back to Humble's types if they carry none)."""
     ros1 = p.is_file() and p.suffix.lower() == ".bag"
@@ -615,7 +706,8 @@ def iter_messages(
 
     A damaged bag (`arte.io.salvage`): without `report`, BagError saying where it broke and
     how to repair it. With `report`, the messages before the damage are yielded and the
-    damage goes into `report.damage`. A bag whose index is unusable is then read record by
+    damage goes into `report.damage`; an MCAP chunk that cannot be read is skipped (in
+    `report.damage.skipped`, with its span of log time) and the rest of the bag is read. A bag whose index is unusable is then read record by
     record (`report.salvaged`): in file order (a chunk's messages in time order), and the
     topics cannot be checked beforehand (a missing one yields nothing)."""
     p = _check_readable(path)
@@ -642,6 +734,7 @@ def iter_messages(
             yield BagMessage(got.topic, got.msgtype, int(got.log_time_ns), decoded)
         report.damage = scan.damage
         return
+    skipped = _guard_mcap(reader) if report is not None else []
     try:
         conns = _select(reader, p, topics)
         if not conns:
@@ -666,6 +759,8 @@ def iter_messages(
                 _count_skip(counter, conn.topic)
                 continue
             yield BagMessage(conn.topic, conn.msgtype, int(log_ns), msg)
+        if skipped and report is not None:
+            report.damage = _skip_damage(p, skipped, read, last)
     finally:
         opened.__exit__(None, None, None)
 
@@ -697,6 +792,7 @@ def bag_info(path: str | Path) -> BagInfo:
         dmg = scan.damage
     else:
         try:
+            skipped = _guard_mcap(reader)
             for c in reader.connections:
                 types.setdefault(c.topic, c.msgtype)
             read, latest = 0, None
@@ -704,7 +800,9 @@ def bag_info(path: str | Path) -> BagInfo:
                 for conn, log_ns, _ in reader.messages():
                     note(conn.topic, log_ns)
                     read, latest = read + 1, int(log_ns)
-            except Exception as exc:  # a chunk that fails its CRC, a cut record
+                if skipped:
+                    dmg = _skip_damage(p, skipped, read, latest)
+            except Exception as exc:  # a cut record
                 dmg = _locate(p, f"{type(exc).__name__}: {exc}", read, latest)
         finally:
             opened.__exit__(None, None, None)
@@ -714,6 +812,94 @@ def bag_info(path: str | Path) -> BagInfo:
     start = min(first.values(), default=0)
     end = max(last.values(), default=0)
     return BagInfo(p, bag_format(p), infos, start, end, dmg)
+
+
+@dataclass(frozen=True, slots=True)
+class ClockSegments:
+    """Where a bag's log time jumped, in file order (`ClockSplitter`): `segment_of[i]` is the
+    segment of the i-th message of `iter_file_order` (-1: a lone message off its topic's clock,
+    left out), `jumps` where each segment after the first starts."""
+
+    segment_of: tuple[int, ...]
+    jumps: tuple[ClockJump, ...]
+    glitches: int
+
+    @property
+    def count(self) -> int:
+        return len(self.jumps) + 1
+
+
+def _file_order_salvager(p: Path) -> Salvager | None:
+    """A Salvager reading `p` in file order, or None when the bag is no single storage file (a
+    rosbag2 folder split over several files) or does not look like a bag."""
+    if p.is_dir() and len(list(p.glob("*.mcap")) + list(p.glob("*.db3"))) != 1:
+        return None
+    storage = _storage_file(p)
+    fmt = bag_format(p)
+    if storage is None or not _looks_like(storage, fmt):
+        return None
+    return Salvager(storage, fmt, file_order=True)
+
+
+def clock_segments(
+    path: str | Path,
+    topics: Iterable[str],
+    forward_s: float,
+    steady: Iterable[str] = (),
+) -> ClockSegments | None:
+    """The clock segments of the messages on `topics`, read in file order (one read of the
+    bag, not deserialised): where a topic's log time goes back by more than `CLOCK_BACK_S` or
+    forward by more than `forward_s` (`ClockSplitter`). Messages on `steady` topics (latched
+    /tf_static) are never a jump and belong to segment 0. None when the bag cannot be read in
+    file order (a rosbag2 folder of several files): read it by log time."""
+    p = _check_readable(path)
+    scan = _file_order_salvager(p)
+    if scan is None:
+        return None
+    wanted, fixed = set(topics), set(steady)
+    split = ClockSplitter(forward_s)
+    for got in scan.messages():
+        if got.topic in fixed:
+            split.segment_of.append(0)
+        elif got.topic in wanted:
+            split.add(got.topic, int(got.log_time_ns))
+    split.finish()
+    return ClockSegments(tuple(split.segment_of), tuple(split.jumps), split.glitches)
+
+
+def iter_file_order(
+    path: str | Path,
+    topics: Iterable[str],
+    keep: Callable[[int], bool] | None = None,
+    counter: Counter[str] | None = None,
+    report: ReadReport | None = None,
+) -> Iterator[BagMessage]:
+    """The messages on `topics` in file order (the order they were recorded), deserialised;
+    with `keep`, only the i-th (counting the messages on `topics` from 0, as `clock_segments`
+    does) when `keep(i)`. Undeserialisable messages are skipped and counted as in
+    `iter_messages`; damage (a cut, MCAP chunks skipped) goes into `report.damage`. BagError
+    when the bag cannot be read in file order (see `clock_segments`)."""
+    p = _check_readable(path)
+    scan = _file_order_salvager(p)
+    if scan is None:
+        raise BagError(f"{p}: cannot be read in file order (not one storage file)")
+    wanted = set(topics)
+    i = -1
+    for got in scan.messages():
+        if got.topic not in wanted:
+            continue
+        i += 1
+        if keep is not None and not keep(i):
+            continue
+        try:
+            decoded = scan.deserialize(got.data, got.msgtype)
+        except Exception:  # bad sensor data is dropped and counted
+            _count_skip(counter, got.topic)
+            continue
+        yield BagMessage(got.topic, got.msgtype, int(got.log_time_ns), decoded)
+    if report is not None:
+        report.damage = scan.damage
+        report.salvaged = True
 
 
 def suggest_topics(info: BagInfo) -> dict[str, str | None]:

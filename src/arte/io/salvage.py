@@ -8,15 +8,25 @@ from its start, as its repair tools do, until the first record that cannot be re
   each chunk's connection and message records, the messages of a chunk in time order. A cut
   uncompressed chunk gives the messages it holds whole. Repair: ``rosbag reindex BAG``.
 - MCAP: magic, then records (schema, channel, message, chunk; the data section ends at
-  DataEnd). A chunk's CRC, when written (not 0), is checked: a mismatch is damage.
-  Repair: ``mcap recover BAG -o FIXED.mcap`` (the mcap CLI).
+  DataEnd). A chunk's CRC, when written (not 0), is checked: a chunk that fails it, or fails
+  to decompress or to parse, is skipped (`SkippedChunk`: its offset and the span of log time
+  it held, from its header) and the records after it are read; the record's length, outside
+  the chunk's data, says where the next one starts. Repair: ``mcap recover BAG -o
+  FIXED.mcap`` (the mcap CLI).
 - sqlite3 ``.db3``: a copy of the file whose header claims only the pages that are there
   (sqlite trusts the header's page count and calls a cut file malformed), then the
   ``messages`` table in row order until a page is missing. Repair: ``sqlite3 BAG ".recover"
   | sqlite3 FIXED.db3`` and, for a rosbag2 folder, ``ros2 bag reindex`` for its metadata.
 
 `BagDamage` says where reading stopped: the byte offset (ROS1, MCAP) or the row (db3), the
-messages read before it, the last log time, and the repair hint. Only rosbags' typesys and
+messages read before it, the last log time, the MCAP chunks skipped on the way (with the time
+they held) and the repair hint. ROS1 bags and db3 files carry no checksums: a flipped byte
+there is read as data, and only the value checks downstream (PointCloud2 layout, poses, IMU
+ranges, the odometry motion bound) can drop what it garbles.
+
+`ClockSplitter` cuts a bag's messages, in file order, into clock segments where the log time
+jumps (back by more than `CLOCK_BACK_S`, or forward by more than a bound): `arte bag process`
+runs the segments one after another instead of merging two timelines by log time. Only rosbags' typesys and
 decompressors are used; this module is part of `arte.io` (rosbags lives only there).
 """
 
@@ -47,6 +57,21 @@ HINTS = {
 """How to repair a damaged bag, by format."""
 
 
+class SkippedChunk(NamedTuple):
+    """An MCAP chunk that could not be read (its CRC failed, it did not decompress or parse)
+    and was skipped: its byte offset, the log times its header says it held, and why."""
+
+    offset: int
+    start_ns: int
+    end_ns: int
+    detail: str
+
+    @property
+    def lost_s(self) -> float:
+        """The span of log time lost, seconds."""
+        return max(0, self.end_ns - self.start_ns) / 1e9
+
+
 class BagDamage(NamedTuple):
     """Where a bag broke.
 
@@ -59,6 +84,7 @@ class BagDamage(NamedTuple):
         messages_read: messages read before the damage (every topic).
         last_time_ns: the log time of the last message read, or None.
         hint: how to repair it.
+        skipped: the MCAP chunks skipped (the rest of the bag was read past them).
     """
 
     path: str
@@ -69,9 +95,16 @@ class BagDamage(NamedTuple):
     messages_read: int
     last_time_ns: int | None
     hint: str
+    skipped: tuple[SkippedChunk, ...] = ()
+
+    @property
+    def lost_s(self) -> float:
+        """Log time held by the chunks skipped, seconds."""
+        return sum(c.lost_s for c in self.skipped)
 
     def where(self) -> str:
-        """'at byte 1234' / 'after row 56', with the messages and time before it."""
+        """'at byte 1234' / 'after row 56', with the messages and time before it, and the
+        chunks skipped."""
         parts = []
         if self.offset is not None:
             parts.append(f"at byte {self.offset:,}")
@@ -80,6 +113,14 @@ class BagDamage(NamedTuple):
         parts.append(f"after {self.messages_read:,} messages")
         if self.last_time_ns is not None:
             parts.append(f"last log time {self.last_time_ns / 1e9:.3f} s")
+        if self.skipped:
+            spans = "; ".join(
+                f"{c.start_ns / 1e9:.3f}-{c.end_ns / 1e9:.3f} s" for c in self.skipped
+            )
+            parts.append(
+                f"{len(self.skipped)} chunk(s) skipped, {self.lost_s:.3f} s of log time lost "
+                f"({spans})"
+            )
         return ", ".join(parts)
 
     def describe(self) -> str:
@@ -87,7 +128,17 @@ class BagDamage(NamedTuple):
         return f"{self.path}: damaged {self.where()} ({self.detail}); {self.hint}"
 
     def to_dict(self) -> dict[str, Any]:
-        return {**self._asdict(), "where": self.where()}
+        out = {k: v for k, v in self._asdict().items() if k != "skipped"}
+        out["where"] = self.where()
+        out["skipped_chunks"] = len(self.skipped)
+        out["lost_s"] = self.lost_s
+        out["lost_spans"] = [[c.start_ns / 1e9, c.end_ns / 1e9] for c in self.skipped]
+        out["skipped"] = [c._asdict() for c in self.skipped]
+        return out
+
+    def with_skipped(self, skipped: list[SkippedChunk]) -> BagDamage:
+        """This damage with the chunks skipped on the way."""
+        return self._replace(skipped=tuple(skipped))
 
 
 def damage(
@@ -122,13 +173,17 @@ def _take(buf: memoryview, pos: int, n: int) -> tuple[memoryview, int]:
 
 class Salvager:
     """Reads a storage file record by record (see the module docstring). `messages()` yields
-    raw messages in file order (a chunk's in time order) and stops at the first damage, which
-    is then in `damage` (None if the file read to its end); `deserialize` decodes one."""
+    raw messages in file order (a chunk's in time order, or as written with `file_order`) and
+    stops at the first damage, which is then in `damage` (None if the file read to its end);
+    MCAP chunks that cannot be read are skipped (`skipped`, and in `damage`). `deserialize`
+    decodes one."""
 
-    def __init__(self, path: Path, fmt: str) -> None:
+    def __init__(self, path: Path, fmt: str, file_order: bool = False) -> None:
         self.path = Path(path)
         self.format = fmt
+        self.file_order = file_order
         self.damage: BagDamage | None = None
+        self.skipped: list[SkippedChunk] = []
         self.read = 0
         self.last_ns: int | None = None
         self._ros1 = fmt == "ros1"
@@ -171,9 +226,19 @@ class Salvager:
             yield from self._mcap_messages()
         else:
             yield from self._db3_messages()
+        if self.skipped:
+            if self.damage is None:
+                first = self.skipped[0]
+                self.damage = damage(
+                    self.path, self.format, f"{len(self.skipped)} chunk(s) unreadable: "
+                    f"{first.detail}", first.offset, self.read, self.last_ns,
+                )  # fmt: skip
+            self.damage = self.damage.with_skipped(self.skipped)
 
     def _emit(self, msgs: list[RawMessage]) -> Iterator[RawMessage]:
-        for m in sorted(msgs, key=lambda m: m.log_time_ns):
+        if not self.file_order:
+            msgs = sorted(msgs, key=lambda m: m.log_time_ns)
+        for m in msgs:
             self.read += 1
             self.last_ns = m.log_time_ns
             yield m
@@ -282,8 +347,6 @@ class Salvager:
 
     # -- MCAP
     def _mcap_messages(self) -> Iterator[RawMessage]:
-        from rosbags.rosbag2.storage_mcap import DECOMPRESSORS
-
         with open(self.path, "rb") as fh, _mapped(fh) as buf:
             if bytes(buf[:8]) != b"\x89MCAP0\r\n":
                 self._stop("not an MCAP file (bad magic)", 0)
@@ -300,25 +363,12 @@ class Salvager:
                     if op in (0x0F, 0x02):  # DataEnd, Footer: the data section is over
                         return
                     if op == 0x06:
-                        _t0, _t1, size, crc = struct.unpack_from("<QQQI", rec, 0)
-                        comp, p = _str(rec, 28)
-                        (clen,) = struct.unpack_from("<Q", rec, p)
-                        data, _ = _take(rec, p + 8, clen)
-                        if comp not in DECOMPRESSORS:
-                            raise _ChunkDamage(f"chunk compression {comp!r} unknown", start, [])
+                        t0, t1, _, _ = struct.unpack_from("<QQQI", rec, 0)
                         try:
-                            body = DECOMPRESSORS[comp](bytes(data), size)
-                        except Exception as exc:
-                            raise _ChunkDamage(
-                                f"chunk at byte {start:,} does not decompress ({exc})", start, []
-                            ) from None
-                        if len(body) != size:
-                            raise _ChunkDamage(f"chunk at byte {start:,}: size mismatch", start, [])
-                        if crc and crc32(body) != crc:
-                            raise _ChunkDamage(
-                                f"chunk at byte {start:,}: CRC mismatch (a flipped bit)", start, []
-                            )
-                        out = self._mcap_records(memoryview(body), schemas, channels, start)
+                            out = self._mcap_chunk(rec, start, schemas, channels)
+                        except _ChunkDamage as exc:  # skipped; the next record is read
+                            self.skipped.append(SkippedChunk(start, t0, t1, str(exc)))
+                            continue
                         yield from self._emit(out)
                     else:
                         msgs = self._mcap_record(op, rec, schemas, channels)
@@ -330,6 +380,56 @@ class Salvager:
             except (_Short, ValueError, KeyError, struct.error, UnicodeDecodeError) as exc:
                 yield from self._emit(self._mcap_partial_chunk(buf, start, schemas, channels))
                 self._stop(f"record unreadable: {exc}", start)
+
+    def _mcap_chunk(
+        self, rec: memoryview, start: int, schemas: dict[int, Any], channels: dict[int, Any]
+    ) -> list[RawMessage]:
+        """The messages of one chunk record; _ChunkDamage if its CRC fails or it does not
+        decompress or parse (nothing of it is taken then)."""
+        from rosbags.rosbag2.storage_mcap import DECOMPRESSORS
+
+        try:
+            _t0, _t1, size, crc = struct.unpack_from("<QQQI", rec, 0)
+            comp, p = _str(rec, 28)
+            (clen,) = struct.unpack_from("<Q", rec, p)
+            data, _ = _take(rec, p + 8, clen)
+        except (_Short, struct.error, UnicodeDecodeError) as exc:
+            raise _ChunkDamage(
+                f"chunk at byte {start:,}: header unreadable ({exc})", start, []
+            ) from None
+        if comp not in DECOMPRESSORS:
+            raise _ChunkDamage(f"chunk compression {comp!r} unknown", start, [])
+        try:
+            body = DECOMPRESSORS[comp](bytes(data), size)
+        except Exception as exc:
+            raise _ChunkDamage(
+                f"chunk at byte {start:,} does not decompress ({exc})", start, []
+            ) from None
+        if len(body) != size:
+            raise _ChunkDamage(f"chunk at byte {start:,}: size mismatch", start, [])
+        if crc and crc32(body) != crc:
+            self._mcap_definitions(memoryview(body), schemas, channels)
+            raise _ChunkDamage(f"chunk at byte {start:,}: CRC mismatch (a flipped bit)", start, [])
+        try:
+            return self._mcap_records(memoryview(body), schemas, channels, start)
+        except _ChunkDamage:  # none of its messages (its definitions are kept)
+            raise _ChunkDamage(f"chunk at byte {start:,}: records unreadable", start, []) from None
+
+    def _mcap_definitions(
+        self, body: memoryview, schemas: dict[int, Any], channels: dict[int, Any]
+    ) -> None:
+        """The schema and channel records of a chunk that failed its CRC, as far as they read:
+        writers put them in the chunk of a channel's first message, so the chunks after it
+        need them (a flipped bit is most likely in a message's data, the bulk of a chunk)."""
+        pos = 0
+        with contextlib.suppress(Exception):
+            while pos < len(body):
+                op = body[pos]
+                (n,) = struct.unpack("<Q", _take(body, pos + 1, 8)[0])
+                rec, pos = _take(body, pos + 9, n)
+                if op in (0x03, 0x04):
+                    with contextlib.suppress(Exception):
+                        self._mcap_record(op, rec, schemas, channels)
 
     def _mcap_partial_chunk(
         self, buf: memoryview, start: int, schemas: dict[int, Any], channels: dict[int, Any]
@@ -426,6 +526,100 @@ class Salvager:
                 self._stop(f"sqlite3: {exc}", None, last_row)
             finally:
                 con.close()
+
+
+CLOCK_BACK_S = 0.5
+"""A topic's log time going back by more than this, in file order, is a clock jump (a bag's
+log times are its recorder's clock: they only go back when that clock was stepped or the bag
+joins two recordings). Writers interleave topics a little out of time order; one topic's own
+messages come in time order."""
+
+
+class ClockJump(NamedTuple):
+    """Where a new clock segment starts: its index, the file-order index of its first
+    message, and the log time before and after the jump (of the topic that jumped first)."""
+
+    segment: int
+    message: int
+    from_ns: int
+    to_ns: int
+
+    @property
+    def step_s(self) -> float:
+        return (self.to_ns - self.from_ns) / 1e9
+
+
+class ClockSplitter:
+    """Cuts a bag's messages, fed in file order (`add(topic, log_time_ns)`), into clock
+    segments: `segment_of[i]` is the segment of the i-th message fed (-1: a lone message off its
+    topic's clock, dropped).
+
+    Each topic keeps its own clock: a log time more than `back_s` before the topic's latest,
+    or more than `forward_s` after both the topic's latest and its segment's latest (so a topic
+    silent while the others go on is no jump), leaves the timeline. When the topic's next
+    message continues from there, the topic has moved to the next segment (made by the first
+    topic to get there; `jumps`); when it continues the old timeline, the message was a lone
+    glitch (`glitches`). Topics that never jump stay in their segment."""
+
+    def __init__(self, forward_s: float, back_s: float = CLOCK_BACK_S) -> None:
+        self.back_ns = int(back_s * 1e9)
+        self.forward_ns = int(forward_s * 1e9)
+        self.segment_of: list[int] = []
+        self.jumps: list[ClockJump] = []
+        self.glitches = 0
+        self._seg_max: list[int] = [-(2**63)]
+        self._topic: dict[str, list[int]] = {}  # topic -> [segment, latest]
+        self._held: dict[str, tuple[int, int]] = {}  # topic -> (message index, log time)
+
+    @property
+    def segments(self) -> int:
+        return len(self._seg_max)
+
+    def _on_clock(self, seg: int, latest: int, t: int) -> bool:
+        if t < latest - self.back_ns:
+            return False
+        return not (t > latest + self.forward_ns and t > self._seg_max[seg] + self.forward_ns)
+
+    def _take(self, topic: str, seg: int, t: int, index: int) -> None:
+        st = self._topic[topic]
+        st[0], st[1] = seg, max(st[1], t) if st[0] == seg else t
+        self._seg_max[seg] = max(self._seg_max[seg], t)
+        self.segment_of[index] = seg
+
+    def add(self, topic: str, t: int) -> None:
+        index = len(self.segment_of)
+        st = self._topic.get(topic)
+        if st is None:
+            self._topic[topic] = [0, t]
+            self.segment_of.append(0)
+            self._take(topic, 0, t, index)
+            return
+        seg, latest = st
+        self.segment_of.append(seg)
+        held = self._held.pop(topic, None)
+        if held is not None:
+            h_index, h_t = held
+            if h_t - self.back_ns <= t <= h_t + self.forward_ns:  # it goes on from there
+                new = seg + 1
+                if new == len(self._seg_max):
+                    self._seg_max.append(-(2**63))
+                    self.jumps.append(ClockJump(new, h_index, latest, h_t))
+                self._take(topic, new, h_t, h_index)
+                self._take(topic, new, t, index)
+                return
+            self.segment_of[h_index] = -1
+            self.glitches += 1
+        if self._on_clock(seg, latest, t):
+            self._take(topic, seg, t, index)
+        else:
+            self._held[topic] = (index, t)
+
+    def finish(self) -> None:
+        """The end of the bag: a message still off its topic's clock is a glitch."""
+        for h_index, _ in self._held.values():
+            self.segment_of[h_index] = -1
+            self.glitches += 1
+        self._held.clear()
 
 
 class _ChunkDamage(Exception):
