@@ -4,12 +4,18 @@ from __future__ import annotations
 
 import shlex
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from arte.core.errors import ArteError
+
+if TYPE_CHECKING:
+    from arte.io.rerun_log import RerunLog
+    from arte.io.stream import Cycle
+    from arte.pipeline import Arte, CycleResult
 
 app = typer.Typer(help="ROS bags: what a bag holds, and ARTE run over one.", no_args_is_help=True)
 console = Console()
@@ -80,7 +86,10 @@ def process(
     ),
     out: Path = typer.Option(Path("runs/bag"), help="Folder of dataset, costmaps, state, summary."),
     overwrite: bool = typer.Option(
-        False, help="Clear an earlier run's files from --out first (else such an --out is refused)."
+        False,
+        help="Replace an earlier run in --out (else such an --out is refused): once every "
+        "argument is checked it is moved aside, and removed when the new run has saved its "
+        "summary.",
     ),
     snapshot_every: float = typer.Option(
         10.0, min=0.1, help="Costmap snapshot every N bag seconds."
@@ -101,18 +110,17 @@ def process(
 
     from rich.progress import Progress
 
-    from arte.cli.paths import writable_dir, writable_file
+    from arte.cli.paths import writable_file
     from arte.cli.ros import load_yaml
     from arte.core.settings import from_mapping
-    from arte.experiments.bag import prepare_out, rerun_logger, run_bag
+    from arte.experiments.bag import check_out, rerun_logger, run_bag
     from arte.pipeline import load_offline
     from arte.pipeline import method as method_info
     from arte.ros.node import NodeSettings
 
-    log = None
+    logs: list[RerunLog] = []
     try:
-        writable_dir(out)
-        prepare_out(out, overwrite)
+        check_out(out, overwrite)  # changes nothing: --out is touched once all is checked
         settings = from_mapping(NodeSettings, load_yaml(config) if config else {})
         topics = replace(
             settings.topics,
@@ -129,17 +137,23 @@ def process(
                 f"or --method mean"
             )
         off = load_offline(off_path) if needs_offline and off_path else None
+        on_cycle = None
         if rerun is not None:
             from arte.io.rerun_log import RerunLog
 
             writable_file(rerun, "--rerun")
-            log = RerunLog(rerun, application_id="arte-bag")
-        on_cycle = rerun_logger(log) if log is not None else None
+            rrd = rerun
+
+            def on_cycle(c: Cycle, res: CycleResult, arte: Arte) -> None:
+                if not logs:  # opened at the first cycle: after the bag and topics are checked
+                    logs.append(RerunLog(rrd, application_id="arte-bag"))
+                rerun_logger(logs[0])(c, res, arte)
+
         with Progress(console=console, transient=True) as bar:
             task = bar.add_task(f"{bag.name} {cfg.method}", total=None)
             run, code, paths = run_bag(
                 bag, out, topics, cfg, off, settings.base_frame, settings.stream, snapshot_every,
-                overwrite=False, command="arte " + " ".join(sys.argv[1:]),
+                overwrite=overwrite, command="arte " + " ".join(sys.argv[1:]),
                 progress=lambda done, total: bar.update(task, completed=done, total=total),
                 on_cycle=on_cycle,
             )  # fmt: skip
@@ -147,7 +161,7 @@ def process(
         _fail(exc)
         return
     finally:
-        if log is not None:
+        for log in logs:
             log.close()
     report(run, paths)
     if code:
@@ -162,10 +176,11 @@ def report(run: object, paths: dict[str, Path]) -> None:
     assert isinstance(run, BagRun)
     s = run.summary()
     err = Console(stderr=True)
+    p95 = s["cycle_ms"]["p95"]
     console.print(
         f"{s['status']}: {s['cycles']} cycles, {s['scans']} scans, {s['samples']} samples, "
         f"{s['learning_steps']} learning steps in {s['wall_s']:.1f} s; "
-        f"cycle p95 {s['cycle_ms']['p95']:.1f} ms",
+        f"cycle p95 {'n/a' if p95 is None else f'{p95:.1f} ms'}",
         highlight=False,
     )
     drops = s["drops"]

@@ -14,10 +14,12 @@ Writes into the output folder:
   (why a partial run stopped), `damage` (where a damaged bag broke, how to repair it),
   messages, cycles, samples, learning steps, `drops` (everything dropped or out of the
   ordinary, by stage: bag reading, message conversion, stream assembly, the loop, the
-  sample windows), collapsed `warnings`, stage timings.
+  sample windows), collapsed `warnings`, stage timings, `segments` and `clock_jumps` (where
+  the bag's clock jumped: the segments were run one after another). Strict JSON.
 
 `run_bag` is what `arte bag process` runs: it refuses an `out` that holds an earlier run
-(or clears it, `overwrite`), writes a "running" summary first, and whatever stops the run (an
+(or, `overwrite`, sets it aside once every input is checked and removes it when the new run
+has written its summary), writes a "running" summary first, and whatever stops the run (an
 error, Ctrl-C, SIGTERM, a damaged bag) still leaves the dataset, the state, the last costmap
 and a "partial" summary saying why. Exit codes (`EXIT_*`): 0 complete with samples, 3 no
 samples, 4 partial, 130/143 interrupted.
@@ -29,9 +31,12 @@ import contextlib
 import io
 import json
 import logging
+import math
+import os
 import shutil
 import signal
 import sys
+import tempfile
 import threading
 import time
 from collections import Counter
@@ -46,11 +51,20 @@ from arte.core.costmap import Costmap, write_costmaps
 from arte.core.errors import ArteError, InputError
 from arte.core.io import atomic_write_bytes
 from arte.core.types import Pose
-from arte.io.bags import BagError, ReadReport, bag_info, iter_messages
+from arte.io.bags import (
+    BagError,
+    BagMessage,
+    ClockSegments,
+    ReadReport,
+    bag_info,
+    clock_segments,
+    iter_file_order,
+    iter_messages,
+)
 from arte.io.feed import MessageFeeder, Topics
 from arte.io.rerun_log import RerunLog
 from arte.io.salvage import BagDamage
-from arte.io.stream import Cycle, StreamConfig
+from arte.io.stream import Cycle, PoseGate, StreamConfig
 from arte.pipeline import Arte, ArteConfig, CycleResult, OfflineModel, configure_threads
 from arte.pipeline.methods import method as method_of
 from arte.supervision.generator import Sample
@@ -96,6 +110,8 @@ class BagRun:
     feeder: MessageFeeder | None = None
     warnings: dict[str, int] = field(default_factory=dict)
     """Warning lines by their template, as `collapsed_warnings` counted them."""
+    segments: ClockSegments | None = None
+    """Where the bag's clock jumped (file order); None: not scanned (a split rosbag2 folder)."""
 
     def drops(self) -> dict[str, dict[str, int]]:
         """Everything dropped or out of the ordinary, by stage, nonzero counts only:
@@ -105,6 +121,8 @@ class BagRun:
         scans), "windows" (the sample generator's dropped windows and stream faults)."""
         out: dict[str, dict[str, int]] = {}
         out["bag"] = dict(self.read_errors)
+        if self.segments is not None and self.segments.glitches:
+            out["bag"]["log_time_glitch"] = self.segments.glitches
         if self.feeder is not None:
             out["messages"] = dict(self.feeder.dropped)
             out["stream"] = dict(self.feeder.assembler.counts)
@@ -177,11 +195,22 @@ class BagRun:
             "warnings": dict(self.warnings),
             "odometry_span_s": span,
             "wall_s": self.wall_s,
-            "cycle_ms": {
-                "p50": a.stage_percentiles(50.0).get("cycle", float("nan")),
-                "p95": a.stage_percentiles(95.0).get("cycle", float("nan")),
+            "cycle_ms": {  # None (JSON null) before any cycle ran
+                "p50": a.stage_percentiles(50.0).get("cycle"),
+                "p95": a.stage_percentiles(95.0).get("cycle"),
             },
             "snapshots": [round(t, 3) for t in self.snapshots],
+            "segments": self.segments.count if self.segments is not None else 1,
+            "clock_jumps": [
+                {
+                    "segment": j.segment,
+                    "at_message": j.message,
+                    "from_s": j.from_ns / 1e9,
+                    "to_s": j.to_ns / 1e9,
+                    "step_s": j.step_s,
+                }
+                for j in (self.segments.jumps if self.segments is not None else ())
+            ],
         }
 
 
@@ -206,7 +235,18 @@ def run_cycles(arte: Arte, cycles: list[Cycle], run: BagRun, on_cycle: OnCycle |
 class BagProcessor:
     """ARTE over one bag, step by step, so that whatever stops it the caller still holds the
     run (`self.run`) to save: `__init__` checks the bag and its topics (BagError naming the
-    topics it has) and builds the loop; `process()` reads the bag to its end or to its damage.
+    topics it has), finds where its clock jumped and builds the loop; `process()` reads the bag
+    to its end or to its damage.
+
+    Clock segments: a bag whose log time jumps (back by more than `salvage.CLOCK_BACK_S`, or
+    forward by more than `stream.max_clock_jump_s`, in file order: a stepped clock, two
+    recordings in one bag) is run segment by segment, each in file order, with the stream and
+    the loop reset once between them (`Arte.new_segment`). Read by log time, two overlapping
+    segments interleave, and the loop saw a pose jump at nearly every pose. A bag without a
+    jump is read by log time, as rosbags orders it.
+
+    Odometry poses go through a `PoseGate` with the loop's motion bound: an outlier is
+    dropped ("odom_outlier"), a relocalisation followed after `RELOCALISE_AFTER` poses.
 
     On any exception inside `process()` (KeyboardInterrupt included) the run is marked
     "partial" with the reason, its counts and final costmap are filled in, and the exception
@@ -242,10 +282,18 @@ class BagProcessor:
         self.by_topic = topics.by_topic()
         self.wanted = [t for t in self.by_topic if t in present]
         self.total = sum(present[t].count for t in self.wanted)
+        stream = stream or StreamConfig()
         configure_threads(config)
         arte = Arte(config, offline if method_of(config.method).needs_offline else None)
-        self.feeder = MessageFeeder(base_frame, stream or StreamConfig())
+        self.feeder = MessageFeeder(base_frame, stream, gate=pose_gate(config))
+        self.segments = clock_segments(
+            path,
+            [t for t in self.wanted if t != topics.tf_static],
+            stream.max_clock_jump_s,
+            steady=[topics.tf_static],
+        )
         self.run = BagRun(str(path), topics, config.method, arte=arte, feeder=self.feeder)
+        self.run.segments = self.segments
         self.snapshot_every_s = snapshot_every_s
         self.progress = progress
         self.on_cycle = on_cycle
@@ -271,8 +319,13 @@ class BagProcessor:
         report = ReadReport()
         done = 0
         try:
-            messages = iter_messages(self.path, self.wanted, counter=run.read_errors, report=report)
-            for done, m in enumerate(messages, start=1):
+            for done, m in enumerate(self._messages(report), start=1):
+                if m is None:  # a new clock segment: what is pending runs, then all restarts
+                    run_cycles(arte, feeder.flush(), run, self.on_cycle)
+                    feeder.restart()
+                    arte.new_segment()
+                    next_snapshot = None
+                    continue
                 kind = self.by_topic[m.topic]
                 run.messages[kind] += 1
                 feeder.feed(kind, m.msg)
@@ -307,6 +360,25 @@ class BagProcessor:
             raise
         return run
 
+    def _messages(self, report: ReadReport) -> Iterator[BagMessage | None]:
+        """The bag's messages: by log time, or, when its clock jumped, segment after segment
+        in file order with None between two."""
+        run, seg = self.run, self.segments
+        if seg is None or seg.count == 1:
+            yield from iter_messages(self.path, self.wanted, counter=run.read_errors, report=report)
+            return
+        of = seg.segment_of
+        for k in range(seg.count):
+            if k:
+                yield None
+            yield from iter_file_order(
+                self.path,
+                self.wanted,
+                keep=lambda i, k=k: i < len(of) and of[i] == k,  # type: ignore[misc]
+                counter=run.read_errors,
+                report=report,
+            )
+
     def _finish(self, t0: float) -> None:
         run, arte = self.run, self.run.arte
         assert arte is not None
@@ -320,6 +392,12 @@ class BagProcessor:
             **self.feeder.events(),
             **{f"read_{k}": v for k, v in run.read_errors.items()},
         }
+
+
+def pose_gate(config: ArteConfig) -> PoseGate:
+    """The odometry gate of a run: the loop's motion bound (`max_pose_jump_m` +
+    `max_speed_mps` * dt, within `max_clock_jump_s`), see `PoseGate`."""
+    return PoseGate(config.max_speed_mps, config.max_pose_jump_m, config.max_clock_jump_s)
 
 
 def stop_reason(exc: BaseException, message_index: int) -> str:
@@ -384,39 +462,107 @@ def write_costmap(
     return [npz, png]
 
 
-def prepare_out(out: Path, overwrite: bool = False) -> Path:
-    """Make `out` ready for a run: refused (InputError naming it, with the fix) when it holds
-    an earlier run's outputs (`OUTPUTS`), unless `overwrite`, which removes them (and only
-    them: other files in the folder stay). Old and new files are never mixed."""
+REPLACED = ".replaced-"
+"""The prefix of the folder inside --out that holds a replaced run until the new run has
+written its summary (`set_aside`)."""
+
+
+def _earlier_outputs(out: Path) -> list[str]:
+    """The names in `out` of an earlier run's files: `OUTPUTS`, atomic_write's temporaries of
+    a killed writer, and a run set aside by a run that was killed before it finished."""
+    if not out.is_dir():
+        return []
+    old = sorted(n for n in OUTPUTS if (out / n).exists() or (out / n).is_symlink())
+    old += sorted(p.name for n in OUTPUTS for p in out.glob(f".{n}.*.tmp"))
+    old += sorted(p.name for p in out.glob(f"{REPLACED}*"))
+    return old
+
+
+def check_out(out: Path, overwrite: bool = False) -> list[str]:
+    """Check that a run can write into `out`, changing nothing: InputError (naming it, with the
+    fix) when it is not a folder, not writable, or holds an earlier run's outputs and not
+    `overwrite`. Returns the earlier run's names (what `set_aside` will move)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
-    old = sorted(n for n in OUTPUTS if (out / n).exists() or (out / n).is_symlink())
-    if out.is_dir():  # atomic_write's temporaries of a killed writer
-        old += sorted(p.name for n in OUTPUTS for p in out.glob(f".{n}.*.tmp"))
+    old = _earlier_outputs(out)
     if old and not overwrite:
         raise InputError(
             f"--out {out}: holds an earlier run ({', '.join(old)}); pass --overwrite to "
             "replace it, or choose another folder"
         )
+    if out.is_dir():
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=".arte-write-check.", dir=out)
+        except OSError as exc:
+            raise InputError(f"--out {out}: not writable ({exc.strerror})") from None
+        os.close(fd)
+        os.unlink(tmp)
+    else:  # created only when the run starts: the nearest folder that exists must be writable
+        parent = out.absolute().parent
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+            raise InputError(f"--out {out}: cannot be created in {parent} (not writable)")
+    return old
+
+
+def set_aside(out: Path) -> Path | None:
+    """Move an earlier run's outputs (`check_out`'s names) into a new `out/.replaced-<time>-*`
+    folder, where they stay until the new run has written its summary (`drop_aside`) or go
+    back if it could not (`restore_aside`). None when there was nothing to move. Renames
+    within one folder: nothing is copied, nothing is lost if the process dies."""
+    old = _earlier_outputs(out)
+    if not old:
+        return None
+    stamp = time.strftime("%Y%m%dT%H%M%S")
+    aside = Path(tempfile.mkdtemp(prefix=f"{REPLACED}{stamp}-", dir=out))
     for name in old:
+        os.replace(out / name, aside / name)
+    return aside
+
+
+def restore_aside(out: Path, aside: Path) -> None:
+    """Put a run set aside back, in place of whatever the new run wrote (its outputs only)."""
+    for name in _earlier_outputs(out):
         p = out / name
+        if p == aside:
+            continue
         if p.is_dir() and not p.is_symlink():
             shutil.rmtree(p)
         else:
             p.unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
-    return out
+    for entry in sorted(aside.iterdir()):
+        os.replace(entry, out / entry.name)
+    aside.rmdir()
+
+
+def drop_aside(aside: Path) -> None:
+    """Remove a run set aside (the new run has written its summary)."""
+    shutil.rmtree(aside, ignore_errors=True)
+
+
+def strict_json(value: Any) -> Any:
+    """`value` with every float that is not finite (NaN, inf) as None: summary.json is strict
+    JSON (`allow_nan=False`), which every JSON reader takes; Python's NaN is not JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [strict_json(v) for v in value]
+    if isinstance(value, np.generic):
+        return strict_json(value.item())
+    return value
 
 
 def write_summary(run: BagRun, out: Path, command: str = "", **extra: Any) -> Path:
-    """summary.json (atomically)."""
+    """summary.json (atomically, strict JSON: a value that is not finite is null)."""
     summary = run.summary()
     summary["command"] = command
     summary.update(extra)
-    return atomic_write_bytes(
-        out / "summary.json", (json.dumps(summary, indent=2, default=str) + "\n").encode()
-    )
+    text = json.dumps(strict_json(summary), indent=2, default=str, allow_nan=False)
+    return atomic_write_bytes(out / "summary.json", (text + "\n").encode())
 
 
 def write_bag_run(run: BagRun, out: Path, command: str = "") -> dict[str, Path]:
@@ -446,9 +592,9 @@ def snapshot_writer(out: Path) -> Callable[[BagRun, float, Costmap], object]:
     """An `on_snapshot` that writes each costmap into `out/costmaps`, with the trajectory so
     far."""
     folder = out / "costmaps"
-    folder.mkdir(parents=True, exist_ok=True)
 
     def write(run: BagRun, stamp_s: float, cm: Costmap) -> object:
+        folder.mkdir(parents=True, exist_ok=True)  # at the first snapshot, not before
         traj = np.array([p.position[:2] for p in run.trajectory]) if run.trajectory else None
         return write_costmap(cm, stamp_s, folder, traj)
 
@@ -558,25 +704,45 @@ def run_bag(
     warnings_to: Any = None,
 ) -> tuple[BagRun, int, dict[str, Path]]:
     """`arte bag process`: ARTE over `bag` into `out`, saving whatever happens (see the module
-    docstring). Returns the run, its exit code and the files written. An ArteError before
-    the run starts (a missing topic, an --out holding an earlier run) is raised: nothing was
-    done. An exception that is not ARTE's (a bug) is raised after the partial run is saved."""
-    out = prepare_out(Path(out), overwrite)
+    docstring). Returns the run, its exit code and the files written.
+
+    Everything is checked before `out` is touched: `out` itself (`check_out`), the bag, its
+    topics and the loop's config (`BagProcessor`); an ArteError there (a missing topic, an
+    --out holding an earlier run without `overwrite`) is raised and nothing was done, an
+    earlier run left as it was. With `overwrite`, the earlier run is then set aside
+    (`set_aside`) and removed once the new run has written its summary (complete or partial);
+    if the new run could not write one, the earlier run is put back. An exception that is
+    not ARTE's (a bug) is raised after the partial run is saved."""
+    out = Path(out)
+    check_out(out, overwrite)
     proc = BagProcessor(
         bag, topics, config, offline, base_frame, stream, snapshot_every_s, progress,
         on_cycle, snapshot_writer(out),
     )  # fmt: skip
     run = proc.run
-    write_summary(run, out, command)  # "running": a run killed by SIGKILL says so
-    stopped: BaseException | None = None
+    out.mkdir(parents=True, exist_ok=True)
+    aside = set_aside(out) if overwrite else None
+    saved = False
     try:
-        with collapsed_warnings(stream=warnings_to) as counts, sigterm_as_interrupt():
-            try:
-                proc.process()
-            finally:
-                run.warnings = dict(counts)
-    except (KeyboardInterrupt, ArteError) as exc:
-        stopped = exc
+        write_summary(run, out, command)  # "running": a run killed by SIGKILL says so
+        stopped: BaseException | None = None
+        try:
+            with collapsed_warnings(stream=warnings_to) as counts, sigterm_as_interrupt():
+                try:
+                    proc.process()
+                finally:
+                    run.warnings = dict(counts)
+        except (KeyboardInterrupt, ArteError) as exc:
+            stopped = exc
+        finally:
+            paths = write_bag_run(run, out, command)
+            saved = True
+    except BaseException:
+        if aside is not None and not saved:  # no summary of the new run: the old one back
+            restore_aside(out, aside)
+            aside = None
+        raise
     finally:
-        paths = write_bag_run(run, out, command)
+        if aside is not None and saved:
+            drop_aside(aside)
     return run, exit_code(run, stopped), paths

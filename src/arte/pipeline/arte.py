@@ -334,16 +334,7 @@ class Arte:
         Costs the same whatever the jump's size. Samples already formed stay queued."""
         last = self._pose
         assert last is not None
-        old = self.generator
-        self.generator = SampleGenerator(old.config)
-        self.generator.stats.update(old.stats)
-        self._recent_poses.clear()
-        self._pose = None
-        if kind == "pose":
-            self.map = None
-            self._cn = self._known = self._lethal = None
-            self._costmap = None
-            self._dirty = False
+        self._forget(map_too=kind == "pose")
         self.time_resets[kind] += 1
         (x0, y0, _), (x1, y1, _) = last.position, p.position
         log.warning(
@@ -351,6 +342,29 @@ class Arte:
             kind, p.stamp_s, x1, y1, last.stamp_s, x0, y0,
             " and map" if kind == "pose" else " and map history",
         )  # fmt: skip
+
+    def _forget(self, map_too: bool) -> None:
+        """The pairing starts afresh (the generator's counts kept), the pose history is
+        forgotten, and with `map_too` the map and the costmap built on it."""
+        old = self.generator
+        self.generator = SampleGenerator(old.config)
+        self.generator.stats.update(old.stats)
+        self._recent_poses.clear()
+        self._pose = None
+        if map_too:
+            self.map = None
+            self._cn = self._known = self._lethal = None
+            self._costmap = None
+            self._dirty = False
+
+    def new_segment(self, kind: str = "clock") -> None:
+        """Start a new clock segment (a bag split where its clock jumped: `arte bag process`):
+        the pairing, the pose history and the map reset once, counted in `time_resets[kind]`,
+        since the poses after a clock jump need not share the frame of those before. The
+        learned model, the memory and the samples stay."""
+        self._forget(map_too=True)
+        self.time_resets[kind] += 1
+        log.warning("clock segment: pairing and map reset at a clock jump of the bag")
 
     def _learn(self, x: torch.Tensor, y: torch.Tensor, new: bool) -> tuple[StepStats, float]:
         assert self.learner is not None
