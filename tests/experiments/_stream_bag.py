@@ -28,13 +28,18 @@ def write_stream_bag(
     pose_edit: Edit | None = None,
     imu_every: int = 1,
     nan_scans: bool = False,
+    offset: Callable[[float], float] | None = None,
+    duplicate_every: int = 0,
 ) -> Path:
     """A bag of `seconds` of the stream: `pose_edit(k, pose)` may change or drop (None) the
     k-th odometry pose; only every `imu_every`-th IMU sample is kept; `nan_scans` writes every
-    scan's points as NaN."""
+    scan's points as NaN; `offset(t)` moves the odometry and the scans along x from the
+    stream's time t on (a relocalisation: the odom frame jumped); every `duplicate_every`-th
+    scan is written twice (the same message: a driver that republished it)."""
     k = 0
     with BagWriter(path) as bag:
-        for c in stream(seconds):
+        chunks = stream(seconds) if offset is None else stream(seconds, offset=offset)
+        for n, c in enumerate(chunks):
             for p in c.poses:
                 p = Pose(p.position, p.orientation, p.stamp_s + T0)
                 q = pose_edit(k, p) if pose_edit is not None else p
@@ -54,5 +59,8 @@ def write_stream_bag(
             pts = c.scan.points
             if nan_scans:
                 pts = np.full_like(pts, np.nan)
-            bag.write_pointcloud(POINTS, PointCloud(pts, "odom", c.scan.stamp_s + T0))
+            cloud = PointCloud(pts, "odom", c.scan.stamp_s + T0)
+            bag.write_pointcloud(POINTS, cloud)
+            if duplicate_every and n % duplicate_every == duplicate_every - 1:
+                bag.write_pointcloud(POINTS, cloud)
     return path

@@ -1,7 +1,9 @@
 """`arte bag process` with a day of data at stake: a pose glitch is a counted drop, a run that
 stops (an error, Ctrl-C, SIGTERM, a damaged bag) leaves a "partial" summary and what it did,
-an earlier run's --out is refused or cleared, every drop is in summary.json and printed, a run
-without samples exits 3. Real bags on tmp_path (tests/experiments/_stream_bag.py)."""
+an earlier run's --out is refused or replaced, every drop is in summary.json and printed, a
+run without samples exits 3, repeated warnings are collapsed. Issue 31's cases (--overwrite
+with a bad argument, flipped bits, clock segments, odometry outliers, duplicates) are in
+test_bag_salvage.py. Real bags on tmp_path (tests/experiments/_stream_bag.py)."""
 
 from __future__ import annotations
 
@@ -25,7 +27,6 @@ from arte.experiments.bag import (
     EXIT_PARTIAL,
     run_bag,
 )
-from arte.io.bags import bag_info
 
 from ._stream_bag import CONFIG, T0, write_stream_bag
 
@@ -151,18 +152,15 @@ def test_a_run_without_samples_exits_3_and_says_why(
     assert drop in res.output.split("\n0 samples:")[0]  # the drops are printed before it too
 
 
-def test_a_clock_that_went_back_is_counted_and_its_warnings_collapsed(
-    clean_bag: Path, tmp_path: Path
+def test_repeated_relocalisations_are_followed_and_their_warnings_collapsed(
+    tmp_path: Path,
 ) -> None:
-    from arte.experiments.record import damage_bag
-
-    t0 = bag_info(clean_bag).start_ns / 1e9
-    bag = tmp_path / "back.bag"
-    damage_bag(clean_bag, bag, clock_jump_at_s=t0 + 4.0, jump_s=-3.0)
+    # the odom frame moves by 50 m and back every second: 7 relocalisations, each a pose jump
+    bag = write_stream_bag(tmp_path / "reloc.bag", offset=lambda t: 50.0 * (int(t) % 2))
     res = _cli(str(bag), "--out", str(tmp_path / "out"))
     s = _summary(tmp_path / "out")
     resets = s["drops"]["loop"]["reset_pose"]
-    assert resets > 50  # two interleaved timelines: a pose jump at nearly every pose
+    assert resets == 7
     assert f"reset_pose {resets:,}" in res.output
     jumps = [ln for ln in res.output.splitlines() if ln.startswith("pose jump:")]
     assert len(jumps) == 3
