@@ -12,6 +12,7 @@ import pytest
 pytest.importorskip("mujoco")
 
 from arte.core.costmap import Costmap
+from arte.core.errors import InputError
 from arte.core.world import StepOutput
 from arte.experiments.navigate import NavigateConfig, navigate, write_navigation
 from arte.pipeline import Arte, ArteConfig, CycleResult
@@ -121,3 +122,43 @@ def test_the_seen_map_observer_takes_every_scan_the_loop_placed() -> None:
     # the map of everything seen knows at least as many cells as the loop's own (rolling) map
     seen, own = gmap.layers().known, arte.map.layers().known
     assert seen.sum() >= own.sum() > 0
+
+
+def test_a_start_outside_the_mission_boundary_is_refused_in_world_coordinates() -> None:
+    # the start (-10, 0) lies west of a boundary that begins at x = -5: refused before any
+    # cycle, in the world frame the operator gave it in (it used to back up and spin until the
+    # time limit)
+    world = flat_world(rocks=(ROCK,))
+    world.goal = (2.0, 0.0)
+    box = np.array([[-5.0, -5.0], [5.0, -5.0], [5.0, 5.0], [-5.0, 5.0]])  # a numpy array
+    arte = Arte(ArteConfig(method="mean", robot=world.robot.geometry()))
+    with pytest.raises(InputError, match=r"start \(-10\.0\d*, 0\.0\d*\) .*outside the mission"):
+        navigate(world, arte, replace(NavigateConfig(), boundary_xy=box), seed=0)
+    arte.close()
+
+
+def test_a_goal_outside_the_mission_boundary_is_refused_in_world_coordinates() -> None:
+    world = flat_world(rocks=(ROCK,))
+    world.goal = (9.0, 0.0)
+    box = [[-12.0, -5.0], [5.0, -5.0], [5.0, 5.0], [-12.0, 5.0]]  # lists, not tuples
+    arte = Arte(ArteConfig(method="mean", robot=world.robot.geometry()))
+    with pytest.raises(InputError, match=r"goal \(9\.0\d*, 0\.0\d*\) .*outside the mission") as e:
+        navigate(world, arte, replace(NavigateConfig(), boundary_xy=box), seed=0)
+    assert "lethal" not in str(e.value) and "world frame" in str(e.value)
+    arte.close()
+
+
+def test_a_numpy_boundary_runs_and_its_run_is_written(tmp_path: Path) -> None:
+    # any sequence of (x, y) is a polygon: a numpy array used to run to the end and then lose
+    # every output (TypeError while writing)
+    world = flat_world(rocks=(ROCK,))
+    world.goal = (2.0, 0.0)
+    box = np.array([[-12.0, -6.0], [6.0, -6.0], [6.0, 6.0], [-12.0, 6.0]])
+    cfg = replace(NavigateConfig(), max_time_s=2.0, boundary_xy=box)
+    assert isinstance(cfg.boundary_xy, tuple) and cfg.boundary_xy[0] == (-12.0, -6.0)
+    arte = Arte(ArteConfig(method="mean", robot=world.robot.geometry()))
+    res = navigate(world, arte, cfg, seed=0)
+    arte.close()
+    paths = write_navigation(res, tmp_path)
+    summary = json.loads(paths["summary"].read_text())
+    assert summary["boundary_xy_world"][0] == [-12.0, -6.0]

@@ -152,11 +152,12 @@ class NavigateConfig:
         check_number(owner, "boundary_margin_m", self.boundary_margin_m, lo=0, hi=1e4)
         if self.boundary_xy is not None:  # the planner's checks, on the world-frame polygon
             try:
-                replace(self.planner, boundary_xy=self.boundary_xy)
+                checked = replace(self.planner, boundary_xy=self.boundary_xy)
             except ConfigError as e:
                 raise ConfigError(
                     f"NavigateConfig.boundary_xy (world frame): {e}".replace("PlannerConfig.", "")
                 ) from e
+            object.__setattr__(self, "boundary_xy", checked.boundary_xy)  # any (x, y) sequence
 
     def loop(self, boundary_odom: tuple[tuple[float, float], ...] | None) -> LoopConfig:
         """The navigator's settings, the planner bounded by `boundary_odom` (odometry frame)."""
@@ -184,6 +185,24 @@ def mission_boundary(world: World, config: NavigateConfig) -> np.ndarray:
             f"±{hx} × ±{hy} m"
         )
     return np.array([[-hx + m, -hy + m], [hx - m, -hy + m], [hx - m, hy - m], [-hx + m, hy - m]])
+
+
+def check_inside_boundary(name: str, xy: tuple[float, float], polygon: np.ndarray) -> None:
+    """InputError, in the world frame, if `xy` lies outside the mission boundary `polygon`.
+
+    The start and the goal are checked before the first cycle: a start outside would back up
+    and spin until the time limit, a goal outside be refused by the planner as an invalid cell
+    in odometry-frame coordinates."""
+    from arte.planning.field import inside_polygon
+
+    x, y = xy
+    if not inside_polygon(np.array([x]), np.array([y]), np.asarray(polygon, np.float64))[0]:
+        (x0, y0), (x1, y1) = polygon.min(axis=0), polygon.max(axis=0)
+        raise InputError(
+            f"the {name} ({x:.3f}, {y:.3f}) is outside the mission boundary (world frame; "
+            f"its {len(polygon)} vertices span [{x0:.3f}, {x1:.3f}] × [{y0:.3f}, {y1:.3f}]): "
+            f"move the {name} or widen boundary_xy / boundary_margin_m"
+        )
 
 
 @dataclass(slots=True)
@@ -281,6 +300,9 @@ def navigate(
     odom_xy: list[tuple[float, float]] = []
     gmap = GlobalCostmap(cfg.global_map, center_xy=(0.5 * goal[0], 0.5 * goal[1]))
     bound_world = mission_boundary(world, cfg)
+    start_xy = (float(world.pose.position[0]), float(world.pose.position[1]))
+    check_inside_boundary("start", start_xy, bound_world)
+    check_inside_boundary("goal", (float(gx), float(gy)), bound_world)
     bound_odom = origin.inverse().transform_points(
         np.column_stack([bound_world, np.zeros(len(bound_world))])
     )[:, :2]

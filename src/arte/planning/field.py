@@ -150,6 +150,9 @@ class PlannerConfig:
             area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
             if not area > 0:
                 raise ConfigError("PlannerConfig.boundary_xy encloses no area")
+            # any sequence of (x, y) (lists, a numpy array) is kept as a tuple of float pairs,
+            # so the config hashes, compares and writes to JSON as the tuple type says
+            object.__setattr__(self, "boundary_xy", polygon_tuple(poly))
         check("steer_m", math.isfinite(self.steer_m) and self.steer_m > 0)
         check("gamma_scale", math.isfinite(self.gamma_scale) and self.gamma_scale > 0)
         check("epsilon", math.isfinite(self.epsilon) and self.epsilon >= 0)
@@ -282,6 +285,11 @@ def unknown_cost(costmap: Costmap, config: PlannerConfig) -> float:
     q = float(np.quantile(known, config.unknown_quantile))
     q = math.ceil(q / UNKNOWN_STEP - 1e-6) * UNKNOWN_STEP
     return float(min(1.0, max(config.unknown_floor, q)))
+
+
+def polygon_tuple(poly: npt.ArrayLike) -> tuple[tuple[float, float], ...]:
+    """An (M, 2) polygon as a tuple of (x, y) float pairs."""
+    return tuple((float(x), float(y)) for x, y in np.asarray(poly, dtype=np.float64))
 
 
 def boundary_mask(
