@@ -12,7 +12,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from arte.cli import values
 from arte.cli.paths import writable_dir
+from arte.core.limits import MAX_SEED
 
 app = typer.Typer(
     help="Speed benchmarks; each reports a plain reference and the ratio.", no_args_is_help=True
@@ -121,10 +123,6 @@ def learning(
     )
 
 
-def _csv(value: str) -> list[str]:
-    return [v.strip() for v in value.split(",") if v.strip()]
-
-
 @app.command("ocl")
 def ocl(
     out: Path = typer.Option(..., help="Output folder: runs/<key>.json, the table, results.json."),
@@ -162,9 +160,9 @@ def ocl(
 
     specs = sweep_specs(
         dataset,
-        _csv(corruption),
-        [int(m) for m in _csv(memory)],
-        _csv(methods),
+        values.names(corruption, "--corruption"),
+        values.integers(memory, "--memory", 1, 10**7),
+        values.names(methods, "--methods"),
         seeds,
         lr=IMAGE_BENCHMARK_LR if lr is None else lr,
         eru_lambda=eru_lambda,
@@ -284,8 +282,12 @@ def cycle(
 @app.command("planner")
 def planner(
     changes: int = typer.Option(30, min=0, help="Costmap changes on the path (and as many off)."),
-    solve_s: float = typer.Option(3.0, min=0.1, help="Longest initial solve (seconds)."),
-    seed: int = typer.Option(0, help="Seed of the map, the sampler and the changes."),
+    solve_s: float = typer.Option(
+        3.0, min=0.1, max=3600.0, help="Longest initial solve (seconds)."
+    ),
+    seed: int = typer.Option(
+        0, min=0, max=MAX_SEED, help="Seed of the map, the sampler and the changes."
+    ),
     first_samples: int = typer.Option(
         4000, min=1, help="Samples of the first solve (the closed loop's initial_samples)."
     ),

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import typer
+import typer.main
 from rich.console import Console
 from rich.progress import Progress, TaskID
 
 from arte import __version__
-from arte.cli import bag, bench, experiment, ros, sim
+from arte.cli import bag, bench, experiment, ros, sim, values
 from arte.cli.paths import writable_dir, writable_file
+from arte.core.limits import MAX_DURATION_S, MAX_SEED
 
 app = typer.Typer(
     help="ARTE: adaptive robot traversability estimation (self-supervised online continual learning).",
@@ -61,11 +65,15 @@ def demo(
     samples: int = typer.Option(
         500, min=20, help="Samples of each tour: the Off model's, and ARTE's online ones."
     ),
-    max_time: float = typer.Option(90.0, min=10.0, help="Simulated seconds a drive may take."),
+    max_time: float = typer.Option(
+        90.0, min=10.0, max=MAX_DURATION_S, help="Simulated seconds a drive may take."
+    ),
     places: int = typer.Option(60, min=10, help="Places scored against the probe's truth."),
     workers: int = typer.Option(2, min=1, help="Processes: the tours and drives in parallel."),
     cache: Path = typer.Option(Path("runs/cache"), help="Cache of the tours and the truth."),
-    seed: int = typer.Option(0, help="Seed of the world, the sensors and the learner."),
+    seed: int = typer.Option(
+        0, min=0, max=MAX_SEED, help="Seed of the world, the sensors and the learner."
+    ),
     mapping_only: bool = typer.Option(
         False, "--mapping-only", help="Only build a grid map of a synthetic terrain and draw it."
     ),
@@ -115,13 +123,6 @@ def demo(
     )
 
 
-def _csv(value: str, name: str) -> tuple[str, ...]:
-    items = tuple(v.strip() for v in value.split(",") if v.strip())
-    if not items:
-        raise typer.BadParameter(f"{name} needs at least one value")
-    return items
-
-
 @app.command()
 def evaluate(
     env: str = typer.Option("env1,env2,env3", help="Environments, comma separated."),
@@ -143,15 +144,12 @@ def evaluate(
 
     writable_dir(out)
     writable_dir(cache, "--cache")
-    try:
-        seed_list = tuple(int(s) for s in _csv(seeds, "--seeds"))
-    except ValueError as exc:
-        raise typer.BadParameter(f"--seeds must be integers: {seeds!r}") from exc
+    seed_list = tuple(values.seeds(seeds))
     try:
         cfg = EvalConfig(
-            envs=_csv(env, "--env"),
+            envs=tuple(values.names(env, "--env")),
             seeds=seed_list,
-            methods=_csv(methods, "--methods"),
+            methods=tuple(values.names(methods, "--methods")),
             offline_samples=offline_samples,
             online_samples=online_samples,
             places_per_env=places,
@@ -172,7 +170,9 @@ def offline(
     out: Path = typer.Option(..., help="File the Off model (C_r bins + weights) is written to."),
     env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
     samples: int = typer.Option(500, min=20, help="Samples the scripted roam collects."),
-    seed: int = typer.Option(0, help="Seed of the world, the sensors and the model."),
+    seed: int = typer.Option(
+        0, min=0, max=MAX_SEED, help="Seed of the world, the sensors and the model."
+    ),
 ) -> None:
     """Offline mode: roam the offline condition of an environment, collect samples, train Off."""
     from arte.experiments.drive import offline_model
@@ -199,7 +199,9 @@ def run(
     condition: str = typer.Option("online", help="Condition: offline or online."),
     method: str = typer.Option("eru", help="mean, off, ft, er, mir or eru."),
     samples: int = typer.Option(300, min=1, help="Stop after this many online samples."),
-    seed: int = typer.Option(0, help="Seed of the world, the sensors and the learner."),
+    seed: int = typer.Option(
+        0, min=0, max=MAX_SEED, help="Seed of the world, the sensors and the learner."
+    ),
     state: Path | None = typer.Option(None, help="Write the whole ARTE state here at the end."),
 ) -> None:
     """Drive an environment with ARTE learning online; print what it learned and how fast."""
@@ -237,21 +239,29 @@ def run(
 @app.command()
 def soak(
     env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
-    minutes: float = typer.Option(60.0, min=0.1, help="Simulated minutes to drive."),
+    minutes: float = typer.Option(
+        60.0, min=0.1, max=MAX_DURATION_S / 60, help="Simulated minutes to drive."
+    ),
     method: str = typer.Option("eru", help="mean, off, ft, er, mir or eru."),
-    seed: int = typer.Option(0, help="Seed of the world, the sensors and the learner."),
-    every: float = typer.Option(60.0, min=1.0, help="Report every this many simulated seconds."),
+    seed: int = typer.Option(
+        0, min=0, max=MAX_SEED, help="Seed of the world, the sensors and the learner."
+    ),
+    every: float = typer.Option(
+        60.0, min=1.0, max=MAX_DURATION_S, help="Report every this many simulated seconds."
+    ),
     warmup: float = typer.Option(
         20.0,
         "--warmup-minutes",
         "--warmup",
         min=0.0,
+        max=MAX_DURATION_S / 60,
         help="Simulated minutes left out of the growth fit (the buffers fill first).",
     ),
     max_growth: float = typer.Option(
         1.0,
         "--max-growth-mib-per-h",
         min=0.0,
+        max=1e6,
         help="Bound of the verdict: RSS growth after warm-up, MiB per simulated hour.",
     ),
     out: Path = typer.Option(
@@ -303,11 +313,15 @@ def navigate(
     env: str = typer.Option("env2", help="Simulated environment (env1, env2, env3)."),
     condition: str = typer.Option("online", help="offline or online (the shifted domain)."),
     method: str = typer.Option("eru", help="mean, off, ft, er, mir or eru."),
-    seed: int = typer.Option(0, help="Seed of the world, the sensors, the learner and planner."),
+    seed: int = typer.Option(
+        0, min=0, max=MAX_SEED, help="Seed of the world, the sensors, the learner and planner."
+    ),
     offline: Path | None = typer.Option(
         None, help="Off model (arte offline --out); default: trained on the cached offline tour."
     ),
-    max_time: float = typer.Option(180.0, min=1.0, help="Simulated seconds before a timeout."),
+    max_time: float = typer.Option(
+        180.0, min=1.0, max=MAX_DURATION_S, help="Simulated seconds before a timeout."
+    ),
     out: Path = typer.Option(Path("runs/navigate"), help="Folder of summary.json, imu.npz, PNG."),
     cache: Path = typer.Option(Path("runs/cache"), help="Cache of the offline samples."),
     rerun: Path | None = typer.Option(
@@ -357,17 +371,89 @@ def navigate(
         raise typer.Exit(1)
 
 
+def _click_exceptions() -> list[Any]:
+    """The modules of click's exception types: typer's own copy of click (typer >= 0.20
+    vendors it as `typer._click`) and click itself (older typer), whichever are present."""
+    import importlib
+
+    mods = []
+    for name in ("typer._click.exceptions", "click.exceptions"):
+        with contextlib.suppress(ImportError):
+            mods.append(importlib.import_module(name))
+    return mods
+
+
+def _finite_floats(command: Any) -> None:
+    """Every float option of the `arte` tree refuses nan and ±inf (typer's ranges let nan and,
+    with no maximum, inf through): one rule, here, instead of one check per option."""
+    import math
+
+    def walk(cmd: Any) -> None:
+        for sub in getattr(cmd, "commands", {}).values():
+            walk(sub)
+        for param in getattr(cmd, "params", ()):
+            if str(param.bare_type()) == "float":
+                param.callback = _finite_callback(param.callback, math.isfinite)
+
+    walk(command)
+
+
+def _finite_callback(inner: Any, isfinite: Callable[[float], bool]) -> Any:
+    def check(ctx: Any, param: Any, value: Any) -> Any:
+        values = value if isinstance(value, list | tuple) else [value]
+        for v in values:
+            if isinstance(v, float) and not isfinite(v):
+                raise typer.BadParameter(f"{v} is not a finite number", ctx=ctx, param=param)
+        return inner(ctx, param, value) if inner is not None else value
+
+    return check
+
+
 def cli() -> None:
-    """The `arte` executable: the typer app, with ARTE's own errors and the system's (a full
-    disk, a folder that vanished) as one clean line and exit status 2."""
+    """The `arte` executable: the typer app, with every error a user can cause as one clean
+    line on stderr and exit status 2: a bad option or value (click's usage errors, which typer
+    would draw as a box of five lines), ARTE's own errors and the system's (a full disk, a
+    folder that vanished). Ctrl-C is 130; a command or group given no arguments prints its
+    help."""
     from arte.core.errors import ArteError
 
-    try:
-        app(standalone_mode=True)
-    except (ArteError, OSError) as exc:
-        text = " ".join(str(exc).split())
+    mods = _click_exceptions()
+    usage = tuple(m.UsageError for m in mods)
+    clicks = tuple(m.ClickException for m in mods)
+    aborts = (typer.Abort, *(m.Abort for m in mods if hasattr(m, "Abort")))
+    no_args = tuple(m.NoArgsIsHelpError for m in mods if hasattr(m, "NoArgsIsHelpError"))
+
+    def fail(text: str, code: int) -> None:
+        from arte.cli.paths import remove_created
+
+        remove_created()  # the output folders checked before the error, if still empty
+        text = " ".join(text.split())
         Console(stderr=True).print(f"[bold red]error:[/] {text}", highlight=False, soft_wrap=True)
-        raise SystemExit(2) from None
+        raise SystemExit(code) from None
+
+    command = typer.main.get_command(app)
+    _finite_floats(command)
+    try:
+        code = command.main(standalone_mode=False)
+    except no_args as exc:  # `arte`, `arte sim`: the help, as click would show it
+        if exc.ctx is not None:
+            typer.echo(exc.ctx.get_help())
+        raise SystemExit(0) from None
+    except usage as exc:  # BadParameter, NoSuchOption, MissingParameter, ...
+        where = exc.ctx.command_path if exc.ctx is not None else "arte"
+        fail(f"{where}: {exc.format_message()} (see {where} --help)", exc.exit_code)
+    except clicks as exc:
+        fail(exc.format_message(), exc.exit_code)
+    except aborts:
+        fail("interrupted", 130)
+    except (ArteError, OSError) as exc:
+        fail(str(exc), 2)
+    code = code if isinstance(code, int) else 0
+    if code != 0:  # a command that failed on its own (typer.Exit): its empty folders go too
+        from arte.cli.paths import remove_created
+
+        remove_created()
+    raise SystemExit(code)
 
 
 if __name__ == "__main__":

@@ -8,8 +8,10 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from arte.cli import values
 from arte.cli.paths import writable_dir, writable_file
 from arte.core.errors import ArteError
+from arte.core.limits import MAX_DURATION_S, MAX_SEED
 
 app = typer.Typer(
     help="The MuJoCo simulator: environments, preview, speed check, bag recording.",
@@ -27,7 +29,7 @@ def _fail(exc: ArteError) -> None:
 def preview(
     env: str = typer.Option("env2", help="Environment: env1, env2 or env3."),
     condition: str = typer.Option("online", help="Condition: offline or online."),
-    seed: int = typer.Option(0, help="Seed of the terrain."),
+    seed: int = typer.Option(0, min=0, max=MAX_SEED, help="Seed of the terrain."),
     out: Path = typer.Option(Path("preview.png"), help="PNG file to write."),
 ) -> None:
     """Draw a top view: terrain height, vegetation, rocks, ground types, start, goal, routes."""
@@ -53,8 +55,10 @@ def preview(
 def check(
     env: str = typer.Option("env2", help="Environment: env1, env2 or env3."),
     condition: str = typer.Option("online", help="Condition: offline or online."),
-    seconds: float = typer.Option(20.0, min=1.0, help="Simulated seconds to drive."),
-    seed: int = typer.Option(0, help="Seed of the terrain and the noise."),
+    seconds: float = typer.Option(
+        20.0, min=1.0, max=MAX_DURATION_S, help="Simulated seconds to drive."
+    ),
+    seed: int = typer.Option(0, min=0, max=MAX_SEED, help="Seed of the terrain and the noise."),
     caster: str = typer.Option("numba", help="LiDAR ray caster: numba or mujoco (mj_multiRay)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
@@ -100,14 +104,15 @@ def learnability(
     from arte.experiments.data.samples import collect_sets
     from arte.experiments.learnability import learnability_table, off_fit, write_learnability
 
-    try:
-        env_list = [e.strip() for e in env.split(",") if e.strip()]
-        seed_list = [int(s) for s in seeds.split(",") if s.strip()]
-    except ValueError as exc:
-        raise typer.BadParameter(f"--seeds must be integers: {seeds!r}") from exc
+    env_list = values.names(env, "--env")
+    seed_list = values.seeds(seeds)
     if len(seed_list) < 2:
         raise typer.BadParameter("--seeds needs at least two seeds (train and test)")
     try:
+        from arte.sim.envs import get_env
+
+        for e in env_list:
+            get_env(e)  # an unknown env, before any folder or sample
         writable_dir(out)
         writable_dir(cache, "--cache")
         with Progress(console=console) as bar:
@@ -141,8 +146,10 @@ def record(
     ),
     env: str = typer.Option("env2", help="Environment: env1, env2 or env3."),
     condition: str = typer.Option("online", help="Condition: offline or online."),
-    seconds: float = typer.Option(30.0, min=0.1, help="Simulated seconds to drive."),
-    seed: int = typer.Option(0, help="Seed of the terrain and the noise."),
+    seconds: float = typer.Option(
+        30.0, min=0.1, max=MAX_DURATION_S, help="Simulated seconds to drive."
+    ),
+    seed: int = typer.Option(0, min=0, max=MAX_SEED, help="Seed of the terrain and the noise."),
     overwrite: bool = typer.Option(False, help="Replace an existing bag."),
 ) -> None:
     """Drive the scripted tour and record what the robot senses (LiDAR, IMU, odometry, TF) as a
@@ -244,10 +251,12 @@ def benchmark(
     seed_list = _seed_list(seeds, "--seeds", allow_reserved_seeds)
     if len(seed_list) < 2:
         raise typer.BadParameter("--seeds: the check holds out by seed: give at least two")
-    tours = _seed_list(tour_seeds, "--tour-seeds", allow_reserved_seeds) if tour_seeds else []
-    env_list = [e.strip() for e in envs.split(",") if e.strip()]
-    if not env_list:
-        raise typer.BadParameter("--envs: no environment given")
+    tours = (
+        _seed_list(tour_seeds, "--tour-seeds", allow_reserved_seeds)
+        if tour_seeds is not None
+        else []
+    )
+    env_list = values.names(envs, "--envs")
     try:
         for e in env_list:
             get_env(e)
