@@ -1,19 +1,22 @@
 """Atomic file writes (a temporary file in the same folder, fsync, then rename), the one
-reader of torch files (archive integrity checked, `weights_only`, one-line errors), and the one
+writer of strict-JSON files (`atomic_write_json`), the one reader of torch files (archive integrity checked, `weights_only`, one-line errors), and the one
 envelope of ARTE's torch files (`write_envelope` / `read_envelope`)."""
 
 from __future__ import annotations
 
 import io
+import json
+import math
 import os
 import pickle
+import sys
 import tempfile
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from arte.core.errors import CheckpointError, InputError
+from arte.core.errors import CheckpointError, InputError, short_repr
 
 
 def _pid_alive(pid: int) -> bool:
@@ -81,6 +84,106 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     """Write UTF-8 `text` to `path` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+JSON_MAX_DEPTH = 64
+"""Most levels of containers a JSON file ARTE writes may nest (far above any report's)."""
+
+_FLOAT_MAX = int(sys.float_info.max)
+
+
+def _json_key(key: Any, where: str) -> str:
+    """The string `json` writes for a mapping key (`True` -> "true", `1.0` -> "1.0")."""
+    if isinstance(key, str):
+        return key
+    if key is None or isinstance(key, bool | int | float):
+        return json.dumps(key)
+    raise InputError(f"{where}: a key {short_repr(key)} ({type(key).__name__}) is not a JSON key")
+
+
+def _strict_json(value: Any, where: str, depth: int, open_: dict[int, str], null: bool) -> Any:
+    """`value` checked for strict JSON (tuples as lists; non-finite floats as None if `null`);
+    InputError naming `where` for the first thing that has no exact strict-JSON form."""
+    if isinstance(value, dict | list | tuple):
+        if depth >= JSON_MAX_DEPTH:
+            raise InputError(f"{where}: nested deeper than {JSON_MAX_DEPTH} levels")
+        if id(value) in open_:
+            raise InputError(f"{where} is a cycle: it holds {open_[id(value)]} itself")
+        open_[id(value)] = where
+        try:
+            if isinstance(value, dict):
+                out: dict[str, Any] = {}
+                keys: dict[str, Any] = {}
+                for k, v in value.items():
+                    key = _json_key(k, where)
+                    if key in keys:
+                        raise InputError(
+                            f"{where}: keys {short_repr(keys[key])} and {short_repr(k)} both "
+                            f"write as {json.dumps(key)}: one value would be lost"
+                        )
+                    keys[key] = k
+                    out[key] = _strict_json(v, f"{where}.{key}", depth + 1, open_, null)
+                return out
+            return [
+                _strict_json(v, f"{where}[{i}]", depth + 1, open_, null)
+                for i, v in enumerate(value)
+            ]
+        finally:
+            del open_[id(value)]
+    if value is None or isinstance(value, str | bool):
+        return value
+    if isinstance(value, int):
+        if abs(value) > _FLOAT_MAX:
+            raise InputError(f"{where}: an integer too large for a float ({short_repr(value)})")
+        return value
+    if isinstance(value, float):
+        if math.isfinite(value):
+            return value
+        if null:
+            return None
+        raise InputError(
+            f"{where}={value!r}: NaN and infinity have no strict-JSON form (a value that may "
+            f"be missing is written with nan_as_null=True)"
+        )
+    article = "an" if type(value).__name__[:1] in "aeiou" else "a"
+    raise InputError(f"{where}: {article} {type(value).__name__} is not a JSON value")
+
+
+def json_text(
+    value: Any, *, indent: int | None = 1, nan_as_null: bool = False, what: str = "JSON"
+) -> str:
+    """`value` as strict JSON text (RFC 8259: `allow_nan=False`), what `json.dumps` writes
+    for it otherwise.
+
+    NaN and ±inf have no JSON form (Python's `json` writes `NaN` / `Infinity` by default, which
+    no strict reader takes): with `nan_as_null` they are written as `null`, for a writer whose
+    numbers may legitimately be missing (a statistic of too few samples, a growth before two
+    rows); without it they are an error, a bug of the writer. Also refused, each with one
+    InputError naming `what` and where the value lies (`$.rows[3].x`): a value of no JSON
+    type (numpy scalars other than float64 included), an integer beyond a float's range,
+    nesting deeper than `JSON_MAX_DEPTH`, a cycle, and keys that write as one string."""
+    try:
+        doc = _strict_json(value, "$", 0, {}, nan_as_null)
+    except InputError as exc:
+        raise InputError(f"{what}: {exc}") from None
+    return json.dumps(doc, indent=indent, allow_nan=False)
+
+
+def atomic_write_json(
+    path: str | os.PathLike[str],
+    value: Any,
+    *,
+    indent: int | None = 1,
+    nan_as_null: bool = False,
+    newline: bool = False,
+) -> Path:
+    """Write `json_text(value, indent=, nan_as_null=)` (and a final newline if `newline`) to
+    `path` atomically: the one writer of ARTE's JSON files. The text is whole before the file
+    is touched, so a refused value (InputError naming the file) leaves the old file as it was;
+    the studies' records write through `arte.experiments.data.records` (the same rules, with
+    ±inf as strings), which ends here too."""
+    text = json_text(value, indent=indent, nan_as_null=nan_as_null, what=str(Path(path)))
+    return atomic_write_text(path, text + ("\n" if newline else ""))
 
 
 def read_torch_file(path: str | os.PathLike[str], what: str) -> Any:

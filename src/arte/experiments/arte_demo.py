@@ -33,7 +33,6 @@ table2 --out <out>` can extend them, and `table2.md` is written beside the repor
 
 from __future__ import annotations
 
-import json
 import math
 import multiprocessing
 import queue
@@ -45,7 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from arte.core.errors import ConfigError
-from arte.core.io import atomic_write_text
+from arte.core.io import atomic_write_json, atomic_write_text
 from arte.experiments.data.samples import cache_path, collect_one
 from arte.experiments.data.truth import cached_truth
 from arte.experiments.drive import robot_geometry
@@ -169,7 +168,8 @@ def run_demo(
         draw_preview(make_world(env, cond, seed), out / f"env_{cond}.png")
     walls["total"] = time.perf_counter() - t_start
     report = _report(specs, results, walls, command, out)
-    atomic_write_text(out / "report.json", json.dumps(report, indent=2))
+    # a statistic of a ride may be undefined (a Spearman of a constant map is NaN): null
+    atomic_write_json(out / "report.json", report, indent=2, nan_as_null=True)
     atomic_write_text(out / "report.md", _markdown(report))
     return DemoResult(out, report)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -10,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arte.core.io import atomic_write_text
+from arte.core.io import atomic_write_json
 from arte.core.types import Pose
 from arte.costmap import Costmap
 from arte.mapping import GridMap, GridMapConfig
@@ -170,5 +169,5 @@ def run_mapping_demo(
             costmap.to_occupancy().ravel().astype(np.int16) + 1, minlength=102
         ).tolist(),
     }
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    atomic_write_json(out / "summary.json", summary, indent=2)
     return MappingDemoResult(out, tuple(images), scans, total, known_fraction, int(lethal.sum()))

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
-import json
 import os
 import resource
 import sys
@@ -36,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.errors import InputError
-from arte.core.io import atomic_write_text
+from arte.core.io import atomic_write_json, atomic_write_text
 from arte.core.world import World
 from arte.experiments.data.samples import cached_offline_model
 from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
@@ -308,7 +307,8 @@ def write_soak_tables(result: SoakResult, out: str | os.PathLike[str]) -> dict[s
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
     paths = {"json": d / "soak.json", "md": d / "soak.md"}
-    atomic_write_text(paths["json"], json.dumps(result.to_dict(), indent=1))
+    # the fit is NaN until two rows after warm-up (and the heap where mallinfo2 is missing)
+    atomic_write_json(paths["json"], result.to_dict(), nan_as_null=True)
     mean, std = result.samples_per_s_after_warmup
     lo, hi = result.growth_ci95_mb_per_h
     done = result.rows[-1].sim_min if result.rows else 0.0

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from arte.core.errors import InputError
+from arte.core.io import json_text
 from arte.core.world import World
 
 if TYPE_CHECKING:
@@ -195,7 +196,7 @@ def collect_one(args: tuple[str, str, int, int, str]) -> str:
         view_patches=view_patches,
         view_known=view_known,
         view_range=view_range,
-        tour=np.array(json.dumps(tour.to_json())),
+        tour=np.array(json_text(tour.to_json(), indent=None, what=f"{path}: the tour")),
     )
     tmp.replace(path)
     return path

@@ -11,7 +11,6 @@ within each group (stratified), so that every resample keeps the groups' sizes.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,7 +24,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from arte.core.errors import InputError
-from arte.core.io import atomic_write_text
+from arte.core.io import atomic_write_json, atomic_write_text
 from arte.experiments.data.records import to_json
 from arte.experiments.data.stats import Interval, bootstrap, kept_groups, mae, spearman
 from arte.viz import save_figure
@@ -312,8 +311,6 @@ def write_report(
     doc = {"title": title, "notes": notes, "scores": [s.to_json() for s in scores]}
     return {
         "md": atomic_write_text(out / "scores.md", _markdown(scores, title, notes, table)),
-        "json": atomic_write_text(
-            out / "scores.json", json.dumps(doc, indent=2, allow_nan=False) + "\n"
-        ),
+        "json": atomic_write_json(out / "scores.json", doc, indent=2, newline=True),
         "png": _figure(scores, title, table, out / "scores.png"),
     }

@@ -4,7 +4,6 @@ costmaps pooled over trials, the routes, and the paired differences ARTE − eac
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections import Counter
@@ -16,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.io import atomic_write_text
-from arte.experiments.data.records import to_json
+from arte.experiments.data.records import write_record
 from arte.experiments.data.scoring import PlaceScore, format_interval, score
 from arte.experiments.data.stats import (
     finite,
@@ -597,7 +596,7 @@ def write_table2(
         "routes": route_doc,
         "runs": [study.results[s.key()].to_json() for s in study.specs if s.key() in study.results],
     }
-    js = atomic_write_text(d / "table2.json", json.dumps(to_json(doc), indent=1))
+    js = write_record(d / "table2.json", doc)
     return {"md": md, "json": js, **{p.stem: p for p in figs}}
 
 
