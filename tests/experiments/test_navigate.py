@@ -162,3 +162,26 @@ def test_a_numpy_boundary_runs_and_its_run_is_written(tmp_path: Path) -> None:
     paths = write_navigation(res, tmp_path)
     summary = json.loads(paths["summary"].read_text())
     assert summary["boundary_xy_world"][0] == [-12.0, -6.0]
+
+
+def test_run_navigation_says_each_stage_as_it_starts(tmp_path: Path) -> None:
+    # `arte navigate --method eru` on an empty cache used to print nothing for 76 s: the
+    # offline tour ran before the drive's first progress. Each stage is now said at its start.
+    from arte.experiments.navigate import run_navigation
+    from arte.pipeline import save_offline, train_offline
+    from tests.pipeline.synthetic import BEFORE, TYPES, mixed
+
+    heard: list[str] = []
+    off = tmp_path / "off.pt"
+    samples = mixed(list(TYPES), 20, BEFORE, np.random.default_rng(0))
+    save_offline(train_offline(samples, ArteConfig(method="off")), off)
+    res = run_navigation(
+        "env1", "online", "eru", 0, off, replace(NavigateConfig(), max_time_s=1.0),
+        tmp_path / "cache", status=heard.append,
+    )  # fmt: skip
+    assert res.reason == "timeout"
+    assert [line.split()[0] for line in heard] == ["building", "driving"], heard
+    heard.clear()
+    run_navigation("env1", "online", "mean", 0, None, replace(NavigateConfig(), max_time_s=1.0),
+                   tmp_path / "cache", status=heard.append)  # fmt: skip
+    assert heard[0].startswith("building env1/online") and "mean" in heard[1]

@@ -35,3 +35,13 @@ def test_unknown_env_is_a_clean_error() -> None:
     res = CliRunner().invoke(app, ["sim", "check", "--env", "env7", "--seconds", "1"])
     assert res.exit_code == 2
     assert "env1, env2, env3" in res.output
+
+
+def test_recording_onto_an_existing_bag_names_the_flag_and_keeps_the_bag(tmp_path) -> None:
+    # it used to say "pass overwrite=True", the API's keyword, after building the world
+    bag = tmp_path / "old.mcap"
+    bag.write_bytes(b"an earlier recording")
+    res = CliRunner().invoke(app, ["sim", "record", "--out", str(bag), "--seconds", "1"])
+    assert res.exit_code == 2
+    assert "--overwrite" in res.output and "overwrite=True" not in res.output
+    assert bag.read_bytes() == b"an earlier recording"

@@ -355,6 +355,7 @@ def navigate(
             res = run_navigation(
                 env, condition, method, seed, offline, cfg, cache,
                 progress=lambda t, total: bar.update(task, completed=t), rerun=log,
+                status=lambda line: bar.console.print(line, highlight=False, markup=False),
             )  # fmt: skip
     res.settings["command"] = "arte " + " ".join(sys.argv[1:])
     paths: dict[str, Path] = dict(write_navigation(res, out))

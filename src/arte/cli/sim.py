@@ -158,6 +158,8 @@ def record(
 
     from arte.experiments.record import record as run_record
 
+    if out.exists() and not overwrite:  # before the world is built: the flag, not the API's
+        raise typer.BadParameter(f"--out {out} exists already: pass --overwrite to replace it")
     try:
         with Progress(
             TextColumn("[bold]recording[/bold] {task.description}"),

@@ -458,23 +458,29 @@ def run_navigation(
     cache_dir: str | Path = "runs/cache",
     progress: Callable[[float, float], None] | None = None,
     rerun: RerunLog | None = None,
+    status: Callable[[str], None] | None = None,
 ) -> NavigationResult:
     """`navigate` in a registered environment: builds the world and ARTE (the Off model from
     `offline`, or trained on the cached offline tour of the same env and seed); `rerun` as in
-    `navigate`."""
+    `navigate`. `status(line)` hears each stage as it starts (the offline tour of an empty
+    cache takes a minute or more before the drive's first progress)."""
     from arte.sim import make_world  # the simulator (MuJoCo): only to build a world
 
+    say = status or (lambda line: None)
+    say(f"building {env}/{condition} (seed {seed})")
     world = make_world(env, condition, seed)
     acfg = replace(ArteConfig(method=method, seed=seed), robot=robot_geometry(world))
     configure_threads(acfg)
     off = None
     if method_of(method).needs_offline:
-        off = (
-            load_offline(offline)
-            if offline is not None
-            else cached_offline_model(env, seed, acfg, cache_dir=cache_dir)
-        )
+        if offline is not None:
+            off = load_offline(offline)
+        else:
+            say(f"the Off model: the offline tour of {env} (seed {seed}) from {cache_dir}, or "
+                "driven and cached now (about a minute)")  # fmt: skip
+            off = cached_offline_model(env, seed, acfg, cache_dir=cache_dir)
     arte = Arte(acfg, off)
+    say(f"driving to the goal ({method}, at most {(config or NavigateConfig()).max_time_s:g} s)")
     try:
         res = navigate(world, arte, config, seed=seed, progress=progress, rerun=rerun)
     finally:
