@@ -428,3 +428,93 @@ def test_a_finished_study_returns_every_stored_result(tmp_path):
     res = run_study(study, [Toy(1), Toy(2)], progress=False, report=lambda msg: None)
     assert {k: r["value"] for k, r in res.items()} == {"toy-1": 1, "toy-2": 4}
     assert study.reports[-1].missing_lines() == [] and study.reports[-1].failed == {}
+
+
+# -- two sweeps on one store (issue 31) ---------------------------------------------------------
+
+
+def slow_square(spec: Toy) -> dict[str, Any]:
+    """`square`, slowly, logging each call to `$ARTE_TEST_LOG` (one append per call)."""
+    with open(os.environ["ARTE_TEST_LOG"], "a") as log:
+        log.write(f"{os.getpid()} {spec.key()}\n")
+    import time
+
+    time.sleep(0.3)
+    return square(spec)
+
+
+_TWIN = """
+import json, sys, time
+from pathlib import Path
+from arte.experiments.sweep import ResultStore, run_sweep
+from tests.experiments.test_sweep import Toy, slow_square
+root, go = Path(sys.argv[1]), Path(sys.argv[2])
+while not go.exists():
+    time.sleep(0.01)
+res = run_sweep([Toy(n) for n in range(6)], slow_square, ResultStore(root), progress=False,
+                report=lambda m: print(m, file=sys.stderr), poll_s=0.05)
+print(json.dumps(sorted(res)))
+"""
+
+
+@pytest.mark.timeout(300)
+def test_two_sweeps_on_one_store_compute_each_run_once(tmp_path):
+    import subprocess
+
+    root, go, log = tmp_path / "runs", tmp_path / "go", tmp_path / "calls.log"
+    env = {**os.environ, "ARTE_TEST_LOG": str(log)}
+    twins = [
+        subprocess.Popen(
+            [sys.executable, "-c", _TWIN, str(root), str(go)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+            cwd=os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+        )
+        for _ in range(2)
+    ]  # fmt: skip
+    import time
+
+    time.sleep(3.0)  # both imported and waiting
+    go.write_text("")
+    outs = [p.communicate(timeout=240) for p in twins]
+    for p, (out, err) in zip(twins, outs, strict=True):
+        assert p.returncode == 0, err
+        assert json.loads(out) == [f"toy-{n}" for n in range(6)], err  # each has every result
+    calls = [line.split()[1] for line in log.read_text().splitlines()]
+    assert sorted(calls) == [f"toy-{n}" for n in range(6)]  # each run computed once
+    assert not list(root.glob("*.lock"))  # every lock released and removed
+
+
+@pytest.mark.parametrize("other_finishes", [True, False])
+def test_a_run_locked_by_another_sweep_is_waited_for(tmp_path, other_finishes):
+    store = ResultStore(tmp_path)
+    specs = [Toy(n) for n in range(3)]
+    other = store.lock("toy-1")  # another sweep holds toy-1 (a second open file: its own lock)
+    assert not isinstance(other, str)
+    messages: list[str] = []
+
+    def report(msg: str) -> None:
+        messages.append(msg)
+        if "waiting" in msg:  # the other sweep ends: with its result, or without one
+            if other_finishes:
+                store.save(Toy(1), {**square(Toy(1)), "pid": -1})
+            other.release()
+
+    fn = Counting()
+    res = run_sweep(specs, fn, store, progress=False, report=report, poll_s=0.01)
+    assert sorted(res) == ["toy-0", "toy-1", "toy-2"]
+    assert any("toy-1: another sweep runs it (pid" in m for m in messages), messages
+    if other_finishes:
+        assert fn.calls == ["toy-0", "toy-2"] and res["toy-1"]["pid"] == -1
+        assert any("reusing toy-1" in m for m in messages)
+    else:
+        assert fn.calls == ["toy-0", "toy-2", "toy-1"] and res["toy-1"]["pid"] == os.getpid()
+
+
+def test_a_lock_left_by_a_dead_sweep_does_not_block(tmp_path):
+    store = ResultStore(tmp_path)
+    tmp_path.mkdir(exist_ok=True)
+    store.lock_path("toy-0").write_text(json.dumps({"pid": 2**22 + 7, "host": "gone"}))  # kill -9
+    fn = Counting()
+    res, msgs = _sweep([Toy(0)], fn, store)
+    assert fn.calls == ["toy-0"] and res["toy-0"]["value"] == 0 and not msgs
+    assert not store.lock_path("toy-0").exists()

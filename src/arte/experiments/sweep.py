@@ -17,7 +17,9 @@ and `spec` (the identity) in front. On resume a stored file counts only if it pa
 version, key and identity equal the spec's; a corrupt or half-written file (whatever its bytes:
 `lookup` never raises on a file's content), one of an older version, or one written for another
 identity under the same key (a changed setting), is reported and the run recomputed, never
-silently reused. A file of a *newer* version (written by newer code sharing the folder) is
+silently reused; so is a record whose header is right but whose body the study's `check`
+refuses (a field missing, a table cut short: a hand edit, a bug), instead of breaking the
+report later. A file of a *newer* version (written by newer code sharing the folder) is
 never overwritten: the run is skipped, the newer record kept, and the skip reported; it is not
 among the results `run_sweep` returns (its format is not this code's).
 
@@ -32,6 +34,16 @@ for it (the next sweep retries it), the other runs go on, and at the end `run_sw
 `SweepError` naming every failed key and its error, after every successful result is stored.
 `KeyboardInterrupt` stops the sweep at once (the stored results stay).
 
+Two sweeps on one store (two processes running the same study into the same folder at once)
+never compute a run twice: a run goes out only while its sweep holds the run's lock,
+`<root>/<key>.lock` (an exclusive `flock` on the file, which names the holder's pid and
+host), and the store is looked up again once the lock is held, so a run the other sweep
+finished meanwhile is reused. A run locked by another sweep is left to it: this sweep runs
+the others, then waits for it and reuses its result (or runs it, if the other sweep stopped
+without one). The kernel drops the lock of a process that dies (kill -9, a crash), so a
+stale lock file never blocks anything: the next sweep takes it over. A Ray sweep takes the
+lock as each run is submitted, and submits as many runs as the cluster has CPUs at a time.
+
 A study on the engine is a `Study`: its store, its run function, a progress tag and a report.
 `run_study` is the glue every study shares: it writes the report from what is stored before
 any run, rewrites it after each new result, and when some runs failed writes it once more with
@@ -42,13 +54,17 @@ every study reports a failed or not yet run run the same way.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import math
+import os
 import re
 import reprlib
+import socket
+import time
 import traceback
 from collections.abc import Callable, Generator, Sequence
-from contextlib import closing
+from contextlib import closing, suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, TypeVar, runtime_checkable
@@ -145,6 +161,35 @@ class Lookup:
     reason: str = ""
 
 
+class RunLock:
+    """The lock of one run key, held by this process (`ResultStore.lock`): an exclusive
+    `flock` on `<root>/<key>.lock`, which the kernel releases if the process dies. `release`
+    removes the file (while still holding it) and drops the lock."""
+
+    def __init__(self, path: Path, fd: int) -> None:
+        self.path = path
+        self._fd: int | None = fd
+
+    def release(self) -> None:
+        """Drop the lock (idempotent)."""
+        if self._fd is None:
+            return
+        with suppress(OSError):
+            self.path.unlink(missing_ok=True)
+        os.close(self._fd)
+        self._fd = None
+
+
+def _holder(fd: int) -> str:
+    """Who holds a lock file, from its content ('pid 123 on h'), for a message."""
+    try:
+        os.lseek(fd, 0, os.SEEK_SET)
+        info = json.loads(os.read(fd, 4096).decode("utf-8"))
+        return f"pid {int(info['pid'])} on {info['host']}"
+    except Exception:  # being written, or odd content: a message must not fail
+        return "another process"
+
+
 class ResultStore:
     """One JSON file per run, `<root>/<key>.json`, written atomically (temporary file with a
     unique name beside it, then rename).
@@ -152,11 +197,20 @@ class ResultStore:
     Args:
         root: the folder of the run files (created on the first write).
         version: the result format's version; a stored file of another version is not reused.
+        check: `check(spec, record)` raises (any exception, its text the reason) when a record
+            whose version, key and identity are right has a body the study cannot use; such a
+            record is 'corrupt': reported and recomputed, never reused.
     """
 
-    def __init__(self, root: str | Path, version: int = 1) -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        version: int = 1,
+        check: Callable[[Any, Result], None] | None = None,
+    ) -> None:
         self.root = Path(root)
         self.version = version
+        self.check = check
 
     def path(self, key: str) -> Path:
         """The file of run `key`."""
@@ -172,11 +226,11 @@ class ResultStore:
         try:
             if not path.is_file():
                 return Lookup("missing")
-            return self._check(path, key, identity)
+            return self._check(path, key, identity, spec)
         except Exception as exc:  # odd content must not stop a sweep: report it
             return Lookup("corrupt", reason=f"{path}: not a readable record ({_short(exc)})")
 
-    def _check(self, path: Path, key: str, identity: Any) -> Lookup:
+    def _check(self, path: Path, key: str, identity: Any, spec: Spec) -> Lookup:
         try:
             stored = json.loads(path.read_text(encoding="utf-8"))
         except RecursionError:
@@ -205,7 +259,45 @@ class ResultStore:
                 reason=f"{path}: written for {_short(stored.get('spec'))}, the run is now "
                 f"{_short(identity)}",
             )
+        if self.check is not None:
+            try:
+                self.check(spec, stored)
+            except Exception as exc:  # the study's own check: its text is the reason
+                return Lookup("corrupt", reason=f"{path}: a malformed record ({_short(exc)})")
         return Lookup("ok", stored)
+
+    def lock_path(self, key: str) -> Path:
+        """The lock file of run `key`."""
+        return self.root / f"{check_key(key)}.lock"
+
+    def lock(self, key: str) -> RunLock | str:
+        """Take the lock of run `key` without waiting: the held `RunLock`, or, when another
+        process holds it, who ('pid 123 on host'). OSError if the lock file cannot be made."""
+        path = self.lock_path(key)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        while True:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                who = _holder(fd)
+                os.close(fd)
+                return who
+            except BaseException:
+                os.close(fd)
+                raise
+            try:  # the file may have been released (removed) between open and flock
+                same = os.stat(path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:
+                os.close(fd)
+                continue
+            info = {"pid": os.getpid(), "host": socket.gethostname(), "key": key}
+            os.ftruncate(fd, 0)
+            os.lseek(fd, 0, os.SEEK_SET)
+            os.write(fd, json.dumps(info).encode("utf-8"))
+            return RunLock(path, fd)
 
     def load(self, spec: Spec) -> Result | None:
         """The stored result of exactly `spec`, or None."""
@@ -265,11 +357,42 @@ class _Failure:
     text: str
 
 
+@dataclass(frozen=True, slots=True)
+class _Busy:
+    """The run is locked by another sweep (`who` holds it)."""
+
+    who: str
+
+
+@dataclass(frozen=True, slots=True)
+class _Reused:
+    """The run was finished by another sweep meanwhile: its stored record."""
+
+    record: Result
+
+
+@dataclass(frozen=True, slots=True)
+class _Newer:
+    """A record of a newer version appeared meanwhile (`reason`); it is kept."""
+
+    reason: str
+
+
+Gate = Callable[[Any], _Failure | _Busy | _Reused | _Newer | None]
+"""`gate(spec)` just before a run goes out: None to run it (its lock now held), or what to
+report instead."""
+
+
 def _run_local(
-    specs: Sequence[S], run_fn: Callable[[S], Result]
+    specs: Sequence[S], run_fn: Callable[[S], Result], gate: Gate
 ) -> Generator[tuple[S, Any], None, None]:
-    """(spec, result or the error text), one run after another in this process."""
+    """(spec, result or the error text, or the gate's verdict), one run after another in this
+    process."""
     for spec in specs:
+        verdict = gate(spec)
+        if verdict is not None:
+            yield spec, verdict
+            continue
         try:
             yield spec, run_fn(spec)
         except Exception:
@@ -277,11 +400,16 @@ def _run_local(
 
 
 def _run_ray(
-    specs: Sequence[S], run_fn: Callable[[S], Result], workers: int, ray_address: str | None
+    specs: Sequence[S],
+    run_fn: Callable[[S], Result],
+    workers: int,
+    ray_address: str | None,
+    gate: Gate,
 ) -> Generator[tuple[S, Any], None, None]:
-    """(spec, result or the error text) as Ray tasks finish, one CPU per task. Starts a local
-    cluster of `workers` CPUs, or joins `ray_address`; a cluster this call started or joined is
-    shut down at the end, one the caller had already initialised is left running."""
+    """(spec, result or the error text, or the gate's verdict) as Ray tasks finish, one CPU per
+    task, as many in flight as the cluster has CPUs (each gated as it is submitted). Starts a
+    local cluster of `workers` CPUs, or joins `ray_address`; a cluster this call started or
+    joined is shut down at the end, one the caller had already initialised is left running."""
     ray = _ray()
     owned = not ray.is_initialized()
     if owned and ray_address is not None:
@@ -290,8 +418,19 @@ def _run_ray(
         ray.init(num_cpus=workers, include_dashboard=False)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(run_fn)
-        pending = {remote.remote(spec): spec for spec in specs}
-        while pending:
+        window = max(1, int(ray.cluster_resources().get("CPU", workers)))
+        queue = list(specs)
+        pending: dict[Any, S] = {}
+        while queue or pending:
+            while queue and len(pending) < window:
+                spec = queue.pop(0)
+                verdict = gate(spec)
+                if verdict is not None:
+                    yield spec, verdict
+                else:
+                    pending[remote.remote(spec)] = spec
+            if not pending:
+                continue
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 spec = pending.pop(ref)
@@ -366,6 +505,7 @@ def run_sweep(
     on_result: Callable[[S, Result], None] | None = None,
     label: Callable[[S, Result], str] | None = None,
     report: Callable[[str], None] | None = None,
+    poll_s: float = 2.0,
 ) -> dict[str, Result]:
     """Run the specs whose results `store` lacks; returns every stored result of `specs` by key
     (a run whose stored record is of a newer version is skipped, reported, and left out).
@@ -379,8 +519,9 @@ def run_sweep(
         progress: show a rich progress bar (finished runs / all runs).
         on_result: called after each new result is stored (e.g. to rewrite a summary table).
         label: the bar's description after a result (default: its key).
-        report: where messages go (a corrupt or stale stored result, a failed run); default:
-            rich's stderr console.
+        report: where messages go (a corrupt or stale stored result, a failed run, a run
+            another sweep holds or finished); default: rich's stderr console.
+        poll_s: how often a run locked by another sweep is looked at while this one waits.
 
     Raises:
         ConfigError: bad `workers`, a duplicate or unsafe key, an identity that is not
@@ -413,32 +554,78 @@ def run_sweep(
         todo.append(spec)
     if not todo:
         return results
-    if workers == 1 and ray_address is None:
-        runs = _run_local(todo, run_fn)
-    else:
-        runs = _run_ray(todo, run_fn, workers, ray_address)
+    held: dict[str, RunLock] = {}
+    busy: dict[str, str] = {}  # key -> who holds it, reported once
+
+    def gate(spec: S) -> _Failure | _Busy | _Reused | _Newer | None:
+        key = spec.key()
+        try:
+            lock = store.lock(key)
+        except OSError as exc:
+            return _Failure(f"run {key}: its lock {store.lock_path(key)} cannot be taken: {exc}")
+        if isinstance(lock, str):
+            return _Busy(lock)
+        found = store.lookup(spec)  # again: another sweep may have finished it meanwhile
+        if found.result is not None or found.status == "newer":
+            lock.release()
+            return _Reused(found.result) if found.result is not None else _Newer(found.reason)
+        held[key] = lock
+        return None
+
     failures: dict[str, str] = {}
-    with closing(runs), _bar(len(specs), len(results), progress) as bar:
-        for spec, res in runs:
-            key = spec.key()
-            if not isinstance(res, _Failure):
-                try:
-                    record = store.save(spec, res)
-                except NewerRecordError as exc:  # written meanwhile by newer code: keep it
-                    report(f"skipping {key}: {exc}; the newer record is kept")
-                    bar.advance(f"{key}: kept newer")
-                    continue
-                except Exception as exc:  # not JSON-able, a full disk: this run failed
-                    res = _Failure(f"run {key}: its result cannot be stored: {exc}")
-            if isinstance(res, _Failure):
-                failures[key] = res.text
-                report(f"run {key} failed:\n{res.text}")
-                bar.advance(f"{key}: failed")
-                continue
-            results[key] = record
-            if on_result is not None:
-                on_result(spec, record)
-            bar.advance(label(spec, record) if label is not None else key)
+    try:
+        with _bar(len(specs), len(results), progress) as bar:
+            while todo:
+                if workers == 1 and ray_address is None:
+                    runs = _run_local(todo, run_fn, gate)
+                else:
+                    runs = _run_ray(todo, run_fn, workers, ray_address, gate)
+                waiting: list[S] = []
+                with closing(runs):
+                    for spec, res in runs:
+                        key = spec.key()
+                        if isinstance(res, _Busy):
+                            if busy.get(key) != res.who:
+                                report(f"{key}: another sweep runs it ({res.who}); waiting for it")
+                                busy[key] = res.who
+                            waiting.append(spec)
+                            continue
+                        if isinstance(res, _Newer):
+                            report(f"skipping {key}: {res.reason}; the newer record is kept")
+                            bar.advance(f"{key}: kept newer")
+                            continue
+                        if isinstance(res, _Reused):
+                            report(f"reusing {key}: another sweep finished it meanwhile")
+                            record = res.record
+                        elif not isinstance(res, _Failure):
+                            try:
+                                record = store.save(spec, res)
+                            except NewerRecordError as exc:  # written meanwhile by newer code
+                                report(f"skipping {key}: {exc}; the newer record is kept")
+                                bar.advance(f"{key}: kept newer")
+                                continue
+                            except Exception as exc:  # not JSON-able, a full disk: it failed
+                                res = _Failure(f"run {key}: its result cannot be stored: {exc}")
+                            finally:
+                                if key in held:
+                                    held.pop(key).release()
+                        if isinstance(res, _Failure):
+                            if key in held:
+                                held.pop(key).release()
+                            failures[key] = res.text
+                            report(f"run {key} failed:\n{res.text}")
+                            bar.advance(f"{key}: failed")
+                            continue
+                        results[key] = record
+                        if on_result is not None:
+                            on_result(spec, record)
+                        bar.advance(label(spec, record) if label is not None else key)
+                todo = waiting
+                if todo:
+                    time.sleep(poll_s)
+    finally:
+        for lock in held.values():
+            lock.release()
     if failures:
         raise SweepError(failures, len(specs))
     return {spec.key(): results[spec.key()] for spec in specs if spec.key() in results}
