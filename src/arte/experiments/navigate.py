@@ -41,7 +41,6 @@ the final global costmap, beside the reference routes).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -54,7 +53,7 @@ import numpy as np
 
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
-from arte.core.io import atomic_write_text
+from arte.core.io import atomic_write_json
 from arte.core.stats import RunningStats
 from arte.core.types import ImuBatch, Pose
 from arte.core.world import StepOutput, World
@@ -502,7 +501,8 @@ def write_navigation(result: NavigationResult, out: str | os.PathLike[str]) -> d
     d.mkdir(parents=True, exist_ok=True)
     paths = {k: d / n for k, n in (("summary", "summary.json"), ("imu", "imu.npz"),
                                    ("trajectory", "trajectory.npz"), ("png", "trajectory.png"))}  # fmt: skip
-    atomic_write_text(paths["summary"], json.dumps(result.summary(), indent=1))
+    # strict JSON: a PMI of a run that never moved is undefined (null), never NaN
+    atomic_write_json(paths["summary"], result.summary(), nan_as_null=True)
     imu = result.imu
     np.savez_compressed(paths["imu"], stamps_s=imu.stamps_s, linear_acceleration=imu.linear_acceleration,
                         angular_velocity=imu.angular_velocity)  # fmt: skip
