@@ -295,3 +295,28 @@ def test_nested_private_parameters_reach_the_settings(
     )  # fmt: skip
     assert out.returncode == 2, out.stdout + out.stderr
     assert "unknown setting(s) ['methd']" in out.stderr
+
+
+def test_ctrl_c_while_waiting_for_the_master_is_one_line_and_130(tmp_path: Path) -> None:
+    # no master at this port: the node says where it waits, and Ctrl-C there used to end in
+    # rospy's traceback ("Failed to initialize time")
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{port}", "ROS_HOME": str(tmp_path),
+           "PYTHONUNBUFFERED": "1"}  # fmt: skip
+    p = subprocess.Popen([str(ARTE), "ros", "node"], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True)  # fmt: skip
+    assert p.stdout is not None
+    first = p.stdout.readline()  # blocks until the node speaks
+    assert f"waiting for the ROS master at http://127.0.0.1:{port}" in first, first
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    try:
+        rest = p.communicate(timeout=60)[0]
+    finally:
+        p.kill()
+    assert p.returncode == 130, rest
+    assert "Traceback" not in rest and "interrupted while waiting for the ROS master" in rest

@@ -37,6 +37,35 @@ def _deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _init_node(rospy: Any, name: str, argv: list[str]) -> None:
+    """rospy.init_node, saying first where it waits when no master answers yet (rospy waits
+    silently); Ctrl-C while it waits is one line and exit 130, not rospy's traceback."""
+    import os
+
+    from arte.ros._rospy import ros_module
+
+    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
+    try:
+        online = ros_module("rosgraph").is_master_online(uri)
+    except Exception:  # a probe only: init_node then says what is wrong
+        online = True
+    if not online:
+        Console(stderr=True, soft_wrap=True).print(
+            f"waiting for the ROS master at {uri} (start roscore; Ctrl-C to stop)", highlight=False
+        )
+    err = Console(stderr=True, soft_wrap=True)
+    try:
+        rospy.init_node(name, argv=argv, disable_signals=False)
+    except (KeyboardInterrupt, rospy.exceptions.ROSException) as exc:
+        # Ctrl-C while rospy waits for the master shuts rospy down, and init_node then raises
+        # ROSInitException ("Failed to initialize time") or ROSInterruptException
+        if isinstance(exc, KeyboardInterrupt) or rospy.is_shutdown():
+            err.print(f"[red]interrupted[/red] while waiting for the ROS master at {uri}")
+            raise typer.Exit(code=130) from None
+        err.print(f"[red]error:[/red] the node could not start ({exc}); master {uri}")
+        raise typer.Exit(code=2) from None
+
+
 @app.command(
     "node",
     context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
@@ -60,7 +89,7 @@ def node(
     try:
         rospy = ros_module("rospy")
         file_settings = load_yaml(config) if config is not None else {}
-        rospy.init_node(name, argv=[sys.argv[0], *ctx.args], disable_signals=False)
+        _init_node(rospy, name, [sys.argv[0], *ctx.args])
         try:
             params = rospy.get_param("~")
         except KeyError:
