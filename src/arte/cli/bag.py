@@ -108,9 +108,8 @@ def process(
     import sys
     from dataclasses import replace
 
-    from rich.progress import Progress
-
     from arte.cli.paths import writable_file
+    from arte.cli.progress import Progress
     from arte.cli.ros import load_yaml
     from arte.core.settings import from_mapping
     from arte.experiments.bag import check_out, rerun_logger, run_bag

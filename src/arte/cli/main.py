@@ -11,11 +11,12 @@ import numpy as np
 import typer
 import typer.main
 from rich.console import Console
-from rich.progress import Progress, TaskID
+from rich.progress import TaskID
 
 from arte import __version__
 from arte.cli import bag, bench, experiment, ros, sim, values
 from arte.cli.paths import writable_dir, writable_file
+from arte.cli.progress import Progress
 from arte.core.limits import MAX_DURATION_S, MAX_SEED
 
 app = typer.Typer(

@@ -99,8 +99,7 @@ def learnability(
     """What can be learned: a gradient-boosted reference on the patches, held out by seed."""
     import sys
 
-    from rich.progress import Progress
-
+    from arte.cli.progress import Progress
     from arte.experiments.data.samples import collect_sets
     from arte.experiments.learnability import learnability_table, off_fit, write_learnability
 
@@ -154,8 +153,9 @@ def record(
 ) -> None:
     """Drive the scripted tour and record what the robot senses (LiDAR, IMU, odometry, TF) as a
     ROS bag under RELLIS-3D's topic names (see docs/bags.md). ARTE does not run."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
+    from arte.cli.progress import Progress
     from arte.experiments.record import record as run_record
 
     if out.exists() and not overwrite:  # before the world is built: the flag, not the API's
@@ -243,8 +243,7 @@ def benchmark(
     import shlex
     import sys
 
-    from rich.progress import Progress
-
+    from arte.cli.progress import Progress
     from arte.experiments.benchmark import run_benchmark
     from arte.experiments.benchmark_report import write_benchmark
     from arte.experiments.table2.spec import RESERVED_SEEDS
