@@ -3,6 +3,7 @@ channel after the change: an online learner re-ranks, the reference learns it, O
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -157,3 +158,70 @@ def test_paired_differences_pair_by_env_and_seed_and_skip_the_unpaired() -> None
     assert d["mean"] == pytest.approx((0.1 - 0.1 + 0.3) / 3)
     assert d["se"] == pytest.approx(np.std([0.1, -0.1, 0.3], ddof=1) / np.sqrt(3))
     assert paired(res, "eru", "mir")["n"] == 0
+
+
+# ---- issue 31: every study resumes --------------------------------------------------------------
+def test_the_run_key_holds_every_setting_of_the_identity() -> None:
+    """Two runs that may differ in result never share a file: every identity field changes the
+    key (and the defaults keep the key older stores were written under)."""
+    base = AdaptSpec("env1", 0, "eru")
+    assert base.key() == "env1-eru-s0-it1-lrd-mbd-n500"  # stores written before issue 31 resume
+    other = {
+        "env": "env2", "seed": 1, "method": "er", "counts": (0, 100), "iterations": 2,
+        "lr": 1e-3, "memory_batch": 7, "label_sigma": 0.0, "optimizer": "sgd",
+        "replay_steps": 3, "replay_batch": 5, "eru_lambda": 0.5, "eru_tau": 3.0,
+        "views": False, "samples": 600,
+    }  # fmt: skip
+    assert set(other) == set(base.identity())
+    for name, value in other.items():
+        changed = dataclasses.replace(base, **{name: value})
+        assert changed.identity() != base.identity()
+        assert changed.key() != base.key(), name
+    # a rate that 6 significant digits do not name exactly still names its own run
+    assert (
+        AdaptSpec("env1", 0, "eru", lr=1e-3).key()
+        != AdaptSpec("env1", 0, "eru", lr=0.0010000001).key()
+    )
+
+
+def test_another_counts_is_a_run_of_its_own_kept_beside_the_older_one(cache, tmp_path) -> None:
+    out = tmp_path / "out"
+    old = AdaptSpec("env1", 0, "ft", counts=(0, 50), samples=N, cache=str(cache))
+    run_study([old], out, progress=False)
+    old_file = out / "runs" / f"{old.key()}.json"
+    before = old_file.read_bytes()
+    new = dataclasses.replace(old, counts=(0, 100))
+    messages: list[str] = []
+    res = run_study([new], out, progress=False, report=messages.append)
+    assert old_file.read_bytes() == before  # the older study's run is kept, untouched
+    assert [r["n"] for r in res[new.key()]["rows"]] == [0, 100] and new.key() != old.key()
+    assert not any("recomputing" in m for m in messages)
+    summary = json.loads((out / "adaptation.json").read_text())["summary"]
+    assert summary["env1"]["ft"]["n"] == [0, 100]  # the report is the requested study's
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda rec: rec.pop("rows"),
+        lambda rec: rec.update(rows="garbage"),
+        lambda rec: rec.update(rows=[{"n": 0}]),
+        lambda rec: rec.update(method=7),
+    ],
+    ids=["no-rows", "rows-not-a-list", "rows-short", "method-not-a-name"],
+)
+def test_a_record_with_a_valid_header_and_a_malformed_body_is_recomputed(
+    cache, tmp_path, damage
+) -> None:
+    out = tmp_path / "out"
+    spec = AdaptSpec("env1", 0, "reference", counts=(0, 50), samples=N, cache=str(cache))
+    run_study([spec], out, progress=False)
+    path = out / "runs" / f"{spec.key()}.json"
+    rec = json.loads(path.read_text())
+    damage(rec)
+    path.write_text(json.dumps(rec))
+    messages: list[str] = []
+    res = run_study([spec], out, progress=False, report=messages.append)
+    assert any(f"recomputing {spec.key()}" in m and str(path) in m for m in messages), messages
+    assert [r["n"] for r in res[spec.key()]["rows"]] == [0, 50]
+    assert [r["n"] for r in json.loads(path.read_text())["rows"]] == [0, 50]

@@ -12,32 +12,14 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from arte.cli.paths import writable_dir
+from arte.cli.study_args import finite, ints, names, numbers, refuse
 from arte.core.errors import ArteError
+from arte.core.limits import MAX_SEED
 
 console = Console()
-
-
-def _csv(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
-
-
-def _num(text: str, name: str) -> float:
-    try:
-        v = float(text)
-    except ValueError as exc:
-        raise typer.BadParameter(f"{name} must be numbers, comma separated: {text!r}") from exc
-    if not (v == v and abs(v) != float("inf")) or v < 0:
-        raise typer.BadParameter(f"{name} must be finite numbers >= 0, got {text!r}")
-    return v
-
-
-def _ints(text: str, name: str) -> list[int]:
-    try:
-        return [int(t) for t in _csv(text)]
-    except ValueError as exc:
-        raise typer.BadParameter(f"{name} must be integers, comma separated: {text!r}") from exc
 
 
 def adaptation(
@@ -74,22 +56,26 @@ def adaptation(
 ) -> None:
     """Adaptation and forgetting against online samples learned: each learner from the Off
     model, scored held out on the next seed's online and offline tours, with the gradient-
-    boosted reference on the same samples. Resumable."""
-    from arte.experiments.adaptation import adaptation_specs, run_study
+    boosted reference on the same samples. Resumable: a rerun skips the finished runs, and a
+    run of other settings (other --counts, --lr, ...) is stored beside the older ones."""
+    from arte.experiments.adaptation import METHODS, adaptation_specs, run_study
+    from arte.experiments.sweep import SweepError
 
-    try:
-        writable_dir(out)
-        writable_dir(cache, "--cache")
-        lams = [None] if eru_lambda is None else [_num(v, "--eru-lambda") for v in _csv(eru_lambda)]
-        taus = [None] if eru_tau is None else [_num(v, "--eru-tau") for v in _csv(eru_tau)]
-        if not lams or not taus:
-            raise typer.BadParameter("--eru-lambda and --eru-tau need at least one value")
+    try:  # every argument checked before anything is written or collected (issue 31)
+        lams = [None] if eru_lambda is None else numbers(eru_lambda, "--eru-lambda")
+        taus = [None] if eru_tau is None else numbers(eru_tau, "--eru-tau")
+        finite(lr, "--lr")
+        finite(label_sigma, "--label-sigma")
+        env_list = names(envs, "--envs")
+        seed_list = ints(seeds, "--seeds", 0, MAX_SEED - 1)
+        method_list = names(methods, "--methods", METHODS)
+        count_list = tuple(ints(counts, "--counts", 0, 10**9))
         specs = []
         for lam in lams:
             for tau in taus:
                 for spec in adaptation_specs(
-                    _csv(envs), _ints(seeds, "--seeds"), _csv(methods),
-                    counts=tuple(_ints(counts, "--counts")), iterations=iterations, lr=lr,
+                    env_list, seed_list, method_list,
+                    counts=count_list, iterations=iterations, lr=lr,
                     memory_batch=memory_batch, label_sigma=label_sigma, optimizer=optimizer,
                     replay_steps=replay_steps, replay_batch=replay_batch, views=views,
                     samples=samples, cache=str(cache),
@@ -98,11 +84,19 @@ def adaptation(
                 ):  # fmt: skip
                     if spec not in specs:  # the other methods ignore λ, τ: run them once
                         specs.append(spec)
-        cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-        results = run_study(specs, out, workers, cmd)
+        writable_dir(out)
+        writable_dir(cache, "--cache")
     except ArteError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from exc
+        raise refuse(str(exc)) from exc
+    cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    try:
+        results = run_study(specs, out, workers, cmd)
+    except SweepError as exc:
+        console.print(f"[red]{escape(str(exc))}[/red]", highlight=False)
+        console.print(f"report (failed runs listed): {out / 'adaptation.md'}")
+        raise typer.Exit(1) from exc
+    except ArteError as exc:
+        raise refuse(str(exc)) from exc
     console.print(f"{len(results)}/{len(specs)} runs finished; report: {out / 'adaptation.md'}")
 
 

@@ -21,6 +21,10 @@ Per environment and data seed s (docs/arte.md, "Adaptation"):
 
 Runs are specs on the sweep engine (`run_study`): resumable, one JSON record per run under
 `<out>/runs/`, and adaptation.md / adaptation.json / adaptation.png rewritten after each run.
+A run's key names every setting of its identity (issue 31): a study with other `counts` (or
+any other setting) is other runs, stored beside the older study's in the same `--out`, never
+over them; the defaults keep the keys that stores written before had. A stored record whose
+body is not a run of its spec (`check_record`) is reported and recomputed.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ import numpy as np
 
 from arte.core.errors import ConfigError
 from arte.core.io import atomic_write_text
+from arte.core.limits import MAX_SEED, check_int
 from arte.core.threads import set_threads
 from arte.experiments.data.records import dumps
 from arte.experiments.data.stats import summary
@@ -113,21 +118,29 @@ class AdaptSpec:
             raise ConfigError(
                 f"need iterations >= 1 and seed >= 0, got {self.iterations}, {self.seed}"
             )
+        check_int("AdaptSpec", "seed", self.seed, 0, MAX_SEED - 1)  # seed + 1 is scored on
+        from arte.sim.envs import get_env
+
+        get_env(self.env)  # an unknown env: refused now, not after minutes of collecting
         if self.method != "reference":
             _config(self)  # every setting checked now, not after minutes of collecting
 
     def key(self) -> str:
-        lr = "d" if self.lr is None else f"{self.lr:g}"
+        """Every identity field named: the defaults as before issue 31 (older stores keep
+        their keys), `counts` when not `DEFAULT_COUNTS`, numbers exactly (`key_number`)."""
+        lr = "d" if self.lr is None else key_number(self.lr)
         mb = "d" if self.memory_batch is None else str(self.memory_batch)
-        sg = "" if self.label_sigma is None else f"-ls{self.label_sigma:g}"
+        sg = "" if self.label_sigma is None else f"-ls{key_number(self.label_sigma)}"
+        counts = tuple(self.counts)
         extra = "".join(
             (
                 "" if self.optimizer is None else f"-{self.optimizer}",
                 "" if self.replay_steps is None else f"-rs{self.replay_steps}",
                 "" if self.replay_batch is None else f"-rb{self.replay_batch}",
-                "" if self.eru_lambda is None else f"-lam{self.eru_lambda:g}",
-                "" if self.eru_tau is None else f"-tau{self.eru_tau:g}",
+                "" if self.eru_lambda is None else f"-lam{key_number(self.eru_lambda)}",
+                "" if self.eru_tau is None else f"-tau{key_number(self.eru_tau)}",
                 "" if self.views else "-noviews",
+                "" if counts == DEFAULT_COUNTS else "-c" + ".".join(map(str, counts)),
             )
         )
         return check_key(
@@ -141,6 +154,41 @@ class AdaptSpec:
         d.pop("threads")
         d["counts"] = list(self.counts)
         return d
+
+
+def key_number(value: float) -> str:
+    """`value` in a run key: `:g` (what keys always used) where it names the number exactly,
+    else its repr, so that two settings never share a key."""
+    short = f"{value:g}"
+    return short if float(short) == value else repr(float(value))
+
+
+def _is_number(v: Any) -> bool:
+    return v is None or (isinstance(v, int | float) and not isinstance(v, bool))
+
+
+def check_record(spec: AdaptSpec, record: Result) -> None:
+    """ValueError naming what is wrong when a stored record (right version, key and identity)
+    is not a run of `spec`: its env, seed or method, one row per count with its figures."""
+    for name in ("env", "seed", "method"):
+        if record.get(name) != getattr(spec, name):
+            raise ValueError(f"{name} {record.get(name)!r}, the run's is {getattr(spec, name)!r}")
+    rows = record.get("rows")
+    if not isinstance(rows, list) or len(rows) != len(spec.counts):
+        raise ValueError(f"rows: not a list of {len(spec.counts)} rows, one per count")
+    for n, row in zip(spec.counts, rows, strict=True):
+        if not isinstance(row, dict) or row.get("n") != n:
+            raise ValueError(f"rows: no row of count {n}")
+        for what in ("online", "offline", "views"):  # the views only where the tour has some
+            if (what in row or what != "views") and not _is_number(row.get(what, "missing")):
+                raise ValueError(f"rows: count {n} has no {what} figure")
+        for bands in ("bands", "view_bands"):
+            if bands in row and not isinstance(row[bands], dict):
+                raise ValueError(f"rows: count {n}'s {bands} is not a table")
+    if spec.method == "eru":
+        eru = record.get("eru")
+        if not isinstance(eru, dict) or not all(_is_number(eru.get(k)) for k in ("lambda", "tau")):
+            raise ValueError("eru: no lambda and tau")
 
 
 def _config(spec: AdaptSpec) -> Any:
@@ -298,8 +346,8 @@ class AdaptationStudy:
     command: str = ""
 
     def store(self) -> ResultStore:
-        """`<out>/runs/<key>.json`."""
-        return ResultStore(self.out / "runs", version=RESULT_VERSION)
+        """`<out>/runs/<key>.json`; a record whose body is not its run's is recomputed."""
+        return ResultStore(self.out / "runs", version=RESULT_VERSION, check=check_record)
 
     def run_fn(self) -> Callable[[AdaptSpec], Result]:
         """`run_one`, looked up when the sweep starts."""
