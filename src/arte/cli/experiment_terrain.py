@@ -14,12 +14,10 @@ import typer
 from rich.console import Console
 
 from arte.cli.paths import writable_dir
+from arte.cli.study_args import finite, names, refuse
+from arte.core.errors import ArteError
 
 console = Console()
-
-
-def _csv(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
 
 
 def terrain_ocl(
@@ -46,19 +44,23 @@ def terrain_ocl(
     """ERU on its own ground: the six terrain tasks (env1-3 × offline/online) as a Table III
     stream; accuracy, forgetting, paired differences by seed. Resumable."""
     from arte.experiments.terrain_ocl import run_study, terrain_specs
+    from arte.experiments.terrain_ocl.spec import INITS, METHODS
     from arte.learning.config import SURVEY_LR
 
-    writable_dir(out)
-    specs = terrain_specs(
-        _csv(methods),
-        seeds,
-        _csv(inits),
-        references=references,
-        eru_lambda=eru_lambda,
-        eru_tau=eru_tau,
-        lr=SURVEY_LR if lr is None else lr,
-        cache=str(cache),
-    )
+    try:  # every argument checked before anything is written (issue 31)
+        specs = terrain_specs(
+            names(methods, "--methods", METHODS),
+            seeds,
+            names(inits, "--inits", INITS),
+            references=references,
+            eru_lambda=finite(eru_lambda, "--eru-lambda"),
+            eru_tau=finite(eru_tau, "--eru-tau"),
+            lr=SURVEY_LR if lr is None else finite(lr, "--lr"),
+            cache=str(cache),
+        )
+        writable_dir(out)
+    except ArteError as exc:
+        raise refuse(str(exc)) from exc
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     results = run_study(specs, out, workers, ray_address, cmd)
     console.print(f"{len(results)}/{len(specs)} runs finished; report: {out / 'terrain_ocl.md'}")

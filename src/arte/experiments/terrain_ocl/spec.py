@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from arte.core.errors import ConfigError
+from arte.core.limits import check_number, check_seed
 from arte.experiments.data.samples import cache_path
 from arte.learning.config import SURVEY_LR
 from arte.learning.learners import ONLINE_LEARNERS
@@ -79,6 +80,10 @@ class TerrainSpec:
                 f"need seed >= 0, data_seeds >= 1, batch_size >= 1, memory >= 0; got "
                 f"{self.seed}, {self.data_seeds}, {self.batch_size}, {self.memory}"
             )
+        check_seed("TerrainSpec", "seed", self.seed)
+        check_number("TerrainSpec", "lr", self.lr, lo=0.0, lo_open=True)
+        check_number("TerrainSpec", "eru_lambda", self.eru_lambda, lo=0.0)
+        check_number("TerrainSpec", "eru_tau", self.eru_tau, lo=0.0, lo_open=True)
         if not 0.0 < self.test_fraction < 1.0 or self.guard_m < 0:
             raise ConfigError(
                 f"need 0 < test_fraction < 1 and guard_m >= 0, got {self.test_fraction}, "
