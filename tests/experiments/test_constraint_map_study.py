@@ -43,3 +43,70 @@ def test_constraint_map_meets_the_issue_21_thresholds(tmp_path) -> None:  # type
     for env in ("env1", "env2", "env3"):
         assert summary[env]["precision"] >= 0.8, (env, summary[env])
     assert summary["all"]["recall"] >= 0.95, summary["all"]
+
+
+# ---- issue 31: the study resumes ----------------------------------------------------------------
+SHORT = {"max_time_s": 3.0, "snapshot_every": 2}
+
+
+def test_finished_runs_are_kept_reused_and_never_lost_to_a_bad_argument(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from arte.core.errors import InputError
+    from arte.experiments.constraint_map import study_specs
+
+    out = tmp_path / "cm"
+    lines: list[str] = []
+    results, _ = run_study(["env1"], [0], out, progress=lines.append, **SHORT)
+    (spec,) = study_specs(["env1"], [0], **SHORT)
+    record = out / "runs" / f"{spec.key()}.json"
+    stored = record.read_bytes()
+    assert len(lines) == 1 and len(results) == 1
+    assert "1 of 1 runs finished." in (out / "constraint_map.md").read_text()
+    # an unknown env is refused before anything runs or is written: env1's run stays
+    report = (out / "constraint_map.md").read_bytes()
+    with pytest.raises(InputError, match="env9"):
+        run_study(["env1", "env9"], [0], out, progress=lines.append, **SHORT)
+    assert record.read_bytes() == stored and (out / "constraint_map.md").read_bytes() == report
+    # the same study again reuses the finished run (nothing driven), the report rewritten
+    again, summary = run_study(["env1"], [0], out, progress=lines.append, **SHORT)
+    assert len(lines) == 1 and record.read_bytes() == stored
+    assert again[0].to_json() == results[0].to_json() and summary["all"]["runs"] == 1
+    # another setting is another run, stored beside it
+    other = study_specs(["env1"], [0], **{**SHORT, "max_time_s": 2.0})[0]
+    assert other.key() != spec.key()
+
+
+_KILLED = """
+import sys
+from pathlib import Path
+from arte.experiments.constraint_map import run_study
+run_study(["env1", "env2"], [0], Path(sys.argv[1]), progress=None, max_time_s=3.0,
+          snapshot_every=2)
+"""
+
+
+@pytest.mark.timeout(600)
+def test_a_killed_study_reports_what_is_missing_and_a_rerun_completes_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import subprocess
+    import sys
+    import time
+
+    from arte.experiments.constraint_map import study_specs
+
+    out = tmp_path / "cm"
+    first, second = study_specs(["env1", "env2"], [0], **SHORT)
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED, str(out)])
+    record = out / "runs" / f"{first.key()}.json"
+    deadline = time.monotonic() + 400
+    while not record.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.kill()  # kill -9 once the first run is stored
+    proc.wait()
+    assert record.exists()
+    md = (out / "constraint_map.md").read_text()
+    assert f"- {second.key()}: not run yet" in md and "of 2 runs finished" in md
+    lines: list[str] = []
+    results, _ = run_study(["env1", "env2"], [0], out, progress=lines.append, **SHORT)
+    assert [r.env for r in results] == ["env1", "env2"]
+    assert len(lines) == 1 and lines[0].startswith("env2")  # env1 reused, env2 driven
+    md = (out / "constraint_map.md").read_text()
+    assert "2 of 2 runs finished." in md and "not run yet" not in md

@@ -12,17 +12,13 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from arte.cli.paths import writable_dir
+from arte.cli.study_args import ints, names, refuse
+from arte.core.errors import ArteError
 
 console = Console()
-
-
-def _csv(text: str, name: str) -> list[str]:
-    items = [t.strip() for t in text.split(",") if t.strip()]
-    if not items:
-        raise typer.BadParameter(f"{name} needs at least one value")
-    return items
 
 
 def constraint_map(
@@ -35,22 +31,31 @@ def constraint_map(
     ),
 ) -> None:
     """Precision and recall of the lethal cells against the simulator's rocks, on scripted
-    drives through ARTE's own loop (docs/constraint_map.md). Prints one line a run."""
-    from arte.experiments.constraint_map import run_study
+    drives through ARTE's own loop (docs/constraint_map.md). Prints one line a run. Resumable:
+    each run is stored as it finishes (runs/<key>.json) and a rerun reuses the finished runs."""
+    from arte.experiments.constraint_map import run_study, study_specs
+    from arte.experiments.sweep import SweepError
     from arte.mapping.config import GridMapConfig
 
-    writable_dir(out)
-    seed_list = [int(s) for s in _csv(seeds, "--seeds")]
+    try:  # every argument checked before anything runs or is written (issue 31)
+        env_list = names(envs, "--envs")
+        seed_list = ints(seeds, "--seeds")
+        route_list = names(routes, "--routes")
+        map_config = GridMapConfig(constraint=rule)
+        study_specs(env_list, seed_list, route_list, map_config)
+        writable_dir(out)
+    except ArteError as exc:
+        raise refuse(str(exc)) from exc
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    _, summary = run_study(
-        _csv(envs, "--envs"),
-        seed_list,
-        out,
-        routes=_csv(routes, "--routes"),
-        map_config=GridMapConfig(constraint=rule),
-        cmd=cmd,
-        progress=console.print,
-    )
+    try:
+        _, summary = run_study(
+            env_list, seed_list, out, routes=route_list, map_config=map_config, cmd=cmd,
+            progress=console.print,
+        )  # fmt: skip
+    except SweepError as exc:
+        console.print(f"[red]{escape(str(exc))}[/red]", highlight=False)
+        console.print(f"report (failed runs listed): {out / 'constraint_map.md'}")
+        raise typer.Exit(1) from exc
     for name, s in summary.items():
         console.print(
             f"{name}: precision {s['precision']:.3f} (tall {s['precision_tall']:.3f}), recall "

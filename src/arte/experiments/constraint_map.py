@@ -21,28 +21,43 @@ map.
   snapshot nearest the closest approach alone, `recall_strict`, misses rocks beside the start:
   there the map is half a second old.)
 
-`run_study` writes `<out>/constraint_map.json` and `<out>/constraint_map.md`
-(`arte experiment constraint-map`, docs/constraint_map.md).
+`run_study` runs envs x seeds x routes on the sweep engine (`arte.experiments.sweep`): one
+record per run, `<out>/runs/<key>.json`, written atomically as it finishes; a rerun reuses the
+finished runs of the same key and identity (every setting: `CMSpec`); every spec is checked
+(an unknown env or route, a bad seed or map setting) before anything runs or is written; and
+`<out>/constraint_map.json` and `.md` are rewritten before the first run, after each and at
+the end, so an interrupted study's report names the runs it lacks (`arte experiment
+constraint-map`, docs/constraint_map.md).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import math
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
 
-from arte.core.errors import InputError
+from arte.core.errors import ConfigError, InputError
+from arte.core.io import atomic_write_text
+from arte.core.limits import check_number, check_seed
 from arte.core.types import PointCloud
 from arte.experiments.drive import drive, robot_geometry
+from arte.experiments.sweep import Result, ResultStore, Standing
+from arte.experiments.sweep import run_study as run_on_engine
 from arte.mapping.config import GridMapConfig
 from arte.pipeline.arte import Arte
 from arte.pipeline.config import ArteConfig
+
+RESULT_VERSION = 1
 
 ROCK_NODE_M = 0.03
 """A terrain node belongs to a rock where the rock stands this far above the ground."""
@@ -100,6 +115,128 @@ class RunResult:
         d["precision_tall"] = self.precision_tall
         d["recall"] = self.recall
         return d
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> RunResult:
+        """What `to_json` wrote (a stored record; its envelope and derived figures ignored).
+        TypeError or ValueError for a record that is not one."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        missing = [n for n in names if n not in d and n not in ("missed", "map_insert_ms",
+                                                                  "map_layers_ms")]  # fmt: skip
+        if missing:
+            raise ValueError(f"no {', '.join(missing)}")
+        r = cls(**{n: d[n] for n in names if n in d})
+        for n in ("lethal_m2", "near_obstacle_m2", "near_tall_m2", "on_vegetation_m2"):
+            if not isinstance(getattr(r, n), int | float):
+                raise ValueError(f"{n} is not a number")
+        for n in ("obstacles_near_path", "obstacles_detected", "obstacles_detected_strict",
+                  "scans", "snapshots"):  # fmt: skip
+            if not isinstance(getattr(r, n), int):
+                raise ValueError(f"{n} is not a count")
+        if not isinstance(r.missed, list) or not all(isinstance(m, dict) for m in r.missed):
+            raise ValueError("missed is not a list of rocks")
+        return r
+
+
+SCORING_DEFAULTS: dict[str, Any] = {
+    "condition": "online",
+    "snapshot_every": 5,
+    "obstacle_height_m": 0.2,
+    "recall_height_m": 0.25,
+    "margin_m": 0.3,
+    "near_path_m": 5.0,
+    "recall_window_m": 1.0,
+    "max_time_s": 150.0,
+}
+"""`measure_run`'s settings besides the env, seed, route and map, at their defaults."""
+
+
+@dataclass(frozen=True, slots=True)
+class CMSpec:
+    """One run of the study on the sweep engine: `route` of `env`, seed `seed`, the map
+    `map_config` (None: ArteConfig's), `measure_run`'s other settings in `scoring` (those
+    given: the rest at `SCORING_DEFAULTS`). Checked when made: an unknown env or route, a
+    seed out of range, an unknown setting."""
+
+    env: str
+    seed: int
+    route: str = "direct"
+    map_config: GridMapConfig | None = None
+    scoring: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        from arte.sim.envs import get_env
+
+        definition = get_env(self.env)
+        check_seed("CMSpec", "seed", self.seed)
+        routes = dict(definition.routes)
+        if self.route not in routes:
+            raise InputError(
+                f"unknown route {self.route!r} of {self.env}; routes: {', '.join(routes)}"
+            )
+        for name, value in self.scoring:
+            if name not in SCORING_DEFAULTS:
+                raise ConfigError(f"CMSpec: unknown setting {name!r}")
+            if name == "condition":
+                if value not in ("offline", "online"):
+                    raise ConfigError(f"CMSpec.condition={value!r}: offline or online")
+            elif name == "snapshot_every":
+                if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                    raise ConfigError(f"CMSpec.snapshot_every={value!r}: an integer >= 1")
+            else:
+                check_number("CMSpec", name, value, lo=0.0, lo_open=True)
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        """`measure_run`'s keyword settings besides env, seed, route and the map."""
+        return {**SCORING_DEFAULTS, **dict(self.scoring)}
+
+    @property
+    def map(self) -> GridMapConfig:
+        return self.map_config or ArteConfig().map
+
+    def identity(self) -> dict[str, Any]:
+        """Everything that decides the result: the run, every setting, the whole map config,
+        and the environment's parameters (a changed world is another run)."""
+        from arte.sim.envs import get_env
+
+        definition = get_env(self.env)
+        params = repr(definition.terrain_params(self.settings["condition"]))
+        return {
+            "env": self.env,
+            "seed": self.seed,
+            "route": self.route,
+            "map": dataclasses.asdict(self.map),
+            **self.settings,
+            "path": [list(p) for p in dict(definition.routes)[self.route]],
+            "world": hashlib.sha256(params.encode()).hexdigest()[:16],
+        }
+
+    def key(self) -> str:
+        """`cm-<env>-s<seed>-<route>-<rule>`, with a digest of the other settings when any is
+        not its default (so two settings never share a file)."""
+        base = f"cm-{self.env}-s{self.seed}-{self.route}-{self.map.constraint}"
+        rest = {"map": dataclasses.asdict(self.map), **self.settings}
+        default = {"map": dataclasses.asdict(replace(ArteConfig().map,
+                                                      constraint=self.map.constraint)),
+                   **SCORING_DEFAULTS}  # fmt: skip
+        if rest == default:
+            return base
+        digest = hashlib.sha256(json.dumps(rest, sort_keys=True, default=repr).encode())
+        return f"{base}-{digest.hexdigest()[:10]}"
+
+
+def run_spec(spec: CMSpec) -> dict[str, Any]:
+    """One run of the study (the engine's run function): `measure_run`'s figures as JSON."""
+    r = measure_run(spec.env, spec.seed, spec.route, spec.map, **spec.settings)
+    return r.to_json()
+
+
+def check_record(spec: CMSpec, record: dict[str, Any]) -> None:
+    """ValueError when a stored record is not a run of `spec` (the engine recomputes it)."""
+    r = RunResult.from_json(record)
+    if (r.env, r.seed, r.route) != (spec.env, spec.seed, spec.route):
+        raise ValueError(f"a run of {r.env} seed {r.seed} {r.route}")
 
 
 def _obstacle_distance(terrain, rocks, obstacle_height_m: float):  # type: ignore[no-untyped-def]
@@ -276,12 +413,25 @@ def summarise(results: Sequence[RunResult]) -> dict[str, dict[str, float]]:
     return out
 
 
-def _report(results: Sequence[RunResult], summary: dict[str, dict[str, float]], cmd: str) -> str:
+def _report(
+    results: Sequence[RunResult],
+    summary: dict[str, dict[str, float]],
+    cmd: str,
+    standing: Standing | None = None,
+) -> str:
+    standing_lines = []
+    if standing is not None:
+        where = "." if not standing.missing else (
+            "; the runs without a result are listed at the end (re-run the command to "
+            "complete the study)."
+        )  # fmt: skip
+        standing_lines = [f"{len(results)} of {len(standing.keys)} runs finished{where}", ""]
     lines = [
         "# Constraint map against the simulator's truth",
         "",
         f"Command: `{cmd}`",
         "",
+        *standing_lines,
         "Precision: lethal area within 0.3 m of a rock the robot cannot drive over (>= 0.2 m; "
         "'tall': > 0.25 m only), summed over the snapshots. Recall: rocks taller than 0.25 m "
         "within 5 m of the driven path that are lethal when the robot passes closest. See "
@@ -314,7 +464,75 @@ def _report(results: Sequence[RunResult], summary: dict[str, dict[str, float]], 
             f"{r.recall:.3f} ({r.obstacles_detected}/{r.obstacles_near_path}) | "
             f"{r.lethal_m2:.1f} | {miss or '-'} |"
         )
+    if standing is not None and standing.missing:
+        lines += ["", *standing.missing_lines()]
     return "\n".join(lines) + "\n"
+
+
+def study_specs(
+    envs: Sequence[str],
+    seeds: Sequence[int],
+    routes: Sequence[str] = ("direct",),
+    map_config: GridMapConfig | None = None,
+    **kw: Any,
+) -> list[CMSpec]:
+    """Every env x seed x route, each checked (ConfigError, InputError) before any runs."""
+    scoring = tuple(sorted(kw.items()))
+    return [
+        CMSpec(env, int(seed), route, map_config, scoring)
+        for env in envs
+        for seed in seeds
+        for route in routes
+    ]
+
+
+def write_report(
+    results: Sequence[RunResult], out: Path, cmd: str, standing: Standing | None = None
+) -> dict[str, dict[str, float]]:
+    """constraint_map.json and .md in `out` (atomically) from the finished runs; `standing`
+    names the requested runs without a result. Returns the summary."""
+    summary = summarise(results)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {
+        "command": cmd,
+        **(standing.missing_doc() if standing is not None else {}),
+        "summary": summary,
+        "runs": [r.to_json() for r in results],
+    }
+    atomic_write_text(out / "constraint_map.json", json.dumps(doc, indent=1, default=float) + "\n")
+    atomic_write_text(out / "constraint_map.md", _report(results, summary, cmd, standing))
+    return summary
+
+
+@dataclass(slots=True)
+class ConstraintStudy:
+    """The study on the sweep engine (`arte.experiments.sweep.Study`): its store
+    `<out>/runs/`, its report in `out`; `say` gets one line per finished run."""
+
+    out: Path
+    command: str = ""
+    say: Callable[[str], None] | None = None
+
+    def store(self) -> ResultStore:
+        return ResultStore(self.out / "runs", version=RESULT_VERSION, check=check_record)
+
+    def run_fn(self) -> Callable[[CMSpec], Result]:
+        return run_spec
+
+    def label(self, spec: CMSpec, record: Result) -> str:
+        r = RunResult.from_json(record)
+        line = (
+            f"{r.env} seed {r.seed} {r.route}: precision {r.precision:.3f}, recall "
+            f"{r.obstacles_detected}/{r.obstacles_near_path}, {r.reason}, {r.wall_s:.0f} s"
+        )
+        if self.say is not None:
+            self.say(line)
+        return line
+
+    def write_report(self, standing: Standing) -> None:
+        results = [RunResult.from_json(standing.results[k]) for k in standing.keys
+                   if k in standing.results]  # fmt: skip
+        write_report(results, self.out, self.command, standing)
 
 
 def run_study(
@@ -325,30 +543,18 @@ def run_study(
     map_config: GridMapConfig | None = None,
     cmd: str = "",
     progress: Callable[[str], None] | None = print,
-    **kw: object,
+    report: Callable[[str], None] | None = None,
+    **kw: Any,
 ) -> tuple[list[RunResult], dict[str, dict[str, float]]]:
-    """`measure_run` over envs x seeds x routes; writes the json and md report to `out`."""
-    results: list[RunResult] = []
-    for env in envs:
-        for seed in seeds:
-            for route in routes:
-                r = measure_run(env, int(seed), route, map_config, **kw)  # type: ignore[arg-type]
-                results.append(r)
-                if progress is not None:
-                    progress(
-                        f"{env} seed {seed} {route}: precision {r.precision:.3f}, recall "
-                        f"{r.obstacles_detected}/{r.obstacles_near_path}, {r.reason}, "
-                        f"{r.wall_s:.0f} s"
-                    )
-    summary = summarise(results)
-    if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        doc = {
-            "command": cmd,
-            "summary": summary,
-            "runs": [r.to_json() for r in results],
-        }
-        (out / "constraint_map.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")
-        (out / "constraint_map.md").write_text(_report(results, summary, cmd))
-    return results, summary
+    """`measure_run` over envs x seeds x routes on the sweep engine, resumable in `out` (None:
+    a temporary folder); returns the runs and their summary. `progress` gets a line per run,
+    `report` the engine's messages (default: stderr). Every spec is checked before anything
+    runs or is written. Raises `SweepError` at the end if some runs failed (the report lists
+    them)."""
+    specs = study_specs(envs, seeds, routes, map_config, **kw)
+    with tempfile.TemporaryDirectory(prefix="arte-constraint-map-") as tmp:
+        folder = Path(out) if out is not None else Path(tmp)
+        study = ConstraintStudy(folder, cmd, progress)
+        done = run_on_engine(study, specs, progress=False, report=report)
+    results = [RunResult.from_json(done[s.key()]) for s in specs if s.key() in done]
+    return results, summarise(results)
