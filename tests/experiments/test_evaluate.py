@@ -108,3 +108,39 @@ def test_bad_configs_say_what_is_wrong() -> None:
         EvalConfig(places_per_env=15)
     with pytest.raises(InputError, match="unknown environment"):
         EvalConfig(envs=("env9",))
+
+
+@pytest.mark.timeout(900)
+def test_a_rerun_with_more_methods_or_a_damaged_case_file_resumes(tmp_path: Path) -> None:
+    """Issue 31: more --methods compute only the missing methods (the probe's truth and the
+    other methods' predictions reused); a truncated or Latin-1 case file is reported by name
+    and its case recomputed."""
+    cfg = EvalConfig(
+        envs=("env2",), seeds=(0,), methods=("mean", "off"), offline_samples=30,
+        online_samples=20, places_per_env=10, n_boot=200, cache_dir=str(tmp_path / "cache"),
+    )  # fmt: skip
+    out = tmp_path / "out"
+    evaluate(cfg, out)
+    (case,) = (out / "cases").glob("*.json")
+    first = json.loads(case.read_text())
+    more = replace(cfg, methods=("mean", "off", "eru"))
+    stages: set[str] = set()
+    messages: list[str] = []
+    res = evaluate(more, out, progress=lambda s, d, n: stages.add(s), report=messages.append)
+    assert "env2 s0: eru" in stages and "env2 s0: probing" not in stages
+    assert "env2 s0: mean" not in stages and "env2 s0: off" not in stages
+    kept = json.loads(case.read_text())
+    assert kept["truth_raw"] == first["truth_raw"] and kept["places"] == first["places"]
+    assert kept["pred"]["mean"] == first["pred"]["mean"] and len(kept["pred"]["eru"]) == 10
+    assert {s["method"] for s in res["scores"]} == {"mean", "off", "eru"}
+    whole = case.read_text()
+    for damaged in (whole[: len(whole) // 2].encode(), "é".encode("latin-1") + whole.encode()):
+        case.write_bytes(damaged)
+        stages.clear()
+        messages.clear()
+        evaluate(more, out, progress=lambda s, d, n: stages.add(s), report=messages.append)
+        assert any(str(case) in m and "recomputing" in m for m in messages), messages
+        assert "env2 s0: probing" in stages  # the case made anew
+        again = json.loads(case.read_text())
+        assert set(again["pred"]) == {"mean", "off", "eru"}
+        assert again["truth_raw"] == first["truth_raw"]  # the same seed: the same truth

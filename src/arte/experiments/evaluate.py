@@ -23,6 +23,13 @@ Protocol, per environment and seed:
    end of the drive; on the class scale (the truth's class under the Off bins, over K - 1);
    Spearman and MAE with bootstrap 95 % intervals per env and pooled (stratified by env and
    seed). Mean's cost is the C_n average, not a class: its MAE is not comparable.
+
+Resuming (issue 31): each finished case is kept in `<out>/cases/` the moment it is done
+(atomically), and a rerun with the same env, seed and sizes reuses it. A rerun with more
+`methods` computes only the missing methods' predictions (the online drive again, the same
+stream, but not the probe: the case's truth is reused) and keeps the others; a case file that
+cannot be read (cut short, not UTF-8, not a case of that env and seed) is reported by name
+and its case recomputed: the file holds nothing usable.
 """
 
 from __future__ import annotations
@@ -152,8 +159,11 @@ def run_case(
     config: EvalConfig,
     progress: Callable[[str, float, float], None] | None = None,
     keep_costmaps: bool = False,
+    reuse: CaseResult | None = None,
 ) -> CaseResult:
-    """Everything of one env and seed (the module docstring's steps 1-5 but the pooling)."""
+    """Everything of one env and seed (the module docstring's steps 1-5 but the pooling).
+    `reuse`: a stored case of this env and seed: its truth is taken instead of probing, its
+    methods' predictions kept, and only `config.methods` it lacks are computed."""
     from arte.costmap.build import mean_costmap, model_costmap
     from arte.experiments.data.samples import collect_sets
     from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
@@ -178,10 +188,13 @@ def run_case(
     places, strata = choose_places(world.routes, config.places_per_env, seed)
 
     # Truth first: it does not depend on any model.
-    say(f"{env} s{seed}: probing", 0, len(places))
-    truth = probe_truth(
-        world, places, base, progress=lambda d, n: say(f"{env} s{seed}: probing", d, n)
-    )
+    if reuse is not None:
+        truth = reuse.truth_raw
+    else:
+        say(f"{env} s{seed}: probing", 0, len(places))
+        truth = probe_truth(
+            world, places, base, progress=lambda d, n: say(f"{env} s{seed}: probing", d, n)
+        )
 
     lap("probe")
     # The Off model from the offline tour (cached samples).
@@ -238,8 +251,13 @@ def run_case(
         off_losses=off.losses,
     )  # fmt: skip
 
+    if reuse is not None:
+        result.pred.update(reuse.pred)
+        result.pred_lethal.update(reuse.pred_lethal)
     # Every method's model after the same stream, then its footprint costmap.
     for method in config.methods:
+        if method in result.pred:
+            continue
         say(f"{env} s{seed}: {method}", 0, 1)
         cfg = replace(base, method=method)
         if not method_of(method).needs_offline:
@@ -270,9 +288,29 @@ def run_case(
     return result
 
 
-def _run_case_job(args: tuple[str, int, EvalConfig]) -> CaseResult:
-    env, seed, config = args
-    return run_case(env, seed, config)
+def _run_case_job(args: tuple[str, int, EvalConfig, CaseResult | None]) -> CaseResult:
+    env, seed, config, reuse = args
+    return run_case(env, seed, config, reuse=reuse)
+
+
+def read_case(path: Path, env: str, seed: int, places: int) -> CaseResult:
+    """The case stored in `path` for `env` and `seed` with `places` places; InputError naming
+    the file and what is wrong when it is not one (cut short, not UTF-8, another case)."""
+    try:
+        case = CaseResult.from_json(json.loads(path.read_bytes().decode("utf-8")))
+        if (case.env, case.seed) != (env, seed):
+            raise ValueError(f"a case of {case.env} seed {case.seed}")
+        n = len(case.places)
+        if n != places or len(case.truth_raw) != n or len(case.truth_level) != n:
+            raise ValueError(f"{n} places, not {places}")
+        for m, p in case.pred.items():
+            if len(p) != n or len(case.pred_lethal.get(m, ())) != n:
+                raise ValueError(f"method {m}: not a prediction per place")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise InputError(f"{path}: not a readable case ({type(exc).__name__}: {exc})") from None
+    return case
 
 
 def score_cases(
@@ -310,8 +348,11 @@ def evaluate(
     out_dir: str | Path,
     progress: Callable[[str, float, float], None] | None = None,
     command: str = "",
+    report: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Run every (env, seed) case, score, and write scores.md / .json / .png and cases.json."""
+    """Run every (env, seed) case not kept in `<out>/cases/` (or the methods a kept case
+    lacks), score, and write scores.md / .json / .png and cases.json. `report` gets the
+    messages on damaged case files (default: stderr)."""
     from arte.experiments.data.scoring import write_report
 
     out = Path(out_dir)
@@ -336,13 +377,33 @@ def evaluate(
         atomic_write_text(case_file(case.env, case.seed), json.dumps(case.to_json()))
         return case
 
-    jobs = [(e, s, config) for e in config.envs for s in config.seeds]
+    if report is None:
+        from rich.console import Console
+
+        console = Console(stderr=True)
+
+        def report(msg: str) -> None:
+            console.print(msg, markup=False, highlight=False, soft_wrap=True)
+
+    jobs = [(e, s) for e in config.envs for s in config.seeds]
     say = progress or (lambda stage, done, total: None)
     cases: list[CaseResult] = []
-    for e, s, _ in jobs:
-        if case_file(e, s).exists():
-            cases.append(CaseResult.from_json(json.loads(case_file(e, s).read_text())))
-    todo = [j for j in jobs if not case_file(j[0], j[1]).exists()]
+    todo: list[tuple[str, int, EvalConfig, CaseResult | None]] = []
+    for e, s in jobs:
+        path = case_file(e, s)
+        if not path.exists():
+            todo.append((e, s, config, None))
+            continue
+        try:
+            case = read_case(path, e, s, config.places_per_env)
+        except InputError as exc:
+            report(f"recomputing {e} seed {s}: {exc}")
+            todo.append((e, s, config, None))
+            continue
+        if all(m in case.pred for m in config.methods):
+            cases.append(case)
+        else:
+            todo.append((e, s, config, case))  # only the methods it lacks
     say("cases", len(cases), len(jobs))
     if config.workers > 1 and len(todo) > 1:
         ctx = multiprocessing.get_context("spawn")
@@ -351,10 +412,10 @@ def evaluate(
                 cases.append(keep(case))
                 say("cases", len(cases), len(jobs))
     else:
-        for e, s, _ in todo:
-            cases.append(keep(run_case(e, s, config, progress)))
+        for e, s, _, reuse in todo:
+            cases.append(keep(run_case(e, s, config, progress, reuse=reuse)))
             say("cases", len(cases), len(jobs))
-    order = {(e, s): k for k, (e, s, _) in enumerate(jobs)}
+    order = {(e, s): k for k, (e, s) in enumerate(jobs)}
     cases.sort(key=lambda c: order[(c.env, c.seed)])
     unmeasured = sum(int(np.isnan(c.truth_level).sum()) for c in cases)
     scores = score_cases(cases, config)
