@@ -161,7 +161,7 @@ def ocl(
     specs = sweep_specs(
         dataset,
         values.names(corruption, "--corruption"),
-        values.integers(memory, "--memory", 1, 10**7),
+        values.ints(memory, "--memory", 1, 10**7),
         values.names(methods, "--methods"),
         seeds,
         lr=IMAGE_BENCHMARK_LR if lr is None else lr,

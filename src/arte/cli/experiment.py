@@ -15,6 +15,7 @@ from arte.cli import (
     experiment_constraint,
     experiment_search,
     experiment_terrain,
+    values,
 )
 from arte.cli.paths import writable_dir
 
@@ -24,15 +25,6 @@ experiment_terrain.register(app)
 experiment_constraint.register(app)
 experiment_adaptation.register(app)
 experiment_search.register(app)
-
-
-def _csv(value: str, name: str) -> list[str]:
-    from arte.core.errors import InputError
-
-    items = [v.strip() for v in value.split(",") if v.strip()]
-    if not items:
-        raise InputError(f"{name} needs at least one value")
-    return items
 
 
 def _refuse(message: str) -> typer.Exit:
@@ -118,8 +110,8 @@ def table2(
         chosen = trial_seeds(trials, seeds, allow_reserved_seeds)
         specs = study_specs(
             chosen,
-            _csv(envs, "--envs"),
-            _csv(methods, "--methods"),
+            values.names(envs, "--envs"),
+            values.names(methods, "--methods"),
             max_time_s=max_time,
             cache_dir=str(cache),
         )

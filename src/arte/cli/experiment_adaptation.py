@@ -15,7 +15,7 @@ from rich.console import Console
 from rich.markup import escape
 
 from arte.cli.paths import writable_dir
-from arte.cli.study_args import finite, ints, names, numbers, refuse
+from arte.cli.values import finite, ints, names, numbers, refuse
 from arte.core.errors import ArteError
 from arte.core.limits import MAX_SEED
 

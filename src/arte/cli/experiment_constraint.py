@@ -15,7 +15,7 @@ from rich.console import Console
 from rich.markup import escape
 
 from arte.cli.paths import writable_dir
-from arte.cli.study_args import ints, names, refuse
+from arte.cli.values import ints, names, refuse
 from arte.core.errors import ArteError
 
 console = Console()

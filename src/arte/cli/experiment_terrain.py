@@ -14,7 +14,7 @@ import typer
 from rich.console import Console
 
 from arte.cli.paths import writable_dir
-from arte.cli.study_args import finite, names, refuse
+from arte.cli.values import finite, names, refuse
 from arte.core.errors import ArteError
 
 console = Console()

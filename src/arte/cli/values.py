@@ -1,49 +1,88 @@
 """The comma-separated options of the `arte` commands (--envs, --seeds, --methods, --memory,
-...), parsed in one place: each is a non-empty list, every item checked, and a bad one is a
-`typer.BadParameter` naming the option, which `arte.cli.main.cli` prints as one line with exit
-status 2 before any work starts."""
+...), parsed in one place before anything runs or is written (issue 31): an empty list, a
+repeated item, an integer that is not one (`1e20`) or out of range, a number that is not
+finite is a ConfigError naming the option, which `arte.cli.main.cli` (or the command, through
+`refuse`) prints as one line on stderr with exit status 2."""
 
 from __future__ import annotations
 
-import typer
+import math
 
+import typer
+from rich.console import Console
+from rich.markup import escape
+
+from arte.core.errors import ConfigError
 from arte.core.limits import MAX_SEED
 
 
-def names(text: str, option: str, choices: tuple[str, ...] | None = None) -> list[str]:
-    """The items of `text` (comma separated, blanks dropped), at least one; each one of
-    `choices` when given. BadParameter otherwise."""
-    items = [v.strip() for v in text.split(",") if v.strip()]
-    if not items:
-        raise typer.BadParameter(f"{option} needs at least one value, got {text!r}")
-    if choices is not None:
-        bad = [v for v in items if v not in choices]
-        if bad:
-            raise typer.BadParameter(
-                f"{option}: unknown {', '.join(map(repr, bad))}; choose from {', '.join(choices)}"
-            )
-    return items
+def items(text: str, option: str) -> list[str]:
+    """The comma-separated items of `text`, each once; ConfigError for none or a repeat."""
+    out = [t.strip() for t in text.split(",") if t.strip()]
+    if not out:
+        raise ConfigError(f"{option} {text!r}: needs at least one value (comma separated)")
+    for t in out:
+        if out.count(t) > 1:
+            raise ConfigError(f"{option}: {t!r} is given twice")
+    return out
 
 
-def integers(text: str, option: str, lo: int = 0, hi: int = MAX_SEED) -> list[int]:
-    """The integers of `text` (comma separated), at least one, each in [lo, hi]: '1e20', 'a',
-    '1.5' or '-1' (with lo = 0) are BadParameter, before any work."""
-    out: list[int] = []
-    for item in names(text, option):
-        try:
-            v = int(item, 10)
-        except ValueError:
-            raise typer.BadParameter(f"{option}: {item!r} is not an integer") from None
+def names(text: str, option: str, known: tuple[str, ...] | None = None) -> list[str]:
+    """`items`, each one of `known` when given."""
+    out = items(text, option)
+    bad = [t for t in out if known is not None and t not in known]
+    if bad:
+        raise ConfigError(
+            f"{option}: unknown {', '.join(map(repr, bad))}; known: {', '.join(known or ())}"
+        )
+    return out
+
+
+def ints(text: str, option: str, lo: int = 0, hi: int = MAX_SEED) -> list[int]:
+    """`items` as integers in [lo, hi] (digits only: `1e20` and `1.0` are not integers)."""
+    out = []
+    for t in items(text, option):
+        digits = t[1:] if t.startswith("-") else t
+        if not digits.isdigit() or not digits.isascii():
+            raise ConfigError(f"{option}: {t!r} is not an integer")
+        v = int(t)
         if not lo <= v <= hi:
-            raise typer.BadParameter(f"{option}: {v} is outside [{lo}, {hi}]")
+            raise ConfigError(f"{option}: {v} must lie in [{lo}, {hi}]")
+        out.append(v)
+    return out
+
+
+def numbers(text: str, option: str, lo: float = 0.0) -> list[float]:
+    """`items` as finite numbers >= lo."""
+    out = []
+    for t in items(text, option):
+        try:
+            v = float(t)
+        except ValueError:
+            raise ConfigError(f"{option}: {t!r} is not a number") from None
+        if not math.isfinite(v) or v < lo:
+            raise ConfigError(f"{option}: {t!r} must be a finite number >= {lo:g}")
         out.append(v)
     return out
 
 
 def seeds(text: str, option: str = "--seeds") -> list[int]:
-    """Seeds: non-negative integers within numpy's seed range, at least one, each once."""
-    out = integers(text, option, 0, MAX_SEED)
-    twice = sorted({s for s in out if out.count(s) > 1})
-    if twice:
-        raise typer.BadParameter(f"{option}: seed {twice[0]} is given twice")
-    return out
+    """Seeds: `ints` within numpy's seed range [0, MAX_SEED], each once."""
+    return ints(text, option, 0, MAX_SEED)
+
+
+def finite(value: float | None, option: str) -> float | None:
+    """`value` unless it is NaN or infinite (typer's bounds let both through)."""
+    if value is not None and not math.isfinite(value):
+        raise ConfigError(f"{option} {value}: must be a finite number")
+    return value
+
+
+def refuse(message: str) -> typer.Exit:
+    """Print `message` as one line on stderr; the exit (status 2) to raise."""
+    text = " ".join(message.split())
+    Console(stderr=True).print(f"[red]error:[/red] {escape(text)}", highlight=False, soft_wrap=True)
+    return typer.Exit(2)
+
+
+__all__ = ["finite", "ints", "items", "names", "numbers", "refuse"]
