@@ -232,3 +232,15 @@ def test_on_the_planner_field_it_keeps_the_planner_clearance() -> None:
     tracker._set_costmap(field)
     inner = tracker._map_field[0, 0, 1:-1, 1:-1].numpy()
     assert not inner[np.isfinite(field.cost)].any()
+
+
+def test_the_tracker_sets_torch_threads_only_while_it_computes() -> None:
+    # the one thread policy (arte.core.threads): building the tracker used to set torch's
+    # count for the whole process
+    torch.set_num_threads(2)
+    tracker = MPPITracker(MPPIConfig(samples=64, horizon=10, threads=1), RobotGeometry(), seed=0)
+    assert torch.get_num_threads() == 2
+    cm = flat()
+    path = np.array([[0.0, 0.0], [3.0, 0.0]])
+    tracker.command((0.0, 0.0, 0.0), path, cm)
+    assert torch.get_num_threads() == 2

@@ -57,7 +57,7 @@ from arte.core.limits import (
     check_threads,
 )
 from arte.core.robot import RobotGeometry
-from arte.core.threads import set_threads
+from arte.core.threads import torch_threads
 from arte.planning.field import CostField
 
 
@@ -114,9 +114,10 @@ class MPPIConfig:
         max_yaw_rate_radps: highest |yaw rate|; None takes the robot's.
         path_field_resolution_m: cell of the distance and progress fields. 0.1 m: twice the map
             cell, bilinear error far below the path weight's scale; 15k cells at the defaults.
-        threads: torch intra-op threads set when the tracker is built (process-wide); None
-            leaves torch's setting. 1: on the 2-core machine shared with the loop's other
-            stages, 2 threads ran 10x slower than 1 (BENCHMARKS.md, Tracker).
+        threads: torch intra-op threads while the tracker computes a command (put back after
+            each: building it changes nothing); None leaves torch's setting. 1: on the 2-core
+            machine shared with the loop's other stages, 2 threads ran 10x slower than 1
+            (BENCHMARKS.md, Tracker).
     """
 
     samples: int = 2000
@@ -273,7 +274,6 @@ class MPPITracker:
                 f"limit ({v_max})"
             )
         self.limits = ((float(config.min_speed_mps), float(v_max)), (-float(w_max), float(w_max)))
-        set_threads(torch_threads=config.threads)  # the one thread policy; None: leave it
         self._seed = int(seed)
         self._gen = torch.Generator().manual_seed(self._seed)
         k, t = config.samples, config.horizon
@@ -365,7 +365,9 @@ class MPPITracker:
             )
         x0, y0, yaw0 = self._check_state(state, costmap)
         pts = self._check_path(path)
-        with torch.inference_mode():
+        # the one thread policy (`arte.core.threads`): its count only while it computes, put
+        # back after, never set for the process as a side effect of building the tracker
+        with torch_threads(self.config.threads), torch.inference_mode():
             if costmap is not self._map_source:
                 self._set_costmap(costmap)
             field, affine = self._window_field(pts, x0, y0)
