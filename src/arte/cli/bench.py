@@ -15,6 +15,7 @@ from rich.table import Table
 from arte.cli import values
 from arte.cli.paths import writable_dir
 from arte.core.limits import MAX_SEED
+from arte.learning.config import IMAGE_BENCHMARK_ERU_LAMBDA, IMAGE_BENCHMARK_ERU_TAU
 
 app = typer.Typer(
     help="Speed benchmarks; each reports a plain reference and the ratio.", no_args_is_help=True
@@ -139,8 +140,12 @@ def ocl(
     lr: float | None = typer.Option(
         None, help="SGD learning rate [default: IMAGE_BENCHMARK_LR, 0.03, tuned: docs/learning.md]."
     ),
-    eru_lambda: float = typer.Option(1e-3, help="ERU λ (searched: docs/learning.md)."),
-    eru_tau: float = typer.Option(2.0, help="ERU τ (searched: docs/learning.md)."),
+    eru_lambda: float = typer.Option(
+        IMAGE_BENCHMARK_ERU_LAMBDA, help="ERU λ (searched: docs/learning.md)."
+    ),
+    eru_tau: float = typer.Option(
+        IMAGE_BENCHMARK_ERU_TAU, help="ERU τ (searched: docs/learning.md)."
+    ),
     max_tasks: int | None = typer.Option(None, min=1, max=10, help="Only the first tasks."),
     data_root: Path | None = typer.Option(None, help="Folder of the dataset files."),
     nf: int = typer.Option(20, min=1, help="Reduced ResNet18 width (20; less: quick checks)."),

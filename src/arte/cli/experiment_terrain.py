@@ -16,6 +16,7 @@ from rich.console import Console
 from arte.cli.paths import writable_dir
 from arte.cli.values import finite, names, refuse
 from arte.core.errors import ArteError
+from arte.learning.config import ERU_LAMBDA, ERU_TAU
 
 console = Console()
 
@@ -33,8 +34,10 @@ def terrain_ocl(
     references: bool = typer.Option(
         True, "--references/--no-references", help="Also run the joint and gbdt references."
     ),
-    eru_lambda: float = typer.Option(1e-4, min=0.0, help="ERU λ (ArteConfig.ocl's)."),
-    eru_tau: float = typer.Option(2.0, min=1e-6, help="ERU τ (ArteConfig.ocl's)."),
+    eru_lambda: float = typer.Option(
+        ERU_LAMBDA, min=0.0, help="ERU λ (learning.config.ERU_LAMBDA, as the loop)."
+    ),
+    eru_tau: float = typer.Option(ERU_TAU, min=1e-6, help="ERU τ (learning.config.ERU_TAU)."),
     lr: float | None = typer.Option(
         None,
         min=1e-6,

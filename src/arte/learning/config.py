@@ -38,6 +38,24 @@ IMAGE_BENCHMARK_LR = 0.03
 on the first two tasks of MNIST-5k (docs/learning.md). A choice of its own: that it equals
 `ONLINE_LR` is a coincidence, and either may change without the other."""
 
+ERU_LAMBDA = 1e-4
+"""ERU's λ, the one default of every ERU learner (`OCLConfig`, the ARTE loop, the terrain
+study): chosen on the loop's learner by `arte experiment adaptation --eru-lambda ...` on seeds
+0-1 of env1-3 (docs/learning.md, "Searching λ and τ")."""
+
+ERU_TAU = 2.0
+"""ERU's τ of `OCLConfig` and the terrain study (the paper's setting)."""
+
+LOOP_ERU_TAU = 8.0
+"""ERU's τ in the ARTE loop (`ArteConfig.ocl`): the search's pick on the loop's learner."""
+
+IMAGE_BENCHMARK_ERU_LAMBDA = 1e-3
+"""ERU's λ of the image benchmark (`arte bench ocl`, Table III), tuned with `IMAGE_BENCHMARK_LR`
+on the first two tasks of MNIST-5k (docs/learning.md)."""
+
+IMAGE_BENCHMARK_ERU_TAU = 2.0
+"""ERU's τ of the image benchmark, tuned with its λ."""
+
 MAX_MEMORY_CAPACITY = 10_000_000
 """Most examples a replay memory may hold (its bytes are checked where the example shape is
 known: `ReservoirMemory`, `ArteConfig`)."""
@@ -86,8 +104,8 @@ class OCLConfig:
     memory_capacity: int = 1000
     memory_batch: int = 10
     mir_subsample: int = 50
-    eru_lambda: float = 1e-4
-    eru_tau: float = 2.0
+    eru_lambda: float = ERU_LAMBDA
+    eru_tau: float = ERU_TAU
     max_batch: int = 4096
     channels_last: bool = False
     iterations: int = 1

@@ -20,7 +20,7 @@ from arte.core.limits import (
 )
 from arte.core.robot import RobotGeometry
 from arte.costmap.build import CostmapConfig
-from arte.learning.config import ONLINE_LR, OCLConfig, OfflineConfig
+from arte.learning.config import ERU_LAMBDA, LOOP_ERU_TAU, ONLINE_LR, OCLConfig, OfflineConfig
 from arte.learning.memory import memory_bytes
 from arte.learning.wheelnet import WHEEL_EMBEDDINGS
 from arte.mapping.config import GridMapConfig
@@ -149,7 +149,8 @@ class ArteConfig:
             channels_last=False,
             label_sigma=1.0,
             optimizer="adam",
-            eru_tau=8.0,
+            eru_lambda=ERU_LAMBDA,
+            eru_tau=LOOP_ERU_TAU,
         )
     )
     offline: OfflineConfig = field(

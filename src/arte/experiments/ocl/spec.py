@@ -10,7 +10,12 @@ from typing import Any
 
 from arte.core.errors import ConfigError
 from arte.core.limits import check_int, check_number, check_seed, check_threads
-from arte.learning.config import IMAGE_BENCHMARK_LR, MAX_MEMORY_CAPACITY
+from arte.learning.config import (
+    IMAGE_BENCHMARK_ERU_LAMBDA,
+    IMAGE_BENCHMARK_ERU_TAU,
+    IMAGE_BENCHMARK_LR,
+    MAX_MEMORY_CAPACITY,
+)
 from arte.learning.learners import ONLINE_LEARNERS
 
 RESULT_VERSION = 1
@@ -54,8 +59,8 @@ class RunSpec:
     method: str
     seed: int
     lr: float = IMAGE_BENCHMARK_LR
-    eru_lambda: float = 1e-3
-    eru_tau: float = 2.0
+    eru_lambda: float = IMAGE_BENCHMARK_ERU_LAMBDA
+    eru_tau: float = IMAGE_BENCHMARK_ERU_TAU
     max_tasks: int | None = None
     nf: int = 20
     train_per_task: int | None = None

@@ -11,8 +11,8 @@ from typing import Any
 
 from arte.core.errors import ConfigError
 from arte.core.limits import check_number, check_seed
-from arte.experiments.data.samples import cache_path
-from arte.learning.config import SURVEY_LR
+from arte.runners.samples import cache_path
+from arte.learning.config import ERU_LAMBDA, ERU_TAU, SURVEY_LR
 from arte.learning.learners import ONLINE_LEARNERS
 
 RESULT_VERSION = 1
@@ -59,8 +59,8 @@ class TerrainSpec:
     init: str = "off"
     lr: float = SURVEY_LR
     memory: int = 500
-    eru_lambda: float = 1e-4
-    eru_tau: float = 2.0
+    eru_lambda: float = ERU_LAMBDA
+    eru_tau: float = ERU_TAU
     batch_size: int = 10
     test_fraction: float = 0.2
     guard_m: float = 1.0
