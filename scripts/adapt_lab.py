@@ -19,7 +19,7 @@ import time
 import numpy as np
 import torch
 
-from arte.experiments.data.samples import collect_sets
+from arte.runners.samples import collect_sets
 from arte.experiments.data.stats import spearman
 from arte.experiments.reference import fit_reference
 from arte.learning import make_learner

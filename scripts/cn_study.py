@@ -81,7 +81,7 @@ def true_surface(terrain, wxy: np.ndarray) -> np.ndarray:
 
 def collect(env: str, condition: str, seed: int, samples: int, out_dir: Path) -> Path:
     from arte.core.types import Pose
-    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, PurePursuit, roam_path, robot_geometry
+    from arte.runners.tour import ROAM_GOAL_RADIUS_M, PurePursuit, roam_path, robot_geometry
     from arte.pipeline.arte import Arte, configure_threads
     from arte.pipeline.config import ArteConfig
     from arte.sim import make_world

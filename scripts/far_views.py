@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 
-from arte.experiments.data.samples import SampleSet, collect_sets
+from arte.runners.samples import SampleSet, collect_sets
 from arte.experiments.data.stats import spearman
 from arte.experiments.reference import patch_features
 from arte.sim import make_world

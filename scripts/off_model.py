@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from arte.experiments.data.samples import collect_sets
+from arte.runners.samples import collect_sets
 from arte.experiments.data.stats import spearman
 from arte.experiments.reference import fit_reference
 from arte.supervision.cost import CostBins

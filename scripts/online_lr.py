@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from arte.experiments.data.samples import cached_offline_model, collect_sets
-from arte.experiments.drive import robot_geometry
+from arte.runners.samples import cached_offline_model, collect_sets
+from arte.runners.tour import robot_geometry
 from arte.experiments.table2 import model_accuracy
 from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from arte.experiments.adaptation import BANDS, _band_of
-from arte.experiments.data.samples import collect_sets, replay_stream
+from arte.runners.samples import collect_sets, replay_stream
 from arte.experiments.data.stats import spearman
 from arte.pipeline.arte import Arte
 from arte.pipeline.config import ArteConfig

@@ -32,12 +32,15 @@ FLOORS: dict[str, int] = {
     "planning": 2,
     # the ARTE loop (Algorithm 1) assembled from the components
     "pipeline": 3,
-    # the applications: the ROS node, the studies, the speed benchmarks
-    "ros": 4,
-    "experiments": 4,
+    # the loops that run it: the costmap joined to the planner (Drive), the episode, the bag
+    # runner, the scripted tours, the recorder, the soak, the sample cache; the speed benchmarks
+    "runners": 4,
     "bench": 4,
+    # the applications: the ROS node, the studies
+    "ros": 5,
+    "experiments": 5,
     # thin commands on top
-    "cli": 5,
+    "cli": 6,
 }
 """Each package's floor: it may import packages of lower floors only."""
 
@@ -53,14 +56,39 @@ def _files(package: str) -> list[Path]:
     return sorted(root.rglob("*.py")) if root.is_dir() else [SRC / f"{package}.py"]
 
 
+def _module_of(path: Path) -> list[str]:
+    """The dotted module path of a file under `SRC` (["arte", "runners", "bag"]); a file
+    elsewhere (a test's) is taken as a module of the package `arte.<its folder>`."""
+    try:
+        rel = path.resolve().relative_to(SRC)
+        parts = ["arte", *rel.with_suffix("").parts]
+    except ValueError:
+        parts = ["arte", path.parent.name, path.stem]
+    return parts[:-1] if parts[-1] == "__init__" else parts
+
+
+def _absolute(node: ast.ImportFrom, path: Path) -> list[str]:
+    """The modules an ImportFrom names, made absolute: `from ..pipeline import x` in
+    arte/runners/bag.py is arte.pipeline, `from . import x` arte.runners.x."""
+    if not node.level:
+        return [node.module] if node.module else []
+    here = _module_of(path)
+    package = here if path.name == "__init__.py" else here[:-1]
+    base = package[: len(package) - (node.level - 1)] if node.level > 1 else package
+    if node.module:
+        return [".".join([*base, node.module])]
+    return [".".join([*base, a.name]) for a in node.names]
+
+
 def _arte_imports(path: Path) -> set[str]:
+    """The packages of `arte` a file imports (absolute or relative, at any depth)."""
     tree = ast.parse(path.read_text())
     out: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            names = [node.module]
+        elif isinstance(node, ast.ImportFrom):
+            names = _absolute(node, path)
         else:
             continue
         for n in names:
@@ -139,11 +167,38 @@ def test_the_check_sees_an_upward_import(tmp_path: Path) -> None:
     assert _upward(found, "mapping") == {"pipeline", "sim", "newpkg"}
 
 
+def test_the_check_sees_a_relative_import(tmp_path: Path) -> None:
+    """A relative import counts as what it names: `from ..experiments import x` in a runner is
+    an upward import; `from . import y` and `from .z import w` stay in the package."""
+    pkg = SRC / "runners"
+    up = _absolute(ast.parse("from ..experiments.sweep import x").body[0], pkg / "bag.py")  # type: ignore[arg-type]
+    assert up == ["arte.experiments.sweep"]
+    assert _absolute(ast.parse("from . import tour").body[0], pkg / "bag.py") == [  # type: ignore[arg-type]
+        "arte.runners.tour"
+    ]
+    assert _absolute(ast.parse("from .bag import y").body[0], pkg / "__init__.py") == [  # type: ignore[arg-type]
+        "arte.runners.bag"
+    ]
+    assert _absolute(
+        ast.parse("from ...core import z").body[0], SRC / "experiments" / "data" / "truth.py"
+    ) == [  # type: ignore[arg-type]
+        "arte.core"
+    ]
+    py = tmp_path / "runners" / "m.py"
+    py.parent.mkdir()
+    py.write_text(
+        "from ..experiments import sweep\nfrom . import tour\nfrom ..core import errors\n"
+    )
+    packages = _arte_imports(py)
+    assert packages == {"experiments", "runners", "core"}
+    assert _upward(packages, "runners") == {"experiments"}
+
+
 def test_the_studies_data_layer_imports_no_study() -> None:
-    """`experiments/data/` (sample sets, probe truth, records, statistics, costmap files) is
-    what the studies share: of `arte.experiments` it may import only itself and the
-    simulator drives that collect its data (`drive`), never a study."""
-    allowed = {"data", "drive"}
+    """`experiments/data/` (probe truth, records, statistics, costmap files) is what the
+    studies share: of `arte.experiments` it may import only itself, never a study (the drives
+    that collect its data and the sample-set cache are `arte.runners`', a floor below)."""
+    allowed = {"data"}
     for py in (SRC / "experiments" / "data").rglob("*.py"):
         tree = ast.parse(py.read_text())
         for node in ast.walk(tree):

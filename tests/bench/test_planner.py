@@ -26,7 +26,7 @@ def test_bench_planner_reports_rrtx_and_the_grid_reference():
 
 def test_first_solve_samples_are_the_closed_loops():
     from arte.bench.planner import FIRST_SOLVE_SAMPLES
-    from arte.experiments.navigate import NavigateConfig
+    from arte.runners.episode import NavigateConfig
 
     assert NavigateConfig().initial_samples == FIRST_SOLVE_SAMPLES
 

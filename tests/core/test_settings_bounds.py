@@ -18,7 +18,6 @@ from arte.core.limits import MAX_MEMORY_BYTES, MAX_SEED, format_bytes
 from arte.core.robot import RobotGeometry
 from arte.core.settings import from_mapping
 from arte.costmap.build import CostmapConfig
-from arte.experiments.navigate import NavigateConfig
 from arte.learning.config import OCLConfig, OfflineConfig
 from arte.learning.learners import make_learner
 from arte.learning.memory import ReservoirMemory
@@ -31,6 +30,7 @@ from arte.planning.global_map import GlobalMapConfig
 from arte.planning.mppi import MPPIConfig
 from arte.planning.navigator import RecoveryConfig
 from arte.ros.node import NodeSettings
+from arte.runners.episode import NavigateConfig
 from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, SimConfig, SimRobot
 from arte.sim.probe import ProbeConfig
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from arte.experiments.data.samples import cache_path
 from arte.experiments.terrain_ocl import TASKS
+from arte.runners.samples import cache_path
 
 N = 60  # samples per synthetic set
 

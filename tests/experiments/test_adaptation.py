@@ -12,8 +12,8 @@ from typer.testing import CliRunner
 
 from arte.core.errors import ConfigError
 from arte.experiments.adaptation import AdaptSpec, run_one, run_study
-from arte.experiments.data.samples import cache_path
 from arte.pipeline.config import ArteConfig
+from arte.runners.samples import cache_path
 
 N = 160
 

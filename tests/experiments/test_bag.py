@@ -16,12 +16,12 @@ from typer.testing import CliRunner
 pytest.importorskip("mujoco")
 
 from arte.cli.main import app
-from arte.experiments.bag import process_bag
-from arte.experiments.drive import robot_geometry
-from arte.experiments.record import damage_bag, record
 from arte.io.bags import BagError, bag_info
 from arte.io.feed import Topics
 from arte.pipeline import ArteConfig
+from arte.runners.bag import process_bag
+from arte.runners.record import damage_bag, record
+from arte.runners.tour import robot_geometry
 
 pytestmark = pytest.mark.sim
 

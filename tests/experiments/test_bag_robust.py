@@ -20,15 +20,15 @@ from typer.testing import CliRunner
 from arte.cli.main import app
 from arte.core.errors import InputError
 from arte.core.types import Pose
-from arte.experiments.bag import (
+from arte.runners.bag_run import (
     EXIT_INTERRUPTED,
     EXIT_NO_SAMPLES,
     EXIT_OK,
     EXIT_PARTIAL,
     run_bag,
 )
-
-from ._stream_bag import CONFIG, T0, write_stream_bag
+from arte.runners.observer import each_cycle
+from tests.experiments._stream_bag import CONFIG, T0, write_stream_bag
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,9 @@ def test_a_stopped_run_leaves_a_partial_summary_and_what_it_did(
                 os.kill(os.getpid(), signal.SIGTERM)
             raise InputError("a sensor fault")
 
-    run, code, _ = run_bag(clean_bag, out, config=CONFIG, snapshot_every_s=1.0, on_cycle=stop)
+    run, code, _ = run_bag(
+        clean_bag, out, config=CONFIG, snapshot_every_s=1.0, observers=[each_cycle(stop)]
+    )
     s = _summary(out)
     assert s["status"] == "partial"
     want = {"ctrl-c": (EXIT_INTERRUPTED, "SIGINT"), "sigterm": (143, "SIGTERM")}
@@ -106,7 +108,7 @@ def test_a_bug_mid_run_is_raised_after_the_partial_run_is_saved(
             raise RuntimeError("boom")
 
     with pytest.raises(RuntimeError, match="boom"):
-        run_bag(clean_bag, tmp_path / "out", config=CONFIG, on_cycle=bug)
+        run_bag(clean_bag, tmp_path / "out", config=CONFIG, observers=[each_cycle(bug)])
     s = _summary(tmp_path / "out")
     assert s["status"] == "partial" and "RuntimeError" in s["reason"] and s["scans"] == 30
 

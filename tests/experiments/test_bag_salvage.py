@@ -20,10 +20,10 @@ from typer.testing import CliRunner
 
 from arte.cli.main import app
 from arte.core.types import Pose
-from arte.experiments.bag import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, run_bag
 from arte.io.bags import bag_info, iter_messages
-
-from ._stream_bag import CONFIG, T0, write_stream_bag
+from arte.runners.bag_run import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, run_bag
+from arte.runners.observer import each_cycle
+from tests.experiments._stream_bag import CONFIG, T0, write_stream_bag
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +104,9 @@ def test_overwrite_keeps_the_earlier_run_aside_until_the_new_summary(
         if arte.scans == 10:
             seen.append(sorted(out.glob(".replaced-*")))
 
-    _, code, _ = run_bag(clean_bag, out, config=CONFIG, overwrite=True, on_cycle=look)
+    _, code, _ = run_bag(
+        clean_bag, out, config=CONFIG, overwrite=True, observers=[each_cycle(look)]
+    )
     assert code == EXIT_OK
     (aside,) = seen[0]  # during the run the earlier one is kept aside, whole
     assert aside.name.startswith(".replaced-")
@@ -127,7 +129,7 @@ def test_overwrite_restores_the_earlier_run_if_the_new_one_cannot_save(
             (out / "summary.json" / "x").write_text("in the way")
 
     with pytest.raises(OSError):
-        run_bag(clean_bag, out, config=CONFIG, overwrite=True, on_cycle=block)
+        run_bag(clean_bag, out, config=CONFIG, overwrite=True, observers=[each_cycle(block)])
     assert _tree(out) == before
 
 
@@ -206,7 +208,7 @@ def test_flipped_bytes_without_checksums_are_dropped_by_the_value_checks(
 
 
 def test_a_clock_jump_back_splits_the_bag_into_segments(clean_bag: Path, tmp_path: Path) -> None:
-    from arte.experiments.record import damage_bag
+    from arte.runners.record import damage_bag
 
     t0 = bag_info(clean_bag).start_ns / 1e9
     back = tmp_path / "back.bag"
@@ -284,7 +286,7 @@ def test_summary_json_is_strict_json_before_any_cycle(clean_bag: Path, tmp_path:
         if not first:
             first.append((out / "summary.json").read_text())  # the "running" one
 
-    run_bag(clean_bag, out, config=CONFIG, on_cycle=read)
+    run_bag(clean_bag, out, config=CONFIG, observers=[each_cycle(read)])
     running = _strict(first[0])
     assert running["status"] == "running" and running["cycles"] == 0
     assert running["cycle_ms"] == {"p50": None, "p95": None}

@@ -23,7 +23,7 @@ from arte.experiments.benchmark import (
     separability,
 )
 from arte.experiments.benchmark_report import write_benchmark
-from arte.experiments.data.samples import SampleSet
+from arte.runners.samples import SampleSet
 
 pytest.importorskip("sklearn")
 

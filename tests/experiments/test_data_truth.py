@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from arte.experiments.data import truth as truth_mod
-from arte.experiments.data.samples import cache_key
 from arte.experiments.data.truth import OracleTruth, cached_truth
 from arte.pipeline.config import ArteConfig
+from arte.runners.samples import cache_key
 
 
 def test_a_cached_truth_is_read_without_a_world(

@@ -14,13 +14,12 @@ import torch
 pytest.importorskip("mujoco")
 
 from arte.experiments.data.truth import STRATA, choose_places
-from arte.experiments.drive import drive, robot_geometry
 from arte.experiments.evaluate import EvalConfig, evaluate
 from arte.pipeline import Arte, ArteConfig
 from arte.pipeline.offline import train_offline
+from arte.runners.tour import drive, robot_geometry
 from arte.sim import ENVIRONMENTS, Rock
-
-from ..sim.conftest import flat_world
+from tests.sim.conftest import flat_world
 
 
 def test_places_cover_every_stratum_on_and_off_the_routes_and_depend_on_the_seed() -> None:

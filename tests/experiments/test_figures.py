@@ -12,7 +12,7 @@ import pytest
 
 from arte.core.costmap import Costmap
 from arte.core.types import GridSpec
-from arte.experiments.figures import (
+from arte.viz.figures import (
     LETHAL_RGBA,
     UNKNOWN_RGBA,
     MapPanel,
@@ -141,8 +141,8 @@ def test_fig5_from_stored_maps_shows_both_costmaps_of_off_and_arte_in_the_world_
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ):
     from arte.core.costmap import write_costmaps
-    from arte.experiments import figures
     from arte.experiments.table2 import study_specs, write_table2
+    from arte.viz import figures
     from tests.experiments.test_table2 import PLACES, _record
 
     specs = study_specs(1, ["env1"], ["off", "eru"], places=PLACES)
@@ -192,7 +192,8 @@ def test_navigate_trajectory_png_is_in_the_world_frame_with_the_shared_colours(
     from matplotlib.figure import Figure
 
     from arte.core.types import ImuBatch, Pose
-    from arte.experiments.navigate import NavigationResult, write_navigation
+    from arte.runners.episode import NavigationResult
+    from arte.runners.episode_files import write_navigation
 
     yaw = 0.3
     o2w = Pose((4.0, -2.0, 0.0), (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)))

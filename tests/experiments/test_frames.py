@@ -12,12 +12,11 @@ import pytest
 pytest.importorskip("mujoco")
 
 from arte.core.types import Pose
-from arte.experiments.drive import drive, robot_geometry
 from arte.pipeline import Arte, ArteConfig
+from arte.runners.tour import drive, robot_geometry
 from arte.sim import OdomConfig, Rock, StepResult
 from arte.supervision.patches import cut_wheel_patch
-
-from ..sim.conftest import flat_world
+from tests.sim.conftest import flat_world
 
 # Wheel-odometry drift (1 % scale, 1e-3 rad/s yaw-rate bias: 0.3-0.4 m over the 21 m drive),
 # and an odom frame 10 m from the world's origin (it starts at the start), so that any mix of

@@ -25,8 +25,8 @@ import pytest
 pytest.importorskip("mujoco")
 pytest.importorskip("sklearn")
 
-from arte.experiments.data.samples import collect_sets
 from arte.experiments.learnability import learnability_table, off_fit
+from arte.runners.samples import collect_sets
 
 ENVS = ("env1", "env2", "env3")
 pytestmark = pytest.mark.slow

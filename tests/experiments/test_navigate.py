@@ -14,8 +14,10 @@ pytest.importorskip("mujoco")
 from arte.core.costmap import Costmap
 from arte.core.errors import InputError
 from arte.core.world import StepOutput
-from arte.experiments.navigate import NavigateConfig, navigate, write_navigation
 from arte.pipeline import Arte, ArteConfig, CycleResult
+from arte.runners.episode import NavigateConfig, navigate
+from arte.runners.episode_files import write_navigation
+from arte.runners.observer import Observer, each_cycle
 from arte.sim import Rock, SimWorld
 from tests.sim.conftest import flat_world
 
@@ -92,11 +94,27 @@ def test_observers_see_every_cycle_and_the_planner_fuses_the_local_costmap_given
         given.append(cm)
         return replace(cm, cost=np.full_like(cm.cost, 0.25))
 
+    class Told(Observer[StepOutput]):
+        def __init__(self) -> None:
+            self.events: list[str] = []
+
+        def start(self, arte: Arte) -> None:
+            self.events.append("start")
+
+        def cycle(self, step: StepOutput, result: CycleResult, arte: Arte) -> None:
+            self.events.append("cycle")
+
+        def end(self, arte: Arte) -> None:
+            self.events.append("end")
+
+    told = Told()
     res = navigate(
         world, arte, replace(NavigateConfig(), max_time_s=2.0), seed=0,
-        on_cycle=[observe, lambda *_: None], local_costmap=local,
+        observers=[each_cycle(observe), Observer(), told], local_costmap=local,
     )  # fmt: skip
     arte.close()
+    # the start before the first cycle, the end after the last
+    assert told.events == ["start", *["cycle"] * len(seen), "end"]
     # one call a control period, in order; the transform took every new local costmap
     assert len(seen) == len(res.odom_xy) and [t for t, _ in seen] == sorted(t for t, _ in seen)
     assert len(given) == sum(u for _, u in seen) > 0
@@ -115,7 +133,7 @@ def test_the_seen_map_observer_takes_every_scan_the_loop_placed() -> None:
     assert not gmap.layers().known.any()
     res = navigate(
         world, arte, replace(NavigateConfig(), max_time_s=2.0), seed=0,
-        on_cycle=[seen_map_observer(arte, gmap)],
+        observers=[seen_map_observer(arte, gmap)],
     )  # fmt: skip
     arte.close()
     assert arte.scans > 0 and not res.success
@@ -167,8 +185,8 @@ def test_a_numpy_boundary_runs_and_its_run_is_written(tmp_path: Path) -> None:
 def test_run_navigation_says_each_stage_as_it_starts(tmp_path: Path) -> None:
     # `arte navigate --method eru` on an empty cache used to print nothing for 76 s: the
     # offline tour ran before the drive's first progress. Each stage is now said at its start.
-    from arte.experiments.navigate import run_navigation
     from arte.pipeline import save_offline, train_offline
+    from arte.runners.episode import run_navigation
     from tests.pipeline.synthetic import BEFORE, TYPES, mixed
 
     heard: list[str] = []

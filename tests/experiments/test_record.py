@@ -14,10 +14,10 @@ from typer.testing import CliRunner
 
 from arte.cli.main import app
 from arte.core.types import ImuBatch, Pose
-from arte.experiments.drive import ROAM_GOAL_RADIUS_M
-from arte.experiments.record import STAMP_OFFSET_S, damage_bag, record
 from arte.io.bags import DEFAULT_TOPICS, BagError, BagWriter, bag_info, iter_messages
 from arte.io.messages import odometry_to_pose, stamp_ns, transform_to_pose
+from arte.runners.record import STAMP_OFFSET_S, damage_bag, record
+from arte.runners.tour import ROAM_GOAL_RADIUS_M
 from arte.sim import SimWorld, make_world
 
 SECONDS = 3.0

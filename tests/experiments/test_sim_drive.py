@@ -9,11 +9,10 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from arte.experiments.drive import PurePursuit, drive, robot_geometry
 from arte.pipeline import Arte, ArteConfig
+from arte.runners.tour import PurePursuit, drive, robot_geometry
 from arte.sim import Rock
-
-from ..sim.conftest import flat_world
+from tests.sim.conftest import flat_world
 
 
 def test_samples_over_rocks_feel_harsher_than_flat_ground() -> None:

@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("mujoco")
 
 from arte.core.errors import InputError
-from arte.experiments.soak import (
+from arte.runners.soak import (
     SoakResult,
     SoakRow,
     growth_fit,

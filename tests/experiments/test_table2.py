@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from arte.core.errors import ConfigError, InputError
-from arte.experiments.data.samples import CYCLES_PER_SAMPLE
 from arte.experiments.data.scoring import PlaceScore
 from arte.experiments.data.stats import Interval
 from arte.experiments.table2 import (
@@ -37,6 +36,7 @@ from arte.experiments.table2.records import (
 )
 from arte.metrics.pmi import COMPONENTS
 from arte.pipeline.config import ArteConfig
+from arte.runners.samples import CYCLES_PER_SAMPLE
 from tests.conftest import require_or_skip
 
 PLACES = 10

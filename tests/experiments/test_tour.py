@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from arte.core.types import Pose
-from arte.experiments.data.samples import load_set
-from arte.experiments.drive import (
+from arte.runners.samples import load_set
+from arte.runners.tour import (
     DRIVEN_COVERAGE,
     PurePursuit,
     TourReport,
@@ -64,7 +64,7 @@ def test_tour_report_round_trips_through_json() -> None:
 @pytest.mark.sim
 def test_a_short_tour_says_which_bands_it_did_not_drive(tmp_path: Path) -> None:
     pytest.importorskip("mujoco")
-    from arte.experiments.data.samples import collect_one
+    from arte.runners.samples import collect_one
 
     data, _, report = collect_tour("env1", samples=40, seed=0)
     assert len(data) == 40 and report.samples == 40

@@ -12,8 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from arte.io.pointcloud2 import encode_points, read_xyz, safe_read_xyz
-
-from .test_pointcloud2 import msg_of
+from tests.io.test_pointcloud2 import msg_of
 
 
 def _cloud(seed: int, n: int) -> np.ndarray:

@@ -156,8 +156,8 @@ def test_without_rerun_the_error_says_what_to_install(
 
 def test_a_short_navigation_logs_scans_costmaps_and_trajectory(tmp_path: Path) -> None:
     pytest.importorskip("mujoco")
-    from arte.experiments.navigate import NavigateConfig, navigate
     from arte.pipeline import Arte, ArteConfig
+    from arte.runners.episode import NavigateConfig, navigate
     from tests.sim.conftest import flat_world
 
     world = flat_world()

@@ -8,8 +8,7 @@ import torch
 
 from arte.core import CheckpointError, ConfigError, InputError, PointCloud, Pose
 from arte.pipeline import Arte, ArteConfig, train_offline
-
-from .synthetic import BEFORE, TYPES, mixed
+from tests.pipeline.synthetic import BEFORE, TYPES, mixed
 
 
 @pytest.fixture(scope="module")

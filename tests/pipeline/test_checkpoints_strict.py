@@ -19,8 +19,7 @@ import torch
 from arte.core import CheckpointError, ConfigError
 from arte.core.io import atomic_write_bytes
 from arte.pipeline import Arte, ArteConfig, load_offline, save_offline, train_offline
-
-from .synthetic import BEFORE, TYPES, mixed
+from tests.pipeline.synthetic import BEFORE, TYPES, mixed
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,7 @@ import pytest
 
 from arte.learning import OCLConfig, OfflineConfig
 from arte.pipeline import Arte, ArteConfig, train_offline
-
-from .synthetic import AFTER, BEFORE, TYPES, mixed, samples
+from tests.pipeline.synthetic import AFTER, BEFORE, TYPES, mixed, samples
 
 # The learning settings these scenarios were built with (pinned: the defaults may move).
 BASE = ArteConfig(

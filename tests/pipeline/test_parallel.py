@@ -11,8 +11,7 @@ import torch
 from arte.core import PointCloud, Pose
 from arte.mapping.synthetic import DemoTerrain, LidarModel, scan_heightfield
 from arte.pipeline import Arte, ArteConfig, configure_threads, train_offline
-
-from .synthetic import BEFORE, TYPES, mixed
+from tests.pipeline.synthetic import BEFORE, TYPES, mixed
 
 
 def test_parallel_learning_is_identical_to_serial() -> None:

@@ -10,8 +10,7 @@ from arte.core import ImuBatch, Pose
 from arte.mapping import GridMapConfig
 from arte.pipeline import Arte, ArteConfig
 from arte.supervision.generator import Sample
-
-from .stream import SPEED, rough, stream
+from tests.pipeline.stream import SPEED, rough, stream
 
 CFG = ArteConfig(method="mean", map=GridMapConfig(size_m=6.0))
 

@@ -24,9 +24,9 @@ import yaml
 pytest.importorskip("mujoco")
 
 from arte.core.settings import to_mapping
-from arte.experiments.bag import process_bag
-from arte.experiments.drive import robot_geometry
-from arte.experiments.record import damage_bag, record
+from arte.runners.bag import process_bag
+from arte.runners.tour import robot_geometry
+from arte.runners.record import damage_bag, record
 from arte.io.bags import bag_info
 from arte.pipeline import ArteConfig, save_offline, train_offline
 from arte.ros.node import occupancy_grids

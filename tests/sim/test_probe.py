@@ -11,8 +11,7 @@ import pytest
 from arte.core.types import GridSpec, ImuBatch
 from arte.sim import LidarConfig, Rock, make_world
 from arte.sim.probe import felt_cost_map, probe_point, probe_world, vertical_acc_rms
-
-from .conftest import flat_world
+from tests.sim.conftest import flat_world
 
 pytestmark = pytest.mark.sim
 

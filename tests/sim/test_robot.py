@@ -10,8 +10,7 @@ import pytest
 from arte.core.errors import InputError, SimulationError
 from arte.core.types import ImuBatch
 from arte.sim import SimWorld
-
-from .conftest import flat_world
+from tests.sim.conftest import flat_world
 
 pytestmark = pytest.mark.sim
 

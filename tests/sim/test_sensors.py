@@ -12,8 +12,7 @@ from arte.core.types import Pose
 from arte.sim import ImuConfig, LidarConfig, OdomConfig, SimConfig, SimWorld
 from arte.sim.physics import stream_rng
 from arte.sim.sensors import IMU_STREAM, LIDAR_STREAM, ODOM_STREAM, Imu, Odometry
-
-from .conftest import flat_world
+from tests.sim.conftest import flat_world
 
 pytestmark = pytest.mark.sim
 

@@ -8,8 +8,7 @@ import pytest
 from arte.core.errors import InputError
 from arte.sim import TASKS, GoToGoal, LidarConfig, Roam, SimWorld, make_world
 from arte.sim.tasks import task_by_name
-
-from .conftest import flat_world
+from tests.sim.conftest import flat_world
 
 pytestmark = pytest.mark.sim
 

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from arte.sim import Patch, Rock, SimWorld, VegetationType
-
-from .conftest import flat_world
+from tests.sim.conftest import flat_world
 
 pytestmark = pytest.mark.sim
 

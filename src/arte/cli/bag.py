@@ -112,10 +112,11 @@ def process(
     from arte.cli.progress import Progress
     from arte.cli.ros import load_yaml
     from arte.core.settings import from_mapping
-    from arte.experiments.bag import check_out, rerun_logger, run_bag
     from arte.pipeline import load_offline
     from arte.pipeline import method as method_info
     from arte.ros.node import NodeSettings
+    from arte.runners.bag_run import check_out, rerun_logger, run_bag
+    from arte.runners.observer import Observer, each_cycle
 
     logs: list[RerunLog] = []
     try:
@@ -136,7 +137,7 @@ def process(
                 f"or --method mean"
             )
         off = load_offline(off_path) if needs_offline and off_path else None
-        on_cycle = None
+        observers: list[Observer[Cycle]] = []
         if rerun is not None:
             from arte.io.rerun_log import RerunLog
 
@@ -146,7 +147,9 @@ def process(
             def on_cycle(c: Cycle, res: CycleResult, arte: Arte) -> None:
                 if not logs:  # opened at the first cycle: after the bag and topics are checked
                     logs.append(RerunLog(rrd, application_id="arte-bag"))
-                rerun_logger(logs[0])(c, res, arte)
+                rerun_logger(logs[0]).cycle(c, res, arte)
+
+            observers.append(each_cycle(on_cycle))
 
         with Progress(console=console, transient=True) as bar:
             task = bar.add_task(f"{bag.name} {cfg.method}", total=None)
@@ -154,7 +157,7 @@ def process(
                 bag, out, topics, cfg, off, settings.base_frame, settings.stream, snapshot_every,
                 overwrite=overwrite, command="arte " + " ".join(sys.argv[1:]),
                 progress=lambda done, total: bar.update(task, completed=done, total=total),
-                on_cycle=on_cycle,
+                observers=observers,
             )  # fmt: skip
     except ArteError as exc:
         _fail(exc)
@@ -170,7 +173,7 @@ def process(
 def report(run: object, paths: dict[str, Path]) -> None:
     """The end of `arte bag process`: counts, every drop, where a bag broke, why a run
     stopped or made no sample, the files written."""
-    from arte.experiments.bag import BagRun
+    from arte.runners.bag import BagRun
 
     assert isinstance(run, BagRun)
     s = run.summary()

@@ -176,8 +176,8 @@ def offline(
     ),
 ) -> None:
     """Offline mode: roam the offline condition of an environment, collect samples, train Off."""
-    from arte.experiments.drive import offline_model
     from arte.pipeline import save_offline
+    from arte.runners.tour import offline_model
 
     writable_file(out)
 
@@ -208,9 +208,9 @@ def run(
     """Drive an environment with ARTE learning online; print what it learned and how fast."""
     from dataclasses import replace
 
-    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
     from arte.pipeline import Arte, ArteConfig, configure_threads, load_offline
     from arte.pipeline import method as method_info
+    from arte.runners.tour import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
     from arte.sim import make_world
 
     if state is not None:
@@ -274,8 +274,8 @@ def soak(
     growth after warm-up is within the bound (exit 1 when it is not)."""
     import sys
 
-    from arte.experiments.soak import SoakRow, verdict_line, write_soak
-    from arte.experiments.soak import soak as run_soak
+    from arte.runners.soak import SoakRow, verdict_line, write_soak
+    from arte.runners.soak import soak as run_soak
 
     writable_dir(out)
     writable_dir(cache, "--cache")
@@ -337,7 +337,8 @@ def navigate(
     from dataclasses import replace
 
     from arte.core.errors import InputError
-    from arte.experiments.navigate import NavigateConfig, run_navigation, write_navigation
+    from arte.runners.episode import NavigateConfig, run_navigation
+    from arte.runners.episode_files import write_navigation
 
     writable_dir(out)
     writable_dir(cache, "--cache")

@@ -100,8 +100,8 @@ def learnability(
     import sys
 
     from arte.cli.progress import Progress
-    from arte.experiments.data.samples import collect_sets
     from arte.experiments.learnability import learnability_table, off_fit, write_learnability
+    from arte.runners.samples import collect_sets
 
     env_list = values.names(env, "--env")
     seed_list = values.seeds(seeds)
@@ -156,7 +156,7 @@ def record(
     from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
     from arte.cli.progress import Progress
-    from arte.experiments.record import record as run_record
+    from arte.runners.record import record as run_record
 
     if out.exists() and not overwrite:  # before the world is built: the flag, not the API's
         raise typer.BadParameter(f"--out {out} exists already: pass --overwrite to replace it")

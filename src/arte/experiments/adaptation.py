@@ -6,7 +6,7 @@ Per environment and data seed s (docs/arte.md, "Adaptation"):
   samples' far views included unless `views` is off);
 - each online learner (FT, ER, MIR, ERU) is the loop's own (`Arte`, started from the Off
   model): it learns seed s's online tour in stream order, fed as the samples arrive driving
-  (`data.samples.replay_stream`: the loop's batches and its replay between arrivals,
+  (`runners.samples.replay_stream`: the loop's batches and its replay between arrivals,
   `ArteConfig.replay_steps`);
 - after each count of samples in `counts` (0, 50, 100, 200, 500; 0 is the Off model; a tour
   that got stuck holds fewer, and a count above its size feeds it whole: `fed`) it is
@@ -238,11 +238,11 @@ def _band_medians(cost: np.ndarray, band: np.ndarray) -> dict[str, float]:
 
 def run_one(spec: AdaptSpec) -> dict[str, Any]:
     """One run (see the module docstring); returns the JSON-able result."""
-    from arte.experiments.data.samples import collect_sets, replay_stream
     from arte.experiments.data.stats import spearman
     from arte.experiments.reference import fit_reference
     from arte.pipeline.arte import Arte
     from arte.pipeline.offline import train_offline
+    from arte.runners.samples import collect_sets, replay_stream
 
     set_threads(torch_threads=spec.threads)
     t0 = time.perf_counter()

@@ -41,8 +41,8 @@ from typing import Any
 import numpy as np
 
 from arte.core.errors import ConfigError, InputError
-from arte.experiments.data.samples import SampleSet, cache_key
 from arte.experiments.data.stats import standard_error
+from arte.runners.samples import SampleSet, cache_key
 
 BANDS = ("direct", "north", "south")
 """The route bands: the road (`direct`) and the two detours."""
@@ -433,10 +433,10 @@ def run_benchmark(
     (`tour_check`) without collecting. Returns the JSON-ready result."""
     from threadpoolctl import threadpool_limits
 
-    from arte.experiments.data.samples import collect_sets
-    from arte.experiments.drive import tour_checks
     from arte.pipeline.config import ArteConfig
     from arte.planning.field import PlannerConfig
+    from arte.runners.samples import collect_sets
+    from arte.runners.tour import tour_checks
 
     seeds = [int(s) for s in seeds]
     if len(seeds) < 2:

@@ -50,12 +50,12 @@ from arte.core.errors import ConfigError, InputError
 from arte.core.io import atomic_write_text
 from arte.core.limits import check_number, check_seed
 from arte.core.types import PointCloud
-from arte.experiments.drive import drive, robot_geometry
 from arte.experiments.sweep import Result, ResultStore, Standing
 from arte.experiments.sweep import run_study as run_on_engine
 from arte.mapping.config import GridMapConfig
 from arte.pipeline.arte import Arte
 from arte.pipeline.config import ArteConfig
+from arte.runners.tour import drive, robot_geometry
 
 RESULT_VERSION = 1
 

@@ -165,11 +165,11 @@ def run_case(
     `reuse`: a stored case of this env and seed: its truth is taken instead of probing, its
     methods' predictions kept, and only `config.methods` it lacks are computed."""
     from arte.costmap.build import mean_costmap, model_costmap
-    from arte.experiments.data.samples import collect_sets
-    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
     from arte.pipeline.arte import Arte, configure_threads
     from arte.pipeline.config import ArteConfig
     from arte.pipeline.offline import make_model, train_offline
+    from arte.runners.samples import collect_sets
+    from arte.runners.tour import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
     from arte.sim import make_world
     from arte.supervision.generator import Sample
 

@@ -1,5 +1,5 @@
 """What can be learned: a gradient-boosted reference on the cached samples of every
-environment, condition and seed (`arte.experiments.data.samples`), held out by seed.
+environment, condition and seed (`arte.runners.samples`), held out by seed.
 
 Before tuning a learner, measure what the data allow: within each env x condition the reference
 is trained on some seeds and tested on another (never at random among overlapping patches); the
@@ -18,7 +18,7 @@ import numpy as np
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
 from arte.experiments.data.records import dumps, number
-from arte.experiments.data.samples import SampleSet
+from arte.runners.samples import SampleSet
 
 
 def _stack(sets: Sequence[SampleSet]) -> tuple[np.ndarray, np.ndarray]:

@@ -73,7 +73,7 @@ class PlannerConfig:
             cost_scaling_factor). 3.0 (Nav2's default): 1 at the inscribed radius, 0.74 at
             10 cm beyond, 0.14 at the inflation radius; paths keep to the middle of a gap.
         boundary_xy: the mission boundary, a polygon of (x, y) vertices in the costmap's frame
-            (odometry, for the closed loop; `arte.experiments.navigate` converts the
+            (odometry, for the closed loop; `arte.runners.episode` converts the
             operator's world-frame polygon), or None. Cells not wholly inside (centre and
             corners) are invalid: no path leaves it.
         steer_m: RRTx's δ: the longest edge, and the cap of the shrinking ball radius (metres).

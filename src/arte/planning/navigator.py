@@ -2,7 +2,7 @@
 recovers when it has no way on.
 
 `Navigator` owns the global costmap, the planner and the tracker. The caller (a simulator run,
-`arte.experiments.navigate`, or a test's kinematic robot) fuses each new local costmap with
+`arte.runners.episode`, or a test's kinematic robot) fuses each new local costmap with
 `fuse` and asks `step(now_s, (x, y, yaw))` for the command every control period, all in the
 costmap's frame (odometry).
 

@@ -9,7 +9,9 @@ One run (`navigate`) is what the paper's Table II measures once:
    what a robot has: odometry, IMU, scans. The simulator's truth only scores.
 3. Every control period (20 Hz) ARTE takes the period's odometry, IMU and scan, learns, and
    refreshes its local costmap; each new local costmap is fused into the global costmap.
-4. The decisions are `arte.planning.navigator.Navigator`'s (no simulator inside): every
+4. The decisions are `arte.planning.navigator.Navigator`'s (no simulator inside), reached
+   through `arte.runners.drive.Drive` (the costmap joined to the planner, as the ROS node
+   plans): every
    `replan_period_s` RRTx takes the global costmap (re-costing what changed and rewiring) and
    grows its graph by `samples_per_replan` samples; every `track_period_s` (10 Hz) the
    robot's odometry position enters the tree and MPPI computes the command along the path on
@@ -28,12 +30,13 @@ learner's loss and the command; whenever the local costmap was refreshed, but at
 `RERUN_COSTMAP_PERIOD_S` of simulated time, its cost and uncertainty layers; and the planner's
 path at every replan. Without one the loop is the same as before (one `is None` test a cycle).
 
-A study sees the drive through observers (`on_cycle`: after each control period, the step,
-what `Arte.process` did, and the loop; Table II's map of everything seen) and may give the
-costmap fused in place of ARTE's (`local_costmap`: the Oracle's true cost), without wrapping
-the loop.
+A study sees the drive through observers (`observers`, `arte.runners.observer.Observer`:
+told at the start, after each control period with the step, what `Arte.process` did and the
+loop, and at the end; Table II's map of everything seen) and may give the costmap fused in
+place of ARTE's (`local_costmap`: the Oracle's true cost), without wrapping the loop.
 
-`write_navigation` writes `summary.json` (success, reason, time, path length, PMI table,
+`arte.runners.episode_files.write_navigation` writes `summary.json` (success, reason, time, path
+length, PMI table,
 samples learned, replans, recovery counts, the boundary, per-stage timings), the IMU log (`imu.npz`), the trajectories
 (`trajectory.npz`: truth in the world frame, odometry) and `trajectory.png` (the trajectory on
 the final global costmap, beside the reference routes).
@@ -53,21 +56,22 @@ import numpy as np
 
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
-from arte.core.io import atomic_write_json
 from arte.core.stats import RunningStats
 from arte.core.types import ImuBatch, Pose
 from arte.core.world import StepOutput, World
-from arte.experiments.data.samples import cached_offline_model
-from arte.experiments.drive import robot_geometry
 from arte.metrics.pmi import PMIConfig, pmi_scores
-from arte.pipeline.arte import Arte, CycleResult, configure_threads
+from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.methods import method as method_of
 from arte.pipeline.offline import load_offline
 from arte.planning.field import PlannerConfig
-from arte.planning.global_map import GlobalCostmap, GlobalMapConfig
+from arte.planning.global_map import GlobalMapConfig
 from arte.planning.mppi import MPPIConfig
-from arte.planning.navigator import LoopConfig, Navigator, NavigatorCounts, RecoveryConfig
+from arte.planning.navigator import LoopConfig, RecoveryConfig
+from arte.runners.drive import Drive, LocalCostmap
+from arte.runners.observer import Observer
+from arte.runners.samples import cached_offline_model
+from arte.runners.tour import robot_geometry
 
 if TYPE_CHECKING:
     from arte.io.rerun_log import RerunLog
@@ -77,15 +81,9 @@ RERUN_COSTMAP_PERIOD_S = 1.0
 """Least simulated time between two costmaps in a Rerun log (a 20 Hz costmap would make a
 few-minute run a gigabyte file)."""
 
-OnCycle = Callable[[StepOutput, CycleResult, Arte], object]
-"""An observer of the loop (`navigate`'s `on_cycle`), called after each control period with
-the simulator's step, what `Arte.process` did with it, and the loop: what a study needs to
-see of a drive beside the summary (Table II's map of everything seen) without wrapping the
-loop. It must not change the loop."""
-
-LocalCostmap = Callable[[Costmap], Costmap]
-"""The costmap the planner fuses in place of the loop's new local costmap (`navigate`'s
-`local_costmap`; the Oracle's true cost, `arte.experiments.oracle`)."""
+EpisodeObserver = Observer[StepOutput]
+"""An observer of the episode (`navigate`'s `observers`): its cycles are the simulator's steps,
+one a control period."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -276,12 +274,12 @@ def navigate(
     seed: int = 0,
     progress: Callable[[float, float], None] | None = None,
     rerun: RerunLog | None = None,
-    on_cycle: Sequence[OnCycle] = (),
+    observers: Sequence[EpisodeObserver] = (),
     local_costmap: LocalCostmap | None = None,
 ) -> NavigationResult:
     """Drive `world`'s robot from its start to its goal with `arte` making the costmap, RRTx
     planning and MPPI tracking (see the module docstring); `rerun` logs the run (the caller
-    opens and closes it). Every observer of `on_cycle` is called after each control period,
+    opens and closes it). Every observer is told the start, each control period and the end,
     in order; `local_costmap` (default: none) gives the costmap fused into the planner's map
     in place of each new local costmap of `arte` (the Rerun log keeps `arte`'s own)."""
     cfg = config or NavigateConfig()
@@ -297,7 +295,6 @@ def navigate(
     imu_w: list[np.ndarray] = []
     true_xy: list[tuple[float, float]] = [tuple(world.pose.position[:2])]  # type: ignore[list-item]
     odom_xy: list[tuple[float, float]] = []
-    gmap = GlobalCostmap(cfg.global_map, center_xy=(0.5 * goal[0], 0.5 * goal[1]))
     bound_world = mission_boundary(world, cfg)
     start_xy = (float(world.pose.position[0]), float(world.pose.position[1]))
     check_inside_boundary("start", start_xy, bound_world)
@@ -306,7 +303,9 @@ def navigate(
         np.column_stack([bound_world, np.zeros(len(bound_world))])
     )[:, :2]
     loop = cfg.loop(tuple((float(px), float(py)) for px, py in bound_odom))
-    nav: Navigator | None = None  # once the first costmap came; until then `gmap` fuses
+    # the navigator starts once the first costmap came; until then the global map fuses
+    drive = Drive(goal, robot, loop, cfg.global_map, seed=seed, local_costmap=local_costmap)
+    stats["fuse"] = drive.stats["fuse"]
     odom = Pose.from_xyz_rpy(0.0, 0.0, 0.0)
     reason: str | None = None
     t_sim = 0.0
@@ -338,13 +337,7 @@ def navigate(
         res = arte.process(pose=out.odom_poses, imu=out.imu, scan=out.scan, extrinsic=extrinsic)
         t1 = time.perf_counter()
         stats["arte"].add((t1 - t0) * 1e3)
-        if res.costmap_updated and arte.costmap is not None:
-            local = arte.costmap if local_costmap is None else local_costmap(arte.costmap)
-            if nav is not None:
-                nav.fuse(local)
-            else:
-                gmap.fuse(local)
-            stats["fuse"].add((time.perf_counter() - t1) * 1e3)
+        drive.take(arte, res)
         if len(out.imu):
             imu_t.append(out.imu.stamps_s)
             imu_a.append(out.imu.linear_acceleration)
@@ -357,34 +350,38 @@ def navigate(
             reason = out.reason
         if rerun is not None:
             log_cycle(rerun, out, res, cmd)
-        for observer in on_cycle:
-            observer(out, res, arte)
+        for observer in observers:
+            observer.cycle(out, res, arte)
 
-    # 1. wait for the first costmap
-    t_start = world.time_s
-    while reason is None and (world.time_s - t_start < cfg.settle_s or arte.costmap is None):
-        cycle((0.0, 0.0))
-        if world.time_s - t_start > cfg.settle_s + 5.0:
-            raise InputError("no costmap after 5 s standing still: is the LiDAR on?")
-    nav = Navigator(gmap, goal, robot, loop, seed=seed)
-    cmd = (0.0, 0.0)
-    while reason is None:
-        now = world.time_s
-        if now - t_start > cfg.max_time_s:
-            reason = "timeout"
-            break
-        c0 = time.perf_counter()
-        x, y, yaw = _odom_xy_yaw(odom)
-        cmd = nav.step(now, (x, y, yaw))
-        if rerun is not None and nav.replanned:
-            rerun.plan(nav.path(), now, z_m=odom.position[2] - robot.base_height_m)
-        cycle(cmd)
-        stats["cycle"].add((time.perf_counter() - c0) * 1e3)
-        if progress is not None:
-            progress(world.time_s - t_start, cfg.max_time_s)
-    if nav is not None:
-        stats["replan"], stats["track"] = nav.stats["replan"], nav.stats["track"]
-    counts = nav.counts() if nav is not None else NavigatorCounts()
+    for observer in observers:
+        observer.start(arte)
+    try:
+        # 1. wait for the first costmap
+        t_start = world.time_s
+        while reason is None and (world.time_s - t_start < cfg.settle_s or arte.costmap is None):
+            cycle((0.0, 0.0))
+            if world.time_s - t_start > cfg.settle_s + 5.0:
+                raise InputError("no costmap after 5 s standing still: is the LiDAR on?")
+        nav = drive.start()
+        cmd = (0.0, 0.0)
+        while reason is None:
+            now = world.time_s
+            if now - t_start > cfg.max_time_s:
+                reason = "timeout"
+                break
+            c0 = time.perf_counter()
+            cmd = drive.step(now, _odom_xy_yaw(odom))
+            if rerun is not None and drive.replanned:
+                rerun.plan(drive.path(), now, z_m=odom.position[2] - robot.base_height_m)
+            cycle(cmd)
+            stats["cycle"].add((time.perf_counter() - c0) * 1e3)
+            if progress is not None:
+                progress(world.time_s - t_start, cfg.max_time_s)
+    finally:
+        for observer in observers:
+            observer.end(arte)
+    stats["replan"], stats["track"] = nav.stats["replan"], nav.stats["track"]
+    counts = drive.counts()
     assert reason is not None
     txy = np.asarray(true_xy, np.float64)
     imu = (
@@ -427,7 +424,7 @@ def navigate(
         true_xy=txy,
         odom_xy=np.asarray(odom_xy, np.float64).reshape(-1, 2),
         imu=imu,
-        costmap=gmap.costmap(),
+        costmap=drive.costmap(),
         odom_to_world=world.odom_to_world(),
         routes={k: [tuple(p) for p in v] for k, v in world.routes.items()},  # type: ignore[misc]
         goal_xy=(float(gx), float(gy)),
@@ -486,58 +483,3 @@ def run_navigation(
         arte.close()
     res.settings.update({"env": env, "condition": condition, "method": method, "seed": seed})
     return res
-
-
-def write_navigation(result: NavigationResult, out: str | os.PathLike[str]) -> dict[str, Path]:
-    """summary.json, imu.npz, trajectory.npz and trajectory.png under `out`."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from arte.experiments.figures import COLORBAR_LABEL, draw_costmap, frame_labels
-
-    d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
-    paths = {k: d / n for k, n in (("summary", "summary.json"), ("imu", "imu.npz"),
-                                   ("trajectory", "trajectory.npz"), ("png", "trajectory.png"))}  # fmt: skip
-    # strict JSON: a PMI of a run that never moved is undefined (null), never NaN
-    atomic_write_json(paths["summary"], result.summary(), nan_as_null=True)
-    imu = result.imu
-    np.savez_compressed(paths["imu"], stamps_s=imu.stamps_s, linear_acceleration=imu.linear_acceleration,
-                        angular_velocity=imu.angular_velocity)  # fmt: skip
-    np.savez_compressed(paths["trajectory"], true_xy=result.true_xy, odom_xy=result.odom_xy)
-    cm = result.costmap
-    o2w = result.odom_to_world
-    fig, ax = plt.subplots(figsize=(9, 7))
-    im = draw_costmap(ax, cm, (o2w.position[0], o2w.position[1], o2w.yaw_rad))
-    for name, route in result.routes.items():
-        r = np.asarray(route)
-        ax.plot(r[:, 0], r[:, 1], "--", lw=1, color="0.85", label=f"route {name}")
-    ax.plot(result.true_xy[:, 0], result.true_xy[:, 1], "-", color="white", lw=2.2)
-    ax.plot(result.true_xy[:, 0], result.true_xy[:, 1], "-", color="crimson", lw=1.4,
-            label="driven (truth)")  # fmt: skip
-    if result.boundary_xy:
-        b = np.asarray(result.boundary_xy + result.boundary_xy[:1])
-        ax.plot(b[:, 0], b[:, 1], ":", color="k", lw=1.2, label="mission boundary")
-    ax.plot(*result.start_xy, "o", color="white", mec="k", label="start")
-    ax.plot(*result.goal_xy, "*", color="gold", mec="k", ms=14, label="goal")
-    s = result.settings
-    ax.set_title(f"{s.get('env', '')} {s.get('condition', '')} {s.get('method', '')} "
-                 f"seed {s.get('seed', '')}: {result.message}, {result.time_s:.0f} s, "
-                 f"{result.path_length_m:.1f} m")  # fmt: skip
-    frame_labels(ax, "world")
-    xs = np.concatenate([result.true_xy[:, 0], [result.goal_xy[0]]])
-    ys = np.concatenate([result.true_xy[:, 1], [result.goal_xy[1]]])
-    for route in result.routes.values():
-        xs = np.concatenate([xs, np.asarray(route)[:, 0]])
-        ys = np.concatenate([ys, np.asarray(route)[:, 1]])
-    ax.set_xlim(xs.min() - 3, xs.max() + 3)
-    ax.set_ylim(ys.min() - 3, ys.max() + 3)
-    ax.set_aspect("equal")
-    ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
-    fig.colorbar(im, ax=ax, shrink=0.7, label=COLORBAR_LABEL)
-    fig.tight_layout()
-    fig.savefig(paths["png"], dpi=110)
-    plt.close(fig)
-    return paths

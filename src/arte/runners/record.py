@@ -30,9 +30,9 @@ from arte.core.io import atomic_write_bytes
 from arte.core.settings import to_mapping
 from arte.core.types import ImuBatch, Pose
 from arte.core.world import World
-from arte.experiments.drive import ROAM_GOAL_RADIUS_M, PurePursuit, roam_path
 from arte.io.bags import DEFAULT_TOPICS, BagMessage, BagWriter, copy_bag
 from arte.io.messages import shift_stamps
+from arte.runners.tour import ROAM_GOAL_RADIUS_M, PurePursuit, roam_path
 
 ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"

@@ -2,7 +2,7 @@
 condition and seed, as a robot gets them, collected once and read from disk after.
 
 The samples are what a robot gets (odometry-frame patches, IMU-felt cost) from the scripted
-roaming tour of `drive.collect_offline`; they are cached under a key that includes the
+roaming tour of `runners.tour.collect_tour`; they are cached under a key that includes the
 environment's parameters and the map and supervision settings, so a change of the simulator
 collects anew. `cached_offline_model` trains the Off model of a world on its cached offline
 tour.
@@ -27,9 +27,9 @@ from arte.core.io import json_text
 from arte.core.world import World
 
 if TYPE_CHECKING:
-    from arte.experiments.drive import TourReport
     from arte.pipeline.config import ArteConfig
     from arte.pipeline.offline import OfflineModel
+    from arte.runners.tour import TourReport
     from arte.supervision.generator import Sample
 
 CACHE_VERSION = 5
@@ -155,7 +155,7 @@ def load_set(path: str | Path, env: str, condition: str, seed: int) -> SampleSet
             )
             tour = None
             if "tour" in z.files:
-                from arte.experiments.drive import TourReport
+                from arte.runners.tour import TourReport
 
                 tour = TourReport.from_json(json.loads(str(z["tour"])))
             vp, vk, vr = views
@@ -170,7 +170,7 @@ def collect_one(args: tuple[str, str, int, int, str]) -> str:
     """Collect one set, `(env, condition, seed, samples, path)`, and write it to `path`
     (atomically); returns `path`. One tuple, so that a process pool can map it."""
     env, condition, seed, samples, path = args
-    from arte.experiments.drive import ROAM_GOAL_RADIUS_M, collect_tour
+    from arte.runners.tour import ROAM_GOAL_RADIUS_M, collect_tour
     from arte.sim import make_world
 
     world: World = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)

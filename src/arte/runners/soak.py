@@ -37,11 +37,11 @@ import numpy as np
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_json, atomic_write_text
 from arte.core.world import World
-from arte.experiments.data.samples import cached_offline_model
-from arte.experiments.drive import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
 from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.methods import method as method_of
+from arte.runners.samples import cached_offline_model
+from arte.runners.tour import ROAM_GOAL_RADIUS_M, drive, roam_path, robot_geometry
 
 
 def rss_mb() -> float:

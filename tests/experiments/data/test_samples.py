@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arte.experiments.data.samples import SampleSet, load_set
+from arte.runners.samples import SampleSet, load_set
 
 
 def _set(rng: np.random.Generator) -> SampleSet:

@@ -20,7 +20,7 @@ measure, driven in a copy of the world):
   felt, probes, names; the class of every node comes from the world, which is built either
   way).
 
-The cache key (`data.samples.cache_key`) holds the environment's parameters and the
+The cache key (`runners.samples.cache_key`) holds the environment's parameters and the
 supervision settings, so a changed world or label is probed again, never read stale. Ground
 truth never feeds a learner: it scores, and it is the Oracle's bound.
 """
@@ -37,9 +37,9 @@ import numpy as np
 import numpy.typing as npt
 
 from arte.core.io import atomic_write
-from arte.experiments.data.samples import cache_key
-from arte.experiments.drive import ROAM_GOAL_RADIUS_M
 from arte.pipeline.config import ArteConfig
+from arte.runners.samples import cache_key
+from arte.runners.tour import ROAM_GOAL_RADIUS_M
 
 if TYPE_CHECKING:
     from arte.sim.terrain import Terrain

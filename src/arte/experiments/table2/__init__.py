@@ -7,7 +7,7 @@ All methods of a trial share it, so their runs differ by the method alone (paire
 the report). The protocol follows §V-A:
 
 1. **Off**: the Off model is trained on the first `offline_samples` (500) samples of the cached
-   offline tour of (env, trial) (`data.samples.cached_offline_model`, collected once if
+   offline tour of (env, trial) (`runners.samples.cached_offline_model`, collected once if
    missing). Its C_r classes (bins) are the trial's classes for every method, Mean included
    (for the truth and the accuracy).
 2. **Online data** (FT, ER, MIR, ERU = ARTE): the learner starts from the Off model and first

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from arte.core.costmap import has_costmap, read_costmap
-from arte.experiments.figures import MapPanel, costmap_panels
 from arte.experiments.table2.records import StoredRun
 from arte.experiments.table2.spec import NEW, Table2Spec, label
+from arte.viz.figures import MapPanel, costmap_panels
 
 FIG5_OBSTACLE_HEIGHT_M = 0.25
 """Fig. 5 marks the simulator's rocks taller than this (what the robot cannot drive over: the

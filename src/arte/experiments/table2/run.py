@@ -19,12 +19,6 @@ from arte.core.costmap import write_costmaps
 from arte.core.errors import InputError
 from arte.costmap.build import mean_costmap, model_costmap
 from arte.experiments import sweep
-from arte.experiments.data.samples import (
-    SampleSet,
-    cached_offline_model,
-    collect_sets,
-    replay_stream,
-)
 from arte.experiments.data.scoring import score
 from arte.experiments.data.stats import spearman
 from arte.experiments.data.truth import (
@@ -34,8 +28,6 @@ from arte.experiments.data.truth import (
     truth_levels,
     world_grid_map,
 )
-from arte.experiments.drive import robot_geometry
-from arte.experiments.navigate import NavigateConfig, OnCycle, navigate
 from arte.experiments.oracle import OracleCost
 from arte.experiments.sweep import Result, ResultStore, Standing
 from arte.experiments.table2.records import (
@@ -55,6 +47,15 @@ from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.methods import method as method_of
 from arte.pipeline.offline import class_probabilities
+from arte.runners.episode import EpisodeObserver, NavigateConfig, navigate
+from arte.runners.observer import each_cycle
+from arte.runners.samples import (
+    SampleSet,
+    cached_offline_model,
+    collect_sets,
+    replay_stream,
+)
+from arte.runners.tour import robot_geometry
 from arte.supervision.cost import CostBins
 
 
@@ -79,7 +80,7 @@ def model_accuracy(arte: Arte, data: SampleSet, bins: CostBins) -> ModelAccuracy
     )
 
 
-def seen_map_observer(arte: Arte, gmap: GridMap) -> OnCycle:
+def seen_map_observer(arte: Arte, gmap: GridMap) -> EpisodeObserver:
     """A `navigate` observer that inserts every scan `arte` places into `gmap`, the map of
     everything seen, with the loop's own evidence: the scan's origin (rays) and the body's
     footprint at the loop's latest pose, so that it judges a tall cell as the loop's map does.
@@ -95,7 +96,7 @@ def seen_map_observer(arte: Arte, gmap: GridMap) -> OnCycle:
             gmap.insert(loop.last_scan_map, origin=loop.last_scan_origin)
         scans = loop.scans
 
-    return observe
+    return each_cycle(observe)
 
 
 def _first(data: SampleSet, n: int) -> SampleSet:
@@ -168,7 +169,7 @@ def run_table2(
         drive_progress = None if progress is None else lambda t, T: progress("drive", t, T)
         res = navigate(
             world, arte, NavigateConfig(max_time_s=spec.max_time_s), seed=seed,
-            progress=drive_progress, on_cycle=[seen_map_observer(arte, gmap)],
+            progress=drive_progress, observers=[seen_map_observer(arte, gmap)],
             local_costmap=None if oracle is None else oracle.costmap,
         )  # fmt: skip
     finally:

@@ -6,7 +6,7 @@ three environments in driving order
 
     env1-offline, env1-online, env2-offline, env2-online, env3-offline, env3-online
 
-each one cached sample set (`arte.experiments.data.samples`: 500 {C_n patch, C_r} samples of
+each one cached sample set (`arte.runners.samples`: 500 {C_n patch, C_r} samples of
 the roaming tour, in the order the robot collected them). Labels are the C_r classes.
 
 Protocol (docs/learning.md, "Table III on the terrain stream", says why):

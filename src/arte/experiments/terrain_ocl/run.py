@@ -19,7 +19,6 @@ import numpy as np
 
 from arte.core.errors import ConfigError, InputError
 from arte.core.threads import set_threads
-from arte.experiments.data.samples import cache_path, load_set
 from arte.experiments.data.stats import finite_mean, spearman
 from arte.experiments.ocl.run import forgetting
 from arte.experiments.sweep import Result, ResultStore, Standing
@@ -34,6 +33,7 @@ from arte.experiments.terrain_ocl.spec import (
     TerrainSpec,
     task_name,
 )
+from arte.runners.samples import cache_path, load_set
 
 if TYPE_CHECKING:
     from arte.learning.learners import OnlineLearner

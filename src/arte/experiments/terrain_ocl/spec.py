@@ -11,9 +11,9 @@ from typing import Any
 
 from arte.core.errors import ConfigError
 from arte.core.limits import check_number, check_seed
-from arte.runners.samples import cache_path
 from arte.learning.config import ERU_LAMBDA, ERU_TAU, SURVEY_LR
 from arte.learning.learners import ONLINE_LEARNERS
+from arte.runners.samples import cache_path
 
 RESULT_VERSION = 1
 TASKS: tuple[tuple[str, str], ...] = tuple(
