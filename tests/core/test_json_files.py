@@ -85,7 +85,7 @@ def test_no_writer_in_src_writes_json_without_the_strict_helper():
         "src/arte/experiments/data/records.py",  # the records' codec
         "src/arte/cli/bench.py",  # stdout, not a file
         "src/arte/cli/sim.py",  # stdout (and not ours to edit now)
-        "src/arte/runners/bag.py",  # strict already (allow_nan=False, its own nulls)
+        "src/arte/runners/bag_run.py",  # strict already (allow_nan=False, its own nulls)
         # others are editing these now (issue 31): to switch to atomic_write_json
         "src/arte/experiments/constraint_map.py",
         "src/arte/experiments/evaluate.py",
