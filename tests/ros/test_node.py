@@ -24,12 +24,12 @@ import yaml
 pytest.importorskip("mujoco")
 
 from arte.core.settings import to_mapping
-from arte.runners.bag import process_bag
-from arte.runners.tour import robot_geometry
-from arte.runners.record import damage_bag, record
 from arte.io.bags import bag_info
 from arte.pipeline import ArteConfig, save_offline, train_offline
 from arte.ros.node import occupancy_grids
+from arte.runners.bag import process_bag
+from arte.runners.record import damage_bag, record
+from arte.runners.tour import robot_geometry
 
 # one worker for every ROS test (one roscore, no two bags played at once)
 pytestmark = [pytest.mark.ros, pytest.mark.sim, pytest.mark.xdist_group("ros")]
@@ -320,3 +320,64 @@ def test_ctrl_c_while_waiting_for_the_master_is_one_line_and_130(tmp_path: Path)
         p.kill()
     assert p.returncode == 130, rest
     assert "Traceback" not in rest and "interrupted while waiting for the ROS master" in rest
+
+
+def test_the_node_plans_to_a_goal_and_commands_the_robot(
+    ros_test_node: Any, run_files: dict[str, Any], start_node: Any
+) -> None:
+    """With ~plan/enabled and ~plan/cmd_vel: a goal on /move_base_simple/goal, then the bag
+    played: a nav_msgs/Path ending at the goal comes on ~path, and Twists on cmd_vel."""
+    from arte.ros._rospy import ros_module
+
+    rospy = ros_test_node
+    geometry = ros_module("geometry_msgs.msg")
+    nav = ros_module("nav_msgs.msg")
+    # the goal: where the recorded drive ended, in the odometry frame (the robot saw it)
+    traj = process_bag(run_files["bag"], config=replace(run_files["arte"], method="mean"))
+    end = traj.trajectory[-1].position
+    goal = (float(end[0]), float(end[1]))
+    settings = yaml.safe_load(run_files["config"].read_text())
+    settings["arte"]["method"] = "mean"
+    settings["plan"] = {"enabled": True, "cmd_vel": True, "cmd_vel_topic": "/arte_test/cmd_vel"}
+    cfg = run_files["tmp"] / "plan.yaml"
+    cfg.write_text(yaml.safe_dump(settings))
+    lock = threading.Lock()
+    paths: list[Any] = []
+    twists: list[Any] = []
+
+    def keep(box: list[Any]) -> Any:
+        def on(msg: Any) -> None:
+            with lock:
+                box.append(msg)
+
+        return on
+
+    subs = [
+        rospy.Subscriber("/planner/path", nav.Path, keep(paths), queue_size=10),
+        rospy.Subscriber("/arte_test/cmd_vel", geometry.Twist, keep(twists), queue_size=100),
+    ]
+    listener = Listener(rospy, name="planner")
+    pub = rospy.Publisher("/move_base_simple/goal", geometry.PoseStamped, queue_size=1, latch=True)
+    proc = start_node(cfg, name="planner")
+    _wait_ready(rospy, proc, name="planner")
+    _wait(lambda: pub.get_num_connections() > 0, 30, "the node to subscribe to the goal")
+    msg = geometry.PoseStamped()
+    msg.header.frame_id = "odom"
+    msg.pose.position.x, msg.pose.position.y = goal
+    msg.pose.orientation.w = 1.0
+    pub.publish(msg)
+    _play(run_files["bag"])
+    log = lambda: Path(proc.log_path).read_text()[-3000:]  # noqa: E731
+    _wait(lambda: bool(paths) and bool(twists), 90, "a path and a command", log)
+    d = _settle(listener)
+    for s in subs:
+        s.unregister()
+    listener.close()
+    pub.unregister()
+    with lock:
+        path, n_twists = paths[0], len(twists)
+    assert path.header.frame_id == "odom" and len(path.poses) >= 2
+    last = path.poses[-1].pose.position
+    assert np.hypot(last.x - goal[0], last.y - goal[1]) < 0.3, (last, goal)
+    assert n_twists > 0 and int(d["commands_published"]) > 0, d
+    assert d["goals"] == "1" and d["plan_errors"] == "0", d

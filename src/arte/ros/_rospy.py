@@ -15,8 +15,8 @@ from arte.core.errors import DependencyError
 
 DEBIAN_DIST = "/usr/lib/python3/dist-packages"
 PACKAGES = (
-    "ros-core python3-rospy python3-sensor-msgs python3-nav-msgs python3-tf2-msgs "
-    "python3-diagnostic-msgs python3-std-srvs"
+    "ros-core python3-rospy python3-sensor-msgs python3-nav-msgs python3-geometry-msgs "
+    "python3-tf2-msgs python3-diagnostic-msgs python3-std-srvs"
 )
 
 

@@ -7,6 +7,14 @@ process`), runs `Arte.process` on each completed cycle, and publishes. A slow cy
 the worker, never a callback. A service call (`~save_state`, std_srvs/Trigger) and the
 shutdown save the state; the node resumes from it on start.
 
+With `~plan/enabled` the node also plans (`PlanSettings`, off by default): a goal on
+`/move_base_simple/goal` (geometry_msgs/PoseStamped, in the odometry frame) starts an
+`arte.runners.drive.Drive` (the costmap joined to the planner, as the simulator episode plans),
+each new costmap is fused into its global costmap, and after each cycle the worker publishes
+RRTx's path on `~path` (nav_msgs/Path) when it replanned and, with `~plan/cmd_vel`, MPPI's
+command on `cmd_vel` (geometry_msgs/Twist). At the goal (within `goal_radius_m`) it publishes a
+zero Twist and drops the goal.
+
 Every setting is a ROS parameter in the node's private namespace, laid out as `NodeSettings`
 (`~topics/points`, `~arte/method`, `~arte/ocl/lr`, ...), over an optional YAML file of the same
 layout.
@@ -36,6 +44,7 @@ from arte.io.feed import KINDS, MessageFeeder, Topics, counts_of
 from arte.io.stream import Cycle, PoseGate, StreamConfig
 from arte.pipeline import Arte, ArteConfig, configure_threads, load_offline, method
 from arte.ros._rospy import ros_module
+from arte.ros.plan import GoalPlanner, PlanSettings
 
 log = logging.getLogger("arte.ros")
 
@@ -65,6 +74,7 @@ class NodeSettings:
         rerun: an .rrd file to log points, costmap, uncertainty and trajectory to ("" none).
         stream: how messages are cut into cycles.
         arte: the ARTE loop's settings.
+        plan: planning to a goal (off by default).
     """
 
     topics: Topics = field(default_factory=Topics)
@@ -82,6 +92,7 @@ class NodeSettings:
     rerun: str = ""
     stream: StreamConfig = field(default_factory=StreamConfig)
     arte: ArteConfig = field(default_factory=ArteConfig)
+    plan: PlanSettings = field(default_factory=PlanSettings)
 
     def __post_init__(self) -> None:
         for name in ("publish_period_s", "diagnostics_period_s", "stale_after_s", "idle_flush_s"):
@@ -169,6 +180,9 @@ class ArteNode:
         self._last_input = time.monotonic()
         self._flushed = True
         self.publish_count = 0
+        self.planner = (
+            GoalPlanner(s.plan, s.odom_frame, self.arte, self.rospy) if s.plan.enabled else None
+        )
         self.rerun = None
         if s.rerun:
             from arte.io.rerun_log import RerunLog
@@ -209,6 +223,8 @@ class ArteNode:
             rospy.Subscriber(topic, cls, self._callback(kind), queue_size=1000, tcp_nodelay=True)
             for kind, (topic, cls) in types.items()
         ]
+        if self.planner is not None:
+            self.planner.start()
         self._worker = threading.Thread(target=self._run, name="arte-worker", daemon=True)
         self._worker.start()
         rospy.loginfo(
@@ -314,6 +330,8 @@ class ArteNode:
                 self._version += 1
             if self.rerun is not None:
                 self._log_rerun(c, res.costmap_updated)
+            if self.planner is not None:
+                self.planner.after_cycle(c, res)
 
     def _log_rerun(self, c: Cycle, updated: bool) -> None:
         assert self.rerun is not None
@@ -384,6 +402,8 @@ class ArteNode:
             "resumed": self.resumed,
             "stale": ",".join(stale) or "none",
         }
+        if self.planner is not None:
+            values.update(self.planner.values())
         for k, v in self.queue_dropped.items():
             values[f"dropped_queue_{k}"] = v
         for k, v in sorted(events.items()):
