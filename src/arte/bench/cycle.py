@@ -9,13 +9,19 @@ Off model trained on a few samples; the memory is filled before timing so every 
 The reference, measured in the same run, is the plain way to do the two map-sized stages: a
 numpy `bincount` of the same moments for the insert, and the paper's costmap patchifier (cut
 every patch at the stride, run the model on the batch) for the costmap.
+
+The whole-recompute loop (issue 32) runs beside the loop in the same run: a second `Arte` of
+the same configuration and seed with `incremental_costmap=False` (the dense pass over every cell
+every cycle, as before issue 32), fed the same inputs in the same cycles (the two alternate which
+goes first), so it learns the same steps and must publish the same costmap: its stages' p50 /
+p95, the ratios, and the largest difference of the two costmaps are reported.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 import torch
@@ -52,6 +58,12 @@ class CycleBench:
     reference_costmap_p50_ms: float
     insert_ratio: float
     costmap_ratio: float
+    full_cycle_p50_ms: float = math.nan
+    full_cycle_p95_ms: float = math.nan
+    full_stage_p50_ms: dict[str, float] = field(default_factory=dict)
+    full_stage_p95_ms: dict[str, float] = field(default_factory=dict)
+    costmap_passes: dict[str, int] = field(default_factory=dict)
+    costmap_max_abs_diff: float = math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,8 +110,10 @@ def run_one(
     scans: list[tuple[Pose, np.ndarray]],
     seed: int = 0,
     threads: Threads | None = None,
+    compare: bool = True,
 ) -> CycleBench:
-    """Time `cycles` cycles of ERU for one map size and costmap stride."""
+    """Time `cycles` cycles of ERU for one map size and costmap stride; with `compare`, the
+    whole-recompute loop beside it (the module docstring)."""
     th = threads or Threads()
     grid = GridMapConfig(size_m=map_size_m)
     cfg = ArteConfig(
@@ -120,11 +134,18 @@ def run_one(
     configure_threads(cfg)
     off = train_offline(warm, replace(cfg, offline=replace(cfg.offline, epochs=2)))
     arte = Arte(cfg, off)
-    for i in range(0, 200, 10):  # fill the memory: every timed step replays a full batch
-        arte.add_samples(warm[i : i + 10])
-        arte.process()
-    for v in arte.timings.values():
-        v.clear()
+    loops = [arte]
+    if compare:
+        full = Arte(cfg, off)
+        full.incremental_costmap = False
+        loops.append(full)
+    for a in loops:
+        for i in range(0, 200, 10):  # fill the memory: every timed step replays a full batch
+            a.add_samples(warm[i : i + 10])
+            a.process()
+        for v in a.timings.values():
+            v.clear()
+    diff = 0.0
     ref_insert: list[float] = []
     ref_costmap: list[float] = []
     t = 0.0
@@ -133,8 +154,12 @@ def run_one(
     warm_cycles = 5  # untimed cycles first: numba's cached kernels load on first use
     for k in range(cycles + warm_cycles):
         if k == warm_cycles:
-            for v in arte.timings.values():
-                v.clear()
+            for a in loops:
+                for v in a.timings.values():
+                    v.clear()
+            inc = arte._costmap_cache
+            passes0 = (inc.full_passes, inc.partial_passes)
+            diff = 0.0
             ref_insert.clear()
             ref_costmap.clear()
         pose_s, local = scans[k % len(scans)]
@@ -161,7 +186,19 @@ def run_one(
             bx, by, bz = base_at_scan.position
             poses.append(Pose((bx + SPEED_MPS * dt, by, bz), base_at_scan.orientation, t + dt))
         scan = PointCloud(local, "lidar", t)
-        arte.process(pose=poses, imu=imu, scan=scan)
+        for a in loops if k % 2 == 0 else loops[::-1]:
+            a.process(pose=poses, imu=imu, scan=scan)
+        if compare:
+            ours, theirs = arte.costmap, loops[1].costmap
+            assert ours is not None and theirs is not None
+            diff = max(
+                diff,
+                float(np.abs(ours.cost - theirs.cost).max()),
+                float(np.abs(ours.uncertainty - theirs.uncertainty).max()),
+                float(
+                    (ours.lethal != theirs.lethal).any() | (ours.unknown != theirs.unknown).any()
+                ),
+            )
         # The plain reference of the two map-sized stages, on the same data.
         world = scan.to_world(lidar_pose).points
         t0 = time.perf_counter()
@@ -176,6 +213,26 @@ def run_one(
     p95 = {k: v.quantile(95) for k, v in tm.items() if v.count and k != "cycle"}
     runs = {k: v.count for k, v in tm.items() if k != "cycle"}
     ri, rc = float(np.median(ref_insert)), float(np.median(ref_costmap))
+    inc = arte._costmap_cache
+    extra: dict[str, object] = {
+        "costmap_passes": {
+            "full": inc.full_passes - passes0[0],
+            "partial": inc.partial_passes - passes0[1],
+        }
+    }
+    if compare:
+        ft = loops[1].timings
+        extra.update(
+            full_cycle_p50_ms=ft["cycle"].quantile(50),
+            full_cycle_p95_ms=ft["cycle"].quantile(95),
+            full_stage_p50_ms={
+                k: v.quantile(50) for k, v in ft.items() if v.count and k != "cycle"
+            },
+            full_stage_p95_ms={
+                k: v.quantile(95) for k, v in ft.items() if v.count and k != "cycle"
+            },
+            costmap_max_abs_diff=diff,
+        )
     return CycleBench(
         map_cells=cfg.map.cells,
         stride_cells=stride_cells,
@@ -189,7 +246,13 @@ def run_one(
         reference_costmap_p50_ms=rc,
         insert_ratio=ri / p50.get("map_insert", math.nan),
         costmap_ratio=rc / p50.get("costmap", math.nan),
+        **extra,  # type: ignore[arg-type]
     )
+
+
+def _ratio(before: dict[str, float], after: dict[str, float], stage: str) -> float:
+    """before[stage] / after[stage] (NaN where either is missing)."""
+    return before.get(stage, math.nan) / after.get(stage, math.nan)
 
 
 def run(cycles: int = 100, sweep: bool = True, threads: Threads | None = None) -> dict[str, object]:
@@ -209,6 +272,18 @@ def run(cycles: int = 100, sweep: bool = True, threads: Threads | None = None) -
         "reference_costmap_p50_ms": main.reference_costmap_p50_ms,
         "insert_ratio": main.insert_ratio,
         "costmap_ratio": main.costmap_ratio,
+        # the whole-recompute loop of the same run (issue 32): before / after
+        "full_cycle_p50_ms": main.full_cycle_p50_ms,
+        "full_cycle_p95_ms": main.full_cycle_p95_ms,
+        "full_stage_p50_ms": main.full_stage_p50_ms,
+        "full_stage_p95_ms": main.full_stage_p95_ms,
+        "costmap_speedup_p50": _ratio(main.full_stage_p50_ms, main.stage_p50_ms, "costmap"),
+        "costmap_speedup_p95": _ratio(main.full_stage_p95_ms, main.stage_p95_ms, "costmap"),
+        "layers_speedup_p50": _ratio(main.full_stage_p50_ms, main.stage_p50_ms, "map_layers"),
+        "cycle_speedup_p50": main.full_cycle_p50_ms / main.cycle_p50_ms,
+        "cycle_speedup_p95": main.full_cycle_p95_ms / main.cycle_p95_ms,
+        "costmap_passes": main.costmap_passes,
+        "costmap_max_abs_diff": main.costmap_max_abs_diff,
         "cycles": cycles,
         "torch_threads": torch.get_num_threads(),
         **asdict(th),
@@ -216,6 +291,10 @@ def run(cycles: int = 100, sweep: bool = True, threads: Threads | None = None) -
     if sweep:
         rows = [asdict(main)]
         for size, stride in ((10.0, 5), (40.0, 5), (20.0, 1)):
-            rows.append(asdict(run_one(size, stride, max(20, cycles // 4), scans, threads=th)))
+            rows.append(
+                asdict(
+                    run_one(size, stride, max(20, cycles // 4), scans, threads=th, compare=False)
+                )
+            )
         out["sweep"] = rows
     return out

@@ -310,8 +310,33 @@ def mean_costmap(
     )  # fmt: skip
 
 
-def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> list[torch.Tensor]:
-    """Per heading, (K, Hc, Wc) logits of the mosaics (fast path)."""
+def _blank_logits(model: FootprintModel, half: int) -> torch.Tensor:
+    """(K,) logits of a footprint whose four wheel windows are all zero (unobserved: the
+    costmap reads C_n x known), from the model's own embedding of a zero window (the same
+    arithmetic as the map pass's blank windows)."""
+    zero = torch.zeros((1, model_in_channels(model), half, half))
+    embed_windows = getattr(model, "embed_windows", None)
+    if callable(embed_windows):
+        e = embed_windows(zero, half, [(0, 0, 1, 1)])[0]
+    else:
+        e = model.embed(zero, half)
+    return model.combine(torch.cat([e] * 4, dim=1))[0, :, 0, 0]
+
+
+def model_in_channels(model: object) -> int:
+    """C_in of a footprint model (3, C_n's channels, unless it says otherwise)."""
+    return int(getattr(model, "in_channels", 3))
+
+
+def _footprint_logits(
+    model: FootprintModel, x: torch.Tensor, lay: _Layout, active: torch.Tensor | None = None
+) -> list[torch.Tensor]:
+    """Per heading, (K, Hc, Wc) logits of the mosaics (fast path).
+
+    `active`: flat (row-major) indices of the costmap cells to classify; every other cell's
+    footprint must be blank (all four wheel windows zero at every heading) and takes the
+    blank footprint's logits (`_blank_logits`). The 2 x 2 combination then runs on the active
+    cells only (`combine` is per cell, so a 1 x n row of them gives the same values)."""
     s, (hc, wc) = lay.stride, lay.cspec.shape
     xp = lay.pad_map(x)
     half = lay.half
@@ -345,14 +370,31 @@ def _footprint_logits(model: FootprintModel, x: torch.Tensor, lay: _Layout) -> l
             for r, c, rows, cols in grids.values()
         ]
     phases = {key: (e, need[key][0], need[key][1]) for key, e in zip(grids, embedded, strict=True)}
+    blank = _blank_logits(model, half) if active is not None else None
+    if active is not None:  # each phase's embeddings as (C, rows * cols), row-major
+        flat = {key: e[0].reshape(e.shape[1], -1) for key, (e, _, _) in phases.items()}
+        ai, aj = active // wc, active % wc
     out = []
     for starts in lay.starts:
         parts = []
         for r0, c0 in starts:
-            e, lo_r, lo_c = phases[(int(r0) % s, int(c0) % s)]
+            key = (int(r0) % s, int(c0) % s)
+            e, lo_r, lo_c = phases[key]
             kr, kc = int(r0) // s - lo_r, int(c0) // s - lo_c
-            parts.append(e[:, :, kr : kr + hc, kc : kc + wc])
-        out.append(model.combine(torch.cat(parts, dim=1))[0])
+            if active is None:
+                parts.append(e[:, :, kr : kr + hc, kc : kc + wc])
+            else:  # (1, C, 1, n): the active cells' embeddings in a row
+                idx = (ai + kr) * e.shape[3] + (aj + kc)
+                parts.append(flat[key].index_select(1, idx)[None, :, None])
+        if active is None:
+            logits = model.combine(torch.cat(parts, dim=1))[0]
+        else:
+            assert blank is not None
+            logits = blank[:, None].repeat(1, hc * wc)
+            if len(active):
+                logits.index_copy_(1, active, model.combine(torch.cat(parts, dim=1))[0, :, 0])
+            logits = logits.view(-1, hc, wc)
+        out.append(logits)
     return out
 
 
@@ -394,11 +436,17 @@ def model_costmap(
     spec: GridSpec,
     config: CostmapConfig | None = None,
     plain: bool = False,
+    sparse: bool = True,
 ) -> Costmap:
     """The learned costmap: Π_θ on every cell's footprint mosaic (see the module docstring).
 
     `plain=True` forces the plain path (cut every mosaic, classify in batches) even for a
     model with the fast path: the reference the fast path is checked and timed against.
+    `sparse` (fast path): the 2 x 2 combination and the head run only on the cells whose
+    footprint holds an observed cell (observed fraction > 0); a cell whose footprint is all
+    unobserved reads zeros at every wheel, and takes the blank footprint's logits, computed
+    once (`_blank_logits`). `sparse=False` runs them on every cell (the dense pass before
+    issue 32: the reference `arte bench cycle` times the sparse pass against).
     """
     cfg = config or CostmapConfig()
     _check(cn, known, lethal, spec)
@@ -409,13 +457,15 @@ def model_costmap(
             f"{lay.patch_cells} cells ({cfg.patch_m:g} m at {spec.resolution_m:g} m)"
         )
     x = torch.from_numpy(cn * known)[None]
+    observed_t = _pooled_known(lay, known).clamp_(0, 1)
     was_training = bool(getattr(model, "training", False))
     if isinstance(model, torch.nn.Module):
         model.eval()
     try:
         fast = callable(getattr(model, "embed", None)) and callable(getattr(model, "combine", None))
         if fast and not plain:
-            per_heading = _footprint_logits(model, x, lay)  # type: ignore[arg-type]
+            active = torch.from_numpy(np.flatnonzero(observed_t.numpy() > 0)) if sparse else None
+            per_heading = _footprint_logits(model, x, lay, active)  # type: ignore[arg-type]
         elif isinstance(model, torch.nn.Module):
             per_heading = _plain_logits(model, x, lay)
         else:
@@ -428,7 +478,7 @@ def model_costmap(
     p = torch.stack([torch.softmax(lg.float(), dim=0) for lg in per_heading]).mean(0).numpy()
     cost = readout_level(p, cfg.readout, axis=0)
     ent = normalised_entropy(p, axis=0)
-    observed = _pooled_known(lay, known).clamp_(0, 1).numpy().astype(np.float32)
+    observed = observed_t.numpy().astype(np.float32)
     unknown = observed < cfg.min_known_fraction
     ent = np.where(unknown, np.float32(1.0), ent).astype(np.float32)
     return Costmap(

@@ -37,6 +37,7 @@ from arte.core.stats import RunningStats
 from arte.core.threads import set_threads, torch_threads
 from arte.core.types import FIXED_FRAMES, MAX_COORD_M, ImuBatch, PointCloud, Pose
 from arte.costmap.build import mean_costmap, model_costmap
+from arte.costmap.incremental import IncrementalCostmap
 from arte.learning.learners import OnlineLearner, make_learner
 from arte.learning.records import StepStats
 from arte.learning.wheelnet import WheelPatchNet
@@ -175,6 +176,13 @@ class Arte:
         self._lethal: np.ndarray | None = None
         self._costmap: Costmap | None = None
         self._dirty = False
+        self._costmap_cache = IncrementalCostmap(cfg.costmap)
+        self.incremental_costmap = True
+        """Recompute the costmap only where its inputs changed since the last pass, and all
+        of it after a learning step, a scroll off the costmap's lattice or a settings change
+        (`costmap.incremental`); False recomputes every cell every pass, the dense pass over
+        every cell of before issue 32 (`model_costmap(sparse=False)`: the reference `arte
+        bench cycle` times against). Both give the same costmap (within float rounding)."""
         self.samples_seen = 0
         # Bounded histories: a robot runs this for hours.
         self.steps: deque[StepStats] = deque(maxlen=self.STEPS_KEPT)
@@ -355,6 +363,7 @@ class Arte:
             self.map = None
             self._cn = self._known = self._lethal = None
             self._costmap = None
+            self._costmap_cache.reset()
             self._dirty = False
 
     def new_segment(self, kind: str = "clock") -> None:
@@ -459,9 +468,17 @@ class Arte:
             )
         else:
             with torch_threads(self.config.costmap_threads):
-                self._costmap = model_costmap(
-                    self.model, self._cn, self._known, self._lethal, spec, self._costmap_cfg
-                )
+                if self.incremental_costmap:
+                    if self._costmap_cache.config != self._costmap_cfg:  # settings changed
+                        self._costmap_cache = IncrementalCostmap(self._costmap_cfg)
+                    self._costmap = self._costmap_cache.update(
+                        self.model, self._cn, self._known, self._lethal, spec
+                    )
+                else:
+                    self._costmap = model_costmap(
+                        self.model, self._cn, self._known, self._lethal, spec, self._costmap_cfg,
+                        sparse=False,
+                    )  # fmt: skip
         self._dirty = False
 
     def add_samples(self, samples: Sequence[Sample]) -> None:
