@@ -78,6 +78,11 @@ def test_bench_cycle_json_reports_every_stage() -> None:
         assert out[f"{stage}_p95_ms"] > 0, stage
     assert out["stage_runs"]["map_insert"] == 5
     assert out["costmap_ratio"] > 0
+    # the whole-recompute loop beside it (issue 32): the same costmap, its own timings
+    assert out["costmap_max_abs_diff"] < 1e-5
+    assert out["full_cycle_p95_ms"] >= out["full_cycle_p50_ms"] > 0
+    assert out["full_stage_p50_ms"]["costmap"] > 0 and out["costmap_speedup_p50"] > 0
+    assert sum(out["costmap_passes"].values()) == 5
 
 
 def test_arte_errors_are_one_clean_line(tmp_path: Path) -> None:

@@ -282,6 +282,17 @@ def cycle(
             "",
         )
     console.print(t, width=140)
+    if "full_stage_p50_ms" in res:  # the whole-recompute loop of the same run (issue 32)
+        f50, f95 = res["full_stage_p50_ms"], res["full_stage_p95_ms"]
+        assert isinstance(f50, dict) and isinstance(f95, dict)
+        console.print(
+            f"whole recompute, same run: cycle p50 / p95 {res['full_cycle_p50_ms']:.1f} / "
+            f"{res['full_cycle_p95_ms']:.1f} ms, costmap {f50.get('costmap', float('nan')):.1f}"
+            f" / {f95.get('costmap', float('nan')):.1f} ms; ours ÷ it: costmap p50 "
+            f"{res['costmap_speedup_p50']:.2f}x, cycle p50 {res['cycle_speedup_p50']:.2f}x; "
+            f"passes {res['costmap_passes']}; largest costmap difference "
+            f"{res['costmap_max_abs_diff']:.1e}"
+        )
 
 
 @app.command("planner")

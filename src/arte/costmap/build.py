@@ -251,6 +251,11 @@ def _wheel_sums(layout: _Layout, grid: torch.Tensor) -> list[list[torch.Tensor]]
 
 _LAYOUTS: dict[tuple[object, ...], _Layout] = {}
 
+SPARSE_MAX_ACTIVE = 0.5
+"""`model_costmap`'s sparse pass runs where at most this share of the costmap's cells has an
+observed footprint; above it the dense pass (the gather costs what the skipped cells save: on
+the cycle bench's map, 61 % active, the two took the same time, 1.00-1.04x; BENCHMARKS.md)."""
+
 
 def _pooled_known(layout: _Layout, known: npt.NDArray[np.bool_]) -> torch.Tensor:
     """(Hc, Wc) mean over the headings of the wheel patches' observed fraction."""
@@ -442,7 +447,8 @@ def model_costmap(
 
     `plain=True` forces the plain path (cut every mosaic, classify in batches) even for a
     model with the fast path: the reference the fast path is checked and timed against.
-    `sparse` (fast path): the 2 x 2 combination and the head run only on the cells whose
+    `sparse` (fast path): where at most `SPARSE_MAX_ACTIVE` of the cells have an observed
+    footprint, the 2 x 2 combination and the head run only on the cells whose
     footprint holds an observed cell (observed fraction > 0); a cell whose footprint is all
     unobserved reads zeros at every wheel, and takes the blank footprint's logits, computed
     once (`_blank_logits`). `sparse=False` runs them on every cell (the dense pass before
@@ -464,7 +470,9 @@ def model_costmap(
     try:
         fast = callable(getattr(model, "embed", None)) and callable(getattr(model, "combine", None))
         if fast and not plain:
-            active = torch.from_numpy(np.flatnonzero(observed_t.numpy() > 0)) if sparse else None
+            seen = np.flatnonzero(observed_t.numpy() > 0)
+            dense = not sparse or len(seen) > SPARSE_MAX_ACTIVE * observed_t.numel()
+            active = None if dense else torch.from_numpy(seen)
             per_heading = _footprint_logits(model, x, lay, active)  # type: ignore[arg-type]
         elif isinstance(model, torch.nn.Module):
             per_heading = _plain_logits(model, x, lay)

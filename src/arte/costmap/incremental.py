@@ -29,6 +29,7 @@ costmap cell covers the ground it covered before), or when the dirty boxes would
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 import numpy as np
 import numpy.typing as npt
@@ -71,8 +72,13 @@ class IncrementalCostmap:
         self.cells_recomputed = 0
         self.last_kind = ""
         """"full" or "partial": what the last `update` did."""
+        self.full_reasons: Counter[str] = Counter()
+        """Why the full passes were full: "first", "weights" (the model's parameters
+        changed), "settings" (the model, the map's shape or resolution, the config), "scroll"
+        (off the costmap's lattice, or beyond the map), "changed" (the dirty boxes would cover
+        more than MAX_PARTIAL)."""
         self._key: tuple[object, ...] | None = None
-        self._x: F32 | None = None
+        self._cn: F32 | None = None
         self._known: npt.NDArray[np.bool_] | None = None
         self._lethal: npt.NDArray[np.bool_] | None = None
         self._origin: tuple[int, int] = (0, 0)
@@ -81,7 +87,7 @@ class IncrementalCostmap:
     def reset(self) -> None:
         """Forget the cache: the next `update` recomputes everything."""
         self._key = None
-        self._x = self._known = self._lethal = None
+        self._cn = self._known = self._lethal = None
         self._costmap = None
 
     def update(
@@ -93,27 +99,36 @@ class IncrementalCostmap:
         spec: GridSpec,
     ) -> Costmap:
         """The costmap of these inputs (`model_costmap(model, cn, known, lethal, spec,
-        config)`), recomputed only where they changed since the last call."""
+        config)`), recomputed only where they changed since the last call. The inputs are kept
+        by reference for the next call's comparison: do not change them in place afterwards
+        (pass copies)."""
         cfg = self.config
         _check(cn, known, lethal, spec)
         res = spec.resolution_m
         origin = (round(spec.origin_xy[1] / res), round(spec.origin_xy[0] / res))  # (row, col)
         key = (id(model), weights_version(model), spec.shape, res, cfg)
-        x = cn * known
         old = self._costmap
         partial = None
-        if old is not None and key == self._key:
-            partial = self._partial(model, cn, x, known, lethal, spec, origin)
+        if old is None or self._key is None:
+            reason = "first"
+        elif key[0] == self._key[0] and key[1] != self._key[1]:
+            reason = "weights"
+        elif key != self._key:
+            reason = "settings"
+        else:
+            partial, reason = self._partial(model, cn, known, lethal, spec, origin)
         if partial is None:
             out = model_costmap(model, cn, known, lethal, spec, cfg)
             self.full_passes += 1
+            self.full_reasons[reason] += 1
             self.last_kind = "full"
         else:
             out = partial
             self.partial_passes += 1
             self.last_kind = "partial"
         self._key = key
-        self._x, self._known, self._lethal = x, known.copy(), lethal.copy()
+        # references, not copies: the loop's inputs are new arrays every pass
+        self._cn, self._known, self._lethal = cn, known, lethal
         self._origin = origin
         self._costmap = out
         return out
@@ -122,15 +137,14 @@ class IncrementalCostmap:
         self,
         model: FootprintModel | torch.nn.Module,
         cn: F32,
-        x: F32,
         known: npt.NDArray[np.bool_],
         lethal: npt.NDArray[np.bool_],
         spec: GridSpec,
         origin: tuple[int, int],
-    ) -> Costmap | None:
-        """The costmap by shifting the last one and recomputing the dirty boxes; None where a
-        whole recompute is due (a scroll off the lattice, too much changed)."""
-        assert self._x is not None and self._known is not None and self._lethal is not None
+    ) -> tuple[Costmap | None, str]:
+        """The costmap by shifting the last one and recomputing the dirty boxes; None and why
+        where a whole recompute is due (a scroll off the lattice, too much changed)."""
+        assert self._cn is not None and self._known is not None and self._lethal is not None
         old = self._costmap
         assert old is not None
         lay = _Layout(spec, self.config)
@@ -139,15 +153,17 @@ class IncrementalCostmap:
         hc, wc = lay.cspec.shape
         dr, dc = origin[0] - self._origin[0], origin[1] - self._origin[1]
         if dr % s or dc % s or abs(dr) >= h or abs(dc) >= w:
-            return None
+            return None, "scroll"
         # map cells whose inputs changed at the same world place, or came in with the scroll
         changed = np.ones((h, w), bool)
         nr0, nr1 = max(0, -dr), min(h, h - dr)  # rows of the new map the old one also covers
         nc0, nc1 = max(0, -dc), min(w, w - dc)
         o = (slice(nr0 + dr, nr1 + dr), slice(nc0 + dc, nc1 + dc))
         n = (slice(nr0, nr1), slice(nc0, nc1))
+        x_new = cn[:, n[0], n[1]] * known[n]
+        x_old = self._cn[:, o[0], o[1]] * self._known[o]
         changed[n] = (
-            (x[:, n[0], n[1]] != self._x[:, o[0], o[1]]).any(axis=0)
+            (x_new != x_old).any(axis=0)
             | (known[n] != self._known[o])
             | (lethal[n] != self._lethal[o])
         )
@@ -176,7 +192,7 @@ class IncrementalCostmap:
         boxes = _boxes(dirty)
         cells = sum((i1 - i0) * (j1 - j0) for i0, i1, j0, j1 in boxes)
         if cells > MAX_PARTIAL * hc * wc:
-            return None
+            return None, "changed"
         # the old costmap moved to the new origin
         cost = np.zeros((hc, wc), np.float32)
         unc = np.ones((hc, wc), np.float32)
@@ -223,13 +239,14 @@ class IncrementalCostmap:
             ):
                 dst[i0:i1, j0:j1] = src[src_box]
         self.cells_recomputed += cells
-        return Costmap(lay.cspec, cost, unc, leth, unk, obs)
+        return Costmap(lay.cspec, cost, unc, leth, unk, obs), ""
 
     def _dropped_data(self, rows: slice, cols: slice) -> bool:
         """Whether the last call's map held any input in these (storage: its own) cells."""
-        assert self._x is not None and self._known is not None and self._lethal is not None
+        assert self._cn is not None and self._known is not None and self._lethal is not None
         return bool(
-            self._x[:, rows, cols].any() or self._known[rows, cols].any()
+            (self._cn[:, rows, cols] * self._known[rows, cols]).any()
+            or self._known[rows, cols].any()
             or self._lethal[rows, cols].any()
         )  # fmt: skip
 
