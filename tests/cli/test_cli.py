@@ -82,7 +82,7 @@ def test_bench_cycle_json_reports_every_stage() -> None:
     assert out["costmap_max_abs_diff"] < 1e-5
     assert out["full_cycle_p95_ms"] >= out["full_cycle_p50_ms"] > 0
     assert out["full_stage_p50_ms"]["costmap"] > 0 and out["costmap_speedup_p50"] > 0
-    assert sum(out["costmap_passes"].values()) == 5
+    assert out["costmap_passes"]["full"] + out["costmap_passes"]["partial"] == 5
 
 
 def test_arte_errors_are_one_clean_line(tmp_path: Path) -> None:

@@ -159,6 +159,7 @@ def run_one(
                     v.clear()
             inc = arte._costmap_cache
             passes0 = (inc.full_passes, inc.partial_passes)
+            reasons0 = dict(inc.full_reasons)
             diff = 0.0
             ref_insert.clear()
             ref_costmap.clear()
@@ -218,6 +219,12 @@ def run_one(
         "costmap_passes": {
             "full": inc.full_passes - passes0[0],
             "partial": inc.partial_passes - passes0[1],
+            # why the full passes were full (`IncrementalCostmap.full_reasons`)
+            **{
+                f"full_{k}": v - reasons0.get(k, 0)
+                for k, v in inc.full_reasons.items()
+                if v > reasons0.get(k, 0)
+            },
         }
     }
     if compare:
