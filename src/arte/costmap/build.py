@@ -22,6 +22,14 @@ the network.
 Any other model gets the plain path: every mosaic cut and classified in batches (the reference
 of the tests and of `arte bench cycle`).
 
+Sparse pass (issue 32): where at most `SPARSE_MAX_ACTIVE` of the costmap's cells have an
+observed footprint, the combination and the head run only on those; a cell whose four wheel
+windows are all unobserved reads zeros and takes the blank footprint's logits, computed once.
+The loop keeps its costmap with `costmap.incremental.IncrementalCostmap` (only the cells whose
+footprint reads a changed input are redone; everything after a learning step, an off-lattice
+scroll or a settings change): the same costmap within float rounding; on the cycle bench's drive
+nearly every pass is whole (BENCHMARKS.md, "Issue 32, item 5").
+
 Cost = the median class / (K - 1) under the (heading-averaged) softmax (`CostmapConfig.readout`;
 "expected": E[class] / (K - 1)); uncertainty = its entropy over
 log K; unknown where the wheel patches' observed fraction is below `min_known_fraction`
