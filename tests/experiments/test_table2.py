@@ -278,7 +278,7 @@ def test_the_cli_takes_the_trials_by_seed_or_by_count(
         (["--seeds", "2,2"], "seed 2 is given twice"),
         (["--seeds", " , "], "no seed given"),
         (["--methods", "eru,sgd"], "unknown method 'sgd'"),
-        (["--envs", ""], "--envs needs at least one value"),
+        (["--envs", ""], "--envs '': needs at least one value"),
     ],
 )
 def test_the_cli_refuses_bad_trials_and_methods_in_one_line_before_writing_anything(
