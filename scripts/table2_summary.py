@@ -1,4 +1,4 @@
-"""The README's compact Table II: a few rows of results/table2/table2.json per env.
+"""A compact Table II (as the README and docs/results.md show it): a few rows of results/table2/table2.json per env.
 
     .venv/bin/python scripts/table2_summary.py results/table2/table2.json
 """
