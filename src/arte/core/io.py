@@ -12,7 +12,7 @@ import pickle
 import sys
 import tempfile
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -101,35 +101,56 @@ def _json_key(key: Any, where: str) -> str:
     raise InputError(f"{where}: a key {short_repr(key)} ({type(key).__name__}) is not a JSON key")
 
 
-def _strict_json(value: Any, where: str, depth: int, open_: dict[int, str], null: bool) -> Any:
-    """`value` checked for strict JSON (tuples as lists; non-finite floats as None if `null`);
-    InputError naming `where` for the first thing that has no exact strict-JSON form."""
-    if isinstance(value, dict | list | tuple):
-        if depth >= JSON_MAX_DEPTH:
-            raise InputError(f"{where}: nested deeper than {JSON_MAX_DEPTH} levels")
-        if id(value) in open_:
-            raise InputError(f"{where} is a cycle: it holds {open_[id(value)]} itself")
-        open_[id(value)] = where
+def json_walk(
+    value: Any,
+    leaf: Callable[[Any, str], Any],
+    key: Callable[[Any, str], str] | None = None,
+    max_depth: int = JSON_MAX_DEPTH,
+    prepare: Callable[[Any], Any] | None = None,
+) -> Any:
+    """`value` with its containers walked (mappings to dicts of string keys, lists and tuples
+    to lists) and every other value replaced by `leaf(value, where)`: the one walk of ARTE's
+    JSON writers (`json_text` and the records' codec). `prepare(value)`, when given, comes
+    first for every value (the codec's arrays to lists). InputError naming where it lies
+    (`$` the root) for nesting deeper than `max_depth`, a cycle, or two keys that write as one
+    string (`key`: the string a key writes as; `_json_key`, json's own, by default)."""
+    key_of = key or _json_key
+    open_: dict[int, str] = {}
+
+    def walk(v: Any, at: str, depth: int) -> Any:
+        if prepare is not None:
+            v = prepare(v)
+        if not isinstance(v, Mapping | list | tuple):
+            return leaf(v, at)
+        if depth >= max_depth:
+            raise InputError(f"{at}: nested deeper than {max_depth} levels")
+        if id(v) in open_:
+            raise InputError(f"{at} is a cycle: it holds {open_[id(v)]} itself")
+        open_[id(v)] = at
         try:
-            if isinstance(value, dict):
+            if isinstance(v, Mapping):
                 out: dict[str, Any] = {}
                 keys: dict[str, Any] = {}
-                for k, v in value.items():
-                    key = _json_key(k, where)
-                    if key in keys:
+                for k, item in v.items():
+                    name = key_of(k, at)
+                    if name in keys:
                         raise InputError(
-                            f"{where}: keys {short_repr(keys[key])} and {short_repr(k)} both "
-                            f"write as {json.dumps(key)}: one value would be lost"
+                            f"{at}: keys {short_repr(keys[name])} and {short_repr(k)} both "
+                            f"write as {json.dumps(name)}: one value would be lost"
                         )
-                    keys[key] = k
-                    out[key] = _strict_json(v, f"{where}.{key}", depth + 1, open_, null)
+                    keys[name] = k
+                    out[name] = walk(item, f"{at}.{name}", depth + 1)
                 return out
-            return [
-                _strict_json(v, f"{where}[{i}]", depth + 1, open_, null)
-                for i, v in enumerate(value)
-            ]
+            return [walk(item, f"{at}[{i}]", depth + 1) for i, item in enumerate(v)]
         finally:
-            del open_[id(value)]
+            del open_[id(v)]
+
+    return walk(value, "$", 0)
+
+
+def _strict_leaf(value: Any, where: str, null: bool) -> Any:
+    """A value that is not a container, checked for strict JSON (non-finite floats as None if
+    `null`); InputError for what has no exact strict-JSON form."""
     if value is None or isinstance(value, str | bool):
         return value
     if isinstance(value, int):
@@ -163,7 +184,7 @@ def json_text(
     type (numpy scalars other than float64 included), an integer beyond a float's range,
     nesting deeper than `JSON_MAX_DEPTH`, a cycle, and keys that write as one string."""
     try:
-        doc = _strict_json(value, "$", 0, {}, nan_as_null)
+        doc = json_walk(value, lambda v, at: _strict_leaf(v, at, nan_as_null))
     except InputError as exc:
         raise InputError(f"{what}: {exc}") from None
     return json.dumps(doc, indent=indent, allow_nan=False)

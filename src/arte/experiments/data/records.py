@@ -28,14 +28,14 @@ import json
 import math
 import os
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from arte.core.errors import InputError, short_repr
-from arte.core.io import atomic_write_text
+from arte.core.io import atomic_write_text, json_walk
 
 _SPECIAL = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
 
@@ -60,37 +60,18 @@ def to_json(value: Any) -> Any:
     tuples to lists, mapping keys to strings (see the module docstring). InputError for what
     cannot be written exactly: an integer beyond a float, nesting deeper than `MAX_DEPTH`, a
     cycle, keys that collide as strings."""
-    return _to_json(value, "$", 0, {})
+    return json_walk(
+        value, _leaf, key=lambda k, at: str(k), max_depth=MAX_DEPTH, prepare=_array_as_list
+    )
 
 
-def _to_json(value: Any, where: str, depth: int, open_: dict[int, str]) -> Any:
-    """`to_json` of `value` found at `where`, `depth` containers down; `open_` maps the
-    containers being converted (the path from the root) to where they lie."""
-    if isinstance(value, np.ndarray):
-        value = value.tolist()  # numpy values to Python; the array is one level, as its list
-    if isinstance(value, Mapping | list | tuple):
-        if depth >= MAX_DEPTH:
-            raise InputError(f"{where}: nested deeper than {MAX_DEPTH} levels (a record's limit)")
-        if id(value) in open_:
-            raise InputError(f"{where} is a cycle: it holds {open_[id(value)]} itself")
-        open_[id(value)] = where
-        try:
-            if isinstance(value, Mapping):
-                out: dict[str, Any] = {}
-                keys: dict[str, Any] = {}
-                for k, v in value.items():
-                    key = str(k)
-                    if key in keys:
-                        raise InputError(
-                            f"{where}: keys {short_repr(keys[key])} and {short_repr(k)} both "
-                            f"write as {json.dumps(key)}: one value would be lost"
-                        )
-                    keys[key] = k
-                    out[key] = _to_json(v, f"{where}.{key}", depth + 1, open_)
-                return out
-            return [_to_json(v, f"{where}[{i}]", depth + 1, open_) for i, v in enumerate(value)]
-        finally:
-            del open_[id(value)]
+def _array_as_list(value: Any) -> Any:
+    """numpy arrays to Python lists (the array is one level, as its list)."""
+    return value.tolist() if isinstance(value, np.ndarray) else value
+
+
+def _leaf(value: Any, where: str) -> Any:
+    """`to_json` of a value that is not a container, found at `where`."""
     if isinstance(value, np.bool_ | bool):
         return bool(value)
     if isinstance(value, np.integer):
