@@ -19,12 +19,12 @@ import time
 import numpy as np
 import torch
 
-from arte.runners.samples import collect_sets
-from arte.experiments.data.stats import spearman
 from arte.experiments.reference import fit_reference
 from arte.learning import make_learner
+from arte.metrics.stats import spearman
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.offline import make_model, samples_to_tensors, train_offline
+from arte.runners.samples import collect_sets
 from arte.sim import make_world
 
 BANDS = (("S", -99.0, -7.0), ("bS", -7.0, -3.0), ("road", -3.0, 3.0), ("bN", 3.0, 7.0),

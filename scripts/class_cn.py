@@ -12,7 +12,7 @@ import sys
 import numpy as np
 
 from arte.runners.samples import collect_sets
-from arte.experiments.data.truth import class_name, terrain_classes
+from arte.runners.truth import class_name, terrain_classes
 from arte.sim import make_world
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-import cn_study as cs  # noqa: E402
+import cn_study as cs
 
 d = Path("runs/cn")
 train = [int(x) for x in sys.argv[1].split(",")]

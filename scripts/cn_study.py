@@ -81,9 +81,9 @@ def true_surface(terrain, wxy: np.ndarray) -> np.ndarray:
 
 def collect(env: str, condition: str, seed: int, samples: int, out_dir: Path) -> Path:
     from arte.core.types import Pose
-    from arte.runners.tour import ROAM_GOAL_RADIUS_M, PurePursuit, roam_path, robot_geometry
     from arte.pipeline.arte import Arte, configure_threads
     from arte.pipeline.config import ArteConfig
+    from arte.runners.tour import ROAM_GOAL_RADIUS_M, PurePursuit, roam_path, robot_geometry
     from arte.sim import make_world
     from arte.supervision.patches import MapHistory, MapSnapshot
 
@@ -243,7 +243,7 @@ def features(m: np.ndarray) -> np.ndarray:
 def gbr(xtr, ytr, xte, yte) -> float:
     from sklearn.ensemble import HistGradientBoostingRegressor
 
-    from arte.experiments.data.stats import spearman
+    from arte.metrics.stats import spearman
 
     mdl = HistGradientBoostingRegressor(max_iter=300, learning_rate=0.05, max_leaf_nodes=15,
                                         min_samples_leaf=10, l2_regularization=1.0,
@@ -258,9 +258,9 @@ def off_model(mtr, ytr, mte, yte) -> float:
     """The Off model (WheelPatchNet, train_offline's default fit) on 3-channel mosaics."""
     import torch
 
-    from arte.experiments.data.stats import spearman
-    from arte.pipeline.offline import make_model, train_offline
+    from arte.metrics.stats import spearman
     from arte.pipeline.config import ArteConfig
+    from arte.pipeline.offline import make_model, train_offline
     from arte.supervision.generator import Sample
 
     cfg = ArteConfig()
@@ -276,7 +276,7 @@ def off_model(mtr, ytr, mte, yte) -> float:
 
 def score(d: Path, train: list[int], test: int, envs: list[str], off: bool = False,
           only: str = "", label25: bool = True) -> None:
-    from arte.experiments.data.stats import spearman
+    from arte.metrics.stats import spearman
 
     conds = ("offline", "online")
     data = {(e, c, s): load(d, e, c, s) for e in envs for c in conds for s in [*train, test]}

@@ -18,9 +18,9 @@ import sys
 
 import numpy as np
 
-from arte.runners.samples import SampleSet, collect_sets
-from arte.experiments.data.stats import spearman
 from arte.experiments.reference import patch_features
+from arte.metrics.stats import spearman
+from arte.runners.samples import SampleSet, collect_sets
 from arte.sim import make_world
 
 BANDS = (("south", -99.0, -7.0), ("beside S", -7.0, -3.0), ("road", -3.0, 3.0),

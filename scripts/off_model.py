@@ -18,9 +18,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from arte.runners.samples import collect_sets
-from arte.experiments.data.stats import spearman
 from arte.experiments.reference import fit_reference
+from arte.metrics.stats import spearman
+from arte.runners.samples import collect_sets
 from arte.supervision.cost import CostBins
 
 

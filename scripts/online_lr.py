@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from arte.runners.samples import cached_offline_model, collect_sets
-from arte.runners.tour import robot_geometry
 from arte.experiments.table2 import model_accuracy
 from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
+from arte.runners.samples import cached_offline_model, collect_sets
+from arte.runners.tour import robot_geometry
 from arte.sim import make_world
 
 

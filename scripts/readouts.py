@@ -25,11 +25,11 @@ import numpy as np
 import torch
 
 from arte.experiments.adaptation import BANDS, _band_of
-from arte.runners.samples import collect_sets, replay_stream
-from arte.experiments.data.stats import spearman
+from arte.metrics.stats import spearman
 from arte.pipeline.arte import Arte
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.offline import class_probabilities, train_offline
+from arte.runners.samples import collect_sets, replay_stream
 
 W = 10.0
 

@@ -27,6 +27,8 @@ FLOORS: dict[str, int] = {
     "sim": 1,
     "io": 1,
     "viz": 1,
+    # the sweep engine the studies run on (result store, resume, run locks, Ray)
+    "sweep": 1,
     # dense inference of Π_θ (reads supervision's patch layout) and the planner/tracker
     "costmap": 2,
     "planning": 2,
@@ -142,13 +144,14 @@ def test_torch_stays_out_of_mapping_and_core() -> None:
 
 
 def test_the_sweep_engine_is_generic() -> None:
-    """`experiments.sweep` knows no study: it imports only `arte.core` of ARTE, and importing it
-    loads neither torch nor Ray (Ray is imported when a sweep needs it)."""
+    """`arte.sweep` knows no study: its modules import only `arte.core` and each other, and
+    importing it loads neither torch nor Ray (Ray is imported when a sweep needs it)."""
     import subprocess
     import sys
 
-    assert _arte_imports(SRC / "experiments" / "sweep.py") <= {"core"}
-    code = "import sys, arte.experiments.sweep; print('torch' in sys.modules, 'ray' in sys.modules)"
+    for py in (SRC / "sweep").glob("*.py"):
+        assert _arte_imports(py) <= {"core", "sweep"}, py
+    code = "import sys, arte.sweep; print('torch' in sys.modules, 'ray' in sys.modules)"
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.strip() == "False False"
 

@@ -82,14 +82,14 @@ def test_no_writer_in_src_writes_json_without_the_strict_helper():
         pytest.skip("not a git checkout")
     allowed = {
         "src/arte/core/io.py",  # the helper
-        "src/arte/experiments/data/records.py",  # the records' codec
+        "src/arte/sweep/records.py",  # the records' codec
         "src/arte/cli/bench.py",  # stdout, not a file
         "src/arte/cli/sim.py",  # stdout (and not ours to edit now)
         "src/arte/runners/bag_run.py",  # strict already (allow_nan=False, its own nulls)
         # others are editing these now (issue 31): to switch to atomic_write_json
         "src/arte/experiments/constraint_map.py",
         "src/arte/experiments/evaluate.py",
-        "src/arte/experiments/sweep.py",
+        "src/arte/sweep/engine.py",
     }
     offenders = [ln for ln in out.splitlines() if ln.split(":", 1)[0] not in allowed]
     assert not offenders, "\n".join(offenders)

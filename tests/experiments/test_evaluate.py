@@ -13,11 +13,11 @@ import torch
 
 pytest.importorskip("mujoco")
 
-from arte.experiments.data.truth import STRATA, choose_places
 from arte.experiments.evaluate import EvalConfig, evaluate
 from arte.pipeline import Arte, ArteConfig
 from arte.pipeline.offline import train_offline
 from arte.runners.tour import drive, robot_geometry
+from arte.runners.truth import STRATA, choose_places
 from arte.sim import ENVIRONMENTS, Rock
 from tests.sim.conftest import flat_world
 

@@ -123,8 +123,8 @@ def test_observers_see_every_cycle_and_the_planner_fuses_the_local_costmap_given
 
 
 def test_the_seen_map_observer_takes_every_scan_the_loop_placed() -> None:
-    from arte.experiments.data.truth import world_grid_map
     from arte.experiments.table2 import seen_map_observer
+    from arte.runners.truth import world_grid_map
 
     world = flat_world(rocks=(ROCK,))
     world.goal = (2.0, 0.0)

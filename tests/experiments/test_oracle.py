@@ -32,10 +32,10 @@ def test_a_route_is_the_band_its_middle_stretch_keeps_to() -> None:
 @pytest.mark.timeout(300)
 def test_the_oracle_probes_each_class_and_paints_its_felt_cost_on_the_costmap() -> None:
     pytest.importorskip("mujoco")
-    from arte.experiments.data.truth import probe_classes, terrain_classes
     from arte.experiments.oracle import OracleCost
     from arte.pipeline.config import ArteConfig
     from arte.runners.tour import robot_geometry
+    from arte.runners.truth import probe_classes, terrain_classes
     from arte.sim import make_world
     from arte.supervision.cost import CostBins
 
@@ -79,12 +79,12 @@ def test_the_offline_oracle_drives_the_online_world_on_the_offline_condition_s_t
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     pytest.importorskip("mujoco")
-    from arte.experiments.data import truth as truth_mod
     from arte.experiments.oracle import OracleCost
     from arte.experiments.table2 import Table2Run, Table2Spec, run_table2
     from arte.experiments.table2 import run as run_mod
     from arte.experiments.table2.routes import BAND_RECTS
     from arte.pipeline.config import ArteConfig
+    from arte.runners import truth as truth_mod
     from arte.runners.tour import robot_geometry
     from arte.sim import make_world
 

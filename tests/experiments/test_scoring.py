@@ -13,7 +13,7 @@ from scipy.stats import spearmanr
 
 from arte.core.errors import InputError
 from arte.experiments.data.scoring import PlaceScore, score, to_scored, write_report
-from arte.experiments.data.stats import Interval, Stat, bootstrap, mae, spearman
+from arte.metrics.stats import Interval, Stat, bootstrap, mae, spearman
 
 RHO = 0.7
 TRUE_SPEARMAN = 6.0 / math.pi * math.asin(RHO / 2.0)  # ≈ 0.683
@@ -224,7 +224,7 @@ def test_group_labels_must_be_one_per_place() -> None:
 
     from arte.core.errors import InputError
     from arte.experiments.data.scoring import score
-    from arte.experiments.data.stats import bootstrap, kept_groups, spearman
+    from arte.metrics.stats import bootstrap, kept_groups, spearman
 
     p = np.linspace(0.0, 1.0, 8)
     with pytest.raises(InputError, match="groups must have shape"):

@@ -13,7 +13,6 @@ import pytest
 
 from arte.core.errors import ConfigError, InputError
 from arte.experiments.data.scoring import PlaceScore
-from arte.experiments.data.stats import Interval
 from arte.experiments.table2 import (
     RESULT_VERSION,
     StoredRun,
@@ -35,6 +34,7 @@ from arte.experiments.table2.records import (
     Timing,
 )
 from arte.metrics.pmi import COMPONENTS
+from arte.metrics.stats import Interval
 from arte.pipeline.config import ArteConfig
 from arte.runners.samples import CYCLES_PER_SAMPLE
 from tests.conftest import require_or_skip

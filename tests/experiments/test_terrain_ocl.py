@@ -13,7 +13,6 @@ from typer.testing import CliRunner
 from arte.cli.experiment_terrain import register
 from arte.core.errors import ConfigError, InputError
 from arte.experiments import terrain_ocl as tocl
-from arte.experiments.sweep import SweepError
 from arte.experiments.terrain_ocl import (
     TASKS,
     OnlineScores,
@@ -31,6 +30,7 @@ from arte.experiments.terrain_ocl import (
 )
 from arte.experiments.terrain_ocl import run as tocl_run
 from arte.supervision.cost import CostBins
+from arte.sweep import SweepError
 from tests._fixtures import _one_thread  # noqa: F401  (an autouse fixture)
 from tests.experiments._terrain_cache import N, _write_cache
 

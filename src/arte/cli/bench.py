@@ -1,5 +1,5 @@
 """`arte bench ...`: speed benchmarks and the Table III image benchmark (whose sweep lives in
-`arte.experiments.ocl`, on the shared sweep engine `arte.experiments.sweep`)."""
+`arte.experiments.ocl`, on the shared sweep engine `arte.sweep`)."""
 
 from __future__ import annotations
 
@@ -157,7 +157,7 @@ def ocl(
 ) -> None:
     """Table III: domain-incremental OCL, final accuracy mean (std) over seeds. Resumable.
 
-    The study is `arte.experiments.ocl` on the sweep engine (`arte.experiments.sweep`)."""
+    The study is `arte.experiments.ocl` on the sweep engine (`arte.sweep`)."""
     from arte.experiments.ocl import run_sweep, sweep_specs
     from arte.learning.config import IMAGE_BENCHMARK_LR
 

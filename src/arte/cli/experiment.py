@@ -103,8 +103,8 @@ def table2(
 
     The study is `arte.experiments.table2` on the sweep engine (docs/table2.md)."""
     from arte.core.errors import ArteError
-    from arte.experiments.sweep import SweepError
     from arte.experiments.table2 import prepare_cache, run_study, study_specs
+    from arte.sweep import SweepError
 
     try:  # every refusal before anything is written: one line, exit status 2
         chosen = trial_seeds(trials, seeds, allow_reserved_seeds)

@@ -59,7 +59,7 @@ def adaptation(
     boosted reference on the same samples. Resumable: a rerun skips the finished runs, and a
     run of other settings (other --counts, --lr, ...) is stored beside the older ones."""
     from arte.experiments.adaptation import METHODS, adaptation_specs, run_study
-    from arte.experiments.sweep import SweepError
+    from arte.sweep import SweepError
 
     try:  # every argument checked before anything is written or collected (issue 31)
         lams = [None] if eru_lambda is None else numbers(eru_lambda, "--eru-lambda")

@@ -34,8 +34,8 @@ def constraint_map(
     drives through ARTE's own loop (docs/constraint_map.md). Prints one line a run. Resumable:
     each run is stored as it finishes (runs/<key>.json) and a rerun reuses the finished runs."""
     from arte.experiments.constraint_map import run_study, study_specs
-    from arte.experiments.sweep import SweepError
     from arte.mapping.config import GridMapConfig
+    from arte.sweep import SweepError
 
     try:  # every argument checked before anything runs or is written (issue 31)
         env_list = names(envs, "--envs")

@@ -179,7 +179,7 @@ def eru_search(
         f"seeds); building the runs (the first import of torch takes a few seconds)"
     )
     from arte.experiments.eru_search import run_search
-    from arte.experiments.sweep import SweepError
+    from arte.sweep import SweepError
 
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:

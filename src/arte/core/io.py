@@ -201,7 +201,7 @@ def atomic_write_json(
     """Write `json_text(value, indent=, nan_as_null=)` (and a final newline if `newline`) to
     `path` atomically: the one writer of ARTE's JSON files. The text is whole before the file
     is touched, so a refused value (InputError naming the file) leaves the old file as it was;
-    the studies' records write through `arte.experiments.data.records` (the same rules, with
+    the studies' records write through `arte.sweep.records` (the same rules, with
     ±inf as strings), which ends here too."""
     text = json_text(value, indent=indent, nan_as_null=nan_as_null, what=str(Path(path)))
     return atomic_write_text(path, text + ("\n" if newline else ""))

@@ -43,10 +43,10 @@ from arte.core.errors import ConfigError
 from arte.core.io import atomic_write_text
 from arte.core.limits import MAX_SEED, check_int
 from arte.core.threads import set_threads
-from arte.experiments.data.records import dumps
-from arte.experiments.data.stats import summary
-from arte.experiments.sweep import Result, ResultStore, Standing, check_key
-from arte.experiments.sweep import run_study as run_on_engine
+from arte.metrics.stats import summary
+from arte.sweep import Result, ResultStore, Standing, check_key
+from arte.sweep import run_study as run_on_engine
+from arte.sweep.records import dumps
 
 RESULT_VERSION = 2
 """2: the loop's own learner (`Arte`, its replay between arrivals and the far views), the
@@ -238,8 +238,8 @@ def _band_medians(cost: np.ndarray, band: np.ndarray) -> dict[str, float]:
 
 def run_one(spec: AdaptSpec) -> dict[str, Any]:
     """One run (see the module docstring); returns the JSON-able result."""
-    from arte.experiments.data.stats import spearman
     from arte.experiments.reference import fit_reference
+    from arte.metrics.stats import spearman
     from arte.pipeline.arte import Arte
     from arte.pipeline.offline import train_offline
     from arte.runners.samples import collect_sets, replay_stream
@@ -339,7 +339,7 @@ def adaptation_specs(
 
 @dataclass(frozen=True, slots=True)
 class AdaptationStudy:
-    """The adaptation study on the sweep engine (`arte.experiments.sweep.Study`): its store
+    """The adaptation study on the sweep engine (`arte.sweep.Study`): its store
     (`<out>/runs/`) and report in `out`, `command` written into the report."""
 
     out: Path

@@ -45,7 +45,6 @@ from typing import Any
 
 from arte.core.errors import ConfigError
 from arte.core.io import atomic_write_json, atomic_write_text
-from arte.experiments.data.truth import cached_truth
 from arte.experiments.table2 import (
     PMI_LABELS,
     PMI_METRICS,
@@ -58,6 +57,7 @@ from arte.metrics.pmi import COMPONENTS
 from arte.pipeline.config import ArteConfig
 from arte.runners.samples import cache_path, collect_one
 from arte.runners.tour import robot_geometry
+from arte.runners.truth import cached_truth
 
 Progress = Callable[[str, float, float], None]
 """progress(stage, done, total)"""

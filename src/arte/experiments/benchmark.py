@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.errors import ConfigError, InputError
-from arte.experiments.data.stats import standard_error
+from arte.metrics.stats import standard_error
 from arte.runners.samples import SampleSet, cache_key
 
 BANDS = ("direct", "north", "south")
@@ -85,9 +85,9 @@ def cached_band_truth(
     per_band: int = PER_BAND,
 ) -> dict[str, np.ndarray]:
     """{band: (per_band,) felt cost} of `band_places`, probed in the `condition` world of `env`
-    / `seed` (`data.truth.probe_truth`: the label's window and measure), cached as
+    / `seed` (`runners.truth.probe_truth`: the label's window and measure), cached as
     `bands<V>-<set key>.npz`."""
-    from arte.experiments.data.truth import _cached, _probe_world, probe_truth
+    from arte.runners.truth import _cached, _probe_world, probe_truth
 
     path = Path(cache_dir) / (
         f"bands{BAND_TRUTH_VERSION}-{cache_key(env, condition, seed, per_band)}.npz"
@@ -316,7 +316,7 @@ def route_table(
     """Per seed: each band's median felt cost and level in both conditions, each condition's
     best route by the planner's rule, and the online cost of the offline-best route over the
     online-best's (what driving on offline knowledge loses, by the planner's own measure)."""
-    from arte.experiments.data.truth import truth_levels
+    from arte.runners.truth import truth_levels
     from arte.supervision.cost import CostBins
 
     lengths = route_lengths(env)

@@ -11,7 +11,7 @@ import numpy as np
 from arte.core.errors import InputError
 from arte.core.io import atomic_write, atomic_write_text
 from arte.experiments.benchmark import BANDS, TARGETS
-from arte.experiments.data.records import dumps
+from arte.sweep.records import dumps
 
 
 def _f(v: Any, fmt: str = ".2f") -> str:

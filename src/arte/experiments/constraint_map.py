@@ -21,7 +21,7 @@ map.
   snapshot nearest the closest approach alone, `recall_strict`, misses rocks beside the start:
   there the map is half a second old.)
 
-`run_study` runs envs x seeds x routes on the sweep engine (`arte.experiments.sweep`): one
+`run_study` runs envs x seeds x routes on the sweep engine (`arte.sweep`): one
 record per run, `<out>/runs/<key>.json`, written atomically as it finishes; a rerun reuses the
 finished runs of the same key and identity (every setting: `CMSpec`); every spec is checked
 (an unknown env or route, a bad seed or map setting) before anything runs or is written; and
@@ -50,12 +50,12 @@ from arte.core.errors import ConfigError, InputError
 from arte.core.io import atomic_write_text
 from arte.core.limits import check_number, check_seed
 from arte.core.types import PointCloud
-from arte.experiments.sweep import Result, ResultStore, Standing
-from arte.experiments.sweep import run_study as run_on_engine
 from arte.mapping.config import GridMapConfig
 from arte.pipeline.arte import Arte
 from arte.pipeline.config import ArteConfig
 from arte.runners.tour import drive, robot_geometry
+from arte.sweep import Result, ResultStore, Standing
+from arte.sweep import run_study as run_on_engine
 
 RESULT_VERSION = 1
 
@@ -506,7 +506,7 @@ def write_report(
 
 @dataclass(slots=True)
 class ConstraintStudy:
-    """The study on the sweep engine (`arte.experiments.sweep.Study`): its store
+    """The study on the sweep engine (`arte.sweep.Study`): its store
     `<out>/runs/`, its report in `out`; `say` gets one line per finished run."""
 
     out: Path

@@ -48,16 +48,16 @@ import numpy as np
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
 from arte.core.limits import check_seed, check_study_sizes, check_threads
-from arte.experiments.data.records import numbers, to_json
-from arte.experiments.data.truth import (
+from arte.pipeline.methods import METHODS
+from arte.pipeline.methods import method as method_of
+from arte.runners.truth import (
     choose_places,
     probe_truth,
     read_places,
     truth_levels,
     world_grid_map,
 )
-from arte.pipeline.methods import METHODS
-from arte.pipeline.methods import method as method_of
+from arte.sweep.records import numbers, to_json
 
 
 @dataclass(frozen=True, slots=True)

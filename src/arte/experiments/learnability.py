@@ -17,8 +17,8 @@ import numpy as np
 
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
-from arte.experiments.data.records import dumps, number
 from arte.runners.samples import SampleSet
+from arte.sweep.records import dumps, number
 
 
 def _stack(sets: Sequence[SampleSet]) -> tuple[np.ndarray, np.ndarray]:
@@ -124,7 +124,7 @@ def off_fit(
     """The Off model held out within the offline condition: trained (bins and weights) on the
     other seeds' offline samples, Spearman of its expected cost with C_r on the test seed's, and
     on its own training data."""
-    from arte.experiments.data.stats import spearman
+    from arte.metrics.stats import spearman
     from arte.pipeline.arte import configure_threads
     from arte.pipeline.config import ArteConfig
     from arte.pipeline.offline import make_model, predict_cost, train_offline

@@ -2,7 +2,7 @@
 
 Table II's Oracle row bounds what any learned costmap can reach. It drives with ARTE's own map
 (the LiDAR's constraint map decides what is lethal, as for every method), but the cost of a cell
-is the felt cost of its terrain class, measured in the simulator (`data.truth.cached_oracle`:
+is the felt cost of its terrain class, measured in the simulator (`runners.truth.cached_oracle`:
 each class of the mission area probed at `PER_CLASS` places, its median felt cost); on the
 trial's C_r bins (class / (K - 1), `evaluate.truth_levels`) that is the Oracle's cost,
 everywhere on the terrain: the Oracle knows the cost of cells it has not seen (it is a bound).
@@ -35,7 +35,7 @@ import numpy as np
 
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError
-from arte.experiments.data.truth import OracleTruth, terrain_classes, truth_levels
+from arte.runners.truth import OracleTruth, terrain_classes, truth_levels
 from arte.supervision.cost import CostBins
 
 if TYPE_CHECKING:

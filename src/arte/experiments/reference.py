@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from arte.core.errors import ConfigError, InputError
-from arte.experiments.data.records import to_json
-from arte.experiments.data.stats import spearman
+from arte.metrics.stats import spearman
+from arte.sweep.records import to_json
 
 MIN_TRAIN = 20
 MIN_TEST = 10

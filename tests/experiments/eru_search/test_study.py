@@ -12,7 +12,7 @@ import arte.experiments.eru_search.report as report
 import arte.experiments.ocl.run as ocl_run
 from arte.experiments.eru_search import SearchPlan, SearchState, Table3, Terrain, run_search
 from arte.experiments.ocl import RunSpec
-from arte.experiments.sweep import SweepError
+from arte.sweep import SweepError
 from tests.experiments._terrain_cache import _write_cache
 
 QUICK = {"max_tasks": 2, "nf": 4, "train_per_task": 10, "test_per_task": 10}

@@ -25,8 +25,8 @@ import numpy as np
 
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_json, atomic_write_text
-from arte.experiments.data.records import to_json
-from arte.experiments.data.stats import Interval, bootstrap, kept_groups, mae, spearman
+from arte.metrics.stats import Interval, bootstrap, kept_groups, mae, spearman
+from arte.sweep.records import to_json
 from arte.viz import save_figure
 
 POOLED = "pooled"

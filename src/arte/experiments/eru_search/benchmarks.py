@@ -22,7 +22,7 @@ from typing import Any, Protocol
 from arte.core.errors import ConfigError
 from arte.core.limits import check_int, check_number
 from arte.experiments.eru_search.plan import Arm, Cell
-from arte.experiments.sweep import Result, ResultStore
+from arte.sweep import Result, ResultStore
 
 CORRUPTIONS = ("noise", "blur", "occlusion")
 """Table III's corruptions (`ocl.corruption.CORRUPTIONS`; named here so that checking the

@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 
 from arte.core.io import atomic_write_text
-from arte.experiments.data.records import dumps
-from arte.experiments.data.stats import summary
 from arte.experiments.eru_search.benchmarks import Benchmark
 from arte.experiments.eru_search.plan import OLD_DEFAULT, RESERVED_SEEDS, SearchPlan
 from arte.experiments.eru_search.selection import Paired, Score, SearchState, verdict
-from arte.experiments.sweep import Standing, command_lines
+from arte.metrics.stats import summary
+from arte.sweep import Standing, command_lines
+from arte.sweep.records import dumps
 
 TITLES = {"table3": "Table III (MNIST-5k)", "terrain": "the terrain stream"}
 

@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from arte.experiments.data.stats import standard_error
 from arte.experiments.eru_search.benchmarks import Benchmark
 from arte.experiments.eru_search.plan import OLD_DEFAULT, Arm, Cell, SearchPlan
-from arte.experiments.sweep import Result
+from arte.metrics.stats import standard_error
+from arte.sweep import Result
 
 TIE_POINTS = 1e-9
 """Scores closer than this (points) are a tie."""

@@ -14,8 +14,8 @@ from arte.experiments.eru_search.benchmarks import Benchmark
 from arte.experiments.eru_search.plan import SearchPlan
 from arte.experiments.eru_search.report import figure_key, write_report
 from arte.experiments.eru_search.selection import SearchState, verdict
-from arte.experiments.sweep import Result, ResultStore, Standing
-from arte.experiments.sweep import run_study as run_on_engine
+from arte.sweep import Result, ResultStore, Standing
+from arte.sweep import run_study as run_on_engine
 
 Say = Callable[[str], None]
 

@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 
 from arte.core.io import atomic_write_text
-from arte.experiments.data.records import dumps
-from arte.experiments.data.stats import differences, finite, paired_table, pooled_lines
 from arte.experiments.ocl.spec import RunSpec
-from arte.experiments.sweep import Result, Standing, command_lines
+from arte.metrics.stats import differences, finite, paired_table, pooled_lines
+from arte.sweep import Result, Standing, command_lines
+from arte.sweep.records import dumps
 
 
 def _cell(values: list[float]) -> str:
@@ -125,7 +125,7 @@ def paired_differences(
 ) -> dict[str, dict[str, list[float]]]:
     """The last method minus each other one, in points of `metric`, paired by (cell, seed)
     (same initial weights and stream): `{other method: {cell: [difference per seed, in seed
-    order]}}`, only the seeds both finished (`data.stats.differences`). Specs need `key()`,
+    order]}}`, only the seeds both finished (`metrics.stats.differences`). Specs need `key()`,
     `method` and `seed`."""
     methods, value, cells, seeds = _paired_values(specs, results, cell, metric)
     if len(methods) < 2:

@@ -3,7 +3,7 @@ stream.
 
 Each run trains a fresh Reduced ResNet18 online through a 10-task domain-incremental stream and
 evaluates every task's test set after every task (the accuracy matrix). The sweep runs on the
-shared engine (`arte.experiments.sweep`) as a `Study`: `RunSpec` is its spec, `run_one` its run
+shared engine (`arte.sweep`) as a `Study`: `RunSpec` is its spec, `run_one` its run
 function, and the store is `runs/<key>.json` in the output folder, so an interrupted sweep
 resumes where it stopped and a stored run of other settings under the same key is recomputed.
 After every finished run the sweep rewrites `table3_<dataset>.md` and `results.json` from the
@@ -42,8 +42,8 @@ from arte.experiments.ocl.records import OclRun
 from arte.experiments.ocl.report import write_summary
 from arte.experiments.ocl.spec import DATASETS, RESULT_VERSION, RunSpec
 from arte.experiments.ocl.stream import DomainIncrementalStream, build_stream, stream_from_core50
-from arte.experiments.sweep import Result, ResultStore, Standing
-from arte.experiments.sweep import run_study as run_on_engine
+from arte.sweep import Result, ResultStore, Standing
+from arte.sweep import run_study as run_on_engine
 
 
 @functools.lru_cache(maxsize=2)
@@ -169,7 +169,7 @@ def store(out_dir: str | os.PathLike[str]) -> ResultStore:
 
 @dataclass(frozen=True, slots=True)
 class OclStudy:
-    """Table III on the sweep engine (`arte.experiments.sweep.Study`): the requested `specs`,
+    """Table III on the sweep engine (`arte.sweep.Study`): the requested `specs`,
     their store and report in `out`, `command` written into the report."""
 
     out: Path

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from arte.core.errors import InputError
-from arte.experiments.data.records import number, to_json
 from arte.experiments.data.scoring import PlaceScore
-from arte.experiments.data.stats import Interval
 from arte.experiments.table2.spec import Table2Spec
+from arte.metrics.stats import Interval
+from arte.sweep.records import number, to_json
 
 T = TypeVar("T")
 

@@ -15,17 +15,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.io import atomic_write_text
-from arte.experiments.data.records import write_record
 from arte.experiments.data.scoring import PlaceScore, format_interval, score
-from arte.experiments.data.stats import (
-    finite,
-    mean_std,
-    paired_summary,
-    paired_table,
-    pooled_lines,
-    summary,
-)
-from arte.experiments.sweep import Standing, command_lines
 from arte.experiments.table2.fig5 import fig5
 from arte.experiments.table2.records import Table2Run, stored_runs
 from arte.experiments.table2.routes import BESIDE_ROAD, DETOURS, ROAD, band
@@ -40,6 +30,16 @@ from arte.experiments.table2.spec import (
     label,
 )
 from arte.metrics.pmi import COMPONENTS
+from arte.metrics.stats import (
+    finite,
+    mean_std,
+    paired_summary,
+    paired_table,
+    pooled_lines,
+    summary,
+)
+from arte.sweep import Standing, command_lines
+from arte.sweep.records import write_record
 
 
 @dataclass(frozen=True, slots=True)

@@ -15,21 +15,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from arte import sweep
 from arte.core.costmap import write_costmaps
 from arte.core.errors import InputError
 from arte.costmap.build import mean_costmap, model_costmap
-from arte.experiments import sweep
 from arte.experiments.data.scoring import score
-from arte.experiments.data.stats import spearman
-from arte.experiments.data.truth import (
-    cached_oracle,
-    cached_truth,
-    read_places,
-    truth_levels,
-    world_grid_map,
-)
 from arte.experiments.oracle import OracleCost
-from arte.experiments.sweep import Result, ResultStore, Standing
 from arte.experiments.table2.records import (
     CostmapRecord,
     CostmapScore,
@@ -43,6 +34,7 @@ from arte.experiments.table2.routes import band_costs, route_band
 from arte.experiments.table2.spec import ORACLES, RESULT_VERSION, Table2Spec, is_oracle
 from arte.mapping.gridmap import GridMap
 from arte.metrics.pmi import pmi_interval
+from arte.metrics.stats import spearman
 from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.methods import method as method_of
@@ -56,7 +48,15 @@ from arte.runners.samples import (
     replay_stream,
 )
 from arte.runners.tour import robot_geometry
+from arte.runners.truth import (
+    cached_oracle,
+    cached_truth,
+    read_places,
+    truth_levels,
+    world_grid_map,
+)
 from arte.supervision.cost import CostBins
+from arte.sweep import Result, ResultStore, Standing
 
 
 def model_accuracy(arte: Arte, data: SampleSet, bins: CostBins) -> ModelAccuracy:

@@ -41,7 +41,7 @@ Protocol (docs/learning.md, "Table III on the terrain stream", says why):
   `gbdt` fits a HistGradientBoostingClassifier per task on its flattened training patches
   (what one task's data allow, no stream). Both report accuracy per task.
 
-The study runs on the shared engine (`arte.experiments.sweep`) as a `Study`: `spec.TerrainSpec`
+The study runs on the shared engine (`arte.sweep`) as a `Study`: `spec.TerrainSpec`
 is its spec, `run.run_one` its run function (a `records.TerrainRun` as JSON),
 `<out>/runs/<key>.json` the store (resume), and after each run `report.write_terrain_report`
 rewrites terrain_ocl.md, terrain_ocl.json and terrain_ocl.png.

@@ -13,10 +13,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.io import atomic_write_text
-from arte.experiments.data.records import dumps
-from arte.experiments.data.stats import paired_summary, summary
 from arte.experiments.ocl.report import metric_rows, paired_differences, paired_lines
-from arte.experiments.sweep import Result, Standing, command_lines
 from arte.experiments.terrain_ocl.records import OnlineScores, TerrainRun
 from arte.experiments.terrain_ocl.spec import (
     INIT_LABELS,
@@ -26,6 +23,9 @@ from arte.experiments.terrain_ocl.spec import (
     TASKS,
     task_name,
 )
+from arte.metrics.stats import paired_summary, summary
+from arte.sweep import Result, Standing, command_lines
+from arte.sweep.records import dumps
 
 PERCENT = 100.0
 """The scale of the fractions the report shows in %."""

@@ -19,10 +19,7 @@ import numpy as np
 
 from arte.core.errors import ConfigError, InputError
 from arte.core.threads import set_threads
-from arte.experiments.data.stats import finite_mean, spearman
 from arte.experiments.ocl.run import forgetting
-from arte.experiments.sweep import Result, ResultStore, Standing
-from arte.experiments.sweep import run_study as run_on_engine
 from arte.experiments.terrain_ocl.records import OnlineScores, ReferenceScores, TerrainRun
 from arte.experiments.terrain_ocl.report import write_terrain_report
 from arte.experiments.terrain_ocl.spec import (
@@ -33,7 +30,10 @@ from arte.experiments.terrain_ocl.spec import (
     TerrainSpec,
     task_name,
 )
+from arte.metrics.stats import finite_mean, spearman
 from arte.runners.samples import cache_path, load_set
+from arte.sweep import Result, ResultStore, Standing
+from arte.sweep import run_study as run_on_engine
 
 if TYPE_CHECKING:
     from arte.learning.learners import OnlineLearner
@@ -365,7 +365,7 @@ def store(out_dir: str | os.PathLike[str]) -> ResultStore:
 
 @dataclass(frozen=True, slots=True)
 class TerrainStudy:
-    """The terrain study on the sweep engine (`arte.experiments.sweep.Study`): its store and
+    """The terrain study on the sweep engine (`arte.sweep.Study`): its store and
     report in `out`, `command` written into the report."""
 
     out: Path

@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from arte.core.errors import InputError
-from arte.experiments.data.records import (
+from arte.sweep.records import (
     MAX_DEPTH,
     dumps,
     number,

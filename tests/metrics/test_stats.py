@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from arte.experiments.data.stats import (
+from arte.metrics.stats import (
     differences,
     finite_mean,
     mean_std,

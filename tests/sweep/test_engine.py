@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from arte.core.errors import ConfigError
-from arte.experiments.sweep import (
+from arte.sweep import (
     NewerRecordError,
     ResultStore,
     Spec,
@@ -446,8 +446,8 @@ def slow_square(spec: Toy) -> dict[str, Any]:
 _TWIN = """
 import json, sys, time
 from pathlib import Path
-from arte.experiments.sweep import ResultStore, run_sweep
-from tests.experiments.test_sweep import Toy, slow_square
+from arte.sweep import ResultStore, run_sweep
+from tests.sweep.test_engine import Toy, slow_square
 root, go = Path(sys.argv[1]), Path(sys.argv[2])
 while not go.exists():
     time.sleep(0.01)

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arte.experiments.data import truth as truth_mod
-from arte.experiments.data.truth import OracleTruth, cached_truth
 from arte.pipeline.config import ArteConfig
+from arte.runners import truth as truth_mod
 from arte.runners.samples import cache_key
+from arte.runners.truth import OracleTruth, cached_truth
 
 
 def test_a_cached_truth_is_read_without_a_world(
