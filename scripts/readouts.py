@@ -24,7 +24,7 @@ import sys
 import numpy as np
 import torch
 
-from arte.experiments.adaptation import BANDS, _band_of
+from arte.experiments.adaptation.run import BANDS, _band_of
 from arte.metrics.stats import spearman
 from arte.pipeline.arte import Arte
 from arte.pipeline.config import ArteConfig

@@ -5,17 +5,25 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from arte.core.errors import ConfigError
-from arte.experiments.adaptation import AdaptSpec, run_one, run_study
+from arte.experiments.adaptation import AdaptationStudy, AdaptSpec, run_one
 from arte.pipeline.config import ArteConfig
 from arte.runners.samples import cache_path
+from arte.sweep import run_study as run_on_engine
 
 N = 160
+
+
+def run_adaptation(specs: list[AdaptSpec], out: Path, **kw: Any) -> dict[str, Any]:
+    """The study into `out` on the engine, as the command runs it."""
+    return run_on_engine(AdaptationStudy(Path(out)), specs, **kw)
 
 
 def _write_set(cache, env: str, cond: str, seed: int) -> None:
@@ -63,7 +71,7 @@ def test_an_online_learner_re_ranks_and_the_reference_learns_the_change(cache) -
 def test_the_report_shows_the_contrasts_and_the_targets(cache, tmp_path) -> None:
     common = {"counts": (0, 100, 150), "samples": N, "cache": str(cache)}
     specs = [AdaptSpec("env1", 0, m, **common) for m in ("eru", "reference")]
-    run_study(specs, tmp_path / "o", progress=False)
+    run_adaptation(specs, tmp_path / "o", progress=False)
     md = (tmp_path / "o" / "adaptation.md").read_text()
     assert "far views" in md and "road − north" in md
     assert "## Targets (issue 29)" in md and "| env1 |" in md.split("## Targets")[1]
@@ -80,7 +88,7 @@ def test_the_study_writes_its_report_and_resumes(cache, tmp_path) -> None:
         AdaptSpec("env1", 0, m, counts=(0, 50), samples=N, cache=str(cache))
         for m in ("ft", "reference")
     ]
-    first = run_study(specs, out, progress=False)
+    first = run_adaptation(specs, out, progress=False)
     assert set(first) == {s.key() for s in specs}
     md = (out / "adaptation.md").read_text()
     assert "## env1: online tour (adaptation)" in md and "| FT |" in md
@@ -88,7 +96,7 @@ def test_the_study_writes_its_report_and_resumes(cache, tmp_path) -> None:
     summary = json.loads((out / "adaptation.json").read_text())["summary"]
     assert summary["env1"]["ft"]["n"] == [0, 50]
     stamp = (out / "runs" / f"{specs[0].key()}.json").stat().st_mtime_ns
-    run_study(specs, out, progress=False)  # resumes: nothing recomputed
+    run_adaptation(specs, out, progress=False)  # resumes: nothing recomputed
     assert (out / "runs" / f"{specs[0].key()}.json").stat().st_mtime_ns == stamp
 
 
@@ -123,7 +131,7 @@ def test_a_grid_over_erus_lambda_and_tau_is_reported_by_setting(cache, tmp_path)
             if s not in specs:
                 specs.append(s)
     assert [s.method for s in specs] == ["er", "eru", "eru"]  # ER once: it ignores λ
-    res = run_study(specs, tmp_path / "o", progress=False)
+    res = run_adaptation(specs, tmp_path / "o", progress=False)
     assert {r["eru"]["lambda"] for r in res.values() if "eru" in r} == {1e-4, 1e-1}
     md = (tmp_path / "o" / "adaptation.md").read_text()
     tau = f"{ArteConfig().ocl.eru_tau:g}"  # the grid's τ: the loop's default
@@ -187,12 +195,12 @@ def test_the_run_key_holds_every_setting_of_the_identity() -> None:
 def test_another_counts_is_a_run_of_its_own_kept_beside_the_older_one(cache, tmp_path) -> None:
     out = tmp_path / "out"
     old = AdaptSpec("env1", 0, "ft", counts=(0, 50), samples=N, cache=str(cache))
-    run_study([old], out, progress=False)
+    run_adaptation([old], out, progress=False)
     old_file = out / "runs" / f"{old.key()}.json"
     before = old_file.read_bytes()
     new = dataclasses.replace(old, counts=(0, 100))
     messages: list[str] = []
-    res = run_study([new], out, progress=False, report=messages.append)
+    res = run_adaptation([new], out, progress=False, report=messages.append)
     assert old_file.read_bytes() == before  # the older study's run is kept, untouched
     assert [r["n"] for r in res[new.key()]["rows"]] == [0, 100] and new.key() != old.key()
     assert not any("recomputing" in m for m in messages)
@@ -215,13 +223,13 @@ def test_a_record_with_a_valid_header_and_a_malformed_body_is_recomputed(
 ) -> None:
     out = tmp_path / "out"
     spec = AdaptSpec("env1", 0, "reference", counts=(0, 50), samples=N, cache=str(cache))
-    run_study([spec], out, progress=False)
+    run_adaptation([spec], out, progress=False)
     path = out / "runs" / f"{spec.key()}.json"
     rec = json.loads(path.read_text())
     damage(rec)
     path.write_text(json.dumps(rec))
     messages: list[str] = []
-    res = run_study([spec], out, progress=False, report=messages.append)
+    res = run_adaptation([spec], out, progress=False, report=messages.append)
     assert any(f"recomputing {spec.key()}" in m and str(path) in m for m in messages), messages
     assert [r["n"] for r in res[spec.key()]["rows"]] == [0, 50]
     assert [r["n"] for r in json.loads(path.read_text())["rows"]] == [0, 50]

@@ -4,10 +4,31 @@ slow (nine scripted drives, minutes); the default run checks the scoring on one 
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import Any
 
 import pytest
 
-from arte.experiments.constraint_map import RunResult, measure_run, run_study, summarise
+from arte.experiments.constraint_map import (
+    ConstraintStudy,
+    RunResult,
+    measure_run,
+    stored_runs,
+    study_specs,
+    summarise,
+)
+from arte.sweep import run_study as run_on_engine
+
+
+def run_cm(
+    envs: Any, seeds: Any, out: Path, progress: Any = None, report: Any = None, **kw: Any
+) -> tuple[list[RunResult], dict[str, dict[str, float]]]:
+    """The study as its command runs it: its runs and their summary."""
+    specs = study_specs(envs, seeds, **kw)
+    done = run_on_engine(ConstraintStudy(Path(out), "", progress), specs, progress=False,
+                         report=report)  # fmt: skip
+    runs = stored_runs(done, specs)
+    return runs, summarise(runs)
 
 
 def test_scoring_on_a_short_drive(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -38,7 +59,7 @@ def test_constraint_map_meets_the_issue_21_thresholds(tmp_path) -> None:  # type
     """Issue 21, item 1: over env1-3, seeds 0-2, at least 0.8 of the lethal area lies within
     0.3 m of a rock the robot cannot drive over, and at least 0.95 of the rocks taller than the
     lethal height within 5 m of the driven path are lethal."""
-    _, summary = run_study(("env1", "env2", "env3"), (0, 1, 2), tmp_path, progress=None)
+    _, summary = run_cm(("env1", "env2", "env3"), (0, 1, 2), tmp_path, progress=None)
     assert (tmp_path / "constraint_map.md").exists()
     for env in ("env1", "env2", "env3"):
         assert summary[env]["precision"] >= 0.8, (env, summary[env])
@@ -55,7 +76,7 @@ def test_finished_runs_are_kept_reused_and_never_lost_to_a_bad_argument(tmp_path
 
     out = tmp_path / "cm"
     lines: list[str] = []
-    results, _ = run_study(["env1"], [0], out, progress=lines.append, **SHORT)
+    results, _ = run_cm(["env1"], [0], out, progress=lines.append, **SHORT)
     (spec,) = study_specs(["env1"], [0], **SHORT)
     record = out / "runs" / f"{spec.key()}.json"
     stored = record.read_bytes()
@@ -64,10 +85,10 @@ def test_finished_runs_are_kept_reused_and_never_lost_to_a_bad_argument(tmp_path
     # an unknown env is refused before anything runs or is written: env1's run stays
     report = (out / "constraint_map.md").read_bytes()
     with pytest.raises(InputError, match="env9"):
-        run_study(["env1", "env9"], [0], out, progress=lines.append, **SHORT)
+        run_cm(["env1", "env9"], [0], out, progress=lines.append, **SHORT)
     assert record.read_bytes() == stored and (out / "constraint_map.md").read_bytes() == report
     # the same study again reuses the finished run (nothing driven), the report rewritten
-    again, summary = run_study(["env1"], [0], out, progress=lines.append, **SHORT)
+    again, summary = run_cm(["env1"], [0], out, progress=lines.append, **SHORT)
     assert len(lines) == 1 and record.read_bytes() == stored
     assert again[0].to_json() == results[0].to_json() and summary["all"]["runs"] == 1
     # another setting is another run, stored beside it
@@ -78,9 +99,10 @@ def test_finished_runs_are_kept_reused_and_never_lost_to_a_bad_argument(tmp_path
 _KILLED = """
 import sys
 from pathlib import Path
-from arte.experiments.constraint_map import run_study
-run_study(["env1", "env2"], [0], Path(sys.argv[1]), progress=None, max_time_s=3.0,
-          snapshot_every=2)
+from arte.experiments.constraint_map import ConstraintStudy, study_specs
+from arte.sweep import run_study
+specs = study_specs(["env1", "env2"], [0], max_time_s=3.0, snapshot_every=2)
+run_study(ConstraintStudy(Path(sys.argv[1])), specs, progress=False)
 """
 
 
@@ -105,7 +127,7 @@ def test_a_killed_study_reports_what_is_missing_and_a_rerun_completes_it(tmp_pat
     md = (out / "constraint_map.md").read_text()
     assert f"- {second.key()}: not run yet" in md and "of 2 runs finished" in md
     lines: list[str] = []
-    results, _ = run_study(["env1", "env2"], [0], out, progress=lines.append, **SHORT)
+    results, _ = run_cm(["env1", "env2"], [0], out, progress=lines.append, **SHORT)
     assert [r.env for r in results] == ["env1", "env2"]
     assert len(lines) == 1 and lines[0].startswith("env2")  # env1 reused, env2 driven
     md = (out / "constraint_map.md").read_text()

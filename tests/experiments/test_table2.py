@@ -18,9 +18,9 @@ from arte.experiments.table2 import (
     StoredRun,
     Table2Run,
     Table2Spec,
+    Table2Study,
     is_oracle,
     label,
-    run_study,
     store,
     study_specs,
     write_table2,
@@ -37,6 +37,7 @@ from arte.metrics.pmi import COMPONENTS
 from arte.metrics.stats import Interval
 from arte.pipeline.config import ArteConfig
 from arte.runners.samples import CYCLES_PER_SAMPLE
+from arte.sweep import run_study
 from tests.conftest import require_or_skip
 
 PLACES = 10
@@ -202,7 +203,7 @@ def test_two_short_runs_through_a_local_two_cpu_ray_cluster(tmp_path: Path) -> N
         max_time_s=3.0, places=PLACES, n_boot=50, cache_dir=str(cache),
     )  # fmt: skip
     out = tmp_path / "out"
-    results = run_study(specs, out, workers=2, command="test", progress=False)
+    results = run_study(Table2Study(out, tuple(specs), "test"), specs, workers=2, progress=False)
     assert not ray.is_initialized()
     assert sorted(results) == sorted(s.key() for s in specs)
     for s in specs:
@@ -228,16 +229,17 @@ def _table2_cli(
     from typer.testing import CliRunner
 
     import arte.experiments.table2 as table2_pkg
+    import arte.sweep
     from arte.cli.main import app
 
     ran: list[Table2Spec] = []
 
-    def fake_run(specs: list[Table2Spec], *_a: object, **_k: object) -> dict[str, Any]:
+    def fake_run(_study: object, specs: list[Table2Spec], *_a: object, **_k: object) -> dict:
         ran.extend(specs)
         return {}
 
     monkeypatch.setattr(table2_pkg, "prepare_cache", lambda *_a, **_k: None)
-    monkeypatch.setattr(table2_pkg, "run_study", fake_run)
+    monkeypatch.setattr(arte.sweep, "run_study", fake_run)
     base = ["experiment", "table2", "--out", str(tmp_path / "o"), "--cache", str(tmp_path / "c")]
     return CliRunner().invoke(app, [*base, *args]), ran
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -19,20 +20,25 @@ from arte.experiments.terrain_ocl import (
     ReferenceScores,
     TerrainRun,
     TerrainSpec,
+    TerrainStudy,
     block_split,
     load_tasks,
     render_report,
     run_one,
-    run_study,
     summarize,
     terrain_specs,
     write_terrain_report,
 )
 from arte.experiments.terrain_ocl import run as tocl_run
 from arte.supervision.cost import CostBins
-from arte.sweep import SweepError
+from arte.sweep import SweepError, run_study
 from tests._fixtures import _one_thread  # noqa: F401  (an autouse fixture)
 from tests.experiments._terrain_cache import N, _write_cache
+
+
+def run_terrain(specs: list[TerrainSpec], out: Path, **kw: Any) -> dict[str, Any]:
+    """The study into `out` on the engine, as the command runs it."""
+    return run_study(TerrainStudy(Path(out)), specs, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -169,19 +175,19 @@ def test_study_resumes_through_the_store(cache: Path, tmp_path: Path, monkeypatc
 
     monkeypatch.setattr(tocl_run, "run_one", counting)
     specs = terrain_specs(["er", "eru"], 1, ["random"], references=False, cache=str(cache))
-    run_study(specs[:1], tmp_path, progress=False)
+    run_terrain(specs[:1], tmp_path, progress=False)
     assert calls == [specs[0].key()]
     calls.clear()
-    res = run_study(specs, tmp_path, progress=False)
+    res = run_terrain(specs, tmp_path, progress=False)
     assert calls == [specs[1].key()] and set(res) == {s.key() for s in specs}
     calls.clear()
-    run_study(specs, tmp_path, progress=False)
+    run_terrain(specs, tmp_path, progress=False)
     assert calls == []
     # a stored run of other settings under the same key is recomputed
     path = tocl.store(tmp_path).path(specs[0].key())
     stored = json.loads(path.read_text())
     path.write_text(json.dumps({**stored, "spec": {**stored["spec"], "guard_m": 9}}))
-    run_study(specs, tmp_path, progress=False)
+    run_terrain(specs, tmp_path, progress=False)
     assert calls == [specs[0].key()]
     assert "| ERU − ER |" in (tmp_path / "terrain_ocl.md").read_text()
 
@@ -189,7 +195,7 @@ def test_study_resumes_through_the_store(cache: Path, tmp_path: Path, monkeypatc
 def test_missing_sample_set_fails_before_any_run(tmp_path: Path) -> None:
     specs = terrain_specs(["er"], 1, ["random"], references=False, cache=str(tmp_path / "none"))
     with pytest.raises(InputError, match="arte sim learnability"):
-        run_study(specs, tmp_path / "out", progress=False)
+        run_terrain(specs, tmp_path / "out", progress=False)
 
 
 def test_cli_runs_the_references_and_a_learner(cache: Path, tmp_path: Path) -> None:
@@ -236,7 +242,7 @@ def test_a_failed_run_is_in_the_report(cache: Path, tmp_path: Path, monkeypatch)
     monkeypatch.setattr(tocl_run, "run_one", failing)
     specs = terrain_specs(["er", "eru"], 1, ["random"], references=False, cache=str(cache))
     with pytest.raises(SweepError):
-        run_study(specs, tmp_path, progress=False, report=lambda msg: None)
+        run_terrain(specs, tmp_path, progress=False, report=lambda msg: None)
     md = (tmp_path / "terrain_ocl.md").read_text()
     assert f"- {specs[1].key()}: failed: RuntimeError: no luck" in md
     doc = json.loads((tmp_path / "terrain_ocl.json").read_text())

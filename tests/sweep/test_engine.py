@@ -373,9 +373,16 @@ def test_a_result_that_cannot_be_stored_is_a_failed_run(tmp_path):
 class ToyStudy:
     """A study of `Toy` specs whose report is the list of `Standing`s it was given."""
 
-    def __init__(self, root: Any) -> None:
+    def __init__(self, root: Any, refuse: str | None = None) -> None:
         self.root = root
+        self.refuse = refuse
         self.reports: list[Standing] = []
+        self.prepared: list[str] = []
+
+    def prepare(self, specs: Any) -> None:
+        self.prepared = [s.key() for s in specs]
+        if self.refuse is not None:
+            raise ConfigError(self.refuse)
 
     def store(self) -> ResultStore:
         return ResultStore(self.root / "runs")
@@ -421,6 +428,14 @@ def test_a_study_refuses_bad_workers_before_its_first_report(tmp_path):
     with pytest.raises(ConfigError, match="workers"):
         run_study(study, [Toy(1)], workers=0, progress=False)
     assert study.reports == []
+
+
+def test_a_study_that_prepare_refuses_runs_and_writes_nothing(tmp_path):
+    study = ToyStudy(tmp_path, refuse="no data set for toy-2")
+    with pytest.raises(ConfigError, match="no data set"):
+        run_study(study, [Toy(1), Toy(2)], progress=False)
+    assert study.prepared == ["toy-1", "toy-2"]
+    assert study.reports == [] and not (tmp_path / "runs").exists()
 
 
 def test_a_finished_study_returns_every_stored_result(tmp_path):

@@ -29,7 +29,8 @@ def mapping(
     runs: int = typer.Option(5, min=1, help="Timed runs (the median is reported)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    """Grid map insertion (points/s) and layer latency (ms) against a numpy bincount reference."""
+    """Grid map insertion (points/s) and layer latency (ms) against two numpy bincount references
+    (float64 and lean)."""
     from arte.bench.mapping import run
 
     res = run(points=points, runs=runs)
@@ -39,23 +40,8 @@ def mapping(
     t = Table(title=f"grid map, {res.map_cells} cells, {res.points:,} points, median of {res.runs}")
     t.add_column("measure", no_wrap=True, min_width=44)
     t.add_column("value", justify="right")
-    t.add_row("insert, ours (M points/s, 1 thread)", f"{res.points_per_s / 1e6:.1f}")
-    t.add_row("insert, numpy bincount (M points/s)", f"{res.reference_points_per_s / 1e6:.1f}")
-    t.add_row("ratio", f"{res.ratio:.1f}x")
-    t.add_row(
-        f"layers + C_n + constraint, {res.layers_threads} threads (ms)", f"{res.layers_ms:.2f}"
-    )
-    t.add_row("layers + C_n + constraint, 1 thread (ms)", f"{res.layers_ms_1thread:.2f}")
-    t.add_row(
-        f"  the same after one scan ({res.scan_points:,} points), incremental, 1 thread (ms)",
-        f"{res.scan_layers_ms:.2f}",
-    )
-    t.add_row(
-        "  that scan's insert with its rays (constraint evidence, ms)", f"{res.scan_insert_ms:.2f}"
-    )
-    t.add_row(
-        "  that scan's insert, height rule (no evidence, ms)", f"{res.scan_insert_height_ms:.2f}"
-    )
+    for measure, value in res.rows():
+        t.add_row(measure, value)
     console.print(t, width=100)
 
 
@@ -158,8 +144,9 @@ def ocl(
     """Table III: domain-incremental OCL, final accuracy mean (std) over seeds. Resumable.
 
     The study is `arte.experiments.ocl` on the sweep engine (`arte.sweep`)."""
-    from arte.experiments.ocl import run_sweep, sweep_specs
+    from arte.experiments.ocl import OclStudy, sweep_specs
     from arte.learning.config import IMAGE_BENCHMARK_LR
+    from arte.sweep import run_study
 
     writable_dir(out)
 
@@ -181,7 +168,7 @@ def ocl(
         channels_last=channels_last,
     )
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    results = run_sweep(specs, out, workers, ray_address, cmd)
+    results = run_study(OclStudy(out, tuple(specs), cmd), specs, workers, ray_address)
     console.print(
         f"{len(results)}/{len(specs)} runs finished; table: {out / f'table3_{dataset}.md'}"
     )
@@ -195,15 +182,16 @@ def ocl_tune(
 ) -> None:
     """Choose lr (ER, MIR) then ERU's λ, τ on the first two tasks only; prints the scores."""
     writable_dir(out)
-    from arte.experiments.ocl import run_sweep, tuning
+    from arte.experiments.ocl import OclStudy, tuning
+    from arte.sweep import run_study
 
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     stage1 = tuning.lr_specs(dataset)
-    res1 = run_sweep(stage1, out / "lr", workers, None, cmd)
+    res1 = run_study(OclStudy(out / "lr", tuple(stage1), cmd), stage1, workers)
     s1 = tuning.scores(stage1, res1)
     mir_lr = tuning.best(s1, "mir")[0]
     stage2 = tuning.eru_specs(mir_lr, dataset)
-    res2 = run_sweep(stage2, out / "eru", workers, None, cmd)
+    res2 = run_study(OclStudy(out / "eru", tuple(stage2), cmd), stage2, workers)
     s2 = tuning.scores(stage2, res2)
     t = Table(title="first two tasks, memory 100, seed 0: accuracy averaged over corruptions")
     for col in ("method", "lr", "λ", "τ", "accuracy"):

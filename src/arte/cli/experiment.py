@@ -103,8 +103,8 @@ def table2(
 
     The study is `arte.experiments.table2` on the sweep engine (docs/table2.md)."""
     from arte.core.errors import ArteError
-    from arte.experiments.table2 import prepare_cache, run_study, study_specs
-    from arte.sweep import SweepError
+    from arte.experiments.table2 import Table2Study, prepare_cache, study_specs
+    from arte.sweep import SweepError, run_study
 
     try:  # every refusal before anything is written: one line, exit status 2
         chosen = trial_seeds(trials, seeds, allow_reserved_seeds)
@@ -124,7 +124,7 @@ def table2(
         with console.status("checking the sample cache (a missing set takes minutes)"):
             prepare_cache(specs, workers)
     try:
-        results = run_study(specs, out, workers, ray_address, cmd)
+        results = run_study(Table2Study(out, tuple(specs), cmd), specs, workers, ray_address)
     except SweepError as exc:
         console.print(f"[red]{exc}[/red]", highlight=False)
         console.print(f"report (failed runs listed): {out / 'table2.md'}")

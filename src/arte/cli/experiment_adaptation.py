@@ -58,8 +58,8 @@ def adaptation(
     model, scored held out on the next seed's online and offline tours, with the gradient-
     boosted reference on the same samples. Resumable: a rerun skips the finished runs, and a
     run of other settings (other --counts, --lr, ...) is stored beside the older ones."""
-    from arte.experiments.adaptation import METHODS, adaptation_specs, run_study
-    from arte.sweep import SweepError
+    from arte.experiments.adaptation import METHODS, AdaptationStudy, adaptation_specs
+    from arte.sweep import SweepError, run_study
 
     try:  # every argument checked before anything is written or collected (issue 31)
         lams = [None] if eru_lambda is None else numbers(eru_lambda, "--eru-lambda")
@@ -90,7 +90,7 @@ def adaptation(
         raise refuse(str(exc)) from exc
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
-        results = run_study(specs, out, workers, cmd)
+        results = run_study(AdaptationStudy(out, cmd), specs, workers)
     except SweepError as exc:
         console.print(f"[red]{escape(str(exc))}[/red]", highlight=False)
         console.print(f"report (failed runs listed): {out / 'adaptation.md'}")

@@ -33,30 +33,32 @@ def constraint_map(
     """Precision and recall of the lethal cells against the simulator's rocks, on scripted
     drives through ARTE's own loop (docs/constraint_map.md). Prints one line a run. Resumable:
     each run is stored as it finishes (runs/<key>.json) and a rerun reuses the finished runs."""
-    from arte.experiments.constraint_map import run_study, study_specs
+    from arte.experiments.constraint_map import (
+        ConstraintStudy,
+        stored_runs,
+        study_specs,
+        summarise,
+    )
     from arte.mapping.config import GridMapConfig
-    from arte.sweep import SweepError
+    from arte.sweep import SweepError, run_study
 
     try:  # every argument checked before anything runs or is written (issue 31)
         env_list = names(envs, "--envs")
         seed_list = ints(seeds, "--seeds")
         route_list = names(routes, "--routes")
         map_config = GridMapConfig(constraint=rule)
-        study_specs(env_list, seed_list, route_list, map_config)
+        specs = study_specs(env_list, seed_list, route_list, map_config)
         writable_dir(out)
     except ArteError as exc:
         raise refuse(str(exc)) from exc
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
-        _, summary = run_study(
-            env_list, seed_list, out, routes=route_list, map_config=map_config, cmd=cmd,
-            progress=console.print,
-        )  # fmt: skip
+        done = run_study(ConstraintStudy(out, cmd, console.print), specs, progress=False)
     except SweepError as exc:
         console.print(f"[red]{escape(str(exc))}[/red]", highlight=False)
         console.print(f"report (failed runs listed): {out / 'constraint_map.md'}")
         raise typer.Exit(1) from exc
-    for name, s in summary.items():
+    for name, s in summarise(stored_runs(done, specs)).items():
         console.print(
             f"{name}: precision {s['precision']:.3f} (tall {s['precision_tall']:.3f}), recall "
             f"{s['obstacles_detected']}/{s['obstacles_near_path']} = {s['recall']:.3f}"

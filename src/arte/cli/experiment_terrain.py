@@ -46,9 +46,10 @@ def terrain_ocl(
 ) -> None:
     """ERU on its own ground: the six terrain tasks (env1-3 × offline/online) as a Table III
     stream; accuracy, forgetting, paired differences by seed. Resumable."""
-    from arte.experiments.terrain_ocl import run_study, terrain_specs
+    from arte.experiments.terrain_ocl import TerrainStudy, terrain_specs
     from arte.experiments.terrain_ocl.spec import INITS, METHODS
     from arte.learning.config import SURVEY_LR
+    from arte.sweep import run_study
 
     try:  # every argument checked before anything is written (issue 31)
         specs = terrain_specs(
@@ -65,7 +66,7 @@ def terrain_ocl(
     except ArteError as exc:
         raise refuse(str(exc)) from exc
     cmd = "arte " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    results = run_study(specs, out, workers, ray_address, cmd)
+    results = run_study(TerrainStudy(out, cmd), specs, workers, ray_address)
     console.print(f"{len(results)}/{len(specs)} runs finished; report: {out / 'terrain_ocl.md'}")
 
 

@@ -349,17 +349,18 @@ def oracle_drives(
     """Table II's Offline Oracle and Oracle runs into the Table II store `out` (resumable;
     with `heldout` the keys are Table II's own, so that its rerun reuses them); {env: {seed:
     {"offline-oracle": (route, z, success), "oracle": ...}}}."""
-    from arte.experiments.table2 import prepare_cache, run_study, study_specs
+    from arte.experiments.table2 import Table2Study, prepare_cache, study_specs
     from arte.experiments.table2.records import Table2Run
     from arte.experiments.table2.routes import band
     from arte.experiments.table2.spec import OFFLINE_ORACLE, ORACLE
+    from arte.sweep import run_study
 
     specs = study_specs(
         list(seeds), list(envs), [OFFLINE_ORACLE, ORACLE], max_time_s=max_time_s,
         cache_dir=str(cache), heldout=heldout,
     )  # fmt: skip
     prepare_cache(specs, workers)
-    results = run_study(specs, out, workers, progress=False)
+    results = run_study(Table2Study(Path(out), tuple(specs)), specs, workers, progress=False)
     drives: dict[str, dict[int, dict[str, Any]]] = {}
     for spec in specs:
         rec = results.get(spec.key())

@@ -118,6 +118,12 @@ def _run_local(
             yield spec, _Failure(traceback.format_exc())
 
 
+def _call(run_fn: Callable[[S], Result], spec: S) -> Result:
+    """A Ray task's body: `run_fn(spec)` (Ray takes functions only, so a partial goes as an
+    argument)."""
+    return run_fn(spec)
+
+
 def _run_ray(
     specs: Sequence[S],
     run_fn: Callable[[S], Result],
@@ -136,7 +142,8 @@ def _run_ray(
     elif owned:
         ray.init(num_cpus=workers, include_dashboard=False)
     try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(run_fn)
+        remote = ray.remote(num_cpus=1, max_retries=0)(_call)
+        fn = ray.put(run_fn)  # pickled once (a module-level function by reference)
         window = max(1, int(ray.cluster_resources().get("CPU", workers)))
         queue = list(specs)
         pending: dict[Any, S] = {}
@@ -147,7 +154,7 @@ def _run_ray(
                 if verdict is not None:
                     yield spec, verdict
                 else:
-                    pending[remote.remote(spec)] = spec
+                    pending[remote.remote(fn, spec)] = spec
             if not pending:
                 continue
             ready, _ = ray.wait(list(pending), num_returns=1)
@@ -417,14 +424,21 @@ def command_lines(command: str, what: str = "the study") -> list[str]:
 
 
 class Study(Protocol[S_contra]):
-    """A study on the sweep engine, as `run_study` drives it."""
+    """A study on the sweep engine, as `run_study` drives it: every study is one of these, and
+    `run_study` is the one way to run it."""
+
+    def prepare(self, specs: Sequence[S_contra]) -> None:
+        """Check what the runs need beyond their specs (a data set on disk, an unknown name)
+        before anything runs or is written, and raise to refuse the study; called once, first."""
+        ...
 
     def store(self) -> ResultStore:
         """Where the study's run records are read (resume) and written."""
         ...
 
     def run_fn(self) -> Callable[[S_contra], Result]:
-        """The function that does one run: a module-level function (it is pickled to Ray)."""
+        """The function that does one run: a module-level function, or a `functools.partial`
+        of one (it is pickled to Ray)."""
         ...
 
     def label(self, spec: S_contra, record: Result) -> str:
@@ -447,8 +461,10 @@ def run_study(
     """Run `specs` of `study` on the engine (`run_sweep`, whose arguments these are), with its
     report written before any run, after every new result, and, when some runs failed, once
     more with their errors before `SweepError` is raised. Returns every stored result by key.
-    ConfigError (bad `workers`, a duplicate or unsafe key) before the first report."""
+    ConfigError (bad `workers`, a duplicate or unsafe key), and whatever `study.prepare`
+    refuses, before the first report."""
     _check_sweep(specs, workers)
+    study.prepare(specs)
     keys = tuple(s.key() for s in specs)
     store = study.store()
     results = store.finished(specs)

@@ -4,8 +4,9 @@ import json
 
 import pytest
 
-from arte.experiments.ocl import run_sweep, sweep_specs
+from arte.experiments.ocl import sweep_specs
 from tests.conftest import require_or_skip
+from tests.experiments.ocl._study import run_table3
 
 
 @pytest.mark.ray
@@ -27,7 +28,7 @@ def test_two_tasks_two_seeds_through_a_local_two_cpu_ray_cluster(tmp_path):
         train_per_task=20,
         test_per_task=20,
     )
-    results = run_sweep(specs, tmp_path, workers=2, progress=False)
+    results = run_table3(specs, tmp_path, workers=2, progress=False)
     assert not ray.is_initialized()  # the runner shuts its cluster down
     assert len(results) == 2
     assert "Runs finished: 2 of 2" in (tmp_path / "table3_mnist5k.md").read_text()

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 
-from arte.experiments.ocl import RunSpec, run_one, run_sweep
+from arte.experiments.ocl import RunSpec, run_one
+from tests.experiments.ocl._study import run_table3
 
 SMALL = {"max_tasks": 3, "nf": 4, "train_per_task": 100, "test_per_task": 50}
 SPECS = [
@@ -31,7 +32,7 @@ DETERMINISTIC = (
 
 
 def test_the_sweep_gives_the_numbers_of_the_run_called_directly(tmp_path):
-    results = run_sweep(SPECS, tmp_path, workers=1, progress=False)
+    results = run_table3(SPECS, tmp_path, workers=1, progress=False)
     assert list(results) == [s.key() for s in SPECS]
     for spec in SPECS:
         got, want = results[spec.key()], run_one(spec)
@@ -40,5 +41,5 @@ def test_the_sweep_gives_the_numbers_of_the_run_called_directly(tmp_path):
         assert math.isfinite(got["mean_loss_last_task"]) and got["steps"] == 30
         assert len(got["accuracy_matrix"]) == 3
         assert all(0.0 <= a <= 1.0 for row in got["accuracy_matrix"] for a in row)
-    again = run_sweep(SPECS, tmp_path, workers=1, progress=False)  # resumed from the store
+    again = run_table3(SPECS, tmp_path, workers=1, progress=False)  # resumed from the store
     assert again == results

@@ -10,10 +10,11 @@ import arte.experiments.ocl.report as report
 import arte.experiments.ocl.run as run
 from arte.cli.main import app
 from arte.core.errors import ConfigError, InputError
-from arte.experiments.ocl import OclRun, RunSpec, run_one, run_sweep, sweep_specs
+from arte.experiments.ocl import OclRun, RunSpec, run_one, sweep_specs
 from arte.experiments.ocl.datasets import LabelledImages
 from arte.experiments.ocl.run import forgetting, store
 from arte.experiments.ocl.stream import build_stream
+from tests.experiments.ocl._study import run_table3
 
 QUICK = {"max_tasks": 2, "nf": 4, "train_per_task": 20, "test_per_task": 20}
 
@@ -88,12 +89,12 @@ def test_sweep_resumes_and_tabulates(tmp_path, monkeypatch):
         return real(spec, out)
 
     monkeypatch.setattr(run, "run_one", counting)
-    results = run_sweep(specs, tmp_path, workers=1, command="arte bench ocl ...", progress=False)
+    results = run_table3(specs, tmp_path, workers=1, command="arte bench ocl ...", progress=False)
     assert len(results) == 4 and len(calls) == 4
     victim = specs[3]
     (tmp_path / "runs" / f"{victim.key()}.json").unlink()
     calls.clear()
-    run_sweep(specs, tmp_path, workers=1, command="arte bench ocl ...", progress=False)
+    run_table3(specs, tmp_path, workers=1, command="arte bench ocl ...", progress=False)
     assert calls == [victim.key()]  # only the missing run is redone
     table = (tmp_path / "table3_mnist5k.md").read_text()
     assert "Runs finished: 4 of 4" in table and "n=2" in table and "| MIR |" in table
@@ -104,14 +105,14 @@ def test_sweep_resumes_and_tabulates(tmp_path, monkeypatch):
     good = json.loads(bad.read_text())
     bad.write_text(json.dumps({**good, "spec": {"lr": 9}}))
     calls.clear()
-    run_sweep(specs, tmp_path, workers=1, progress=False)
+    run_table3(specs, tmp_path, workers=1, progress=False)
     assert calls == [specs[0].key()]
     assert json.loads(bad.read_text())["spec"] == specs[0].identity()
 
 
 def test_partial_table_shows_seeds_per_cell(tmp_path):
     specs = sweep_specs("mnist5k", ["noise"], [20], ["er"], 2, **QUICK)
-    run_sweep(specs[:1], tmp_path, workers=1, progress=False)
+    run_table3(specs[:1], tmp_path, workers=1, progress=False)
     table = report.render_table(specs, store(tmp_path).finished(specs), "cmd")
     assert "Runs finished: 1 of 2" in table and "(n=1)" in table
 

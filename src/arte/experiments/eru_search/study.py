@@ -38,6 +38,11 @@ class SearchStudy:
         """The benchmark's store in `out`: `<out>/runs/<key>.json`."""
         return self.bench.store(self.out)
 
+    def prepare(self, specs: Sequence[Any]) -> None:
+        """The benchmark reads what the runs still to do need (`Benchmark.check_data`): a
+        missing data set fails here, before any run."""
+        self.bench.check_data(_todo(self.store(), list(specs)))
+
     def run_fn(self) -> Callable[[Any], Result]:
         """The benchmark's own run function."""
         return self.bench.run_fn()
@@ -115,7 +120,6 @@ def run_search(
         f"{len(specs1)} runs, {len(specs1) - len(todo1)} stored; "
         f"report: {folder / 'eru_search.md'}"
     )
-    bench.check_data(todo1)
     run_on_engine(study, specs1, workers, ray_address, progress=False, report=report)
     state = study.state()
     if state.selected is None or not state.phase2:
@@ -129,7 +133,6 @@ def run_search(
         f"error {sel.se:.2f}); phase 2 (confirmation, seeds {', '.join(map(str, plan.confirm_seeds))}): "
         f"{len(specs2)} runs, {len(specs2) - len(todo2)} stored"
     )
-    bench.check_data(todo2)
     run_on_engine(study, specs2, workers, ray_address, progress=False, report=report)
     state = study.state()
     seeds = ", ".join(map(str, plan.confirm_seeds))

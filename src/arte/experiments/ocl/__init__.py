@@ -15,7 +15,7 @@ from arte.experiments.ocl.datasets import (
     load_mnist5k,
 )
 from arte.experiments.ocl.records import OclRun
-from arte.experiments.ocl.run import run_one, run_sweep
+from arte.experiments.ocl.run import OclStudy, run_one
 from arte.experiments.ocl.spec import RunSpec, sweep_specs
 from arte.experiments.ocl.stream import DomainIncrementalStream, Task, build_stream
 
@@ -25,6 +25,7 @@ __all__ = [
     "DomainIncrementalStream",
     "LabelledImages",
     "OclRun",
+    "OclStudy",
     "RunSpec",
     "Task",
     "build_stream",
@@ -33,7 +34,6 @@ __all__ = [
     "load_mini_imagenet",
     "load_mnist5k",
     "run_one",
-    "run_sweep",
     "severity",
     "sweep_specs",
 ]

@@ -43,7 +43,6 @@ from arte.experiments.ocl.report import write_summary
 from arte.experiments.ocl.spec import DATASETS, RESULT_VERSION, RunSpec
 from arte.experiments.ocl.stream import DomainIncrementalStream, build_stream, stream_from_core50
 from arte.sweep import Result, ResultStore, Standing
-from arte.sweep import run_study as run_on_engine
 
 
 @functools.lru_cache(maxsize=2)
@@ -180,6 +179,16 @@ class OclStudy:
         """`<out>/runs/<key>.json`."""
         return store(self.out)
 
+    def prepare(self, specs: Sequence[RunSpec]) -> None:
+        """Unknown datasets, and a missing dataset of the first run still to do, fail here,
+        before hours of compute, not in a worker."""
+        for s in specs:
+            if s.dataset not in DATASETS:
+                raise ConfigError(f"unknown dataset {s.dataset!r}; choose one of {DATASETS}")
+        todo = [s for s in specs if s.key() not in self.store().finished(specs)]
+        if todo:
+            _load(todo[0].dataset, todo[0].data_root)
+
     def run_fn(self) -> Callable[[RunSpec], Result]:
         """`run_one`, looked up when the sweep starts."""
         return run_one
@@ -193,28 +202,4 @@ class OclStudy:
         write_summary(self.out, self.specs, standing.results, self.command, standing)
 
 
-def run_sweep(
-    specs: Sequence[RunSpec],
-    out_dir: str | os.PathLike[str],
-    workers: int = 1,
-    ray_address: str | None = None,
-    command: str = "",
-    progress: bool = True,
-) -> dict[str, Result]:
-    """Run the specs not yet finished in `out_dir` on the sweep engine; returns all finished
-    results by key. `progress` shows the engine's progress bar (last run's key and final
-    accuracy). Unknown datasets and a missing dataset fail before any run. Raises `SweepError`
-    at the end if some runs failed (the others are stored, the report lists them)."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    for s in specs:  # fail early on bad datasets, before hours of compute
-        if s.dataset not in DATASETS:
-            raise ConfigError(f"unknown dataset {s.dataset!r}; choose one of {DATASETS}")
-    study = OclStudy(out, tuple(specs), command)
-    todo = [s for s in specs if s.key() not in study.store().finished(specs)]
-    if todo:
-        _load(todo[0].dataset, todo[0].data_root)  # a missing dataset fails here, not in a worker
-    return run_on_engine(study, specs, workers, ray_address, progress)
-
-
-__all__ = ["OclStudy", "forgetting", "load_stream", "run_one", "run_sweep", "store"]
+__all__ = ["OclStudy", "forgetting", "load_stream", "run_one", "store"]

@@ -48,8 +48,9 @@ Oracle is what adapting can win). They learn nothing and have no model accuracy.
 
 The package: `spec` (what a run is: `Table2Spec`, `study_specs`), `records` (what a run
 measured: `Table2Run`, typed, and its JSON), `run` (`run_table2(spec)`, the engine's run
-function; `run_study` runs the specs on the engine, `sweep.run_sweep`: resumable, Ray tasks for
-`workers > 1` or a `ray_address`, and rewrites the report after every run), `report`
+function; `Table2Study(out, specs, command)` is the study on the engine, which
+`arte.sweep.run_study` runs: resumable, Ray tasks for `workers > 1` or a `ray_address`, and
+the report rewritten after every run), `report`
 (`write_table2(results, out)`: `table2.md`, `table2.json`), `routes` (the bands a drive took and
 their costs) and `fig5` (`fig5_<env>.png`).
 """
@@ -58,9 +59,10 @@ from arte.experiments.table2.records import StoredRun, Table2Run
 from arte.experiments.table2.report import write_table2
 from arte.experiments.table2.routes import band_costs, route_band
 from arte.experiments.table2.run import (
+    Table2Study,
     model_accuracy,
     prepare_cache,
-    run_study,
+    run_into,
     run_table2,
     seen_map_observer,
     store,
@@ -92,13 +94,14 @@ __all__ = [
     "StoredRun",
     "Table2Run",
     "Table2Spec",
+    "Table2Study",
     "band_costs",
     "is_oracle",
     "label",
     "model_accuracy",
     "prepare_cache",
     "route_band",
-    "run_study",
+    "run_into",
     "run_table2",
     "seen_map_observer",
     "store",

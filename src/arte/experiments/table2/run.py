@@ -1,9 +1,10 @@
 """One Table II run (`run_table2`, the sweep engine's run function) and the study on the
-engine (`run_study`): the package docstring's steps 1-6."""
+engine (`Table2Study`, run by `arte.sweep.run_study`): the package docstring's steps 1-6."""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import platform
@@ -15,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from arte import sweep
 from arte.core.costmap import write_costmaps
 from arte.core.errors import InputError
 from arte.costmap.build import mean_costmap, model_costmap
@@ -311,9 +311,14 @@ class Table2Study:
         """`<out>/runs/<key>.json`."""
         return store(self.out)
 
+    def prepare(self, specs: Sequence[Table2Spec]) -> None:
+        """Nothing beyond the specs: a `Table2Spec` checks its env and method when built, and a
+        run collects the sample sets it lacks (`prepare_cache` collects them first, in
+        parallel)."""
+
     def run_fn(self) -> Callable[[Table2Spec], Result]:
-        """`run_table2`."""
-        return run_table2
+        """`run_into` this study's folder."""
+        return functools.partial(run_into, str(self.out))
 
     def label(self, spec: Table2Spec, record: Result) -> str:
         """`<key>: <ending>, PMI-Top5% z <value>`: a run's line in the progress."""
@@ -328,31 +333,16 @@ class Table2Study:
         )  # fmt: skip
 
 
-def run_study(
-    specs: Sequence[Table2Spec],
-    out: str | os.PathLike[str],
-    workers: int = 1,
-    ray_address: str | None = None,
-    command: str = "",
-    progress: bool = True,
-    report: Callable[[str], None] | None = None,
-) -> dict[str, Result]:
-    """Run the specs the store in `out` lacks on the sweep engine (`sweep.run_study` of a
-    `Table2Study`: the report is rewritten after every run, and written even when some runs
-    fail, listing them, before `SweepError` is raised); returns every stored result by key.
-    Specs without an `out_dir` write their maps into `out`."""
-    d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
-    specs = [s if s.out_dir is not None else replace(s, out_dir=str(d)) for s in specs]
-    study = Table2Study(d, tuple(specs), command)
-    return sweep.run_study(study, specs, workers, ray_address, progress, report)
+def run_into(out: str, spec: Table2Spec) -> Result:
+    """`run_table2` of `spec`, its maps written under `out` unless the spec names a folder."""
+    return run_table2(spec if spec.out_dir is not None else replace(spec, out_dir=out))
 
 
 __all__ = [
     "Table2Study",
     "model_accuracy",
     "prepare_cache",
-    "run_study",
+    "run_into",
     "run_table2",
     "seen_map_observer",
     "store",

@@ -61,7 +61,6 @@ from arte.experiments.terrain_ocl.run import (
     load_tasks,
     run_one,
     run_record,
-    run_study,
     store,
 )
 from arte.experiments.terrain_ocl.spec import (
@@ -90,7 +89,6 @@ __all__ = [
     "render_report",
     "run_one",
     "run_record",
-    "run_study",
     "store",
     "summarize",
     "terrain_specs",

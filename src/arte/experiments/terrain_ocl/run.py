@@ -33,7 +33,6 @@ from arte.experiments.terrain_ocl.spec import (
 from arte.metrics.stats import finite_mean, spearman
 from arte.runners.samples import cache_path, load_set
 from arte.sweep import Result, ResultStore, Standing
-from arte.sweep import run_study as run_on_engine
 
 if TYPE_CHECKING:
     from arte.learning.learners import OnlineLearner
@@ -375,6 +374,12 @@ class TerrainStudy:
         """`<out>/runs/<key>.json`."""
         return store(self.out)
 
+    def prepare(self, specs: Sequence[TerrainSpec]) -> None:
+        """Every sample set the runs need is read first: a missing one fails here, before any
+        run (InputError naming the command that collects it)."""
+        for spec in specs:
+            load_tasks(spec)
+
     def run_fn(self) -> Callable[[TerrainSpec], Result]:
         """`run_one`, looked up when the sweep starts."""
         return run_one
@@ -388,25 +393,6 @@ class TerrainStudy:
         write_terrain_report(standing.results, self.out, self.command, standing)
 
 
-def run_study(
-    specs: Sequence[TerrainSpec],
-    out_dir: str | os.PathLike[str],
-    workers: int = 1,
-    ray_address: str | None = None,
-    command: str = "",
-    progress: bool = True,
-    report: Callable[[str], None] | None = None,
-) -> dict[str, Result]:
-    """Run the specs not yet stored in `out_dir` on the sweep engine, rewriting the report after
-    each; returns every stored result by key. Every needed sample set is read first (a missing
-    one fails here, before any run). `report` takes the engine's messages (default: stderr).
-    Raises `SweepError` at the end if some runs failed (the report lists them)."""
-    for spec in specs:
-        load_tasks(spec)
-    study = TerrainStudy(Path(out_dir), command)
-    return run_on_engine(study, specs, workers, ray_address, progress, report)
-
-
 __all__ = [
     "TerrainStudy",
     "TerrainTask",
@@ -414,6 +400,5 @@ __all__ = [
     "load_tasks",
     "run_one",
     "run_record",
-    "run_study",
     "store",
 ]
