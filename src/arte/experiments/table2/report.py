@@ -8,7 +8,6 @@ import math
 import os
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,143 +16,32 @@ import numpy as np
 from arte.core.io import atomic_write_text
 from arte.experiments.data.scoring import PlaceScore, format_interval, score
 from arte.experiments.table2.fig5 import fig5
-from arte.experiments.table2.records import Table2Run, stored_runs
-from arte.experiments.table2.routes import BESIDE_ROAD, DETOURS, ROAD, band
+from arte.experiments.table2.report_routes import route_lines
+from arte.experiments.table2.runs_index import (
+    ACCURACY_ROWS,
+    COSTMAP_ROWS,
+    HEADLINE,
+    NAV_ROWS,
+    PAIRED_ROWS,
+    PMI_ROWS,
+    Metric,
+    RunIndex,
+    final_spearman,
+)
 from arte.experiments.table2.spec import (
     NEW,
-    OFFLINE_ORACLE,
-    ORACLE,
-    PMI_LABELS,
-    PMI_METRICS,
-    STUDY_METHODS,
     Table2Spec,
     label,
 )
-from arte.metrics.pmi import COMPONENTS
 from arte.metrics.stats import (
     finite,
     mean_std,
-    paired_summary,
     paired_table,
     pooled_lines,
     summary,
 )
-from arte.sweep import Standing, command_lines
+from arte.sweep import command_lines
 from arte.sweep.records import write_record
-
-
-@dataclass(frozen=True, slots=True)
-class Metric:
-    """One per-run number of the report: its row label, how to read it off a run (NaN where
-    the run has none), whether lower is better, and (`success_only`) whether only runs that
-    reached the goal count."""
-
-    name: str
-    get: Callable[[Table2Run], float]
-    lower_is_better: bool = True
-    success_only: bool = False
-    fmt: str = ".3f"
-    rate: bool = False
-    """A 0/1 number: the table shows 'successes/runs', the paired differences the rate's."""
-
-
-def _pmi(metric: str, component: str) -> Callable[[Table2Run], float]:
-    return lambda r: r.pmi.get(metric, {}).get(component, math.nan)
-
-
-def _final_spearman(r: Table2Run) -> float:
-    return r.costmap.final.score.spearman.estimate
-
-
-def _final_mae(r: Table2Run) -> float:
-    return r.costmap.final.score.mae.estimate
-
-
-def _after_run(name: str, field: str) -> Callable[[Table2Run], float]:
-    """The accuracy after the run on set `name` (NaN where the run scored none)."""
-
-    def get(r: Table2Run) -> float:
-        acc = r.accuracy.get("after_run", {}).get(name)
-        return math.nan if acc is None else float(getattr(acc, field))
-
-    return get
-
-
-PMI_ROWS = tuple(
-    Metric(f"{PMI_LABELS[m]} {c}", _pmi(m, c)) for m in PMI_METRICS for c in COMPONENTS
-)
-NAV_ROWS = (
-    Metric("success (runs that reached the goal)", lambda r: float(r.success), False,
-           fmt=".2f", rate=True),
-    Metric("time s (successful runs)", lambda r: r.time_s, success_only=True, fmt=".1f"),
-    Metric("path length m (successful runs)", lambda r: r.path_length_m, success_only=True,
-           fmt=".1f"),
-)  # fmt: skip
-COSTMAP_ROWS = (
-    Metric("costmap Spearman (final model)", _final_spearman, lower_is_better=False, fmt=".2f"),
-    Metric("costmap MAE (final model)", _final_mae, fmt=".3f"),
-)
-ACCURACY_ROWS = (
-    Metric("adaptation: online held-out accuracy", _after_run("online_heldout", "accuracy"),
-           lower_is_better=False),
-    Metric("adaptation: online held-out MAE", _after_run("online_heldout", "mae")),
-    Metric("forgetting: offline held-out accuracy", _after_run("offline_heldout", "accuracy"),
-           lower_is_better=False),
-    Metric("forgetting: offline held-out MAE", _after_run("offline_heldout", "mae")),
-)  # fmt: skip
-PAIRED_ROWS = (*PMI_ROWS, *NAV_ROWS, *COSTMAP_ROWS, *ACCURACY_ROWS)
-HEADLINE = ("PMI-Max z", "PMI-abs-Top5% z")
-"""Metrics whose pooled paired differences are also given as bullets (pairs won)."""
-
-
-def _value(run: Table2Run, metric: Metric) -> float:
-    if metric.success_only and not run.success:
-        return math.nan
-    return metric.get(run)
-
-
-class _Study:
-    """The requested runs, their stored results (typed) and where the runs stand (the
-    engine's `Standing`), indexed for the report."""
-
-    def __init__(
-        self,
-        results: Mapping[str, Mapping[str, Any]],
-        specs: Sequence[Table2Spec] | None,
-        failures: Mapping[str, str] | None,
-    ) -> None:
-        stored = stored_runs(results)
-        self.specs = list(specs) if specs is not None else [r.spec for r in stored.values()]
-        self.results = {s.key(): stored[s.key()] for s in self.specs if s.key() in stored}
-        self.standing = Standing(
-            tuple(s.key() for s in self.specs),
-            {k: dict(results[k]) for k in self.results},
-            dict(failures or {}),
-        )
-        self.envs = list(dict.fromkeys(s.env for s in self.specs))
-        order = {m: k for k, m in enumerate(STUDY_METHODS)}
-        self.methods = sorted(dict.fromkeys(s.method for s in self.specs), key=order.__getitem__)
-        self.trials = sorted({s.trial for s in self.specs})
-        self.by_cell: dict[tuple[str, str], list[Table2Run]] = {}
-        self.expected: Counter[tuple[str, str]] = Counter()
-        for s in self.specs:
-            self.expected[(s.env, s.method)] += 1
-            if s.key() in self.results:
-                self.by_cell.setdefault((s.env, s.method), []).append(self.results[s.key()].run)
-
-    def values(self, env: str, method: str, metric: Metric) -> list[float]:
-        return [_value(r, metric) for r in self.by_cell.get((env, method), [])]
-
-    def paired_values(self, metric: Metric, pooled: bool) -> dict[tuple[Any, Any, str], float]:
-        """(cell, pair, method) -> value: cell = env (pair = trial), or 'all' (pair = env/trial)."""
-        out: dict[tuple[Any, Any, str], float] = {}
-        for s in self.specs:
-            r = self.results.get(s.key())
-            if r is None:
-                continue
-            cell, pair = ("all", f"{s.env}/{s.trial}") if pooled else (s.env, s.trial)
-            out[(cell, pair, s.method)] = _value(r.run, metric)
-        return out
 
 
 def _bold_best(cells: list[str], means: list[float], lower: bool) -> list[str]:
@@ -167,7 +55,7 @@ def _bold_best(cells: list[str], means: list[float], lower: bool) -> list[str]:
     ]
 
 
-def _metric_table(study: _Study, env: str, rows: Sequence[Metric]) -> list[str]:
+def _metric_table(study: RunIndex, env: str, rows: Sequence[Metric]) -> list[str]:
     methods = study.methods
     lines = [
         "| Metric | " + " | ".join(label(m) for m in methods) + " |",
@@ -190,7 +78,7 @@ def _metric_table(study: _Study, env: str, rows: Sequence[Metric]) -> list[str]:
 
 
 def _pooled_costmap(
-    study: _Study, env: str, method: str, which: str, n_boot: int
+    study: RunIndex, env: str, method: str, which: str, n_boot: int
 ) -> PlaceScore | None:
     """`data.scoring.score` over every finished trial of (env, method), stratified by trial
     (None: no trial has scores of the same places as its truth)."""
@@ -215,7 +103,7 @@ def _pooled_costmap(
     )  # fmt: skip
 
 
-def _costmap_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
+def _costmap_lines(study: RunIndex) -> tuple[list[str], dict[str, Any]]:
     n_boot = min((s.n_boot for s in study.specs), default=2000)
     lines = [
         "| env | method | final model: Spearman [95 % CI] | final model: MAE [95 % CI] | "
@@ -224,7 +112,7 @@ def _costmap_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
         "|---|---|---|---|---|---|---|---|",
     ]
     doc: dict[str, Any] = {}
-    per_trial = Metric("s", _final_spearman, fmt=".2f")
+    per_trial = Metric("s", final_spearman, fmt=".2f")
     for env in study.envs:
         for m in study.methods:
             final = _pooled_costmap(study, env, m, "final", n_boot)
@@ -242,205 +130,12 @@ def _costmap_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
     return lines, doc
 
 
-def _road_minus(bc: Mapping[str, float | None], others: Sequence[str]) -> float | None:
-    """The road's cost minus the mean of `others` bands' in one map's `band_costs` (None where
-    the map knew none of them, or the record has none of them: written before they were)."""
-    road = bc.get(ROAD)
-    vals = [float(v) for v in (bc.get(k) for k in others) if v is not None]
-    if road is None or not vals:
-        return None
-    return float(road) - float(np.mean(vals))
-
-
-ROAD_GAPS = (("road − detour", "road_minus_detour", DETOURS),
-             ("road − beside the road", "road_minus_beside_road", BESIDE_ROAD))  # fmt: skip
-"""The band-cost differences of the routes section: (row label, JSON key, the other bands)."""
-
-
-def _by_trial(study: _Study, env: str) -> dict[str, dict[int, Table2Run]]:
-    """{method: {trial: run}} of the finished runs of `env`."""
-    out: dict[str, dict[int, Table2Run]] = {}
-    for s in study.specs:
-        rec = study.results.get(s.key())
-        if rec is not None and s.env == env:
-            out.setdefault(s.method, {})[s.trial] = rec.run
-    return out
-
-
-def _route_text(run: Table2Run | None) -> str:
-    """'<band> (<median y> m)' of a run's route ('—': no run; the band alone: no median)."""
-    if run is None:
-        return "—"
-    y = run.route.median_y_m if run.route is not None else None
-    return band(run.route) + (f" ({y:+.1f} m)" if y is not None else "")
-
-
-def _oracle_pair(
-    study: _Study, env: str, by_trial: dict[str, dict[int, Table2Run]]
-) -> tuple[list[str], list[str], dict[str, Any]]:
-    """The two Oracles of `env` side by side, per trial: each one's route, whether they differ
-    and Offline Oracle − Oracle on PMI-abs-Top5% z (what adapting can win); returns the table's
-    rows, the env's summary bits and its JSON (nothing unless both Oracles ran in `env`)."""
-    on, off = by_trial.get(ORACLE, {}), by_trial.get(OFFLINE_ORACLE, {})
-    if not on or not off:
-        return [], [], {}
-    top5 = Metric("top5", _pmi("top5", "z"))
-    rows, diffs, per_trial = [], [], {}
-    differ = both = 0
-    for t in sorted(set(on) | set(off)):
-        a, b = on.get(t), off.get(t)
-        d = math.nan if a is None or b is None else _value(b, top5) - _value(a, top5)
-        differs: bool | None = None
-        if a is not None and b is not None:
-            both += 1
-            differs = band(a.route) != band(b.route)
-            differ += differs
-        if math.isfinite(d):
-            diffs.append(d)
-        rows.append(
-            f"| {env} | {t} | {_route_text(a)} | {_route_text(b)} | "
-            f"{'—' if differs is None else ('yes' if differs else 'no')} | "
-            f"{f'{d:+.3f}' if math.isfinite(d) else '—'} |"
-        )
-        per_trial[str(t)] = {
-            "oracle_route": None if a is None or a.route is None else a.route.to_json(),
-            "offline_oracle_route": None if b is None or b.route is None else b.route.to_json(),
-            "routes_differ": differs,
-            "offline_minus_oracle_top5_z": d,
-        }
-    gap = paired_summary(diffs)
-    if diffs:
-        se = f" ± {gap['se']:.3f}" if len(diffs) >= 2 else ""
-        win = f"Offline Oracle − Oracle {gap['mean']:+.3f}{se} PMI-abs-Top5% z (n={len(diffs)})"
-    else:
-        win = "Offline Oracle − Oracle: no trial both finished with a PMI"
-    bits = [
-        f"{win}, what adapting can win",
-        f"the Oracles' routes differ in {differ} of {both} trials",
-    ]
-    doc = {"offline_minus_oracle_top5_z": gap, "routes_differ": [differ, both], "trials": per_trial}
-    return rows, bits, doc
-
-
-def _route_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
-    """Which band each method drove (per env), what each planner map says the routes cost, in
-    how many trials ARTE's band differs from Off's, how much of the Oracle's PMI-abs-Top5% gain
-    over Off and Mean ARTE achieves, and the two Oracles side by side (Offline Oracle − Oracle:
-    what adapting can win; their routes per trial)."""
-    if not study.results:
-        return [], {}
-    lines = [
-        "## Routes and the Oracle",
-        "",
-        "Route: where a drive keeps to over |x| <= 10 m, by its median y: the road (|y| <= 3 "
-        "m), beside it (3-7 m), or a detour band (north, south; |y| >= 7 m). "
-        "Oracle: the same planner and tracker on the simulator's true felt cost per terrain "
-        "class (`arte.experiments.oracle`): the bound of a learned costmap. Offline Oracle: the "
-        "same, with each class's felt cost probed in the offline condition of the same world, "
-        "driving the online world: the best a model that never learns online can do, so "
-        "Offline Oracle − Oracle is what adapting can win. ARTE's share of the "
-        "Oracle's gain: (baseline − ARTE) / (baseline − Oracle) of the mean PMI-abs-Top5% z "
-        "over the trials all three finished (1: as good as the Oracle, 0: no better than the "
-        "baseline; undefined where the Oracle gains nothing).",
-        "",
-        "| env | " + " | ".join(label(m) for m in study.methods) + " |",
-        "|---|" + "---|" * len(study.methods),
-    ]
-    doc: dict[str, Any] = {}
-    top5 = Metric("top5", _pmi("top5", "z"))
-    for env in study.envs:
-        cells = []
-        for m in study.methods:
-            c = Counter(band(r.route) for r in study.by_cell.get((env, m), []))
-            cells.append(", ".join(f"{k} {v}" for k, v in sorted(c.items())) or "—")
-            doc.setdefault(env, {}).setdefault("bands", {})[label(m)] = dict(c)
-        lines.append(f"| {env} | " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "What each costmap says the routes cost: the mean cost of the planner's final map over "
-        "the road's middle stretch (|x| <= 13 m, |y| <= 1.5 m) minus that over the two detour "
-        "bands (y = ±10 m) and minus that over the two strips beside the road (3.5-6.5 m off "
-        "its centre line, either side), mean (std) over trials; > 0: the road looks costlier, "
-        "a reason to leave it. —: no run of the cell recorded those bands (records from before "
-        "issue 29 have no strips beside the road).",
-        "",
-        "| env | planner map | " + " | ".join(label(m) for m in study.methods) + " |",
-        "|---|---|" + "---|" * len(study.methods),
-    ]
-    for env in study.envs:
-        for name, key, others in ROAD_GAPS:
-            cells = []
-            for m in study.methods:
-                runs = study.by_cell.get((env, m), [])
-                gaps = [
-                    g
-                    for r in runs
-                    if (g := _road_minus((r.band_costs or {}).get("planner", {}), others))
-                    is not None
-                ]
-                cells.append(mean_std(gaps, "+.3f", len(runs)))
-                doc.setdefault(env, {}).setdefault(key, {})[label(m)] = gaps
-            lines.append(f"| {env} | {name} | " + " | ".join(cells) + " |")
-    lines.append("")
-    oracle_rows: list[str] = []
-    for env in study.envs:
-        by_trial = _by_trial(study, env)
-        bits = []
-        if NEW in by_trial and "off" in by_trial:
-            both = sorted(set(by_trial[NEW]) & set(by_trial["off"]))
-            differ = sum(
-                band(by_trial[NEW][t].route) != band(by_trial["off"][t].route) for t in both
-            )
-            bits.append(f"ARTE's route differs from Off's in {differ} of {len(both)} trials")
-            doc[env]["arte_off_routes_differ"] = [differ, len(both)]
-        for base in ("off", "mean"):
-            if not all(m in by_trial for m in (NEW, base, ORACLE)):
-                continue
-            ts = sorted(set(by_trial[NEW]) & set(by_trial[base]) & set(by_trial[ORACLE]))
-            v = {m: np.array([_value(by_trial[m][t], top5) for t in ts]) for m in
-                 (NEW, base, ORACLE)}  # fmt: skip
-            ok = np.isfinite(v[NEW]) & np.isfinite(v[base]) & np.isfinite(v[ORACLE])
-            if not ok.any():
-                continue
-            gain = float(np.mean(v[base][ok] - v[ORACLE][ok]))
-            got = float(np.mean(v[base][ok] - v[NEW][ok]))
-            share = got / gain if gain > 0 else math.nan
-            doc[env][f"oracle_gain_over_{base}"] = {"oracle": gain, "arte": got, "share": share,
-                                                  "n": int(ok.sum())}  # fmt: skip
-            share_txt = f"{share:.2f}" if math.isfinite(share) else "undefined"
-            bits.append(
-                f"Oracle gain over {label(base)} {gain:+.3f}, ARTE's {got:+.3f}: share "
-                f"{share_txt} (n={int(ok.sum())})"
-            )
-        rows, pair_bits, pair_doc = _oracle_pair(study, env, by_trial)
-        if pair_doc:
-            oracle_rows += rows
-            bits += pair_bits
-            doc[env]["oracles"] = pair_doc
-        if bits:
-            lines.append(f"- {env}: " + "; ".join(bits) + ".")
-    if oracle_rows:
-        lines += [
-            "",
-            "The two Oracles per trial: each one's route (band, median y) and Offline Oracle − "
-            "Oracle on PMI-abs-Top5% z (> 0: the online truth rides smoother; what adapting "
-            "can win in that trial).",
-            "",
-            "| env | trial | Oracle's route | Offline Oracle's route | routes differ | "
-            "Offline Oracle − Oracle PMI-abs-Top5% z |",
-            "|---|---|---|---|---|---|",
-            *oracle_rows,
-        ]
-    lines.append("")
-    return lines, doc
-
-
-def _reasons(study: _Study, env: str, method: str) -> str:
+def _reasons(study: RunIndex, env: str, method: str) -> str:
     c = Counter(r.reason for r in study.by_cell.get((env, method), []))
     return ", ".join(f"{k} {v}" for k, v in sorted(c.items())) or "—"
 
 
-def _paired_lines(study: _Study) -> tuple[list[str], dict[str, Any]]:
+def _paired_lines(study: RunIndex) -> tuple[list[str], dict[str, Any]]:
     """Per env (pairs = trials) and over all envs (pairs = env and trial): a table of ARTE's
     paired difference to each baseline, a row per metric; the pooled table's headline rows
     also as bullets (pairs won)."""
@@ -491,7 +186,7 @@ def write_table2(
     one in `failures` (key -> error) as failed, and every cell says how many trials it holds."""
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
-    study = _Study(results, specs, failures)
+    study = RunIndex(results, specs, failures)
     standing = study.standing
     trials_txt = ", ".join(str(t) for t in study.trials) or "none"
     lines = [
@@ -545,8 +240,8 @@ def write_table2(
     ]
     for env in study.envs:
         lines += [f"### {env}", "", *_metric_table(study, env, ACCURACY_ROWS), ""]
-    route_lines, route_doc = _route_lines(study)
-    lines += route_lines
+    routes, route_doc = route_lines(study)
+    lines += routes
     paired, paired_doc = _paired_lines(study)
     if paired:
         lines += [
