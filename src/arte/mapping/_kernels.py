@@ -36,30 +36,39 @@ BUCKET_MIN_POINTS = 32_768
 a large cloud in arbitrary order (a merged cloud, a bag's map) would otherwise miss the cache
 on every point, where one scan (a LiDAR ring, ~10^4 points in sweep order) does not."""
 
-BAND_ROWS = 8
-"""Storage rows per band of the bucketed insert: 8 rows of a 400-cell-wide map are 256 KiB of
-moments, which stay in a core's L2 cache while their points are accumulated."""
+SCRATCH_PER_POINT = 5
+"""int32 words of scratch a point of a bucketed insert takes: its cell, then the sorted copy
+(x, y, z and the cell). `GridMap` keeps it between inserts: allocated anew each time, its pages
+are faulted in again each time, which cost the 1 M-point insert a quarter of its time."""
+
+BAND_ROWS = 4
+"""Storage rows per band of the bucketed insert: 4 rows of a 400-cell-wide map are 125 KiB of
+moments (with their highest z, near returns, scans and last scan ids, 155 KiB), which stay in a
+core's L2 cache (512 KiB on the project's machines) while their points are accumulated; 8 rows
+measured about 5 % slower, 16 rows 10 %."""
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _point_row(
+def _point_cell(
     x: float, y: float, z: float, ox: float, oy: float, inv: float, z_lo: float, z_hi: float,
-    h: int, w: int, r0: int,
-) -> int:  # fmt: skip
-    """Storage row of a point's cell, or -1 not finite, -2 out of [z_lo, z_hi], -3 outside the
-    grid (the order `insert_points` tests them in)."""
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-        return -1
-    if z < z_lo or z > z_hi:
-        return -2
+    h: np.int32, w: np.int32, r0: np.int32, c0: np.int32,
+) -> np.int32:  # fmt: skip
+    """Flat storage cell (si * W + sj) of a point, or -1 not finite, -2 out of [z_lo, z_hi],
+    -3 outside the grid (tested in that order). Selects, no branches, and int32 arithmetic
+    (cells < 2^31), so that a loop of it vectorises; the conversions of a dropped point's
+    coordinates are not used."""
     fx = (x - ox) * inv
     fy = (y - oy) * inv
-    if fx < 0.0 or fy < 0.0 or fx >= w or fy >= h:
-        return -3
-    si = int(fy) + r0
-    if si >= h:
-        si -= h
-    return si
+    finite = (abs(x) < math.inf) & (abs(y) < math.inf) & (abs(z) < math.inf)
+    in_band = (z >= z_lo) & (z <= z_hi)
+    inside = (fx >= 0.0) & (fy >= 0.0) & (fx < np.float64(w)) & (fy < np.float64(h))
+    si = np.int32(fy if inside else 0.0) + r0
+    si = si - h if si >= h else si
+    sj = np.int32(fx if inside else 0.0) + c0
+    sj = sj - w if sj >= w else sj
+    code = si * w + sj if inside else np.int32(-3)
+    code = code if in_band else np.int32(-2)
+    return code if finite else np.int32(-1)
 
 
 @numba.njit(cache=True, nogil=True, fastmath=False)
@@ -84,8 +93,10 @@ def insert_points(
     scan_id: int,
     ev: np.ndarray,
     last: np.ndarray,
+    scratch: np.ndarray,
 ) -> None:
-    """Accumulate (N, 3) float32 world points into `acc` (H, W, 10) and `zmax` (H, W).
+    """Accumulate (N, 3) float32 world points (C-contiguous) into `acc` (H, W, 10) and `zmax`
+    (H, W).
 
     Points that are not finite, fall outside the grid, or have z outside [z_lo, z_hi] are counted
     in `stats` and skipped. `ox, oy` is the logical origin, `r0, c0` the storage offset. Every
@@ -96,100 +107,240 @@ def insert_points(
     does when `has_sensor` is False: its range is unknown), and the scan once (`last` holds the
     id of the last scan counted); `walk_rays` adds the rays' passes.
 
-    A cloud of `BUCKET_MIN_POINTS` or more is first sorted, stably, into bands of `BAND_ROWS`
-    storage rows, then accumulated band by band: each cell still adds its points in the
-    cloud's order, so the moments are the same to the bit, without a cache miss per point.
+    A cloud of fewer than `BUCKET_MIN_POINTS` points is accumulated in one pass, in its order;
+    a larger one band by band (`_insert_banded`), in `scratch` (int32, at least
+    `SCRATCH_PER_POINT` N, else it allocates its own). Either way each cell adds its points in
+    the cloud's order, so the two give the same moments to the bit. The arrays are indexed
+    flat (a C-contiguous (N, 3) array as 3N floats): the strides are constants, which lets the
+    classification vectorise.
     """
+    n = pts.shape[0]
+    if n >= BUCKET_MIN_POINTS:
+        _insert_banded(
+            pts, ox, oy, res, z_ref, z_lo, z_hi, r0, c0, acc, zmax, dirty, stats, returns,
+            sensor, has_sensor, confirm_range, scan_id, ev, last, scratch,
+        )  # fmt: skip
+        return
     h, w = zmax.shape
+    h32, w32, r32, c32 = np.int32(h), np.int32(w), np.int32(r0), np.int32(c0)
     inv = 1.0 / res
     r2 = confirm_range * confirm_range
-    n = pts.shape[0]
-    rows = np.empty(n, np.int32)
-    n_bands = (h + BAND_ROWS - 1) // BAND_ROWS
-    starts = np.zeros(n_bands + 1, np.int64)
+    sx, sy, sz = sensor[0], sensor[1], sensor[2]
+    p = pts.reshape(-1)
+    accf = acc.reshape(-1)
+    zf = zmax.reshape(-1)
+    df = dirty.reshape(-1)
+    near = ev[EV_NEAR].reshape(-1)
+    scans = ev[EV_SCANS].reshape(-1)
+    lastf = last.reshape(-1)
     n_in = 0
     n_nan = 0
-    n_out = 0
     n_band = 0
+    n_out = 0
     for k in range(n):
-        x = np.float64(pts[k, 0])
-        y = np.float64(pts[k, 1])
-        z = np.float64(pts[k, 2])
-        si = _point_row(x, y, z, ox, oy, inv, z_lo, z_hi, h, w, r0)
-        rows[k] = si
-        if si >= 0:
-            n_in += 1
-            starts[si // BAND_ROWS + 1] += 1
-        elif si == -1:
-            n_nan += 1
-        elif si == -2:
-            n_band += 1
-        else:
-            n_out += 1
-    stats[STAT_INSERTED] += n_in
-    stats[STAT_NONFINITE] += n_nan
-    stats[STAT_OUTSIDE] += n_out
-    stats[STAT_OUT_OF_BAND] += n_band
-    # the points to accumulate, and their storage rows (< 0: dropped)
-    src, src_rows = pts, rows
-    if n >= BUCKET_MIN_POINTS:
-        for b in range(n_bands):
-            starts[b + 1] += starts[b]
-        fill = starts[:-1].copy()
-        src = np.empty((n_in, 3), np.float32)
-        src_rows = np.empty(n_in, np.int32)
-        for k in range(n):  # a stable counting sort by band
-            si = rows[k]
-            if si >= 0:
-                b = si // BAND_ROWS
-                m = fill[b]
-                src[m, 0] = pts[k, 0]
-                src[m, 1] = pts[k, 1]
-                src[m, 2] = pts[k, 2]
-                src_rows[m] = si
-                fill[b] = m + 1
-    sx, sy, sz = sensor[0], sensor[1], sensor[2]
-    for m in range(src.shape[0]):
-        si = src_rows[m]
-        if si < 0:
+        x = np.float64(p[3 * k])
+        y = np.float64(p[3 * k + 1])
+        z = np.float64(p[3 * k + 2])
+        c = _point_cell(x, y, z, ox, oy, inv, z_lo, z_hi, h32, w32, r32, c32)
+        if c < 0:
+            if c == -1:
+                n_nan += 1
+            elif c == -2:
+                n_band += 1
+            else:
+                n_out += 1
             continue
-        x = np.float64(src[m, 0])
-        y = np.float64(src[m, 1])
-        z = np.float64(src[m, 2])
+        n_in += 1
         fx = (x - ox) * inv
         fy = (y - oy) * inv
-        j = int(fx)
-        i = int(fy)
-        dx = (fx - j - 0.5) * res
-        dy = (fy - i - 0.5) * res
+        dx = (fx - int(fx) - 0.5) * res
+        dy = (fy - int(fy) - 0.5) * res
         dz = z - z_ref
-        sj = j + c0
-        if sj >= w:
-            sj -= w
-        a = acc[si, sj]
-        a[0] += 1.0
-        a[1] += dx
-        a[2] += dy
-        a[3] += dz
-        a[4] += dx * dx
-        a[5] += dx * dy
-        a[6] += dx * dz
-        a[7] += dy * dy
-        a[8] += dy * dz
-        a[9] += dz * dz
-        zf = np.float32(z)
-        if zf > zmax[si, sj]:
-            zmax[si, sj] = zf
-        dirty[si, sj] = 1
+        q = np.intp(c) * N_MOMENTS
+        accf[q] += 1.0
+        accf[q + 1] += dx
+        accf[q + 2] += dy
+        accf[q + 3] += dz
+        accf[q + 4] += dx * dx
+        accf[q + 5] += dx * dy
+        accf[q + 6] += dx * dz
+        accf[q + 7] += dy * dy
+        accf[q + 8] += dy * dz
+        accf[q + 9] += dz * dz
+        zv = np.float32(z)
+        if zv > zf[c]:
+            zf[c] = zv
+        df[c] = 1
         if returns:  # the constraint evidence's near returns and scans
             ex = x - sx
             ey = y - sy
             ez = z - sz
             if not has_sensor or ex * ex + ey * ey + ez * ez <= r2:
-                ev[EV_NEAR, si, sj] += 1.0
-            if last[si, sj] != scan_id:
-                last[si, sj] = scan_id
-                ev[EV_SCANS, si, sj] += 1.0
+                near[c] += 1.0
+            if lastf[c] != scan_id:
+                lastf[c] = scan_id
+                scans[c] += 1.0
+    stats[STAT_INSERTED] += n_in
+    stats[STAT_NONFINITE] += n_nan
+    stats[STAT_OUTSIDE] += n_out
+    stats[STAT_OUT_OF_BAND] += n_band
+
+
+@numba.njit(cache=True, nogil=True)
+def _divisor(d: int, n: int) -> tuple[np.uint64, np.uint64]:
+    """(m, s) with (c * m) >> s == c // d for every 0 <= c < n (n < 2^31, d >= 1): a division
+    by a divisor known only at run time as a multiply and a shift. With m = 2^s // d + 1 the
+    error of c * m / 2^s is below c / 2^s, under 1 / d when 2^s > n * d; then c * m < 2^64."""
+    s = 1
+    while (1 << s) <= n * d:
+        s += 1
+    return np.uint64((1 << s) // d + 1), np.uint64(s)
+
+
+@numba.njit(cache=True, nogil=True, fastmath=False)
+def _insert_banded(
+    pts: np.ndarray,
+    ox: float,
+    oy: float,
+    res: float,
+    z_ref: float,
+    z_lo: float,
+    z_hi: float,
+    r0: int,
+    c0: int,
+    acc: np.ndarray,
+    zmax: np.ndarray,
+    dirty: np.ndarray,
+    stats: np.ndarray,
+    returns: bool,
+    sensor: np.ndarray,
+    has_sensor: bool,
+    confirm_range: float,
+    scan_id: int,
+    ev: np.ndarray,
+    last: np.ndarray,
+    scratch: np.ndarray,
+) -> None:
+    """`insert_points` of a large cloud, in three streaming passes, so that the cells a point
+    adds to are in L2 rather than in memory:
+
+    1. each point's flat storage cell (or why it is dropped), in a loop that vectorises (2.6
+       ms for 1 M points, 15 ms in blocks of 512, which LLVM leaves scalar), then the points
+       per band of `BAND_ROWS` storage rows;
+    2. a stable counting sort of the kept points by band, each as four words: x, y, z
+       (float32) and its cell (int32);
+    3. band by band, the moments, highest z and near returns added point by point in the
+       cloud's order (the same bits as one pass); the band's cells that received a point are
+       noted in a mask of the band's size (L1), and only they are flagged dirty and counted as
+       scanned once the band is done, instead of a read of `last` per point.
+    """
+    h, w = zmax.shape
+    h32, w32, r32, c32 = np.int32(h), np.int32(w), np.int32(r0), np.int32(c0)
+    n = pts.shape[0]
+    inv = 1.0 / res
+    r2 = confirm_range * confirm_range
+    band_cells = BAND_ROWS * w
+    n_bands = (h + BAND_ROWS - 1) // BAND_ROWS
+    bm, bs = _divisor(band_cells, h * w)
+    words = SCRATCH_PER_POINT * n
+    buf = scratch if scratch.shape[0] >= words else np.empty(words, np.int32)
+    cells = buf[:n]
+    p = pts.reshape(-1)
+    starts = np.zeros(n_bands + 1, np.int64)
+    n_nan = 0
+    n_band = 0
+    n_out = 0
+    for k in range(n):  # one loop over the whole cloud: in blocks it does not vectorise
+        cells[k] = _point_cell(
+            np.float64(p[3 * k]), np.float64(p[3 * k + 1]), np.float64(p[3 * k + 2]),
+            ox, oy, inv, z_lo, z_hi, h32, w32, r32, c32,
+        )  # fmt: skip
+    for k in range(n):
+        c = cells[k]
+        if c >= 0:
+            starts[np.intp((np.uint64(c) * bm) >> bs) + 1] += 1
+        elif c == -1:
+            n_nan += 1
+        elif c == -2:
+            n_band += 1
+        else:
+            n_out += 1
+    for b in range(n_bands):
+        starts[b + 1] += starts[b]
+    n_in = starts[n_bands]
+    stats[STAT_INSERTED] += n_in
+    stats[STAT_NONFINITE] += n_nan
+    stats[STAT_OUTSIDE] += n_out
+    stats[STAT_OUT_OF_BAND] += n_band
+    fill = starts[:-1].copy()
+    rec = buf[n : n + 4 * n_in]  # 4 words a point: x, y, z (float32), the cell (int32)
+    recf = rec.view(np.float32)
+    for k in range(n):
+        c = cells[k]
+        if c >= 0:
+            band = np.intp((np.uint64(c) * bm) >> bs)
+            m = fill[band]
+            fill[band] = m + 1
+            recf[4 * m] = p[3 * k]
+            recf[4 * m + 1] = p[3 * k + 1]
+            recf[4 * m + 2] = p[3 * k + 2]
+            rec[4 * m + 3] = c
+    accf = acc.reshape(-1)
+    zf = zmax.reshape(-1)
+    df = dirty.reshape(-1)
+    near = ev[EV_NEAR].reshape(-1)
+    scans = ev[EV_SCANS].reshape(-1)
+    lastf = last.reshape(-1)
+    sx, sy, sz = sensor[0], sensor[1], sensor[2]
+    touched = np.zeros(band_cells, np.uint8)
+    for b in range(n_bands):
+        m0 = starts[b]
+        m1 = starts[b + 1]
+        if m0 == m1:
+            continue
+        base = b * band_cells
+        for m in range(m0, m1):
+            c = np.intp(rec[4 * m + 3])
+            x = np.float64(recf[4 * m])
+            y = np.float64(recf[4 * m + 1])
+            z = np.float64(recf[4 * m + 2])
+            fx = (x - ox) * inv
+            fy = (y - oy) * inv
+            dx = (fx - int(fx) - 0.5) * res
+            dy = (fy - int(fy) - 0.5) * res
+            dz = z - z_ref
+            q = c * N_MOMENTS
+            accf[q] += 1.0
+            accf[q + 1] += dx
+            accf[q + 2] += dy
+            accf[q + 3] += dz
+            accf[q + 4] += dx * dx
+            accf[q + 5] += dx * dy
+            accf[q + 6] += dx * dz
+            accf[q + 7] += dy * dy
+            accf[q + 8] += dy * dz
+            accf[q + 9] += dz * dz
+            zv = np.float32(z)
+            if zv > zf[c]:
+                zf[c] = zv
+            touched[c - base] = 1
+            if returns and not has_sensor:
+                near[c] += 1.0
+            elif returns:
+                ex = x - sx
+                ey = y - sy
+                ez = z - sz
+                if ex * ex + ey * ey + ez * ez <= r2:
+                    near[c] += 1.0
+        for t in range(min(band_cells, h * w - base)):
+            if touched[t] == 0:
+                continue
+            touched[t] = 0
+            c = base + t
+            df[c] = 1
+            if returns and lastf[c] != scan_id:
+                lastf[c] = scan_id
+                scans[c] += 1.0
 
 
 MIN_SPREAD_M2 = 1e-8
