@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 import pytest
@@ -13,7 +16,11 @@ from hypothesis import strategies as st
 from arte.core.errors import InputError
 from arte.sweep.records import (
     MAX_DEPTH,
+    Record,
+    codec,
+    decode,
     dumps,
+    encode,
     number,
     numbers,
     to_json,
@@ -109,3 +116,174 @@ def test_a_value_that_is_no_json_is_refused_before_writing(tmp_path):
         assert path.read_text() == before  # the old record whole, no temporary left
     assert [p.name for p in tmp_path.iterdir()] == ["r.json"]
     assert json.loads(before) == {"ok": 1.5, "nan": None}
+
+
+# -- typed records: one codec from the dataclass fields (issue 32) ----------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class _Point(Record):
+    x: float
+    y: float
+
+
+@dataclass(frozen=True, slots=True)
+class _Band(Record):
+    level: float
+    cells: tuple[tuple[float, ...], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class _Other(Record):
+    level: str
+    flag: bool
+
+
+@dataclass(frozen=True, slots=True)
+class _Run(Record):
+    JSON_DERIVED: ClassVar[Mapping[str, str]] = {"spread": "spread"}
+
+    version: int
+    name: str
+    cost: float
+    maybe: float | None
+    pair: tuple[float, int]
+    costs: tuple[float, ...]
+    path: list[_Point]
+    by_seed: dict[int, float]
+    bands: dict[str, _Band]
+    body: _Band | _Other = field(metadata=codec(inline=True))
+    renamed: float = field(default=0.0, metadata=codec(key="lambda"))
+    added: _Point | None = field(default=None, metadata=codec(omit_none=True))
+    cache: str = field(default="runs/cache", metadata=codec(skip=True))
+    note: str = "none"
+
+    @property
+    def spread(self) -> float:
+        return self.costs[0] - self.costs[1]
+
+
+def _run(**changes: object) -> _Run:
+    run = _Run(
+        version=1,
+        name="a",
+        cost=math.nan,
+        maybe=None,
+        pair=(math.inf, 3),
+        costs=(1.0, -math.inf, math.nan),
+        path=[_Point(0.0, math.inf)],
+        by_seed={10: 0.5, 11: math.nan},
+        bands={"road": _Band(math.inf, ((1.0, math.nan), ()))},
+        body=_Band(2.0, ((math.nan,),)),
+        cache="/tmp/elsewhere",
+    )
+    return replace(run, **changes)
+
+
+def _same(a: object, b: object) -> bool:
+    """Equal, NaN equal to NaN (records hold NaN)."""
+    return dumps(encode(a), indent=None) == dumps(encode(b), indent=None)
+
+
+def test_a_record_is_written_from_its_fields_in_their_order():
+    doc = _run().to_json()
+    assert doc == {
+        "version": 1,
+        "name": "a",
+        "cost": None,  # NaN
+        "maybe": None,  # None
+        "pair": ["inf", 3],
+        "costs": [1.0, "-inf", None],
+        "path": [{"x": 0.0, "y": "inf"}],
+        "by_seed": {"10": 0.5, "11": None},
+        "bands": {"road": {"level": "inf", "cells": [[1.0, None], []]}},
+        "level": 2.0,  # inline: the body's fields in this object
+        "cells": [[None]],
+        "lambda": 0.0,  # key=
+        "note": "none",  # no "added" (omit_none), no "cache" (skip)
+        "spread": "inf",  # JSON_DERIVED, after the fields
+    }
+    assert list(doc)[:3] == ["version", "name", "cost"] and list(doc)[-1] == "spread"
+    assert dumps(doc)  # strict JSON
+
+
+def test_a_record_reads_back_what_it_wrote():
+    for run in (_run(), _run(added=_Point(1.0, -2.0), maybe=0.25), _run(body=_Other("x", True))):
+        back = _Run.from_json(json.loads(dumps(run.to_json())))
+        assert _same(back, run) and back.to_json() == run.to_json()
+        assert back.cache == "runs/cache"  # skip: never written, its default when read
+    back = _Run.from_json(json.loads(dumps(_run().to_json())))
+    assert math.isnan(back.cost) and back.maybe is None  # null: NaN for a float, None for X | None
+    assert back.pair == (math.inf, 3) and type(back.pair[1]) is int
+    assert back.costs[:2] == (1.0, -math.inf) and math.isnan(back.costs[2])
+    assert back.path == [_Point(0.0, math.inf)] and isinstance(back.path, list)
+    assert list(back.by_seed) == [10, 11] and back.bands["road"].cells[1] == ()
+    assert isinstance(back.body, _Band) and back.added is None
+
+
+def test_older_forms_of_a_record_read_back():
+    doc = _run().to_json()
+    # a field added since (omit_none) and fields with defaults may be absent
+    old = {k: v for k, v in doc.items() if k not in ("lambda", "note")}
+    back = _Run.from_json(old)
+    assert back.renamed == 0.0 and back.note == "none" and back.added is None
+    # the store's envelope and derived figures are ignored; non-strict literals are numbers
+    text = json.dumps({**doc, "key": "k", "spec": {}, "cost": math.inf})
+    assert "Infinity" in text and _Run.from_json(json.loads(text)).cost == math.inf
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d.pop("name"), "run-1: no 'name'"),
+        (lambda d: d.update(version="1"), "run-1.version: '1' is not an integer"),
+        (lambda d: d.update(version=True), "run-1.version: True is not an integer"),
+        (lambda d: d.update(cost="high"), "run-1.cost: 'high' is not a number"),
+        (lambda d: d.update(costs=[1.0, [2.0]]), r"run-1.costs\[1\]: \[2.0\] is not a number"),
+        (lambda d: d.update(pair=[1.0]), "run-1.pair: 1 values, not 2"),
+        (lambda d: d["path"][0].pop("y"), r"run-1.path\[0\]: no 'y'"),
+        (lambda d: d.update(by_seed={"ten": 1.0}), "run-1.by_seed: the key 'ten' is not an"),
+        (lambda d: d["bands"].update(road=[]), r"run-1.bands.road: \[\] is not a JSON object"),
+        (lambda d: d.pop("level"), "run-1: not a _Band or _Other"),
+    ],
+)
+def test_a_record_that_is_not_one_is_refused_naming_the_field(change, message):
+    doc = json.loads(dumps({**_run().to_json(), "key": "run-1"}))
+    change(doc)
+    with pytest.raises(InputError, match=message):
+        _Run.from_json(doc)
+    with pytest.raises(InputError, match=r"_Point: \[1.0\] is not a JSON object"):
+        _Point.from_json([1.0])
+
+
+class Interval(NamedTuple):
+    estimate: float
+    low: float
+    high: float
+
+
+def test_namedtuples_and_arrays_in_records():
+    @dataclass
+    class Case:
+        iv: Interval
+        places: np.ndarray
+        lethal: dict[str, np.ndarray]
+        shown: tuple[float, ...] = ()
+
+    case = Case(
+        Interval(0.5, math.nan, math.inf),
+        np.array([[0.0, 1.0], [np.nan, np.inf]]),
+        {"mean": np.array([True, False])},
+        (1.0,),
+    )
+    doc = encode(case, only=("iv", "places", "lethal"))
+    assert doc == {
+        "iv": {"estimate": 0.5, "low": None, "high": "inf"},
+        "places": [[0.0, 1.0], [None, "inf"]],
+        "lethal": {"mean": [True, False]},
+    }
+    back = decode(Case, json.loads(dumps(doc)))
+    assert isinstance(back.iv, Interval) and back.iv[0] == 0.5 and math.isnan(back.iv.low)
+    assert back.places.dtype == np.float64 and back.places.shape == (2, 2)
+    assert np.array_equal(back.places, case.places, equal_nan=True)
+    assert back.lethal["mean"].dtype == np.bool_ and back.shown == ()
