@@ -1,7 +1,7 @@
-"""`GridMap.insert` against a plain numpy reference: the per-cell moments, highest z, near
-returns, scans and the drop counters of random clouds (non-finite points, points outside,
-heights out of the band, clouds below and above `BUCKET_MIN_POINTS`, with and without the
-LiDAR's origin) on a map that rolls between them."""
+"""`GridMap.insert` against plain references: the per-cell moments, highest z, near returns,
+scans and the drop counters of random clouds (non-finite points, points outside, heights out
+of the band, clouds below and above `BUCKET_MIN_POINTS`, with and without the LiDAR's origin)
+on a map that rolls between them, and the rays' passes against a plain cell-by-cell walk."""
 
 from __future__ import annotations
 
@@ -118,6 +118,7 @@ def _logical(gmap: GridMap) -> dict[str, np.ndarray]:
         "zmax": roll(st["zmax"]),
         "near": roll(ev[k.EV_NEAR]),
         "scans": roll(ev[k.EV_SCANS]),
+        "passes": roll(ev[k.EV_PASS]),
     }
 
 
@@ -177,7 +178,7 @@ def test_the_moments_are_the_references_to_the_bit() -> None:
         gmap.insert(pts, origin=(0.5, -1.0, 0.6))
         ref.insert(pts, gmap.spec, 0.0, (-0.5, 1.0), (0.5, -1.0, 0.6))
         ours, theirs = _logical(gmap), ref.window(gmap.spec)
-        for name in ours:
+        for name in theirs:
             np.testing.assert_array_equal(ours[name], theirs[name], err_msg=f"{n}: {name}")
 
 
@@ -189,3 +190,77 @@ def test_band_division_is_exact() -> None:
         c = np.unique(np.concatenate([np.arange(min(n, 5000)), rng.integers(0, n, 5000), [n - 1]]))
         got = (c.astype(np.uint64) * np.uint64(m)) >> np.uint64(s)
         np.testing.assert_array_equal(got, c // d)
+
+
+def _plain_rays(
+    pts: np.ndarray,
+    spec: GridSpec,
+    z_band: tuple[float, float],
+    sensor: tuple[float, float, float],
+    zmax_logical: np.ndarray,
+) -> np.ndarray:
+    """The free-space passes of one scan in logical order, the plain way: each traced ray's
+    logical cells one by one (a 2-D DDA), bounds checked at every step."""
+    cfg = CFG
+    h, w = spec.shape
+    inv = 1.0 / spec.resolution_m
+    ox, oy = spec.origin_xy
+    sx, sy, sz = sensor
+    ax, ay = (sx - ox) * inv, (sy - oy) * inv
+    passes = np.zeros((h, w), np.float32)
+    kept = 0
+    for x, y, z in pts.astype(np.float64):
+        if not np.isfinite((x, y, z)).all() or not z_band[0] <= z <= z_band[1]:
+            continue
+        fx, fy = (x - ox) * inv, (y - oy) * inv
+        if not (0.0 <= fx < w and 0.0 <= fy < h):
+            continue
+        kept += 1
+        length = np.hypot(x - sx, y - sy)
+        if (kept - 1) % cfg.ray_stride or length <= cfg.ray_end_skip_m:
+            continue
+        dx, dy, ez = fx - ax, fy - ay, z - sz
+        t0, t1 = 0.0, 1.0 - cfg.ray_end_skip_m / length
+        for a, d, n in ((ax, dx, w), (ay, dy, h)):
+            if d != 0.0:
+                ta, tb = sorted(((0.0 - a) / d, (n - a) / d))
+                t0, t1 = max(t0, ta), min(t1, tb)
+            elif not 0.0 <= a < n:
+                t1 = -1.0
+        if t0 >= t1:
+            continue
+        j = min(max(int(np.floor(ax + t0 * dx)), 0), w - 1)
+        i = min(max(int(np.floor(ay + t0 * dy)), 0), h - 1)
+        sj, si = (1 if dx > 0 else -1), (1 if dy > 0 else -1)
+        tmx = ((j + 1 if dx > 0 else j) - ax) / dx if dx != 0.0 else np.inf
+        tmy = ((i + 1 if dy > 0 else i) - ay) / dy if dy != 0.0 else np.inf
+        tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
+        tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
+        t = t0
+        while t < t1 and 0 <= i < h and 0 <= j < w:
+            tn = min(tmx, tmy, t1)
+            top = max(sz + t * ez, sz + tn * ez)
+            if float(zmax_logical[i, j]) >= top + cfg.ray_top_margin_m:
+                passes[i, j] += cfg.ray_stride
+            if tmx < tmy:
+                j, t, tmx = j + sj, tmx, tmx + tdx
+            else:
+                i, t, tmy = i + si, tmy, tmy + tdy
+    return passes
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_rays_passes_equal_a_plain_walk(seed: int) -> None:
+    """The free-space evidence of scans from inside and outside a rolled map, over the
+    returns of the scans before: each pass as a plain cell-by-cell walk finds it."""
+    rng = np.random.default_rng(seed)
+    gmap = GridMap(CFG, robot_z=0.0)
+    gmap.move_to((1.13, -0.61))
+    passes = np.zeros(gmap.spec.shape, np.float32)
+    for sensor in ((1.0, -0.5, 0.6), (0.2, 0.9, 0.4), (4.5, -0.3, 0.8), (1.3, -0.7, -0.2)):
+        pts = _cloud(rng, 2500, (1.13, -0.61), 0.0)
+        gmap.insert(pts, origin=sensor)
+        ours = _logical(gmap)
+        passes += _plain_rays(pts, gmap.spec, (-0.5, 1.0), sensor, ours["zmax"])
+        np.testing.assert_array_equal(ours["passes"], passes)
+    assert passes.sum() > 0
