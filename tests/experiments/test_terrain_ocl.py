@@ -226,7 +226,7 @@ def test_typed_records_give_back_the_stored_json(cache: Path) -> None:
         run = TerrainRun.from_json({"version": 1, "key": spec.key(), **res})
         assert run.online == (spec.method == "eru")
         assert json.dumps(run.to_json()) == json.dumps(res)  # the same fields, order, values
-    with pytest.raises(InputError, match="no field 'tasks'"):
+    with pytest.raises(InputError, match="TerrainRun: no 'tasks'"):
         TerrainRun.from_json({"task_accuracy": [], "task_within1": [], "task_spearman": [],
                               "final_accuracy": 0, "final_within1": 0, "final_spearman": 0})  # fmt: skip
 

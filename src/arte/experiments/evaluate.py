@@ -57,7 +57,7 @@ from arte.runners.truth import (
     truth_levels,
     world_grid_map,
 )
-from arte.sweep.records import numbers, to_json
+from arte.sweep.records import JsonObject, decode, encode_object
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,32 +125,17 @@ class CaseResult:
     off_losses: tuple[float, ...] = ()
     timings_s: dict[str, float] = field(default_factory=dict)
 
-    def to_json(self) -> dict[str, Any]:
-        """The case without its costmaps and pictures, numbers through the records codec
+    def to_json(self) -> JsonObject:
+        """The case without its costmaps, pictures and drive, through the records' codec
         (NaN: null, +inf: "inf")."""
-        return {
-            "env": self.env,
-            "seed": self.seed,
-            "places": self.places.tolist(),
-            "strata": self.strata,
-            "truth_raw": to_json(self.truth_raw),
-            "truth_level": to_json(self.truth_level),
-            "pred": {m: to_json(p) for m, p in self.pred.items()},
-            "pred_lethal": {m: p.astype(bool).tolist() for m, p in self.pred_lethal.items()},
-            "samples_online": self.samples_online,
-            "timings_s": self.timings_s,
-        }
+        return encode_object(self, only=("env", "seed", "places", "strata", "truth_raw",
+            "truth_level", "pred", "pred_lethal", "samples_online", "timings_s"))  # fmt: skip
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> CaseResult:
-        """What `to_json` wrote (for scoring; no costmaps)."""
-        return cls(
-            d["env"], int(d["seed"]), np.asarray(d["places"], float), list(d["strata"]),
-            numbers(d["truth_raw"]), numbers(d["truth_level"]),
-            pred={m: numbers(v) for m, v in d["pred"].items()},
-            pred_lethal={m: np.asarray(v, bool) for m, v in d["pred_lethal"].items()},
-            samples_online=int(d["samples_online"]),
-        )  # fmt: skip
+    def from_json(cls, d: object) -> CaseResult:
+        """What `to_json` wrote (for scoring; no costmaps: the fields it leaves out at their
+        defaults)."""
+        return decode(cls, d)
 
 
 def run_case(

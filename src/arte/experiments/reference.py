@@ -11,13 +11,12 @@ scikit-learn is a dev/bench dependency: it is imported inside the functions.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from arte.core.errors import ConfigError, InputError
 from arte.metrics.stats import spearman
-from arte.sweep.records import to_json
+from arte.sweep.records import Record
 
 MIN_TRAIN = 20
 MIN_TEST = 10
@@ -54,7 +53,7 @@ def patch_features(patches: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class ReferenceResult:
+class ReferenceResult(Record):
     """The reference's fit: test Spearman and R², train Spearman, sample counts."""
 
     spearman: float
@@ -62,16 +61,6 @@ class ReferenceResult:
     n_train: int
     n_test: int
     spearman_train: float
-
-    def to_json(self) -> dict[str, Any]:
-        """Plain JSON types, through the records codec (NaN written as None)."""
-        return to_json({
-            "spearman": self.spearman,
-            "r2": self.r2,
-            "n_train": self.n_train,
-            "n_test": self.n_test,
-            "spearman_train": self.spearman_train,
-        })  # fmt: skip
 
 
 def _costs(y: np.ndarray, n: int, name: str) -> np.ndarray:

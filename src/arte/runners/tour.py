@@ -16,6 +16,7 @@ from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.offline import OfflineModel, train_offline
 from arte.supervision.generator import Sample
+from arte.sweep.records import Record
 
 XY = tuple[float, float]
 
@@ -290,7 +291,7 @@ def band_coverage(true_xy: np.ndarray, half_width_m: float = 3.0) -> dict[str, f
 
 
 @dataclass(frozen=True, slots=True)
-class TourReport:
+class TourReport(Record):
     """What a scripted tour drove: each band's coverage, whether it was driven, why not.
 
     Attributes:
@@ -313,28 +314,6 @@ class TourReport:
     def complete(self) -> bool:
         """Every band driven."""
         return not self.missing
-
-    def to_json(self) -> dict[str, object]:
-        """Plain JSON (the sample set's metadata)."""
-        return {
-            "coverage": dict(self.coverage), "missing": dict(self.missing), "end": self.end,
-            "recoveries": self.recoveries, "skipped": self.skipped, "samples": self.samples,
-        }  # fmt: skip
-
-    @classmethod
-    def from_json(cls, d: dict[str, object]) -> TourReport:
-        """The inverse of `to_json`."""
-        cov = d.get("coverage", {})
-        miss = d.get("missing", {})
-        assert isinstance(cov, dict) and isinstance(miss, dict)
-        return cls(
-            {str(k): float(v) for k, v in cov.items()},
-            {str(k): str(v) for k, v in miss.items()},
-            str(d.get("end", "")),
-            int(d.get("recoveries", 0)),  # type: ignore[call-overload]
-            int(d.get("skipped", 0)),  # type: ignore[call-overload]
-            int(d.get("samples", 0)),  # type: ignore[call-overload]
-        )
 
 
 def collect_tour(

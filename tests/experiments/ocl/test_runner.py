@@ -162,5 +162,5 @@ def test_the_typed_record_gives_back_the_stored_json(tmp_path):
     res = run_one(spec, tmp_path)
     stored = json.loads((tmp_path / "runs" / f"{spec.key()}.json").read_text())
     assert json.dumps(OclRun.from_json(stored).to_json()) == json.dumps(stored) == json.dumps(res)
-    with pytest.raises(InputError, match="no field"):
+    with pytest.raises(InputError, match="OclRun: no 'key'"):
         OclRun.from_json({"version": 1})

@@ -7,7 +7,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -27,6 +26,7 @@ from arte.pipeline.arte import Arte
 from arte.pipeline.config import ArteConfig
 from arte.runners.tour import drive, robot_geometry
 from arte.sweep import Result, ResultStore, Standing
+from arte.sweep.records import JsonObject
 
 
 class _MapOnly(Arte):
@@ -37,7 +37,7 @@ class _MapOnly(Arte):
         self._dirty = False
 
 
-def run_spec(spec: CMSpec) -> dict[str, Any]:
+def run_spec(spec: CMSpec) -> JsonObject:
     """One run of the study (the engine's run function): `measure_run`'s figures as JSON."""
     r = measure_run(spec.env, spec.seed, spec.route, spec.map, **spec.settings)
     return r.to_json()

@@ -7,14 +7,15 @@ import dataclasses
 import hashlib
 import json
 import math
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
 
 from arte.core.errors import ConfigError, InputError
 from arte.core.limits import check_number, check_seed
 from arte.mapping.config import GridMapConfig
 from arte.pipeline.config import ArteConfig
+from arte.sweep.records import JsonObject, Record
 
 RESULT_VERSION = 1
 
@@ -23,8 +24,15 @@ ROCK_NODE_M = 0.03
 
 
 @dataclass(slots=True)
-class RunResult:
-    """One drive's figures (see the module docstring)."""
+class RunResult(Record):
+    """One drive's figures (see the module docstring). Its JSON is the records' codec's, with
+    the precisions and the recall after the fields (read back from the fields, not the JSON)."""
+
+    JSON_DERIVED: ClassVar[Mapping[str, str]] = {
+        "precision": "precision",
+        "precision_tall": "precision_tall",
+        "recall": "recall",
+    }
 
     env: str
     seed: int
@@ -59,34 +67,6 @@ class RunResult:
     def recall(self) -> float:
         n = self.obstacles_near_path
         return self.obstacles_detected / n if n else math.nan
-
-    def to_json(self) -> dict[str, object]:
-        d = asdict(self)
-        d["precision"] = self.precision
-        d["precision_tall"] = self.precision_tall
-        d["recall"] = self.recall
-        return d
-
-    @classmethod
-    def from_json(cls, d: dict[str, Any]) -> RunResult:
-        """What `to_json` wrote (a stored record; its envelope and derived figures ignored).
-        TypeError or ValueError for a record that is not one."""
-        names = [f.name for f in dataclasses.fields(cls)]
-        missing = [n for n in names if n not in d and n not in ("missed", "map_insert_ms",
-                                                                  "map_layers_ms")]  # fmt: skip
-        if missing:
-            raise ValueError(f"no {', '.join(missing)}")
-        r = cls(**{n: d[n] for n in names if n in d})
-        for n in ("lethal_m2", "near_obstacle_m2", "near_tall_m2", "on_vegetation_m2"):
-            if not isinstance(getattr(r, n), int | float):
-                raise ValueError(f"{n} is not a number")
-        for n in ("obstacles_near_path", "obstacles_detected", "obstacles_detected_strict",
-                  "scans", "snapshots"):  # fmt: skip
-            if not isinstance(getattr(r, n), int):
-                raise ValueError(f"{n} is not a count")
-        if not isinstance(r.missed, list) or not all(isinstance(m, dict) for m in r.missed):
-            raise ValueError("missed is not a list of rocks")
-        return r
 
 
 SCORING_DEFAULTS: dict[str, Any] = {
@@ -146,7 +126,7 @@ class CMSpec:
     def map(self) -> GridMapConfig:
         return self.map_config or ArteConfig().map
 
-    def identity(self) -> dict[str, Any]:
+    def identity(self) -> JsonObject:
         """Everything that decides the result: the run, every setting, the whole map config,
         and the environment's parameters (a changed world is another run)."""
         from arte.sim.envs import get_env
@@ -177,8 +157,9 @@ class CMSpec:
         return f"{base}-{digest.hexdigest()[:10]}"
 
 
-def check_record(spec: CMSpec, record: dict[str, Any]) -> None:
-    """ValueError when a stored record is not a run of `spec` (the engine recomputes it)."""
+def check_record(spec: CMSpec, record: JsonObject) -> None:
+    """ValueError (InputError: not a run at all) when a stored record is not a run of `spec`
+    (the engine recomputes it)."""
     r = RunResult.from_json(record)
     if (r.env, r.seed, r.route) != (spec.env, spec.seed, spec.route):
         raise ValueError(f"a run of {r.env} seed {r.seed} {r.route}")
@@ -201,7 +182,7 @@ def study_specs(
     ]
 
 
-def stored_runs(done: dict[str, dict[str, Any]], specs: Sequence[CMSpec]) -> list[RunResult]:
+def stored_runs(done: Mapping[str, JsonObject], specs: Sequence[CMSpec]) -> list[RunResult]:
     """The runs of `specs` that `done` (what `arte.sweep.run_study` returned) holds, in the
     specs' order."""
     return [RunResult.from_json(done[s.key()]) for s in specs if s.key() in done]

@@ -15,7 +15,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 
@@ -26,7 +25,7 @@ import numpy as np
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_json, atomic_write_text
 from arte.metrics.stats import Interval, bootstrap, kept_groups, mae, spearman
-from arte.sweep.records import to_json
+from arte.sweep.records import Record
 from arte.viz import save_figure
 
 POOLED = "pooled"
@@ -84,12 +83,8 @@ def to_scored(
     return pred, truth
 
 
-def _interval_json(iv: Interval) -> Any:
-    return to_json({"estimate": iv.estimate, "low": iv.low, "high": iv.high})
-
-
 @dataclass(frozen=True)
-class PlaceScore:
+class PlaceScore(Record):
     """One method's score on one group of places (or pooled).
 
     Attributes:
@@ -109,19 +104,6 @@ class PlaceScore:
     n_lethal_pred: int
     spearman: Interval
     mae: Interval
-
-    def to_json(self) -> dict[str, Any]:
-        """Plain JSON types, through the records codec (NaN written as None)."""
-        return {
-            "method": self.method,
-            "group": self.group,
-            "n": int(self.n),
-            "n_unknown": int(self.n_unknown),
-            "n_lethal_truth": int(self.n_lethal_truth),
-            "n_lethal_pred": int(self.n_lethal_pred),
-            "spearman": _interval_json(self.spearman),
-            "mae": _interval_json(self.mae),
-        }
 
 
 def score(

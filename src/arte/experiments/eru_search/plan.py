@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 from arte.core.errors import ConfigError
 from arte.core.limits import check_number, check_seed
+from arte.sweep.records import codec
 
 BENCHMARKS = ("table3", "terrain")
 """Table III (MNIST-5k, `arte bench ocl`) and the terrain stream (`arte experiment terrain-ocl`)."""
@@ -45,10 +46,14 @@ class Arm:
     Attributes:
         method: 'er', 'mir' or 'eru'.
         lam, tau: ERU's λ and τ (None for ER and MIR).
+
+    Its JSON (in a report's score): `method`, `lambda`, `tau` and `arm`, its name.
     """
 
+    JSON_DERIVED: ClassVar[dict[str, str]] = {"arm": "name"}
+
     method: str
-    lam: float | None = None
+    lam: float | None = field(default=None, metadata=codec(key="lambda"))
     tau: float | None = None
 
     def __post_init__(self) -> None:

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from arte.experiments.eru_search.benchmarks import Benchmark
 from arte.experiments.eru_search.plan import OLD_DEFAULT, Arm, Cell, SearchPlan
 from arte.metrics.stats import standard_error
 from arte.sweep import Result
+from arte.sweep.records import Record, codec
 
 TIE_POINTS = 1e-9
 """Scores closer than this (points) are a tie."""
@@ -57,8 +58,9 @@ def accuracy(runs: Sequence[Planned], results: Mapping[str, Result]) -> dict[Any
 
 
 @dataclass(frozen=True, slots=True)
-class Score:
-    """An arm's selection score (points).
+class Score(Record):
+    """An arm's selection score (points), and its JSON entry of the report (the arm's fields
+    first, then these).
 
     Attributes:
         arm: the arm.
@@ -69,7 +71,7 @@ class Score:
         finished, planned: its runs finished and planned.
     """
 
-    arm: Arm
+    arm: Arm = field(metadata=codec(inline=True))
     mean: float
     se: float
     per_seed: dict[int, float]
@@ -81,21 +83,6 @@ class Score:
     def complete(self) -> bool:
         """Every planned run finished."""
         return self.finished == self.planned
-
-    def to_json(self) -> dict[str, Any]:
-        """The score as a report's JSON entry."""
-        return {
-            "arm": self.arm.name,
-            "method": self.arm.method,
-            "lambda": self.arm.lam,
-            "tau": self.arm.tau,
-            "mean": self.mean,
-            "se": self.se,
-            "per_seed": {str(k): v for k, v in self.per_seed.items()},
-            "per_cell": self.per_cell,
-            "finished": self.finished,
-            "planned": self.planned,
-        }
 
 
 def scores(runs: Sequence[Planned], results: Mapping[str, Result]) -> list[Score]:
@@ -136,8 +123,9 @@ def select(grid: Sequence[Score]) -> Score | None:
 
 
 @dataclass(frozen=True, slots=True)
-class Paired:
-    """`new` − `other` over the (cell, seed) pairs both finished (points).
+class Paired(Record):
+    """`new` − `other` over the (cell, seed) pairs both finished (points), and its JSON entry
+    of the report (these, then the pooled mean, its standard errors and the counts).
 
     Attributes:
         new, other: the arms' names.
@@ -149,6 +137,11 @@ class Paired:
     other: str
     per_cell: dict[str, list[float]]
     per_seed: dict[int, float]
+
+    JSON_DERIVED: ClassVar[Mapping[str, str]] = {
+        "mean": "mean", "se": "se", "se_over_seeds": "se_seeds", "n": "n", "higher": "higher",
+        "lower": "lower", "equal": "equal",
+    }  # fmt: skip
 
     @property
     def diffs(self) -> list[float]:
@@ -175,14 +168,25 @@ class Paired:
         arr = np.asarray(self.diffs)
         return int((arr > 0).sum()), int((arr < 0).sum()), int((arr == 0).sum())
 
-    def to_json(self) -> dict[str, Any]:
-        higher, lower, equal = self.counts()
-        return {
-            "new": self.new, "other": self.other, "mean": self.mean, "se": self.se,
-            "se_over_seeds": self.se_seeds, "n": len(self.diffs), "higher": higher,
-            "lower": lower, "equal": equal, "per_cell": self.per_cell,
-            "per_seed": {str(k): v for k, v in self.per_seed.items()},
-        }  # fmt: skip
+    @property
+    def n(self) -> int:
+        """The pairs."""
+        return len(self.diffs)
+
+    @property
+    def higher(self) -> int:
+        """Pairs where `new` is higher."""
+        return self.counts()[0]
+
+    @property
+    def lower(self) -> int:
+        """Pairs where `new` is lower."""
+        return self.counts()[1]
+
+    @property
+    def equal(self) -> int:
+        """Pairs where both are equal."""
+        return self.counts()[2]
 
 
 def paired(runs: Sequence[Planned], results: Mapping[str, Result], new: Arm, other: Arm) -> Paired:

@@ -7,7 +7,6 @@ import math
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 from arte.experiments.table2.records import Table2Run, stored_runs
 from arte.experiments.table2.spec import (
@@ -17,7 +16,9 @@ from arte.experiments.table2.spec import (
     Table2Spec,
 )
 from arte.metrics.pmi import COMPONENTS
+from arte.metrics.stats import Values
 from arte.sweep import Standing
+from arte.sweep.records import JsonValue
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,7 +97,7 @@ class RunIndex:
 
     def __init__(
         self,
-        results: Mapping[str, Mapping[str, Any]],
+        results: Mapping[str, Mapping[str, JsonValue]],
         specs: Sequence[Table2Spec] | None,
         failures: Mapping[str, str] | None,
     ) -> None:
@@ -122,9 +123,9 @@ class RunIndex:
     def values(self, env: str, method: str, metric: Metric) -> list[float]:
         return [metric_value(r, metric) for r in self.by_cell.get((env, method), [])]
 
-    def paired_values(self, metric: Metric, pooled: bool) -> dict[tuple[Any, Any, str], float]:
+    def paired_values(self, metric: Metric, pooled: bool) -> Values:
         """(cell, pair, method) -> value: cell = env (pair = trial), or 'all' (pair = env/trial)."""
-        out: dict[tuple[Any, Any, str], float] = {}
+        out: dict[tuple[str, str | int, str], float] = {}
         for s in self.specs:
             r = self.results.get(s.key())
             if r is None:

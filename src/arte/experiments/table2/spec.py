@@ -3,15 +3,15 @@ names in the report, and the runs of a study."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from arte.core.errors import ConfigError
 from arte.core.limits import MAX_DURATION_S, MAX_SEED, check_int, check_number, check_study_sizes
 from arte.pipeline.methods import METHODS, REGISTRY
+from arte.sweep.records import JsonObject, codec, decode, encode_object
 
 RESULT_VERSION = 3
 """The run records' format (the sweep engine's store reuses only records of this version)."""
@@ -87,8 +87,8 @@ class Table2Spec:
     places: int = 60
     n_boot: int = 2000
     heldout: bool = True
-    cache_dir: str = "runs/cache"
-    out_dir: str | None = None
+    cache_dir: str = field(default="runs/cache", metadata=codec(skip=True))
+    out_dir: str | None = field(default=None, metadata=codec(skip=True))
 
     def __post_init__(self) -> None:
         from arte.sim.envs import get_env  # the simulator (MuJoCo) is optional for a report
@@ -122,19 +122,16 @@ class Table2Spec:
         """The seed of the held-out world whose samples score adaptation and forgetting."""
         return self.trial + 1
 
-    def identity(self) -> dict[str, Any]:
-        """The fields that decide the result (the cache and output folders do not)."""
-        d = dataclasses.asdict(self)
-        d.pop("cache_dir")
-        d.pop("out_dir")
-        return d
+    def identity(self) -> JsonObject:
+        """The fields that decide the result (the cache and output folders do not: `skip`),
+        as the records' codec writes them."""
+        return encode_object(self)
 
     @classmethod
-    def from_identity(cls, identity: dict[str, Any]) -> Table2Spec:
+    def from_identity(cls, identity: JsonObject) -> Table2Spec:
         """The spec of a stored record's `spec` (its identity; fields no longer known are
         left out)."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in identity.items() if k in names})
+        return decode(cls, identity, "spec")
 
     def key(self) -> str:
         """`<env>-<method>-t<trial>`, and the settings that differ from the defaults."""
