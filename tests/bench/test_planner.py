@@ -28,7 +28,7 @@ def test_first_solve_samples_are_the_closed_loops():
     from arte.bench.planner import FIRST_SOLVE_SAMPLES
     from arte.runners.episode import NavigateConfig
 
-    assert NavigateConfig().initial_samples == FIRST_SOLVE_SAMPLES
+    assert NavigateConfig().navigator.initial_samples == FIRST_SOLVE_SAMPLES
 
 
 def _saved_map(path, yaw: float) -> None:

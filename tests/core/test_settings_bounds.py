@@ -28,7 +28,7 @@ from arte.pipeline import ArteConfig
 from arte.planning.field import PlannerConfig
 from arte.planning.global_map import GlobalMapConfig
 from arte.planning.mppi import MPPIConfig
-from arte.planning.navigator import RecoveryConfig
+from arte.planning.navigator import LoopConfig, RecoveryConfig
 from arte.ros.node import NodeSettings
 from arte.runners.episode import NavigateConfig
 from arte.sim.config import ImuConfig, LidarConfig, OdomConfig, SimConfig, SimRobot
@@ -40,6 +40,7 @@ CONFIGS = [
     RobotGeometry, GridMapConfig, CostmapConfig, OCLConfig, OfflineConfig, ArteConfig,
     PlannerConfig, GlobalMapConfig, MPPIConfig, PMIConfig, SimRobot, LidarConfig, ImuConfig,
     OdomConfig, SimConfig, ProbeConfig, NodeSettings, NavigateConfig, RecoveryConfig,
+    LoopConfig,
 ]  # fmt: skip
 
 # (config, field, bad value): each must be refused with the field's name in the message
@@ -147,7 +148,10 @@ BAD: list[tuple[type, str, Any]] = [
     (NodeSettings, "stale_after_s", NAN),
     (NodeSettings, "scan_queue", 10**6),
     (NodeSettings, "message_queue", 10**9),
-    (NavigateConfig, "initial_samples", 10**9),
+    (LoopConfig, "initial_samples", 10**9),
+    (LoopConfig, "samples_per_replan", -1),
+    (LoopConfig, "replan_period_s", INF),
+    (LoopConfig, "track_period_s", 0.0),
     (NavigateConfig, "max_time_s", INF),
     (NavigateConfig, "settle_s", NAN),
     (NavigateConfig, "boundary_margin_m", -1.0),
@@ -294,3 +298,28 @@ def test_a_float_setting_is_finite_and_in_range_or_refused(v, name):
         assert name in str(exc)
         return
     assert math.isfinite(getattr(cfg, name)) and 0 <= getattr(cfg, name) <= 10_000
+
+
+def test_the_node_s_navigator_settings_have_one_home_and_dump_without_none():
+    """`plan/navigator/...` is the navigator's `LoopConfig`, as the episode's
+    `NavigateConfig.navigator` is; the resolved settings the node puts on the parameter server
+    hold no None (XML-RPC has none) and read back to the same settings."""
+    from arte.ros.node import NodeSettings, settings_dump
+
+    s = from_mapping(NodeSettings, {"plan": {"navigator": {"replan_period_s": 0.4}}})
+    assert isinstance(s.plan.navigator, LoopConfig)
+    assert s.plan.navigator.replan_period_s == 0.4
+    assert NavigateConfig().navigator == LoopConfig()  # the same defaults, declared once
+    dump = settings_dump(s)
+
+    def nones(v):
+        if isinstance(v, dict):
+            return sum(nones(x) for x in v.values())
+        if isinstance(v, list):
+            return sum(nones(x) for x in v)
+        return int(v is None)
+
+    assert nones(dump) == 0
+    assert from_mapping(NodeSettings, dump) == s
+    with pytest.raises(ConfigError, match="replan_period_s"):
+        from_mapping(NodeSettings, {"plan": {"navigator": {"replan_period_s": -1.0}}})

@@ -34,7 +34,7 @@ from arte.core.types import GridSpec
 from arte.planning import CostField, PlannerConfig, RRTx, grid_path, path_cost
 
 FIRST_SOLVE_SAMPLES = 4000
-"""The closed loop's first solve (`NavigateConfig.initial_samples`; a test keeps them equal)."""
+"""The closed loop's first solve (`NavigateConfig().navigator.initial_samples`; a test keeps them equal)."""
 START_XY = (-17.0, -17.0)
 GOAL_XY = (17.0, 17.0)
 

@@ -29,13 +29,14 @@ from __future__ import annotations
 import contextlib
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from arte.core.costmap import Costmap
 from arte.core.errors import ConfigError, InputError
+from arte.core.limits import MAX_DURATION_S, check_int, check_number
 from arte.core.robot import RobotGeometry
 from arte.core.stats import RunningStats
 from arte.planning.field import CostField, PlannerConfig
@@ -109,6 +110,22 @@ class LoopConfig:
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     tracker: MPPIConfig = field(default_factory=MPPIConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+
+    def __post_init__(self) -> None:
+        # Limits (docs/settings.md): periods in (0, 1 day]; planner samples at most 10**7 at
+        # first and 10**6 a replan (RRTx keeps every node)
+        owner = "LoopConfig"
+        for name in ("replan_period_s", "track_period_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"{owner}.{name} must be a finite number > 0, got {v!r}")
+            check_number(owner, name, v, lo=0, lo_open=True, hi=MAX_DURATION_S)
+        check_int(owner, "initial_samples", self.initial_samples, 1, 10**7)
+        check_int(owner, "samples_per_replan", self.samples_per_replan, 0, 10**6)
+
+    def bounded(self, boundary_xy: tuple[tuple[float, float], ...] | None) -> LoopConfig:
+        """These settings with the planner kept inside `boundary_xy` (the costmap's frame)."""
+        return replace(self, planner=replace(self.planner, boundary_xy=boundary_xy))
 
 
 @dataclass(frozen=True, slots=True)

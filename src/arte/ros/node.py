@@ -437,5 +437,15 @@ class ArteNode:
 
 
 def settings_dump(settings: NodeSettings) -> dict[str, Any]:
-    """The resolved settings, as the node puts them back on the parameter server."""
-    return to_mapping(settings)
+    """The resolved settings, as the node puts them back on the parameter server (`~resolved`):
+    a setting that is None (none given: `plan/navigator/planner/boundary_xy`, ...) is left out,
+    since the parameter server's XML-RPC has no None."""
+    return _without_none(to_mapping(settings))
+
+
+def _without_none(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _without_none(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list | tuple):
+        return [_without_none(v) for v in value]
+    return value

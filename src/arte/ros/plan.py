@@ -16,10 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from arte.core.limits import MAX_DURATION_S, check_int, check_number
+from arte.core.limits import check_number
 from arte.core.types import Pose
 from arte.io.stream import Cycle
 from arte.pipeline import Arte, CycleResult
+from arte.planning.field import inside_polygon
 from arte.planning.global_map import GlobalMapConfig
 from arte.planning.navigator import LoopConfig
 from arte.ros._rospy import ros_module
@@ -38,9 +39,9 @@ class PlanSettings:
         cmd_vel_topic: geometry_msgs/Twist commands (linear.x m/s, angular.z rad/s).
         goal_radius_m: the goal is reached within this distance: a zero Twist, and the goal is
             dropped. 1.0 m: the simulator episode's goal radius.
-        initial_samples, samples_per_replan, replan_period_s, track_period_s: the
-            navigator's (`arte.planning.navigator.LoopConfig`; the periods in the messages'
-            time, the cycles' stamps).
+        navigator: the navigator's settings, their one home (`arte.planning.navigator.
+            LoopConfig`, as the simulator episode's; `plan/navigator/replan_period_s` ...; the
+            periods in the messages' time, the cycles' stamps).
         global_map: the global costmap's geometry, centred halfway from the robot to the goal
             when the goal comes.
     """
@@ -50,29 +51,12 @@ class PlanSettings:
     cmd_vel: bool = False
     cmd_vel_topic: str = "cmd_vel"
     goal_radius_m: float = 1.0
-    initial_samples: int = 4000
-    samples_per_replan: int = 100
-    replan_period_s: float = 0.5
-    track_period_s: float = 0.1
+    navigator: LoopConfig = field(default_factory=LoopConfig)
     global_map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
 
     def __post_init__(self) -> None:
         check_number("PlanSettings", "goal_radius_m", self.goal_radius_m, lo=0, lo_open=True,
                      hi=1e4)  # fmt: skip
-        for name in ("replan_period_s", "track_period_s"):
-            check_number("PlanSettings", name, getattr(self, name), lo=0, lo_open=True,
-                         hi=MAX_DURATION_S)  # fmt: skip
-        check_int("PlanSettings", "initial_samples", self.initial_samples, 1, 10**7)
-        check_int("PlanSettings", "samples_per_replan", self.samples_per_replan, 0, 10**6)
-
-    def loop(self) -> LoopConfig:
-        """The navigator's settings (the planner, tracker and recovery at their defaults)."""
-        return LoopConfig(
-            initial_samples=self.initial_samples,
-            samples_per_replan=self.samples_per_replan,
-            replan_period_s=self.replan_period_s,
-            track_period_s=self.track_period_s,
-        )
 
 
 class GoalPlanner:
@@ -94,6 +78,7 @@ class GoalPlanner:
         self._new_goal: tuple[float, float] | None = None
         self._lock = threading.Lock()
         self.goals = self.goals_reached = self.errors = self.paths = self.commands = 0
+        self.goals_refused = 0
         self.pub_cmd: Any = None
 
     def start(self) -> None:
@@ -115,10 +100,22 @@ class GoalPlanner:
                 "arte: goal refused: it is in frame %r, the planner plans in %r",
                 frame, self.odom_frame,
             )  # fmt: skip
+            self.goals_refused += 1
             return
         xy = (float(msg.pose.position.x), float(msg.pose.position.y))
         if not all(math.isfinite(v) for v in xy):
             self.rospy.logwarn("arte: goal refused: not finite %r", xy)
+            self.goals_refused += 1
+            return
+        boundary = self.settings.navigator.planner.boundary_xy
+        if boundary is not None and not inside_polygon(
+            np.array([xy[0]]), np.array([xy[1]]), np.asarray(boundary, np.float64)
+        )[0]:
+            self.rospy.logwarn(
+                "arte: goal refused: (%.2f, %.2f) is outside the mission boundary "
+                "(plan/navigator/planner/boundary_xy, odometry frame)", *xy,
+            )  # fmt: skip
+            self.goals_refused += 1
             return
         with self._lock:
             self._new_goal = xy
@@ -145,7 +142,7 @@ class GoalPlanner:
             x0, y0 = float(pose.position[0]), float(pose.position[1])
             centre = (0.5 * (x0 + goal[0]), 0.5 * (y0 + goal[1]))
             cfg = arte.config
-            self.drive = Drive(goal, cfg.robot, plan.loop(), plan.global_map, centre, cfg.seed)
+            self.drive = Drive(goal, cfg.robot, plan.navigator, plan.global_map, centre, cfg.seed)
             self.goal = goal
             self.goals += 1
             if arte.costmap is not None:  # what the loop knows now
@@ -201,6 +198,7 @@ class GoalPlanner:
             "goal": "none" if goal is None else f"{goal[0]:.2f},{goal[1]:.2f}",
             "goals": self.goals,
             "goals_reached": self.goals_reached,
+            "goals_refused": self.goals_refused,
             "paths_published": self.paths,
             "commands_published": self.commands,
             "plan_errors": self.errors,

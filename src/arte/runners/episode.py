@@ -64,10 +64,8 @@ from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.methods import method as method_of
 from arte.pipeline.offline import load_offline
-from arte.planning.field import PlannerConfig
 from arte.planning.global_map import GlobalMapConfig
-from arte.planning.mppi import MPPIConfig
-from arte.planning.navigator import LoopConfig, RecoveryConfig
+from arte.planning.navigator import LoopConfig
 from arte.runners.drive import Drive, LocalCostmap
 from arte.runners.observer import Observer
 from arte.runners.samples import cached_offline_model
@@ -94,12 +92,11 @@ class NavigateConfig:
         max_time_s: the run ends as "timeout" after this much simulated time (a 36 m route at
             the tracker's 0.4-1 m/s takes 40-90 s).
         settle_s: standing still at the start while the first scans come in.
-        initial_samples: the planner's samples for its first solve (a count, not a time, so
-            that a run does not depend on the machine's load: 4000 take about 0.5 s here).
-        samples_per_replan: samples added at each replan: RRTx keeps growing its graph while
-            it follows the changing costmap.
-        replan_period_s: how often RRTx takes the fused costmap and the robot's position.
-        track_period_s: MPPI's command period (10 Hz, the paper's tracker rate).
+        navigator: the navigator's settings, their one home (`LoopConfig`: RRTx's first solve
+            of 4000 samples, a count so that a run does not depend on the machine's load, and
+            100 a replan every 0.5 s; MPPI at 10 Hz, the paper's tracker rate; the planner,
+            tracker and recovery configs). `navigate` bounds its planner by the mission
+            boundary.
         boundary_xy: the mission boundary, a polygon of (x, y) vertices in the WORLD frame
             (the frame the operator gives the goal in; `navigate` puts it into the odometry
             frame with the start pose, as it does the goal). None: the world's extent
@@ -108,65 +105,38 @@ class NavigateConfig:
         boundary_margin_m: how far inside the world's edge the default boundary runs. 1.5 m:
             the simulator ends a run as "left_world" 1 m from the edge
             (`SimConfig.world_margin_m`), and half the body is 0.5 m.
-        global_map, planner, tracker, recovery, pmi: the components' configs.
+        global_map, pmi: the components' configs.
     """
 
     max_time_s: float = 180.0
     settle_s: float = 1.0
-    initial_samples: int = 4000
-    samples_per_replan: int = 100
-    replan_period_s: float = 0.5
-    track_period_s: float = 0.1
+    navigator: LoopConfig = field(default_factory=LoopConfig)
     global_map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
-    tracker: MPPIConfig = field(default_factory=MPPIConfig)
-    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     pmi: PMIConfig = field(default_factory=PMIConfig)
     boundary_xy: tuple[tuple[float, float], ...] | None = None
     boundary_margin_m: float = 1.5
 
     def __post_init__(self) -> None:
-        if self.initial_samples < 1 or self.samples_per_replan < 0:
-            raise ConfigError(
-                f"need initial_samples >= 1 and samples_per_replan >= 0, got "
-                f"{self.initial_samples}, {self.samples_per_replan}"
-            )
-        for name in ("max_time_s", "replan_period_s", "track_period_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"NavigateConfig.{name} must be a finite number > 0, got {v!r}")
+        v = self.max_time_s
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ConfigError(f"NavigateConfig.max_time_s must be a finite number > 0, got {v!r}")
         if not (math.isfinite(self.settle_s) and self.settle_s >= 0):
             raise ConfigError(f"NavigateConfig.settle_s must be >= 0, got {self.settle_s!r}")
-        # Limits (docs/settings.md): times at most a day; planner samples at most 10**7 at
-        # first and 10**6 a replan (RRTx keeps every node)
-        from arte.core.limits import MAX_DURATION_S, check_int, check_number
+        # Limits (docs/settings.md): times at most a day (the navigator checks its own)
+        from arte.core.limits import MAX_DURATION_S, check_number
 
         owner = "NavigateConfig"
-        for name in ("max_time_s", "settle_s", "replan_period_s", "track_period_s"):
+        for name in ("max_time_s", "settle_s"):
             check_number(owner, name, getattr(self, name), lo=0, hi=MAX_DURATION_S)
-        check_int(owner, "initial_samples", self.initial_samples, 1, 10**7)
-        check_int(owner, "samples_per_replan", self.samples_per_replan, 0, 10**6)
         check_number(owner, "boundary_margin_m", self.boundary_margin_m, lo=0, hi=1e4)
         if self.boundary_xy is not None:  # the planner's checks, on the world-frame polygon
             try:
-                checked = replace(self.planner, boundary_xy=self.boundary_xy)
+                checked = replace(self.navigator.planner, boundary_xy=self.boundary_xy)
             except ConfigError as e:
                 raise ConfigError(
                     f"NavigateConfig.boundary_xy (world frame): {e}".replace("PlannerConfig.", "")
                 ) from e
             object.__setattr__(self, "boundary_xy", checked.boundary_xy)  # any (x, y) sequence
-
-    def loop(self, boundary_odom: tuple[tuple[float, float], ...] | None) -> LoopConfig:
-        """The navigator's settings, the planner bounded by `boundary_odom` (odometry frame)."""
-        return LoopConfig(
-            initial_samples=self.initial_samples,
-            samples_per_replan=self.samples_per_replan,
-            replan_period_s=self.replan_period_s,
-            track_period_s=self.track_period_s,
-            planner=replace(self.planner, boundary_xy=boundary_odom),
-            tracker=self.tracker,
-            recovery=self.recovery,
-        )
 
 
 def mission_boundary(world: World, config: NavigateConfig) -> np.ndarray:
@@ -302,7 +272,7 @@ def navigate(
     bound_odom = origin.inverse().transform_points(
         np.column_stack([bound_world, np.zeros(len(bound_world))])
     )[:, :2]
-    loop = cfg.loop(tuple((float(px), float(py)) for px, py in bound_odom))
+    loop = cfg.navigator.bounded(tuple((float(px), float(py)) for px, py in bound_odom))
     # the navigator starts once the first costmap came; until then the global map fuses
     drive = Drive(goal, robot, loop, cfg.global_map, seed=seed, local_costmap=local_costmap)
     stats["fuse"] = drive.stats["fuse"]
