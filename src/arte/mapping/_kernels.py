@@ -41,6 +41,11 @@ SCRATCH_PER_POINT = 5
 (x, y, z and the cell). `GridMap` keeps it between inserts: allocated anew each time, its pages
 are faulted in again each time, which cost the 1 M-point insert a quarter of its time."""
 
+NEAR_BIT = np.int32(1 << 30)
+"""Set in a sorted point's cell word (`_insert_banded`) when it counts as a near return: cells
+are below 2^30 (a map of 2^30 cells would need 400 GiB), so the flag and the cell share it."""
+CELL_MASK = np.int32((1 << 30) - 1)
+
 BAND_ROWS = 4
 """Storage rows per band of the bucketed insert: 4 rows of a 400-cell-wide map are 125 KiB of
 moments (with their highest z, near returns, scans and last scan ids, 155 KiB), which stay in a
@@ -224,15 +229,17 @@ def _insert_banded(
     """`insert_points` of a large cloud, in three streaming passes, so that the cells a point
     adds to are in L2 rather than in memory:
 
-    1. each point's flat storage cell (or why it is dropped), in a loop that vectorises (2.6
-       ms for 1 M points, 15 ms in blocks of 512, which LLVM leaves scalar), then the points
-       per band of `BAND_ROWS` storage rows;
+    1. each point's flat storage cell (or why it is dropped) and whether it is a near return
+       (`NEAR_BIT`), in a loop that vectorises (2.6 ms for 1 M points, 15 ms in blocks of
+       512, which LLVM leaves scalar), then the points per band of `BAND_ROWS` storage rows;
     2. a stable counting sort of the kept points by band, each as four words: x, y, z
-       (float32) and its cell (int32);
-    3. band by band, the moments, highest z and near returns added point by point in the
-       cloud's order (the same bits as one pass); the band's cells that received a point are
-       noted in a mask of the band's size (L1), and only they are flagged dirty and counted as
-       scanned once the band is done, instead of a read of `last` per point.
+       (float32) and its cell word (int32);
+    3. band by band, the moments, highest z and near returns (the flag added, 0 or 1: no
+       branch on the range) added point by point in the cloud's order (the same bits as one
+       pass), with unsigned indices (no negative-index fix-ups); the band's cells that
+       received a point are noted in a mask of the band's size (L1), and only they are
+       flagged dirty and counted as scanned once the band is done, instead of a read of
+       `last` per point.
     """
     h, w = zmax.shape
     h32, w32, r32, c32 = np.int32(h), np.int32(w), np.int32(r0), np.int32(c0)
@@ -250,15 +257,23 @@ def _insert_banded(
     n_nan = 0
     n_band = 0
     n_out = 0
+    sx, sy, sz = sensor[0], sensor[1], sensor[2]
+    all_near = returns and not has_sensor
+    by_range = returns and has_sensor
     for k in range(n):  # one loop over the whole cloud: in blocks it does not vectorise
-        cells[k] = _point_cell(
-            np.float64(p[3 * k]), np.float64(p[3 * k + 1]), np.float64(p[3 * k + 2]),
-            ox, oy, inv, z_lo, z_hi, h32, w32, r32, c32,
-        )  # fmt: skip
+        x = np.float64(p[3 * k])
+        y = np.float64(p[3 * k + 1])
+        z = np.float64(p[3 * k + 2])
+        c = _point_cell(x, y, z, ox, oy, inv, z_lo, z_hi, h32, w32, r32, c32)
+        ex = x - sx
+        ey = y - sy
+        ez = z - sz
+        near_k = all_near | (by_range & (ex * ex + ey * ey + ez * ez <= r2))
+        cells[k] = c + NEAR_BIT if (c >= 0) & near_k else c
     for k in range(n):
         c = cells[k]
         if c >= 0:
-            starts[np.intp((np.uint64(c) * bm) >> bs) + 1] += 1
+            starts[np.intp((np.uint64(c & CELL_MASK) * bm) >> bs) + 1] += 1
         elif c == -1:
             n_nan += 1
         elif c == -2:
@@ -278,7 +293,7 @@ def _insert_banded(
     for k in range(n):
         c = cells[k]
         if c >= 0:
-            band = np.intp((np.uint64(c) * bm) >> bs)
+            band = np.intp((np.uint64(c & CELL_MASK) * bm) >> bs)
             m = fill[band]
             fill[band] = m + 1
             recf[4 * m] = p[3 * k]
@@ -291,47 +306,42 @@ def _insert_banded(
     near = ev[EV_NEAR].reshape(-1)
     scans = ev[EV_SCANS].reshape(-1)
     lastf = last.reshape(-1)
-    sx, sy, sz = sensor[0], sensor[1], sensor[2]
     touched = np.zeros(band_cells, np.uint8)
     for b in range(n_bands):
         m0 = starts[b]
         m1 = starts[b + 1]
         if m0 == m1:
             continue
-        base = b * band_cells
-        for m in range(m0, m1):
-            c = np.intp(rec[4 * m + 3])
-            x = np.float64(recf[4 * m])
-            y = np.float64(recf[4 * m + 1])
-            z = np.float64(recf[4 * m + 2])
+        base = np.uint64(b * band_cells)
+        for m in range(np.uint64(m0), np.uint64(m1)):
+            m4 = np.uint64(4) * m
+            code = rec[m4 + np.uint64(3)]
+            c = np.uint64(code & CELL_MASK)
+            x = np.float64(recf[m4])
+            y = np.float64(recf[m4 + np.uint64(1)])
+            z = np.float64(recf[m4 + np.uint64(2)])
             fx = (x - ox) * inv
             fy = (y - oy) * inv
             dx = (fx - int(fx) - 0.5) * res
             dy = (fy - int(fy) - 0.5) * res
             dz = z - z_ref
-            q = c * N_MOMENTS
+            q = c * np.uint64(N_MOMENTS)
             accf[q] += 1.0
-            accf[q + 1] += dx
-            accf[q + 2] += dy
-            accf[q + 3] += dz
-            accf[q + 4] += dx * dx
-            accf[q + 5] += dx * dy
-            accf[q + 6] += dx * dz
-            accf[q + 7] += dy * dy
-            accf[q + 8] += dy * dz
-            accf[q + 9] += dz * dz
+            accf[q + np.uint64(1)] += dx
+            accf[q + np.uint64(2)] += dy
+            accf[q + np.uint64(3)] += dz
+            accf[q + np.uint64(4)] += dx * dx
+            accf[q + np.uint64(5)] += dx * dy
+            accf[q + np.uint64(6)] += dx * dz
+            accf[q + np.uint64(7)] += dy * dy
+            accf[q + np.uint64(8)] += dy * dz
+            accf[q + np.uint64(9)] += dz * dz
             zv = np.float32(z)
             if zv > zf[c]:
                 zf[c] = zv
             touched[c - base] = 1
-            if returns and not has_sensor:
-                near[c] += 1.0
-            elif returns:
-                ex = x - sx
-                ey = y - sy
-                ez = z - sz
-                if ex * ex + ey * ey + ez * ez <= r2:
-                    near[c] += 1.0
+            if returns:
+                near[c] += np.float32(code >> 30)
         for t in range(min(band_cells, h * w - base)):
             if touched[t] == 0:
                 continue
