@@ -312,11 +312,12 @@ def _insert_banded(
         m1 = starts[b + 1]
         if m0 == m1:
             continue
-        base = np.uint64(b * band_cells)
+        base = b * band_cells
+        ubase = np.uint64(base)
         for m in range(np.uint64(m0), np.uint64(m1)):
             m4 = np.uint64(4) * m
             code = rec[m4 + np.uint64(3)]
-            c = np.uint64(code & CELL_MASK)
+            cu = np.uint64(code & CELL_MASK)
             x = np.float64(recf[m4])
             y = np.float64(recf[m4 + np.uint64(1)])
             z = np.float64(recf[m4 + np.uint64(2)])
@@ -325,7 +326,7 @@ def _insert_banded(
             dx = (fx - int(fx) - 0.5) * res
             dy = (fy - int(fy) - 0.5) * res
             dz = z - z_ref
-            q = c * np.uint64(N_MOMENTS)
+            q = cu * np.uint64(N_MOMENTS)
             accf[q] += 1.0
             accf[q + np.uint64(1)] += dx
             accf[q + np.uint64(2)] += dy
@@ -337,11 +338,11 @@ def _insert_banded(
             accf[q + np.uint64(8)] += dy * dz
             accf[q + np.uint64(9)] += dz * dz
             zv = np.float32(z)
-            if zv > zf[c]:
-                zf[c] = zv
-            touched[c - base] = 1
+            if zv > zf[cu]:
+                zf[cu] = zv
+            touched[cu - ubase] = 1
             if returns:
-                near[c] += np.float32(code >> 30)
+                near[cu] += np.float32(code >> 30)
         for t in range(min(band_cells, h * w - base)):
             if touched[t] == 0:
                 continue
