@@ -13,7 +13,14 @@ import pytest
 from typer.testing import CliRunner
 
 from arte.core.errors import ConfigError
-from arte.experiments.adaptation import AdaptationStudy, AdaptSpec, run_one
+from arte.experiments.adaptation import (
+    AdaptationStudy,
+    AdaptRow,
+    AdaptRun,
+    AdaptSpec,
+    EruSetting,
+    run_one,
+)
 from arte.pipeline.config import ArteConfig
 from arte.runners.samples import cache_path
 from arte.sweep import run_study as run_on_engine
@@ -55,17 +62,19 @@ def cache(tmp_path):
 
 def test_an_online_learner_re_ranks_and_the_reference_learns_the_change(cache) -> None:
     common = {"counts": (0, 50, 150), "samples": N, "cache": str(cache)}
-    eru = run_one(AdaptSpec("env1", 0, "eru", **common))
-    ref = run_one(AdaptSpec("env1", 0, "reference", **common))
-    rows = {r["n"]: r for r in eru["rows"]}
+    eru = AdaptRun.from_json(run_one(AdaptSpec("env1", 0, "eru", **common)))
+    ref = AdaptRun.from_json(run_one(AdaptSpec("env1", 0, "reference", **common)))
+    rows = {r.n: r for r in eru.rows}
     # the Off model ranks the old world's places, not the new one's
-    assert rows[0]["offline"] > 0.6 and abs(rows[0]["online"]) < 0.3
-    assert rows[150]["online"] > rows[0]["online"] + 0.3
-    refs = {r["n"]: r for r in ref["rows"]}
-    assert np.isnan(refs[0]["online"]) and refs[150]["online"] > 0.7
+    assert rows[0].offline > 0.6 and abs(rows[0].online) < 0.3
+    assert rows[150].online > rows[0].online + 0.3
+    refs = {r.n: r for r in ref.rows}
+    assert np.isnan(refs[0].online) and refs[150].online > 0.7
+    assert refs[0].bands is None and refs[0].views is None  # the reference scores no bands
     # the views (sparser looks at the same places) are scored too, and so are the bands
-    assert rows[150]["views"] > rows[0]["views"] + 0.2
-    assert set(rows[150]["bands"]) == {"south", "beside_south", "road", "beside_north", "north"}
+    assert rows[150].views is not None and rows[0].views is not None
+    assert rows[150].views > rows[0].views + 0.2
+    assert set(rows[150].bands or {}) == {"south", "beside_south", "road", "beside_north", "north"}
 
 
 def test_the_report_shows_the_contrasts_and_the_targets(cache, tmp_path) -> None:
@@ -146,10 +155,9 @@ def test_a_grid_over_erus_lambda_and_tau_is_reported_by_setting(cache, tmp_path)
 
 
 def _fake(env: str, seed: int, method: str, online: float, lam: float = 1e-4) -> dict:
-    rec = {"env": env, "seed": seed, "method": method, "rows": [{"n": 500, "online": online}]}
-    if method == "eru":
-        rec["eru"] = {"lambda": lam, "tau": 2.0}
-    return rec
+    eru = EruSetting(lam, 2.0) if method == "eru" else None
+    rows = (AdaptRow(500, 500, online, 0.0),)
+    return AdaptRun(env, seed, seed + 1, method, eru, rows, 1.0).to_json()
 
 
 def test_paired_differences_pair_by_env_and_seed_and_skip_the_unpaired() -> None:

@@ -3,9 +3,10 @@ JSON again (issue 32: the hand-written `to_json` / `from_json` of each record cl
 codec, `arte.sweep.records`, driven by the dataclass fields).
 
 Walks results/ (the run records of Table II, the benchmark's drives, Table III, the terrain
-stream and the ERU searches; the evaluation's cases, the constraint-map runs, the learnability
-rows, the place scores and the searches' scores and comparisons in their reports) and the
-sample sets' tour reports in runs/cache; each kind is skipped where this checkout has none.
+stream, the ERU searches and the adaptation study; the evaluation's cases, the constraint-map
+runs, the learnability rows (each holding a `ReferenceResult`), the place scores, and the
+searches' scores and comparisons in their reports) and the sample sets' tour reports in
+runs/cache; each kind is skipped where this checkout has none.
 """
 
 from __future__ import annotations
@@ -17,12 +18,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from arte.experiments.adaptation import AdaptRun
 from arte.experiments.constraint_map.spec import RunResult
 from arte.experiments.data.scoring import PlaceScore
 from arte.experiments.eru_search.selection import Paired, Score
 from arte.experiments.evaluate import CaseResult
+from arte.experiments.learnability import LearnabilityRow
 from arte.experiments.ocl.records import OclRun
-from arte.experiments.reference import ReferenceResult
 from arte.experiments.table2.records import StoredRun
 from arte.experiments.terrain_ocl.records import TerrainRun
 from arte.runners.tour import TourReport
@@ -76,12 +78,6 @@ def _cases() -> Found:
     yield from _entries("cases.json", "cases")
 
 
-def _learnability() -> Found:
-    for where, d in _entries("learnability.json", "rows"):
-        # a row is the reference's fields and the study's (env, condition, shift, a network's)
-        yield where, {f: d[f] for f in ("spearman", "r2", "n_train", "n_test", "spearman_train")}
-
-
 def _search(field: str) -> Callable[[], Found]:
     def found() -> Found:
         for p in sorted(RESULTS.glob("**/eru_search.json")):
@@ -106,9 +102,10 @@ KINDS: dict[str, tuple[type[Record] | type[CaseResult], Callable[[], Found]]] = 
     "table2": (StoredRun, _table2),
     "ocl": (OclRun, _ocl),
     "terrain": (TerrainRun, _terrain),
+    "adaptation": (AdaptRun, lambda: (r for r in _runs("test_seed") if "rows" in r[1])),
     "evaluate": (CaseResult, _cases),
     "constraint_map": (RunResult, lambda: _entries("constraint_map.json", "runs")),
-    "learnability": (ReferenceResult, _learnability),
+    "learnability": (LearnabilityRow, lambda: _entries("learnability.json", "rows")),
     "place_scores": (PlaceScore, lambda: _entries("scores.json", "scores")),
     "search_scores": (Score, _search("scores")),
     "search_comparisons": (Paired, _search("comparisons")),

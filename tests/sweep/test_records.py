@@ -155,6 +155,7 @@ class _Run(Record):
     body: _Band | _Other = field(metadata=codec(inline=True))
     renamed: float = field(default=0.0, metadata=codec(key="lambda"))
     added: _Point | None = field(default=None, metadata=codec(omit_none=True))
+    late: float | None = field(default=None, metadata=codec(omit_none=True))
     cache: str = field(default="runs/cache", metadata=codec(skip=True))
     note: str = "none"
 
@@ -230,6 +231,10 @@ def test_older_forms_of_a_record_read_back():
     # the store's envelope and derived figures are ignored; non-strict literals are numbers
     text = json.dumps({**doc, "key": "k", "spec": {}, "cost": math.inf})
     assert "Infinity" in text and _Run.from_json(json.loads(text)).cost == math.inf
+    # an omit_none float that is there reads as a float: its null is NaN, written back null
+    late = _Run.from_json({**doc, "late": None})
+    assert math.isnan(late.late) and late.to_json()["late"] is None
+    assert "late" not in _Run.from_json(doc).to_json()
 
 
 @pytest.mark.parametrize(

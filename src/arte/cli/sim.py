@@ -100,7 +100,13 @@ def learnability(
     import sys
 
     from arte.cli.progress import Progress
-    from arte.experiments.learnability import learnability_table, off_fit, write_learnability
+    from arte.experiments.learnability import (
+        LearnabilityRow,
+        learnability_table,
+        off_fit,
+        write_learnability,
+    )
+    from arte.experiments.reference import ReferenceResult
     from arte.runners.samples import collect_sets
 
     env_list = values.names(env, "--env")
@@ -125,12 +131,14 @@ def learnability(
             if off:
                 for e in env_list:
                     r = off_fit(sets, e, seed_list[-1])
-                    ref = next(x for x in rows if x["env"] == e and x["condition"] == "offline")
-                    rows.append(
-                        {"env": e, "condition": "Off model (offline)", "r2": float("nan"),
-                         "n_train": ref["n_train"], "n_test": ref["n_test"], **r,
-                         "vs_reference": r["spearman"] / ref["spearman"]}
-                    )  # fmt: skip
+                    ref = next(x.reference for x in rows if x.env == e and x.condition == "offline")
+                    fit = ReferenceResult(r["spearman"], float("nan"), ref.n_train, ref.n_test,
+                                          r["spearman_train"])  # fmt: skip
+                    vs = r["spearman"] / ref.spearman
+                    off_row = LearnabilityRow(
+                        e, "Off model (offline)", fit, final_loss=r["final_loss"], vs_reference=vs
+                    )
+                    rows.append(off_row)
         md = write_learnability(rows, out, "arte " + " ".join(sys.argv[1:]))
     except ArteError as exc:
         _fail(exc)

@@ -10,15 +10,36 @@ one trained online.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from arte.core.errors import InputError
 from arte.core.io import atomic_write_text
+from arte.experiments.reference import ReferenceResult
 from arte.runners.samples import SampleSet
-from arte.sweep.records import dumps, number
+from arte.sweep.records import Record, codec, dumps
+
+if TYPE_CHECKING:
+    from arte.pipeline.config import ArteConfig
+
+
+@dataclass(frozen=True, slots=True)
+class LearnabilityRow(Record):
+    """A row of the report: a model's fit (`reference`: the reference's figures, or the Off
+    model's with R² NaN) in `env` and `condition` ("offline", "online", "offline->online",
+    "Off model (offline)"); `shift`: the online reference's Spearman minus the
+    offline->online one's; `final_loss` and `vs_reference` (its Spearman over the
+    reference's): the Off model's. Written as one object (`reference` inline)."""
+
+    env: str
+    condition: str
+    reference: ReferenceResult = field(metadata=codec(inline=True))
+    shift: float | None = field(default=None, metadata=codec(omit_none=True))
+    final_loss: float | None = field(default=None, metadata=codec(omit_none=True))
+    vs_reference: float | None = field(default=None, metadata=codec(omit_none=True))
 
 
 def _stack(sets: Sequence[SampleSet]) -> tuple[np.ndarray, np.ndarray]:
@@ -27,19 +48,18 @@ def _stack(sets: Sequence[SampleSet]) -> tuple[np.ndarray, np.ndarray]:
 
 def learnability_table(
     sets: dict[tuple[str, str, int], SampleSet], test_seed: int, threads: int = 1
-) -> list[dict[str, Any]]:
+) -> list[LearnabilityRow]:
     """Per env: the reference held out by seed within each condition, and the shift.
 
-    Rows: {"env", "condition", "spearman", "r2", "spearman_train", "n_train", "n_test"} for the
-    within-condition figures, and {"env", "condition": "offline->online", ...} for the
-    reference trained on the offline condition and scored on the online test seed; "shift" is
-    the online reference's Spearman minus that one.
+    Rows: the within-condition figures of each condition, and ("offline->online") the
+    reference trained on the offline condition and scored on the online test seed, with its
+    shift (the online reference's Spearman minus that one).
     """
     from threadpoolctl import threadpool_limits
 
     from arte.experiments.reference import fit_reference
 
-    rows: list[dict[str, Any]] = []
+    rows: list[LearnabilityRow] = []
     envs = sorted({k[0] for k in sets})
     with threadpool_limits(threads):
         for env in envs:
@@ -56,7 +76,7 @@ def learnability_table(
                 x, y = _stack(train)
                 r = fit_reference(x, y, test.patches, test.costs)
                 within[cond] = r.spearman
-                rows.append({"env": env, "condition": cond, **r.to_json()})
+                rows.append(LearnabilityRow(env, cond, r))
             train_off = [
                 s
                 for (e, c, sd), s in sets.items()
@@ -66,14 +86,12 @@ def learnability_table(
             if train_off and test_on is not None:
                 x, y = _stack(train_off)
                 r = fit_reference(x, y, test_on.patches, test_on.costs)
-                row = {"env": env, "condition": "offline->online", **r.to_json()}
-                if "online" in within:
-                    row["shift"] = within["online"] - r.spearman
-                rows.append(row)
+                shift = within["online"] - r.spearman if "online" in within else None
+                rows.append(LearnabilityRow(env, "offline->online", r, shift))
     return rows
 
 
-def write_learnability(rows: list[dict[str, Any]], out_dir: str | Path, command: str) -> Path:
+def write_learnability(rows: Sequence[LearnabilityRow], out_dir: str | Path, command: str) -> Path:
     """learnability.md and learnability.json in `out_dir`; returns the Markdown path."""
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -92,26 +110,22 @@ def write_learnability(rows: list[dict[str, Any]], out_dir: str | Path, command:
         "| env | condition | Spearman (test) | R² (test) | Spearman (train) | n train | n test | shift / vs reference |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for r in rows:
-        # the reference's records hold None where a score is NaN (the records codec)
-        num = {
-            k: number(r[k])
-            for k in ("spearman", "r2", "spearman_train", "shift", "vs_reference")
-            if k in r
-        }
+    for row in rows:
+        r = row.reference
         extra = (
-            f"{num['shift']:.2f}"
-            if "shift" in num
-            else (f"{num['vs_reference']:.2f} x" if "vs_reference" in num else "")
+            f"{row.shift:.2f}"
+            if row.shift is not None
+            else (f"{row.vs_reference:.2f} x" if row.vs_reference is not None else "")
         )
-        r2 = f"{num['r2']:.2f}" if np.isfinite(num["r2"]) else ""
+        r2 = f"{r.r2:.2f}" if np.isfinite(r.r2) else ""
         lines.append(
-            f"| {r['env']} | {r['condition']} | {num['spearman']:.2f} | {r2} | "
-            f"{num['spearman_train']:.2f} | {r['n_train']} | {r['n_test']} | {extra} |"
+            f"| {row.env} | {row.condition} | {r.spearman:.2f} | {r2} | "
+            f"{r.spearman_train:.2f} | {r.n_train} | {r.n_test} | {extra} |"
         )
     md = out / "learnability.md"
     atomic_write_text(md, "\n".join(lines) + "\n")
-    atomic_write_text(out / "learnability.json", dumps({"command": command, "rows": rows}))
+    doc = {"command": command, "rows": [row.to_json() for row in rows]}
+    atomic_write_text(out / "learnability.json", dumps(doc))
     return md
 
 
@@ -119,7 +133,7 @@ def off_fit(
     sets: dict[tuple[str, str, int], SampleSet],
     env: str,
     test_seed: int,
-    config: Any = None,
+    config: ArteConfig | None = None,
 ) -> dict[str, float]:
     """The Off model held out within the offline condition: trained (bins and weights) on the
     other seeds' offline samples, Spearman of its expected cost with C_r on the test seed's, and

@@ -27,7 +27,8 @@ Typed records (issue 32). A study's record is a dataclass (or a NamedTuple, as
 hand per class:
 
 - `encode(record)` is `to_json` that also writes records: each field under its name, in the
-  fields' order, with a nested record as an object; `decode(cls, data)` reads it back driven by
+  fields' order, with a nested record as an object (`to_json` itself leaves a NamedTuple a
+  list, as the reports have always written theirs); `decode(cls, data)` reads it back driven by
   the fields' type hints (`typing.get_type_hints`): `float` through `number` (so `null` is NaN),
   `X | None` (`null` is None, not NaN), `int`, `bool`, `str`, `tuple[X, ...]`, `tuple[X, Y]`,
   `list[X]`, `dict[str, X]` (and `dict[int, X]`, keys written as strings), nested records, a
@@ -38,7 +39,8 @@ hand per class:
   InputError naming the field (`env1-eru-t2.costmap.final: no 'pred'`).
 - Where a record's JSON genuinely differs from its fields, the field says so in its metadata,
   `dataclasses.field(metadata=codec(...))`: `key=` (written under another name), `omit_none`
-  (written absent when None, and None when absent: the fields older records lack), `inline`
+  (written absent when None, and None when absent: the fields older records lack; a value
+  that is there reads as the type without None, so a float's null is NaN), `inline`
   (a nested record's keys written into this object, e.g. the run after the store's envelope),
   `skip` (never written; its default when read). Figures computed from the fields (a precision,
   a mean) that a report shows beside them are the class's `JSON_DERIVED` mapping, JSON key to
@@ -201,7 +203,8 @@ def codec(
 
     Args:
         key: the JSON key it is written under (default: the field's name).
-        omit_none: written absent when None, and None when absent (a field older records lack).
+        omit_none: written absent when None, and None when absent (a field older records lack);
+            a value that is there reads as the type without None (a float's null is NaN).
         inline: the field is a record (or a union of records) whose keys are written into this
             object, not under a key of their own.
         skip: never written, its default when read (a cache folder, a picture).
@@ -345,12 +348,23 @@ def _record(cls: type[T], data: object, where: str, only: Sequence[str] | None =
         if s.codec.inline:
             values[s.name] = _read(s.hint, data, where)
         elif s.key in data:
-            values[s.name] = _read(s.hint, data[s.key], f"{where}.{s.key}")
+            hint = _present(s.hint) if s.codec.omit_none else s.hint
+            values[s.name] = _read(hint, data[s.key], f"{where}.{s.key}")
         elif s.codec.omit_none:
             values[s.name] = None
         elif s.required:
             raise InputError(f"{where}: no {s.key!r}")
     return cls(**values)
+
+
+def _present(hint: Any) -> Any:
+    """`X | None` without None: how an `omit_none` field's value reads when it is there (None
+    is its absence, so a `float`'s null is NaN)."""
+    args = typing.get_args(hint)
+    if typing.get_origin(hint) in (typing.Union, types.UnionType) and type(None) in args:
+        rest = tuple(a for a in args if a is not type(None))
+        return rest[0] if len(rest) == 1 else typing.Union[rest]  # noqa: UP007
+    return hint
 
 
 def _read(hint: Any, v: object, where: str) -> Any:

@@ -26,8 +26,9 @@ any other setting) is other runs, stored beside the older study's in the same `-
 over them; the defaults keep the keys that stores written before had. A stored record whose
 body is not a run of its spec (`check_record`) is reported and recomputed.
 
-The package: `spec` (`AdaptSpec`, `adaptation_specs`, the record check), `run` (`run_one`, the
-engine's run function, and `AdaptationStudy`) and `report` (adaptation.md / .json / .png).
+The package: `spec` (`AdaptSpec`, `adaptation_specs`, the typed record `AdaptRun` and its
+check), `run` (`run_one`, the engine's run function, and `AdaptationStudy`) and `report`
+(adaptation.md / .json / .png).
 """
 
 from arte.experiments.adaptation.report import paired, summarize, targets, write_report
@@ -38,7 +39,10 @@ from arte.experiments.adaptation.spec import (
     LABELS,
     METHODS,
     RESULT_VERSION,
+    AdaptRow,
+    AdaptRun,
     AdaptSpec,
+    EruSetting,
     adaptation_specs,
     check_record,
 )
@@ -49,8 +53,11 @@ __all__ = [
     "LABELS",
     "METHODS",
     "RESULT_VERSION",
+    "AdaptRow",
+    "AdaptRun",
     "AdaptSpec",
     "AdaptationStudy",
+    "EruSetting",
     "adaptation_specs",
     "check_record",
     "paired",

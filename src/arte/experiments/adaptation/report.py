@@ -1,17 +1,17 @@
 """The adaptation study's report: adaptation.md, adaptation.json and adaptation.png over
-the stored runs, and the paired differences and targets they hold."""
+the stored runs (read as `AdaptRun`s), and the paired differences and targets they hold."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from arte.core.io import atomic_write_text
-from arte.experiments.adaptation.spec import LABELS, METHODS
+from arte.experiments.adaptation.spec import LABELS, METHODS, AdaptRow, AdaptRun
 from arte.metrics.stats import summary
 from arte.sweep import Result, Standing
 from arte.sweep.records import dumps
@@ -20,16 +20,21 @@ CONTRASTS = ("north", "south", "beside_north", "beside_south")
 """The bands the road is compared with: road − band, the median expected cost's difference."""
 
 
-def _value(row: dict[str, Any], what: str) -> float:
+def _value(row: AdaptRow, what: str) -> float:
     """A row's figure: a Spearman ("online", "offline", "views") or a contrast
     ("road-<band>" of the samples' bands, "view:road-<band>" of the views')."""
     if what.startswith("view:") or what.startswith("road-"):
-        bands = row.get("view_bands" if what.startswith("view:") else "bands") or {}
+        bands = (row.view_bands if what.startswith("view:") else row.bands) or {}
         other = what.split("road-", 1)[1]
         road, b = bands.get("road"), bands.get(other)
-        return math.nan if road is None or b is None else float(road) - float(b)
-    v = row.get(what)
-    return math.nan if v is None else float(v)
+        return math.nan if road is None or b is None else road - b
+    v = {"online": row.online, "offline": row.offline, "views": row.views}[what]
+    return math.nan if v is None else v
+
+
+def _runs(results: Mapping[str, Result]) -> dict[str, AdaptRun]:
+    """The stored records, typed."""
+    return {k: AdaptRun.from_json(r) for k, r in results.items()}
 
 
 FIGURES = (
@@ -41,18 +46,16 @@ FIGURES = (
 )
 
 
-def _arms(results: dict[str, Result]) -> dict[str, str]:
+def _arms(runs: Mapping[str, AdaptRun]) -> dict[str, str]:
     """{result key: its arm}: the method, and for ERU its λ and τ when the results hold ERU at
     more than one setting ("eru λ=0.001 τ=2")."""
-    settings = {
-        (r["eru"]["lambda"], r["eru"]["tau"]) for r in results.values() if "eru" in r
-    }  # fmt: skip
+    settings = {(r.eru.lam, r.eru.tau) for r in runs.values() if r.eru is not None}
     out = {}
-    for k, r in results.items():
-        if r["method"] == "eru" and len(settings) > 1 and "eru" in r:
-            out[k] = f"eru λ={r['eru']['lambda']:g} τ={r['eru']['tau']:g}"
+    for k, r in runs.items():
+        if r.method == "eru" and len(settings) > 1 and r.eru is not None:
+            out[k] = f"eru λ={r.eru.lam:g} τ={r.eru.tau:g}"
         else:
-            out[k] = r["method"]
+            out[k] = r.method
     return out
 
 
@@ -79,11 +82,12 @@ def paired(results: dict[str, Result], arm: str, other: str) -> dict[str, float]
     """`arm` − `other` in held-out online Spearman after the last count, paired by env and data
     seed (the same Off model and stream): {"mean", "se", "n", "wins", "losses"}; n = 0 (mean
     and se nan) when no pair exists."""
-    arms = _arms(results)
+    runs = _runs(results)
+    arms = _arms(runs)
     last: dict[str, dict[tuple[str, int], float]] = {arm: {}, other: {}}
-    for k, r in results.items():
-        if arms[k] in last and r["rows"]:
-            last[arms[k]][(r["env"], int(r["seed"]))] = _value(r["rows"][-1], "online")
+    for k, r in runs.items():
+        if arms[k] in last and r.rows:
+            last[arms[k]][(r.env, r.seed)] = _value(r.rows[-1], "online")
     d = np.array([v - last[other][p] for p, v in last[arm].items() if p in last[other]], np.float64)
     d = d[np.isfinite(d)]
     if not d.size:
@@ -97,18 +101,19 @@ def summarize(results: dict[str, Result]) -> dict[str, Any]:
     """{env: {arm: {"n": [...], "seeds": [...], <figure>: [[mean, sd, k], ...]}}} for every
     figure of `FIGURES` (the Spearmans and the road's contrasts with each band), over seeds;
     an arm is a method, or ERU at one (λ, τ) when the results hold several (`_arms`)."""
-    arms = _arms(results)
-    by: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for k, r in results.items():
-        by.setdefault((r["env"], arms[k]), []).append(r)
+    typed = _runs(results)
+    arms = _arms(typed)
+    by: dict[tuple[str, str], list[AdaptRun]] = {}
+    for k, r in typed.items():
+        by.setdefault((r.env, arms[k]), []).append(r)
     out: dict[str, Any] = {}
     for (env, method), runs in sorted(by.items()):
-        counts = [row["n"] for row in runs[0]["rows"]]
-        entry: dict[str, Any] = {"n": counts, "seeds": sorted(r["seed"] for r in runs)}
+        counts = [row.n for row in runs[0].rows]
+        entry: dict[str, Any] = {"n": counts, "seeds": sorted(r.seed for r in runs)}
         for what in FIGURES:
             cells = []
             for i, _ in enumerate(counts):
-                cell = summary([_value(r["rows"][i], what) for r in runs if i < len(r["rows"])])
+                cell = summary([_value(r.rows[i], what) for r in runs if i < len(r.rows)])
                 cells.append([cell["mean"], cell["std"], cell["n"]])
             entry[what] = cells
         out.setdefault(env, {})[method] = entry

@@ -9,7 +9,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -18,11 +17,15 @@ from arte.experiments.adaptation.report import write_report
 from arte.experiments.adaptation.spec import (
     BANDS,
     RESULT_VERSION,
+    AdaptRow,
+    AdaptRun,
     AdaptSpec,
+    EruSetting,
     check_record,
     spec_config,
 )
 from arte.sweep import Result, ResultStore, Standing
+from arte.sweep.records import JsonObject
 
 
 def _band_of(env: str, seed: int, odom_xy: np.ndarray) -> np.ndarray:
@@ -44,13 +47,14 @@ def _band_medians(cost: np.ndarray, band: np.ndarray) -> dict[str, float]:
     }
 
 
-def run_one(spec: AdaptSpec) -> dict[str, Any]:
-    """One run (see the module docstring); returns the JSON-able result."""
+def run_one(spec: AdaptSpec) -> JsonObject:
+    """One run (see the module docstring); returns its record (`AdaptRun`) as JSON."""
     from arte.experiments.reference import fit_reference
     from arte.metrics.stats import spearman
     from arte.pipeline.arte import Arte
     from arte.pipeline.offline import train_offline
     from arte.runners.samples import collect_sets, replay_stream
+    from arte.supervision.generator import Sample
 
     set_threads(torch_threads=spec.threads)
     t0 = time.perf_counter()
@@ -63,41 +67,38 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
     size = int(stream.costs.size)  # a tour that got stuck gives fewer: counts above it use all
     band = _band_of(spec.env, spec.seed + 1, test["online"].xy)
     view_patches, view_owner, _ = test["online"].views()
-    rows: list[dict[str, Any]] = []
+    rows: list[AdaptRow] = []
     if spec.method == "reference":
         for n in spec.counts:
-            row: dict[str, Any] = {"n": n, "fed": min(n, size)}
-            for cond, t in test.items():
-                if n < 20:
-                    row[cond] = math.nan
-                    continue
-                m = min(n, size)
-                r = fit_reference(
+            m = min(n, size)
+            ref = {
+                cond: math.nan
+                if n < 20
+                else fit_reference(
                     stream.patches[:m], stream.costs[:m], t.patches, t.costs, seed=spec.seed
-                )
-                row[cond] = r.spearman
-            rows.append(row)
+                ).spearman
+                for cond, t in test.items()
+            }
+            rows.append(AdaptRow(n, m, ref["online"], ref["offline"]))
     else:
         cfg = spec_config(spec)
 
-        def strip(samples: list[Any]) -> list[Any]:
+        def strip(samples: list[Sample]) -> list[Sample]:
             return samples if spec.views else [q._replace(views=()) for q in samples]
 
         off = train_offline(strip(train_off.to_samples()), dataclasses.replace(cfg, method="off"))
         arte = Arte(cfg, off)
         online = strip(stream.to_samples())
 
-        def score(n: int) -> dict[str, Any]:
-            row: dict[str, Any] = {"n": n, "fed": fed}
-            for cond, t in test.items():
-                row[cond] = spearman(arte.predict_cost(t.patches), t.costs)
+        def score(n: int) -> AdaptRow:
+            on, off_ = (spearman(arte.predict_cost(t.patches), t.costs) for t in test.values())
             cost = arte.predict_cost(test["online"].patches)
-            row["bands"] = _band_medians(cost, band)
+            views = view_bands = None
             if len(view_patches):
                 vcost = arte.predict_cost(view_patches)
-                row["views"] = spearman(vcost, test["online"].costs[view_owner])
-                row["view_bands"] = _band_medians(vcost, band[view_owner])
-            return row
+                views = spearman(vcost, test["online"].costs[view_owner])
+                view_bands = _band_medians(vcost, band[view_owner])
+            return AdaptRow(n, fed, on, off_, _band_medians(cost, band), views, view_bands)
 
         fed = 0
         for n in spec.counts:
@@ -106,24 +107,19 @@ def run_one(spec: AdaptSpec) -> dict[str, Any]:
             fed = upto
             rows.append(score(n))
         arte.close()
-    return {
-        "env": spec.env,
-        "seed": spec.seed,
-        "test_seed": spec.seed + 1,
-        "method": spec.method,
-        **(
-            {
-                "eru": {
-                    "lambda": spec_config(spec).ocl.eru_lambda,
-                    "tau": spec_config(spec).ocl.eru_tau,
-                }
-            }
-            if spec.method == "eru"
-            else {}
-        ),
-        "rows": rows,
-        "wall_s": time.perf_counter() - t0,
-    }
+    eru = None
+    if spec.method == "eru":
+        ocl = spec_config(spec).ocl
+        eru = EruSetting(ocl.eru_lambda, ocl.eru_tau)
+    return AdaptRun(
+        env=spec.env,
+        seed=spec.seed,
+        test_seed=spec.seed + 1,
+        method=spec.method,
+        eru=eru,
+        rows=tuple(rows),
+        wall_s=time.perf_counter() - t0,
+    ).to_json()
 
 
 # ---- the study ----------------------------------------------------------------------------------
@@ -151,8 +147,8 @@ class AdaptationStudy:
 
     def label(self, spec: AdaptSpec, record: Result) -> str:
         """'<key>: online <Spearman>, offline <Spearman>' at the last count."""
-        last = record["rows"][-1]
-        return f"{spec.key()}: online {last['online']:.2f}, offline {last['offline']:.2f}"
+        last = AdaptRun.from_json(record).rows[-1]
+        return f"{spec.key()}: online {last.online:.2f}, offline {last.offline:.2f}"
 
     def write_report(self, standing: Standing) -> None:
         """Rewrite adaptation.md / .json / .png."""

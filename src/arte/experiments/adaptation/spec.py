@@ -1,17 +1,19 @@
 """What an adaptation run is: `AdaptSpec` (its key names every setting of its identity),
-the study's specs and the check of a stored record's body."""
+the study's specs, what a run measured (`AdaptRun`, its rows `AdaptRow`: typed records, whose
+JSON is the records' codec's) and the check of a stored record's body."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from arte.core.errors import ConfigError
 from arte.core.limits import MAX_SEED, check_int
-from arte.sweep import Result, check_key
+from arte.sweep import check_key
+from arte.sweep.records import JsonObject, Record, codec
 
 if TYPE_CHECKING:
     from arte.pipeline.config import ArteConfig
@@ -116,7 +118,7 @@ class AdaptSpec:
             f"{extra}-n{self.samples}"
         )
 
-    def identity(self) -> dict[str, Any]:
+    def identity(self) -> JsonObject:
         d = dataclasses.asdict(self)
         d.pop("cache")
         d.pop("threads")
@@ -131,32 +133,58 @@ def key_number(value: float) -> str:
     return short if float(short) == value else repr(float(value))
 
 
-def _is_number(v: Any) -> bool:
-    return v is None or (isinstance(v, int | float) and not isinstance(v, bool))
+@dataclass(frozen=True, slots=True)
+class AdaptRow(Record):
+    """A learner's scores after `n` online samples (`fed` of them: a tour that got stuck holds
+    fewer): the held-out Spearmans on the online and offline tours, and, for an online learner,
+    the median expected cost per route band of the online tour's samples (`bands`) and, where
+    the tour has far views, their Spearman and band medians (`views`, `view_bands`); the
+    reference's rows have none of those."""
+
+    n: int
+    fed: int
+    online: float
+    offline: float
+    bands: dict[str, float] | None = field(default=None, metadata=codec(omit_none=True))
+    views: float | None = field(default=None, metadata=codec(omit_none=True))
+    view_bands: dict[str, float] | None = field(default=None, metadata=codec(omit_none=True))
 
 
-def check_record(spec: AdaptSpec, record: Result) -> None:
+@dataclass(frozen=True, slots=True)
+class EruSetting(Record):
+    """The λ and τ an ERU run learned with."""
+
+    lam: float = field(metadata=codec(key="lambda"))
+    tau: float
+
+
+@dataclass(frozen=True, slots=True)
+class AdaptRun(Record):
+    """What one run measured (`run.run_one`): its env, data seed, the held-out seed it is
+    scored on, its method (and ERU's setting, only on ERU's runs), a row per count, its wall
+    time."""
+
+    env: str
+    seed: int
+    test_seed: int
+    method: str
+    eru: EruSetting | None = field(metadata=codec(omit_none=True))
+    rows: tuple[AdaptRow, ...]
+    wall_s: float
+
+
+def check_record(spec: AdaptSpec, record: JsonObject) -> None:
     """ValueError naming what is wrong when a stored record (right version, key and identity)
-    is not a run of `spec`: its env, seed or method, one row per count with its figures."""
+    is not a run of `spec`: not an `AdaptRun` (InputError naming the field), another env,
+    seed or method, not one row per count, an ERU run without its setting."""
+    run = AdaptRun.from_json(record)
     for name in ("env", "seed", "method"):
-        if record.get(name) != getattr(spec, name):
-            raise ValueError(f"{name} {record.get(name)!r}, the run's is {getattr(spec, name)!r}")
-    rows = record.get("rows")
-    if not isinstance(rows, list) or len(rows) != len(spec.counts):
+        if getattr(run, name) != getattr(spec, name):
+            raise ValueError(f"{name} {getattr(run, name)!r}, the run's is {getattr(spec, name)!r}")
+    if tuple(r.n for r in run.rows) != tuple(spec.counts):
         raise ValueError(f"rows: not a list of {len(spec.counts)} rows, one per count")
-    for n, row in zip(spec.counts, rows, strict=True):
-        if not isinstance(row, dict) or row.get("n") != n:
-            raise ValueError(f"rows: no row of count {n}")
-        for what in ("online", "offline", "views"):  # the views only where the tour has some
-            if (what in row or what != "views") and not _is_number(row.get(what, "missing")):
-                raise ValueError(f"rows: count {n} has no {what} figure")
-        for bands in ("bands", "view_bands"):
-            if bands in row and not isinstance(row[bands], dict):
-                raise ValueError(f"rows: count {n}'s {bands} is not a table")
-    if spec.method == "eru":
-        eru = record.get("eru")
-        if not isinstance(eru, dict) or not all(_is_number(eru.get(k)) for k in ("lambda", "tau")):
-            raise ValueError("eru: no lambda and tau")
+    if spec.method == "eru" and run.eru is None:
+        raise ValueError("eru: no lambda and tau")
 
 
 def spec_config(spec: AdaptSpec) -> ArteConfig:
