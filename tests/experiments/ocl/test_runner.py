@@ -150,7 +150,7 @@ def test_paired_differences_match_by_seed():
         for s in specs
         if (s.method, s.seed) in acc
     }
-    lines = "\n".join(report.paired_lines(specs, results))
+    lines = "\n".join(report.paired_lines(specs, results, report.table3_cell))
     # seeds 0 and 1 are paired (+10, -10 points); seed 2 has no ERU run and is left out
     assert "| noise 20 | +0.00 n=2 |" in lines
     assert "over all 2 pairs: +0.00 points (standard error 10.00)" in lines

@@ -69,7 +69,7 @@ class RunResult(Record):
         return self.obstacles_detected / n if n else math.nan
 
 
-SCORING_DEFAULTS: dict[str, Any] = {
+SCORING_DEFAULTS: dict[str, str | float] = {
     "condition": "online",
     "snapshot_every": 5,
     "obstacle_height_m": 0.2,
@@ -93,7 +93,7 @@ class CMSpec:
     seed: int
     route: str = "direct"
     map_config: GridMapConfig | None = None
-    scoring: tuple[tuple[str, Any], ...] = ()
+    scoring: tuple[tuple[str, str | float], ...] = ()
 
     def __post_init__(self) -> None:
         from arte.sim.envs import get_env

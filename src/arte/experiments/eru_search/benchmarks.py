@@ -17,12 +17,16 @@ import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from arte.core.errors import ConfigError
 from arte.core.limits import check_int, check_number
 from arte.experiments.eru_search.plan import Arm, Cell
-from arte.sweep import Result, ResultStore
+from arte.sweep import Result, ResultStore, Spec
+
+if TYPE_CHECKING:  # the specs' modules import torch: the command checks its arguments first
+    from arte.experiments.ocl.spec import RunSpec
+    from arte.experiments.terrain_ocl.spec import TerrainSpec
 
 CORRUPTIONS = ("noise", "blur", "occlusion")
 """Table III's corruptions (`ocl.corruption.CORRUPTIONS`; named here so that checking the
@@ -47,7 +51,7 @@ class Benchmark(Protocol):
         """The cells of phase 2."""
         ...
 
-    def spec(self, arm: Arm, cell: Cell, seed: int) -> Any:
+    def spec(self, arm: Arm, cell: Cell, seed: int) -> Spec:
         """The sweep engine's spec of `arm` in `cell` at `seed` (the benchmark's own spec)."""
         ...
 
@@ -129,7 +133,7 @@ class Table3:
     def confirm_cells(self) -> list[Cell]:
         return [Cell(c, m) for c in self.corruptions for m in self.confirm_memory]
 
-    def spec(self, arm: Arm, cell: Cell, seed: int) -> Any:
+    def spec(self, arm: Arm, cell: Cell, seed: int) -> RunSpec:
         from arte.experiments.ocl.spec import RunSpec
         from arte.learning.config import IMAGE_BENCHMARK_LR
 
@@ -229,7 +233,7 @@ class Terrain:
     def confirm_cells(self) -> list[Cell]:
         return self.selection_cells()
 
-    def spec(self, arm: Arm, cell: Cell, seed: int) -> Any:
+    def spec(self, arm: Arm, cell: Cell, seed: int) -> TerrainSpec:
         from arte.experiments.terrain_ocl.spec import TerrainSpec
         from arte.learning.config import SURVEY_LR
 

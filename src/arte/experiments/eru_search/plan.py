@@ -8,9 +8,9 @@ first line before the benchmark's specs (which import the learners) are built.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import ClassVar
 
 from arte.core.errors import ConfigError
 from arte.core.limits import check_number, check_seed
@@ -94,7 +94,7 @@ class Cell:
         return f"{self.group} {self.memory}"
 
 
-def _unique(values: Sequence[Any], what: str) -> None:
+def _unique(values: Sequence[Hashable], what: str) -> None:
     if not values:
         raise ConfigError(f"{what}: needs at least one value")
     if len(set(values)) != len(values):

@@ -19,7 +19,7 @@ from arte.experiments.eru_search.plan import OLD_DEFAULT, RESERVED_SEEDS, Search
 from arte.experiments.eru_search.selection import Paired, Score, SearchState, verdict
 from arte.metrics.stats import summary
 from arte.sweep import Standing, command_lines
-from arte.sweep.records import dumps
+from arte.sweep.records import JsonObject, dumps
 
 TITLES = {"table3": "Table III (MNIST-5k)", "terrain": "the terrain stream"}
 
@@ -270,7 +270,7 @@ def heat_map(plan: SearchPlan, state: SearchState, path: str | Path) -> Path:
 
 def payload(
     plan: SearchPlan, bench: Benchmark, state: SearchState, command: str, standing: Standing
-) -> dict[str, Any]:
+) -> JsonObject:
     """eru_search.json's content."""
     sel = state.selected
     seeds = _seeds(plan.confirm_seeds)
@@ -329,7 +329,7 @@ def write_report(
     return md
 
 
-def figure_key(state: SearchState) -> tuple[Any, ...]:
+def figure_key(state: SearchState) -> tuple[object, ...]:
     """What the heat map shows: equal keys draw the same picture."""
     sel = None if state.selected is None else state.selected.arm
     return (sel, *((s.arm, s.mean, s.se, s.finished) for s in state.grid))

@@ -20,14 +20,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
 from arte.experiments.eru_search.benchmarks import Benchmark
 from arte.experiments.eru_search.plan import OLD_DEFAULT, Arm, Cell, SearchPlan
 from arte.metrics.stats import standard_error
-from arte.sweep import Result
+from arte.sweep import Result, Spec
 from arte.sweep.records import Record, codec
 
 TIE_POINTS = 1e-9
@@ -41,14 +41,16 @@ class Planned:
     arm: Arm
     cell: Cell
     seed: int
-    spec: Any
+    spec: Spec
 
     def key(self) -> str:
         """The spec's key (the run's file name)."""
         return str(self.spec.key())
 
 
-def accuracy(runs: Sequence[Planned], results: Mapping[str, Result]) -> dict[Any, float]:
+def accuracy(
+    runs: Sequence[Planned], results: Mapping[str, Result]
+) -> dict[tuple[str, int, str], float]:
     """{(cell label, seed, arm name): final accuracy in points} of the finished runs."""
     return {
         (p.cell.label, p.seed, p.arm.name): 100.0 * float(results[p.key()]["final_accuracy"])
@@ -291,7 +293,7 @@ class SearchState:
         cls,
         plan: SearchPlan,
         bench: Benchmark,
-        finished: Callable[[Sequence[Any]], Mapping[str, Result]],
+        finished: Callable[[Sequence[Spec]], Mapping[str, Result]],
     ) -> SearchState:
         """The state of `plan` on `bench`; `finished(specs)` gives the stored records of specs
         by key (the store's `finished`)."""

@@ -14,7 +14,7 @@ from arte.experiments.eru_search.benchmarks import Benchmark
 from arte.experiments.eru_search.plan import SearchPlan
 from arte.experiments.eru_search.report import figure_key, write_report
 from arte.experiments.eru_search.selection import SearchState, verdict
-from arte.sweep import Result, ResultStore, Standing
+from arte.sweep import Result, ResultStore, Spec, Standing
 from arte.sweep import run_study as run_on_engine
 
 Say = Callable[[str], None]
@@ -32,13 +32,13 @@ class SearchStudy:
     say: Say | None = None
     _keys: tuple[str, ...] = field(default=(), repr=False)
     _seen: set[str] = field(default_factory=set, repr=False)
-    _drawn: tuple[Any, ...] = field(default=(), repr=False)
+    _drawn: tuple[object, ...] = field(default=(), repr=False)
 
     def store(self) -> ResultStore:
         """The benchmark's store in `out`: `<out>/runs/<key>.json`."""
         return self.bench.store(self.out)
 
-    def prepare(self, specs: Sequence[Any]) -> None:
+    def prepare(self, specs: Sequence[Spec]) -> None:
         """The benchmark reads what the runs still to do need (`Benchmark.check_data`): a
         missing data set fails here, before any run."""
         self.bench.check_data(_todo(self.store(), list(specs)))
@@ -47,7 +47,7 @@ class SearchStudy:
         """The benchmark's own run function."""
         return self.bench.run_fn()
 
-    def label(self, spec: Any, record: Result) -> str:
+    def label(self, spec: Spec, record: Result) -> str:
         """'<key>: <final accuracy>'."""
         return f"{spec.key()}: {record['final_accuracy']:.3f}"
 
@@ -56,7 +56,7 @@ class SearchStudy:
         store = self.store()
         more = dict(extra or {})
 
-        def finished(specs: Sequence[Any]) -> dict[str, Result]:
+        def finished(specs: Sequence[Spec]) -> dict[str, Result]:
             got = store.finished(specs)
             got.update({s.key(): more[s.key()] for s in specs if s.key() in more})
             return got
@@ -85,7 +85,7 @@ class SearchStudy:
                     self.say(f"[{done}/{len(standing.keys)}] {key}: final accuracy {acc:.3f}")
 
 
-def _todo(store: ResultStore, specs: Sequence[Any]) -> list[Any]:
+def _todo(store: ResultStore, specs: Sequence[Spec]) -> list[Spec]:
     return [s for s in specs if store.lookup(s).result is None]
 
 

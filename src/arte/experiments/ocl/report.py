@@ -1,13 +1,14 @@
 """Table III's report: `table3_<dataset>.md` (methods × corruption and memory, mean (sample
 std) over the seeds, forgetting, paired differences by seed) and `results.json`, from the stored
 run records. `metric_rows`, `paired_differences` and `paired_lines` take any study's specs with
-`key()`, `method` and `seed` (the terrain study's too)."""
+`key()`, `method` and `seed` (`PairedSpec`: the terrain study's too), and the column of each
+(`cell`: `table3_cell` for Table III's)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Protocol, TypeVar
 
 import numpy as np
 
@@ -28,16 +29,31 @@ def _cell(values: list[float]) -> str:
     return f"{pct.mean():.2f} ({pct.std(ddof=1):.2f}) n={len(pct)}"
 
 
-def table3_cell(spec: Any) -> str:
+class PairedSpec(Protocol):
+    """What the tables read of a study's spec: its run's key, method and seed."""
+
+    @property
+    def method(self) -> str: ...
+
+    @property
+    def seed(self) -> int: ...
+
+    def key(self) -> str: ...
+
+
+S = TypeVar("S", bound=PairedSpec)
+
+
+def table3_cell(spec: RunSpec) -> str:
     """The column of a Table III run: its corruption and memory."""
     return f"{spec.corruption} {spec.memory}"
 
 
 def metric_rows(
-    specs: Sequence[Any],
+    specs: Sequence[S],
     results: dict[str, Result],
     metric: str,
-    cell: Callable[[Any], str] = table3_cell,
+    cell: Callable[[S], str],
     header: str = "Method",
 ) -> list[str]:
     """Markdown table of `metric` (a fraction, shown in %): methods as rows, the cells
@@ -82,10 +98,10 @@ def render_table(
         f"(seeds requested: {len(seeds)}; each cell shows mean (sample std) over its n seeds).",
         "",
     ]
-    lines += metric_rows(specs, results, "final_accuracy")
+    lines += metric_rows(specs, results, "final_accuracy", table3_cell)
     lines += ["", "Mean forgetting (%, lower is better):", ""]
-    lines += metric_rows(specs, results, "forgetting")
-    lines += paired_lines(specs, results)
+    lines += metric_rows(specs, results, "forgetting", table3_cell)
+    lines += paired_lines(specs, results, table3_cell)
     sps: dict[str, list[float]] = {}
     for s in specs:
         if s.key() in results:
@@ -100,9 +116,9 @@ def render_table(
 
 
 def _paired_values(
-    specs: Sequence[Any],
+    specs: Sequence[S],
     results: dict[str, Result],
-    cell: Callable[[Any], str],
+    cell: Callable[[S], str],
     metric: str,
 ) -> tuple[list[str], dict[tuple[str, int, str], float], list[str], list[int]]:
     """(methods, {(cell, seed, method): 100 x metric} of the finished runs, cells, seeds)."""
@@ -118,9 +134,9 @@ def _paired_values(
 
 
 def paired_differences(
-    specs: Sequence[Any],
+    specs: Sequence[S],
     results: dict[str, Result],
-    cell: Callable[[Any], str] = table3_cell,
+    cell: Callable[[S], str],
     metric: str = "final_accuracy",
 ) -> dict[str, dict[str, list[float]]]:
     """The last method minus each other one, in points of `metric`, paired by (cell, seed)
@@ -135,9 +151,9 @@ def paired_differences(
 
 
 def paired_lines(
-    specs: Sequence[Any],
+    specs: Sequence[S],
     results: dict[str, Result],
-    cell: Callable[[Any], str] = table3_cell,
+    cell: Callable[[S], str],
     metric: str = "final_accuracy",
     what: str = "final accuracy",
 ) -> list[str]:
@@ -183,6 +199,7 @@ def write_summary(
 
 
 __all__ = [
+    "PairedSpec",
     "metric_rows",
     "paired_differences",
     "paired_lines",

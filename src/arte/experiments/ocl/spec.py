@@ -17,6 +17,7 @@ from arte.learning.config import (
     MAX_MEMORY_CAPACITY,
 )
 from arte.learning.learners import ONLINE_LEARNERS
+from arte.sweep.records import JsonObject
 
 RESULT_VERSION = 1
 DATASETS = ("mnist5k", "mini_imagenet", "core50_ni")
@@ -87,7 +88,7 @@ class RunSpec:
         check_int(o, "batch_size", self.batch_size, 1, 100_000)
         check_threads(o, "threads", self.threads)
 
-    def identity(self) -> dict[str, Any]:
+    def identity(self) -> JsonObject:
         """The fields that decide the result (device, threads and data_root do not)."""
         d = dataclasses.asdict(self)
         for k in ("device", "threads", "data_root"):

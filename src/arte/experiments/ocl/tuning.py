@@ -8,13 +8,14 @@ the final accuracy over the two tasks' test sets averaged over the corruptions.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from arte.experiments.ocl.corruption import CORRUPTIONS
+from arte.experiments.ocl.records import OclRun
 from arte.experiments.ocl.spec import RunSpec
+from arte.sweep.records import JsonObject
 
 LR_GRID = (0.03, 0.1, 0.3)
 LAMBDA_GRID = (1e-5, 1e-4, 1e-3, 1e-2)
@@ -44,15 +45,17 @@ def eru_specs(
 
 
 def scores(
-    specs: Sequence[RunSpec], results: dict[str, dict[str, Any]]
+    specs: Sequence[RunSpec], results: Mapping[str, JsonObject]
 ) -> dict[tuple[str, float, float, float], float]:
-    """Mean final accuracy over corruptions per (method, lr, λ, τ) (λ = τ = 0 for ER/MIR)."""
+    """Mean final accuracy over corruptions per (method, lr, λ, τ) (λ = τ = 0 for ER/MIR) of
+    the stored runs (`OclRun`s)."""
     groups: dict[tuple[str, float, float, float], list[float]] = {}
     for s in specs:
         if s.key() not in results:
             continue
         lam, tau = (s.eru_lambda, s.eru_tau) if s.method == "eru" else (0.0, 0.0)
-        groups.setdefault((s.method, s.lr, lam, tau), []).append(results[s.key()]["final_accuracy"])
+        run = OclRun.from_json(results[s.key()])
+        groups.setdefault((s.method, s.lr, lam, tau), []).append(run.final_accuracy)
     return {k: float(np.mean(v)) for k, v in groups.items()}
 
 

@@ -67,7 +67,7 @@ def _entries(results: dict[str, Result]) -> list[_Entry]:
                                        order.get(e.method, 99), e.seed))  # fmt: skip
 
 
-def _init_label(e: Any) -> str:
+def _init_label(e: _Entry) -> str:
     return INIT_LABELS.get(e.init, e.init)
 
 

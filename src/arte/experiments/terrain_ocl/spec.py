@@ -14,6 +14,7 @@ from arte.core.limits import check_number, check_seed
 from arte.learning.config import ERU_LAMBDA, ERU_TAU, SURVEY_LR
 from arte.learning.learners import ONLINE_LEARNERS
 from arte.runners.samples import cache_path
+from arte.sweep.records import JsonObject
 
 RESULT_VERSION = 1
 TASKS: tuple[tuple[str, str], ...] = tuple(
@@ -114,7 +115,7 @@ class TerrainSpec:
         parameter hash: a changed simulator names other files and makes a stored run stale)."""
         return [_file_name(e, c, self.data_seed, self.samples) for e, c in TASKS]
 
-    def identity(self) -> dict[str, Any]:
+    def identity(self) -> JsonObject:
         """The fields that decide the result (cache folder and threads do not)."""
         d = dataclasses.asdict(self)
         for k in ("cache", "threads"):
