@@ -487,6 +487,7 @@ def _kernel_insert(gmap: GridMap, pts: np.ndarray) -> None:
         pts, s.origin_xy[0], s.origin_xy[1], s.resolution_m, gmap._z_ref, -0.5, 1.0,
         gmap._r0, gmap._c0, gmap._acc, gmap._zmax, gmap._dirty, gmap._counts,
         True, np.array([0.3, -0.2, 0.5]), True, 1.5, 7, gmap._ev, gmap._last,
+        np.zeros(0, np.int32),
     )  # fmt: skip
 
 

@@ -37,10 +37,10 @@ a large cloud in arbitrary order (a merged cloud, a bag's map) would otherwise m
 on every point, where one scan (a LiDAR ring, ~10^4 points in sweep order) does not."""
 
 SCRATCH_PER_POINT = 5
-"""int32 words a point of a bucketed insert takes, in one allocation: its cell word, then the
-sorted copy (x, y, z and the cell word). Three arrays, as before, had their pages faulted in
-afresh at each insert when something else had freed large arrays in between (the bench's
-float64 reference); malloc reuses the one block without faults."""
+"""int32 words of scratch a point of a bucketed insert takes: its cell word, then the sorted
+copy (x, y, z and the cell word). `GridMap` keeps it between inserts: allocated at each insert,
+its pages were faulted in afresh whenever large arrays had been freed in between (in `arte bench
+mapping`, after the float64 reference: 4,570 faults a call, 30 against 47 M points/s)."""
 
 NEAR_BIT = np.int32(1 << 30)
 """Set in a sorted point's cell word (`_insert_banded`) when it counts as a near return: cells
@@ -99,6 +99,7 @@ def insert_points(
     scan_id: int,
     ev: np.ndarray,
     last: np.ndarray,
+    scratch: np.ndarray,
 ) -> None:
     """Accumulate (N, 3) float32 world points (C-contiguous) into `acc` (H, W, 10) and `zmax`
     (H, W).
@@ -113,8 +114,9 @@ def insert_points(
     id of the last scan counted); `walk_rays` adds the rays' passes.
 
     A cloud of fewer than `BUCKET_MIN_POINTS` points is accumulated in one pass, in its order;
-    a larger one band by band (`_insert_banded`). Either way each cell adds its points in the
-    cloud's order, so the two give the same moments to the bit. The arrays are indexed
+    a larger one band by band (`_insert_banded`), in `scratch` (int32, at least
+    `SCRATCH_PER_POINT` N, else it allocates its own). Either way each cell adds its points in
+    the cloud's order, so the two give the same moments to the bit. The arrays are indexed
     flat (a C-contiguous (N, 3) array as 3N floats): the strides are constants, which lets the
     classification vectorise.
     """
@@ -122,7 +124,7 @@ def insert_points(
     if n >= BUCKET_MIN_POINTS:
         _insert_banded(
             pts, ox, oy, res, z_ref, z_lo, z_hi, r0, c0, acc, zmax, dirty, stats, returns,
-            sensor, has_sensor, confirm_range, scan_id, ev, last,
+            sensor, has_sensor, confirm_range, scan_id, ev, last, scratch,
         )  # fmt: skip
         return
     h, w = zmax.shape
@@ -223,6 +225,7 @@ def _insert_banded(
     scan_id: int,
     ev: np.ndarray,
     last: np.ndarray,
+    scratch: np.ndarray,
 ) -> None:
     """`insert_points` of a large cloud, in three streaming passes, so that the cells a point
     adds to are in L2 rather than in memory:
@@ -247,7 +250,8 @@ def _insert_banded(
     band_cells = BAND_ROWS * w
     n_bands = (h + BAND_ROWS - 1) // BAND_ROWS
     bm, bs = _divisor(band_cells, h * w)
-    buf = np.empty(SCRATCH_PER_POINT * n, np.int32)  # one allocation: see SCRATCH_PER_POINT
+    words = SCRATCH_PER_POINT * n
+    buf = scratch if scratch.shape[0] >= words else np.empty(words, np.int32)
     cells = buf[:n]
     p = pts.reshape(-1)
     starts = np.zeros(n_bands + 1, np.int64)

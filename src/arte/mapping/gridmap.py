@@ -171,6 +171,9 @@ class GridMap:
         self._r0 = 0
         self._c0 = 0
         self._counts = np.zeros(4, dtype=np.int64)
+        # The bucketed insert's scratch (`k.SCRATCH_PER_POINT` int32 a point), kept for the next
+        # large cloud: the largest cloud's, so 20 bytes a point of it.
+        self._scratch = np.zeros(0, dtype=np.int32)
         self._clouds = 0
         self._empty = 0
         self._received = 0
@@ -261,6 +264,10 @@ class GridMap:
 
         Non-finite points, points outside the map and implausible heights are dropped and counted
         in `stats`; an empty cloud is counted. Wrong types, shapes or dtypes raise `InputError`.
+
+        A cloud of `_kernels.BUCKET_MIN_POINTS` (32,768) points or more is sorted into bands of storage
+        rows first, in scratch memory the map keeps for the next such cloud (20 bytes a point
+        of the largest; `clear` frees it).
         """
         if isinstance(points, PointCloud):
             if points.frame not in FIXED_FRAMES:
@@ -306,11 +313,13 @@ class GridMap:
         z_lo, z_hi = rz - cfg.z_below_robot_m, rz + cfg.z_above_robot_m
         ox, oy = self._spec.origin_xy
         res = self._spec.resolution_m
+        if n >= k.BUCKET_MIN_POINTS and self._scratch.shape[0] < k.SCRATCH_PER_POINT * n:
+            self._scratch = np.empty(k.SCRATCH_PER_POINT * n, np.int32)
         k.insert_points(
             pts, ox, oy, res, self._z_ref, z_lo, z_hi, self._r0, self._c0,
             self._acc, self._zmax, self._dirty, self._counts,
             evidence, sensor, origin is not None, cfg.confirm_range_m, self._scan_id,
-            self._ev, self._last,
+            self._ev, self._last, self._scratch,
         )  # fmt: skip
         if evidence and origin is not None:
             self.rays_walked += k.walk_rays(
@@ -447,7 +456,9 @@ class GridMap:
         self._layers = None
 
     def clear(self) -> None:
-        """Forget every point and all constraint evidence (the statistics are kept)."""
+        """Forget every point and all constraint evidence (the statistics are kept); free the
+        insert's scratch."""
+        self._scratch = np.zeros(0, dtype=np.int32)
         self._acc[:] = 0.0
         self._zmax[:] = -np.inf
         self._ev[:] = 0.0
