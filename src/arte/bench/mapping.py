@@ -126,9 +126,9 @@ class LeanReference:
     cloud's order, so on an empty map the moments equal `GridMap`'s to the bit.
 
     What makes it lean, each choice measured on the bench's 1 M points (2-core machine):
-    - its buffers are kept from call to call, as the map keeps its scratch: allocated anew
-      (one temporary an operation) the same code took 53 ms instead of 38, most of it in
-      faulting the fresh pages in;
+    - its buffers are kept from call to call: allocated anew (one 8 MB temporary an
+      operation) the same code took 53 ms instead of 38, most of it faulting fresh pages in
+      (4,089 page faults a call against 85);
     - one float64 copy per coordinate, then in place: the scale, the cell-centred offsets
       (x - j - 0.5) * res, the flat cell index i * W + j;
     - the validity test as six comparisons and no `isfinite` pass (NaN fails every

@@ -51,7 +51,7 @@ BAND_ROWS = 4
 """Storage rows per band of the bucketed insert: 4 rows of a 400-cell-wide map are 125 KiB of
 moments (with their highest z, near returns, scans and last scan ids, 155 KiB), which stay in a
 core's L2 cache (512 KiB on the project's machines) while their points are accumulated; 8 rows
-measured about 5 % slower, 16 rows 10 %."""
+measured 6 % slower, 16 rows 15 %."""
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
