@@ -108,9 +108,12 @@ class GoalPlanner:
             self.goals_refused += 1
             return
         boundary = self.settings.navigator.planner.boundary_xy
-        if boundary is not None and not inside_polygon(
-            np.array([xy[0]]), np.array([xy[1]]), np.asarray(boundary, np.float64)
-        )[0]:
+        if (
+            boundary is not None
+            and not inside_polygon(
+                np.array([xy[0]]), np.array([xy[1]]), np.asarray(boundary, np.float64)
+            )[0]
+        ):
             self.rospy.logwarn(
                 "arte: goal refused: (%.2f, %.2f) is outside the mission boundary "
                 "(plan/navigator/planner/boundary_xy, odometry frame)", *xy,
