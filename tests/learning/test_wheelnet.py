@@ -130,3 +130,134 @@ def test_window_grids_outside_the_map_are_refused() -> None:
         model.embed_windows(torch.zeros(1, 3, 12, 12), 5, [(0, 0, 2, 3)])
     with pytest.raises(InputError, match=r"expected \(1, 3, H, W\)"):
         model.embed_windows(torch.zeros(2, 3, 12, 12), 5, [(0, 0, 1, 1)])
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**16),
+    stride=st.sampled_from([1, 2, 3, 5, 7]),
+    blank=st.floats(0.0, 1.0),
+    offsets=st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6)), min_size=1, max_size=3),
+    pad=st.integers(0, 6),
+    in_channels=st.sampled_from([3, 1, 4]),
+    masked=st.booleans(),
+)
+def test_the_window_table_holds_the_embeddings_of_the_non_blank_windows(
+    seed: int,
+    stride: int,
+    blank: float,
+    offsets: list[tuple[int, int]],
+    pad: int,
+    in_channels: int,
+    masked: bool,
+) -> None:
+    """`pooled_window_table` (the sparse pass's kernel: only the non-blank cells computed, the
+    map's zero padding implicit, a mask's cells left out) against `pooled_windows` on the
+    padded (masked) map: the same embeddings within float rounding, blank windows at row 0."""
+    import numpy as np
+
+    from arte.learning._wheel_kernels import pooled_window_table, pooled_windows
+
+    torch.manual_seed(seed)
+    model = WheelPatchNet(num_classes=3, width=4, cell_width=8, in_channels=in_channels).eval()
+    g = torch.Generator().manual_seed(seed)
+    x = torch.rand(in_channels, 21, 27, generator=g) - 0.2
+    x[:, torch.rand((21, 27), generator=g) < blank] = 0.0
+    xp = torch.nn.functional.pad(x, (pad, pad, pad, pad))
+    hp, wp = xp.shape[1:]
+    grids = np.array(
+        [(r, c, (hp - 5 - r) // stride + 1, (wp - 5 - c) // stride + 1) for r, c in offsets],
+        np.int64,
+    )
+    lin = model.cell[0]
+    assert isinstance(lin, torch.nn.Conv2d) and lin.bias is not None
+    weight = np.ascontiguousarray(lin.weight.detach().numpy()[:, :, 0, 0].T)
+    bias = lin.bias.detach().numpy().copy()
+    rows, cols = int(grids[:, 2].max()), int(grids[:, 3].max())
+    emb = np.full((len(grids), rows * cols + 1, 16), np.nan, np.float32)
+    index = np.full((len(grids), rows, cols), -1, np.int32)
+    if masked:  # the cells the mask leaves out read zero
+        keep = torch.rand((21, 27), generator=g) < 0.8
+        xp = torch.nn.functional.pad(x * keep, (pad, pad, pad, pad))
+        mask = keep.numpy().view(np.uint8)
+    else:
+        mask = np.zeros((0, 0), np.uint8)
+    dense = np.empty((len(grids), 16, rows, cols), np.float32)
+    pooled_windows(xp.numpy().copy(), weight, bias, 5, stride, grids, dense)
+    counts = pooled_window_table(x.numpy(), mask, pad, weight, bias, 5, stride, grids, emb, index)
+    blank_emb = np.concatenate([np.maximum(bias, 0)] * 2)
+    for p, (r0, c0, n, m) in enumerate(grids):
+        np.testing.assert_array_equal(emb[p, 0], blank_emb)
+        t = index[p, :n, :m]
+        assert sorted(t[t > 0].tolist()) == list(range(1, counts[p] + 1))
+        for i in range(n):
+            for j in range(m):
+                win = xp[:, r0 + i * stride : r0 + i * stride + 5, c0 + j * stride :][:, :, :5]
+                assert (t[i, j] == 0) == bool((win == 0).all())
+                np.testing.assert_allclose(emb[p, t[i, j]], dense[p, :, i, j], rtol=1e-5, atol=1e-6)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**16),
+    stride=st.sampled_from([1, 2, 5]),
+    blank=st.floats(0.0, 1.0),
+    headings=st.integers(1, 3),
+)
+def test_footprint_logits_are_combine_on_the_embeddings(
+    seed: int, stride: int, blank: float, headings: int
+) -> None:
+    """`footprint_logits` (window table, per-wheel products, a gather, the head as matrix
+    products) gives `combine` on `embed_windows`'s embeddings of every cell's four windows,
+    for random wheel placements on several grids; the cells it leaves out have four blank
+    windows and the last column's logits."""
+    import numpy as np
+
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    model = WheelPatchNet(num_classes=5, width=8, cell_width=6).eval()
+    x = _blanked(seed, (31, 37), blank)
+    hc, wc = 3, 4
+    grids = [(0, 0, (31 - 5) // stride + 1, (37 - 5) // stride + 1), (1, 2, 5, 6), (3, 0, 4, 4)]
+    wheels = []
+    for _ in range(headings):
+        per = []
+        for _ in range(4):
+            p = int(rng.integers(len(grids)))
+            per.append(
+                (
+                    p,
+                    int(rng.integers(grids[p][2] - hc + 1)),
+                    int(rng.integers(grids[p][3] - wc + 1)),
+                )
+            )
+        wheels.append(per)
+    with torch.no_grad():
+        emb = model.embed_windows(x, stride, grids)
+        got = model.footprint_logits(x, 0, stride, grids, wheels, (hc, wc))
+        assert got is not None and len(got) == headings
+        blank_e = torch.cat([torch.relu(model.cell[0].bias)] * 2)[None, :, None, None]  # type: ignore[index]
+        for per, (idx, logits) in zip(wheels, got, strict=True):
+            parts = [emb[p][:, :, kr : kr + hc, kc : kc + wc] for p, kr, kc in per]
+            want = model.combine(torch.cat(parts, dim=1))[0].reshape(5, -1)
+            assert logits.shape == (5, len(idx) + 1)
+            torch.testing.assert_close(logits[:, :-1], want[:, idx], atol=1e-5, rtol=1e-5)
+            torch.testing.assert_close(
+                logits[:, -1], model.combine(torch.cat([blank_e] * 4, dim=1))[0, :, 0, 0]
+            )
+            rest = np.setdiff1d(np.arange(hc * wc), idx.numpy())
+            for cell in rest:
+                i, j = divmod(int(cell), wc)
+                for p, kr, kc in per:
+                    r0, c0 = grids[p][0] + (kr + i) * stride, grids[p][1] + (kc + j) * stride
+                    assert (x[0, :, r0 : r0 + 5, c0 : c0 + 5] == 0).all()
+    assert model.footprint_logits(x, 0, stride, grids, wheels, (hc, wc)) is None  # autograd
+    conv = WheelPatchNet(wheel="conv").eval()
+    with torch.no_grad():
+        assert conv.footprint_logits(x, 0, stride, grids, wheels, (hc, wc)) is None
+        with pytest.raises(InputError, match=r"wheels \(headings, 4, 3\)"):
+            model.footprint_logits(x, 0, stride, grids, [[(0, 0, 0)] * 3], (hc, wc))
+        with pytest.raises(InputError, match="do not fit"):
+            model.footprint_logits(x, 0, stride, grids, [[(0, 99, 0)] * 4], (hc, wc))
+        with pytest.raises(InputError, match="mask must be"):
+            model.footprint_logits(x, 0, stride, grids, wheels, (hc, wc), np.ones((3, 3), bool))

@@ -18,13 +18,28 @@ stride in one pass over the zero-padded map (`WheelPatchNet.embed_windows`: each
 features once; unobserved cells, all zero, cost almost nothing), the four embeddings of a
 cell are gathered at the wheel offsets, and the 2 x 2 combination runs as one 1 x 1
 convolution over their concatenation: for one heading about as much work as one dense pass of
-the network.
+the network. This dense pass is `model_costmap(..., sparse=False)`: the reference of the
+sparse pass below (tests, `arte bench cycle`).
 Any other model gets the plain path: every mosaic cut and classified in batches (the reference
 of the tests and of `arte bench cycle`).
 
-Sparse pass (issue 32): where at most `SPARSE_MAX_ACTIVE` of the costmap's cells have an
-observed footprint, the combination and the head run only on those; a cell whose four wheel
-windows are all unobserved reads zeros and takes the blank footprint's logits, computed once.
+Sparse pass (issue 32, the default): the work only where the map was observed.
+`WheelPatchNet.footprint_logits` embeds in one numba pass only the wheel windows that hold a
+non-blank cell (C_n x known not all zero), each non-blank cell's features computed once and
+folded into its windows (a window's blank cells counted, not computed); splits the 2 x 2
+combination's first layer by wheel (z = b + sum_q W_q e_q), so each window's products with
+the weights of the wheels that read it are one matrix product per phase (a blank window's one
+row), summed per costmap cell by a gather; and runs the head, as matrix products, on the
+cells with a non-blank window only, the others taking the blank footprint's logits. The
+observed fraction comes from integer window counts (`_kernels.window_counts`, mapped to the
+pooling's own float values), the lethal mask from the constraint cells themselves
+(`_kernels.body_hits`), the readout from one kernel over the distinct cells
+(`_kernels.readout_columns`). Equal to the dense pass within float rounding (cost and
+uncertainty: the sums in another order; |difference| <= 1e-5, held by
+`tests/costmap/test_sparse_pass.py`) and to the bit (observed, unknown, lethal); about 3 x
+faster on the cycle bench's map (BENCHMARKS.md, "Issue 32: the sparse pass"). A fast model
+without `footprint_logits` runs the dense pass, its combination and head only on the cells
+with an observed footprint where at most `SPARSE_MAX_ACTIVE` of them have one.
 The loop keeps its costmap with `costmap.incremental.IncrementalCostmap` (only the cells whose
 footprint reads a changed input are redone; everything after a learning step, an off-lattice
 scroll or a settings change): the same costmap within float rounding; on the cycle bench's drive
@@ -67,7 +82,9 @@ class FootprintModel(Protocol):
     logits. A model may also have `embed_windows(x, stride, grids)` (`embed` of several window
     grids of one map in one pass: `WheelPatchNet.embed_windows`), or else `prepare(x)`
     (per-cell features, shape-preserving) and `embed_prepared(p, stride)` (`embed` from
-    them): the costmap then embeds the map once for all the wheel phases.
+    them): the costmap then embeds the map once for all the wheel phases. A model with
+    `footprint_logits(x, pad, stride, grids, wheels, shape)` (`WheelPatchNet.footprint_logits`)
+    gets the sparse pass (module docstring); it may return None to decline it.
     """
 
     patch_size: int
@@ -236,6 +253,38 @@ class _Layout:
         self.pad = max(reach, self.kernel.shape[0] // 2) + s
         # top-left (row, col) in the padded map of wheel q's patch for costmap cell (0, 0)
         self.starts = [self.pad + s // 2 + o - self.lo for o in self.offsets]
+        # the wheel phases: which embedding rows / cols each phase (the windows' top-left
+        # modulo the stride) must cover, every wheel using it taking a window
+        hc, wc = self.cspec.shape
+        need: dict[tuple[int, int], list[int]] = {}
+        for starts in self.starts:
+            for r0, c0 in starts:
+                key = (int(r0) % s, int(c0) % s)
+                kr, kc = int(r0) // s, int(c0) // s
+                lo_r, lo_c, hi_r, hi_c = need.get(key, [kr, kc, kr, kc])
+                need[key] = [min(lo_r, kr), min(lo_c, kc), max(hi_r, kr), max(hi_c, kc)]
+        self.need = need
+        # per phase, the grid of wheel windows: top-left (row, col) in the padded map and size
+        self.grids = {
+            (pr, pc): (pr + s * lo_r, pc + s * lo_c, hi_r - lo_r + hc, hi_c - lo_c + wc)
+            for (pr, pc), (lo_r, lo_c, hi_r, hi_c) in need.items()
+        }
+        # per heading, each wheel's (grid, row, col) of the window of costmap cell (0, 0)
+        order = list(self.grids)
+        self.wheels = [
+            [
+                (
+                    order.index((int(r0) % s, int(c0) % s)),
+                    int(r0) // s - need[(int(r0) % s, int(c0) % s)][0],
+                    int(c0) // s - need[(int(r0) % s, int(c0) % s)][1],
+                )
+                for r0, c0 in starts
+            ]
+            for starts in self.starts
+        ]
+        # the same as arrays: (P, 4) grids, (headings, 4, 3) wheels
+        self.grid_array = np.array(list(self.grids.values()), np.int64).reshape(-1, 4)
+        self.wheel_array = np.array(self.wheels, np.int64).reshape(-1, 4, 3)
 
     def pad_map(self, x: torch.Tensor) -> torch.Tensor:
         p = self.pad
@@ -265,11 +314,52 @@ observed footprint; above it the dense pass (the gather costs what the skipped c
 the cycle bench's map, 61 % active, the two took the same time, 1.00-1.04x; BENCHMARKS.md)."""
 
 
+LETHAL_SPARSE_MAX = 0.02
+"""`_lethal_cells` visits the marked cells where at most this share of the map is marked, and
+pools the mask over the map above it."""
+
+
 def _pooled_known(layout: _Layout, known: npt.NDArray[np.bool_]) -> torch.Tensor:
     """(Hc, Wc) mean over the headings of the wheel patches' observed fraction."""
     sums = _wheel_sums(layout, torch.from_numpy(known.astype(np.float32))[None, None])
     n = layout.half * layout.half * 4 * len(sums)
     return torch.stack([s for per in sums for s in per]).sum(0) / n
+
+
+_COUNT_VALUES: dict[int, npt.NDArray[np.float32]] = {}
+
+
+def _count_values(half: int) -> npt.NDArray[np.float32]:
+    """(half² + 1,) float32: what `_wheel_sums` gives for a wheel window holding n observed
+    cells, n = 0 .. half² (torch's average pooling times half², which is not always n: 15 /
+    25 * 25 reads 15.000001), computed by the same torch call; cached per window side."""
+    got = _COUNT_VALUES.get(half)
+    if got is None:
+        n = half * half
+        win = torch.zeros((n + 1, half, half))
+        for c in range(n + 1):
+            win[c].view(-1)[:c] = 1.0
+        # the windows side by side, one row of (1, 1, half, half (n + 1)) as in _wheel_sums
+        row = win.permute(1, 0, 2).reshape(1, 1, half, half * (n + 1))
+        got = (F.avg_pool2d(row, half, stride=half)[0, 0, 0] * n).numpy().astype(np.float32)
+        _COUNT_VALUES[half] = got
+    return got
+
+
+def _observed(layout: _Layout, known: npt.NDArray[np.bool_]) -> torch.Tensor:
+    """`_pooled_known` from integer counts of each wheel phase's windows (one numba pass over
+    the map for all the wheels; the same float32 values, to the bit: each wheel's count
+    mapped to `_wheel_sums`'s value and the same torch sum over the wheels)."""
+    from arte.costmap._kernels import wheel_values
+
+    hc, wc = layout.cspec.shape
+    per_wheel = np.empty((layout.wheel_array.shape[0] * 4, hc, wc), np.float32)
+    wheel_values(
+        known, layout.pad, layout.half, layout.stride, layout.grid_array,
+        layout.wheel_array.reshape(-1, 3), _count_values(layout.half), per_wheel,
+    )  # fmt: skip
+    n = layout.half * layout.half * per_wheel.shape[0]
+    return torch.from_numpy(per_wheel).sum(0) / n
 
 
 def _pooled_lethal(layout: _Layout, lethal: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
@@ -353,19 +443,7 @@ def _footprint_logits(
     s, (hc, wc) = lay.stride, lay.cspec.shape
     xp = lay.pad_map(x)
     half = lay.half
-    # which embedding rows / cols each phase must cover (every wheel using it takes a window)
-    need: dict[tuple[int, int], list[int]] = {}
-    for starts in lay.starts:
-        for r0, c0 in starts:
-            key = (int(r0) % s, int(c0) % s)
-            kr, kc = int(r0) // s, int(c0) // s
-            lo_r, lo_c, hi_r, hi_c = need.get(key, [kr, kc, kr, kc])
-            need[key] = [min(lo_r, kr), min(lo_c, kc), max(hi_r, kr), max(hi_c, kc)]
-    # per phase, the grid of wheel windows: top-left (row, col) in the padded map and size
-    grids = {
-        (pr, pc): (pr + s * lo_r, pc + s * lo_c, hi_r - lo_r + hc, hi_c - lo_c + wc)
-        for (pr, pc), (lo_r, lo_c, hi_r, hi_c) in need.items()
-    }
+    need, grids = lay.need, lay.grids
     # a model's own pass over all the phases (`embed_windows`) where it has one; else
     # per-cell features once for every phase (`prepare`); else `embed` from C_n
     embed_windows = getattr(model, "embed_windows", None)
@@ -408,6 +486,52 @@ def _footprint_logits(
                 logits.index_copy_(1, active, model.combine(torch.cat(parts, dim=1))[0, :, 0])
             logits = logits.view(-1, hc, wc)
         out.append(logits)
+    return out
+
+
+_NO_LOGITS = np.zeros((0, 0), np.float32)
+
+
+def _readout_by_cell(
+    by_cell: list[tuple[torch.Tensor, torch.Tensor]], cells: int, readout: str
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """Flat (cells,) cost and entropy from `footprint_logits`'s per-heading (indices, (K, n +
+    1) logits, the last column the blank footprint's): the heading-averaged softmax, read out
+    (`_kernels.readout_columns`; at one heading on the distinct columns only)."""
+    from arte.costmap._kernels import readout_columns
+
+    if readout not in READOUTS:
+        raise InputError(f"readout must be one of {READOUTS}, got {readout!r}")
+    cost, ent = np.empty(cells, np.float32), np.empty(cells, np.float32)
+    if len(by_cell) == 1:
+        idx, lg = by_cell[0]
+        p = torch.softmax(lg.float(), dim=0).numpy()
+        readout_columns(p, lg.float().numpy(), idx.numpy(), readout == "median", cost, ent)
+        return cost, ent
+    probs = []
+    for idx, lg in by_cell:
+        ph = torch.softmax(lg.float(), dim=0)
+        full = ph[:, -1:].repeat(1, cells)
+        full.index_copy_(1, idx, ph[:, :-1])
+        probs.append(full)
+    p = torch.stack(probs).mean(0).numpy()
+    readout_columns(p, _NO_LOGITS, np.arange(cells), readout == "median", cost, ent)
+    return cost, ent
+
+
+def _lethal_cells(layout: _Layout, lethal: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+    """`_pooled_lethal` (the same mask) from the marked cells themselves: each visits the
+    costmap cells whose body reaches it (`_kernels.body_hits`). Where many cells are marked
+    the pooling is cheaper."""
+    from arte.costmap._kernels import body_hits
+
+    marked = np.count_nonzero(lethal)
+    if marked > LETHAL_SPARSE_MAX * lethal.size:
+        return _pooled_lethal(layout, lethal)
+    out = np.zeros(layout.cspec.shape, bool)
+    if marked:
+        s = layout.stride
+        body_hits(lethal, layout.kernel, s, s // 2, out)
     return out
 
 
@@ -455,12 +579,15 @@ def model_costmap(
 
     `plain=True` forces the plain path (cut every mosaic, classify in batches) even for a
     model with the fast path: the reference the fast path is checked and timed against.
-    `sparse` (fast path): where at most `SPARSE_MAX_ACTIVE` of the cells have an observed
-    footprint, the 2 x 2 combination and the head run only on the cells whose
-    footprint holds an observed cell (observed fraction > 0); a cell whose footprint is all
-    unobserved reads zeros at every wheel, and takes the blank footprint's logits, computed
-    once (`_blank_logits`). `sparse=False` runs them on every cell (the dense pass before
-    issue 32: the reference `arte bench cycle` times the sparse pass against).
+    `sparse` (fast path, the default): a model with `footprint_logits` (`WheelPatchNet`'s
+    "pooled") computes only the wheel windows and the cells whose footprint holds an observed
+    cell (the module docstring, "Sparse pass"); any other fast model runs the combination
+    and the head only on those cells where at most `SPARSE_MAX_ACTIVE` of the cells have
+    one. `sparse=False` is the dense pass over every cell of before issue 32
+    (`embed_windows`, `combine` on the whole grid, the observed fraction and the lethal mask
+    pooled over the map): the reference `arte bench cycle` times the sparse pass against,
+    equal to it within float rounding (cost, uncertainty) and to the bit (observed, unknown,
+    lethal).
     """
     cfg = config or CostmapConfig()
     _check(cn, known, lethal, spec)
@@ -470,33 +597,50 @@ def model_costmap(
             f"model patch_size {getattr(model, 'patch_size', None)} != the config's "
             f"{lay.patch_cells} cells ({cfg.patch_m:g} m at {spec.resolution_m:g} m)"
         )
-    x = torch.from_numpy(cn * known)[None]
-    observed_t = _pooled_known(lay, known).clamp_(0, 1)
-    was_training = bool(getattr(model, "training", False))
-    if isinstance(model, torch.nn.Module):
-        model.eval()
-    try:
-        fast = callable(getattr(model, "embed", None)) and callable(getattr(model, "combine", None))
-        if fast and not plain:
-            seen = np.flatnonzero(observed_t.numpy() > 0)
-            dense = not sparse or len(seen) > SPARSE_MAX_ACTIVE * observed_t.numel()
-            active = None if dense else torch.from_numpy(seen)
-            per_heading = _footprint_logits(model, x, lay, active)  # type: ignore[arg-type]
-        elif isinstance(model, torch.nn.Module):
-            per_heading = _plain_logits(model, x, lay)
-        else:
-            raise InputError(
-                f"the model must be a torch Module or have embed/combine, got {type(model).__name__}"
-            )
-    finally:
-        if isinstance(model, torch.nn.Module) and was_training:
-            model.train()
-    p = torch.stack([torch.softmax(lg.float(), dim=0) for lg in per_heading]).mean(0).numpy()
-    cost = readout_level(p, cfg.readout, axis=0)
-    ent = normalised_entropy(p, axis=0)
-    observed = observed_t.numpy().astype(np.float32)
+    hc, wc = lay.cspec.shape
+    fast = callable(getattr(model, "embed", None)) and callable(getattr(model, "combine", None))
+    tables = getattr(model, "footprint_logits", None)
+    by_cell = None
+    if fast and not plain and sparse and callable(tables):
+        # reads the weights only (no module called: the training mode does not matter)
+        by_cell = tables(
+            torch.from_numpy(cn)[None], lay.pad, lay.stride, lay.grid_array, lay.wheel_array,
+            (hc, wc), known,
+        )  # fmt: skip
+    if by_cell is not None:
+        observed_t = _observed(lay, known)
+    else:
+        observed_t = _pooled_known(lay, known)
+        x = torch.from_numpy(cn * known)[None]
+        was_training = bool(getattr(model, "training", False))
+        if isinstance(model, torch.nn.Module):
+            model.eval()
+        try:
+            if fast and not plain:
+                seen = np.flatnonzero(observed_t.numpy() > 0)
+                dense = not sparse or len(seen) > SPARSE_MAX_ACTIVE * observed_t.numel()
+                active = None if dense else torch.from_numpy(seen)
+                per_heading = _footprint_logits(model, x, lay, active)  # type: ignore[arg-type]
+            elif isinstance(model, torch.nn.Module):
+                per_heading = _plain_logits(model, x, lay)
+            else:
+                raise InputError(
+                    "the model must be a torch Module or have embed/combine, got "
+                    f"{type(model).__name__}"
+                )
+        finally:
+            if isinstance(model, torch.nn.Module) and was_training:
+                model.train()
+    if by_cell is not None:
+        flat_cost, flat_ent = _readout_by_cell(by_cell, hc * wc, cfg.readout)
+        cost, ent = flat_cost.reshape(hc, wc), flat_ent.reshape(hc, wc)
+        lethal_c = _lethal_cells(lay, lethal)
+    else:
+        p = torch.stack([torch.softmax(lg.float(), dim=0) for lg in per_heading]).mean(0).numpy()
+        cost = readout_level(p, cfg.readout, axis=0)
+        ent = normalised_entropy(p, axis=0)
+        lethal_c = _pooled_lethal(lay, lethal)
+    observed = observed_t.clamp_(0, 1).numpy().astype(np.float32)
     unknown = observed < cfg.min_known_fraction
     ent = np.where(unknown, np.float32(1.0), ent).astype(np.float32)
-    return Costmap(
-        lay.cspec, cost.astype(np.float32), ent, _pooled_lethal(lay, lethal), unknown, observed
-    )
+    return Costmap(lay.cspec, cost.astype(np.float32), ent, lethal_c, unknown, observed)

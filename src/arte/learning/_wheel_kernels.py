@@ -1,15 +1,26 @@
-"""numba kernel of Π_θ's pooled wheel embedding over a map, for the costmap (inference only).
+"""numba kernels of Π_θ's pooled wheel embedding over a map, for the costmap (inference only).
 
 torch's CPU 1 x 1 convolution on a 3-channel map and its max pooling read and write the 32
-per-cell features of every cell several times; this kernel computes each cell's features once,
-in a row buffer, and folds them into the max and sum of every wheel window that holds the cell,
+per-cell features of every cell several times; these kernels compute each cell's features once,
+in a row buffer, and fold them into the max and sum of every wheel window that holds the cell,
 for all the windows (wheel phases) a costmap needs at once (BENCHMARKS.md, "The pooled wheel
-embedding" and "Issue 23"). A cell whose inputs are all zero (unobserved, or the padding) has
-the bias as its pre-activation, without the products. `WheelPatchNet.embed_windows` calls it;
-training keeps torch's autograd.
+embedding" and "Issue 23"). Training keeps torch's autograd.
 
-Every window still folds its cells in row-major order and every feature is the same sum of
-products in the same order, so the values are those of one window at a time, to the bit.
+- `pooled_windows` (`WheelPatchNet.embed_windows`, the costmap's dense pass): every window of
+  every grid; a cell whose inputs are all zero (unobserved, or the padding) has the bias as its
+  pre-activation, without the products. Every window still folds its cells in row-major order
+  and every feature is the same sum of products in the same order, so the values are those of
+  one window at a time, to the bit.
+- `pooled_window_table` and `gather_wheels` (`WheelPatchNet.footprint_logits`, the sparse pass,
+  issue 32): only the windows that hold a non-blank cell, as a table, only the non-blank cells'
+  features (the padding implicit); then the per-wheel products of the 2 x 2 combination summed
+  per costmap cell. Equal to the dense pass within float rounding.
+
+The loops are written for LLVM's vectoriser (measured on this project's 2-core AMD EPYC,
+issue 32): arrays indexed by loop-invariant leading indices and a `range` over the channels
+(a computed flat index keeps numba's negative-index fix-up in the loop, which stays scalar),
+maxima by `np.maximum` (a ternary or a branch compiles to masked stores, 2-3 x slower), no
+array views created per cell (each costs a reference count update).
 """
 
 from __future__ import annotations
@@ -133,4 +144,259 @@ def pooled_windows(
                                 out[p, c + ch, i, j] = sm[p, slot, j, ch] * inv
 
 
-__all__ = ["pooled_windows"]
+@numba.njit(cache=True, nogil=True, fastmath={"contract", "arcp", "nsz"})
+def pooled_window_table(
+    x: np.ndarray,
+    mask: np.ndarray,
+    pad: int,
+    weight: np.ndarray,
+    bias: np.ndarray,
+    k: int,
+    stride: int,
+    windows: np.ndarray,
+    emb: np.ndarray,
+    index: np.ndarray,
+) -> np.ndarray:
+    """The pooled wheel embeddings of several window grids of one map, as a table of the
+    windows that hold a non-blank cell (the costmap's sparse pass).
+
+    The map is `x` (C_in, H, W), where `mask` (H, W) uint8 is 1 only (a (0, 0) mask: all
+    of it; elsewhere zero), zero-padded by `pad` cells on every side; grid p's windows are
+    windows[p] = (row, col, rows, cols) in the padded frame, as for `pooled_windows`. A cell is
+    blank where its C_in inputs are all zero (unobserved: the costmap reads C_n x known; and the
+    padding): its features are relu(bias), and a window of blank cells only has the blank
+    embedding e0 = [relu(bias), relu(bias)]. emb (P, R, 2 C) float32, R > the number of
+    non-blank windows of any grid: emb[p, 0] = e0 and emb[p, 1 ..] the non-blank windows'
+    embeddings (max, then mean) in row-major order; index (P, max rows, max cols) int32: the
+    row of emb[p] that holds window (i, j) of grid p (0: blank). Returns (P,) int64, the
+    non-blank windows of each grid.
+
+    Only the non-blank cells' features are computed and folded (a window's max and sum start
+    from its blank cells' relu(bias), counted), so the sums run in another order than
+    `pooled_windows`'s: equal within float rounding, not to the bit.
+    """
+    cin, h, w = x.shape
+    c = weight.shape[1]
+    n_grids = windows.shape[0]
+    kk = k * k
+    inv = np.float32(1.0 / kk)
+    zero = np.float32(0.0)
+    r_lo, r_hi = 1 << 62, 0
+    c_lo, c_hi = 1 << 62, 0
+    for p in range(n_grids):
+        r_lo = min(r_lo, windows[p, 0])
+        r_hi = max(r_hi, windows[p, 0] + stride * (windows[p, 2] - 1) + k)
+        c_lo = min(c_lo, windows[p, 1])
+        c_hi = max(c_hi, windows[p, 1] + stride * (windows[p, 3] - 1) + k)
+    ring = (k + stride - 1) // stride
+    w_max = index.shape[2]
+    # The cells are folded in two steps: into blocks, then the blocks into the windows. A
+    # block is a run of rows between two consecutive window-row edges of any grid (so it lies
+    # in every window row it meets) times one column window of a column lattice (the grids
+    # whose windows start at the same columns modulo the stride share a lattice), so a cell
+    # is folded once per lattice (not once per grid) and a block once per grid.
+    n_lat = 0
+    lat = np.empty(n_grids, np.int64)  # each grid's lattice
+    lat_col = np.empty(n_grids, np.int64)  # each lattice's first column (frame of c_lo)
+    for p in range(n_grids):
+        lat[p] = -1
+        for g in range(n_lat):
+            if (windows[p, 1] - c_lo - lat_col[g]) % stride == 0:
+                lat[p] = g
+        if lat[p] < 0:
+            lat[p] = n_lat
+            lat_col[n_lat] = (windows[p, 1] - c_lo) % stride
+            n_lat += 1
+    n_pos = (c_hi - c_lo) // stride + 1  # column windows of a lattice
+    edge = np.zeros(r_hi - r_lo + 1, np.bool_)  # rows where a window row starts or ends
+    for p in range(n_grids):
+        for i in range(windows[p, 2]):
+            edge[windows[p, 0] + i * stride - r_lo] = True
+            edge[windows[p, 0] + i * stride + k - r_lo] = True
+    bmx = np.empty((n_lat, n_pos, c), np.float32)
+    bsm = np.empty((n_lat, n_pos, c), np.float32)
+    bcnt = np.zeros((n_lat, n_pos), np.int64)
+    # Per grid and ring slot, each window's running max and sum and its non-blank cells
+    # so far. (Written for the vectoriser: arrays indexed by loop-invariant leading indices
+    # and a range over the channels, maxima by np.maximum; a computed flat index, or a
+    # ternary max, compiles to scalar code or masked stores, several times slower.)
+    mx = np.empty((n_grids, ring, w_max, c), np.float32)
+    sm = np.empty((n_grids, ring, w_max, c), np.float32)
+    cnt = np.zeros((n_grids, ring, w_max), np.int64)
+    counts = np.zeros(n_grids, np.int64)
+    rb = np.empty(c, np.float32)
+    for ch in range(c):
+        rb[ch] = np.maximum(bias[ch], zero)
+    for p in range(n_grids):
+        for ch in range(c):
+            emb[p, 0, ch] = rb[ch]
+            emb[p, 0, c + ch] = rb[ch]
+    width = max(c_hi - c_lo, 0)
+    feat = np.empty((width, c), np.float32)  # this row's non-blank cells' features
+    cells = np.empty(width, np.int64)  # and their columns (in the frame of c_lo)
+    flag = np.zeros(w, np.int32)
+    masked = mask.shape[0] > 0
+    for r in range(r_lo, r_hi):
+        if edge[r - r_lo]:  # a block starts (its sums set by its first cell)
+            bcnt[:, :] = 0
+        # this row's non-blank cells (compacted without branches) and their features
+        mr = r - pad
+        n_row = 0
+        if 0 <= mr < h:
+            qa, qb = max(c_lo, pad) - pad, min(c_hi, pad + w) - pad  # map columns read
+            if cin == 3:
+                for mc in range(qa, qb):
+                    flag[mc] = (
+                        (x[0, mr, mc] != zero) | (x[1, mr, mc] != zero) | (x[2, mr, mc] != zero)
+                    )
+            else:
+                for mc in range(qa, qb):
+                    flag[mc] = x[0, mr, mc] != zero
+                for m in range(1, cin):
+                    for mc in range(qa, qb):
+                        flag[mc] |= x[m, mr, mc] != zero
+            if masked:
+                for mc in range(qa, qb):
+                    flag[mc] &= mask[mr, mc]
+            for mc in range(qa, qb):
+                cells[n_row] = mc + pad - c_lo
+                n_row += flag[mc]
+            for t in range(n_row):
+                mc = cells[t] + c_lo - pad
+                if cin == 3:
+                    x0, x1, x2 = x[0, mr, mc], x[1, mr, mc], x[2, mr, mc]
+                    for ch in range(c):
+                        feat[t, ch] = np.maximum(
+                            bias[ch] + weight[0, ch] * x0 + weight[1, ch] * x1 + weight[2, ch] * x2,
+                            zero,
+                        )
+                else:
+                    for ch in range(c):
+                        feat[t, ch] = bias[ch]
+                    for m in range(cin):
+                        xm = x[m, mr, mc]
+                        for ch in range(c):
+                            feat[t, ch] += weight[m, ch] * xm
+                    for ch in range(c):
+                        feat[t, ch] = np.maximum(feat[t, ch], zero)
+        # the row's cells into the blocks of each lattice
+        for g in range(n_lat if n_row else 0):
+            t = 0  # the row's first non-blank cell not left of column window b
+            for b in range(n_pos):
+                q0 = lat_col[g] + b * stride
+                while t < n_row and cells[t] < q0:
+                    t += 1
+                u = t
+                if u < n_row and cells[u] < q0 + k and bcnt[g, b] == 0:
+                    for ch in range(c):  # the block's first cell sets its sums
+                        bmx[g, b, ch] = feat[u, ch]
+                        bsm[g, b, ch] = feat[u, ch]
+                    u += 1
+                while u + 1 < n_row and cells[u + 1] < q0 + k:  # two cells a pass
+                    for ch in range(c):
+                        f0, f1 = feat[u, ch], feat[u + 1, ch]
+                        bmx[g, b, ch] = np.maximum(bmx[g, b, ch], np.maximum(f0, f1))
+                        bsm[g, b, ch] += f0 + f1
+                    u += 2
+                if u < n_row and cells[u] < q0 + k:
+                    for ch in range(c):
+                        f = feat[u, ch]
+                        bmx[g, b, ch] = np.maximum(bmx[g, b, ch], f)
+                        bsm[g, b, ch] += f
+                    u += 1
+                bcnt[g, b] += u - t
+        block_ends = edge[r + 1 - r_lo]
+        for p in range(n_grids):
+            row0, col0, rows, cols = windows[p, 0], windows[p, 1], windows[p, 2], windows[p, 3]
+            dr = r - row0
+            if dr < 0:
+                continue
+            g = lat[p]
+            l0 = (col0 - c_lo - lat_col[g]) // stride
+            i_first = max(0, (dr - k + stride) // stride)
+            i_last = min(rows - 1, dr // stride)
+            for i in range(i_first, i_last + 1):
+                slot = i % ring
+                if dr == i * stride:  # a window row starts (its sums set by its first block)
+                    cnt[p, slot, :] = 0
+                if block_ends:  # the block into the window row (it lies in it)
+                    for j in range(cols):
+                        n = bcnt[g, l0 + j]
+                        if n == 0:
+                            continue
+                        if cnt[p, slot, j] == 0:
+                            for ch in range(c):
+                                mx[p, slot, j, ch] = bmx[g, l0 + j, ch]
+                                sm[p, slot, j, ch] = bsm[g, l0 + j, ch]
+                        else:
+                            for ch in range(c):
+                                mx[p, slot, j, ch] = np.maximum(
+                                    mx[p, slot, j, ch], bmx[g, l0 + j, ch]
+                                )
+                                sm[p, slot, j, ch] += bsm[g, l0 + j, ch]
+                        cnt[p, slot, j] += n
+                if dr == i * stride + k - 1:  # the window row is complete
+                    for j in range(cols):
+                        n = cnt[p, slot, j]
+                        if n == 0:
+                            index[p, i, j] = 0
+                            continue
+                        t = counts[p] + 1
+                        counts[p] = t
+                        index[p, i, j] = t
+                        blanks = np.float32(kk - n)
+                        if n < kk:
+                            for ch in range(c):
+                                emb[p, t, ch] = np.maximum(mx[p, slot, j, ch], rb[ch])
+                        else:
+                            for ch in range(c):
+                                emb[p, t, ch] = mx[p, slot, j, ch]
+                        for ch in range(c):
+                            emb[p, t, c + ch] = (sm[p, slot, j, ch] + blanks * rb[ch]) * inv
+    return counts
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract", "arcp", "nsz"})
+def gather_wheels(
+    index: np.ndarray,
+    table: np.ndarray,
+    rows: np.ndarray,
+    bias: np.ndarray,
+    z: np.ndarray,
+    active: np.ndarray,
+) -> int:
+    """relu(bias + the sum of the four wheels' rows of `table`) of the costmap cells that
+    read a non-blank window: the 2 x 2 combination's first layer from per-wheel products.
+
+    index (4, hc, wc) int32: per wheel, the row of emb (`pooled_window_table`) of each cell's
+    window (0: blank); table (R, D) float32: each wheel's products with those rows, wheel
+    q's for emb row t in table[rows[q, 0] + t * rows[q, 1]]. z (>= hc * wc + 1, D) gets the
+    cells with a non-blank wheel window, in row-major order, and after them the cells whose
+    windows are all blank; active (hc * wc,) int64 their flat indices. Returns their number.
+    """
+    hc, wc = index.shape[1], index.shape[2]
+    d = bias.shape[0]
+    zero = np.float32(0.0)
+    r0, s0 = rows[0, 0], rows[0, 1]
+    r1, s1 = rows[1, 0], rows[1, 1]
+    r2, s2 = rows[2, 0], rows[2, 1]
+    r3, s3 = rows[3, 0], rows[3, 1]
+    n = 0
+    for i in range(hc):
+        for j in range(wc):
+            t0, t1, t2, t3 = index[0, i, j], index[1, i, j], index[2, i, j], index[3, i, j]
+            if t0 == 0 and t1 == 0 and t2 == 0 and t3 == 0:
+                continue
+            a, b, c, e = r0 + t0 * s0, r1 + t1 * s1, r2 + t2 * s2, r3 + t3 * s3
+            for ch in range(d):
+                v = bias[ch] + table[a, ch] + table[b, ch] + table[c, ch] + table[e, ch]
+                z[n, ch] = np.maximum(v, zero)
+            active[n] = i * wc + j
+            n += 1
+    for ch in range(d):  # the blank footprint
+        v = bias[ch] + table[r0, ch] + table[r1, ch] + table[r2, ch] + table[r3, ch]
+        z[n, ch] = np.maximum(v, zero)
+    return n
+
+
+__all__ = ["gather_wheels", "pooled_window_table", "pooled_windows"]

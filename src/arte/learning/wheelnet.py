@@ -18,7 +18,8 @@ Applied to a whole map it is fully convolutional: the per-cell features are comp
 convolution) of them, and the four wheels of every patch are embeddings N/2 / s apart (a
 dilated 2 x 2 convolution). Output (i, j) is exactly the model on the patch whose top-left
 cell is (i * s, j * s). For a costmap, `embed_windows` embeds all the wheel phases it needs in
-one numba pass over the map (without autograd).
+one numba pass over the map (without autograd), and `footprint_logits` computes the costmap's
+logits only where the map was observed (the costmap's sparse pass, issue 32).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 import torch
 from torch import nn
 
@@ -168,6 +170,123 @@ class WheelPatchNet(nn.Module):
         pooled_windows(xs, weight, bias, w, stride, grid, out)
         t = torch.from_numpy(out)
         return [t[p : p + 1, :, :rows, :cols] for p, (_, _, rows, cols) in enumerate(windows)]
+
+    def footprint_logits(
+        self,
+        x: torch.Tensor,
+        pad: int,
+        stride: int,
+        windows: npt.ArrayLike,
+        wheels: npt.ArrayLike,
+        shape: tuple[int, int],
+        mask: npt.NDArray[np.bool_] | None = None,
+    ) -> list[tuple[torch.Tensor, torch.Tensor]] | None:
+        """A costmap's logits from the wheel windows of a map, computed only where a footprint
+        holds a non-blank cell (the costmap's sparse pass; None for "conv" or with autograd).
+
+        The map is `x` (1, C_in, H, W), where `mask` (H, W) is given only its True cells (the
+        others read zero: for a finite x, x × mask), zero-padded by `pad` cells in the frame of
+        `windows` ((P, 4): grids of wheel windows (row, col, rows, cols), as for
+        `embed_windows`). Costmap cell (i, j) of `shape` at heading h has the four wheels
+        wheels[h] = [(p, kr, kc), ...] ((H, 4, 3); FL, FR, RL, RR): window (kr + i, kc + j) of
+        grid p. Returns per heading the flat (row-major) indices (n,) of the cells whose
+        footprint holds a non-blank cell and the (K, n + 1) logits of those cells, then (the
+        last column) of a footprint whose four windows are blank (all inputs zero): every
+        other cell's.
+
+        The same function as `combine` on `embed_windows`'s embeddings, arranged for less
+        work: one numba pass embeds only the windows that hold a non-blank cell
+        (`_wheel_kernels.pooled_window_table`), the 2 x 2 combination's first layer is split
+        by wheel (z = b + sum_q W_q e_q) so each window's products with the weights of the
+        wheels that read it are one matrix product per grid (a blank window's are one row),
+        summed per cell by a gather (`gather_wheels`), and the head runs on the cells with a
+        non-blank window as matrix products (no convolution, no copies of the map's
+        embeddings). It reads the weights only (no module is called: the training mode does
+        not matter). Equal to `combine` within float rounding (the sums in another order).
+        """
+        if self.wheel_embedding != "pooled" or torch.is_grad_enabled():
+            return None
+        from arte.learning._wheel_kernels import gather_wheels, pooled_window_table
+
+        assert isinstance(self.cell, nn.Sequential)
+        lin, head0, head2 = self.cell[0], self.head[0], self.head[2]
+        assert isinstance(lin, nn.Conv2d) and lin.bias is not None
+        assert isinstance(head0, nn.Conv2d) and isinstance(head2, nn.Conv2d)
+        assert head2.bias is not None and self.pair.bias is not None
+        if x.ndim != 4 or x.shape[0] != 1 or x.shape[1] != self.in_channels:
+            raise InputError(f"expected (1, {self.in_channels}, H, W), got {tuple(x.shape)}")
+        hc, wc = shape
+        grid = np.asarray(windows, np.int64)
+        wh = np.asarray(wheels, np.int64)
+        if grid.ndim != 2 or grid.shape[1] != 4 or wh.ndim != 3 or wh.shape[1:] != (4, 3):
+            raise InputError(
+                f"windows must be (P, 4) and wheels (headings, 4, 3), got {grid.shape}, {wh.shape}"
+            )
+        n_grids = len(grid)
+        if stride < 1 or pad < 0 or n_grids == 0 or (grid[:, 2:] < 1).any() or hc < 1 or wc < 1:
+            raise InputError(f"window grids {grid.tolist()} at stride {stride}, pad {pad}")
+        p_of = wh[..., 0]
+        if (p_of < 0).any() or (p_of >= n_grids).any() or (wh[..., 1:] < 0).any():
+            raise InputError(f"wheels {wh.tolist()} do not fit the window grids {grid.tolist()}")
+        if (wh[..., 1] + hc > grid[p_of, 2]).any() or (wh[..., 2] + wc > grid[p_of, 3]).any():
+            raise InputError(f"wheels {wh.tolist()} do not fit the window grids {grid.tolist()}")
+        xs = np.ascontiguousarray(x[0].detach().numpy(), np.float32)
+        if mask is None:
+            m = np.zeros((0, 0), np.uint8)
+        elif mask.shape != xs.shape[1:] or mask.dtype != np.bool_:
+            raise InputError(f"mask must be a {xs.shape[1:]} bool array, got {mask.shape}")
+        else:
+            m = np.ascontiguousarray(mask).view(np.uint8)
+        rows_max, cols_max = grid[:, 2:].max(axis=0)
+        emb = np.empty((n_grids, rows_max * cols_max + 1, self.embed_channels), np.float32)
+        index = np.empty((n_grids, rows_max, cols_max), np.int32)
+        weight = np.ascontiguousarray(lin.weight.detach().numpy()[:, :, 0, 0].T)
+        bias = lin.bias.detach().numpy()
+        counts = pooled_window_table(xs, m, pad, weight, bias, self.wheel, stride, grid, emb, index)
+        # per grid, the wheels that read it (q = 0..3 at the pair layer's (q // 2, q % 2)):
+        # their weights stacked, one matrix product per grid
+        users: list[list[int]] = [[] for _ in range(n_grids)]
+        for per in p_of.tolist():
+            for q, p in enumerate(per):
+                if q not in users[p]:
+                    users[p].append(q)
+        pw = self.pair.weight.detach()
+        d = pw.shape[0]
+        by_wheel = pw.permute(2, 3, 0, 1).reshape(4, d, -1)  # (4, D, E): FL, FR, RL, RR
+        # table (R, D): per grid, row t of emb[p] times each of its wheels' weights in turn
+        n_users = np.array([len(u) for u in users], np.int64)
+        row0 = np.zeros(n_grids + 1, np.int64)
+        np.cumsum((counts + 1) * n_users, out=row0[1:])
+        table = torch.empty((int(row0[-1]), d))
+        emb_t = torch.from_numpy(emb)
+        for p, u in enumerate(users):
+            if u:  # (a grid no wheel reads has no rows)
+                n = int(counts[p]) + 1
+                out = table[int(row0[p]) : int(row0[p + 1])].view(n, -1)
+                torch.mm(emb_t[p, :n], by_wheel[u].reshape(-1, by_wheel.shape[2]).T, out=out)
+        table_np = table.numpy()
+        pair_bias = self.pair.bias.detach().numpy()
+        z = np.empty((hc * wc + 1, d), np.float32)
+        z_t = torch.from_numpy(z)
+        w0, b0 = head0.weight.detach()[:, :, 0, 0], head0.bias
+        w2, b2 = head2.weight.detach()[:, :, 0, 0], head2.bias.detach()[:, None]
+        out_h = []
+        active = np.empty(hc * wc, np.int64)
+        for per in wh:
+            idx = np.stack([index[p, kr : kr + hc, kc : kc + wc] for p, kr, kc in per.tolist()])
+            rows = np.array(
+                [
+                    (row0[p] + users[p].index(q), n_users[p])
+                    for q, p in enumerate(per[:, 0].tolist())
+                ],
+                np.int64,
+            )
+            n = gather_wheels(idx, table_np, rows, pair_bias, z, active)
+            hidden = torch.relu_(torch.nn.functional.linear(z_t[: n + 1], w0, b0))
+            # (K, n + 1): classes first, so the softmax over them runs along the cells
+            logits = torch.addmm(b2, w2, hidden.T)
+            out_h.append((torch.from_numpy(active[:n].copy()), logits))
+        return out_h
 
     def embed(self, x: torch.Tensor, stride: int) -> torch.Tensor:
         """Wheel embeddings over a map: (B, C_in, H, W) -> (B, E, H', W'), output (i, j)
