@@ -13,7 +13,7 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from arte.core import GridSpec, Pose
+from arte.core import GridSpec, InputError, Pose
 from arte.core.costmap import Costmap
 from arte.costmap import CostmapConfig, model_costmap
 from arte.costmap._kernels import readout_columns
@@ -169,3 +169,25 @@ def test_the_readout_kernel_is_the_readouts() -> None:
             rest = np.setdiff1d(np.arange(600), idx)
             assert (cost[rest] == cost[rest][0]).all()
             np.testing.assert_allclose(cost[rest][0], want[399], atol=1e-6)
+
+
+def test_a_map_with_a_non_finite_value_takes_the_dense_pass() -> None:
+    """The sparse pass's kernel assumes finite inputs: `footprint_logits` declines a map with a
+    NaN or an infinity, and the costmap is the dense pass's (here refused alike)."""
+    torch.manual_seed(0)
+    model = WheelPatchNet().eval()
+    spec = GridSpec(0.05, (40, 40), (0.0, 0.0))
+    cn = np.random.default_rng(0).uniform(0, 1, (3, 40, 40)).astype(np.float32)
+    known = np.ones((40, 40), bool)
+    lay = _Layout(spec, CostmapConfig())
+    for bad in (np.nan, np.inf):
+        cn[1, 5, 5] = bad
+        with torch.no_grad():
+            got = model.footprint_logits(
+                torch.from_numpy(cn)[None], lay.pad, lay.stride, lay.grid_array,
+                lay.wheel_array, lay.cspec.shape, known,
+            )  # fmt: skip
+        assert got is None
+        for sparse in (True, False):
+            with pytest.raises(InputError, match="must be finite"):
+                model_costmap(model, cn, known, np.zeros((40, 40), bool), spec, sparse=sparse)

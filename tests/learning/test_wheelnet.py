@@ -184,17 +184,30 @@ def test_the_window_table_holds_the_embeddings_of_the_non_blank_windows(
         mask = np.zeros((0, 0), np.uint8)
     dense = np.empty((len(grids), 16, rows, cols), np.float32)
     pooled_windows(xp.numpy().copy(), weight, bias, 5, stride, grids, dense)
-    counts = pooled_window_table(x.numpy(), mask, pad, weight, bias, 5, stride, grids, emb, index)
-    blank_emb = np.concatenate([np.maximum(bias, 0)] * 2)
+    live = np.empty(8, np.int64)
+    flat = x.numpy().reshape(in_channels, -1)
+    lo, hi = np.minimum(flat.min(axis=1), 0), np.maximum(flat.max(axis=1), 0)
+    counts, n_live = pooled_window_table(
+        x.numpy(), mask, pad, weight, bias, 5, stride, grids, emb, index, lo, hi, live
+    )
+    # the features left out are zero on every window; the table holds the others'
+    live = live[:n_live]
+    dead = np.setdiff1d(np.arange(8), live)
+    for p, (_, _, n, m) in enumerate(grids):
+        assert (dense[p, dead, :n, :m] == 0).all() and (dense[p, 8 + dead, :n, :m] == 0).all()
+    cols_live = np.concatenate([live, 8 + live])
+    blank_emb = np.concatenate([np.maximum(bias, 0)] * 2)[cols_live]
     for p, (r0, c0, n, m) in enumerate(grids):
-        np.testing.assert_array_equal(emb[p, 0], blank_emb)
+        np.testing.assert_array_equal(emb[p, 0, : 2 * n_live], blank_emb)
         t = index[p, :n, :m]
         assert sorted(t[t > 0].tolist()) == list(range(1, counts[p] + 1))
         for i in range(n):
             for j in range(m):
                 win = xp[:, r0 + i * stride : r0 + i * stride + 5, c0 + j * stride :][:, :, :5]
                 assert (t[i, j] == 0) == bool((win == 0).all())
-                np.testing.assert_allclose(emb[p, t[i, j]], dense[p, :, i, j], rtol=1e-5, atol=1e-6)
+                np.testing.assert_allclose(
+                    emb[p, t[i, j], : 2 * n_live], dense[p, cols_live, i, j], rtol=1e-5, atol=1e-6
+                )
 
 
 @settings(max_examples=30, deadline=None, derandomize=True)

@@ -26,7 +26,9 @@ of the tests and of `arte bench cycle`).
 Sparse pass (issue 32, the default): the work only where the map was observed.
 `WheelPatchNet.footprint_logits` embeds in one numba pass only the wheel windows that hold a
 non-blank cell (C_n x known not all zero), each non-blank cell's features computed once and
-folded into its windows (a window's blank cells counted, not computed); splits the 2 x 2
+folded into its windows (a window's blank cells counted, not computed), and only the features
+that can be non-zero on the map's input ranges (the others are zero everywhere: a third of
+them on the cycle bench's model, so a third of the products go); splits the 2 x 2
 combination's first layer by wheel (z = b + sum_q W_q e_q), so each window's products with
 the weights of the wheels that read it are one matrix product per phase (a blank window's one
 row), summed per costmap cell by a gather; and runs the head, as matrix products, on the
@@ -34,7 +36,8 @@ cells with a non-blank window only, the others taking the blank footprint's logi
 observed fraction comes from integer window counts (`_kernels.window_counts`, mapped to the
 pooling's own float values), the lethal mask from the constraint cells themselves
 (`_kernels.body_hits`), the readout from one kernel over the distinct cells
-(`_kernels.readout_columns`). Equal to the dense pass within float rounding (cost and
+(`_kernels.readout_columns`). A map with a NaN or an infinity takes the dense pass. Equal to
+the dense pass within float rounding (cost and
 uncertainty: the sums in another order; |difference| <= 1e-5, held by
 `tests/costmap/test_sparse_pass.py`) and to the bit (observed, unknown, lethal); about 3 x
 faster on the cycle bench's map (BENCHMARKS.md, "Issue 32: the sparse pass"). A fast model

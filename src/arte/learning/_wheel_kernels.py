@@ -13,8 +13,10 @@ embedding" and "Issue 23"). Training keeps torch's autograd.
   one window at a time, to the bit.
 - `pooled_window_table` and `gather_wheels` (`WheelPatchNet.footprint_logits`, the sparse pass,
   issue 32): only the windows that hold a non-blank cell, as a table, only the non-blank cells'
-  features (the padding implicit); then the per-wheel products of the 2 x 2 combination summed
-  per costmap cell. Equal to the dense pass within float rounding.
+  features (the padding implicit) and only the features that can be non-zero on the map;
+  each cell folded once per column lattice into a block (rows between two window-row edges),
+  each block once per grid into its windows; then the per-wheel products of the 2 x 2
+  combination summed per costmap cell. Equal to the dense pass within float rounding.
 
 The loops are written for LLVM's vectoriser (measured on this project's 2-core AMD EPYC,
 issue 32): arrays indexed by loop-invariant leading indices and a `range` over the channels
@@ -156,27 +158,39 @@ def pooled_window_table(
     windows: np.ndarray,
     emb: np.ndarray,
     index: np.ndarray,
-) -> np.ndarray:
+    lo: np.ndarray,
+    hi: np.ndarray,
+    live: np.ndarray,
+) -> tuple[np.ndarray, int]:
     """The pooled wheel embeddings of several window grids of one map, as a table of the
-    windows that hold a non-blank cell (the costmap's sparse pass).
+    windows that hold a non-blank cell (the costmap's sparse pass), of the features that can
+    be non-zero only.
 
     The map is `x` (C_in, H, W), where `mask` (H, W) uint8 is 1 only (a (0, 0) mask: all
     of it; elsewhere zero), zero-padded by `pad` cells on every side; grid p's windows are
     windows[p] = (row, col, rows, cols) in the padded frame, as for `pooled_windows`. A cell is
     blank where its C_in inputs are all zero (unobserved: the costmap reads C_n x known; and the
     padding): its features are relu(bias), and a window of blank cells only has the blank
-    embedding e0 = [relu(bias), relu(bias)]. emb (P, R, 2 C) float32, R > the number of
-    non-blank windows of any grid: emb[p, 0] = e0 and emb[p, 1 ..] the non-blank windows'
-    embeddings (max, then mean) in row-major order; index (P, max rows, max cols) int32: the
-    row of emb[p] that holds window (i, j) of grid p (0: blank). Returns (P,) int64, the
-    non-blank windows of each grid.
+    embedding e0 = [relu(bias), relu(bias)].
+
+    Live features: the channels whose pre-activation can be above zero on a cell of the map
+    (an upper bound over the box [lo, hi] (C_in,) of the inputs' ranges, which must hold 0,
+    with a margin for rounding), in live[:n] (live (C,) int64). Every other channel is zero on
+    every cell, and so are its max and mean on every window: only the live ones are
+    computed. The inputs must be finite.
+
+    emb (P, R, >= 2 n) float32, R > the number of non-blank windows of any grid: emb[p, 0] =
+    e0 and emb[p, 1 ..] the non-blank windows' embeddings in row-major order, the live
+    channels' max in columns :n, their mean in n : 2 n; index (P, max rows, max cols) int32:
+    the row of emb[p] that holds window (i, j) of grid p (0: blank). Returns ((P,) int64, the
+    non-blank windows of each grid; n).
 
     Only the non-blank cells' features are computed and folded (a window's max and sum start
     from its blank cells' relu(bias), counted), so the sums run in another order than
     `pooled_windows`'s: equal within float rounding, not to the bit.
     """
     cin, h, w = x.shape
-    c = weight.shape[1]
+    c_all = weight.shape[1]
     n_grids = windows.shape[0]
     kk = k * k
     inv = np.float32(1.0 / kk)
@@ -188,6 +202,68 @@ def pooled_window_table(
         r_hi = max(r_hi, windows[p, 0] + stride * (windows[p, 2] - 1) + k)
         c_lo = min(c_lo, windows[p, 1])
         c_hi = max(c_hi, windows[p, 1] + stride * (windows[p, 3] - 1) + k)
+    width = max(c_hi - c_lo, 0)
+    # Pass 1: each row's non-blank cells (compacted without branches; columns in the frame
+    # of c_lo).
+    start = np.zeros(r_hi - r_lo + 1, np.int64)
+    cells = np.empty((r_hi - r_lo) * min(width, w), np.int32)
+    flag = np.zeros(w, np.int32)
+    masked = mask.shape[0] > 0
+    n_cells = 0
+    for r in range(r_lo, r_hi):
+        mr = r - pad
+        start[r - r_lo] = n_cells
+        if not 0 <= mr < h:
+            continue
+        qa, qb = max(c_lo, pad) - pad, min(c_hi, pad + w) - pad  # map columns read
+        if cin == 3:
+            for mc in range(qa, qb):
+                flag[mc] = (x[0, mr, mc] != zero) | (x[1, mr, mc] != zero) | (x[2, mr, mc] != zero)
+        else:
+            for mc in range(qa, qb):
+                flag[mc] = x[0, mr, mc] != zero
+            for m in range(1, cin):
+                for mc in range(qa, qb):
+                    flag[mc] |= x[m, mr, mc] != zero
+        if masked:
+            for mc in range(qa, qb):
+                flag[mc] &= mask[mr, mc]
+        for mc in range(qa, qb):
+            cells[n_cells] = mc + pad - c_lo
+            n_cells += flag[mc]
+    start[r_hi - r_lo] = n_cells
+    # the live channels, their weights and biases
+    n_live = 0
+    for ch in range(c_all):
+        bound = np.float64(bias[ch])
+        scale = abs(np.float64(bias[ch]))
+        for m in range(cin):
+            wm = np.float64(weight[m, ch])
+            bound += max(wm * lo[m], wm * hi[m])
+            scale += abs(wm) * max(-np.float64(lo[m]), np.float64(hi[m]))
+        if not bound <= -1e-5 * scale:
+            live[n_live] = ch
+            n_live += 1
+    # rounded up to a multiple of 8 with dead channels (zero, so exact) for the loops here,
+    # which then vectorise without a scalar remainder (21 live channels ran slower than 32);
+    # only the n_true live ones are written out
+    n_true = n_live
+    for ch in range(c_all):
+        if n_live % 8 == 0 or n_live == c_all:
+            break
+        dead = True
+        for t in range(n_live):
+            dead &= live[t] != ch
+        if dead:
+            live[n_live] = ch
+            n_live += 1
+    c = n_live
+    wl = np.empty((cin, c), np.float32)
+    bl = np.empty(c, np.float32)
+    for t in range(c):
+        bl[t] = bias[live[t]]
+        for m in range(cin):
+            wl[m, t] = weight[m, live[t]]
     ring = (k + stride - 1) // stride
     w_max = index.shape[2]
     # The cells are folded in two steps: into blocks, then the blocks into the windows. A
@@ -226,79 +302,56 @@ def pooled_window_table(
     counts = np.zeros(n_grids, np.int64)
     rb = np.empty(c, np.float32)
     for ch in range(c):
-        rb[ch] = np.maximum(bias[ch], zero)
+        rb[ch] = np.maximum(bl[ch], zero)
     for p in range(n_grids):
-        for ch in range(c):
+        for ch in range(n_true):
             emb[p, 0, ch] = rb[ch]
-            emb[p, 0, c + ch] = rb[ch]
-    width = max(c_hi - c_lo, 0)
+            emb[p, 0, n_true + ch] = rb[ch]
     feat = np.empty((width, c), np.float32)  # this row's non-blank cells' features
-    cells = np.empty(width, np.int64)  # and their columns (in the frame of c_lo)
-    flag = np.zeros(w, np.int32)
-    masked = mask.shape[0] > 0
+    # Pass 2: the features, folded into the blocks and the blocks into the windows.
     for r in range(r_lo, r_hi):
         if edge[r - r_lo]:  # a block starts (its sums set by its first cell)
             bcnt[:, :] = 0
-        # this row's non-blank cells (compacted without branches) and their features
         mr = r - pad
-        n_row = 0
-        if 0 <= mr < h:
-            qa, qb = max(c_lo, pad) - pad, min(c_hi, pad + w) - pad  # map columns read
+        row = cells[start[r - r_lo] : start[r + 1 - r_lo]]
+        n_row = row.shape[0]
+        for t in range(n_row):
+            mc = row[t] + c_lo - pad
             if cin == 3:
-                for mc in range(qa, qb):
-                    flag[mc] = (
-                        (x[0, mr, mc] != zero) | (x[1, mr, mc] != zero) | (x[2, mr, mc] != zero)
+                x0, x1, x2 = x[0, mr, mc], x[1, mr, mc], x[2, mr, mc]
+                for ch in range(c):
+                    feat[t, ch] = np.maximum(
+                        bl[ch] + wl[0, ch] * x0 + wl[1, ch] * x1 + wl[2, ch] * x2, zero
                     )
             else:
-                for mc in range(qa, qb):
-                    flag[mc] = x[0, mr, mc] != zero
-                for m in range(1, cin):
-                    for mc in range(qa, qb):
-                        flag[mc] |= x[m, mr, mc] != zero
-            if masked:
-                for mc in range(qa, qb):
-                    flag[mc] &= mask[mr, mc]
-            for mc in range(qa, qb):
-                cells[n_row] = mc + pad - c_lo
-                n_row += flag[mc]
-            for t in range(n_row):
-                mc = cells[t] + c_lo - pad
-                if cin == 3:
-                    x0, x1, x2 = x[0, mr, mc], x[1, mr, mc], x[2, mr, mc]
+                for ch in range(c):
+                    feat[t, ch] = bl[ch]
+                for m in range(cin):
+                    xm = x[m, mr, mc]
                     for ch in range(c):
-                        feat[t, ch] = np.maximum(
-                            bias[ch] + weight[0, ch] * x0 + weight[1, ch] * x1 + weight[2, ch] * x2,
-                            zero,
-                        )
-                else:
-                    for ch in range(c):
-                        feat[t, ch] = bias[ch]
-                    for m in range(cin):
-                        xm = x[m, mr, mc]
-                        for ch in range(c):
-                            feat[t, ch] += weight[m, ch] * xm
-                    for ch in range(c):
-                        feat[t, ch] = np.maximum(feat[t, ch], zero)
+                        feat[t, ch] += wl[m, ch] * xm
+                for ch in range(c):
+                    feat[t, ch] = np.maximum(feat[t, ch], zero)
         # the row's cells into the blocks of each lattice
         for g in range(n_lat if n_row else 0):
             t = 0  # the row's first non-blank cell not left of column window b
             for b in range(n_pos):
                 q0 = lat_col[g] + b * stride
-                while t < n_row and cells[t] < q0:
+                while t < n_row and row[t] < q0:
                     t += 1
                 u = t
-                if u < n_row and cells[u] < q0 + k and bcnt[g, b] == 0:
+                if u < n_row and row[u] < q0 + k and bcnt[g, b] == 0:
                     for ch in range(c):  # the block's first cell sets its sums
                         bmx[g, b, ch] = feat[u, ch]
                         bsm[g, b, ch] = feat[u, ch]
                     u += 1
-                while u + 1 < n_row and cells[u + 1] < q0 + k:  # two cells a pass
+                while u + 1 < n_row and row[u + 1] < q0 + k:  # two cells a pass
                     for ch in range(c):
                         f0, f1 = feat[u, ch], feat[u + 1, ch]
                         bmx[g, b, ch] = np.maximum(bmx[g, b, ch], np.maximum(f0, f1))
                         bsm[g, b, ch] += f0 + f1
                     u += 2
-                if u < n_row and cells[u] < q0 + k:
+                if u < n_row and row[u] < q0 + k:
                     for ch in range(c):
                         f = feat[u, ch]
                         bmx[g, b, ch] = np.maximum(bmx[g, b, ch], f)
@@ -346,55 +399,58 @@ def pooled_window_table(
                         index[p, i, j] = t
                         blanks = np.float32(kk - n)
                         if n < kk:
-                            for ch in range(c):
+                            for ch in range(n_true):
                                 emb[p, t, ch] = np.maximum(mx[p, slot, j, ch], rb[ch])
                         else:
-                            for ch in range(c):
+                            for ch in range(n_true):
                                 emb[p, t, ch] = mx[p, slot, j, ch]
-                        for ch in range(c):
-                            emb[p, t, c + ch] = (sm[p, slot, j, ch] + blanks * rb[ch]) * inv
-    return counts
+                        for ch in range(n_true):
+                            emb[p, t, n_true + ch] = (sm[p, slot, j, ch] + blanks * rb[ch]) * inv
+    return counts, n_true
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract", "arcp", "nsz"})
 def gather_wheels(
     index: np.ndarray,
     table: np.ndarray,
-    rows: np.ndarray,
+    wheels: np.ndarray,
     bias: np.ndarray,
+    hc: int,
+    wc: int,
     z: np.ndarray,
     active: np.ndarray,
 ) -> int:
     """relu(bias + the sum of the four wheels' rows of `table`) of the costmap cells that
     read a non-blank window: the 2 x 2 combination's first layer from per-wheel products.
 
-    index (4, hc, wc) int32: per wheel, the row of emb (`pooled_window_table`) of each cell's
-    window (0: blank); table (R, D) float32: each wheel's products with those rows, wheel
-    q's for emb row t in table[rows[q, 0] + t * rows[q, 1]]. z (>= hc * wc + 1, D) gets the
-    cells with a non-blank wheel window, in row-major order, and after them the cells whose
-    windows are all blank; active (hc * wc,) int64 their flat indices. Returns their number.
+    index (P, rows, cols) int32: per grid, the row of emb (`pooled_window_table`) of each
+    window (0: blank); wheel q of costmap cell (i, j) is wheels[q] = (p, kr, kc, row0): the
+    window (kr + i, kc + j) of grid p, whose products with the wheel's weights are in
+    table[row0 + t] (R, D) for its emb row t. z (>= hc * wc + 1, D) gets the cells with a
+    non-blank wheel window, in row-major order, and after them the cells whose windows are
+    all blank; active (hc * wc,) int64 their flat indices. Returns their number.
     """
-    hc, wc = index.shape[1], index.shape[2]
     d = bias.shape[0]
     zero = np.float32(0.0)
-    r0, s0 = rows[0, 0], rows[0, 1]
-    r1, s1 = rows[1, 0], rows[1, 1]
-    r2, s2 = rows[2, 0], rows[2, 1]
-    r3, s3 = rows[3, 0], rows[3, 1]
+    p0, i0, j0, a0 = wheels[0, 0], wheels[0, 1], wheels[0, 2], wheels[0, 3]
+    p1, i1, j1, a1 = wheels[1, 0], wheels[1, 1], wheels[1, 2], wheels[1, 3]
+    p2, i2, j2, a2 = wheels[2, 0], wheels[2, 1], wheels[2, 2], wheels[2, 3]
+    p3, i3, j3, a3 = wheels[3, 0], wheels[3, 1], wheels[3, 2], wheels[3, 3]
     n = 0
     for i in range(hc):
         for j in range(wc):
-            t0, t1, t2, t3 = index[0, i, j], index[1, i, j], index[2, i, j], index[3, i, j]
+            t0, t1 = index[p0, i0 + i, j0 + j], index[p1, i1 + i, j1 + j]
+            t2, t3 = index[p2, i2 + i, j2 + j], index[p3, i3 + i, j3 + j]
             if t0 == 0 and t1 == 0 and t2 == 0 and t3 == 0:
                 continue
-            a, b, c, e = r0 + t0 * s0, r1 + t1 * s1, r2 + t2 * s2, r3 + t3 * s3
+            r0, r1, r2, r3 = a0 + t0, a1 + t1, a2 + t2, a3 + t3
             for ch in range(d):
-                v = bias[ch] + table[a, ch] + table[b, ch] + table[c, ch] + table[e, ch]
+                v = bias[ch] + table[r0, ch] + table[r1, ch] + table[r2, ch] + table[r3, ch]
                 z[n, ch] = np.maximum(v, zero)
             active[n] = i * wc + j
             n += 1
     for ch in range(d):  # the blank footprint
-        v = bias[ch] + table[r0, ch] + table[r1, ch] + table[r2, ch] + table[r3, ch]
+        v = bias[ch] + table[a0, ch] + table[a1, ch] + table[a2, ch] + table[a3, ch]
         z[n, ch] = np.maximum(v, zero)
     return n
 

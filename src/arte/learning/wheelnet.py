@@ -182,7 +182,8 @@ class WheelPatchNet(nn.Module):
         mask: npt.NDArray[np.bool_] | None = None,
     ) -> list[tuple[torch.Tensor, torch.Tensor]] | None:
         """A costmap's logits from the wheel windows of a map, computed only where a footprint
-        holds a non-blank cell (the costmap's sparse pass; None for "conv" or with autograd).
+        holds a non-blank cell (the costmap's sparse pass; None for "conv", with autograd, or
+        for a map with a non-finite value).
 
         The map is `x` (1, C_in, H, W), where `mask` (H, W) is given only its True cells (the
         others read zero: for a finite x, x × mask), zero-padded by `pad` cells in the frame of
@@ -237,33 +238,43 @@ class WheelPatchNet(nn.Module):
             raise InputError(f"mask must be a {xs.shape[1:]} bool array, got {mask.shape}")
         else:
             m = np.ascontiguousarray(mask).view(np.uint8)
-        rows_max, cols_max = grid[:, 2:].max(axis=0)
-        emb = np.empty((n_grids, rows_max * cols_max + 1, self.embed_channels), np.float32)
-        index = np.empty((n_grids, rows_max, cols_max), np.int32)
         weight = np.ascontiguousarray(lin.weight.detach().numpy()[:, :, 0, 0].T)
         bias = lin.bias.detach().numpy()
-        counts = pooled_window_table(xs, m, pad, weight, bias, self.wheel, stride, grid, emb, index)
-        # per grid, the wheels that read it (q = 0..3 at the pair layer's (q // 2, q % 2)):
-        # their weights stacked, one matrix product per grid
-        users: list[list[int]] = [[] for _ in range(n_grids)]
-        for per in p_of.tolist():
-            for q, p in enumerate(per):
-                if q not in users[p]:
-                    users[p].append(q)
+        c_all = weight.shape[1]
+        rows_max, cols_max = grid[:, 2:].max(axis=0)
+        emb = np.empty((n_grids, rows_max * cols_max + 1, 2 * c_all), np.float32)
+        index = np.empty((n_grids, rows_max, cols_max), np.int32)
+        # the inputs' ranges, widened to hold 0 (the blank cells'): the kernel computes only
+        # the per-cell features that can be non-zero on them (the others' embedding columns
+        # are zero, and so are their products: exact; a third of them, measured)
+        flat = xs.reshape(len(xs), -1)
+        lo, hi = np.minimum(flat.min(axis=1), 0), np.maximum(flat.max(axis=1), 0)
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            return None  # a NaN or an infinity: the kernel assumes finite inputs
+        live = np.empty(c_all, np.int64)
+        counts, n_live = pooled_window_table(
+            xs, m, pad, weight, bias, self.wheel, stride, grid, emb, index, lo, hi, live
+        )
+        live = live[:n_live]
+        # per grid and wheel that reads it (q = 0..3, the pair layer's (q // 2, q % 2)): the
+        # products of emb[p]'s rows with the wheel's weights, one matrix product each, in
+        # table (R, D) from row start[p, q]
         pw = self.pair.weight.detach()
         d = pw.shape[0]
-        by_wheel = pw.permute(2, 3, 0, 1).reshape(4, d, -1)  # (4, D, E): FL, FR, RL, RR
-        # table (R, D): per grid, row t of emb[p] times each of its wheels' weights in turn
-        n_users = np.array([len(u) for u in users], np.int64)
-        row0 = np.zeros(n_grids + 1, np.int64)
-        np.cumsum((counts + 1) * n_users, out=row0[1:])
-        table = torch.empty((int(row0[-1]), d))
+        by_wheel = pw.permute(2, 3, 0, 1)  # (2, 2, D, E): FL, FR, RL, RR
+        if len(live) < c_all:  # the live features' max, then their mean
+            by_wheel = by_wheel[..., torch.from_numpy(np.concatenate([live, live + c_all]))]
+        by_wheel = by_wheel.reshape(4, d, -1)
+        used = np.zeros((n_grids, 4), np.bool_)
+        used[p_of, np.arange(4)] = True
+        start = np.zeros((n_grids, 4), np.int64)
+        start.ravel()[1:] = np.cumsum((used * (counts + 1)[:, None]).ravel())[:-1]
+        table = torch.empty((int((used * (counts + 1)[:, None]).sum()), d))
         emb_t = torch.from_numpy(emb)
-        for p, u in enumerate(users):
-            if u:  # (a grid no wheel reads has no rows)
-                n = int(counts[p]) + 1
-                out = table[int(row0[p]) : int(row0[p + 1])].view(n, -1)
-                torch.mm(emb_t[p, :n], by_wheel[u].reshape(-1, by_wheel.shape[2]).T, out=out)
+        for p, q in zip(*np.nonzero(used), strict=True):
+            n = int(counts[p]) + 1
+            a = int(start[p, q])
+            torch.mm(emb_t[p, :n, : 2 * n_live], by_wheel[q].T, out=table[a : a + n])
         table_np = table.numpy()
         pair_bias = self.pair.bias.detach().numpy()
         z = np.empty((hc * wc + 1, d), np.float32)
@@ -272,16 +283,9 @@ class WheelPatchNet(nn.Module):
         w2, b2 = head2.weight.detach()[:, :, 0, 0], head2.bias.detach()[:, None]
         out_h = []
         active = np.empty(hc * wc, np.int64)
-        for per in wh:
-            idx = np.stack([index[p, kr : kr + hc, kc : kc + wc] for p, kr, kc in per.tolist()])
-            rows = np.array(
-                [
-                    (row0[p] + users[p].index(q), n_users[p])
-                    for q, p in enumerate(per[:, 0].tolist())
-                ],
-                np.int64,
-            )
-            n = gather_wheels(idx, table_np, rows, pair_bias, z, active)
+        wheel_rows = np.concatenate([wh, start[p_of, np.arange(4)][..., None]], axis=2)
+        for per in wheel_rows:
+            n = gather_wheels(index, table_np, per, pair_bias, hc, wc, z, active)
             hidden = torch.relu_(torch.nn.functional.linear(z_t[: n + 1], w0, b0))
             # (K, n + 1): classes first, so the softmax over them runs along the cells
             logits = torch.addmm(b2, w2, hidden.T)
