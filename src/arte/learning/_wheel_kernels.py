@@ -216,7 +216,11 @@ def pooled_window_table(
         if not 0 <= mr < h:
             continue
         qa, qb = max(c_lo, pad) - pad, min(c_hi, pad + w) - pad  # map columns read
-        if cin == 3:
+        if cin == 3 and masked:
+            for mc in range(qa, qb):
+                nonzero = (x[0, mr, mc] != zero) | (x[1, mr, mc] != zero) | (x[2, mr, mc] != zero)
+                flag[mc] = nonzero & (mask[mr, mc] != 0)
+        elif cin == 3:
             for mc in range(qa, qb):
                 flag[mc] = (x[0, mr, mc] != zero) | (x[1, mr, mc] != zero) | (x[2, mr, mc] != zero)
         else:
@@ -225,7 +229,7 @@ def pooled_window_table(
             for m in range(1, cin):
                 for mc in range(qa, qb):
                     flag[mc] |= x[m, mr, mc] != zero
-        if masked:
+        if masked and cin != 3:
             for mc in range(qa, qb):
                 flag[mc] &= mask[mr, mc]
         for mc in range(qa, qb):
@@ -308,6 +312,9 @@ def pooled_window_table(
             emb[p, 0, ch] = rb[ch]
             emb[p, 0, n_true + ch] = rb[ch]
     feat = np.empty((width, c), np.float32)  # this row's non-blank cells' features
+    fused = n_lat == 1 and stride >= k and cin == 3
+    pm = np.empty(c, np.float32)  # a pass's max and sum
+    ps = np.empty(c, np.float32)
     # Pass 2: the features, folded into the blocks and the blocks into the windows.
     for r in range(r_lo, r_hi):
         if edge[r - r_lo]:  # a block starts (its sums set by its first cell)
@@ -315,6 +322,77 @@ def pooled_window_table(
         mr = r - pad
         row = cells[start[r - r_lo] : start[r + 1 - r_lo]]
         n_row = row.shape[0]
+        if fused:
+            # One lattice, windows apart, three inputs: each run of cells in one column
+            # window straight into its block, the features computed in the fold, up to four
+            # cells a pass (their max and sum in registers, one update of the block a pass).
+            t = 0
+            while t < n_row:
+                d = row[t] - lat_col[0]
+                b = d // stride
+                if d < 0 or d - b * stride >= k:  # left of the lattice, or between windows
+                    t += 1
+                    continue
+                q_end = lat_col[0] + b * stride + k
+                u = t + 1
+                while u < n_row and row[u] < q_end:
+                    u += 1
+                first = bcnt[0, b] == 0
+                bcnt[0, b] += u - t
+                v = t
+                while v < u:
+                    n_pass = min(u - v, 4)
+                    m0 = row[v] + c_lo - pad
+                    a0, a1, a2 = x[0, mr, m0], x[1, mr, m0], x[2, mr, m0]
+                    m1 = row[min(v + 1, u - 1)] + c_lo - pad
+                    b0, b1, b2 = x[0, mr, m1], x[1, mr, m1], x[2, mr, m1]
+                    m2 = row[min(v + 2, u - 1)] + c_lo - pad
+                    e0, e1, e2 = x[0, mr, m2], x[1, mr, m2], x[2, mr, m2]
+                    m3 = row[min(v + 3, u - 1)] + c_lo - pad
+                    g0, g1, g2 = x[0, mr, m3], x[1, mr, m3], x[2, mr, m3]
+                    if n_pass == 4:
+                        for ch in range(c):
+                            w0, w1, w2, bc = wl[0, ch], wl[1, ch], wl[2, ch], bl[ch]
+                            f0 = np.maximum(bc + w0 * a0 + w1 * a1 + w2 * a2, zero)
+                            f1 = np.maximum(bc + w0 * b0 + w1 * b1 + w2 * b2, zero)
+                            f2 = np.maximum(bc + w0 * e0 + w1 * e1 + w2 * e2, zero)
+                            f3 = np.maximum(bc + w0 * g0 + w1 * g1 + w2 * g2, zero)
+                            pm[ch] = np.maximum(np.maximum(f0, f1), np.maximum(f2, f3))
+                            ps[ch] = (f0 + f1) + (f2 + f3)
+                    elif n_pass == 3:
+                        for ch in range(c):
+                            w0, w1, w2, bc = wl[0, ch], wl[1, ch], wl[2, ch], bl[ch]
+                            f0 = np.maximum(bc + w0 * a0 + w1 * a1 + w2 * a2, zero)
+                            f1 = np.maximum(bc + w0 * b0 + w1 * b1 + w2 * b2, zero)
+                            f2 = np.maximum(bc + w0 * e0 + w1 * e1 + w2 * e2, zero)
+                            pm[ch] = np.maximum(np.maximum(f0, f1), f2)
+                            ps[ch] = (f0 + f1) + f2
+                    elif n_pass == 2:
+                        for ch in range(c):
+                            w0, w1, w2, bc = wl[0, ch], wl[1, ch], wl[2, ch], bl[ch]
+                            f0 = np.maximum(bc + w0 * a0 + w1 * a1 + w2 * a2, zero)
+                            f1 = np.maximum(bc + w0 * b0 + w1 * b1 + w2 * b2, zero)
+                            pm[ch] = np.maximum(f0, f1)
+                            ps[ch] = f0 + f1
+                    else:
+                        for ch in range(c):
+                            f0 = np.maximum(
+                                bl[ch] + wl[0, ch] * a0 + wl[1, ch] * a1 + wl[2, ch] * a2, zero
+                            )
+                            pm[ch] = f0
+                            ps[ch] = f0
+                    if first:
+                        for ch in range(c):
+                            bmx[0, b, ch] = pm[ch]
+                            bsm[0, b, ch] = ps[ch]
+                    else:
+                        for ch in range(c):
+                            bmx[0, b, ch] = np.maximum(bmx[0, b, ch], pm[ch])
+                            bsm[0, b, ch] += ps[ch]
+                    first = False
+                    v += n_pass
+                t = u
+            n_row = 0  # folded
         for t in range(n_row):
             mc = row[t] + c_lo - pad
             if cin == 3:
