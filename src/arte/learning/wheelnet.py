@@ -259,12 +259,11 @@ class WheelPatchNet(nn.Module):
         # per grid and wheel that reads it (q = 0..3, the pair layer's (q // 2, q % 2)): the
         # products of emb[p]'s rows with the wheel's weights, one matrix product each, in
         # table (R, D) from row start[p, q]
-        pw = self.pair.weight.detach()
+        pw = self.pair.weight.detach()  # (D, E, 2, 2)
         d = pw.shape[0]
-        by_wheel = pw.permute(2, 3, 0, 1)  # (2, 2, D, E): FL, FR, RL, RR
         if len(live) < c_all:  # the live features' max, then their mean
-            by_wheel = by_wheel[..., torch.from_numpy(np.concatenate([live, live + c_all]))]
-        by_wheel = by_wheel.reshape(4, d, -1)
+            pw = torch.index_select(pw, 1, torch.from_numpy(np.concatenate([live, live + c_all])))
+        by_wheel = pw.permute(2, 3, 0, 1).reshape(4, d, -1)  # (4, D, E'): FL, FR, RL, RR
         used = np.zeros((n_grids, 4), np.bool_)
         used[p_of, np.arange(4)] = True
         start = np.zeros((n_grids, 4), np.int64)
