@@ -217,9 +217,13 @@ def pooled_window_table(
             continue
         qa, qb = max(c_lo, pad) - pad, min(c_hi, pad + w) - pad  # map columns read
         if cin == 3 and masked:
+            hit = 0
             for mc in range(qa, qb):
                 nonzero = (x[0, mr, mc] != zero) | (x[1, mr, mc] != zero) | (x[2, mr, mc] != zero)
                 flag[mc] = nonzero & (mask[mr, mc] != 0)
+                hit |= flag[mc]
+            if hit == 0:  # a blank row (most rows off the observed band)
+                continue
         elif cin == 3:
             for mc in range(qa, qb):
                 flag[mc] = (x[0, mr, mc] != zero) | (x[1, mr, mc] != zero) | (x[2, mr, mc] != zero)
