@@ -174,7 +174,6 @@ def test_the_window_table_holds_the_embeddings_of_the_non_blank_windows(
     weight = np.ascontiguousarray(lin.weight.detach().numpy()[:, :, 0, 0].T)
     bias = lin.bias.detach().numpy().copy()
     rows, cols = int(grids[:, 2].max()), int(grids[:, 3].max())
-    emb = np.full((len(grids), rows * cols + 1, 16), np.nan, np.float32)
     index = np.full((len(grids), rows, cols), -1, np.int32)
     if masked:  # the cells the mask leaves out read zero
         keep = torch.rand((21, 27), generator=g) < 0.8
@@ -187,9 +186,11 @@ def test_the_window_table_holds_the_embeddings_of_the_non_blank_windows(
     live = np.empty(8, np.int64)
     flat = x.numpy().reshape(in_channels, -1)
     lo, hi = np.minimum(flat.min(axis=1), 0), np.maximum(flat.max(axis=1), 0)
+    emb_out = np.full(len(grids) * (rows * cols + 1) * 16, np.nan, np.float32)
     counts, n_live = pooled_window_table(
-        x.numpy(), mask, pad, weight, bias, 5, stride, grids, emb, index, lo, hi, live
+        x.numpy(), mask, pad, weight, bias, 5, stride, grids, emb_out, index, lo, hi, live
     )
+    emb = emb_out[: len(grids) * (rows * cols + 1) * 2 * n_live].reshape(len(grids), -1, 2 * n_live)
     # the features left out are zero on every window; the table holds the others'
     live = live[:n_live]
     dead = np.setdiff1d(np.arange(8), live)
@@ -198,7 +199,7 @@ def test_the_window_table_holds_the_embeddings_of_the_non_blank_windows(
     cols_live = np.concatenate([live, 8 + live])
     blank_emb = np.concatenate([np.maximum(bias, 0)] * 2)[cols_live]
     for p, (r0, c0, n, m) in enumerate(grids):
-        np.testing.assert_array_equal(emb[p, 0, : 2 * n_live], blank_emb)
+        np.testing.assert_array_equal(emb[p, 0], blank_emb)
         t = index[p, :n, :m]
         assert sorted(t[t > 0].tolist()) == list(range(1, counts[p] + 1))
         for i in range(n):
@@ -206,7 +207,7 @@ def test_the_window_table_holds_the_embeddings_of_the_non_blank_windows(
                 win = xp[:, r0 + i * stride : r0 + i * stride + 5, c0 + j * stride :][:, :, :5]
                 assert (t[i, j] == 0) == bool((win == 0).all())
                 np.testing.assert_allclose(
-                    emb[p, t[i, j], : 2 * n_live], dense[p, cols_live, i, j], rtol=1e-5, atol=1e-6
+                    emb[p, t[i, j]], dense[p, cols_live, i, j], rtol=1e-5, atol=1e-6
                 )
 
 

@@ -156,7 +156,7 @@ def pooled_window_table(
     k: int,
     stride: int,
     windows: np.ndarray,
-    emb: np.ndarray,
+    emb_out: np.ndarray,
     index: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
@@ -179,7 +179,8 @@ def pooled_window_table(
     every cell, and so are its max and mean on every window: only the live ones are
     computed. The inputs must be finite.
 
-    emb (P, R, >= 2 n) float32, R > the number of non-blank windows of any grid: emb[p, 0] =
+    emb_out (>= P R 2 C,) float32, R = max rows x max cols + 1, holds emb (P, R, 2 n) (its
+    first P R 2 n values, row-major: the rows as long as the live channels need): emb[p, 0] =
     e0 and emb[p, 1 ..] the non-blank windows' embeddings in row-major order, the live
     channels' max in columns :n, their mean in n : 2 n; index (P, max rows, max cols) int32:
     the row of emb[p] that holds window (i, j) of grid p (0: blank). Returns ((P,) int64, the
@@ -266,6 +267,8 @@ def pooled_window_table(
             live[n_live] = ch
             n_live += 1
     c = n_live
+    r_emb = index.shape[1] * index.shape[2] + 1
+    emb = emb_out[: n_grids * r_emb * 2 * n_true].reshape((n_grids, r_emb, 2 * n_true))
     wl = np.empty((cin, c), np.float32)
     bl = np.empty(c, np.float32)
     for t in range(c):

@@ -242,7 +242,8 @@ class WheelPatchNet(nn.Module):
         bias = lin.bias.detach().numpy()
         c_all = weight.shape[1]
         rows_max, cols_max = grid[:, 2:].max(axis=0)
-        emb = np.empty((n_grids, rows_max * cols_max + 1, 2 * c_all), np.float32)
+        n_rows = rows_max * cols_max + 1
+        emb_out = np.empty(n_grids * n_rows * 2 * c_all, np.float32)
         index = np.empty((n_grids, rows_max, cols_max), np.int32)
         # the inputs' ranges, widened to hold 0 (the blank cells'): the kernel computes only
         # the per-cell features that can be non-zero on them (the others' embedding columns
@@ -253,9 +254,10 @@ class WheelPatchNet(nn.Module):
             return None  # a NaN or an infinity: the kernel assumes finite inputs
         live = np.empty(c_all, np.int64)
         counts, n_live = pooled_window_table(
-            xs, m, pad, weight, bias, self.wheel, stride, grid, emb, index, lo, hi, live
+            xs, m, pad, weight, bias, self.wheel, stride, grid, emb_out, index, lo, hi, live
         )
         live = live[:n_live]
+        emb = emb_out[: n_grids * n_rows * 2 * n_live].reshape(n_grids, n_rows, 2 * n_live)
         # per grid and wheel that reads it (q = 0..3, the pair layer's (q // 2, q % 2)): the
         # products of emb[p]'s rows with the wheel's weights, one matrix product each, in
         # table (R, D) from row start[p, q]
@@ -273,7 +275,7 @@ class WheelPatchNet(nn.Module):
         for p, q in zip(*np.nonzero(used), strict=True):
             n = int(counts[p]) + 1
             a = int(start[p, q])
-            torch.mm(emb_t[p, :n, : 2 * n_live], by_wheel[q].T, out=table[a : a + n])
+            torch.mm(emb_t[p, :n], by_wheel[q].T, out=table[a : a + n])
         table_np = table.numpy()
         pair_bias = self.pair.bias.detach().numpy()
         z = np.empty((hc * wc + 1, d), np.float32)
