@@ -33,16 +33,16 @@ combination's first layer by wheel (z = b + sum_q W_q e_q), so each window's pro
 the weights of the wheels that read it are one matrix product per phase (a blank window's one
 row), summed per costmap cell by a gather; and runs the head, as matrix products, on the
 cells with a non-blank window only, the others taking the blank footprint's logits. The
-observed fraction comes from integer window counts (`_kernels.window_counts`, mapped to the
+observed fraction comes from integer window counts (`_kernels.wheel_values`, mapped to the
 pooling's own float values), the lethal mask from the constraint cells themselves
 (`_kernels.body_hits`), the readout from one kernel over the distinct cells
 (`_kernels.readout_columns`). A map with a NaN or an infinity takes the dense pass. Equal to
-the dense pass within float rounding (cost and
-uncertainty: the sums in another order; |difference| <= 1e-5, held by
-`tests/costmap/test_sparse_pass.py`) and to the bit (observed, unknown, lethal); about 3 x
-faster on the cycle bench's map (BENCHMARKS.md, "Issue 32: the sparse pass"). A fast model
-without `footprint_logits` runs the dense pass, its combination and head only on the cells
-with an observed footprint where at most `SPARSE_MAX_ACTIVE` of them have one.
+the dense pass within float rounding (cost and uncertainty: the sums in another order;
+|difference| <= 1e-5, held by `tests/costmap/test_sparse_pass.py`) and to the bit (observed,
+unknown, lethal); 2.7-2.8 x faster in the loop on the cycle bench's map (BENCHMARKS.md,
+"Issue 32: the sparse pass, final"). A fast model without `footprint_logits` runs the dense
+pass, its combination and head only on the cells with an observed footprint where at most
+`SPARSE_MAX_ACTIVE` of them have one.
 The loop keeps its costmap with `costmap.incremental.IncrementalCostmap` (only the cells whose
 footprint reads a changed input are redone; everything after a learning step, an off-lattice
 scroll or a settings change): the same costmap within float rounding; on the cycle bench's drive

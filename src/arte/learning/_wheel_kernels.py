@@ -22,7 +22,8 @@ The loops are written for LLVM's vectoriser (measured on this project's 2-core A
 issue 32): arrays indexed by loop-invariant leading indices and a `range` over the channels
 (a computed flat index keeps numba's negative-index fix-up in the loop, which stays scalar),
 maxima by `np.maximum` (a ternary or a branch compiles to masked stores, 2-3 x slower), no
-array views created per cell (each costs a reference count update).
+array views made per cell (measured slower: numba counts each view's references), channel
+counts that are multiples of 8 (no scalar remainder).
 """
 
 from __future__ import annotations
