@@ -96,6 +96,11 @@ def table2(
     ),
     cache: Path = typer.Option(Path("runs/cache"), help="Cache of the sample sets and truth."),
     max_time: float = typer.Option(180.0, min=1.0, help="Simulated seconds before a timeout."),
+    prior: str = typer.Option(
+        "none",
+        help="What the drive starts with besides its own scans: none, or tour (the map of the "
+        "online tour the run learned from, priced by its model as it learns; docs/table2.md).",
+    ),
 ) -> None:
     """Table II: PMI of start-to-goal navigation per env and method, mean (std) over trials,
     with success, time, path length, the costmap against the probe, held-out accuracy,
@@ -114,6 +119,7 @@ def table2(
             values.names(methods, "--methods"),
             max_time_s=max_time,
             cache_dir=str(cache),
+            prior=None if prior == "none" else prior,
         )
         writable_dir(out)
         writable_dir(cache, "--cache")

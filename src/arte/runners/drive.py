@@ -85,6 +85,12 @@ class Drive:
             return self.navigator.fuse(local)
         return self.gmap.fuse(local)
 
+    def fuse_prior(self, prior: Costmap) -> int:
+        """Fuse a costmap of the map kept from an earlier tour (`runners.prior_map`) through
+        `local_costmap` if set, as a local costmap is: where the drive sees a cell at least as
+        well, its own view wins. Returns the cells changed."""
+        return self.fuse(prior if self.local_costmap is None else self.local_costmap(prior))
+
     def start(self) -> Navigator:
         """The navigator, built now on the global costmap so far if it is not yet."""
         if self.navigator is None:

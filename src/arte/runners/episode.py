@@ -68,13 +68,14 @@ from arte.planning.global_map import GlobalMapConfig
 from arte.planning.navigator import LoopConfig
 from arte.runners.drive import Drive, LocalCostmap
 from arte.runners.observer import Observer
+from arte.runners.prior_map import PRIOR_PERIOD_S, PriorMap, PriorPricing
 from arte.runners.samples import cached_offline_model
 from arte.runners.tour import robot_geometry
 
 if TYPE_CHECKING:
     from arte.io.rerun_log import RerunLog
 
-STAGES = ("arte", "fuse", "replan", "track", "cycle")
+STAGES = ("arte", "fuse", "prior", "replan", "track", "cycle")
 RERUN_COSTMAP_PERIOD_S = 1.0
 """Least simulated time between two costmaps in a Rerun log (a 20 Hz costmap would make a
 few-minute run a gigabyte file)."""
@@ -106,6 +107,8 @@ class NavigateConfig:
             the simulator ends a run as "left_world" 1 m from the edge
             (`SimConfig.world_margin_m`), and half the body is 0.5 m.
         global_map, pmi: the components' configs.
+        prior_period_s: with a prior map (`navigate(prior=...)`), the least time between two
+            pricings of it while the model learns (`runners.prior_map.PRIOR_PERIOD_S`).
     """
 
     max_time_s: float = 180.0
@@ -115,6 +118,7 @@ class NavigateConfig:
     pmi: PMIConfig = field(default_factory=PMIConfig)
     boundary_xy: tuple[tuple[float, float], ...] | None = None
     boundary_margin_m: float = 1.5
+    prior_period_s: float = PRIOR_PERIOD_S
 
     def __post_init__(self) -> None:
         v = self.max_time_s
@@ -126,7 +130,7 @@ class NavigateConfig:
         from arte.core.limits import MAX_DURATION_S, check_number
 
         owner = "NavigateConfig"
-        for name in ("max_time_s", "settle_s"):
+        for name in ("max_time_s", "settle_s", "prior_period_s"):
             check_number(owner, name, getattr(self, name), lo=0, hi=MAX_DURATION_S)
         check_number(owner, "boundary_margin_m", self.boundary_margin_m, lo=0, hi=1e4)
         if self.boundary_xy is not None:  # the planner's checks, on the world-frame polygon
@@ -246,12 +250,17 @@ def navigate(
     rerun: RerunLog | None = None,
     observers: Sequence[EpisodeObserver] = (),
     local_costmap: LocalCostmap | None = None,
+    prior: PriorMap | None = None,
 ) -> NavigationResult:
     """Drive `world`'s robot from its start to its goal with `arte` making the costmap, RRTx
     planning and MPPI tracking (see the module docstring); `rerun` logs the run (the caller
     opens and closes it). Every observer is told the start, each control period and the end,
     in order; `local_costmap` (default: none) gives the costmap fused into the planner's map
-    in place of each new local costmap of `arte` (the Rerun log keeps `arte`'s own)."""
+    in place of each new local costmap of `arte` (the Rerun log keeps `arte`'s own). `prior`
+    (default: none), the map kept from an earlier tour from the same start, is priced by
+    `arte`'s model and fused into the global map at the first cycle, and again after learning
+    steps at most once every `prior_period_s` (`runners.prior_map`; through `local_costmap`
+    when that is given)."""
     cfg = config or NavigateConfig()
     robot = world.robot.geometry()
     extrinsic = world.lidar_extrinsic
@@ -276,6 +285,7 @@ def navigate(
     # the navigator starts once the first costmap came; until then the global map fuses
     drive = Drive(goal, robot, loop, cfg.global_map, seed=seed, local_costmap=local_costmap)
     stats["fuse"] = drive.stats["fuse"]
+    pricing = None if prior is None else PriorPricing(prior, cfg.prior_period_s)
     odom = Pose.from_xyz_rpy(0.0, 0.0, 0.0)
     reason: str | None = None
     t_sim = 0.0
@@ -308,6 +318,12 @@ def navigate(
         t1 = time.perf_counter()
         stats["arte"].add((t1 - t0) * 1e3)
         drive.take(arte, res)
+        if pricing is not None:
+            t2 = time.perf_counter()
+            priced = pricing.due_costmap(arte, out.time_s)
+            if priced is not None:
+                drive.fuse_prior(priced)
+                stats["prior"].add((time.perf_counter() - t2) * 1e3)
         if len(out.imu):
             imu_t.append(out.imu.stamps_s)
             imu_a.append(out.imu.linear_acceleration)

@@ -140,6 +140,13 @@ def cache_path(cache_dir: str | Path, env: str, condition: str, seed: int, sampl
     return Path(cache_dir) / f"{cache_key(env, condition, seed, samples)}.npz"
 
 
+def map_path(set_path: str | Path) -> Path:
+    """The tour's map (`runners.prior_map.PriorMap`) kept beside its sample set:
+    `<set stem>-map.npz`."""
+    p = Path(set_path)
+    return p.with_name(f"{p.name.removesuffix('.npz')}-map.npz")
+
+
 def load_set(path: str | Path, env: str, condition: str, seed: int) -> SampleSet:
     """Read one cache file (`patches`, `costs`, `xy`, in stream order); InputError naming it if
     it is missing or not a sample set."""
@@ -168,13 +175,17 @@ def load_set(path: str | Path, env: str, condition: str, seed: int) -> SampleSet
 
 def collect_one(args: tuple[str, str, int, int, str]) -> str:
     """Collect one set, `(env, condition, seed, samples, path)`, and write it to `path`
-    (atomically); returns `path`. One tuple, so that a process pool can map it."""
+    (atomically), with the tour's map beside it (`map_path`); returns `path`. One tuple, so
+    that a process pool can map it."""
     env, condition, seed, samples, path = args
+    from arte.runners.prior_map import PriorMap
     from arte.runners.tour import ROAM_GOAL_RADIUS_M, collect_tour
+    from arte.runners.truth import world_grid_map
     from arte.sim import make_world
 
     world: World = make_world(env, condition, seed, goal_radius_m=ROAM_GOAL_RADIUS_M)
-    data, _, tour = collect_tour(world, samples, seed)
+    gmap = world_grid_map(world)
+    data, _, tour = collect_tour(world, samples, seed, world_map=gmap)
     if not data:
         raise InputError(f"no samples collected in {env}/{condition} seed {seed}")
     # a name of its own: two processes collecting the same set (Ray workers of a sweep) each
@@ -198,6 +209,7 @@ def collect_one(args: tuple[str, str, int, int, str]) -> str:
         view_range=view_range,
         tour=np.array(json_text(tour.to_json(), indent=None, what=f"{path}: the tour")),
     )
+    PriorMap.from_gridmap(gmap).save(map_path(path))  # first: a set without its map is redone
     tmp.replace(path)
     return path
 
@@ -210,8 +222,11 @@ def collect_sets(
     cache_dir: str | Path,
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    maps: bool = False,
 ) -> dict[tuple[str, str, int], SampleSet]:
-    """Samples of every env x condition x seed (collected in `workers` processes, cached)."""
+    """Samples of every env x condition x seed (collected in `workers` processes, cached).
+    `maps`: a set whose tour's map (`map_path`) is missing is collected again, with it (a set
+    cached before the maps were kept; the tour is the same, so are its samples)."""
     cache = Path(cache_dir)
     cache.mkdir(parents=True, exist_ok=True)
     jobs = []
@@ -220,7 +235,7 @@ def collect_sets(
             for seed in seeds:
                 path = cache_path(cache, env, cond, seed, samples)
                 jobs.append((env, cond, int(seed), samples, str(path)))
-    todo = [j for j in jobs if not Path(j[4]).exists()]
+    todo = [j for j in jobs if not Path(j[4]).exists() or (maps and not map_path(j[4]).exists())]
     done = len(jobs) - len(todo)
     if progress is not None:
         progress(done, len(jobs))
@@ -272,5 +287,6 @@ __all__ = [
     "collect_one",
     "collect_sets",
     "load_set",
+    "map_path",
     "replay_stream",
 ]

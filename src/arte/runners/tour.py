@@ -12,6 +12,7 @@ import numpy as np
 from arte.core.robot import RobotGeometry
 from arte.core.types import PointCloud, Pose
 from arte.core.world import World
+from arte.mapping.gridmap import GridMap
 from arte.pipeline.arte import Arte, configure_threads
 from arte.pipeline.config import ArteConfig
 from arte.pipeline.offline import OfflineModel, train_offline
@@ -322,9 +323,13 @@ def collect_tour(
     seed: int = 0,
     config: ArteConfig | None = None,
     progress: Callable[[int], None] | None = None,
+    world_map: GridMap | None = None,
 ) -> tuple[list[Sample], Arte, TourReport]:
     """Roam the offline condition of `env` (a name, or a World to roam as it is) and collect
-    `samples` self-supervised samples; with the tour's report (which bands it drove)."""
+    `samples` self-supervised samples; with the tour's report (which bands it drove).
+    `world_map` (odometry frame), if given, gets every scan the loop placed, with the loop's
+    evidence (the scan's rays and the body's footprint): the map the robot keeps of the tour
+    (`runners.prior_map`)."""
     from arte.sim import make_world
 
     world: World = (
@@ -337,14 +342,24 @@ def collect_tour(
     configure_threads(cfg)
     arte = Arte(cfg)
     path = roam_path(world)
+    on_scan = None
+    if world_map is not None:
+        gmap = world_map
+
+        def on_scan(scan: PointCloud) -> None:
+            if arte.pose is not None:
+                gmap.mark_traversed(arte.pose, arte.robot)
+            gmap.insert(scan, origin=arte.last_scan_origin)
+
     out: list[Sample] = []
     xy: list[tuple[float, float]] = []
     recoveries = skipped = 0
     end = ""
     for _ in range(4):  # tour again (the other way) until enough samples
         log = drive(
-            world, arte, path, max_samples=samples, learn=False, progress=progress, costmap=False
-        )
+            world, arte, path, max_samples=samples, learn=False, progress=progress,
+            costmap=False, on_scan=on_scan,
+        )  # fmt: skip
         out.extend(log.samples)
         xy.extend((p.position[0], p.position[1]) for p in log.poses)
         recoveries += log.recoveries

@@ -203,6 +203,17 @@ def write_table2(
         "is the equal-weight C_n rule; Off stays frozen. PMI over the whole drive, timeouts "
         "included (see the success rate).",
     ]
+    priors = sorted({str(s.prior) for s in study.specs})
+    if priors != ["None"]:
+        lines[-1] += (
+            " Prior map: "
+            + ", ".join(
+                "the drive starts from the map of the online tour it learned from, priced by "
+                "its model as it learns (the Oracles: from their truth)" if p == "tour"
+                else "none" for p in priors
+            )
+            + "."
+        )  # fmt: skip
     for env in study.envs:
         lines += ["", f"## {env}", "", *_metric_table(study, env, PMI_ROWS)]
     lines += ["", "## Navigation", ""]

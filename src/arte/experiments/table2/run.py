@@ -41,10 +41,13 @@ from arte.pipeline.methods import method as method_of
 from arte.pipeline.offline import class_probabilities
 from arte.runners.episode import EpisodeObserver, NavigateConfig, navigate
 from arte.runners.observer import each_cycle
+from arte.runners.prior_map import PriorMap
 from arte.runners.samples import (
     SampleSet,
+    cache_path,
     cached_offline_model,
     collect_sets,
+    map_path,
     replay_stream,
 )
 from arte.runners.tour import robot_geometry
@@ -130,6 +133,12 @@ def run_table2(
     seeds = [seed, hold] if spec.heldout else [seed]
     sets = collect_sets([env], ["offline", "online"], seeds, spec.set_size, spec.cache_dir)
     online = sets[(env, "online", seed)]
+    prior = None
+    if spec.prior == "tour":  # the online tour's map, kept beside its samples
+        collect_sets([env], ["online"], [seed], spec.set_size, spec.cache_dir, maps=True)
+        prior = PriorMap.load(
+            map_path(cache_path(spec.cache_dir, env, "online", seed, spec.set_size))
+        )
     heldout_sets = (
         {"online_heldout": sets[(env, "online", hold)],
          "offline_heldout": sets[(env, "offline", hold)]}
@@ -170,7 +179,7 @@ def run_table2(
         res = navigate(
             world, arte, NavigateConfig(max_time_s=spec.max_time_s), seed=seed,
             progress=drive_progress, observers=[seen_map_observer(arte, gmap)],
-            local_costmap=None if oracle is None else oracle.costmap,
+            local_costmap=None if oracle is None else oracle.costmap, prior=prior,
         )  # fmt: skip
     finally:
         arte.close()
@@ -280,9 +289,13 @@ def prepare_cache(
 ) -> None:
     """Collect the sample sets the runs will read and that the cache lacks (offline and online
     tours of every trial and held-out seed), in `workers` processes, before the runs start: so
-    that parallel runs do not collect the same set at once."""
+    that parallel runs do not collect the same set at once; with the online tours' maps where
+    a run starts from one (`Table2Spec.prior`)."""
     by_dir: dict[tuple[str, int], set[tuple[str, int]]] = {}
+    mapped: dict[tuple[str, int], set[tuple[str, int]]] = {}
     for s in specs:
+        if s.prior == "tour":
+            mapped.setdefault((s.cache_dir, s.set_size), set()).add((s.env, s.trial))
         by_dir.setdefault((s.cache_dir, s.set_size), set()).update(
             {(s.env, s.trial), (s.env, s.holdout_seed)} if s.heldout else {(s.env, s.trial)}
         )
@@ -290,6 +303,10 @@ def prepare_cache(
         for env in sorted({e for e, _ in pairs}):
             seeds = sorted({t for e, t in pairs if e == env})
             collect_sets([env], ["offline", "online"], seeds, n, cache, workers, progress)
+    for (cache, n), pairs in mapped.items():
+        for env in sorted({e for e, _ in pairs}):
+            seeds = sorted({t for e, t in pairs if e == env})
+            collect_sets([env], ["online"], seeds, n, cache, workers, progress, maps=True)
 
 
 @dataclass(frozen=True, slots=True)

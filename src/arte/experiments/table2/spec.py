@@ -34,6 +34,8 @@ RESERVED_SEEDS = range(5, 10)
 """Seeds the project keeps for an independent check: `arte experiment table2` refuses them as
 trials unless told otherwise (`--allow-reserved-seeds`). A trial's held-out world is seed + 1,
 so trial 4 (in `--trials 5`, as always) holds out seed 5's tours."""
+PRIORS = (None, "tour")
+"""What a run's drive may start with besides its own scans (`Table2Spec.prior`)."""
 NEW = "eru"
 """The method the paired differences put first (ARTE = ERU)."""
 
@@ -73,6 +75,11 @@ class Table2Spec:
         n_boot: bootstrap resamples of the intervals.
         heldout: score adaptation and forgetting on the held-out seed's tours (`holdout_seed`);
             False (the demo) skips them and their collection.
+        prior: the map the drive starts with besides its own scans: None (the default), only
+            what the drive sees; "tour", the map of the online tour the run learned from
+            (`runners.prior_map`: every scan of the tour, from the same start, priced by the
+            run's model as it learns; the Oracles price it from their truth). Absent from
+            the identity when None, so the runs of before it keep theirs.
         cache_dir: the sample and truth cache (not part of the identity).
         out_dir: where `maps/<key>.npz` is written (not part of the identity; None: nowhere).
     """
@@ -87,6 +94,7 @@ class Table2Spec:
     places: int = 60
     n_boot: int = 2000
     heldout: bool = True
+    prior: str | None = field(default=None, metadata=codec(omit_none=True))
     cache_dir: str = field(default="runs/cache", metadata=codec(skip=True))
     out_dir: str | None = field(default=None, metadata=codec(skip=True))
 
@@ -112,6 +120,8 @@ class Table2Spec:
             raise ConfigError(f"max_time_s must be > 0, got {self.max_time_s}")
         if self.n_boot < 1:
             raise ConfigError(f"n_boot must be >= 1, got {self.n_boot}")
+        if self.prior not in PRIORS:
+            raise ConfigError(f"prior must be one of {PRIORS}, got {self.prior!r}")
         check_study_sizes("Table2Spec", self)
         check_int("Table2Spec", "trial", self.trial, 0, MAX_SEED - 1)  # the held-out seed: +1
         check_number("Table2Spec", "max_time_s", self.max_time_s, lo=0, lo_open=True,
@@ -150,6 +160,8 @@ class Table2Spec:
             parts.append(f"b{self.n_boot}")
         if not self.heldout:
             parts.append("noheld")
+        if self.prior is not None:
+            parts.append(f"prior-{self.prior}")
         return "-".join(parts)
 
 
@@ -173,6 +185,7 @@ __all__ = [
     "ORACLES",
     "PMI_LABELS",
     "PMI_METRICS",
+    "PRIORS",
     "RESERVED_SEEDS",
     "RESULT_VERSION",
     "SET_SIZE",
