@@ -57,8 +57,9 @@ def test_the_run_writes_its_summary_log_and_picture(run, tmp_path: Path) -> None
     assert summary["pmi"]["max"].keys() == {"z", "roll", "pitch", "yaw"}
     rec = summary["recovery"]
     assert rec.keys() == {"footprint_clears", "cells_cleared", "grid_plans", "grid_cycles",
-                          "backups", "spins", "time_s", "exhausted"}  # fmt: skip
-    assert rec["backups"] == rec["spins"] == 0 and rec["exhausted"] is False
+                          "backups", "spins", "time_s", "exhausted", "stalls",
+                          "cells_blocked"}  # fmt: skip
+    assert rec["backups"] == rec["spins"] == rec["stalls"] == 0 and rec["exhausted"] is False
     # the mission boundary: the world's extent less the margin, in the world frame
     hx, hy = run[0].terrain.half_extent_m
     bound = np.asarray(summary["boundary_xy_world"])

@@ -147,3 +147,35 @@ def test_clear_footprint_clears_the_body_and_keeps_it_clear() -> None:
     assert gmap.clear_footprint((1.02, 2.03), np.pi / 2, 1.0, 0.6) == 0
     with pytest.raises(InputError):
         gmap.clear_footprint((np.nan, 0.0), 0.0, 1.0, 0.6)
+
+
+def test_a_blocked_strip_stays_lethal_until_the_body_stands_on_it() -> None:
+    gmap = GlobalCostmap(GlobalMapConfig(0.1, 10.0))
+    spec = GridSpec(0.1, gmap.spec.shape, gmap.spec.origin_xy)
+    h, w = spec.shape
+    free = Costmap(spec, np.full((h, w), 0.2, np.float32), np.zeros((h, w), np.float32),
+                   np.zeros((h, w), np.bool_), np.zeros((h, w), np.bool_))  # fmt: skip
+    gmap.fuse(free)
+    # a 1.0 x 0.6 m body at (0.02, 0.03) heading +x: the strip 0.5 m deep before its front,
+    # x in [0.52, 1.02], y within 0.3 m of 0.03, grown by half a cell
+    n = gmap.block_ahead((0.02, 0.03), 0.0, 1.0, 0.6, 0.5)
+    gx, gy = spec.cell_centers()
+    strip = (gx >= 0.47) & (gx <= 1.07) & (np.abs(gy - 0.03) <= 0.35)
+    assert n == strip.sum() > 0 and np.array_equal(gmap.changed, strip)
+    assert np.array_equal(gmap.blocked, strip)
+    assert np.array_equal(gmap.costmap().lethal, strip)
+    # the LiDAR saying free ground does not undo it
+    gmap.fuse(free)
+    assert np.array_equal(gmap.costmap().lethal, strip)
+    # backing: the strip behind its back
+    back = gmap.block_ahead((0.02, 0.03), 0.0, 1.0, 0.6, -0.5)
+    behind = (gx >= -1.03) & (gx <= -0.43) & (np.abs(gy - 0.03) <= 0.35)
+    assert back == behind.sum() and gmap.blocked[behind].all()
+    # the body standing on it: traversable again, and free after the next fuse
+    gmap.clear_footprint((0.8, 0.03), 0.0, 1.0, 0.6)
+    gmap.fuse(free)
+    body = (np.abs(gx - 0.8) <= 0.55) & (np.abs(gy - 0.03) <= 0.35)
+    assert not gmap.costmap().lethal[body].any() and not gmap.blocked[body].any()
+    assert gmap.costmap().lethal[strip & ~body].all()
+    with pytest.raises(InputError):
+        gmap.block_ahead((0.0, 0.0), 0.0, 1.0, 0.6, 0.0)

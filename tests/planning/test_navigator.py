@@ -5,6 +5,7 @@ clearing, backups, spins), bounded and counted."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -81,7 +82,33 @@ def test_the_tracker_follows_the_planned_path_through_a_gap_without_dithering() 
                                 states[:, None, 1] - wall[None, :, 1]), axis=1)  # fmt: skip
     assert clearance.min() > 0.3, clearance.min()
     assert nav.no_path == 0 and nav.robot_on_invalid == 0
-    assert nav.recovery["backups"] == nav.recovery["spins"] == 0
+    assert nav.recovery["backups"] == nav.recovery["spins"] == nav.recovery["stalls"] == 0
+
+
+def test_a_stalled_robot_blocks_the_ground_ahead_and_backs_away() -> None:
+    # the wheels turn but the robot does not move (mud): after `stall_s` the strip before its
+    # front is blocked in the global map and it backs up, then plans around the strip
+    gmap = _gmap(lambda gx, gy: np.zeros_like(gx, bool))
+    nav = Navigator(gmap, GOAL, ROBOT, LOOP, seed=0)
+    pose = (2.0, 0.0, 0.0)
+    cmds = [nav.step(0.1 * k, pose) for k in range(25)]
+    assert all(v > 0.05 for v, _ in cmds[5:19]), cmds  # driving on, for 2 s, not moving
+    rec = nav.recovery
+    assert rec["stalls"] == 1 and rec["backups"] == 1 and rec["cells_blocked"] > 0
+    assert cmds[-1] == (-LOOP.recovery.backup_speed_mps, 0.0)
+    blocked = gmap.spec.index_to_world(np.argwhere(gmap.blocked))
+    front = pose[0] + 0.5 * ROBOT.length_m
+    assert blocked[:, 0].min() >= front - 0.1 and blocked[:, 0].max() <= front + 0.6
+    assert np.abs(blocked[:, 1]).max() <= 0.5 * ROBOT.width_m + 0.1
+    assert nav.costmap.lethal[
+        np.argwhere(gmap.blocked)[:, 0], np.argwhere(gmap.blocked)[:, 1]
+    ].all()
+    # a robot that moves never stalls; one that stands while told to stand neither
+    still = Navigator(_gmap(_ring), GOAL, ROBOT, replace(LOOP, recovery=RecoveryConfig(
+        max_actions=0)), seed=0)  # fmt: skip
+    for k in range(40):
+        still.step(0.1 * k, pose)
+    assert still.recovery["stalls"] == 0
 
 
 def test_on_a_lethal_cell_the_footprint_is_cleared_and_the_robot_drives_on() -> None:

@@ -22,7 +22,11 @@ square around where the robot started) into which every new local costmap is fus
   or refuses it;
 - a cell the robot's body has stood on (`clear_footprint`, the recovery's first action) is
   traversable: it is never lethal again, whatever later local costmaps say (standing there is
-  stronger evidence than a return seen from afar).
+  stronger evidence than a return seen from afar);
+- a cell the robot could not drive into (`block_ahead`: the strip before its front when it
+  stalled, commanded and not moving) is lethal whatever later local costmaps say (the wheels
+  are stronger evidence than the LiDAR: mud, a root, a stone under grass), until the body
+  stands on it.
 
 Each fuse is nearest-cell resampling along the two axes (the grids are axis-aligned): index
 arithmetic only, about a millisecond for a 20 m local map at 0.1 m. `changed` gives the cells a
@@ -42,8 +46,8 @@ from arte.core.errors import ConfigError, InputError
 from arte.core.limits import MAX_LENGTH_M, MAX_MEMORY_BYTES, check_memory, check_number
 from arte.core.types import GridSpec
 
-GLOBAL_BYTES_PER_CELL = 4 + 4 + 4 + 3 * 1 + 2 * 8
-"""Memory of one global map cell: cost, uncertainty and best view (float32), three bool layers,
+GLOBAL_BYTES_PER_CELL = 4 + 4 + 4 + 4 * 1 + 2 * 8
+"""Memory of one global map cell: cost, uncertainty and best view (float32), four bool layers,
 and the planner's cost field over it (cost and integrand, float64)."""
 
 
@@ -61,7 +65,7 @@ class GlobalMapConfig:
 
     Limits (docs/settings.md): size_m at most 10 km, resolution_m at most 100 m, and its
     layers plus the planner's float64 cost field (`GLOBAL_BYTES_PER_CELL` a cell) within
-    4 GiB (12,612 cells a side: 1261 m at 0.1 m).
+    4 GiB (11,585 cells a side: 1158 m at 0.1 m).
     """
 
     resolution_m: float = 0.1
@@ -133,6 +137,7 @@ class GlobalCostmap:
         self._lethal = np.zeros((h, w), np.bool_)
         self._unknown = np.ones((h, w), np.bool_)
         self._traversed = np.zeros((h, w), np.bool_)
+        self._blocked = np.zeros((h, w), np.bool_)
         self.changed = np.zeros((h, w), np.bool_)
         self.fuses = 0
 
@@ -160,7 +165,9 @@ class GlobalCostmap:
         best = self._observed[win]
         better = known & (seen >= best - self.config.observed_tolerance)
         write = known | lethal
-        new_lethal = np.where(known, lethal, old_lethal | lethal) & ~self._traversed[win]
+        new_lethal = (np.where(known, lethal, old_lethal | lethal) & ~self._traversed[win]) | (
+            self._blocked[win]
+        )
         new_cost = np.where(better, cost, old_cost)
         new_unc = np.where(better, unc, old_unc)
         new_unknown = old_unknown & ~known
@@ -176,18 +183,23 @@ class GlobalCostmap:
         self.changed[win] = diff
         return int(diff.sum())
 
-    def clear_footprint(
-        self, xy: tuple[float, float], yaw_rad: float, length_m: float, width_m: float
-    ) -> int:
-        """Mark the cells under the robot's body (a `length_m` × `width_m` rectangle at `xy`,
-        heading `yaw_rad`, grown by half a cell) traversed: not lethal now nor after any later
-        fuse. Returns how many lethal cells it cleared; `changed` is those cells."""
-        vals = (*xy, yaw_rad, length_m, width_m)
-        if not all(math.isfinite(v) for v in vals) or length_m <= 0 or width_m <= 0:
-            raise InputError(f"clear_footprint needs a finite pose and size > 0, got {vals!r}")
+    def _strip(
+        self,
+        what: str,
+        xy: tuple[float, float],
+        yaw_rad: float,
+        along_m: tuple[float, float],
+        width_m: float,
+    ) -> tuple[tuple[slice, slice], npt.NDArray[np.bool_]] | None:
+        """The cells of a strip in the robot's frame at `xy`, heading `yaw_rad`: `along_m` =
+        (from, to) ahead of `xy` and `width_m` across, grown by half a cell; (window, mask in
+        it), None if it misses the grid. `self.changed` is reset."""
+        vals = (*xy, yaw_rad, *along_m, width_m)
+        if not all(math.isfinite(v) for v in vals) or along_m[1] <= along_m[0] or width_m <= 0:
+            raise InputError(f"{what} needs a finite pose and size > 0, got {vals!r}")
         spec = self.spec
         res = spec.resolution_m
-        reach = 0.5 * math.hypot(length_m, width_m) + res
+        reach = math.hypot(max(abs(along_m[0]), abs(along_m[1])), 0.5 * width_m) + res
         x0, y0 = spec.origin_xy
         h, w = spec.shape
         c0 = max(0, math.floor((xy[0] - reach - x0) / res))
@@ -196,24 +208,74 @@ class GlobalCostmap:
         r1 = min(h, math.ceil((xy[1] + reach - y0) / res) + 1)
         self.changed[:] = False
         if c1 <= c0 or r1 <= r0:
-            return 0
+            return None
         cx = x0 + (np.arange(c0, c1) + 0.5) * res - xy[0]
         cy = y0 + (np.arange(r0, r1) + 0.5) * res - xy[1]
         gx, gy = np.meshgrid(cx, cy)
         ca, sa = math.cos(yaw_rad), math.sin(yaw_rad)
         along, across = ca * gx + sa * gy, -sa * gx + ca * gy
-        body = (np.abs(along) <= 0.5 * (length_m + res)) & (np.abs(across) <= 0.5 * (width_m + res))
-        win = np.s_[r0:r1, c0:c1]
+        half = 0.5 * res
+        mask = (along >= along_m[0] - half) & (along <= along_m[1] + half)
+        mask &= np.abs(across) <= 0.5 * (width_m + res)
+        return np.s_[r0:r1, c0:c1], mask
+
+    def clear_footprint(
+        self, xy: tuple[float, float], yaw_rad: float, length_m: float, width_m: float
+    ) -> int:
+        """Mark the cells under the robot's body (a `length_m` × `width_m` rectangle at `xy`,
+        heading `yaw_rad`, grown by half a cell) traversed: not lethal now nor after any later
+        fuse (nor blocked). Returns how many lethal cells it cleared; `changed` is those
+        cells."""
+        if not (math.isfinite(length_m) and length_m > 0):
+            raise InputError(f"clear_footprint needs a size > 0, got length {length_m!r}")
+        strip = self._strip("clear_footprint", xy, yaw_rad, (-0.5 * length_m, 0.5 * length_m),
+                            width_m)  # fmt: skip
+        if strip is None:
+            return 0
+        win, body = strip
         cleared = body & self._lethal[win]
         self._traversed[win] |= body
+        self._blocked[win] &= ~body
         self._lethal[win] &= ~body
         self.changed[win] = cleared
         return int(cleared.sum())
+
+    def block_ahead(
+        self,
+        xy: tuple[float, float],
+        yaw_rad: float,
+        length_m: float,
+        width_m: float,
+        reach_m: float,
+    ) -> int:
+        """Mark the strip `reach_m` deep before the front of the robot's body (a `length_m` ×
+        `width_m` rectangle at `xy`, heading `yaw_rad`; a negative `reach_m`: behind its back)
+        lethal, now and after any later fuse, until the body stands on it
+        (`clear_footprint`). Returns the cells newly lethal; `changed` is those cells."""
+        if not (math.isfinite(reach_m) and reach_m != 0 and length_m > 0):
+            raise InputError(f"block_ahead needs a reach != 0 and a length > 0, got {reach_m!r}")
+        front = 0.5 * length_m
+        span = (front, front + reach_m) if reach_m > 0 else (-front + reach_m, -front)
+        strip = self._strip("block_ahead", xy, yaw_rad, span, width_m)
+        if strip is None:
+            return 0
+        win, mask = strip
+        new = mask & ~self._lethal[win]
+        self._blocked[win] |= mask
+        self._lethal[win] |= mask
+        self.changed[win] = new
+        return int(new.sum())
 
     @property
     def traversed(self) -> npt.NDArray[np.bool_]:
         """(H, W) bool copy: the cells `clear_footprint` marked traversable."""
         return self._traversed.copy()
+
+    @property
+    def blocked(self) -> npt.NDArray[np.bool_]:
+        """(H, W) bool copy: the cells `block_ahead` marked lethal (and the body has not stood
+        on since)."""
+        return self._blocked.copy()
 
     def costmap(self) -> Costmap:
         """The global costmap now (copies: later fuses do not change it)."""

@@ -21,7 +21,13 @@ costmap's frame (odometry).
   `grid_hold_s`, and MPPI tracks its path while RRTx keeps growing. When the grid finds none
   either (no path exists), it backs up `backup_m` (if no lethal cell lies in the strip behind
   it) or else spins in place `spin_rad`, alternating, at most `max_actions` times and
-  `max_time_s` in all per run. Every action is counted (`recovery`).
+  `max_time_s` in all per run. When the robot stalls (commanded for `stall_s` while it moved
+  less than `stall_m` and turned less than `stall_turn_rad`: Nav2's progress checker; the
+  wheels in mud, a root, a stone the LiDAR did not see), the strip `stall_block_m` deep before
+  its front (behind its back when it was backing) is blocked in the global costmap
+  (`block_ahead`: lethal whatever later local costmaps say, until the body stands there), and
+  it backs up (or spins if the strip behind is not free), within the same budget. Every action
+  is counted (`recovery`).
 """
 
 from __future__ import annotations
@@ -63,6 +69,12 @@ class RecoveryConfig:
             that path. True: on a 600 x 600 map a solve takes 0.4-1.3 s, worth it only then.
         grid_hold_s: a grid path is kept this long before the grid plans again (the costmap
             changes under it). 2.0 s: about 2 m of driving.
+        stall_s: commanded this long (|v| >= 0.05 m/s or |omega| >= 0.1 rad/s) while the
+            robot moved less than `stall_m` and turned less than `stall_turn_rad`: stalled.
+            2.0 s: at the tracker's 0.4 m/s it would have gone 0.8 m, and the simulator ends
+            a run as "stuck" after 4 s (`SimConfig.stuck_time_s`). 0: never.
+        stall_m, stall_turn_rad: the progress that counts (0.1 m, 0.2 rad).
+        stall_block_m: depth of the strip blocked before the front on a stall (0.5 m).
     """
 
     no_path_s: float = 1.0
@@ -74,13 +86,18 @@ class RecoveryConfig:
     max_time_s: float = 30.0
     grid_fallback: bool = True
     grid_hold_s: float = 2.0
+    stall_s: float = 2.0
+    stall_m: float = 0.1
+    stall_turn_rad: float = 0.2
+    stall_block_m: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("no_path_s", "backup_m", "spin_rad", "max_time_s", "grid_hold_s"):
+        for name in ("no_path_s", "backup_m", "spin_rad", "max_time_s", "grid_hold_s",
+                     "stall_s", "stall_m", "stall_turn_rad"):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 86400):
                 raise ConfigError(f"RecoveryConfig.{name} must lie in [0, 86400], got {v!r}")
-        for name in ("backup_speed_mps", "spin_rate_radps"):
+        for name in ("backup_speed_mps", "spin_rate_radps", "stall_block_m"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and 0 < v <= 100):
                 raise ConfigError(f"RecoveryConfig.{name} must lie in (0, 100], got {v!r}")
@@ -193,6 +210,8 @@ class Navigator:
             "spins": 0,
             "time_s": 0.0,
             "exhausted": False,
+            "stalls": 0,
+            "cells_blocked": 0,
         }
         self.stats = {"replan": RunningStats(), "track": RunningStats()}
         self.replanned = False
@@ -206,6 +225,7 @@ class Navigator:
         self._goal = self.planner.goal_xy
         self._grid: np.ndarray | None = None  # the grid fallback's path and when it was made
         self._grid_s = -math.inf
+        self._progress: tuple[float, float, float, float] | None = None  # (t, x, y, yaw)
 
     # -- inputs ---------------------------------------------------------------------------
 
@@ -262,8 +282,11 @@ class Navigator:
             self.recovery["time_s"] += now_s - self._action_start
             self._action = None
             self._no_path_since = None
+            self._progress = None
             self.tracker.reset()
             self._cmd = (0.0, 0.0)
+        if self._stalled(now_s, x, y, yaw):
+            return self._unstall(now_s, x, y, yaw)
         if now_s - self._last_track >= cfg.track_period_s - 1e-9 or self._cmd == (0.0, 0.0):
             t0 = time.perf_counter()
             self._cmd = self._track(now_s, x, y, yaw)
@@ -366,6 +389,53 @@ class Navigator:
         self._action = (now_s + dur, v, w)
         self._action_start = now_s
         return (v, w)
+
+    def _stalled(self, now_s: float, x: float, y: float, yaw: float) -> bool:
+        """Whether the robot has been commanded for `stall_s` without progress (the
+        progress reference restarts when it is not commanded or it moved or turned enough)."""
+        rc = self.config.recovery
+        v, w = self._cmd
+        ref = self._progress
+        if ref is not None and (abs(v) >= 0.05 or abs(w) >= 0.1):
+            turned = abs(math.remainder(yaw - ref[3], math.tau))
+            if math.hypot(x - ref[1], y - ref[2]) < rc.stall_m and turned < rc.stall_turn_rad:
+                return rc.stall_s > 0 and now_s - ref[0] >= rc.stall_s - 1e-9
+        self._progress = (now_s, x, y, yaw)
+        return False
+
+    def _unstall(self, now_s: float, x: float, y: float, yaw: float) -> tuple[float, float]:
+        """Block the strip the robot could not drive into and back away from it (the
+        recovery's budget permitting)."""
+        rc, rec = self.config.recovery, self.recovery
+        v = self._cmd[0]
+        self._progress = None
+        rec["stalls"] += 1
+        if abs(v) >= 0.05:
+            reach = rc.stall_block_m if v > 0 else -rc.stall_block_m
+            n = self.gmap.block_ahead((x, y), yaw, self.robot.length_m, self.robot.width_m,
+                                      reach)  # fmt: skip
+            if n:
+                rec["cells_blocked"] += n
+                self._costmap = self.gmap.costmap()
+                self.planner.update_costmap(self._costmap)
+        self.tracker.reset()
+        done = rec["backups"] + rec["spins"]
+        if done >= rc.max_actions or rec["time_s"] >= rc.max_time_s:
+            rec["exhausted"] = True
+            self._cmd = (0.0, 0.0)
+            return self._cmd
+        if v > 0 and rc.backup_m > 0 and self._clear_behind(x, y, yaw):
+            rec["backups"] += 1
+            cmd, dur = (-rc.backup_speed_mps, 0.0), rc.backup_m / rc.backup_speed_mps
+        else:
+            rec["spins"] += 1
+            cmd = (0.0, self._spin_sign * rc.spin_rate_radps)
+            dur = rc.spin_rad / rc.spin_rate_radps
+            self._spin_sign = -self._spin_sign
+        self._action = (now_s + dur, *cmd)
+        self._action_start = now_s
+        self._cmd = cmd
+        return cmd
 
     def _clear_behind(self, x: float, y: float, yaw: float) -> bool:
         """Whether no lethal cell lies in the strip the body sweeps backing up `backup_m`."""
