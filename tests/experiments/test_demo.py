@@ -53,7 +53,10 @@ def test_demo_drives_off_and_arte_and_writes_its_report(tmp_path: Path) -> None:
         assert lo <= est <= hi and math.isclose(est, run["pmi"]["top5"]["z"], rel_tol=1e-9)
     assert "**Does the PMI differ?**" in md
     # the run records are the study's (runs/<key>.json), its report beside the demo's
-    assert len(list((out / "runs").glob("env1-*-t0-*.json"))) == 2
+    assert len(list((out / "runs").glob("env1-*-t0-*-prior-tour.json"))) == 2
+    # both drives started from the online tour's map, kept beside its samples
+    assert len(list((tmp_path / "cache").glob("env1-online-s0-n20-*-map.npz"))) == 1
+    assert "started from the map of the online tour" in md
     assert "Runs finished: 2 of 2" in (out / "table2.md").read_text()
 
 

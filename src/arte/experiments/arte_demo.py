@@ -15,7 +15,10 @@ It is one trial of the Table II study (`arte.experiments.table2`, docs/table2.md
 2. the Off model learns the offline tour; ARTE starts from it and learns the online tour with
    ERU, one sample per cycle as the live loop does;
 3. both drive env1's online world from its start to its goal at the same time (one process
-   each): RRTx plans on the costmap the method makes, MPPI tracks, ARTE keeps learning;
+   each): RRTx plans on the costmap the method makes, MPPI tracks, ARTE keeps learning. Both
+   start from the map of the online tour (`runners.prior_map`, Table II's `--prior tour`:
+   every scan of that tour, priced by the drive's own model), so each plans against the whole
+   stretch ahead and not only against what its local map has seen;
 4. the report (`report.md`, `report.json`) answers whether the routes and the PMI differ: the
    band each drive took and why, from the measurement: what each planner map says the road,
    the strips beside it and the detours cost, and the planner's functional ∫ (1 + w·c) ds on
@@ -123,6 +126,7 @@ def run_demo(
             places=places,
             n_boot=n_boot,
             heldout=False,
+            prior="tour",
             cache_dir=str(cache),
             out_dir=str(out),
         )
@@ -374,7 +378,9 @@ def _markdown(r: Mapping[str, Any]) -> str:
         f"The Off model learned {r['samples']} samples of a tour of the offline condition; "
         f"ARTE (ERU) started from it and learned {r['samples']} samples of a tour of the online "
         "condition (after the change), then both drove the online world from its start to its "
-        f"goal (RRTx + MPPI, at most {r['max_time_s']:g} simulated s), ARTE learning on.",
+        f"goal (RRTx + MPPI, at most {r['max_time_s']:g} simulated s), ARTE learning on. "
+        "Both started from the map of the online tour, priced by their own model (ARTE's as "
+        "it learned), so each planned against the whole stretch ahead.",
         "",
         "## The drive",
         "",
