@@ -75,7 +75,7 @@ def test_the_table2_spec_names_its_prior_and_keeps_older_identities() -> None:
     toured = replace(plain, prior="tour")
     assert toured.identity()["prior"] == "tour" and toured.key() == "env1-eru-t0-prior-tour"
     assert Table2Spec.from_identity(toured.identity()) == toured
-    with pytest.raises(ConfigError, match="prior must be one of"):
+    with pytest.raises(ConfigError, match="prior must be None or 'tour'"):
         Table2Spec("env1", "eru", 0, prior="map")
 
 

@@ -121,7 +121,10 @@ class Table2Spec:
         if self.n_boot < 1:
             raise ConfigError(f"n_boot must be >= 1, got {self.n_boot}")
         if self.prior not in PRIORS:
-            raise ConfigError(f"prior must be one of {PRIORS}, got {self.prior!r}")
+            raise ConfigError(
+                f"prior must be None or 'tour' (arte experiment table2 --prior none|tour), got "
+                f"{self.prior!r}"
+            )
         check_study_sizes("Table2Spec", self)
         check_int("Table2Spec", "trial", self.trial, 0, MAX_SEED - 1)  # the held-out seed: +1
         check_number("Table2Spec", "max_time_s", self.max_time_s, lo=0, lo_open=True,
