@@ -130,6 +130,11 @@ def test_unwritable_outputs_fail_first_in_one_line(tmp_path: Path) -> None:
         (["navigate", "--env", "env9", "--out", str(tmp_path)], "unknown environment"),
         (["navigate", "--rerun", str(blocker / "n.rrd"), "--out", str(tmp_path)], "--rerun"),
         (["navigate", "--rerun", str(tmp_path / "n.txt"), "--out", str(tmp_path)], ".rrd"),
+        (
+            ["navigate", "--prior", str(tmp_path / "none.npz"), "--out", str(tmp_path)],
+            "--prior: prior map",
+        ),
+        (["navigate", "--prior", str(blocker), "--out", str(tmp_path)], "not a prior map"),
     ]
     for args, match in cases:
         code, out, err = _arte(*args)

@@ -142,3 +142,17 @@ def test_a_tour_keeps_its_map_beside_its_samples_and_a_set_without_one_is_redone
     again = collect_sets(["env2"], ["online"], [0], 20, tmp_path, maps=True)
     assert map_path(path).exists()
     assert np.array_equal(again[("env2", "online", 0)].costs, sets[("env2", "online", 0)].costs)
+    # `arte navigate --prior` drives from it (the Mean rule: one pricing)
+    import json
+
+    from typer.testing import CliRunner
+
+    from arte.cli.main import app
+
+    out = tmp_path / "nav"
+    res = CliRunner().invoke(app, ["navigate", "--env", "env2", "--method", "mean", "--max-time",
+                                   "2", "--prior", str(map_path(path)), "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 1, res.output  # a timeout after 2 s: not at the goal
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["settings"]["prior_map"] is True
+    assert summary["timings_ms"]["prior"]["n"] == 1

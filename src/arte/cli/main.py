@@ -330,6 +330,11 @@ def navigate(
         help="Also write a Rerun log (FILE.rrd: scans, costmaps, trajectory; needs rerun-sdk); "
         "open it with `rerun FILE.rrd`.",
     ),
+    prior: Path | None = typer.Option(
+        None,
+        help="A map kept from an earlier tour from the same start (a tour's <set>-map.npz in "
+        "the cache), priced by the model and fused into the planner's map (docs/navigation.md).",
+    ),
 ) -> None:
     """Drive start to goal: ARTE's costmap, RRTx on the global costmap, MPPI along the path."""
     import contextlib
@@ -344,6 +349,14 @@ def navigate(
     writable_dir(cache, "--cache")
     if offline is not None and not offline.is_file():
         raise InputError(f"--offline {offline}: no such file")
+    prior_map = None
+    if prior is not None:
+        from arte.runners.prior_map import PriorMap
+
+        try:
+            prior_map = PriorMap.load(prior)
+        except InputError as exc:
+            raise InputError(f"--prior: {exc}") from exc
     cfg = replace(NavigateConfig(), max_time_s=max_time)
     with contextlib.ExitStack() as stack:
         log = None
@@ -358,6 +371,7 @@ def navigate(
                 env, condition, method, seed, offline, cfg, cache,
                 progress=lambda t, total: bar.update(task, completed=t), rerun=log,
                 status=lambda line: bar.console.print(line, highlight=False, markup=False),
+                prior=prior_map,
             )  # fmt: skip
     res.settings["command"] = "arte " + " ".join(sys.argv[1:])
     paths: dict[str, Path] = dict(write_navigation(res, out))

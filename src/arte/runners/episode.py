@@ -441,11 +441,12 @@ def run_navigation(
     progress: Callable[[float, float], None] | None = None,
     rerun: RerunLog | None = None,
     status: Callable[[str], None] | None = None,
+    prior: PriorMap | None = None,
 ) -> NavigationResult:
     """`navigate` in a registered environment: builds the world and ARTE (the Off model from
-    `offline`, or trained on the cached offline tour of the same env and seed); `rerun` as in
-    `navigate`. `status(line)` hears each stage as it starts (the offline tour of an empty
-    cache takes a minute or more before the drive's first progress)."""
+    `offline`, or trained on the cached offline tour of the same env and seed); `rerun` and
+    `prior` as in `navigate`. `status(line)` hears each stage as it starts (the offline tour
+    of an empty cache takes a minute or more before the drive's first progress)."""
     from arte.sim import make_world  # the simulator (MuJoCo): only to build a world
 
     say = status or (lambda line: None)
@@ -464,8 +465,10 @@ def run_navigation(
     arte = Arte(acfg, off)
     say(f"driving to the goal ({method}, at most {(config or NavigateConfig()).max_time_s:g} s)")
     try:
-        res = navigate(world, arte, config, seed=seed, progress=progress, rerun=rerun)
+        res = navigate(world, arte, config, seed=seed, progress=progress, rerun=rerun,
+                       prior=prior)  # fmt: skip
     finally:
         arte.close()
-    res.settings.update({"env": env, "condition": condition, "method": method, "seed": seed})
+    res.settings.update({"env": env, "condition": condition, "method": method, "seed": seed,
+                         "prior_map": prior is not None})  # fmt: skip
     return res
