@@ -47,6 +47,18 @@ pricing of a 54 m map takes tens of milliseconds, a learning step comes every cy
 replay lasts."""
 
 
+def keep_last_scan(gmap: GridMap, arte: Arte) -> None:
+    """Insert `arte`'s last placed scan into `gmap` (odometry frame) with the loop's own
+    evidence: the body's footprint at the loop's latest pose, then the scan with its origin
+    (rays), so that `gmap` judges a tall cell as the loop's map does. A tour's map is kept so
+    (`collect_tour(world_map=...)`), as is Table II's map of everything a drive saw."""
+    if arte.last_scan_map is None:
+        return
+    if arte.pose is not None:
+        gmap.mark_traversed(arte.pose, arte.robot)
+    gmap.insert(arte.last_scan_map, origin=arte.last_scan_origin)
+
+
 @dataclass(frozen=True, slots=True)
 class PriorMap:
     """A tour's map as the costmap needs it (see the module docstring).
@@ -163,4 +175,4 @@ class PriorPricing:
         return self.prior.price(arte)
 
 
-__all__ = ["PRIOR_PERIOD_S", "PriorMap", "PriorPricing"]
+__all__ = ["PRIOR_PERIOD_S", "PriorMap", "PriorPricing", "keep_last_scan"]

@@ -344,12 +344,12 @@ def collect_tour(
     path = roam_path(world)
     on_scan = None
     if world_map is not None:
+        from arte.runners.prior_map import keep_last_scan
+
         gmap = world_map
 
-        def on_scan(scan: PointCloud) -> None:
-            if arte.pose is not None:
-                gmap.mark_traversed(arte.pose, arte.robot)
-            gmap.insert(scan, origin=arte.last_scan_origin)
+        def on_scan(_scan: PointCloud) -> None:
+            keep_last_scan(gmap, arte)  # the scan `drive` hands on is the loop's last
 
     out: list[Sample] = []
     xy: list[tuple[float, float]] = []

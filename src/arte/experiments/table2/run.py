@@ -41,7 +41,7 @@ from arte.pipeline.methods import method as method_of
 from arte.pipeline.offline import class_probabilities
 from arte.runners.episode import EpisodeObserver, NavigateConfig, navigate
 from arte.runners.observer import each_cycle
-from arte.runners.prior_map import PriorMap
+from arte.runners.prior_map import PriorMap, keep_last_scan
 from arte.runners.samples import (
     SampleSet,
     cache_path,
@@ -92,11 +92,8 @@ def seen_map_observer(arte: Arte, gmap: GridMap) -> EpisodeObserver:
 
     def observe(_step: object, _res: object, loop: Arte) -> None:
         nonlocal scans
-        if loop.scans > scans and loop.last_scan_map is not None:
-            pose = loop.pose
-            if pose is not None:
-                gmap.mark_traversed(pose, loop.robot)
-            gmap.insert(loop.last_scan_map, origin=loop.last_scan_origin)
+        if loop.scans > scans:
+            keep_last_scan(gmap, loop)
         scans = loop.scans
 
     return each_cycle(observe)
