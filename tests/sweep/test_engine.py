@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from arte.core.errors import ConfigError
 from arte.sweep import (
+    IncompleteRecord,
     NewerRecordError,
     ResultStore,
     Spec,
@@ -100,6 +101,25 @@ def test_a_result_stored_for_another_identity_is_recomputed(tmp_path):
     assert len(msgs) == 1 and msgs[0].startswith("recomputing toy-1:")
     assert "'tag': 'a'" in msgs[0] and "'tag': 'b'" in msgs[0]
     assert store.load(Toy(1, "b")) == res["toy-1"] and store.load(Toy(1, "a")) is None
+
+
+def test_a_partial_record_is_reported_as_completed_and_run_again(tmp_path):
+    """A record whose `check` raises IncompleteRecord (sound, short of what the spec asks) is
+    'partial': run again, reported as 'completing', never 'recomputing'."""
+
+    def check(spec: Toy, record: dict[str, Any]) -> None:
+        if record["value"] == 1:
+            raise IncompleteRecord("lacks the value of run 2")
+
+    store = ResultStore(tmp_path, check=check)
+    ResultStore(tmp_path).save(Toy(1), square(Toy(1)))
+    found = store.lookup(Toy(1))
+    assert found.status == "partial" and found.result is None
+    assert found.reason == f"{store.path('toy-1')}: lacks the value of run 2"
+    fn = Counting()
+    _, msgs = _sweep([Toy(1)], fn, store)
+    assert fn.calls == ["toy-1"]
+    assert msgs == [f"completing toy-1: {store.path('toy-1')}: lacks the value of run 2"]
 
 
 @pytest.mark.parametrize(

@@ -12,6 +12,7 @@ its report.
 
 from arte.sweep.engine import Standing, Study, command_lines, run_study, run_sweep
 from arte.sweep.store import (
+    IncompleteRecord,
     Lookup,
     NewerRecordError,
     Result,
@@ -23,6 +24,7 @@ from arte.sweep.store import (
 )
 
 __all__ = [
+    "IncompleteRecord",
     "Lookup",
     "NewerRecordError",
     "Result",

@@ -24,6 +24,7 @@ Errors: a run that raises, or whose result cannot be stored (not a dict, not JSO
 write that fails), does not stop the sweep. Its error is reported at once, nothing is stored
 for it (the next sweep retries it), the other runs go on, and at the end `run_sweep` raises
 `SweepError` naming every failed key and its error, after every successful result is stored.
+A 'partial' record (sound, short of what its spec asks) is run again, reported as completed.
 `KeyboardInterrupt` stops the sweep at once (the stored results stay).
 
 A study on the engine is a `Study`: its store, its run function, a progress tag and a report.
@@ -275,7 +276,9 @@ def run_sweep(
         if found.status == "newer":
             report(f"skipping {spec.key()}: {found.reason}; the newer record is kept")
             continue
-        if found.status != "missing":
+        if found.status == "partial":
+            report(f"completing {spec.key()}: {found.reason}")
+        elif found.status != "missing":
             report(f"recomputing {spec.key()}: {found.reason}")
         todo.append(spec)
     if not todo:

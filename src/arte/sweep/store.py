@@ -7,7 +7,10 @@ version, key and identity equal the spec's; a corrupt or half-written file (what
 identity under the same key (a changed setting), is reported and the run recomputed, never
 silently reused; so is a record whose header is right but whose body the study's `check`
 refuses (a field missing, a table cut short: a hand edit, a bug), instead of breaking the
-report later. A file of a *newer* version (written by newer code sharing the folder) is
+report later. A record the study's `check` finds sound but short of what the spec asks (it raises
+`IncompleteRecord`: a method added to the run since) is 'partial': reported as being completed
+and run again, and the run function may reuse what it holds (`arte evaluate` keeps a case's
+truth and the predictions it has). A file of a *newer* version (written by newer code sharing the folder) is
 never overwritten: the run is skipped, the newer record kept, and the skip reported; it is not
 among the results `run_sweep` returns (its format is not this code's).
 
@@ -78,6 +81,12 @@ class SweepError(ArteError):
         super().__init__("\n".join(lines))
 
 
+class IncompleteRecord(Exception):
+    """Raised by a store's `check` when a stored record is sound but lacks part of what its
+    spec asks (its text says what): the record is 'partial', the run done again to complete
+    it."""
+
+
 class NewerRecordError(ConfigError):
     """The store holds a record of a newer result version for this key; it is not overwritten."""
 
@@ -124,8 +133,9 @@ def check_key(key: str) -> str:
 class Lookup:
     """What the store holds for one spec: `status` is 'ok' (then `result`), 'missing',
     'corrupt' (unreadable, half-written, odd content, an older version), 'newer' (a record of
-    a newer result version: kept, never overwritten) or 'stale' (a result of another identity
-    under this key); `reason` says why it is not 'ok'."""
+    a newer result version: kept, never overwritten), 'stale' (a result of another identity
+    under this key) or 'partial' (sound, but short of what the spec asks: `IncompleteRecord`);
+    `reason` says why it is not 'ok'."""
 
     status: str
     result: Result | None = None
@@ -170,7 +180,8 @@ class ResultStore:
         version: the result format's version; a stored file of another version is not reused.
         check: `check(spec, record)` raises (any exception, its text the reason) when a record
             whose version, key and identity are right has a body the study cannot use; such a
-            record is 'corrupt': reported and recomputed, never reused.
+            record is 'corrupt': reported and recomputed, never reused; `IncompleteRecord`
+            makes it 'partial': reported and run again to complete it.
     """
 
     def __init__(
@@ -233,6 +244,8 @@ class ResultStore:
         if self.check is not None:
             try:
                 self.check(spec, stored)
+            except IncompleteRecord as exc:  # sound, but the run asks for more: completed
+                return Lookup("partial", reason=f"{path}: {exc}")
             except Exception as exc:  # the study's own check: its text is the reason
                 return Lookup("corrupt", reason=f"{path}: a malformed record ({_short(exc)})")
         return Lookup("ok", stored)
