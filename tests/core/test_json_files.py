@@ -88,7 +88,6 @@ def test_no_writer_in_src_writes_json_without_the_strict_helper():
         "src/arte/runners/bag_run.py",  # strict already (allow_nan=False, its own nulls)
         # others are editing these now (issue 31): to switch to atomic_write_json
         "src/arte/experiments/constraint_map/spec.py",  # a digest of the identity, not a file
-        "src/arte/experiments/evaluate.py",
         "src/arte/sweep/store.py",
     }
     offenders = [ln for ln in out.splitlines() if ln.split(":", 1)[0] not in allowed]

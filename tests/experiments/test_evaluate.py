@@ -120,7 +120,7 @@ def test_a_rerun_with_more_methods_or_a_damaged_case_file_resumes(tmp_path: Path
     )  # fmt: skip
     out = tmp_path / "out"
     evaluate(cfg, out)
-    (case,) = (out / "cases").glob("*.json")
+    (case,) = (out / "runs").glob("*.json")  # the case's record in the study's store
     first = json.loads(case.read_text())
     more = replace(cfg, methods=("mean", "off", "eru"))
     stages: set[str] = set()
@@ -128,6 +128,8 @@ def test_a_rerun_with_more_methods_or_a_damaged_case_file_resumes(tmp_path: Path
     res = evaluate(more, out, progress=lambda s, d, n: stages.add(s), report=messages.append)
     assert "env2 s0: eru" in stages and "env2 s0: probing" not in stages
     assert "env2 s0: mean" not in stages and "env2 s0: off" not in stages
+    assert messages == [f"completing {case.stem}: {case}: no predictions of eru (computed now; "
+                        "the truth and the other methods' predictions are kept)"]  # fmt: skip
     kept = json.loads(case.read_text())
     assert kept["truth_raw"] == first["truth_raw"] and kept["places"] == first["places"]
     assert kept["pred"]["mean"] == first["pred"]["mean"] and len(kept["pred"]["eru"]) == 10

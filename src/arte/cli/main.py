@@ -133,10 +133,13 @@ def evaluate(
     places: int = typer.Option(60, min=10, help="Places per env and seed (a multiple of 10)."),
     offline_samples: int = typer.Option(500, min=20, help="Samples of the offline tour."),
     online_samples: int = typer.Option(500, min=10, help="Samples of the online drive."),
-    workers: int = typer.Option(1, min=1, help="Processes (one env and seed each)."),
+    workers: int = typer.Option(
+        1, min=1, help="Cases at once (one env and seed each; more than 1: Ray tasks)."
+    ),
     cache: Path = typer.Option(Path("runs/cache"), help="Cache of the offline samples."),
 ) -> None:
-    """Score every method's costmap after its online drive against the probe's felt cost."""
+    """Score every method's costmap after its online drive against the probe's felt cost
+    (resumable: the finished cases are kept in OUT/runs/)."""
     import sys
 
     from arte.core.errors import ArteError

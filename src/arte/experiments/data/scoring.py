@@ -172,6 +172,7 @@ def _markdown(
     title: str,
     notes: Sequence[str],
     table: dict[tuple[str, str], PlaceScore],
+    tail: Sequence[str] = (),
 ) -> str:
     methods, groups = _order(scores)
     head = ["Method"]
@@ -208,6 +209,8 @@ def _markdown(
     if notes:
         lines.append("")
         lines += [f"- {note}" for note in notes]
+    if tail:
+        lines += ["", *tail]
     return "\n".join(lines) + "\n"
 
 
@@ -270,8 +273,10 @@ def write_report(
     out_dir: str | Path,
     title: str,
     notes: Sequence[str] = (),
+    tail: Sequence[str] = (),
 ) -> dict[str, Path]:
-    """Write scores.md (table + notes), scores.json and scores.png (two panels) into `out_dir`.
+    """Write scores.md (table + notes, then the Markdown lines `tail`), scores.json and
+    scores.png (two panels) into `out_dir`.
 
     Methods and groups keep their order of first appearance, the group "pooled" goes last.
     Returns the paths by name: "md", "json", "png".
@@ -292,7 +297,7 @@ def write_report(
     notes = [str(n) for n in notes]
     doc = {"title": title, "notes": notes, "scores": [s.to_json() for s in scores]}
     return {
-        "md": atomic_write_text(out / "scores.md", _markdown(scores, title, notes, table)),
+        "md": atomic_write_text(out / "scores.md", _markdown(scores, title, notes, table, tail)),
         "json": atomic_write_json(out / "scores.json", doc, indent=2, newline=True),
         "png": _figure(scores, title, table, out / "scores.png"),
     }

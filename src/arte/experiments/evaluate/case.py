@@ -1,52 +1,17 @@
-"""`arte evaluate`: every method's costmap after its online drive, scored against the truth.
-
-Protocol, per environment and seed:
-
-1. **Places, chosen before any model runs**: `places_per_env` places from the seed alone, the
-   same number in each of five strata (the north band, the gap north of the centre, the centre
-   band, the gap south of it, the south band), each stratum drawn half on its route's line (within
-   0.6 m) and half off it (1.5-3 m away: terrain the robot saw but never drove), away from the
-   world's edge. Lethal places (rocks) are kept: the probe's +inf scores as the top cost.
-2. **Truth**: the probe drives the robot across each place in a copy of the online world
-   (heading = the costmap's heading convention, mapped to the world) and measures C_r over the
-   0.5 m the wheels cross (the label's own window and measure): the felt cost, never given to
-   ARTE.
-3. **Off model**: the offline tour of the seed (500 samples by default), its C_r classes and the
-   Off model (`pipeline.train_offline`).
-4. **One online drive**: ARTE's scripted tour of the online condition until `online_samples`
-   samples; the map, the samples and the costmap in the odometry frame. The tour does not depend
-   on the costmap, so every method sees the same stream: each learning method replays it with the
-   live loop's batching (the samples of each cycle queued, then one `process()`), which gives the
-   live loop's weights exactly (tested).
-5. **Scores**: each method's footprint costmap over the map of everything seen online, read at
-   the places mapped into the odometry frame with the simulator's odom -> world transform at the
-   end of the drive; on the class scale (the truth's class under the Off bins, over K - 1);
-   Spearman and MAE with bootstrap 95 % intervals per env and pooled (stratified by env and
-   seed). Mean's cost is the C_n average, not a class: its MAE is not comparable.
-
-Resuming (issue 31): each finished case is kept in `<out>/cases/` the moment it is done
-(atomically), and a rerun with the same env, seed and sizes reuses it. A rerun with more
-`methods` computes only the missing methods' predictions (the online drive again, the same
-stream, but not the probe: the case's truth is reused) and keeps the others; a case file that
-cannot be read (cut short, not UTF-8, not a case of that env and seed) is reported by name
-and its case recomputed: the file holds nothing usable.
-"""
+"""One case of `arte evaluate` (an env and a seed): what it runs (`EvalConfig`), what it
+measured (`CaseResult`) and the run itself (`run_case`, the package docstring's steps 1-5 but
+the pooling)."""
 
 from __future__ import annotations
 
-import json
-import multiprocessing
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from arte.core.errors import InputError
-from arte.core.io import atomic_write_text
 from arte.core.limits import check_seed, check_study_sizes, check_threads
 from arte.pipeline.methods import METHODS
 from arte.pipeline.methods import method as method_of
@@ -71,7 +36,8 @@ class EvalConfig:
         places_per_env: places scored per env and seed (a multiple of 10: five strata, half on
             and half off the routes).
         n_boot: bootstrap resamples of the intervals.
-        workers: processes, one (env, seed) each.
+        workers: cases at once: 1 in this process, more as Ray tasks on a local cluster of
+            that many CPUs (`arte.sweep.run_study`).
         cache_dir: where the offline samples are cached (shared with `arte sim learnability`).
     """
 
@@ -271,163 +237,3 @@ def run_case(
     lap("methods")
     result.timings_s = timings
     return result
-
-
-def _run_case_job(args: tuple[str, int, EvalConfig, CaseResult | None]) -> CaseResult:
-    env, seed, config, reuse = args
-    return run_case(env, seed, config, reuse=reuse)
-
-
-def read_case(path: Path, env: str, seed: int, places: int) -> CaseResult:
-    """The case stored in `path` for `env` and `seed` with `places` places; InputError naming
-    the file and what is wrong when it is not one (cut short, not UTF-8, another case)."""
-    try:
-        case = CaseResult.from_json(json.loads(path.read_bytes().decode("utf-8")))
-        if (case.env, case.seed) != (env, seed):
-            raise ValueError(f"a case of {case.env} seed {case.seed}")
-        n = len(case.places)
-        if n != places or len(case.truth_raw) != n or len(case.truth_level) != n:
-            raise ValueError(f"{n} places, not {places}")
-        for m, p in case.pred.items():
-            if len(p) != n or len(case.pred_lethal.get(m, ())) != n:
-                raise ValueError(f"method {m}: not a prediction per place")
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise InputError(f"{path}: not a readable case ({type(exc).__name__}: {exc})") from None
-    return case
-
-
-def score_cases(
-    cases: Sequence[CaseResult], config: EvalConfig, constraint: bool = True
-) -> list[Any]:
-    """PlaceScores per method and env (all seeds of it) and pooled. `constraint=False` scores
-    the cost layer alone (the model's estimate), ignoring the constraint map's lethal cells."""
-    from arte.experiments.data.scoring import POOLED, score
-
-    out = []
-    for method in config.methods:
-        for env in [*config.envs, POOLED]:
-            sel = [c for c in cases if env == POOLED or c.env == env]
-            if not sel:
-                continue
-            pred = np.concatenate([c.pred[method] for c in sel])
-            lethal = np.concatenate([c.pred_lethal[method] for c in sel])
-            if not constraint:
-                lethal = np.zeros_like(lethal)
-            truth = np.concatenate([c.truth_level for c in sel])
-            groups = np.concatenate([[f"{c.env}/{c.seed}"] * len(c.places) for c in sel])
-            measured = ~np.isnan(truth)  # unmeasured places: counted in the notes
-            pred, lethal, truth, groups = (
-                pred[measured],
-                lethal[measured],
-                truth[measured],
-                groups[measured],
-            )
-            out.append(score(method, env, pred, lethal, truth, groups=groups, n_boot=config.n_boot))
-    return out
-
-
-def evaluate(
-    config: EvalConfig,
-    out_dir: str | Path,
-    progress: Callable[[str, float, float], None] | None = None,
-    command: str = "",
-    report: Callable[[str], None] | None = None,
-) -> dict[str, Any]:
-    """Run every (env, seed) case not kept in `<out>/cases/` (or the methods a kept case
-    lacks), score, and write scores.md / .json / .png and cases.json. `report` gets the
-    messages on damaged case files (default: stderr)."""
-    from arte.experiments.data.scoring import write_report
-
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} is a file, not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    probe = out / ".write-test"
-    try:
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise InputError(f"cannot write to --out {out}: {exc}") from exc
-    # Each finished case is kept in DIR/cases/ (a rerun with the same settings resumes).
-    case_dir = out / "cases"
-    case_dir.mkdir(exist_ok=True)
-    tag = f"off{config.offline_samples}-on{config.online_samples}-p{config.places_per_env}"
-
-    def case_file(e: str, s: int) -> Path:
-        return case_dir / f"{e}-s{s}-{tag}.json"
-
-    def keep(case: CaseResult) -> CaseResult:
-        atomic_write_text(case_file(case.env, case.seed), json.dumps(case.to_json()))
-        return case
-
-    if report is None:
-        from rich.console import Console
-
-        console = Console(stderr=True)
-
-        def report(msg: str) -> None:
-            console.print(msg, markup=False, highlight=False, soft_wrap=True)
-
-    jobs = [(e, s) for e in config.envs for s in config.seeds]
-    say = progress or (lambda stage, done, total: None)
-    cases: list[CaseResult] = []
-    todo: list[tuple[str, int, EvalConfig, CaseResult | None]] = []
-    for e, s in jobs:
-        path = case_file(e, s)
-        if not path.exists():
-            todo.append((e, s, config, None))
-            continue
-        try:
-            case = read_case(path, e, s, config.places_per_env)
-        except InputError as exc:
-            report(f"recomputing {e} seed {s}: {exc}")
-            todo.append((e, s, config, None))
-            continue
-        if all(m in case.pred for m in config.methods):
-            cases.append(case)
-        else:
-            todo.append((e, s, config, case))  # only the methods it lacks
-    say("cases", len(cases), len(jobs))
-    if config.workers > 1 and len(todo) > 1:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(config.workers, mp_context=ctx) as pool:
-            for case in pool.map(_run_case_job, todo):
-                cases.append(keep(case))
-                say("cases", len(cases), len(jobs))
-    else:
-        for e, s, _, reuse in todo:
-            cases.append(keep(run_case(e, s, config, progress, reuse=reuse)))
-            say("cases", len(cases), len(jobs))
-    order = {(e, s): k for k, (e, s) in enumerate(jobs)}
-    cases.sort(key=lambda c: order[(c.env, c.seed)])
-    unmeasured = sum(int(np.isnan(c.truth_level).sum()) for c in cases)
-    scores = score_cases(cases, config)
-    notes = [
-        f"{len(config.envs)} env(s) x {len(config.seeds)} seed(s); {config.places_per_env} places "
-        "per env and seed, chosen from the seed before any model ran (five strata, half on and "
-        "half off the routes); lethal places scored as the top cost, never dropped.",
-        f"Off model on {config.offline_samples} offline samples; every method after the same "
-        f"online stream of >= {min(c.samples_online for c in cases)} samples.",
-        "Truth: the probe's C_r over the 0.5 m the wheels cross, online condition, on the class "
-        "scale of the Off bins. Mean's cost is the C_n average: its MAE is not on that scale.",
-        "95 % intervals: percentile bootstrap over places (pooled: stratified by env and seed).",
-        f"Places the probe could not measure (too few IMU samples even over 1 m), left out of "
-        f"every method's score alike: {unmeasured}.",
-    ]
-    if command:
-        notes.insert(0, f"Command: `{command}`")
-    paths = write_report(scores, out, "Costmaps against the felt cost (arte evaluate)", notes)
-    # The cost layer alone: what the model estimates, without the constraint map's lethal cells
-    # (the constraint map marks vegetation taller than 0.25 m too, which the robot drives through).
-    cost_only = score_cases(cases, config, constraint=False)
-    write_report(
-        cost_only, out / "cost_only",
-        "The cost layer alone (constraint map ignored) against the felt cost", notes,
-    )  # fmt: skip
-    atomic_write_text(
-        out / "cases.json",
-        json.dumps({"command": command, "cases": [c.to_json() for c in cases]}),
-    )
-    return {"scores": [s.to_json() for s in scores], "paths": {k: str(v) for k, v in paths.items()}}
