@@ -70,7 +70,9 @@ def demo(
         90.0, min=10.0, max=MAX_DURATION_S, help="Simulated seconds a drive may take."
     ),
     places: int = typer.Option(60, min=10, help="Places scored against the probe's truth."),
-    workers: int = typer.Option(2, min=1, help="Processes: the tours and drives in parallel."),
+    workers: int = typer.Option(
+        2, min=1, help="The tours in parallel processes, the two drives at once (Ray tasks)."
+    ),
     cache: Path = typer.Option(Path("runs/cache"), help="Cache of the tours and the truth."),
     seed: int = typer.Option(
         0, min=0, max=MAX_SEED, help="Seed of the world, the sensors and the learner."
