@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -51,6 +51,10 @@ from arte.experiments.benchmark_learnability import (
 )
 from arte.metrics.stats import standard_error
 from arte.runners.samples import SampleSet, cache_key
+from arte.sweep.records import JsonObject
+
+if TYPE_CHECKING:
+    from arte.pipeline.config import ArteConfig
 
 PER_BAND = 8
 """Probes per band and seed (each about 0.5 s)."""
@@ -81,7 +85,7 @@ def cached_band_truth(
     env: str,
     condition: str,
     seed: int,
-    config: Any,
+    config: ArteConfig,
     cache_dir: str | Path,
     per_band: int = PER_BAND,
 ) -> dict[str, np.ndarray]:
@@ -126,9 +130,9 @@ def _median(v: np.ndarray) -> float:
     return float(np.median(f)) if f.size else math.nan  # +inf probes count (median of them)
 
 
-def _set_tour(s: SampleSet) -> dict[str, Any]:
+def _set_tour(s: SampleSet) -> JsonObject:
     """A sample set's tour report as JSON, with its condition and seed."""
-    tour = (
+    tour: JsonObject = (
         s.tour.to_json()
         if s.tour is not None
         else {"missing": {"?": "a set from before tour reports"}}

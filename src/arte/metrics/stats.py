@@ -215,7 +215,7 @@ def finite_mean(values: npt.ArrayLike) -> float:
     return float(arr.mean()) if arr.size else math.nan
 
 
-def summary(values: npt.ArrayLike, scale: float = 1.0) -> dict[str, Any]:
+def summary(values: npt.ArrayLike, scale: float = 1.0) -> dict[str, float]:
     """{"mean", "std" (sample), "n"} of the finite values × `scale` (100: fractions as %);
     NaN mean without values, NaN std with fewer than 2."""
     arr = finite(values, scale)

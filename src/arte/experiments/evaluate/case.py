@@ -7,12 +7,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import numpy as np
 
+from arte.core.costmap import Costmap
 from arte.core.errors import InputError
 from arte.core.limits import check_seed, check_study_sizes, check_threads
+from arte.core.types import PointCloud, Pose
 from arte.pipeline.methods import METHODS
 from arte.pipeline.methods import method as method_of
 from arte.runners.truth import (
@@ -83,7 +84,7 @@ class CaseResult:
     pred_lethal: dict[str, np.ndarray] = field(default_factory=dict)
     samples_online: int = 0
     drive_s: float = 0.0
-    costmaps: dict[str, Any] = field(default_factory=dict)
+    costmaps: dict[str, Costmap | Pose] = field(default_factory=dict)  # and "_odom_to_world"
     trajectory: np.ndarray | None = None  # world frame (truth), for pictures
     steps: dict[str, list[tuple[float, float]]] = field(default_factory=dict)  # (loss, entropy)
     offline_costs: np.ndarray | None = None
@@ -163,7 +164,7 @@ def run_case(
     path = roam_path(world)
     seen = 0
 
-    def on_scan(pc: Any) -> None:
+    def on_scan(pc: PointCloud) -> None:
         gmap.insert(pc)
 
     say(f"{env} s{seed}: online drive", 0, config.online_samples)

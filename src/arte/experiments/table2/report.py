@@ -9,7 +9,6 @@ import os
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -41,7 +40,11 @@ from arte.metrics.stats import (
     summary,
 )
 from arte.sweep import command_lines
-from arte.sweep.records import write_record
+from arte.sweep.records import JsonObject, JsonValue, write_record
+
+PairedDoc = dict[str, dict[str, dict[str, list[float]]]]
+"""The paired differences' part of table2.json: by env (or "all envs"), by metric, by baseline,
+every difference ARTE − baseline."""
 
 
 def _bold_best(cells: list[str], means: list[float], lower: bool) -> list[str]:
@@ -103,7 +106,7 @@ def _pooled_costmap(
     )  # fmt: skip
 
 
-def _costmap_lines(study: RunIndex) -> tuple[list[str], dict[str, Any]]:
+def _costmap_lines(study: RunIndex) -> tuple[list[str], JsonObject]:
     n_boot = min((s.n_boot for s in study.specs), default=2000)
     lines = [
         "| env | method | final model: Spearman [95 % CI] | final model: MAE [95 % CI] | "
@@ -111,7 +114,7 @@ def _costmap_lines(study: RunIndex) -> tuple[list[str], dict[str, Any]]:
         "planner's costmap: MAE [95 % CI] | places n (lethal truth/pred, unknown) |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    doc: dict[str, Any] = {}
+    doc: JsonObject = {}
     per_trial = Metric("s", final_spearman, fmt=".2f")
     for env in study.envs:
         for m in study.methods:
@@ -135,7 +138,7 @@ def _reasons(study: RunIndex, env: str, method: str) -> str:
     return ", ".join(f"{k} {v}" for k, v in sorted(c.items())) or "—"
 
 
-def _paired_lines(study: RunIndex) -> tuple[list[str], dict[str, Any]]:
+def _paired_lines(study: RunIndex) -> tuple[list[str], PairedDoc]:
     """Per env (pairs = trials) and over all envs (pairs = env and trial): a table of ARTE's
     paired difference to each baseline, a row per metric; the pooled table's headline rows
     also as bullets (pairs won)."""
@@ -143,7 +146,7 @@ def _paired_lines(study: RunIndex) -> tuple[list[str], dict[str, Any]]:
         return [], {}
     others = [m for m in study.methods if m != NEW]
     lines: list[str] = []
-    doc: dict[str, Any] = {}
+    doc: PairedDoc = {}
     for pooled, title in [(False, env) for env in study.envs] + [(True, "all envs")]:
         cell = "all" if pooled else title
         table: list[str] = []
@@ -174,7 +177,7 @@ def _constant(text: str) -> Callable[[object], str]:
 
 
 def write_table2(
-    results: Mapping[str, Mapping[str, Any]],
+    results: Mapping[str, Mapping[str, JsonValue]],
     out: str | os.PathLike[str],
     specs: Sequence[Table2Spec] | None = None,
     failures: Mapping[str, str] | None = None,
@@ -280,7 +283,7 @@ def write_table2(
         lines += ["Fig. 5: " + ", ".join(f"[{p.name}]({p.name})" for p in figs), ""]
     md = atomic_write_text(d / "table2.md", "\n".join(lines))
 
-    def cell_doc(rows: Sequence[Metric]) -> dict[str, Any]:
+    def cell_doc(rows: Sequence[Metric]) -> dict[str, dict[str, dict[str, dict[str, float]]]]:
         return {
             env: {
                 metric.name: {
