@@ -145,3 +145,24 @@ def test_a_rerun_with_more_methods_or_a_damaged_case_file_resumes(tmp_path: Path
         again = json.loads(case.read_text())
         assert set(again["pred"]) == {"mean", "off", "eru"}
         assert again["truth_raw"] == first["truth_raw"]  # the same seed: the same truth
+
+
+def test_the_report_before_any_case_names_the_cases_without_a_result(tmp_path: Path) -> None:
+    """Issue 32: the report is written before the first case and after a failure; the cases
+    without a result are listed (scores.md) and counted (cases.json)."""
+    from arte.experiments.evaluate import study_specs, write_evaluation
+    from arte.sweep import Standing
+
+    cfg = EvalConfig(envs=("env2",), seeds=(0, 1), places_per_env=10)
+    keys = tuple(s.key() for s in study_specs(cfg))
+    assert keys == ("env2-s0-off500-on500-p10", "env2-s1-off500-on500-p10")
+    standing = Standing(keys, {}, {keys[1]: "Traceback ...\nRuntimeError: the probe fell over"})
+    out = write_evaluation([], cfg, tmp_path, "arte evaluate --seeds 0,1", standing)
+    assert out["scores"] == [] and set(out["paths"]) == {"md", "json"}
+    md = (tmp_path / "scores.md").read_text()
+    assert "No case has finished yet." in md and "`arte evaluate --seeds 0,1`" in md
+    assert f"- {keys[0]}: not run yet" in md
+    assert f"- {keys[1]}: failed: RuntimeError: the probe fell over" in md
+    doc = json.loads((tmp_path / "cases.json").read_text())
+    assert doc["cases"] == [] and doc["finished_runs"] == 0 and doc["not_run"] == [keys[0]]
+    assert list(doc["failed"]) == [keys[1]]
