@@ -24,6 +24,40 @@ def test_dense_equals_forward_on_every_patch(stride: int, wheel: str) -> None:
                 assert torch.allclose(p, d[:, :, i, j], atol=1e-5)
 
 
+@pytest.mark.parametrize("channels_last", [False, True])
+@pytest.mark.parametrize("patch", [10, 6])
+def test_the_pooled_forward_is_the_convolutions_in_value_and_gradient(
+    patch: int, channels_last: bool
+) -> None:
+    """`forward`'s matrix products ("pooled") are the module's convolutions: the same logits
+    and the same gradient of every parameter, within float rounding, in either memory
+    format, with ReLU zeros (ties of the max) among the cells."""
+    torch.manual_seed(3)
+    model = WheelPatchNet(num_classes=5, patch_size=patch, width=8, cell_width=6)
+    x = torch.randn(7, 3, patch, patch)
+    x[:3, :, :2, :] = -5.0  # cells whose features are all ReLU zeros: the max's ties
+    if channels_last:
+        model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+        x = x.contiguous(memory_format=torch.channels_last)
+
+    def reference(m: WheelPatchNet) -> torch.Tensor:
+        e = m.embed(x, m.wheel)
+        return m.head(torch.relu(m.pair(e))).flatten(1)
+
+    target = torch.randint(0, 5, (7,))
+    grads = []
+    for fn in (model.forward, lambda _x: reference(model)):
+        model.zero_grad()
+        logits = fn(x)
+        torch.nn.functional.cross_entropy(logits, target).backward()
+        grads.append((logits.detach(), [p.grad.clone() for p in model.parameters()]))
+    (ours, g_ours), (theirs, g_theirs) = grads
+    assert ours.shape == (7, 5)
+    assert torch.allclose(ours, theirs, atol=1e-5)
+    for a, b in zip(g_ours, g_theirs, strict=True):
+        assert torch.allclose(a, b, atol=1e-5)
+
+
 def test_quadrants_are_seen_separately() -> None:
     """A change inside one wheel patch changes the output; the model reads all four."""
     torch.manual_seed(2)
