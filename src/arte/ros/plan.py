@@ -3,7 +3,10 @@ the odometry frame) is planned for through `arte.runners.drive.Drive` (the costm
 the planner, as the simulator episode plans): each new costmap is fused into its global
 costmap, and after each cycle RRTx's path goes out on `~path` (nav_msgs/Path) when it replanned
 and, with `cmd_vel` on, MPPI's command on `cmd_vel` (geometry_msgs/Twist). At the goal (within
-`goal_radius_m`) a zero Twist goes out and the goal is dropped. Off by default
+`goal_radius_m`) a zero Twist goes out and the goal is dropped. With `prior_map` (a map kept
+from an earlier tour, `arte.runners.prior_map`, in this odometry frame) the drive to each goal
+starts from that map priced by the loop's model, priced again after learning at most every
+`prior_period_s`, as the simulator episode's `--prior` does. Off by default
 (`PlanSettings.enabled`); docs/ros.md.
 """
 
@@ -25,6 +28,7 @@ from arte.planning.global_map import GlobalMapConfig
 from arte.planning.navigator import LoopConfig
 from arte.ros._rospy import ros_module
 from arte.runners.drive import Drive
+from arte.runners.prior_map import PRIOR_PERIOD_S, PriorMap, PriorPricing
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +48,11 @@ class PlanSettings:
             periods in the messages' time, the cycles' stamps).
         global_map: the global costmap's geometry, centred halfway from the robot to the goal
             when the goal comes.
+        prior_map: a tour's kept map (`<set>-map.npz`, `PriorMap.save`) in `odom_frame`: each
+            goal's global costmap starts from it, priced by the loop's model ("" none). Read
+            when the node starts: a missing or bad file stops the start, naming the file.
+        prior_period_s: the prior map is priced again after the model learned, at most this
+            often (the messages' time).
     """
 
     enabled: bool = False
@@ -53,10 +62,13 @@ class PlanSettings:
     goal_radius_m: float = 1.0
     navigator: LoopConfig = field(default_factory=LoopConfig)
     global_map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
+    prior_map: str = ""
+    prior_period_s: float = PRIOR_PERIOD_S
 
     def __post_init__(self) -> None:
         check_number("PlanSettings", "goal_radius_m", self.goal_radius_m, lo=0, lo_open=True,
                      hi=1e4)  # fmt: skip
+        check_number("PlanSettings", "prior_period_s", self.prior_period_s, lo=0, hi=1e5)
 
 
 class GoalPlanner:
@@ -65,7 +77,9 @@ class GoalPlanner:
 
     Attributes:
         drive: planning to the latest goal (None: no goal, or it was reached or failed).
-        goals, goals_reached, errors, paths, commands: counts for the diagnostics.
+        prior: the prior map (`PlanSettings.prior_map`), None without one.
+        goals, goals_reached, errors, paths, commands, prior_pricings: counts for the
+            diagnostics.
     """
 
     def __init__(self, settings: PlanSettings, odom_frame: str, arte: Arte, rospy: Any) -> None:
@@ -80,6 +94,9 @@ class GoalPlanner:
         self.goals = self.goals_reached = self.errors = self.paths = self.commands = 0
         self.goals_refused = 0
         self.pub_cmd: Any = None
+        self.prior = PriorMap.load(settings.prior_map) if settings.prior_map else None
+        self._pricing: PriorPricing | None = None
+        self.prior_pricings = 0
 
     def start(self) -> None:
         """Advertise `~path` (and the command topic) and subscribe to the goals."""
@@ -148,6 +165,8 @@ class GoalPlanner:
             self.drive = Drive(goal, cfg.robot, plan.navigator, plan.global_map, centre, cfg.seed)
             self.goal = goal
             self.goals += 1
+            if self.prior is not None:  # each goal's global map starts from the prior
+                self._pricing = PriorPricing(self.prior, plan.prior_period_s)
             if arte.costmap is not None:  # what the loop knows now
                 self.drive.fuse(arte.costmap)
             self.rospy.loginfo("arte: planning to (%.2f, %.2f)", *goal)
@@ -156,6 +175,11 @@ class GoalPlanner:
             return
         if goal is None:  # a new goal fused the costmap already
             drive.take(arte, res)
+        if self._pricing is not None:
+            priced = self._pricing.due_costmap(arte, c.end_s)
+            if priced is not None:
+                drive.fuse_prior(priced)
+                self.prior_pricings += 1
         if pose is None or arte.costmap is None:
             return
         x, y, yaw = float(pose.position[0]), float(pose.position[1]), pose.yaw_rad
@@ -205,4 +229,5 @@ class GoalPlanner:
             "paths_published": self.paths,
             "commands_published": self.commands,
             "plan_errors": self.errors,
+            "prior_pricings": self.prior_pricings,
         }
