@@ -5,7 +5,7 @@ The samples are what a robot gets (odometry-frame patches, IMU-felt cost) from t
 roaming tour of `runners.tour.collect_tour`; they are cached under a key that includes the
 environment's parameters and the map and supervision settings, so a change of the simulator
 collects anew. `cached_offline_model` trains the Off model of a world on its cached offline
-tour.
+tour, once per set and settings (kept beside the set).
 """
 
 from __future__ import annotations
@@ -259,6 +259,48 @@ def collect_sets(
     return out
 
 
+OFF_MODEL_SOURCES = (
+    "arte.pipeline.offline",
+    "arte.learning.wheelnet",
+    "arte.learning.learners",
+    "arte.learning.losses",
+    "arte.learning.config",
+    "arte.supervision.cost",
+)
+"""The modules whose code trains an Off model: their source is part of a cached model's key, so
+a change to how it is trained never reads a model trained before."""
+
+
+def off_model_path(config: ArteConfig, set_path: str | Path, first: int | None = None) -> Path:
+    """Where `cached_offline_model` keeps the Off model of the set at `set_path`: beside it,
+    under a key of everything the training reads (the model's shape, the offline settings, the
+    seed, `first`, torch's version and threads, the training code's source)."""
+    import importlib
+    from dataclasses import asdict
+
+    import torch
+
+    what = {
+        "set": Path(set_path).name,
+        "first": first,
+        "num_classes": config.num_classes,
+        "patch_cells": config.patch_cells,
+        "model_width": config.model_width,
+        "model_wheel": config.model_wheel,
+        "offline": asdict(config.offline),
+        "seed": config.seed,
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+    }
+    h = hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode())
+    for name in OFF_MODEL_SOURCES:
+        module_file = importlib.import_module(name).__file__
+        assert module_file is not None
+        h.update(Path(module_file).read_bytes())
+    p = Path(set_path)
+    return p.with_name(f"{p.name.removesuffix('.npz')}-off-{h.hexdigest()[:12]}.arte")
+
+
 def cached_offline_model(
     env: str,
     seed: int,
@@ -268,13 +310,25 @@ def cached_offline_model(
     first: int | None = None,
 ) -> OfflineModel:
     """The Off model of `env` / `seed`: trained with `config` on the offline tour's samples
-    (collected once, then read from the cache); `first` trains on only the first that many of
-    them (quick checks that reuse the cached set)."""
-    from arte.pipeline.offline import train_offline
+    (the tour collected once, then read from the cache), and kept beside the set
+    (`off_model_path`), so that every run on the same set and settings reads the same model
+    instead of training it again; `first` trains on only the first that many of them (quick
+    checks that reuse the cached set). A kept model that cannot be read is trained again and
+    replaced."""
+    from arte.core.errors import CheckpointError
+    from arte.pipeline.offline import load_offline, save_offline, train_offline
 
     sets = collect_sets([env], ["offline"], [seed], samples, cache_dir)
+    path = off_model_path(config, cache_path(cache_dir, env, "offline", seed, samples), first)
+    if path.is_file():
+        try:
+            return load_offline(path)
+        except CheckpointError:
+            pass  # cut short or not one: trained again below, and replaced
     data = sets[(env, "offline", seed)].to_samples()
-    return train_offline(data if first is None else data[:first], config)
+    model = train_offline(data if first is None else data[:first], config)
+    save_offline(model, path)
+    return model
 
 
 __all__ = [
@@ -288,5 +342,6 @@ __all__ = [
     "collect_sets",
     "load_set",
     "map_path",
+    "off_model_path",
     "replay_stream",
 ]

@@ -25,8 +25,9 @@ from arte.experiments.arte_demo.report import (
     write_demo_report,
 )
 from arte.experiments.table2 import StoredRun, Table2Spec, Table2Study, run_table2
+from arte.pipeline.arte import configure_threads
 from arte.pipeline.config import ArteConfig
-from arte.runners.samples import cache_path, collect_one
+from arte.runners.samples import cache_path, cached_offline_model, collect_one
 from arte.runners.tour import robot_geometry
 from arte.runners.truth import cached_truth
 from arte.sweep import Result, ResultStore, Standing, run_study
@@ -151,6 +152,15 @@ def _truth(env: str, seed: int, places: int, cache_dir: str) -> int:
     return len(cached_truth(env, seed, places, cfg, cache_dir)[2])
 
 
+def _off_model(env: str, seed: int, samples: int, cache_dir: str) -> int:
+    """Train (or read) the Off model of the demo's drives as `run_table2` asks for it: the
+    same settings and threads, so the drives read this one (`runners.samples.off_model_path`)."""
+    cfg = ArteConfig(seed=seed)
+    configure_threads(cfg)
+    off = cached_offline_model(env, seed, cfg, samples=samples, cache_dir=cache_dir, first=samples)
+    return off.samples
+
+
 def _wait(jobs: Sequence[Future[object]], tick: Callable[[int], None]) -> None:
     tick(0)
     for done, f in enumerate(jobs, 1):
@@ -244,6 +254,12 @@ def run_demo(
     with ProcessPoolExecutor(min(workers, 3), mp_context=ctx) as pool:
         jobs: list[Future[object]] = [pool.submit(collect_one, t) for t in todo]
         jobs.append(pool.submit(_truth, env, seed, places, str(cache)))
+        say("tours and truth", 0, len(jobs) + 1)
+        if todo and todo[0][1] == "offline":
+            jobs[0].result()  # the Off model needs the offline tour
+        # the Off model both drives start from, trained once while the truth is probed
+        # (kept beside the set: the drives read it, `cached_offline_model`)
+        jobs.append(pool.submit(_off_model, env, seed, samples, str(cache)))
         _wait(jobs, lambda k: say("tours and truth", k, len(jobs)))
     walls = {"tours_and_truth": time.perf_counter() - t_start}
     from arte.sim import make_world

@@ -8,7 +8,7 @@ the report). The protocol follows §V-A:
 
 1. **Off**: the Off model is trained on the first `offline_samples` (500) samples of the cached
    offline tour of (env, trial) (`runners.samples.cached_offline_model`, collected once if
-   missing). Its C_r classes (bins) are the trial's classes for every method, Mean included
+   missing; the model trained once and kept beside the set). Its C_r classes (bins) are the trial's classes for every method, Mean included
    (for the truth and the accuracy).
 2. **Online data** (FT, ER, MIR, ERU = ARTE): the learner starts from the Off model and first
    learns from the first `online_samples` (500) samples of the cached online tour of the same
