@@ -292,7 +292,7 @@ def off_model_path(config: ArteConfig, set_path: str | Path, first: int | None =
         "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(),
     }
-    h = hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode())
+    h = hashlib.sha256(repr(sorted(what.items())).encode())  # reprs: as `cache_key` keys
     for name in OFF_MODEL_SOURCES:
         module_file = importlib.import_module(name).__file__
         assert module_file is not None
