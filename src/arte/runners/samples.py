@@ -318,13 +318,14 @@ def cached_offline_model(
     from arte.core.errors import CheckpointError
     from arte.pipeline.offline import load_offline, save_offline, train_offline
 
-    sets = collect_sets([env], ["offline"], [seed], samples, cache_dir)
-    path = off_model_path(config, cache_path(cache_dir, env, "offline", seed, samples), first)
-    if path.is_file():
+    set_path = cache_path(cache_dir, env, "offline", seed, samples)
+    path = off_model_path(config, set_path, first)
+    if path.is_file() and set_path.is_file():  # kept: the set need not be read
         try:
             return load_offline(path)
         except CheckpointError:
             pass  # cut short or not one: trained again below, and replaced
+    sets = collect_sets([env], ["offline"], [seed], samples, cache_dir)
     data = sets[(env, "offline", seed)].to_samples()
     model = train_offline(data if first is None else data[:first], config)
     save_offline(model, path)
