@@ -236,3 +236,33 @@ def test_learners_run_on_cuda():
         stats = lrn.observe(x, y)
     assert stats.n_mem == 10 and next(lrn.model.parameters()).is_cuda
     assert lrn.predict_proba(batches(1)[0][0]).device.type == "cpu"
+
+
+def test_mir_scores_of_the_pooled_net_are_its_functional_calls():
+    """MIR scores a "pooled" WheelPatchNet through `pooled_logits` (a function of the
+    parameters, no reparametrisation): the same scores as `torch.func.functional_call` on the
+    module with the real and the virtual parameters, and the model left as it was."""
+    from torch.func import functional_call
+
+    from arte.learning.wheelnet import WheelPatchNet
+
+    torch.manual_seed(0)
+    model = WheelPatchNet(num_classes=5, width=8, cell_width=8)
+    x = torch.rand(12, 3, 10, 10)
+    y = torch.randint(0, 5, (12,))
+    nn.functional.cross_entropy(model(x[:4]), y[:4]).backward()
+    before = snapshot(model)
+    scores = mir_scores(model, 0.3, x, y)
+    params = {n: p.detach() for n, p in model.named_parameters()}
+    virtual = {n: p.detach() - 0.3 * p.grad for n, p in model.named_parameters()}
+    with torch.no_grad():
+        want = nn.functional.cross_entropy(
+            functional_call(model, virtual, (x,)), y, reduction="none"
+        ) - nn.functional.cross_entropy(functional_call(model, params, (x,)), y, reduction="none")
+    torch.testing.assert_close(scores, want, rtol=1e-5, atol=1e-6)
+    assert (scores != 0).any()
+    assert same(before, snapshot(model))
+    # the module's forward is the function of its own parameters
+    torch.testing.assert_close(model(x), model.pooled_logits(x, dict(model.named_parameters())))
+    with pytest.raises(ConfigError):
+        WheelPatchNet(wheel="conv").pooled_logits(x, params)

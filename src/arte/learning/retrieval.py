@@ -5,7 +5,9 @@ The virtual step never touches the real model: the virtual parameters are new te
 passes run through `torch.func.functional_call` with *copies* of the model's buffers, so batch
 normalisation running statistics (and `num_batches_tracked`) of the real model stay as they
 were. The model's train/eval mode is kept: in train mode batch norm normalises the scored
-subsample with its own statistics, as Mai et al.'s implementation does.
+subsample with its own statistics, as Mai et al.'s implementation does. A `WheelPatchNet` of the
+"pooled" embedding (no buffers, no mode-dependent layer) is called as the function of its
+parameters it is (`pooled_logits`), the same arithmetic without the reparametrisation.
 """
 
 from __future__ import annotations
@@ -44,9 +46,14 @@ def mir_scores(
     """
     params = {name: p.detach() for name, p in model.named_parameters()}
     virtual = virtual_parameters(model, lr)
+    pure = getattr(model, "pooled_logits", None)
     with torch.inference_mode():
-        pre = functional_call(model, {**params, **_buffer_copies(model)}, (x,))
-        post = functional_call(model, {**virtual, **_buffer_copies(model)}, (x,))
+        if callable(pure) and getattr(model, "wheel_embedding", None) == "pooled":
+            # a function of the parameters alone (no buffers, no mode): called directly
+            pre, post = pure(x, params), pure(x, virtual)
+        else:
+            pre = functional_call(model, {**params, **_buffer_copies(model)}, (x,))
+            post = functional_call(model, {**virtual, **_buffer_copies(model)}, (x,))
         loss_pre = class_loss(pre, y, label_sigma, reduction="none")
         loss_post = class_loss(post, y, label_sigma, reduction="none")
     return loss_post - loss_pre

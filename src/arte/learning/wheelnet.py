@@ -24,7 +24,7 @@ logits only where the map was observed (the costmap's sparse pass, issue 32).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -98,31 +98,49 @@ class WheelPatchNet(nn.Module):
         return self.head(torch.relu(self.pair(e))).flatten(1)
 
     def _forward_pooled(self, x: torch.Tensor) -> torch.Tensor:
-        """`forward` of "pooled" as matrix products: the same function as the convolutions
-        (`embed`, `pair`, `head`: 1 x 1 layers are products over the channels, the 2 x 2 pair
-        layer one over the four wheels' concatenated embeddings), equal within float
-        rounding, and several times faster on the small batches of an online step (torch's
-        pooling and convolution kernels cost ~0.1-0.7 ms a call on a batch of 10-50 patches;
-        the learning stage of `arte bench cycle`)."""
+        """`forward` of "pooled" as matrix products (`pooled_logits` on the module's own
+        parameters)."""
+        assert isinstance(self.cell, nn.Sequential)
+        cell, pair, h0, h2 = self.cell[0], self.pair, self.head[0], self.head[2]
+        assert isinstance(cell, nn.Conv2d) and isinstance(h0, nn.Conv2d)
+        assert isinstance(h2, nn.Conv2d)
+        assert cell.bias is not None and pair.bias is not None
+        assert h0.bias is not None and h2.bias is not None
+        return self.pooled_logits(x, {
+            "cell.0.weight": cell.weight, "cell.0.bias": cell.bias,
+            "pair.weight": pair.weight, "pair.bias": pair.bias,
+            "head.0.weight": h0.weight, "head.0.bias": h0.bias,
+            "head.2.weight": h2.weight, "head.2.bias": h2.bias,
+        })  # fmt: skip
+
+    def pooled_logits(self, x: torch.Tensor, params: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """The "pooled" network's logits of patches x (B, C, N, N) under `params`, tensors
+        keyed and shaped like `named_parameters()` (the module's own, or MIR's virtual step's:
+        `retrieval.mir_scores` calls this instead of `torch.func.functional_call`, whose
+        reparametrisation of the module cost more than the forward itself on a batch of 50).
+
+        The same function as the convolutions (`embed`, `pair`, `head`: 1 x 1 layers are
+        products over the channels, the 2 x 2 pair layer one over the four wheels'
+        concatenated embeddings), equal within float rounding, and several times faster on
+        the small batches of an online step (torch's pooling and convolution kernels cost
+        ~0.1-0.7 ms a call on a batch of 10-50 patches; the learning stage of `arte bench
+        cycle`)."""
+        if self.wheel_embedding != "pooled":
+            raise ConfigError('pooled_logits needs the "pooled" wheel embedding')
         b, c, w = x.shape[0], self.in_channels, self.wheel
         # (B, C, 2, w, 2, w) -> (B, wheel row, wheel col, w, w, C): each wheel's cells, in
         # the FL, FR, RL, RR order of the pair layer's (0, 0), (0, 1), (1, 0), (1, 1) taps
         cells = x.reshape(b, c, 2, w, 2, w).permute(0, 2, 4, 3, 5, 1).reshape(-1, c)
-        assert isinstance(self.cell, nn.Sequential)
-        lin = self.cell[0]
-        assert isinstance(lin, nn.Conv2d) and lin.bias is not None
-        f = torch.relu(torch.addmm(lin.bias, cells, lin.weight.reshape(-1, c).T))
+        cw = params["cell.0.weight"]
+        f = torch.relu(torch.addmm(params["cell.0.bias"], cells, cw.reshape(-1, c).T))
         f = f.reshape(b, 4, w * w, -1)
         e = torch.cat([f.amax(2), f.mean(2)], dim=2)  # (B, 4, E): max, then mean, per wheel
-        pw = self.pair.weight  # (D, E, 2, 2) -> (D, 4 E) in (wheel, channel) order
+        pw = params["pair.weight"]  # (D, E, 2, 2) -> (D, 4 E) in (wheel, channel) order
         pair_w = pw.permute(0, 2, 3, 1).reshape(pw.shape[0], -1)
-        assert self.pair.bias is not None
-        z = torch.relu(torch.addmm(self.pair.bias, e.reshape(b, -1), pair_w.T))
-        h0, h2 = self.head[0], self.head[2]
-        assert isinstance(h0, nn.Conv2d) and isinstance(h2, nn.Conv2d)
-        assert h0.bias is not None and h2.bias is not None
-        hidden = torch.relu(torch.addmm(h0.bias, z, h0.weight.reshape(h0.weight.shape[0], -1).T))
-        return torch.addmm(h2.bias, hidden, h2.weight.reshape(h2.weight.shape[0], -1).T)
+        z = torch.relu(torch.addmm(params["pair.bias"], e.reshape(b, -1), pair_w.T))
+        w0, w2 = params["head.0.weight"], params["head.2.weight"]
+        hidden = torch.relu(torch.addmm(params["head.0.bias"], z, w0.reshape(w0.shape[0], -1).T))
+        return torch.addmm(params["head.2.bias"], hidden, w2.reshape(w2.shape[0], -1).T)
 
     def prepare(self, x: torch.Tensor) -> torch.Tensor:
         """Per-cell features of a map, (B, C_in, H, W) -> (B, C', H, W) (the identity for
