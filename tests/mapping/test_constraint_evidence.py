@@ -241,3 +241,41 @@ def test_permeability_window_equals_box_sums(radius: int) -> None:
         _kernels.permeable(passes, count, radius, 0.05, out)
         bp, bc = box_sum(passes, radius), box_sum(count, radius)
         assert np.array_equal(out, (bp > 0) & (bp >= 0.05 * (bp + bc))), shape
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_one_pass_evidence_rule_is_the_composed_rule(seed: int) -> None:
+    """`constraint_mask`'s one-pass kernel (permeability judged at the tall cells only) against
+    the rule composed over the whole map: height rule & ~permeable & confirmed & ~cleared, on a
+    scene of blocks and a canopy scanned from several places, with a drive over part of it."""
+    from arte.mapping import _kernels
+    from arte.mapping.gridmap import constraint_mask, height_rule
+
+    rng = np.random.default_rng(seed)
+    cfg = dataclasses.replace(CFG, confirm_min_scans=2, permeable_radius_m=0.15)
+    gmap = GridMap(cfg, center_xy=(0.0, 0.0), robot_z=0.0)
+    blocks = [
+        (float(x), float(x) + 0.4, float(y), float(y) + 0.4, float(t))
+        for x, y, t in zip(
+            rng.uniform(1, 7, 6), rng.uniform(-3, 3, 6), rng.uniform(0.2, 0.8, 6), strict=True
+        )
+    ]
+    for ox in (-2.0, 0.0, 2.5):
+        pts, origin = _scan((ox, float(rng.uniform(-1, 1))), blocks, (3.0, 5.0, -1.0, 1.0), rng)
+        gmap.insert(pts, origin=origin)
+    gmap.mark_traversed(Pose.from_xyz_rpy(blocks[0][0], blocks[0][2], 0.0), (1.0, 1.0))
+    layers = gmap.layers()
+    got = constraint_mask(layers, cfg)
+    permeable = np.empty(layers.spec.shape, bool)
+    _kernels.permeable(
+        np.ascontiguousarray(layers.pass_through), np.ascontiguousarray(layers.count),
+        cfg.permeable_radius_cells, cfg.permeable_fraction, permeable,
+    )  # fmt: skip
+    near = layers.near_returns
+    confirmed = (near >= cfg.confirm_min_returns) | (layers.scans >= cfg.confirm_min_scans)
+    cleared = layers.traversed & (near < cfg.traversed_min_returns)
+    tall = height_rule(layers, cfg)
+    want = tall & ~permeable & confirmed & ~cleared
+    assert np.array_equal(got, want)
+    # the scene has lethal cells and tall cells the evidence spares (the canopy's: permeable)
+    assert want.any() and (tall & permeable).any()

@@ -1297,6 +1297,69 @@ def permeable(
             out[i, j] = p > 0.5 and p >= fraction * (p + col_c[j])
 
 
+@numba.njit(cache=True, nogil=True)
+def evidence_mask(
+    known: np.ndarray,
+    height: np.ndarray,
+    count: np.ndarray,
+    roughness: np.ndarray,
+    slope: np.ndarray,
+    passes: np.ndarray,
+    near: np.ndarray,
+    scans: np.ndarray,
+    traversed: np.ndarray,
+    lethal_height: float,
+    min_points: float,
+    max_roughness: float,
+    max_slope: float,
+    r: int,
+    fraction: float,
+    min_returns: float,
+    min_scans: float,
+    traversed_returns: float,
+    out: np.ndarray,
+) -> int:
+    """The "evidence" constraint rule in one pass (`gridmap.constraint_mask`): out = the
+    height rule's cells (known, taller than `lethal_height` above ground, at least
+    `min_points` returns, not rougher than `max_roughness`, not steeper than `max_slope`;
+    NaN passes the last two) that are not permeable, are confirmed and are not cleared.
+
+    Permeability is judged at the tall cells only (a few per cent of the map), by the sums of
+    passes and returns over the (2r + 1)^2 window around each (cells beyond the edge count 0;
+    NaN counts 0), the same exact float64 sums of counts as `permeable`'s running ones over the
+    whole map. Returns the lethal cells.
+    """
+    h, w = known.shape
+    n = 0
+    for i in range(h):
+        for j in range(w):
+            out[i, j] = False
+            if not known[i, j] or not height[i, j] > lethal_height:
+                continue
+            if not count[i, j] >= min_points:
+                continue
+            if roughness[i, j] > max_roughness or slope[i, j] > max_slope:
+                continue
+            nr = near[i, j]
+            if not (nr >= min_returns or scans[i, j] >= min_scans):
+                continue
+            if traversed[i, j] and nr < traversed_returns:
+                continue
+            sp = 0.0
+            sc = 0.0
+            for a in range(max(i - r, 0), min(i + r + 1, h)):
+                for b in range(max(j - r, 0), min(j + r + 1, w)):
+                    vp = passes[a, b]
+                    vc = count[a, b]
+                    sp += vp if vp == vp else 0.0
+                    sc += vc if vc == vc else 0.0
+            if sp > 0.5 and sp >= fraction * (sp + sc):
+                continue  # permeable
+            out[i, j] = True
+            n += 1
+    return n
+
+
 # Plane fit over a window of the elevation layer (GridMapConfig.cn == "planefit").
 PF_MOMENTS = 10  # w, u, v, e, uu, uv, vv, ue, ve, ee (u = column, v = row, in cells)
 PF_ROW = 6  # n, su, suu, se, sue, see: a cell's row segment [j - r, j + r], u relative to j

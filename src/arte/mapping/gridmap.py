@@ -684,24 +684,24 @@ def constraint_mask(layers: MapLayers, config: GridMapConfig) -> npt.NDArray[np.
     - the robot's body has not driven over it, or `traversed_min_returns` near returns came
       since it did (strong new evidence).
     """
-    tall = height_rule(layers, config)
     if config.constraint == "height":
-        return tall
-    with np.errstate(invalid="ignore", divide="ignore"):
-        permeable = np.empty(layers.spec.shape, np.bool_)
-        k.permeable(
-            np.ascontiguousarray(layers.pass_through),
-            np.ascontiguousarray(layers.count),
-            config.permeable_radius_cells,
-            config.permeable_fraction,
-            permeable,
-        )
-        near = layers.near_returns
-        confirmed = (near >= config.confirm_min_returns) | (
-            layers.scans >= config.confirm_min_scans
-        )
-        cleared = layers.traversed & (near < config.traversed_min_returns)
-    return tall & ~permeable & confirmed & ~cleared
+        return height_rule(layers, config)
+    # one pass, permeability judged at the tall cells only (`_kernels.evidence_mask`): the
+    # same mask as the height rule & ~permeable & confirmed & ~cleared over the whole map
+    out = np.empty(layers.spec.shape, np.bool_)
+    k.evidence_mask(
+        np.ascontiguousarray(layers.known), np.ascontiguousarray(layers.height),
+        np.ascontiguousarray(layers.count), np.ascontiguousarray(layers.roughness),
+        np.ascontiguousarray(layers.slope), np.ascontiguousarray(layers.pass_through),
+        np.ascontiguousarray(layers.near_returns), np.ascontiguousarray(layers.scans),
+        np.ascontiguousarray(layers.traversed), float(config.lethal_height_m),
+        float(config.solid_min_points) if config.solid_min_points > 1 else -math.inf,
+        float(config.solid_max_roughness_m), float(config.solid_max_slope_rad),
+        config.permeable_radius_cells, float(config.permeable_fraction),
+        float(config.confirm_min_returns), float(config.confirm_min_scans),
+        float(config.traversed_min_returns), out,
+    )  # fmt: skip
+    return out
 
 
 def box_sum(layer: np.ndarray, radius_cells: int) -> np.ndarray:
