@@ -523,3 +523,24 @@ def test_a_large_cloud_is_inserted_as_its_points_one_by_one(
     assert np.array_equal(a._dirty, b._dirty)
     assert np.array_equal(a._ev, b._ev) and np.array_equal(a._last, b._last)
     assert 0 < a._ev[1].sum() < a._counts[k.STAT_INSERTED]  # some returns are far
+
+
+@pytest.mark.parametrize("shape", [(40, 50), (7, 3), (1, 1), (3, 33)])
+@pytest.mark.parametrize("radius", [0, 1, 3, 10])
+def test_height_above_ground_is_the_windowed_minimum(shape: tuple[int, int], radius: int) -> None:
+    """The separable erosion (`height_above_ground`) against the brute-force minimum over each
+    cell's (2r + 1)^2 window of the known cells, clipped at the edges; unknown cells stay NaN."""
+    from arte.mapping.gridmap import height_above_ground
+
+    rng = np.random.default_rng(radius * 100 + shape[0])
+    e = rng.normal(0.0, 0.3, shape).astype(np.float32)
+    e[rng.random(shape) < 0.5] = np.nan
+    got = height_above_ground(e, radius)
+    h, w = shape
+    for i in range(h):
+        for j in range(w):
+            win = e[max(i - radius, 0) : i + radius + 1, max(j - radius, 0) : j + radius + 1]
+            if np.isnan(e[i, j]):
+                assert np.isnan(got[i, j])
+            else:
+                assert got[i, j] == e[i, j] - np.nanmin(win)

@@ -918,83 +918,84 @@ def to_logical(src: np.ndarray, r0: int, c0: int, out: np.ndarray) -> None:
             out[i, j] = src[si, j + c0 - w]
 
 
-@numba.njit(cache=True, nogil=True)
-def _min1d(src: np.ndarray, dst: np.ndarray, r: int, pad_g: np.ndarray, pad_h: np.ndarray) -> None:
-    """dst[x] = min(src[x - r .. x + r]) (outside counts +inf), van Herk / Gil-Werman: O(1) a cell."""
-    n = src.shape[0]
-    k = 2 * r + 1
-    m = pad_g.shape[0]  # >= n + 2r, a multiple of k
-    inf = np.float32(np.inf)
-    for b in range(0, m, k):
-        cur = inf
-        for t in range(b, b + k):
-            x = t - r
-            v = src[x] if 0 <= x < n else inf
-            cur = v if v < cur else cur
-            pad_g[t] = cur
-        cur = inf
-        for t in range(b + k - 1, b - 1, -1):
-            x = t - r
-            v = src[x] if 0 <= x < n else inf
-            cur = v if v < cur else cur
-            pad_h[t] = cur
-    for x in range(n):
-        # Window [x - r, x + r] is padded [x, x + 2r].
-        a = pad_h[x]
-        c = pad_g[x + 2 * r]
-        dst[x] = a if a < c else c
-
-
 @numba.njit(cache=True, nogil=True, parallel=True)
 def height_above_ground(elevation: np.ndarray, r: int, out: np.ndarray) -> None:
     """out = elevation - (lowest elevation within a (2r+1)^2 window); NaN stays NaN.
 
-    NaN (unknown) cells are ignored by the window. A separable erosion, O(1) per cell: along
-    each row, then down the columns with whole rows as vectors (van Herk / Gil-Werman on
-    blocks of 2r + 1 rows), so every pass reads and writes contiguous memory.
+    NaN (unknown) cells are ignored by the window. A separable erosion, O(1) per cell (van
+    Herk / Gil-Werman on blocks of 2r + 1): along each row, on a copy padded with +inf (NaN
+    read as +inf), so the block scans test no bounds; then down the columns with whole rows as
+    vectors, on the row minima padded by r rows of +inf, so every pass reads and writes
+    contiguous memory without a branch per cell (twice as fast as testing the bounds cell by
+    cell, the same values).
     """
     h, w = elevation.shape
     k = 2 * r + 1
     inf = np.float32(np.inf)
-    m = max(h, w) + 2 * r
-    m = ((m + k - 1) // k) * k
-    rowmin = np.empty((h, w), dtype=np.float32)
-    for i in numba.prange(h):
-        pad_g = np.empty(m, dtype=np.float32)
-        pad_h = np.empty(m, dtype=np.float32)
-        row = np.empty(w, dtype=np.float32)
-        for j in range(w):
-            v = elevation[i, j]
-            row[j] = inf if math.isnan(v) else v
-        _min1d(row, rowmin[i], r, pad_g, pad_h)
-    # Column pass: padded row t holds rowmin[t - r] (inf outside); prefix minima g and suffix
-    # minima s within each block of k padded rows; the window of row i is [i, i + 2r] padded.
     mh = ((h + 2 * r + k - 1) // k) * k
-    g = np.empty((mh, w), dtype=np.float32)
-    s = np.empty((mh, w), dtype=np.float32)
+    # padded row t holds row t - r's minima; the r rows above and every row below are +inf
+    rowmin = np.empty((mh, w), dtype=np.float32)
+    for t in range(r):
+        for j in range(w):
+            rowmin[t, j] = inf
+    for t in range(h + r, mh):
+        for j in range(w):
+            rowmin[t, j] = inf
+    mw = ((w + 2 * r + k - 1) // k) * k
+    chunks = min(h, 8)  # bands of rows, each with its own buffers (numba's threads share them)
+    for q in numba.prange(chunks):
+        pad = np.empty(mw, dtype=np.float32)
+        g = np.empty(mw, dtype=np.float32)
+        s = np.empty(mw, dtype=np.float32)
+        for t in range(r):
+            pad[t] = inf
+        for t in range(r + w, mw):
+            pad[t] = inf
+        for i in range(q * h // chunks, (q + 1) * h // chunks):
+            for j in range(w):
+                v = elevation[i, j]
+                pad[r + j] = inf if math.isnan(v) else v
+            for b in range(0, mw, k):
+                cur = inf
+                for t in range(b, b + k):
+                    v = pad[t]
+                    cur = v if v < cur else cur
+                    g[t] = cur
+                cur = inf
+                for t in range(b + k - 1, b - 1, -1):
+                    v = pad[t]
+                    cur = v if v < cur else cur
+                    s[t] = cur
+            # window [j - r, j + r] is padded [j, j + 2r]: suffix min from j, prefix to j + 2r
+            for j in range(w):
+                a = s[j]
+                c = g[j + 2 * r]
+                rowmin[r + i, j] = a if a < c else c
+    # Column pass: prefix minima gm and suffix minima sm within each block of k padded rows;
+    # the window of row i is padded rows [i, i + 2r].
+    gm = np.empty((mh, w), dtype=np.float32)
+    sm = np.empty((mh, w), dtype=np.float32)
     for b in numba.prange(mh // k):
         t0 = b * k
-        for t in range(t0, t0 + k):
-            x = t - r
+        t1 = t0 + k - 1
+        for j in range(w):
+            gm[t0, j] = rowmin[t0, j]
+            sm[t1, j] = rowmin[t1, j]
+        for t in range(t0 + 1, t1 + 1):
             for j in range(w):
-                v = rowmin[x, j] if 0 <= x < h else inf
-                if t > t0:
-                    p = g[t - 1, j]
-                    v = v if v < p else p
-                g[t, j] = v
-        for t in range(t0 + k - 1, t0 - 1, -1):
-            x = t - r
+                v = rowmin[t, j]
+                p = gm[t - 1, j]
+                gm[t, j] = v if v < p else p
+        for t in range(t1 - 1, t0 - 1, -1):
             for j in range(w):
-                v = rowmin[x, j] if 0 <= x < h else inf
-                if t < t0 + k - 1:
-                    p = s[t + 1, j]
-                    v = v if v < p else p
-                s[t, j] = v
+                v = rowmin[t, j]
+                p = sm[t + 1, j]
+                sm[t, j] = v if v < p else p
     for i in numba.prange(h):
         for j in range(w):
             v = elevation[i, j]
-            a = s[i, j]
-            c = g[i + 2 * r, j]
+            a = sm[i, j]
+            c = gm[i + 2 * r, j]
             ground = a if a < c else c
             out[i, j] = np.float32(np.nan) if math.isnan(v) else v - ground
 
