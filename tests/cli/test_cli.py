@@ -142,3 +142,27 @@ def test_unwritable_outputs_fail_first_in_one_line(tmp_path: Path) -> None:
         lines = [ln for ln in err.splitlines() if ln.strip()]
         assert len(lines) == 1 and match in lines[0] and "Traceback" not in err, (args, err)
         assert "samples" not in out, args  # nothing ran
+
+
+def test_help_and_the_learning_config_load_without_torch() -> None:
+    """`arte --help` and `arte.learning.config` do not import torch (`arte.learning` loads its
+    names on first use), and the package's names still resolve when asked for."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, io, contextlib\n"
+        "import arte.learning.config\n"
+        "from arte.cli.main import cli\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    try:\n"
+        "        sys.argv = ['arte', '--help']\n"
+        "        cli()\n"
+        "    except SystemExit:\n"
+        "        pass\n"
+        "assert 'torch' not in sys.modules, 'torch imported'\n"
+        "from arte.learning import ERU, OCLConfig, mir_scores\n"
+        "assert 'torch' in sys.modules and ERU.name == 'eru'\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
