@@ -11,6 +11,7 @@ import torch
 from arte.core import PointCloud, Pose
 from arte.mapping.synthetic import DemoTerrain, LidarModel, scan_heightfield
 from arte.pipeline import Arte, ArteConfig, configure_threads, train_offline
+from tests.pipeline.stream import stream
 from tests.pipeline.synthetic import BEFORE, TYPES, mixed
 
 
@@ -49,3 +50,30 @@ def test_costmap_threads_change_only_the_timing() -> None:
         costs.append(arte.costmap.cost)
     assert np.allclose(costs[0], costs[1], atol=1e-6)
     assert costs[0].std() > 0  # a real map, not a blank one
+
+
+def test_parallel_learning_publishes_the_serial_loop_s_costmaps() -> None:
+    """With scans: the step on its own thread overlaps the map and the costmap (priced by its
+    own copy of the model), and every cycle's costmap and the weights equal the serial loop's."""
+    off = train_offline(mixed(list(TYPES), 20, BEFORE, np.random.default_rng(0)), ArteConfig())
+    runs = []
+    for parallel in (False, True):
+        cfg = replace(ArteConfig(method="eru"), parallel_learning=parallel, min_online_batch=5)
+        arte = Arte(cfg, off)
+        rng = np.random.default_rng(4)
+        costs = []
+        for k, cyc in enumerate(stream(2.0)):
+            if k % 5 == 1:
+                arte.add_samples(mixed(["gravel", "rocks"], 5, BEFORE, rng))
+            arte.process(pose=cyc.poses, imu=cyc.imu, scan=cyc.scan)
+            costs.append(None if arte.costmap is None else arte.costmap.cost.copy())
+        assert arte.step_count > 5 and arte.reprices > 1
+        runs.append((costs, arte.model.state_dict()))  # type: ignore[union-attr]
+        arte.close()
+    (c0, m0), (c1, m1) = runs
+    assert sum(c is not None for c in c0) > 5
+    for a, b in zip(c0, c1, strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            np.testing.assert_array_equal(a, b)
+    assert all(torch.equal(m0[k], m1[k]) for k in m0)

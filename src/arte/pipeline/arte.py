@@ -8,7 +8,9 @@ from any source (the simulator, a bag, a ROS node) and runs one cycle:
 3. the sample generator pairs the streams into new {C_n, C_r} samples (B_on);
 4. if enough arrived, one learning step: retrieve from memory (MIR for mir/eru), step (ERU loss
    for eru), update the reservoir;
-5. the costmap is refreshed from the current C_n and model.
+5. the costmap is refreshed from the current C_n, priced by a copy of the model that follows the
+   learner's every `reprice_steps` steps (one set of weights for every cell; a step's weights
+   price the costmap from the next cycle on).
 
 The Off model lives in `pipeline.offline`, the state's format and validation in
 `pipeline.state`, the methods in `pipeline.methods`.
@@ -16,6 +18,7 @@ The Off model lives in `pipeline.offline`, the state's format and validation in
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import os
@@ -160,6 +163,15 @@ class Arte:
                 )
             else:
                 self.model.eval()
+        # The costmap's model: a copy of the learner's, brought up to it every
+        # `reprice_steps` steps (`_reprice`), so every cell is priced by one set of weights.
+        self._pricing: WheelPatchNet | None = None
+        if self.learner is not None and self.model is not None:
+            self._pricing = copy.deepcopy(self.model).eval()
+            self._pricing.requires_grad_(False)
+        self._unpriced_steps = 0
+        self.reprices = 0
+        """Times the costmap's model was brought up to the learner's (`reprice_steps`)."""
         self._executor: ThreadPoolExecutor | None = (
             ThreadPoolExecutor(1, thread_name_prefix="arte-learn")
             if cfg.parallel_learning and self.learner is not None
@@ -179,7 +191,7 @@ class Arte:
         self._costmap_cache = IncrementalCostmap(cfg.costmap)
         self.incremental_costmap = True
         """Recompute the costmap only where its inputs changed since the last pass, and all
-        of it after a learning step, a scroll off the costmap's lattice or a settings change
+        of it after a re-pricing (`ArteConfig.reprice_steps`), a scroll off the costmap's lattice or a settings change
         (`costmap.incremental`); False recomputes every cell every pass, the dense pass over
         every cell of before issue 32 (`model_costmap(sparse=False)`: the reference `arte
         bench cycle` times against). Both give the same costmap (within float rounding)."""
@@ -272,7 +284,8 @@ class Arte:
         times["supervision"] = (time.perf_counter() - t0) * 1e3
         # The learning step and the map update touch disjoint data: with
         # `parallel_learning` the step runs on a second thread (torch and the numba kernels
-        # release the GIL) while this one takes the scan; the costmap waits for both.
+        # release the GIL) while this one takes the scan and refreshes the costmap (priced by
+        # its own copy of the model); the cycle ends when both are done.
         # At most one optimiser step a cycle: a new batch's (`observe`), or else, while
         # `replay_steps` remain after the last batch, one on a batch of the memory
         # (`rehearse`: MIR retrieval and the ERU loss as for a new batch).
@@ -298,18 +311,23 @@ class Arte:
                 step, times["learning"] = self._learn(*todo)
         if scan is not None:
             self._insert_scan(scan, extrinsic, times)
-        if step_future is not None:
-            step, times["learning"] = step_future.result()
-        if step is not None:
-            self.steps.append(step)
-            self.step_count += 1
-            self._dirty = True
+        # The costmap is priced by its own copy of the model (`_pricing`), so it need not
+        # wait for this cycle's step: the step's weights price the costmap from the next
+        # re-pricing on, in the next cycle (the same with and without `parallel_learning`).
         updated = False
         if refresh_costmap and self._dirty and self._cn is not None:
             t0 = time.perf_counter()
             self._refresh_costmap()
             updated = True
             times["costmap"] = (time.perf_counter() - t0) * 1e3
+        if step_future is not None:
+            step, times["learning"] = step_future.result()
+        if step is not None:
+            self.steps.append(step)
+            self.step_count += 1
+            self._unpriced_steps += 1
+            if self._replay_left == 0 or self._unpriced_steps >= self.config.reprice_steps:
+                self._reprice()
         self.cycles += 1
         if self.HEAP_TRIM_EVERY > 0 and self.cycles % self.HEAP_TRIM_EVERY == 0:
             self.heap_trims += release_free_heap()  # the learning thread is idle here
@@ -382,6 +400,21 @@ class Arte:
         if not new:
             self.replays += 1
         return step, (time.perf_counter() - t0) * 1e3
+
+    def _reprice(self) -> None:
+        """Bring the costmap's model up to the learner's: the next refresh prices every cell
+        with the new weights (the copy's versions change: `IncrementalCostmap`'s full pass)."""
+        if self._pricing is not None and self.model is not None:
+            with torch.no_grad():
+                for dst, src in zip(
+                    (*self._pricing.parameters(), *self._pricing.buffers()),
+                    (*self.model.parameters(), *self.model.buffers()),
+                    strict=True,
+                ):
+                    dst.copy_(src)
+            self.reprices += 1
+        self._unpriced_steps = 0
+        self._dirty = True
 
     def close(self) -> None:
         """Stop the learning thread (also done when the object is collected)."""
@@ -462,7 +495,8 @@ class Arte:
         assert self.map is not None and self._cn is not None
         assert self._known is not None and self._lethal is not None
         spec = self.map.spec
-        if self.model is None:
+        model = self._pricing if self._pricing is not None else self.model
+        if model is None:
             self._costmap = mean_costmap(
                 self._cn, self._known, self._lethal, spec, self._costmap_cfg
             )
@@ -472,11 +506,11 @@ class Arte:
                     if self._costmap_cache.config != self._costmap_cfg:  # settings changed
                         self._costmap_cache = IncrementalCostmap(self._costmap_cfg)
                     self._costmap = self._costmap_cache.update(
-                        self.model, self._cn, self._known, self._lethal, spec
+                        model, self._cn, self._known, self._lethal, spec
                     )
                 else:
                     self._costmap = model_costmap(
-                        self.model, self._cn, self._known, self._lethal, spec, self._costmap_cfg,
+                        model, self._cn, self._known, self._lethal, spec, self._costmap_cfg,
                         sparse=False,
                     )  # fmt: skip
         self._dirty = False
@@ -530,7 +564,7 @@ class Arte:
         self.step_count = checked.step_count
         if checked.map is not None:
             self.map = checked.map
-        self._dirty = True
+        self._reprice()
 
     def save(self, path: str | os.PathLike[str], include_map: bool = False) -> Path:
         """Write `state_dict()` to a file atomically (the map too if `include_map`)."""

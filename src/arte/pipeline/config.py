@@ -57,6 +57,13 @@ class ArteConfig:
             over the whole set (0.63; docs/arte.md, "Adaptation").
         replay_batch: examples of each of those steps (10: a step costs what a new batch's
             does; 40 adapted no better).
+        reprice_steps: the costmap is priced by a copy of the model (one set of weights for
+            every cell), brought up to the learner's after every `reprice_steps`-th learning
+            step and after the last of a run of replay steps, from the next cycle on; between,
+            the cells a scan changes are priced with that copy. 1 re-prices the whole map
+            after every step; the default 5 lets the costmap lag the learner by at most 4
+            steps (0.4 s at 10 Hz) and four learning cycles in five pay for the scan's cells
+            only (docs/arte.md, "Why the loop's defaults").
         self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
         max_scan_pose_gap_s: a scan is placed with the odometry interpolated at its stamp; with
             no odometry pose within this of the stamp it is dropped (counted).
@@ -77,7 +84,8 @@ class ArteConfig:
             convolution pass over the whole map, large enough to share between cores; the loop
             goes back to `torch_threads` after it).
         parallel_learning: run the learning step on a second thread while the map takes the
-            scan (the two touch disjoint data; results are identical, only the timing changes).
+            scan and the costmap is refreshed (they touch disjoint data: the costmap is priced
+            by its own copy of the model; results are identical, only the timing changes).
             Off by default: with the second core busy it gains nothing and slows the step
             (docs/arte.md, "Why the loop's defaults"); on a robot with a free core it overlaps
             the step with the map update.
@@ -113,6 +121,7 @@ class ArteConfig:
 
     Limits (docs/settings.md): num_classes in [2, 1000]; model_width in [1, 4096]; online
     batches in [1, 10**5]; replay_steps in [0, 10**4]; replay_batch in [1, 10**5];
+    reprice_steps in [1, 10**4];
     self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
     max_pose_jump_m in (0, 10 km]; max_speed_mps in (0, 100 m/s]; each thread count in
     [1, 256]; seed in [0, 2**63 - 1]. The replay memory of a method that keeps one (er, mir,
@@ -128,6 +137,7 @@ class ArteConfig:
     min_online_batch: int = 10
     replay_steps: int = 20
     replay_batch: int = 10
+    reprice_steps: int = 5
     self_filter_margin_m: float = 0.1
     max_scan_pose_gap_s: float = 0.2
     max_clock_jump_s: float = 5.0
@@ -227,6 +237,7 @@ class ArteConfig:
         check_int(owner, "min_online_batch", self.min_online_batch, 1, 10**5)
         check_int(owner, "replay_steps", self.replay_steps, 0, 10**4)
         check_int(owner, "replay_batch", self.replay_batch, 1, 10**5)
+        check_int(owner, "reprice_steps", self.reprice_steps, 1, 10**4)
         check_number(owner, "self_filter_margin_m", self.self_filter_margin_m, lo=0, hi=10.0)
         for name in ("max_scan_pose_gap_s", "max_clock_jump_s"):
             check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=MAX_DURATION_S)
