@@ -5,7 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from arte.sim.terrain import GroundType, Patch, RockField, TerrainParams, generate_terrain
+from arte.sim.terrain import (
+    TUFT_FULL_HEIGHT_M,
+    TUFT_HALF_SIZE_M,
+    TUFTS_PER_M2,
+    GroundType,
+    Patch,
+    RockField,
+    TerrainParams,
+    VegetationType,
+    generate_terrain,
+    tuft_shape,
+)
 from arte.sim.terrain import _distance_to_polyline as dist_to_line
 
 TRAIL = ((-8.0, 0.0), (8.0, 0.0))
@@ -62,3 +73,31 @@ def test_the_roughness_field_scales_what_is_seen_and_felt_alike() -> None:
     ]
     assert np.corrcoef(*blocks)[0, 1] > 0.7
     assert blocks[0].max() > 2 * blocks[0].min()
+
+
+def test_a_low_canopy_is_many_small_tufts_keeping_its_cover() -> None:
+    assert tuft_shape(0.8) == (TUFTS_PER_M2, TUFT_HALF_SIZE_M)
+    per, (lo, hi) = tuft_shape(0.2)
+    k = 0.2 / TUFT_FULL_HEIGHT_M
+    assert np.isclose(lo, TUFT_HALF_SIZE_M[0] * k) and np.isclose(hi, TUFT_HALF_SIZE_M[1] * k)
+    assert np.isclose(per * lo * hi, TUFTS_PER_M2 * TUFT_HALF_SIZE_M[0] * TUFT_HALF_SIZE_M[1])
+    assert tuft_shape(0.0) == tuft_shape(0.05)  # floored: a lawn is not a million tufts
+
+    def tufts(height: float) -> np.ndarray:
+        v = VegetationType("v", height_m=height, density=0.5)
+        p = TerrainParams(
+            size_m=(20.0, 10.0), vegetations=(v,),
+            patches=(Patch((-10.0, -5.0, 10.0, 5.0), vegetation="v"),),
+        )  # fmt: skip
+        return generate_terrain(p, seed=3).tufts
+
+    area = 20.0 * 10.0
+    for height in (0.8, 0.2):
+        t = tufts(height)
+        per, (lo, hi) = tuft_shape(height)
+        mean = per * 0.5 * area  # Poisson: within 5 sigma
+        assert abs(t.shape[0] - mean) < 5 * np.sqrt(mean), (height, t.shape[0], mean)
+        assert t[:, 3].min() >= lo and t[:, 3].max() <= hi
+        # no tuft's top far above its canopy (the canopy varies +-25 %)
+        assert (t[:, 2] + t[:, 3]).max() <= 1.25 * height + hi + 1e-9
+    assert (tufts(0.2)[:, 2] + tufts(0.2)[:, 3]).max() < 0.4  # was up to 0.53 m with large tufts

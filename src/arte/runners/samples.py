@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from arte.runners.tour import TourReport
     from arte.supervision.generator import Sample
 
-CACHE_VERSION = 5
+CACHE_VERSION = 6
 """Bump when the sample generation changes in a way the environment's parameters and the map
 and supervision settings do not show."""
 

@@ -45,6 +45,18 @@ TUFT_HALF_SIZE_M = (0.12, 0.28)
 """Range of the tufts' half-sizes. Few large tufts rather than many small ones: the cost of
 MuJoCo's ray casts grows with the number of tufts (measured: about 1.4 ms per 1000 tufts for a
 16 x 1024 scan)."""
+TUFT_FULL_HEIGHT_M = 0.5
+"""A canopy at least this high gets tufts of `TUFT_HALF_SIZE_M`; a lower one (grass, trampled
+stems) gets them scaled by height / this, and 1 / scale^2 as many, so the cover is the same and
+no tuft rises far above the canopy it belongs to (`tuft_shape`)."""
+
+
+def tuft_shape(height_m: float) -> tuple[float, tuple[float, float]]:
+    """(tufts per m^2 at density 1, half-size range) of a canopy `height_m` high: a canopy of
+    `TUFT_FULL_HEIGHT_M` or more is a few large tufts; a lower one, as many smaller ones as
+    keep its cover (scale at least 0.2, so a mown lawn does not become a million tufts)."""
+    k = min(1.0, max(0.2, height_m / TUFT_FULL_HEIGHT_M))
+    return TUFTS_PER_M2 / (k * k), (TUFT_HALF_SIZE_M[0] * k, TUFT_HALF_SIZE_M[1] * k)
 
 # Random stream identifiers (fixed, so that the streams do not depend on the order of use).
 (
@@ -121,7 +133,8 @@ class VegetationType:
     Attributes:
         name: identifier used by patches.
         height_m: mean canopy height above the ground.
-        density: 0..1; LiDAR tufts per m^2 are `TUFTS_PER_M2 * density`; the forces scale with it.
+        density: 0..1; LiDAR tufts per m^2 are `density` times `tuft_shape(height_m)`'s (4 at
+            0.5 m and above, more and smaller below); the forces scale with it.
         drag_nspm3: viscous drag per m^2 of chassis/wheel area inside the canopy, per (m/s) of
             speed (N s / m^3): F = -drag * density * area * v.
         vibration_npm2: stem-impact excitation per m^2 of engaged area, per (m/s) of speed
@@ -589,13 +602,14 @@ def generate_terrain(params: TerrainParams, seed: int = 0) -> Terrain:
         cells = np.flatnonzero(veg.ravel() == k)
         if cells.size == 0 or vt.density <= 0:
             continue
-        n = int(rng.poisson(TUFTS_PER_M2 * vt.density * cells.size * res * res))
+        per_m2, half_size = tuft_shape(vt.height_m)
+        n = int(rng.poisson(per_m2 * vt.density * cells.size * res * res))
         pick = rng.choice(cells, size=n, replace=True)
         tx = gx.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
         ty = gy.ravel()[pick] + rng.uniform(-res / 2, res / 2, n)
         top = canopy.ravel()[pick]
         tz = smooth.ravel()[pick] + top * np.sqrt(rng.uniform(0.05, 1.0, n))
-        size = rng.uniform(*TUFT_HALF_SIZE_M, n)
+        size = rng.uniform(*half_size, n)
         tufts.append(np.stack([tx, ty, tz, size], axis=1))
 
     spec = GridSpec(res, shape, (-w / 2 - res / 2, -h / 2 - res / 2))
