@@ -48,14 +48,12 @@ def test_the_loop_publishes_the_whole_recompute_s_costmap() -> None:
     assert cache.full_passes > 0
 
 
-def test_the_costmap_is_priced_by_one_model_brought_up_every_reprice_steps() -> None:
-    """`reprice_steps` = 3, 6 replay steps a batch: the costmap's model follows the learner's
-    after every 3rd step and the last replay step (of 7: the 3rd, 6th and 7th), from the next
-    cycle on;
-    between, every cell (the scan's new cells too) is priced by the weights of the last
-    re-pricing, never a mix."""
+def test_the_costmap_is_priced_by_the_weights_of_the_last_step_before_the_cycle() -> None:
+    """The costmap is priced by the model's copy, brought up to the learner's after each step:
+    every cell of a cycle's costmap (the scan's new cells too) is priced by the weights the
+    previous cycles' steps left, never by the step of the same cycle nor a mix."""
     cfg = ArteConfig(
-        method="eru", min_online_batch=5, replay_steps=6, reprice_steps=3,
+        method="eru", min_online_batch=5, replay_steps=3,
         offline=OfflineConfig(epochs=1, batch_size=10),
     )  # fmt: skip
     rng = np.random.default_rng(1)
@@ -70,7 +68,6 @@ def test_the_costmap_is_priced_by_one_model_brought_up_every_reprice_steps() -> 
     for k, cyc in enumerate(stream(3.0)):
         if k in (2, 14):
             a.add_samples(warm[:5])
-        before = a.reprices
         a.process(pose=cyc.poses, imu=cyc.imu, scan=cyc.scan)
         if a.costmap is not None and a._cn is not None:
             assert a.map is not None and a._known is not None and a._lethal is not None
@@ -79,8 +76,6 @@ def test_the_costmap_is_priced_by_one_model_brought_up_every_reprice_steps() -> 
             np.testing.assert_allclose(a.costmap.cost, want.cost, rtol=1e-5, atol=1e-6)
             live = model_costmap(a.model, *args)
             stale += int(np.abs(live.cost - want.cost).max() > 1e-5)
-        if a.reprices != before:  # this cycle's step reached the copy: the next cycle's price
-            priced = copy.deepcopy(a.model)
-    assert a.step_count == 2 * (1 + 6)
-    assert a.reprices == 2 * 3  # per batch: steps 3, 6 and 7 (the last replay step)
-    assert stale > 0  # cycles priced by older weights than the learner's
+        priced = copy.deepcopy(a.model)  # this cycle's step prices the next cycle
+    assert a.step_count == a.reprices == 2 * (1 + 3)
+    assert stale > 0  # a cycle with a step was priced by the weights before it

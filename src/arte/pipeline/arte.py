@@ -9,8 +9,8 @@ from any source (the simulator, a bag, a ROS node) and runs one cycle:
 4. if enough arrived, one learning step: retrieve from memory (MIR for mir/eru), step (ERU loss
    for eru), update the reservoir;
 5. the costmap is refreshed from the current C_n, priced by a copy of the model that follows the
-   learner's every `reprice_steps` steps (one set of weights for every cell; a step's weights
-   price the costmap from the next cycle on).
+   learner's after each step: a step's weights price the costmap from the next cycle on (with
+   `parallel_learning` the step overlaps this cycle's map and costmap).
 
 The Off model lives in `pipeline.offline`, the state's format and validation in
 `pipeline.state`, the methods in `pipeline.methods`.
@@ -163,15 +163,14 @@ class Arte:
                 )
             else:
                 self.model.eval()
-        # The costmap's model: a copy of the learner's, brought up to it every
-        # `reprice_steps` steps (`_reprice`), so every cell is priced by one set of weights.
+        # The costmap's model: a copy of the learner's, brought up to it after each step
+        # (`_reprice`), so the step need not wait for the costmap nor the costmap for the step.
         self._pricing: WheelPatchNet | None = None
         if self.learner is not None and self.model is not None:
             self._pricing = copy.deepcopy(self.model).eval()
             self._pricing.requires_grad_(False)
-        self._unpriced_steps = 0
         self.reprices = 0
-        """Times the costmap's model was brought up to the learner's (`reprice_steps`)."""
+        """Times the costmap's model was brought up to the learner's."""
         self._executor: ThreadPoolExecutor | None = (
             ThreadPoolExecutor(1, thread_name_prefix="arte-learn")
             if cfg.parallel_learning and self.learner is not None
@@ -191,7 +190,7 @@ class Arte:
         self._costmap_cache = IncrementalCostmap(cfg.costmap)
         self.incremental_costmap = True
         """Recompute the costmap only where its inputs changed since the last pass, and all
-        of it after a re-pricing (`ArteConfig.reprice_steps`), a scroll off the costmap's lattice or a settings change
+        of it after a learning step, a scroll off the costmap's lattice or a settings change
         (`costmap.incremental`); False recomputes every cell every pass, the dense pass over
         every cell of before issue 32 (`model_costmap(sparse=False)`: the reference `arte
         bench cycle` times against). Both give the same costmap (within float rounding)."""
@@ -325,9 +324,7 @@ class Arte:
         if step is not None:
             self.steps.append(step)
             self.step_count += 1
-            self._unpriced_steps += 1
-            if self._replay_left == 0 or self._unpriced_steps >= self.config.reprice_steps:
-                self._reprice()
+            self._reprice()
         self.cycles += 1
         if self.HEAP_TRIM_EVERY > 0 and self.cycles % self.HEAP_TRIM_EVERY == 0:
             self.heap_trims += release_free_heap()  # the learning thread is idle here
@@ -413,7 +410,6 @@ class Arte:
                 ):
                     dst.copy_(src)
             self.reprices += 1
-        self._unpriced_steps = 0
         self._dirty = True
 
     def close(self) -> None:

@@ -57,13 +57,6 @@ class ArteConfig:
             over the whole set (0.63; docs/arte.md, "Adaptation").
         replay_batch: examples of each of those steps (10: a step costs what a new batch's
             does; 40 adapted no better).
-        reprice_steps: the costmap is priced by a copy of the model (one set of weights for
-            every cell), brought up to the learner's after every `reprice_steps`-th learning
-            step and after the last of a run of replay steps, from the next cycle on; between,
-            the cells a scan changes are priced with that copy. 1 re-prices the whole map
-            after every step; the default 5 lets the costmap lag the learner by at most 4
-            steps (0.4 s at 10 Hz) and four learning cycles in five pay for the scan's cells
-            only (docs/arte.md, "Why the loop's defaults").
         self_filter_margin_m: LiDAR returns within the robot's box grown by this are dropped.
         max_scan_pose_gap_s: a scan is placed with the odometry interpolated at its stamp; with
             no odometry pose within this of the stamp it is dropped (counted).
@@ -121,7 +114,6 @@ class ArteConfig:
 
     Limits (docs/settings.md): num_classes in [2, 1000]; model_width in [1, 4096]; online
     batches in [1, 10**5]; replay_steps in [0, 10**4]; replay_batch in [1, 10**5];
-    reprice_steps in [1, 10**4];
     self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
     max_pose_jump_m in (0, 10 km]; max_speed_mps in (0, 100 m/s]; each thread count in
     [1, 256]; seed in [0, 2**63 - 1]. The replay memory of a method that keeps one (er, mir,
@@ -137,7 +129,6 @@ class ArteConfig:
     min_online_batch: int = 10
     replay_steps: int = 20
     replay_batch: int = 10
-    reprice_steps: int = 5
     self_filter_margin_m: float = 0.1
     max_scan_pose_gap_s: float = 0.2
     max_clock_jump_s: float = 5.0
@@ -237,7 +228,6 @@ class ArteConfig:
         check_int(owner, "min_online_batch", self.min_online_batch, 1, 10**5)
         check_int(owner, "replay_steps", self.replay_steps, 0, 10**4)
         check_int(owner, "replay_batch", self.replay_batch, 1, 10**5)
-        check_int(owner, "reprice_steps", self.reprice_steps, 1, 10**4)
         check_number(owner, "self_filter_margin_m", self.self_filter_margin_m, lo=0, hi=10.0)
         for name in ("max_scan_pose_gap_s", "max_clock_jump_s"):
             check_number(owner, name, getattr(self, name), lo=0, lo_open=True, hi=MAX_DURATION_S)

@@ -58,6 +58,7 @@ def tuft_shape(height_m: float) -> tuple[float, tuple[float, float]]:
     k = min(1.0, max(0.2, height_m / TUFT_FULL_HEIGHT_M))
     return TUFTS_PER_M2 / (k * k), (TUFT_HALF_SIZE_M[0] * k, TUFT_HALF_SIZE_M[1] * k)
 
+
 # Random stream identifiers (fixed, so that the streams do not depend on the order of use).
 (
     _S_HILLS, _S_BUMPS, _S_MICRO, _S_PATCH, _S_ROCKS, _S_VEG, _S_STONES, _S_CANOPY, _S_COBBLES,
