@@ -100,14 +100,37 @@ def test_arte_errors_are_one_clean_line(tmp_path: Path) -> None:
     assert "Traceback" not in res.stderr
 
 
-def _arte(*args: str) -> tuple[int, str, str]:
+_MANY = r"""
+import contextlib, io, json, sys
+from arte.cli.main import cli
+out = []
+for args in json.loads(sys.argv[1]):
+    o, e = io.StringIO(), io.StringIO()
+    code = 0
+    with contextlib.redirect_stdout(o), contextlib.redirect_stderr(e):
+        sys.argv = ["arte", *args]
+        try:
+            cli()
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    out.append([code, o.getvalue(), e.getvalue()])
+sys.__stdout__.write(json.dumps(out))
+"""
+
+
+def _arte_many(cases: list[list[str]]) -> list[tuple[int, str, str]]:
+    """`arte <args>` for each case, through the executable's entry point (`cli`: exit status,
+    stdout, stderr as a user sees them), all in one fresh interpreter: a subprocess each cost
+    5 s of imports (68 s for the cases below, 6 s in one)."""
     import subprocess
     import sys
 
     res = subprocess.run(
-        [sys.executable, "-m", "arte.cli.main", *args], capture_output=True, text=True, timeout=300
-    )
-    return res.returncode, res.stdout, res.stderr
+        [sys.executable, "-c", _MANY, json.dumps(cases)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    return [(int(c), o, e) for c, o, e in json.loads(res.stdout)]
 
 
 def test_unwritable_outputs_fail_first_in_one_line(tmp_path: Path) -> None:
@@ -136,8 +159,9 @@ def test_unwritable_outputs_fail_first_in_one_line(tmp_path: Path) -> None:
         ),
         (["navigate", "--prior", str(blocker), "--out", str(tmp_path)], "not a prior map"),
     ]
-    for args, match in cases:
-        code, out, err = _arte(*args)
+    results = _arte_many([args for args, _ in cases])
+    assert len(results) == len(cases)
+    for (args, match), (code, out, err) in zip(cases, results, strict=True):
         assert code == 2, (args, out, err)
         lines = [ln for ln in err.splitlines() if ln.strip()]
         assert len(lines) == 1 and match in lines[0] and "Traceback" not in err, (args, err)
