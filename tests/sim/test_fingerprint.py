@@ -170,10 +170,13 @@ def fingerprint() -> dict[str, str]:
 
 # Recorded with `python tests/sim/test_fingerprint.py` on an AMD EPYC (AVX2; MuJoCo 4.0.1), where
 # the imu, scan, truth and end digests equal those the original, unsplit SimWorld (commit
-# 7678cc3) gave on an Intel machine, and only the odometry's last bits differ.
+# 7678cc3) gave on an Intel machine, and only the odometry's last bits differ. The scan's point
+# count and labelled fraction were recorded again (AMD EPYC) when issue 30 drew canopies lower
+# than 0.5 m as many smaller tufts (`arte.sim.terrain.tuft_shape`: this world's 0.25 m grass);
+# every other quantity was unchanged by it (827483 points and 0.3085 labelled before).
 EXPECTED: dict[str, float] = {
     "imu_n": 2360.0,
-    "scan_points": 827483.0,
+    "scan_points": 825905.0,
     "imu_mean_ax": 0.1599516886503483,
     "imu_std_ax": 3.341157359120369,
     "imu_mean_ay": 0.09699894432156046,
@@ -189,7 +192,7 @@ EXPECTED: dict[str, float] = {
     "scan_mean_x": -14.262078060769348,
     "scan_mean_y": 2.1401346530256578,
     "scan_mean_z": 0.9950304051089939,
-    "scan_labelled_fraction": 0.3084546752017866,
+    "scan_labelled_fraction": 0.29716613896271366,
     "scan_n": 118.0,
     "scan_last_x": -11.784303331986779,
     "scan_last_y": -9.009931255207897,
