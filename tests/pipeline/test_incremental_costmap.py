@@ -14,19 +14,28 @@ from arte.supervision.generator import Sample
 from tests.pipeline.stream import stream
 
 
+def _eru_config(replay_steps: int) -> ArteConfig:
+    """ERU, a step once 5 samples wait, a one-epoch Off model."""
+    return ArteConfig(
+        method="eru", min_online_batch=5, replay_steps=replay_steps,
+        offline=OfflineConfig(epochs=1, batch_size=10),
+    )  # fmt: skip
+
+
+def _warm(seed: int) -> list[Sample]:
+    """40 random samples (patches and costs) for the Off model and the learning steps."""
+    rng = np.random.default_rng(seed)
+    return [
+        Sample(rng.uniform(0, 1, (3, 10, 10)).astype(np.float32), float(c), 0, 0, 0, 0, 1, 1)
+        for c in rng.uniform(0, 2, 40)
+    ]
+
+
 def test_the_loop_publishes_the_whole_recompute_s_costmap() -> None:
     """Two loops on the same stream, one incremental, one recomputing every cell every cycle
     (the dense pass of before): the same costmap after every cycle, learning steps (fed
     samples) in some cycles and not in others, the map scrolling as the robot drives."""
-    cfg = ArteConfig(
-        method="eru", min_online_batch=5, replay_steps=0,
-        offline=OfflineConfig(epochs=1, batch_size=10),
-    )  # fmt: skip
-    rng = np.random.default_rng(0)
-    warm = [
-        Sample(rng.uniform(0, 1, (3, 10, 10)).astype(np.float32), float(c), 0, 0, 0, 0, 1, 1)
-        for c in rng.uniform(0, 2, 40)
-    ]
+    cfg, warm = _eru_config(replay_steps=0), _warm(0)
     off = train_offline(warm, replace(cfg, method="off"))
     inc, full = Arte(cfg, off), Arte(cfg, off)
     full.incremental_costmap = False
@@ -52,15 +61,7 @@ def test_the_costmap_is_priced_by_the_weights_of_the_last_step_before_the_cycle(
     """The costmap is priced by the model's copy, brought up to the learner's after each step:
     every cell of a cycle's costmap (the scan's new cells too) is priced by the weights the
     previous cycles' steps left, never by the step of the same cycle nor a mix."""
-    cfg = ArteConfig(
-        method="eru", min_online_batch=5, replay_steps=3,
-        offline=OfflineConfig(epochs=1, batch_size=10),
-    )  # fmt: skip
-    rng = np.random.default_rng(1)
-    warm = [
-        Sample(rng.uniform(0, 1, (3, 10, 10)).astype(np.float32), float(c), 0, 0, 0, 0, 1, 1)
-        for c in rng.uniform(0, 2, 40)
-    ]
+    cfg, warm = _eru_config(replay_steps=3), _warm(1)
     a = Arte(cfg, train_offline(warm, replace(cfg, method="off")))
     assert a.model is not None
     priced = copy.deepcopy(a.model)

@@ -21,9 +21,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
 
 import numpy as np
 import torch
@@ -113,11 +111,9 @@ def run_one(
     seed: int = 0,
     threads: Threads | None = None,
     compare: bool = True,
-    overrides: Mapping[str, Any] | None = None,
 ) -> CycleBench:
     """Time `cycles` cycles of ERU for one map size and costmap stride; with `compare`, the
-    whole-recompute loop beside it (the module docstring). `overrides`: more ArteConfig
-    fields (an A/B of a setting, e.g. {"replay_steps": 0})."""
+    whole-recompute loop beside it (the module docstring)."""
     th = threads or Threads()
     grid = GridMapConfig(size_m=map_size_m)
     cfg = ArteConfig(
@@ -130,7 +126,6 @@ def run_one(
         costmap_threads=th.costmap_threads,
         seed=seed,
     )
-    cfg = replace(cfg, **dict(overrides or {}))
     rng = np.random.default_rng(seed)
     warm = [
         Sample(rng.uniform(0, 1, (3, 10, 10)).astype(np.float32), float(c), 0, 0, 0, 0, 1, 1)
@@ -267,19 +262,13 @@ def _ratio(before: dict[str, float], after: dict[str, float], stage: str) -> flo
     return before.get(stage, math.nan) / after.get(stage, math.nan)
 
 
-def run(
-    cycles: int = 100,
-    sweep: bool = True,
-    threads: Threads | None = None,
-    overrides: Mapping[str, Any] | None = None,
-) -> dict[str, object]:
+def run(cycles: int = 100, sweep: bool = True, threads: Threads | None = None) -> dict[str, object]:
     """The default configuration (400 x 400 map, stride 5) and, with `sweep`, 200 / 800 maps
-    and stride 1. Returns one JSON-able dict; its top level describes the default.
-    `overrides`: more ArteConfig fields for every configuration (`run_one`)."""
+    and stride 1. Returns one JSON-able dict; its top level describes the default."""
     terrain = DemoTerrain(0, size_m=40.0)
     scans = _scans(terrain, min(20, cycles), LidarModel())
     th = threads or Threads()
-    main = run_one(20.0, 5, cycles, scans, threads=th, overrides=overrides)
+    main = run_one(20.0, 5, cycles, scans, threads=th)
     out: dict[str, object] = {
         "cycle_p50_ms": main.cycle_p50_ms,
         "cycle_p95_ms": main.cycle_p95_ms,
@@ -311,15 +300,7 @@ def run(
         for size, stride in ((10.0, 5), (40.0, 5), (20.0, 1)):
             rows.append(
                 asdict(
-                    run_one(
-                        size,
-                        stride,
-                        max(20, cycles // 4),
-                        scans,
-                        threads=th,
-                        compare=False,
-                        overrides=overrides,
-                    )
+                    run_one(size, stride, max(20, cycles // 4), scans, threads=th, compare=False)
                 )
             )
         out["sweep"] = rows

@@ -312,7 +312,7 @@ class Arte:
             self._insert_scan(scan, extrinsic, times)
         # The costmap is priced by its own copy of the model (`_pricing`), so it need not
         # wait for this cycle's step: the step's weights price the costmap from the next
-        # re-pricing on, in the next cycle (the same with and without `parallel_learning`).
+        # cycle on (the same with and without `parallel_learning`).
         updated = False
         if refresh_costmap and self._dirty and self._cn is not None:
             t0 = time.perf_counter()
