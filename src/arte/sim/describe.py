@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 from arte.sim.envs import ENVIRONMENTS
-from arte.sim.terrain import TerrainParams
+from arte.sim.terrain import GroundType, TerrainParams, VegetationType
 
 
 def _fmt(v: object) -> str:
@@ -51,26 +51,11 @@ def environment_table(env: str) -> str:
     out += ["| terrain | value |", "|---|---|"]
     out += [f"| {n} | {_changed(getattr(off, n), getattr(on, n))} |" for n in scalar]
     out.append("")
-    gfields = [
-        "friction",
-        "timeconst_s",
-        "dampratio",
-        "solimp_width_m",
-        "micro_roughness_m",
-        "cobbles_per_m2",
-        "cobble_height_m",
-        "cobble_fill",
-    ]
+    # every field of the types but the name: a parameter added later is documented with it
+    gfields = [f.name for f in dataclasses.fields(GroundType) if f.name != "name"]
     out += [*_rows("ground type", off.grounds, on.grounds, gfields), ""]
     if off.vegetations:
-        vfields = [
-            "height_m",
-            "density",
-            "drag_nspm3",
-            "vibration_npm2",
-            "hidden_stones_per_m2",
-            "stone_height_m",
-        ]
+        vfields = [f.name for f in dataclasses.fields(VegetationType) if f.name != "name"]
         out += [*_rows("vegetation", off.vegetations, on.vegetations, vfields), ""]
     out += ["| # | patch region (x0, y0, x1, y1) | ground | vegetation | coverage | blob radius |"]
     out += ["|---|---|---|---|---|---|"]
