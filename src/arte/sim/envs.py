@@ -156,7 +156,7 @@ def _env1(rain: bool) -> TerrainParams:
     # below the LiDAR's resolution); rain soaks it: soft (the wheels sink in and the bumps
     # are damped) and slippery, and the swelling clay closes the cracks
     mud = dataclasses.replace(
-        SOFT, name="mud", meso_roughness_m=0.014, timeconst_s=0.03, micro_roughness_m=0.02
+        SOFT, name="mud", meso_roughness_m=0.014, timeconst_s=0.03, micro_roughness_m=0.015
     )
     mud = (
         dataclasses.replace(mud, friction=0.5, timeconst_s=0.1, micro_roughness_m=0.01)
