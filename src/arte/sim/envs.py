@@ -151,10 +151,11 @@ def _env1(rain: bool) -> TerrainParams:
     # the field north of the road: ploughed-in soil under grass; rain softens its crust to clods
     field = dataclasses.replace(firm, name="field")
     field = dataclasses.replace(field, micro_roughness_m=0.012) if rain else field
-    # the mud flat south of it: smooth to the eye (the LiDAR sees the rushes that grow in
-    # it, not the mud); dry, it is baked hard and cracked (cracks of a centimetre or two,
-    # below the LiDAR's resolution); rain soaks it: soft (the wheels sink in and the bumps
-    # are damped) and slippery, and the swelling clay closes the cracks
+    # the mud flat south of it, under rushes; between them the LiDAR sees its pocked surface
+    # (crack-polygon rims, old footprints: 14 mm at 0.3 m, in both conditions: rain softens
+    # the clay, it does not level it; docs/sim.md "A sixth try"); dry, it is baked hard and
+    # cracked (15 mm, below the LiDAR's resolution); rain soaks it: soft (the wheels sink in
+    # and the bumps are damped) and slippery, and the swelling clay closes the cracks
     mud = dataclasses.replace(
         SOFT, name="mud", meso_roughness_m=0.014, timeconst_s=0.03, micro_roughness_m=0.015
     )
