@@ -5,7 +5,9 @@
 Each argument after the seeds is one setting, `key=value` pairs: iterations, lr, optimizer
 (sgd|adam), views (0|1: train on the far views too), memory (capacity), seedmem (0|1: the memory
 starts with the offline samples), width (model width), epochs (Off epochs), sigma (label_sigma),
-method (ft|er|mir|eru), lam, tau. For every data seed s: Off on offline s, the learner on the
+method (ft|er|mir|eru), lam, tau, init (off|random: start from the Off model or untrained),
+rehearse (same|er: the replay steps retrieve as the learner does, or at random),
+fit (epochs over the whole online set instead of the stream: the ceiling). For every data seed s: Off on offline s, the learner on the
 online stream s, scored on seed s + 1 (held out): Spearman online/offline, and the median
 predicted cost (class scale) of the held-out online samples per route band.
 """
@@ -75,7 +77,8 @@ def run(env: str, seed: int, st: dict[str, str]) -> list[dict[str, float]]:
         off_samples = [s._replace(views=()) for s in off_samples]
     off = train_offline(off_samples, cfg)
     model = make_model(cfg)
-    model.load_state_dict(off.model_state)
+    if st.get("init", "off") == "off":  # init=random: the same net, never trained offline
+        model.load_state_dict(off.model_state)
     n = stream.patches.shape[-1]
     learner = make_learner(st.get("method", "eru"), model, (3, n, n), 10, ocl, seed)
     if st.get("optimizer", "sgd") == "adam":
@@ -108,7 +111,13 @@ def run(env: str, seed: int, st: dict[str, str]) -> list[dict[str, float]]:
             learner.observe(x, y)
             for _ in range(int(st.get("memreplay", "0"))):  # steps on memory samples only
                 mx, my = learner.memory.sample(int(st.get("mrb", "40")))
-                learner.rehearse(mx, my)
+                if st.get("rehearse", "same") == "er":  # random retrieval between arrivals
+                    kept = learner._retrieve
+                    learner._retrieve = lambda _x, _y: learner.memory.sample(ocl.memory_batch)
+                    learner.rehearse(mx, my)
+                    learner._retrieve = kept
+                else:
+                    learner.rehearse(mx, my)
             fed += len(batch)
         row: dict[str, float] = {"n": count}
         for cond, t in test.items():

@@ -69,6 +69,50 @@ def test_rehearse_steps_again_on_a_batch_without_storing_or_counting_it() -> Non
         a.rehearse(x, torch.full((10,), 9))
 
 
+def test_rehearse_retrieves_at_random_for_mir_and_eru_and_observe_by_interference() -> None:
+    """Between arrivals MIR and ERU retrieve as ER does (MIR's criterion needs a new batch):
+    from one state, MIR's and ERU's (λ = 0) rehearse steps equal ER's, while their observe
+    steps, which score the memory by interference, do not."""
+    from arte.learning import make_learner
+    from arte.learning.config import OCLConfig
+    from arte.learning.models import RTEModel
+
+    torch.manual_seed(0)
+    mx = torch.rand(80, 3, 10, 10)
+    my = torch.randint(0, 4, (80,))
+    x = torch.rand(10, 3, 10, 10)
+    y = torch.randint(0, 4, (10,))
+    init = RTEModel(num_classes=4).state_dict()
+    cfg = OCLConfig(lr=0.05, memory_capacity=200, mir_subsample=50, eru_lambda=0.0)
+
+    def fresh(method: str):  # type: ignore[no-untyped-def]
+        learner = make_learner(method, RTEModel(num_classes=4), (3, 10, 10), 4, cfg, 0)
+        learner.model.load_state_dict(init)
+        learner.memory.update(mx, my)  # below capacity: every example kept, no draw
+        return learner
+
+    def weights(learner) -> list[torch.Tensor]:  # type: ignore[no-untyped-def]
+        return [p.detach().clone() for p in learner.model.parameters()]
+
+    rehearsed = {}
+    for method in ("er", "mir", "eru"):
+        learner = fresh(method)
+        learner.rehearse(x, y)
+        rehearsed[method] = weights(learner)
+    for method in ("mir", "eru"):
+        assert all(
+            torch.equal(p, q) for p, q in zip(rehearsed["er"], rehearsed[method], strict=True)
+        )
+    observed = {}
+    for method in ("er", "mir"):
+        learner = fresh(method)
+        learner.observe(x, y)
+        observed[method] = weights(learner)
+    assert not all(
+        torch.equal(p, q) for p, q in zip(observed["er"], observed["mir"], strict=True)
+    )
+
+
 def test_adam_learners_step_checkpoint_and_resume_bit_identically(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """OCLConfig.optimizer="adam": the learner steps with Adam, its state (moments included)
     round-trips, the resumed learner steps exactly as the uninterrupted one; a state of an

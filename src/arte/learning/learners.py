@@ -436,15 +436,31 @@ class OnlineLearner(Learner):
 
     def rehearse(self, x: torch.Tensor, y: torch.Tensor) -> StepStats:
         """One optimiser step on a batch that is not new (one drawn from the memory, or one
-        `observe` already took), as `observe`'s step: its loss, a memory batch retrieved as
-        `observe` retrieves it, the regulariser; the memory is not offered the batch and
+        `observe` already took): its loss, a memory batch drawn at random (ER's retrieval, for
+        every learner), the regulariser (ERU's loss); the memory is not offered the batch and
         `step_count` (incoming batches) does not change. The loop's replay between arrivals
-        (`ArteConfig.replay_steps`)."""
+        (`ArteConfig.replay_steps`).
+
+        Why at random, for MIR and ERU too: MIR's criterion (eq. 1) is the interference of a
+        *new* batch's update with what the memory holds. Between arrivals there is no new
+        batch; scored against a batch of the memory itself, MIR picks the stored examples
+        that contradict the rest of the memory (under C_r's label noise, mostly the noisy
+        ones), and twenty such steps a batch flattened the model: held out by seed (seeds
+        0-3 of env1-3, `scripts/adapt_lab.py ... rehearse=er`) ERU's online Spearman after 500
+        samples went from 0.21 / 0.36 / 0.44 to 0.25 / 0.38 / 0.46, ER's own, and its
+        contrast between the bands grew (docs/arte.md, "MIR between arrivals"). At an arrival
+        (`observe`) MIR and ERU retrieve as the paper's Algorithm 1 does."""
         xt, yt = self.check_xy(x, y)
         self.model.train()
-        return self._step(xt, yt)
+        return self._step(xt, yt, retrieve=OnlineLearner._retrieve)
 
-    def _step(self, xt: torch.Tensor, yt: torch.Tensor, store: bool = False) -> StepStats:
+    def _step(
+        self,
+        xt: torch.Tensor,
+        yt: torch.Tensor,
+        store: bool = False,
+        retrieve: Callable[..., tuple[torch.Tensor, torch.Tensor]] | None = None,
+    ) -> StepStats:
         self.optimizer.zero_grad(set_to_none=True)
         logits = self.model(xt)
         ce_new = class_loss(logits, yt, self.config.label_sigma)
@@ -453,7 +469,7 @@ class OnlineLearner(Learner):
         ent_sum = float(mean_entropy(logits.detach())) * xt.shape[0]
         n_mem = 0
         if len(self.memory) > 0:
-            mx, my = self._retrieve(xt, yt)
+            mx, my = self._retrieve(xt, yt) if retrieve is None else retrieve(self, xt, yt)
             n_mem = int(mx.shape[0])
             if n_mem > 0:
                 mx, my = self.to_model(mx), my.to(self.device)
