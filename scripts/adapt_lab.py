@@ -15,6 +15,7 @@ predicted cost (class scale) of the held-out online samples per route band.
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 import time
 
@@ -131,7 +132,7 @@ def run(env: str, seed: int, st: dict[str, str]) -> list[dict[str, float]]:
                 row["ent"] = float(
                     (-(p * np.log(np.clip(p, 1e-9, 1))).sum(1) / np.log(p.shape[1])).mean()
                 )
-                vp, owner, vr = t.views()
+                vp, owner, _ = t.views()
                 if len(vp):
                     pv = learner.predict_proba(torch.from_numpy(vp.astype(np.float32))).numpy()
                     cv = off.bins.expected_cost(pv)
@@ -153,7 +154,7 @@ def run(env: str, seed: int, st: dict[str, str]) -> list[dict[str, float]]:
 def main() -> None:
     env = sys.argv[1]
     seeds = [int(s) for s in sys.argv[2].split(",")]
-    torch.set_num_threads(1)
+    torch.set_num_threads(int(os.environ.get("ARTE_LAB_THREADS", "1")))
     for arg in sys.argv[3:]:
         st = parse(arg)
         t0 = time.perf_counter()

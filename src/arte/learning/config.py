@@ -22,21 +22,23 @@ SURVEY_LR = 0.1
 default of `OCLConfig` (a learner built without a rate) and of the terrain study, which keeps
 the rate its runs were made with."""
 
-ONLINE_LR = 3e-4
+ONLINE_LR = 1e-3
 """The ARTE loop's online rate (`ArteConfig.ocl`: Adam, as the Off model is trained), chosen
-held out by seed on env1-3's tours (seeds 0-4) for learners that start from the Off model and
-replay their memory between arrivals (`scripts/adapt_lab.py`; docs/arte.md, "Adaptation"):
-plain SGD at 0.03, the rate before, moved the model too little in the samples it gets (held-out
-Spearman 0.46 in env1 against Adam's 0.61-0.63 with the same replay); Adam at 1e-3 adapted as
-well as 3e-4 (0.63 / 0.28 / 0.17 against 0.61 / 0.27 / 0.17 in env1-3) but made the learned
-model depend on float rounding (the mean expected cost of a tour after 500 samples 0.55 or
-0.62 with one or two torch threads; 0.43 or 0.45 at 3e-4), and so the drive that followed.
-At `SURVEY_LR` plain SGD flattened the predictions (`scripts/online_lr.py`)."""
+held out by seed on env1-3's tours (seeds 0-3 scored on 1-4) for learners that start from the
+Off model and replay their memory between arrivals (`arte experiment adaptation`; docs/arte.md,
+"MIR between arrivals"): held-out online Spearman of ERU after 500 samples 0.32 / 0.38 / 0.50
+at 1e-3 against 0.27 / 0.36 / 0.47 at 3e-4 in env1-3. 3e-4 was the pick while the replay steps
+retrieved with MIR: then 1e-3 made the learned model hang on float rounding (the mean
+expected cost of a tour after 500 samples 0.55 or 0.62 with one or two torch threads); with
+the replay drawn at random it no longer does (env1, 0.33 / 0.32 held-out Spearman, road
+median 0.76 / 0.77, with one / two threads). Plain SGD at 0.03, the rate before that, moved
+the model too little in the samples it gets; at `SURVEY_LR` plain SGD flattened the
+predictions (`scripts/online_lr.py`)."""
 
 IMAGE_BENCHMARK_LR = 0.03
 """The SGD rate of the image benchmark (`arte bench ocl`, Table III), tuned for ER, MIR and ERU
-on the first two tasks of MNIST-5k (docs/learning.md). A choice of its own: that it equals
-`ONLINE_LR` is a coincidence, and either may change without the other."""
+on the first two tasks of MNIST-5k (docs/learning.md). A choice of its own, apart from
+`ONLINE_LR`: either may change without the other."""
 
 ERU_LAMBDA = 1e-4
 """ERU's λ, the one default of every ERU learner (`OCLConfig`, the ARTE loop, the terrain

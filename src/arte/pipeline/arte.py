@@ -287,7 +287,7 @@ class Arte:
         # its own copy of the model); the cycle ends when both are done.
         # At most one optimiser step a cycle: a new batch's (`observe`), or else, while
         # `replay_steps` remain after the last batch, one on a batch of the memory
-        # (`rehearse`: MIR retrieval and the ERU loss as for a new batch).
+        # (`rehearse`: a random memory batch, the ERU loss as for a new batch).
         step_future: Future[tuple[StepStats, float]] | None = None
         step = None
         todo: tuple[torch.Tensor, torch.Tensor, bool] | None = None

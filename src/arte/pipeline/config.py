@@ -46,8 +46,9 @@ class ArteConfig:
             size; 1 steps on every sample, noisier under C_r's label noise.
         replay_steps: optimiser steps on the replay memory after each learned batch, one a
             cycle in the cycles in which no new batch is waiting: each on `replay_batch`
-            examples drawn from the memory at random as the step's incoming batch, with MIR
-            retrieval and the ERU loss as for a new one (`OnlineLearner.rehearse`). The loop
+            examples drawn from the memory at random as the step's incoming batch, with a
+            random memory batch (for MIR and ERU too: MIR's criterion needs a new batch) and
+            the ERU loss (`OnlineLearner.rehearse`). The loop
             collects a batch every few seconds and is idle most of each cycle, so the model
             keeps learning what it has stored without a longer cycle (experience replay
             between arrivals). 0: one step a batch, as the paper. Default 20: driving, a
