@@ -108,9 +108,7 @@ def test_rehearse_retrieves_at_random_for_mir_and_eru_and_observe_by_interferenc
         learner = fresh(method)
         learner.observe(x, y)
         observed[method] = weights(learner)
-    assert not all(
-        torch.equal(p, q) for p, q in zip(observed["er"], observed["mir"], strict=True)
-    )
+    assert not all(torch.equal(p, q) for p, q in zip(observed["er"], observed["mir"], strict=True))
 
 
 def test_adam_learners_step_checkpoint_and_resume_bit_identically(tmp_path) -> None:  # type: ignore[no-untyped-def]
