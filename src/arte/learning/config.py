@@ -22,18 +22,17 @@ SURVEY_LR = 0.1
 default of `OCLConfig` (a learner built without a rate) and of the terrain study, which keeps
 the rate its runs were made with."""
 
-ONLINE_LR = 1e-3
+ONLINE_LR = 3e-4
 """The ARTE loop's online rate (`ArteConfig.ocl`: Adam, as the Off model is trained), chosen
-held out by seed on env1-3's tours (seeds 0-3 scored on 1-4) for learners that start from the
-Off model and replay their memory between arrivals (`arte experiment adaptation`; docs/arte.md,
-"MIR between arrivals"): held-out online Spearman of ERU after 500 samples 0.32 / 0.38 / 0.50
-at 1e-3 against 0.27 / 0.36 / 0.47 at 3e-4 in env1-3. 3e-4 was the pick while the replay steps
-retrieved with MIR: then 1e-3 made the learned model hang on float rounding (the mean
-expected cost of a tour after 500 samples 0.55 or 0.62 with one or two torch threads); with
-the replay drawn at random it no longer does (env1, 0.33 / 0.32 held-out Spearman, road
-median 0.76 / 0.77, with one / two threads). Plain SGD at 0.03, the rate before that, moved
-the model too little in the samples it gets; at `SURVEY_LR` plain SGD flattened the
-predictions (`scripts/online_lr.py`)."""
+held out by seed on env1-3's tours (design seeds 0-4) for learners that start from the Off
+model and replay their memory between arrivals (docs/arte.md, "MIR between arrivals"). After
+500 samples Adam at 1e-3 adapts a little better (ERU's held-out online Spearman 0.32 / 0.38 /
+0.50 in env1-3 against 0.27 / 0.36 / 0.47, `arte experiment adaptation`), but over a longer
+stream it drifts: after 3000 samples (three tours, twice) 0.38 / 0.31 in env1 / env2 against
+0.44 / 0.41 at 3e-4, its ‖θ‖² growing 2.4 times as fast (`scripts/long_stream.py`, 4 held-out
+seeds). A robot learns for hours, so 3e-4 it is. Plain SGD at 0.03, the rate before Adam, moved
+the model too little in the samples it gets; at `SURVEY_LR` plain SGD flattened the predictions
+(`scripts/online_lr.py`)."""
 
 IMAGE_BENCHMARK_LR = 0.03
 """The SGD rate of the image benchmark (`arte bench ocl`, Table III), tuned for ER, MIR and ERU
