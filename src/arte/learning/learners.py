@@ -452,14 +452,14 @@ class OnlineLearner(Learner):
         (`observe`) MIR and ERU retrieve as the paper's Algorithm 1 does."""
         xt, yt = self.check_xy(x, y)
         self.model.train()
-        return self._step(xt, yt, retrieve=OnlineLearner._retrieve)
+        return self._step(xt, yt, random_memory=True)
 
     def _step(
         self,
         xt: torch.Tensor,
         yt: torch.Tensor,
         store: bool = False,
-        retrieve: Callable[..., tuple[torch.Tensor, torch.Tensor]] | None = None,
+        random_memory: bool = False,
     ) -> StepStats:
         self.optimizer.zero_grad(set_to_none=True)
         logits = self.model(xt)
@@ -469,7 +469,9 @@ class OnlineLearner(Learner):
         ent_sum = float(mean_entropy(logits.detach())) * xt.shape[0]
         n_mem = 0
         if len(self.memory) > 0:
-            mx, my = self._retrieve(xt, yt) if retrieve is None else retrieve(self, xt, yt)
+            # `random_memory`: ER's random batch whatever the learner (a rehearse step)
+            retrieve = OnlineLearner._retrieve if random_memory else type(self)._retrieve
+            mx, my = retrieve(self, xt, yt)
             n_mem = int(mx.shape[0])
             if n_mem > 0:
                 mx, my = self.to_model(mx), my.to(self.device)
