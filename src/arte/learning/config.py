@@ -88,6 +88,13 @@ class OCLConfig:
             out by seed: docs/arte.md, "Adaptation"). MIR's virtual step is an SGD step of
             `lr` either way: its ranking of the memory is, to first order, the gradients'
             alignment, whatever the step's size.
+        mirror: every step mirrors each of its examples (the new batch's and the memory
+            batch's) left to right with probability 1/2, drawn from the learner's generator
+            (the memory keeps them as they came). For examples whose class does not change
+            under the mirror: ARTE's C_n patches, whose columns run left to right across the
+            robot (a left-right symmetric robot feels a mirrored patch as it feels the patch:
+            C_r's roll rate only changes sign). Off by default (a mirrored digit is not the
+            digit); the ARTE loop's default (docs/arte.md, "The mirror").
         channels_last: keep the model and image batches `(B, C, H, W)` in torch's channels-last
             memory format. Off by default: oneDNN's CPU convolutions crash (abort or segfault
             in `backward`) on channels-last tensors whose spatial size reaches 1 × 1, which the
@@ -112,6 +119,7 @@ class OCLConfig:
     iterations: int = 1
     label_sigma: float = 0.0
     optimizer: str = "sgd"
+    mirror: bool = False
 
     def __post_init__(self) -> None:
         if self.optimizer not in ("sgd", "adam"):
@@ -132,6 +140,8 @@ class OCLConfig:
             raise ConfigError(f"eru_tau must be finite and > 0, got {self.eru_tau}")
         if self.max_batch < 1:
             raise ConfigError(f"max_batch must be >= 1, got {self.max_batch}")
+        if not isinstance(self.mirror, bool):
+            raise ConfigError(f"mirror must be true or false, got {self.mirror!r}")
         owner = "OCLConfig"
         check_number(owner, "lr", self.lr, lo=0, lo_open=True, hi=100.0)
         check_int(owner, "memory_capacity", self.memory_capacity, 0, MAX_MEMORY_CAPACITY)
@@ -158,6 +168,7 @@ class OfflineConfig:
         optimizer: "sgd" (the paper's) or "adam" (Kingma & Ba; per-parameter step sizes, which
             suit C_n's small, sparse inputs). The offline fit runs once, before the robot drives.
         label_sigma: as in OCLConfig (0: plain cross-entropy).
+        mirror: as in OCLConfig: each minibatch's examples mirrored left to right at random.
 
     Limits (docs/settings.md): lr in (0, 100]; epochs in [1, 10**5]; batch_size in
     [1, 10**6]; momentum in [0, 1); weight_decay finite in [0, 10**3]; label_sigma in
@@ -172,6 +183,7 @@ class OfflineConfig:
     weight_decay: float = 0.0
     optimizer: str = "sgd"
     label_sigma: float = 0.0
+    mirror: bool = False
 
     def __post_init__(self) -> None:
         if self.optimizer not in ("sgd", "adam"):
@@ -187,6 +199,8 @@ class OfflineConfig:
                 f"need 0 <= momentum < 1 and weight_decay >= 0, got {self.momentum}, "
                 f"{self.weight_decay}"
             )
+        if not isinstance(self.mirror, bool):
+            raise ConfigError(f"mirror must be true or false, got {self.mirror!r}")
         owner = "OfflineConfig"
         check_number(owner, "lr", self.lr, lo=0, lo_open=True, hi=100.0)
         check_int(owner, "epochs", self.epochs, 1, 10**5)

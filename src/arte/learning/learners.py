@@ -59,6 +59,17 @@ def eru_penalty(sq_norm: float, entropy: float, lam: float, tau: float) -> float
     return eru_coefficient(entropy, lam, tau) * sq_norm
 
 
+def mirror_half(x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    """`x` `(B, ..., W)` with each example flipped along its last axis with probability 1/2
+    (one draw of `generator` per example); a new tensor, `x` unchanged. The learners' `mirror`
+    setting: for ARTE's C_n patches, the robot's left and right wheels swapped."""
+    if x.shape[0] == 0:
+        return x
+    flip = torch.rand(x.shape[0], generator=generator) < 0.5
+    flip = flip.to(x.device).view(-1, *([1] * (x.ndim - 1)))
+    return torch.where(flip, x.flip(-1), x)
+
+
 def _as_tensor(name: str, value: object) -> torch.Tensor:
     if isinstance(value, np.ndarray):
         return torch.from_numpy(value)
@@ -181,6 +192,11 @@ class Learner(abc.ABC):
         return x.to(device=self.device, dtype=torch.float32).contiguous(
             memory_format=self.memory_format
         )
+
+    def _train_view(self, x: torch.Tensor, mirror: bool) -> torch.Tensor:
+        """The batch a training step's loss sees: `x`, or with `mirror` each example flipped
+        left to right with probability 1/2 (`mirror_half`, on the learner's generator)."""
+        return self.to_model(mirror_half(x, self.generator)) if mirror else x
 
     def check_x(self, x: object) -> torch.Tensor:
         """Validate a batch of examples; returns it as float32 on the learner's device."""
@@ -352,6 +368,7 @@ class OnlineLearner(Learner):
         "iterations": 1,
         "label_sigma": 0.0,
         "optimizer": "sgd",
+        "mirror": False,
     }
 
     def __init__(
@@ -462,7 +479,7 @@ class OnlineLearner(Learner):
         random_memory: bool = False,
     ) -> StepStats:
         self.optimizer.zero_grad(set_to_none=True)
-        logits = self.model(xt)
+        logits = self.model(self._train_view(xt, self.config.mirror))
         ce_new = class_loss(logits, yt, self.config.label_sigma)
         ce_new.backward()
         ce = float(ce_new.detach())
@@ -475,7 +492,7 @@ class OnlineLearner(Learner):
             n_mem = int(mx.shape[0])
             if n_mem > 0:
                 mx, my = self.to_model(mx), my.to(self.device)
-                mem_logits = self.model(mx)
+                mem_logits = self.model(self._train_view(mx, self.config.mirror))
                 ce_mem = class_loss(mem_logits, my, self.config.label_sigma)
                 ce_mem.backward()
                 ce += float(ce_mem.detach())
@@ -586,7 +603,7 @@ class Offline(Learner):
     calls). The pipeline's off mode fits once on the offline data and never observes online.
     """
 
-    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"label_sigma": 0.0}
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"label_sigma": 0.0, "mirror": False}
 
     name = "off"
 
@@ -629,7 +646,7 @@ class Offline(Learner):
         xt, yt = self.check_xy(x, y)
         self.model.train()
         self.optimizer.zero_grad(set_to_none=True)
-        logits = self.model(xt)
+        logits = self.model(self._train_view(xt, self.config.mirror))
         loss = class_loss(logits, yt, self.config.label_sigma)
         loss.backward()
         self.optimizer.step()

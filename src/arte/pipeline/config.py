@@ -99,7 +99,8 @@ class ArteConfig:
             held out by seed on seeds 0-4 of env1-3 (`scripts/adapt_lab.py`, `arte experiment
             adaptation`; docs/arte.md, "Adaptation"): plain SGD at 0.03 (the rate before, and
             with one step a batch) moved the Off model too little in 500 samples; Mai et al.'s
-            `SURVEY_LR` flattened its predictions.
+            `SURVEY_LR` flattened its predictions. Both `ocl` and `offline` train on each
+            patch or its left-right mirror at random (`mirror`; docs/arte.md, "The mirror").
         offline: the Off model: Adam lr 1e-3, 30 epochs, batch 32, the ordinal loss
             (label_sigma 1 class). Adam was chosen held out by seed within the offline
             condition of env1-3, the ordinal loss with the pooled wheel embedding
@@ -153,6 +154,7 @@ class ArteConfig:
             optimizer="adam",
             eru_lambda=ERU_LAMBDA,
             eru_tau=LOOP_ERU_TAU,
+            mirror=True,
         )
     )
     offline: OfflineConfig = field(
@@ -163,6 +165,7 @@ class ArteConfig:
             channels_last=False,
             optimizer="adam",
             label_sigma=1.0,
+            mirror=True,
         )
     )
 
