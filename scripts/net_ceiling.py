@@ -4,11 +4,14 @@ scored on the next seed's online tour (held out by seed): the ceiling of the mod
 against the loop's learner (`arte experiment adaptation`) and the gradient-boosted reference
 (issue 30, docs/arte.md "MIR between arrivals").
 
-    python scripts/net_ceiling.py env1 'm=base' 'm=base,ep=100' 'm=p,stats=max+mean+std' ...
+    python scripts/net_ceiling.py env1 'm=base' 'm=base,mirror=0' 'm=p,stats=max+mean+std' ...
 
 Each argument is one setting: m (base: the project's WheelPatchNet; p: the same design written
 here, with the wheel statistics `stats` of max, mean, std, min joined by +, `depth` per-cell
-layers, `cw` their width), ep (epochs), lr. Data seeds 0-3, each scored on the next.
+layers, `cw` their width; mlp: a two-layer MLP on the reference's 45 patch statistics,
+`reference.patch_features`), ep (epochs), lr, views (1 / 0: the far views as examples too),
+mirror (1 / 0: `OfflineConfig.mirror`, each minibatch's patches mirrored left to right at
+random; default the loop's, 1). Data seeds 0-3, each scored on the next.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from arte.experiments.reference import patch_features
 from arte.learning.learners import Offline
 from arte.metrics.stats import spearman
 from arte.pipeline.config import ArteConfig
@@ -60,6 +64,21 @@ class Pooled(nn.Module):
         return self.head(self.pair(e))
 
 
+class StatMLP(nn.Module):
+    """Two hidden layers of `w` on the reference's 45 patch statistics (per wheel and whole
+    patch mean, max and std of each channel): is it the features or the learning that the
+    network lacks against the gradient-boosted reference?"""
+
+    def __init__(self, k: int = 10, w: int = 64) -> None:
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Linear(45, w), nn.ReLU(), nn.Linear(w, w), nn.ReLU(), nn.Linear(w, k)
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.from_numpy(patch_features(x.detach().numpy())[:, :45]))
+
+
 def run(env: str, st: dict[str, str], s: int) -> float:
     off = load_set(cache_path("runs/cache", env, "offline", s, 500), env, "offline", s)
     tr = load_set(cache_path("runs/cache", env, "online", s, 500), env, "online", s)
@@ -67,13 +86,18 @@ def run(env: str, st: dict[str, str], s: int) -> float:
     bins = CostBins.fit(list(off.costs), 10)
     cfg = ArteConfig(seed=s)
     oc = dataclasses.replace(
-        cfg.offline, epochs=int(st.get("ep", "30")), lr=float(st.get("lr", "1e-3"))
+        cfg.offline,
+        epochs=int(st.get("ep", "30")),
+        lr=float(st.get("lr", "1e-3")),
+        mirror=st.get("mirror", "1") == "1",
     )
-    x, y = samples_to_tensors(tr.to_samples(), bins, views=True)
+    x, y = samples_to_tensors(tr.to_samples(), bins, views=st.get("views", "1") == "1")
     torch.manual_seed(s)
     model: nn.Module
     if st.get("m", "base") == "base":
         model = make_model(cfg)
+    elif st["m"] == "mlp":
+        model = StatMLP()
     else:
         model = Pooled(
             tuple(st["stats"].split("+")), depth=int(st.get("depth", "1")),
