@@ -66,6 +66,47 @@ def test_the_prior_is_priced_first_then_only_after_learning_and_its_period() -> 
         PriorPricing(prior, period_s=-1.0)
 
 
+def test_what_the_drive_saw_is_laid_over_the_prior_from_the_second_pricing_on() -> None:
+    from arte.mapping.config import GridMapConfig
+    from arte.mapping.gridmap import GridMap
+
+    seen = GridMap(GridMapConfig(size_m=6.0), center_xy=(0.0, 0.0))
+    h, w = seen.spec.shape
+    rng = np.random.default_rng(3)
+    known = rng.random((h, w)) < 0.6
+    cn = (rng.random((3, h, w)) * known).astype(np.float32)
+    prior = PriorMap(seen.spec, cn, known, known & (rng.random((h, w)) < 0.02))
+    # the drive sees a patch of ground the tour knew differently: a raised block
+    xs, ys = np.meshgrid(np.arange(-1.0, 1.0, 0.02), np.arange(-1.0, 1.0, 0.02))
+    z = np.where((np.abs(xs) < 0.4) & (np.abs(ys) < 0.4), 0.3, 0.0)
+    seen.insert(np.column_stack([xs.ravel(), ys.ravel(), z.ravel()]).astype(np.float32))
+    over = prior.overlaid(PriorMap.from_gridmap(seen))
+    view = PriorMap.from_gridmap(seen)
+    assert np.array_equal(over.known, prior.known | view.known)
+    assert np.array_equal(over.cn[:, view.known], view.cn[:, view.known])  # the drive's view wins
+    rest = ~view.known
+    assert np.array_equal(over.cn[:, rest], prior.cn[:, rest])  # elsewhere the tour's
+    assert np.array_equal(over.lethal[rest & ~view.lethal], prior.lethal[rest & ~view.lethal])
+    arte = Arte(ArteConfig(method="mean"))
+    try:
+        pricing = PriorPricing(prior, period_s=0.0, seen=seen)
+        first = pricing.due_costmap(arte, 0.0)  # the first pricing: the prior alone
+        ref = mean_costmap(prior.cn, prior.known, prior.lethal, prior.spec, arte.config.costmap)
+        assert first is not None and np.array_equal(first.cost, ref.cost)
+        arte.step_count += 1
+        second = pricing.due_costmap(arte, 1.0)
+        ref2 = mean_costmap(over.cn, over.known, over.lethal, over.spec, arte.config.costmap)
+        assert second is not None and np.array_equal(second.cost, ref2.cost)
+        assert not np.array_equal(second.cost, first.cost)
+    finally:
+        arte.close()
+    other = GridMap(GridMapConfig(size_m=8.0), center_xy=(0.0, 0.0))
+    with pytest.raises(InputError, match="prior's grid"):
+        PriorPricing(prior, seen=other)
+    with pytest.raises(InputError, match="must have its grid"):
+        prior.overlaid(PriorMap.from_gridmap(other))
+
+
 def test_the_table2_spec_names_its_prior_and_keeps_older_identities() -> None:
     pytest.importorskip("mujoco")
     from arte.experiments.table2 import Table2Spec

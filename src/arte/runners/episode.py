@@ -74,6 +74,7 @@ from arte.runners.tour import robot_geometry
 
 if TYPE_CHECKING:
     from arte.io.rerun_log import RerunLog
+    from arte.mapping.gridmap import GridMap
 
 STAGES = ("arte", "fuse", "prior", "replan", "track", "cycle")
 RERUN_COSTMAP_PERIOD_S = 1.0
@@ -251,6 +252,7 @@ def navigate(
     observers: Sequence[EpisodeObserver] = (),
     local_costmap: LocalCostmap | None = None,
     prior: PriorMap | None = None,
+    prior_seen: GridMap | None = None,
 ) -> NavigationResult:
     """Drive `world`'s robot from its start to its goal with `arte` making the costmap, RRTx
     planning and MPPI tracking (see the module docstring); `rerun` logs the run (the caller
@@ -260,7 +262,9 @@ def navigate(
     (default: none), the map kept from an earlier tour from the same start, is priced by
     `arte`'s model and fused into the global map at the first cycle, and again after learning
     steps at most once every `prior_period_s` (`runners.prior_map`; through `local_costmap`
-    when that is given)."""
+    when that is given). `prior_seen` (default: none), a map of the prior's grid that the
+    caller keeps of everything the drive saw (an observer inserting each scan), is laid over the
+    prior at each pricing after the first (`PriorPricing`)."""
     cfg = config or NavigateConfig()
     robot = world.robot.geometry()
     extrinsic = world.lidar_extrinsic
@@ -285,7 +289,7 @@ def navigate(
     # the navigator starts once the first costmap came; until then the global map fuses
     drive = Drive(goal, robot, loop, cfg.global_map, seed=seed, local_costmap=local_costmap)
     stats["fuse"] = drive.stats["fuse"]
-    pricing = None if prior is None else PriorPricing(prior, cfg.prior_period_s)
+    pricing = None if prior is None else PriorPricing(prior, cfg.prior_period_s, prior_seen)
     odom = Pose.from_xyz_rpy(0.0, 0.0, 0.0)
     reason: str | None = None
     t_sim = 0.0

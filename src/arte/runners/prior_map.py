@@ -101,6 +101,22 @@ class PriorMap:
         """Share of the map's cells with returns."""
         return float(self.known.mean())
 
+    def overlaid(self, seen: PriorMap) -> PriorMap:
+        """This map with `seen` (a map of the same grid) laid over it: where `seen` knows a
+        cell (or marks it lethal) its C_n, known and lethal replace this map's. The map a robot
+        keeps of a tour and of its drive since, each cell as it last saw it."""
+        if seen.spec != self.spec:
+            raise InputError(
+                f"a map laid over a prior map must have its grid, got {seen.spec} over {self.spec}"
+            )
+        over = seen.known | seen.lethal
+        return PriorMap(
+            self.spec,
+            np.where(seen.known[None], seen.cn, self.cn).astype(np.float32),
+            self.known | seen.known,
+            np.where(over, seen.lethal, self.lethal),
+        )
+
     def price(self, arte: Arte) -> Costmap:
         """The prior's costmap with `arte`'s model now (the Mean rule if it has none), with the
         loop's costmap settings."""
@@ -150,14 +166,28 @@ class PriorPricing:
     """When to price a `PriorMap` again: at the start, then after the model has learned, at
     most once every `period_s` seconds of the drive's clock.
 
+    With `seen` (a `GridMap` of the prior's grid that the caller keeps of everything the drive
+    has seen, e.g. with `keep_last_scan`), each pricing after the first prices the prior with
+    `seen` laid over it (`PriorMap.overlaid`): the planner's map then follows the model on every
+    place seen, not only on the tour's and on the local map's. Without it, a place the drive
+    left keeps the price of the model of when it left (`planning.global_map`: its best view).
+
     Attributes:
         pricings: how many costmaps `due_costmap` gave.
     """
 
-    def __init__(self, prior: PriorMap, period_s: float = PRIOR_PERIOD_S) -> None:
+    def __init__(
+        self, prior: PriorMap, period_s: float = PRIOR_PERIOD_S, seen: GridMap | None = None
+    ) -> None:
         if not (math.isfinite(period_s) and period_s >= 0):
             raise InputError(f"the prior's period must be a finite time >= 0, got {period_s!r}")
+        if seen is not None and seen.spec != prior.spec:
+            raise InputError(
+                f"the map of what the drive saw must have the prior's grid, got {seen.spec} "
+                f"for {prior.spec}"
+            )
         self.prior = prior
+        self.seen = seen
         self.period_s = float(period_s)
         self.pricings = 0
         self._steps: int | None = None
@@ -172,7 +202,9 @@ class PriorPricing:
             return None
         self._steps, self._last_s = arte.step_count, now_s
         self.pricings += 1
-        return self.prior.price(arte)
+        if self.seen is None or first:
+            return self.prior.price(arte)
+        return self.prior.overlaid(PriorMap.from_gridmap(self.seen)).price(arte)
 
 
 __all__ = ["PRIOR_PERIOD_S", "PriorMap", "PriorPricing", "keep_last_scan"]

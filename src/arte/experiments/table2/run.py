@@ -177,6 +177,7 @@ def run_table2(
             world, arte, NavigateConfig(max_time_s=spec.max_time_s), seed=seed,
             progress=drive_progress, observers=[seen_map_observer(arte, gmap)],
             local_costmap=None if oracle is None else oracle.costmap, prior=prior,
+            prior_seen=gmap,
         )  # fmt: skip
     finally:
         arte.close()
