@@ -20,9 +20,9 @@ from arte.pipeline import Arte, ArteConfig, configure_threads, train_offline
 from arte.supervision.generator import Sample
 
 SETTINGS = {
-    "serial (default)": {},
-    "parallel learning": {"parallel_learning": True},
-    "parallel learning, costmap on 2 threads": {"parallel_learning": True, "costmap_threads": 2},
+    "one core (cores=1)": {"cores": 1},
+    "two cores (cores=2)": {"cores": 2},
+    "two cores, the costmap's products on 2 threads": {"cores": 2, "costmap_threads": 2},
 }
 
 

@@ -55,6 +55,8 @@ BAD: list[tuple[type, str, Any]] = [
     (ArteConfig, "torch_threads", 10**6),
     (ArteConfig, "map_threads", 10**6),
     (ArteConfig, "costmap_threads", 0),
+    (ArteConfig, "cores", -1),
+    (ArteConfig, "cores", 257),
     (ArteConfig, "model_width", 0),
     (ArteConfig, "model_width", 10**6),
     (ArteConfig, "seed", 2**70),

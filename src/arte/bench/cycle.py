@@ -10,11 +10,13 @@ The reference, measured in the same run, is the plain way to do the two map-size
 numpy `bincount` of the same moments for the insert, and the paper's costmap patchifier (cut
 every patch at the stride, run the model on the batch) for the costmap.
 
-The whole-recompute loop (issue 32) runs beside the loop in the same run: a second `Arte` of
-the same configuration and seed with `incremental_costmap=False` (the dense pass over every cell
-every cycle, as before issue 32), fed the same inputs in the same cycles (the two alternate which
-goes first), so it learns the same steps and must publish the same costmap: its stages' p50 /
-p95, the ratios, and the largest difference of the two costmaps are reported.
+The loop as it was before issue 32 runs beside the loop in the same run: a second `Arte` of
+the same configuration and seed on one core (`cores=1`: no helper thread) with
+`incremental_costmap=False` (the dense pass over every cell every cycle), fed the same inputs in
+the same cycles (the two alternate which goes first), so it learns the same steps and must
+publish the same costmap: its stages' p50 / p95 (`full_*`), the ratios, and the largest
+difference of the two costmaps are reported. The loop itself runs on its share of the machine
+(`ArteConfig.cores`, default; `cores` in the output).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ class CycleBench:
     map_cells: int  # per side
     stride_cells: int
     cycles: int
+    cores: int  # the loop's (`Arte.cores`)
     cycle_p50_ms: float
     cycle_p95_ms: float
     stage_p50_ms: dict[str, float]
@@ -68,11 +71,12 @@ class CycleBench:
 
 @dataclass(frozen=True, slots=True)
 class Threads:
-    """How the loop uses the cores (the ArteConfig fields of the same names)."""
+    """How the loop uses the cores (the ArteConfig fields of the same names; their defaults)."""
 
     map_threads: int = 1
     costmap_threads: int = 1
-    parallel_learning: bool = False
+    parallel_learning: bool | None = None
+    cores: int = 0
 
 
 def _scans(terrain: DemoTerrain, n: int, lidar: LidarModel) -> list[tuple[Pose, np.ndarray]]:
@@ -124,6 +128,7 @@ def run_one(
         parallel_learning=th.parallel_learning,
         map_threads=th.map_threads,
         costmap_threads=th.costmap_threads,
+        cores=th.cores,
         seed=seed,
     )
     rng = np.random.default_rng(seed)
@@ -135,8 +140,8 @@ def run_one(
     off = train_offline(warm, replace(cfg, offline=replace(cfg.offline, epochs=2)))
     arte = Arte(cfg, off)
     loops = [arte]
-    if compare:
-        full = Arte(cfg, off)
+    if compare:  # the loop before issue 32: one core, the dense pass every cycle
+        full = Arte(replace(cfg, cores=1, parallel_learning=False, costmap_threads=1), off)
         full.incremental_costmap = False
         loops.append(full)
     for a in loops:
@@ -244,6 +249,7 @@ def run_one(
         map_cells=cfg.map.cells,
         stride_cells=stride_cells,
         cycles=cycles,
+        cores=arte.cores,
         cycle_p50_ms=tm["cycle"].quantile(50),
         cycle_p95_ms=tm["cycle"].quantile(95),
         stage_p50_ms=p50,
@@ -279,7 +285,8 @@ def run(cycles: int = 100, sweep: bool = True, threads: Threads | None = None) -
         "reference_costmap_p50_ms": main.reference_costmap_p50_ms,
         "insert_ratio": main.insert_ratio,
         "costmap_ratio": main.costmap_ratio,
-        # the whole-recompute loop of the same run (issue 32): before / after
+        "cores": main.cores,
+        # the loop before issue 32 (one core, whole recompute), same run: before / after
         "full_cycle_p50_ms": main.full_cycle_p50_ms,
         "full_cycle_p95_ms": main.full_cycle_p95_ms,
         "full_stage_p50_ms": main.full_stage_p50_ms,
@@ -293,7 +300,7 @@ def run(cycles: int = 100, sweep: bool = True, threads: Threads | None = None) -
         "costmap_max_abs_diff": main.costmap_max_abs_diff,
         "cycles": cycles,
         "torch_threads": torch.get_num_threads(),
-        **asdict(th),
+        **{f"asked_{k}" if k == "cores" else k: v for k, v in asdict(th).items()},
     }
     if sweep:
         rows = [asdict(main)]

@@ -209,8 +209,13 @@ def ocl_tune(
 def cycle(
     cycles: int = typer.Option(100, min=5, help="Timed cycles of the default configuration."),
     sweep: bool = typer.Option(True, help="Also 200x200 and 800x800 maps and stride 1."),
-    parallel_learning: bool = typer.Option(
-        False, help="Run the learning step on a second thread beside the map update."
+    cores: int = typer.Option(
+        0, min=0, max=256, help="Cores of the loop (0: its share of the machine, the default)."
+    ),
+    parallel_learning: bool | None = typer.Option(
+        None,
+        "--parallel-learning/--serial-learning",
+        help="The learning step beside the costmap on the helper thread (default: with 2 cores).",
     ),
     map_threads: int = typer.Option(1, min=1, help="numba threads of the map kernels."),
     costmap_threads: int = typer.Option(1, min=1, help="torch threads of the costmap pass."),
@@ -220,12 +225,12 @@ def cycle(
     and of the whole cycle, p50 and p95; plain references for the map-sized stages."""
     from arte.bench.cycle import Threads, run
 
-    threads = Threads(map_threads, costmap_threads, parallel_learning)
+    threads = Threads(map_threads, costmap_threads, parallel_learning, cores)
     res = run(cycles=cycles, sweep=sweep, threads=threads)
     if as_json:
         typer.echo(json.dumps(res))
         return
-    t = Table(title="ARTE cycle (ms)")
+    t = Table(title=f"ARTE cycle (ms), the loop on {res['cores']} core(s)")
     for col in (
         "map",
         "stride",
@@ -270,11 +275,11 @@ def cycle(
             "",
         )
     console.print(t, width=140)
-    if "full_stage_p50_ms" in res:  # the whole-recompute loop of the same run (issue 32)
+    if "full_stage_p50_ms" in res:  # the loop before issue 32, same run
         f50, f95 = res["full_stage_p50_ms"], res["full_stage_p95_ms"]
         assert isinstance(f50, dict) and isinstance(f95, dict)
         console.print(
-            f"whole recompute, same run: cycle p50 / p95 {res['full_cycle_p50_ms']:.1f} / "
+            f"before issue 32 (one core, whole recompute), same run: cycle p50 / p95 {res['full_cycle_p50_ms']:.1f} / "
             f"{res['full_cycle_p95_ms']:.1f} ms, costmap {f50.get('costmap', float('nan')):.1f}"
             f" / {f95.get('costmap', float('nan')):.1f} ms; ours ÷ it: costmap p50 "
             f"{res['costmap_speedup_p50']:.2f}x, cycle p50 {res['cycle_speedup_p50']:.2f}x; "

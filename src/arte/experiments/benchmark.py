@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from arte.core.errors import InputError
+from arte.core.threads import sharing_cores
 from arte.experiments.benchmark_learnability import (
     BAND_Y,
     BANDS,
@@ -167,7 +168,7 @@ def probe_bands(
             for s in seeds]  # fmt: skip
     if workers > 1:
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        with sharing_cores(workers), ProcessPoolExecutor(workers, mp_context=ctx) as pool:
             for i, _ in enumerate(pool.map(_truth_job, jobs)):
                 if progress is not None:
                     progress(i + 1, len(jobs))

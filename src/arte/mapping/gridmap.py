@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -117,6 +119,23 @@ class MapLayers:
         return getattr(self, name)
 
 
+class CostInputs(NamedTuple):
+    """What a costmap is computed from, at one instant (`GridMap.cost_inputs`)."""
+
+    layers: MapLayers
+    cn: F32
+    """C_n (3, H, W) (`nature_cost`)."""
+    lethal: npt.NDArray[np.bool_]
+    """The constraint mask (H, W) (`constraint_mask`)."""
+
+
+def _frozen_inputs(layers: MapLayers, cn: F32, lethal: npt.NDArray[np.bool_]) -> CostInputs:
+    """`CostInputs` with its mask read-only (cached and shared, as the layers are; C_n stays
+    writeable, as `nature_cost`'s is, for `torch.from_numpy`: copy it before writing)."""
+    lethal.flags.writeable = False
+    return CostInputs(layers, cn, lethal)
+
+
 class GridMap:
     """A rolling local grid map with named float32 layers.
 
@@ -125,6 +144,14 @@ class GridMap:
         center_xy: world (x, y) the map starts centred on, metres.
         robot_z: the robot's height, metres, for the plausibility band of `insert`.
         z_ref: height the moments are stored relative to (keeps them precise at any altitude).
+
+    Attributes:
+        helper: an executor with one thread that the map may run its independent kernels on
+            (None, the default: everything on the calling thread). With one, `insert` leaves
+            the scan's ray walk to it (settled by the next call that reads the evidence), and
+            `layers` runs the plane fit on it beside the erosion and the copies: the same
+            arrays, the same bits, less time where a second core is free. The helper thread
+            must have set numba's threads as the caller's (`core.threads.set_threads`).
     """
 
     def __init__(
@@ -166,8 +193,7 @@ class GridMap:
         self._ev = np.zeros((k.EV_LAYERS, n, n), dtype=np.float32)
         self._last = np.full((n, n), -1, dtype=np.int64)
         self._scan_id = 0
-        self.rays_walked = 0
-        """Rays the free-space evidence has traced so far."""
+        self._rays_walked = 0
         self._r0 = 0
         self._c0 = 0
         self._counts = np.zeros(4, dtype=np.int64)
@@ -178,6 +204,22 @@ class GridMap:
         self._empty = 0
         self._received = 0
         self._layers: MapLayers | None = None
+        self._inputs: CostInputs | None = None
+        self.helper: Executor | None = None
+        self._rays: Future[int] | None = None  # the last scan's ray walk, on the helper
+
+    def _settle(self) -> None:
+        """Wait for the ray walk left to the helper (its error raised here); every method
+        that reads or writes the evidence or the heights calls this first."""
+        rays, self._rays = self._rays, None
+        if rays is not None:
+            self._rays_walked += rays.result()
+
+    @property
+    def rays_walked(self) -> int:
+        """Rays the free-space evidence has traced so far."""
+        self._settle()
+        return self._rays_walked
 
     # -- geometry ---------------------------------------------------------------------------
     @property
@@ -207,6 +249,7 @@ class GridMap:
             z = float(pose[2]) if len(pose) == 3 else self._robot_z
         if not all(math.isfinite(v) for v in (x, y, z)):
             raise InputError(f"move_to needs a finite position, got {(x, y, z)!r}")
+        self._settle()
         self._robot_z = z
         res = self._spec.resolution_m
         ix, iy = lattice_origin((x, y), self._spec.shape[1], res)
@@ -236,7 +279,7 @@ class GridMap:
                 self._c0 = (self._c0 + dc) % w
         self._origin_idx = (ix, iy)
         self._spec = GridSpec(res, self._spec.shape, (ix * res, iy * res))
-        self._layers = None
+        self._layers = self._inputs = None
         return dr, dc
 
     # -- input ------------------------------------------------------------------------------
@@ -296,6 +339,7 @@ class GridMap:
                 raise InputError(f"origin must be (x, y, z), got {origin!r}") from exc
             if not np.isfinite(sensor).all():
                 raise InputError(f"origin must be finite, got {origin!r}")
+        self._settle()
         self._clouds += 1
         n = pts.shape[0]
         self._received += n
@@ -322,11 +366,18 @@ class GridMap:
             self._ev, self._last, self._scratch,
         )  # fmt: skip
         if evidence and origin is not None:
-            self.rays_walked += k.walk_rays(
+            # the walk writes the pass-through evidence only and reads the heights the insert
+            # wrote: the layers' kernels (which neither read the one nor write the other) can
+            # run beside it
+            walk = (
                 pts, ox, oy, res, z_lo, z_hi, self._r0, self._c0, sensor, cfg.ray_stride,
                 cfg.ray_end_skip_m, cfg.ray_top_margin_m, self._zmax, self._ev,
             )  # fmt: skip
-        self._layers = None
+            if self.helper is None:
+                self._rays_walked += k.walk_rays(*walk)
+            else:
+                self._rays = self.helper.submit(k.walk_rays, *walk)
+        self._layers = self._inputs = None
         return int(self._counts[k.STAT_INSERTED]) - before
 
     def mark_traversed(
@@ -361,6 +412,7 @@ class GridMap:
                 f"mark_traversed needs a finite pose and a footprint > 0, got "
                 f"{(x, y, yaw)!r}, {(length, width)!r}"
             )
+        self._settle()
         n = k.mark_footprint(
             float(x),
             float(y),
@@ -376,7 +428,7 @@ class GridMap:
             self._ev,
         )
         if n:
-            self._layers = None
+            self._layers = self._inputs = None
         return int(n)
 
     @property
@@ -395,6 +447,7 @@ class GridMap:
 
     def state_dict(self) -> dict[str, object]:
         """The map's contents as arrays and plain values (copies), for checkpoints."""
+        self._settle()
         return {
             "acc": self._acc.copy(),
             "zmax": self._zmax.copy(),
@@ -443,6 +496,7 @@ class GridMap:
         if not (math.isfinite(robot_z) and math.isfinite(z_ref)):
             raise InputError(f"grid map state has robot_z {robot_z}, z_ref {z_ref}")
         lattice_origin((ix * res, iy * res), 0, res)  # origin within MAX_COORD_M
+        self._settle()
         self._acc[:] = acc
         self._zmax[:] = zmax
         self._ev[:] = ev
@@ -453,18 +507,19 @@ class GridMap:
         self._spec = GridSpec(res, (h, w), (ix * res, iy * res))
         self._robot_z, self._z_ref = robot_z, z_ref
         self._all_dirty = True
-        self._layers = None
+        self._layers = self._inputs = None
 
     def clear(self) -> None:
         """Forget every point and all constraint evidence (the statistics are kept); free the
         insert's scratch."""
+        self._settle()
         self._scratch = np.zeros(0, dtype=np.int32)
         self._acc[:] = 0.0
         self._zmax[:] = -np.inf
         self._ev[:] = 0.0
         self._last[:] = -1
         self._all_dirty = True
-        self._layers = None
+        self._layers = self._inputs = None
 
     # -- output -----------------------------------------------------------------------------
     def layers(self, refresh: bool = False) -> MapLayers:
@@ -475,8 +530,32 @@ class GridMap:
         cell (the height above ground is always the whole map's). The arrays are read-only
         copies.
         """
-        if self._layers is not None and not refresh:
-            return self._layers
+        if self._layers is None or refresh:
+            self._layers, self._inputs = self._compute(refresh, with_mask=False), None
+        return self._layers
+
+    def cost_inputs(self) -> CostInputs:
+        """What a costmap is computed from now: the layers, C_n and the constraint mask
+        (`layers`, `nature_cost`, `constraint_mask`; cached as the layers are). With a helper
+        the mask is judged while the plane fit runs on it."""
+        if self._inputs is None:
+            if self._layers is None:
+                self._compute(refresh=False, with_mask=True)
+            else:
+                lay = self._layers
+                self._inputs = _frozen_inputs(
+                    lay, nature_cost(lay, self.config), constraint_mask(lay, self.config)
+                )
+        assert self._inputs is not None
+        return self._inputs
+
+    def _compute(self, refresh: bool, with_mask: bool) -> MapLayers:
+        """The layers (see `layers`), and with `with_mask` the cost inputs (`_inputs`).
+
+        The order lets a helper thread work beside this one: the ray walk `insert` left it
+        runs beside the per-cell layers; the plane fit (which reads the stored elevation and
+        writes its own arrays; its scratch mask is `_near`, which nothing after it here uses)
+        beside the copies, the erosion and the constraint mask (which reads no plane fit)."""
         st = self._store
         res = self._spec.resolution_m
         logical: dict[str, F32] = {}
@@ -484,6 +563,7 @@ class GridMap:
         if not whole and self.config.cn == "planefit":  # cells whose elevation may change
             np.bitwise_or(self._pf_changed, self._dirty, out=self._pf_changed)
         if whole:
+            self._settle()
             h, w = self._spec.shape
             logical = {name: np.empty((h, w), np.float32) for name in st}
             k.compute_layers(
@@ -523,52 +603,81 @@ class GridMap:
                 st["count"],
                 st["max_height"],
             )
-            for name, arr in st.items():
-                logical[name] = np.empty_like(arr)
-                k.to_logical(arr, self._r0, self._c0, logical[name])
+            logical["elevation"] = np.empty_like(st["elevation"])
+            k.to_logical(st["elevation"], self._r0, self._c0, logical["elevation"])
         elevation = logical["elevation"]
-        count = logical["count"]
-        known = count > 0
-        height = height_above_ground(elevation, self.config.ground_radius_cells)
-        surface_slope, surface_rough = self._surface_layers(elevation, whole)
-        ev = {}
-        for name, q in zip(EVIDENCE_NAMES, (k.EV_PASS, k.EV_NEAR, k.EV_SCANS), strict=True):
-            ev[name] = np.empty((self._spec.shape), np.float32)
-            k.to_logical(self._ev[q], self._r0, self._c0, ev[name])
-        trav = np.empty(self._spec.shape, np.float32)
-        k.to_logical(self._ev[k.EV_TRAVERSED], self._r0, self._c0, trav)
-        traversed = trav > 0
-        out = MapLayers(
-            self._spec,
-            elevation,
-            logical["slope"],
-            logical["roughness"],
-            count,
-            logical["max_height"],
-            height,
-            surface_slope,
-            surface_rough,
-            known,
-            ev["pass_through"],
-            ev["near_returns"],
-            ev["scans"],
-            traversed,
-        )
+        surface_slope = np.empty(self._spec.shape, np.float32)
+        surface_rough = np.empty(self._spec.shape, np.float32)
+        # The plane fit reads the stored elevation and writes its own arrays (its scratch
+        # mask is `_near`, which nothing after it here uses): on the helper, beside the
+        # copies, the erosion and the constraint mask (which reads no plane fit).
+        fit: Future[None] | None = None
+        cn: Future[F32] | None = None
+        if self.helper is not None:
+            fit = self.helper.submit(
+                self._surface_layers, elevation, whole, surface_slope, surface_rough
+            )
+        try:
+            for name, arr in st.items():
+                if name not in logical:
+                    logical[name] = np.empty_like(arr)
+                    k.to_logical(arr, self._r0, self._c0, logical[name])
+            count = logical["count"]
+            known = count > 0
+            height = height_above_ground(elevation, self.config.ground_radius_cells)
+            if fit is None:
+                self._surface_layers(elevation, whole, surface_slope, surface_rough)
+            self._settle()  # the ray walk: the evidence is read next
+            ev = {}
+            for name, q in zip(EVIDENCE_NAMES, (k.EV_PASS, k.EV_NEAR, k.EV_SCANS), strict=True):
+                ev[name] = np.empty((self._spec.shape), np.float32)
+                k.to_logical(self._ev[q], self._r0, self._c0, ev[name])
+            trav = np.empty(self._spec.shape, np.float32)
+            k.to_logical(self._ev[k.EV_TRAVERSED], self._r0, self._c0, trav)
+            traversed = trav > 0
+            out = MapLayers(
+                self._spec,
+                elevation,
+                logical["slope"],
+                logical["roughness"],
+                count,
+                logical["max_height"],
+                height,
+                surface_slope,
+                surface_rough,
+                known,
+                ev["pass_through"],
+                ev["near_returns"],
+                ev["scans"],
+                traversed,
+            )
+            if with_mask and self.helper is not None:  # C_n after the fit, beside the mask
+                cn = self.helper.submit(nature_cost, out, self.config)
+            lethal = constraint_mask(out, self.config) if with_mask else None
+        finally:
+            if fit is not None:
+                fit.result()  # the plane fit's arrays are complete from here on
         for layer in (*logical.values(), height, surface_slope, surface_rough, *ev.values()):
             layer.flags.writeable = False
         known.flags.writeable = False
         traversed.flags.writeable = False
         self._layers = out
+        if lethal is not None:
+            c = nature_cost(out, self.config) if cn is None else cn.result()
+            self._inputs = _frozen_inputs(out, c, lethal)
         return out
 
-    def _surface_layers(self, elevation: F32, whole: bool) -> tuple[F32, F32]:
-        """`surface_layers` of the map, the fits redone only around the cells whose elevation
-        changed since the last call (`plane_fit_update`), all of them if `whole`. A roughness
-        window other than the slope's is fitted over the whole map (`plane_fit`)."""
+    def _surface_layers(self, elevation: F32, whole: bool, slope: F32, rough: F32) -> None:
+        """`surface_layers` of the map into `slope` and `rough` (H, W), the fits redone only
+        around the cells whose elevation changed since the last call (`plane_fit_update`),
+        all of them if `whole`. A roughness window other than the slope's is fitted over the
+        whole map (`plane_fit`)."""
         cfg = self.config
         if cfg.cn != "planefit":
-            return surface_layers(elevation, cfg, self._z_ref)
-        h, w = self._spec.shape
+            s_all, r_all = surface_layers(elevation, cfg, self._z_ref)
+            np.copyto(slope, s_all)
+            np.copyto(rough, r_all)
+            return
         sw, rw = cfg.slope_window_m, cfg.roughness_window_m
         slope_st, rough_st = self._surf["surface_slope"], self._surf["surface_roughness"]
         k.plane_fit_update(
@@ -578,17 +687,15 @@ class GridMap:
             slope_st, rough_st, whole,
         )  # fmt: skip
         self._pf_changed.fill(0)
-        slope = np.empty((h, w), np.float32)
         k.to_logical(slope_st, self._r0, self._c0, slope)
         if cfg.plane_fit_radius(rw) != cfg.plane_fit_radius(sw):
-            _, rough = plane_fit(
+            _, r_all = plane_fit(
                 elevation, cfg.plane_fit_radius(rw), cfg.plane_fit_min_cells(rw),
                 self._spec.resolution_m, self._z_ref,
             )  # fmt: skip
+            np.copyto(rough, r_all)
         else:
-            rough = np.empty((h, w), np.float32)
             k.to_logical(rough_st, self._r0, self._c0, rough)
-        return slope, rough
 
     def nature_cost(self, layers: MapLayers | None = None) -> F32:
         """C_n: (3, H, W) float32 in [0, 1], channels (height, slope, roughness).

@@ -10,7 +10,11 @@ from any source (the simulator, a bag, a ROS node) and runs one cycle:
    for eru), update the reservoir;
 5. the costmap is refreshed from the current C_n, priced by a copy of the model that follows the
    learner's after each step: a step's weights price the costmap from the next cycle on (with
-   `parallel_learning` the step overlaps this cycle's map and costmap).
+   `parallel_learning` the step runs beside the costmap, on the loop's helper thread).
+
+A loop with two cores or more (`ArteConfig.cores`) runs its independent work on one helper
+thread: the ray walk and the plane fit beside the map's other kernels, the constraint mask
+beside C_n, the learning step beside the costmap. The results are the same to the bit.
 
 The Off model lives in `pipeline.offline`, the state's format and validation in
 `pipeline.state`, the methods in `pipeline.methods`.
@@ -37,7 +41,7 @@ from arte.core.errors import CheckpointError, ConfigError, InputError
 from arte.core.heap import release_free_heap
 from arte.core.poses import PoseBuffer
 from arte.core.stats import RunningStats
-from arte.core.threads import set_threads, torch_threads
+from arte.core.threads import loop_cores, set_threads, torch_threads
 from arte.core.types import FIXED_FRAMES, MAX_COORD_M, ImuBatch, PointCloud, Pose
 from arte.costmap.build import mean_costmap, model_costmap
 from arte.costmap.incremental import IncrementalCostmap
@@ -171,11 +175,24 @@ class Arte:
             self._pricing.requires_grad_(False)
         self.reprices = 0
         """Times the costmap's model was brought up to the learner's."""
+        self.cores = cfg.cores or loop_cores()
+        """The cores the loop uses (`ArteConfig.cores`; 0 there: its share of the machine)."""
+        self.parallel_learning = (
+            self.cores >= 2 if cfg.parallel_learning is None else cfg.parallel_learning
+        ) and self.learner is not None
+        """Whether the learning step runs on the helper thread, beside the costmap."""
+        # One helper thread, its numba threads the loop's (numba's count is per thread).
         self._executor: ThreadPoolExecutor | None = (
-            ThreadPoolExecutor(1, thread_name_prefix="arte-learn")
-            if cfg.parallel_learning and self.learner is not None
+            ThreadPoolExecutor(
+                1,
+                thread_name_prefix="arte-help",
+                initializer=set_threads,
+                initargs=(None, cfg.map_threads),
+            )
+            if self.cores >= 2 or self.parallel_learning
             else None
         )
+        self._map_helper = self._executor if self.cores >= 2 else None
         self._queue: list[Sample] = []
         self._replay_left = 0
         self.replays = 0
@@ -281,11 +298,13 @@ class Arte:
         self._queue.extend(new)
         self._recent.extend(new)
         times["supervision"] = (time.perf_counter() - t0) * 1e3
-        # The learning step and the map update touch disjoint data: with
-        # `parallel_learning` the step runs on a second thread (torch and the numba kernels
-        # release the GIL) while this one takes the scan and refreshes the costmap (priced by
-        # its own copy of the model); the cycle ends when both are done.
-        # At most one optimiser step a cycle: a new batch's (`observe`), or else, while
+        if scan is not None:
+            self._insert_scan(scan, extrinsic, times)
+        # The learning step and the costmap touch disjoint data (the costmap is priced by its
+        # own copy of the model): with `parallel_learning` the step runs on the helper thread
+        # (torch releases the GIL) while this one refreshes the costmap; the cycle ends when
+        # both are done. Taken after the map, so a scan refused above leaves the queue as it
+        # was. At most one optimiser step a cycle: a new batch's (`observe`), or else, while
         # `replay_steps` remain after the last batch, one on a batch of the memory
         # (`rehearse`: a random memory batch, the ERU loss as for a new batch).
         step_future: Future[tuple[StepStats, float]] | None = None
@@ -304,12 +323,10 @@ class Arte:
                 todo = (x, y, False)
                 self._replay_left -= 1
         if todo is not None:
-            if self._executor is not None:
+            if self.parallel_learning and self._executor is not None:
                 step_future = self._executor.submit(self._learn, *todo)
             else:
                 step, times["learning"] = self._learn(*todo)
-        if scan is not None:
-            self._insert_scan(scan, extrinsic, times)
         # The costmap is priced by its own copy of the model (`_pricing`), so it need not
         # wait for this cycle's step: the step's weights price the costmap from the next
         # cycle on (the same with and without `parallel_learning`).
@@ -413,10 +430,15 @@ class Arte:
         self._dirty = True
 
     def close(self) -> None:
-        """Stop the learning thread (also done when the object is collected)."""
+        """Stop the helper thread (also done when the object is collected); the loop goes on
+        on one thread."""
         if self._executor is not None:
             self._executor.shutdown(wait=True)
             self._executor = None
+            self._map_helper = None
+            self.parallel_learning = False
+            if self.map is not None:
+                self.map.helper = None
 
     def __del__(self) -> None:
         executor = getattr(self, "_executor", None)
@@ -468,6 +490,7 @@ class Arte:
         base_z = pose.position[2]
         if self.map is None:
             self.map = GridMap(self.config.map, center_xy=pose.position[:2], robot_z=base_z)
+        self.map.helper = self._map_helper
         self.map.move_to((pose.position[0], pose.position[1], base_z))
         self.map.mark_traversed(pose, self.robot)  # footprint supervision
         self.map.insert(placed, origin=self.last_scan_origin)
@@ -475,10 +498,8 @@ class Arte:
         self.last_scan_map = placed
         t1 = time.perf_counter()
         times["map_insert"] = (t1 - t0) * 1e3
-        lay = self.map.layers()
-        self._cn = self.map.nature_cost(lay)
+        lay, self._cn, self._lethal = self.map.cost_inputs()
         self._known = lay.known
-        self._lethal = self.map.constraint_mask(lay)
         xy = (pose.position[0], pose.position[1])
         if self.generator.wants_snapshot(xy):
             self.generator.add_snapshot(
@@ -560,6 +581,7 @@ class Arte:
         self.step_count = checked.step_count
         if checked.map is not None:
             self.map = checked.map
+            self.map.helper = self._map_helper
         self._reprice()
 
     def save(self, path: str | os.PathLike[str], include_map: bool = False) -> Path:

@@ -12,6 +12,7 @@ from arte.core.limits import (
     MAX_LENGTH_M,
     MAX_MEMORY_BYTES,
     MAX_SPEED_MPS,
+    MAX_THREADS,
     check_int,
     check_memory,
     check_number,
@@ -77,12 +78,17 @@ class ArteConfig:
         costmap_threads: torch intra-op threads of the costmap's dense pass alone (one
             convolution pass over the whole map, large enough to share between cores; the loop
             goes back to `torch_threads` after it).
-        parallel_learning: run the learning step on a second thread while the map takes the
-            scan and the costmap is refreshed (they touch disjoint data: the costmap is priced
-            by its own copy of the model; results are identical, only the timing changes).
-            Off by default: with the second core busy it gains nothing and slows the step
-            (docs/arte.md, "Why the loop's defaults"); on a robot with a free core it overlaps
-            the step with the map update.
+        cores: the cores the loop may use; 0 (the default): its share of the machine
+            (`core.threads.loop_cores()`: the CPUs this process may run on, divided by the
+            loops a study runs at once, `sharing_cores`). With 2 or more the loop runs its
+            independent work on a helper thread: the map's ray walk beside its layers, the
+            plane fit beside the erosion and the copies, the constraint mask beside C_n, and
+            (`parallel_learning`) the learning step beside the costmap. Each kernel runs as
+            before on the arrays it ran on: the results are the same to the bit, only the
+            timing changes (docs/arte.md, "Why the loop's defaults").
+        parallel_learning: run the learning step on the helper thread while the costmap is
+            refreshed (the costmap is priced by its own copy of the model); None (the
+            default) when the loop has 2 cores or more (`cores`).
         seed: seed of the model initialisation and of the learner's random draws.
         robot: the robot's geometry (wheels, LiDAR mount, body box), its one setting: the
             sample generator cuts patches with it, the costmap scores it and the self-filter
@@ -118,8 +124,8 @@ class ArteConfig:
     batches in [1, 10**5]; replay_steps in [0, 10**4]; replay_batch in [1, 10**5];
     self_filter_margin_m in [0, 10 m]; the time limits in (0, 1 day];
     max_pose_jump_m in (0, 10 km]; max_speed_mps in (0, 100 m/s]; each thread count in
-    [1, 256]; seed in [0, 2**63 - 1]. The replay memory of a method that keeps one (er, mir,
-    eru: `ocl.memory_capacity` >= 1 patches of 3 x N x N float32) and the costmap's dense
+    [1, 256]; cores in [0, 256]; seed in [0, 2**63 - 1]. The replay memory of a method that
+    keeps one (er, mir, eru: `ocl.memory_capacity` >= 1 patches of 3 x N x N float32) and the costmap's dense
     pass (`costmap_bytes`) must each fit in 4 GiB, as the map does (`GridMapConfig`).
     """
 
@@ -139,7 +145,8 @@ class ArteConfig:
     torch_threads: int = 1
     map_threads: int = 1
     costmap_threads: int = 1
-    parallel_learning: bool = False
+    cores: int = 0
+    parallel_learning: bool | None = None
     seed: int = 0
     robot: RobotGeometry = field(default_factory=RobotGeometry)
     map: GridMapConfig = field(default_factory=GridMapConfig)
@@ -241,6 +248,7 @@ class ArteConfig:
                      hi=MAX_SPEED_MPS)  # fmt: skip
         for name in ("torch_threads", "map_threads", "costmap_threads"):
             check_threads(owner, name, getattr(self, name))
+        check_int(owner, "cores", self.cores, 0, MAX_THREADS)
         check_seed(owner, "seed", self.seed)
         if self.max_online_batch > self.ocl.max_batch:
             raise ConfigError(

@@ -24,6 +24,7 @@ import numpy as np
 
 from arte.core.errors import InputError
 from arte.core.io import json_text
+from arte.core.threads import sharing_cores
 from arte.core.world import World
 
 if TYPE_CHECKING:
@@ -242,7 +243,7 @@ def collect_sets(
     if todo:
         if workers > 1:
             ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            with sharing_cores(workers), ProcessPoolExecutor(workers, mp_context=ctx) as pool:
                 for _ in pool.map(collect_one, todo):
                     done += 1
                     if progress is not None:

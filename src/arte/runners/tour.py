@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from arte.core.robot import RobotGeometry
+from arte.core.threads import sharing_cores
 from arte.core.types import PointCloud, Pose
 from arte.core.world import World
 from arte.mapping.gridmap import GridMap
@@ -441,7 +442,7 @@ def tour_checks(
     out: list[dict[str, Any]] = []
     if workers > 1:
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        with sharing_cores(workers), ProcessPoolExecutor(workers, mp_context=ctx) as pool:
             for r in pool.map(_tour_job, jobs):
                 out.append(r)
                 if progress is not None:

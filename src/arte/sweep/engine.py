@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from arte.core.errors import ConfigError, DependencyError
+from arte.core.threads import sharing_cores
 from arte.sweep.store import (
     Lookup,
     NewerRecordError,
@@ -141,7 +142,8 @@ def _run_ray(
     if owned and ray_address is not None:
         ray.init(address=ray_address)
     elif owned:
-        ray.init(num_cpus=workers, include_dashboard=False)
+        with sharing_cores(workers):  # each task's loop its share of the cores
+            ray.init(num_cpus=workers, include_dashboard=False)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_call)
         fn = ray.put(run_fn)  # pickled once (a module-level function by reference)

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Protocol
 
 from arte.core.errors import ConfigError, DependencyError
+from arte.core.threads import sharing_cores
 from arte.experiments.arte_demo.report import (
     DEMO_METHODS,
     LABELS,
@@ -182,7 +183,8 @@ def _ray_events(say: Progress, workers: int) -> Iterator[Events]:
         ) from exc
     owned = not ray.is_initialized()
     if owned:
-        ray.init(num_cpus=workers, include_dashboard=False)
+        with sharing_cores(workers):  # each drive's loop its share of the cores
+            ray.init(num_cpus=workers, include_dashboard=False)
     try:
         queue = Queue(actor_options={"num_cpus": 0})
         stop = threading.Event()
@@ -251,7 +253,10 @@ def run_demo(
     ]
     todo = [t for t in tours if not Path(t[4]).is_file()]
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(min(workers, 3), mp_context=ctx) as pool:
+    with (
+        sharing_cores(min(workers, 3)),
+        ProcessPoolExecutor(min(workers, 3), mp_context=ctx) as pool,
+    ):
         jobs: list[Future[object]] = [pool.submit(collect_one, t) for t in todo]
         jobs.append(pool.submit(_truth, env, seed, places, str(cache)))
         say("tours and truth", 0, len(jobs) + 1)
