@@ -4,7 +4,11 @@
 The run also counts what it ran: a test counts once it reported a call, or a skip or failure at
 any stage (a test whose pytest-xdist worker crashed is reported failed, naming the worker and the
 test). If fewer tests ran than were collected (deselected ones aside), for instance because
-pytest-xdist gave up replacing crashed workers, the run fails and says so with both counts."""
+pytest-xdist gave up replacing crashed workers, the run fails and says so with both counts.
+
+The workers of a parallel run declare themselves as a study's do (`core.threads.sharing_cores`):
+each test's loop takes its share of the machine, so two workers on two cores do not each start
+a helper thread (tests that are about the cores set `ArteConfig.cores` themselves)."""
 
 from __future__ import annotations
 
@@ -12,6 +16,11 @@ import os
 
 import numpy as np
 import pytest
+
+from arte.core.threads import LOOPS_ENV
+
+if "PYTEST_XDIST_WORKER_COUNT" in os.environ:
+    os.environ.setdefault(LOOPS_ENV, os.environ["PYTEST_XDIST_WORKER_COUNT"])
 
 
 @pytest.fixture

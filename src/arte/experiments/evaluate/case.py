@@ -187,8 +187,8 @@ def run_case(
     assert log is not None
     lap("online drive")
     odom_to_world = world.odom_to_world()
-    lay = gmap.layers()
-    cn, known, lethal = gmap.nature_cost(lay), lay.known, gmap.constraint_mask(lay)
+    lay, cn, lethal = gmap.cost_inputs()
+    known = lay.known
     odom_places = odom_to_world.inverse().transform_points(
         np.column_stack([places, np.zeros(len(places))])
     )[:, :2]

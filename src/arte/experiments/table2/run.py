@@ -184,8 +184,8 @@ def run_table2(
     lap("navigate")
 
     # 4. the costmaps against the probe's truth
-    lay = gmap.layers()
-    cn, known, lethal = gmap.nature_cost(lay), lay.known, gmap.constraint_mask(lay)
+    lay, cn, lethal = gmap.cost_inputs()
+    known = lay.known
     if arte.model is None:
         final = mean_costmap(cn, known, lethal, lay.spec, cfg.costmap)
         if oracle is not None:
