@@ -207,13 +207,32 @@ class GridMap:
         self._inputs: CostInputs | None = None
         self.helper: Executor | None = None
         self._rays: Future[int] | None = None  # the last scan's ray walk, on the helper
+        # the evidence in logical order after it, copied on the helper too (`layers` takes it)
+        self._evidence: Future[tuple[dict[str, F32], npt.NDArray[np.bool_]]] | None = None
 
     def _settle(self) -> None:
-        """Wait for the ray walk left to the helper (its error raised here); every method
-        that reads or writes the evidence or the heights calls this first."""
+        """Wait for the ray walk left to the helper (its error raised here) and drop the copy
+        of the evidence made after it; every method that reads or writes the evidence or the
+        heights calls this first."""
+        self._settle_rays()
+        copies, self._evidence = self._evidence, None
+        if copies is not None:
+            copies.result()
+
+    def _settle_rays(self) -> None:
         rays, self._rays = self._rays, None
         if rays is not None:
             self._rays_walked += rays.result()
+
+    def _evidence_layers(self) -> tuple[dict[str, F32], npt.NDArray[np.bool_]]:
+        """The evidence layers (`EVIDENCE_NAMES`) and the traversed mask, in logical order."""
+        ev = {}
+        for name, q in zip(EVIDENCE_NAMES, (k.EV_PASS, k.EV_NEAR, k.EV_SCANS), strict=True):
+            ev[name] = np.empty((self._spec.shape), np.float32)
+            k.to_logical(self._ev[q], self._r0, self._c0, ev[name])
+        trav = np.empty(self._spec.shape, np.float32)
+        k.to_logical(self._ev[k.EV_TRAVERSED], self._r0, self._c0, trav)
+        return ev, trav > 0
 
     @property
     def rays_walked(self) -> int:
@@ -377,6 +396,8 @@ class GridMap:
                 self._rays_walked += k.walk_rays(*walk)
             else:
                 self._rays = self.helper.submit(k.walk_rays, *walk)
+        if self.helper is not None:  # the evidence is final for this scan: copied next
+            self._evidence = self.helper.submit(self._evidence_layers)
         self._layers = self._inputs = None
         return int(self._counts[k.STAT_INSERTED]) - before
 
@@ -627,14 +648,11 @@ class GridMap:
             height = height_above_ground(elevation, self.config.ground_radius_cells)
             if fit is None:
                 self._surface_layers(elevation, whole, surface_slope, surface_rough)
-            self._settle()  # the ray walk: the evidence is read next
-            ev = {}
-            for name, q in zip(EVIDENCE_NAMES, (k.EV_PASS, k.EV_NEAR, k.EV_SCANS), strict=True):
-                ev[name] = np.empty((self._spec.shape), np.float32)
-                k.to_logical(self._ev[q], self._r0, self._c0, ev[name])
-            trav = np.empty(self._spec.shape, np.float32)
-            k.to_logical(self._ev[k.EV_TRAVERSED], self._r0, self._c0, trav)
-            traversed = trav > 0
+            # the evidence: the helper's copy after the last scan's ray walk (nothing has
+            # changed it since: every other change drops that copy), else copied here
+            self._settle_rays()
+            copies, self._evidence = self._evidence, None
+            ev, traversed = self._evidence_layers() if copies is None else copies.result()
             out = MapLayers(
                 self._spec,
                 elevation,
