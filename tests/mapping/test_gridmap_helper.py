@@ -63,9 +63,11 @@ def test_the_helper_changes_only_the_timing(cn: str) -> None:
             np.testing.assert_array_equal(a.lethal, b.lethal)
             assert maps[1].cost_inputs() is b  # cached until the map changes
             assert not b.lethal.flags.writeable and not b.layers.height.flags.writeable
-            if k % 6 == 5:  # the layers alone, then the inputs from them
-                maps[0].insert(pts[::3], origin=pose.position)
-                maps[1].insert(pts[::3], origin=pose.position)
+            if k % 6 == 5:  # a mark after the insert (the helper's copy of the evidence is
+                # stale then), the layers alone, then the inputs from them
+                for m in maps:
+                    m.insert(pts[::3], origin=pose.position)
+                    m.mark_traversed(pose, (1.2, 0.8))
                 _same(maps[0].layers(), maps[1].layers())
                 np.testing.assert_array_equal(maps[0].cost_inputs().cn, maps[1].cost_inputs().cn)
         last = maps[0].cost_inputs()
