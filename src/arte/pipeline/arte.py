@@ -13,8 +13,9 @@ from any source (the simulator, a bag, a ROS node) and runs one cycle:
    `parallel_learning` the step runs beside the costmap, on the loop's helper thread).
 
 A loop with two cores or more (`ArteConfig.cores`) runs its independent work on one helper
-thread: the ray walk and the plane fit beside the map's other kernels, the constraint mask
-beside C_n, the learning step beside the costmap. The results are the same to the bit.
+thread: the ray walk, the evidence's copies and the plane fit beside the map's other kernels,
+C_n beside the constraint mask, the learning step beside the costmap. The results are the same
+to the bit.
 
 The Off model lives in `pipeline.offline`, the state's format and validation in
 `pipeline.state`, the methods in `pipeline.methods`.

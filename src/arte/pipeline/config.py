@@ -81,9 +81,10 @@ class ArteConfig:
         cores: the cores the loop may use; 0 (the default): its share of the machine
             (`core.threads.loop_cores()`: the CPUs this process may run on, divided by the
             loops a study runs at once, `sharing_cores`). With 2 or more the loop runs its
-            independent work on a helper thread: the map's ray walk beside its layers, the
-            plane fit beside the erosion and the copies, the constraint mask beside C_n, and
-            (`parallel_learning`) the learning step beside the costmap. Each kernel runs as
+            independent work on a helper thread: the map's ray walk and the evidence's
+            copies beside its layers, the plane fit beside the erosion and the copies, C_n
+            beside the constraint mask, and (`parallel_learning`) the learning step beside
+            the costmap. Each kernel runs as
             before on the arrays it ran on: the results are the same to the bit, only the
             timing changes (docs/arte.md, "Why the loop's defaults").
         parallel_learning: run the learning step on the helper thread while the costmap is
