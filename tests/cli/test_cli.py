@@ -83,6 +83,12 @@ def test_bench_cycle_json_reports_every_stage() -> None:
     assert out["full_cycle_p95_ms"] >= out["full_cycle_p50_ms"] > 0
     assert out["full_stage_p50_ms"]["costmap"] > 0 and out["costmap_speedup_p50"] > 0
     assert out["costmap_passes"]["full"] + out["costmap_passes"]["partial"] == 5
+    # the work a cycle and its floor on the loop's cores; the default configuration's drive
+    assert out["cycle_cpu_p95_ms"] >= out["cycle_cpu_p50_ms"] > 0
+    assert out["cycle_floor_p50_ms"] == out["cycle_cpu_p50_ms"] / out["cores"]
+    assert out["default_min_online_batch"] == 10
+    assert out["default_cycle_p95_ms"] >= out["default_cycle_p50_ms"] > 0
+    assert 0 <= out["default_learning_cycles"] <= 5
 
 
 def test_arte_errors_are_one_clean_line(tmp_path: Path) -> None:

@@ -17,6 +17,13 @@ the same cycles (the two alternate which goes first), so it learns the same step
 publish the same costmap: its stages' p50 / p95 (`full_*`), the ratios, and the largest
 difference of the two costmaps are reported. The loop itself runs on its share of the machine
 (`ArteConfig.cores`, default; `cores` in the output).
+
+The top-level figures are the worst case: `min_online_batch=1`, an optimiser step on a new
+batch in every cycle that brings a sample. The same drive on `ArteConfig`'s default (a batch per
+10 samples, `replay_steps` steps on the memory between) is reported beside it (`default_*`; no
+comparison loop). For both, the process's CPU time a cycle (every thread's: the work, whatever
+its arrangement on the cores) and `cycle_floor_*`: that CPU time over the loop's cores, the
+least wall time a cycle of that work can take on them.
 """
 
 from __future__ import annotations
@@ -67,6 +74,9 @@ class CycleBench:
     full_stage_p95_ms: dict[str, float] = field(default_factory=dict)
     costmap_passes: dict[str, int] = field(default_factory=dict)
     costmap_max_abs_diff: float = math.nan
+    min_online_batch: int = 1
+    cycle_cpu_p50_ms: float = math.nan  # CPU time of the process (all its threads) a cycle
+    cycle_cpu_p95_ms: float = math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,16 +125,20 @@ def run_one(
     seed: int = 0,
     threads: Threads | None = None,
     compare: bool = True,
+    min_online_batch: int | None = 1,
 ) -> CycleBench:
     """Time `cycles` cycles of ERU for one map size and costmap stride; with `compare`, the
-    whole-recompute loop beside it (the module docstring)."""
+    whole-recompute loop beside it (the module docstring). `min_online_batch` 1 (the worst
+    case: a learning step on a new batch in every cycle with a new sample), or None for
+    `ArteConfig`'s default (a batch per 10 samples, replay steps between)."""
     th = threads or Threads()
     grid = GridMapConfig(size_m=map_size_m)
+    mob = ArteConfig().min_online_batch if min_online_batch is None else min_online_batch
     cfg = ArteConfig(
         method="eru",
         map=grid,
         costmap=CostmapConfig(stride_m=stride_cells * grid.resolution_m),
-        min_online_batch=1,  # the worst case: a learning step in every cycle with a new sample
+        min_online_batch=mob,
         parallel_learning=th.parallel_learning,
         map_threads=th.map_threads,
         costmap_threads=th.costmap_threads,
@@ -153,6 +167,7 @@ def run_one(
     diff = 0.0
     ref_insert: list[float] = []
     ref_costmap: list[float] = []
+    cpu: list[float] = []  # the loop's process CPU time a cycle, ms
     t = 0.0
     imu_rng = np.random.default_rng(1)
     extrinsic_inv = arte.robot.lidar_extrinsic.inverse()
@@ -168,6 +183,7 @@ def run_one(
             diff = 0.0
             ref_insert.clear()
             ref_costmap.clear()
+            cpu.clear()
         pose_s, local = scans[k % len(scans)]
         lap = k // len(scans)
         shift = np.float32(lap * len(scans) * SPEED_MPS / SCAN_HZ)
@@ -193,7 +209,10 @@ def run_one(
             poses.append(Pose((bx + SPEED_MPS * dt, by, bz), base_at_scan.orientation, t + dt))
         scan = PointCloud(local, "lidar", t)
         for a in loops if k % 2 == 0 else loops[::-1]:
+            c0 = time.process_time()
             a.process(pose=poses, imu=imu, scan=scan)
+            if a is arte:  # every thread's work is joined when `process` returns
+                cpu.append((time.process_time() - c0) * 1e3)
         if compare:
             ours, theirs = arte.costmap, loops[1].costmap
             assert ours is not None and theirs is not None
@@ -259,6 +278,9 @@ def run_one(
         reference_costmap_p50_ms=rc,
         insert_ratio=ri / p50.get("map_insert", math.nan),
         costmap_ratio=rc / p50.get("costmap", math.nan),
+        min_online_batch=mob,
+        cycle_cpu_p50_ms=float(np.percentile(cpu, 50)),
+        cycle_cpu_p95_ms=float(np.percentile(cpu, 95)),
         **extra,  # type: ignore[arg-type]
     )
 
@@ -275,9 +297,24 @@ def run(cycles: int = 100, sweep: bool = True, threads: Threads | None = None) -
     scans = _scans(terrain, min(20, cycles), LidarModel())
     th = threads or Threads()
     main = run_one(20.0, 5, cycles, scans, threads=th)
+    default = run_one(20.0, 5, cycles, scans, threads=th, compare=False, min_online_batch=None)
     out: dict[str, object] = {
         "cycle_p50_ms": main.cycle_p50_ms,
         "cycle_p95_ms": main.cycle_p95_ms,
+        # the work: CPU time a cycle (all threads), and the least wall time it can take on the
+        # loop's cores (CPU / cores: every core busy for the whole cycle)
+        "cycle_cpu_p50_ms": main.cycle_cpu_p50_ms,
+        "cycle_cpu_p95_ms": main.cycle_cpu_p95_ms,
+        "cycle_floor_p50_ms": main.cycle_cpu_p50_ms / main.cores,
+        "cycle_floor_p95_ms": main.cycle_cpu_p95_ms / main.cores,
+        # ArteConfig's default min_online_batch (10), the same drive: what a robot's loop does
+        "default_min_online_batch": default.min_online_batch,
+        "default_cycle_p50_ms": default.cycle_p50_ms,
+        "default_cycle_p95_ms": default.cycle_p95_ms,
+        "default_cycle_cpu_p50_ms": default.cycle_cpu_p50_ms,
+        "default_cycle_cpu_p95_ms": default.cycle_cpu_p95_ms,
+        "default_learning_cycles": default.stage_runs.get("learning", 0),
+        "default_costmap_passes": default.costmap_passes,
         **{f"{k}_p95_ms": v for k, v in main.stage_p95_ms.items()},
         **{f"{k}_p50_ms": v for k, v in main.stage_p50_ms.items()},
         "stage_runs": main.stage_runs,
@@ -303,7 +340,7 @@ def run(cycles: int = 100, sweep: bool = True, threads: Threads | None = None) -
         **{f"asked_{k}" if k == "cores" else k: v for k, v in asdict(th).items()},
     }
     if sweep:
-        rows = [asdict(main)]
+        rows = [asdict(main), asdict(default)]
         for size, stride in ((10.0, 5), (40.0, 5), (20.0, 1)):
             rows.append(
                 asdict(

@@ -286,6 +286,15 @@ def cycle(
             f"passes {res['costmap_passes']}; largest costmap difference "
             f"{res['costmap_max_abs_diff']:.1e}"
         )
+    console.print(
+        f"the work: CPU {res['cycle_cpu_p50_ms']:.1f} / {res['cycle_cpu_p95_ms']:.1f} ms a cycle "
+        f"(p50 / p95, every thread), so on {res['cores']} core(s) no cycle of it under "
+        f"{res['cycle_floor_p50_ms']:.1f} / {res['cycle_floor_p95_ms']:.1f} ms; the default "
+        f"configuration (min_online_batch {res['default_min_online_batch']}, a step in "
+        f"{res['default_learning_cycles']} of {res['cycles']} cycles): cycle p50 / p95 "
+        f"{res['default_cycle_p50_ms']:.1f} / {res['default_cycle_p95_ms']:.1f} ms, CPU "
+        f"{res['default_cycle_cpu_p50_ms']:.1f} / {res['default_cycle_cpu_p95_ms']:.1f} ms"
+    )
 
 
 @app.command("planner")
